@@ -1,0 +1,446 @@
+"""The batched trial engine: many (genotype, env, start, seed) trials stepped together.
+
+Per control cycle the engine reads every active trial's sensors with numpy (IR from MuJoCo's
+rangefinders; light and sound from `swarmjoco.sensors`), updates every CTRNN at once, and hands
+the joint velocities of the differential drive to `mujoco.batch.Batch`, which steps the physics of
+all trials in C on its thread pool. A trial that ends leaves the batch and costs nothing more.
+
+A trial's result depends only on its genotype, env, start and seed: all its random draws come
+from its own `numpy.random.SeedSequence`, and MuJoCo's batch is bit-identical to stepping each
+simulation alone. The single-trial path is this engine with a batch of one.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from mujoco import batch as mjbatch
+
+from swarmjoco import controller as ctl
+from swarmjoco import geometry as g
+from swarmjoco import sensors as sn
+from swarmjoco import task as tk
+from swarmjoco.scene import Scene, cached_scene, check_env
+
+NOISE_CHUNK = 100  # cycles of noise drawn at once per trial (the stream is the same for any chunk)
+# Noise draws per cycle, in this order: 24 IR, 2 light, 6 sound, 6 wheel speeds, 9 displacement.
+_IR, _LIGHT, _SOUND, _WHEEL, _DISP = (
+    slice(0, 24),
+    slice(24, 26),
+    slice(26, 32),
+    slice(32, 38),
+    slice(38, 47),
+)
+NOISE_PER_CYCLE = 47
+_POS = mujoco.mjtStage.mjSTAGE_POS.value
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One trial: which genotype (index into the genotype array), where, from where, which seed."""
+
+    genotype: int
+    env: str
+    seed: int
+    start: int | None = None  # None: random start (sec. 3); 0..11: postevaluation start P1..P12
+
+    def __post_init__(self) -> None:
+        check_env(self.env)
+        if self.start is not None and not 0 <= self.start < tk.N_POSTEVALUATION_STARTS:
+            raise ValueError(f"start index must be 0..11 (P1..P12) or None, not {self.start}")
+
+
+@dataclass(frozen=True)
+class Disruption:
+    """Sound disruptions of the paper's sec. 8.4-8.5, applied from cycle `from_cycle` on.
+
+    test 'A': R_AL hears each R_IR rotated about R_AL's centre by +-alpha; 'B': each R_IR hears
+    R_AL rotated about its own centre by +-alpha (sign drawn per trial and emitter). 'iid': the
+    microphone `mic` (0 = S1, 1 = S2) of robots of `robot_type` reads
+    S_dis + reduction * (S_other - S_dis).
+    """
+
+    test: str
+    alpha_deg: float = 0.0
+    robot_type: str = "AL"
+    mic: int = 0
+    reduction: float = 0.0
+    from_cycle: int = 101
+
+    def __post_init__(self) -> None:
+        if self.test not in ("A", "B", "iid"):
+            raise ValueError(f"disruption test must be 'A', 'B' or 'iid', not {self.test!r}")
+        if self.robot_type not in ("AL", "IR"):
+            raise ValueError(f"robot_type must be 'AL' or 'IR', not {self.robot_type!r}")
+        if self.mic not in (0, 1):
+            raise ValueError(f"mic must be 0 (S1) or 1 (S2), not {self.mic!r}")
+        if not 0.0 <= self.reduction <= 1.0:
+            raise ValueError(f"reduction must be in [0, 1], not {self.reduction!r}")
+
+    @property
+    def active(self) -> bool:
+        return self.alpha_deg != 0.0 if self.test in ("A", "B") else self.reduction != 0.0
+
+
+@dataclass
+class Results:
+    """Per-trial outcome arrays, in the order of the trials given to `run`."""
+
+    fitness: np.ndarray  # cm
+    gain_sum: np.ndarray  # cm, with the dispersal factor
+    P: np.ndarray
+    K: np.ndarray
+    collisions: np.ndarray  # C (a robot-robot contact counts 2)
+    robot_wall: np.ndarray  # robot-wall collision onsets
+    robot_robot: np.ndarray  # robot-robot collision onsets (pairs)
+    end: np.ndarray  # end cause codes (swarmjoco.task END_NAMES)
+    cycles: np.ndarray  # T, the last cycle
+    final_distance: np.ndarray  # m, centroid to light at the end
+
+    @property
+    def success(self) -> np.ndarray:
+        return self.end == tk.SUCCESS
+
+    def record(self, i: int) -> dict:
+        return {
+            "fitness": float(self.fitness[i]),
+            "parts": {
+                "gain_sum": float(self.gain_sum[i]),
+                "P": float(self.P[i]),
+                "K": float(self.K[i]),
+                "collisions": int(self.collisions[i]),
+                "robot_wall": int(self.robot_wall[i]),
+                "robot_robot": int(self.robot_robot[i]),
+            },
+            "end": tk.END_NAMES[int(self.end[i])],
+            "cycles": int(self.cycles[i]),
+            "final_distance": float(self.final_distance[i]),
+        }
+
+    @staticmethod
+    def concatenate(parts: Sequence[Results]) -> Results:
+        names = Results.__dataclass_fields__
+        return Results(**{k: np.concatenate([getattr(p, k) for p in parts]) for k in names})
+
+
+def trial_streams(seed: int) -> tuple[np.random.Generator, np.random.Generator, np.random.Generator]:
+    """The start, noise and disruption generators of a trial seed."""
+    s_start, s_noise, s_disrupt = np.random.SeedSequence(int(seed)).spawn(3)
+    return (
+        np.random.default_rng(s_start),
+        np.random.default_rng(s_noise),
+        np.random.default_rng(s_disrupt),
+    )
+
+
+def start_pose(trial: Trial, rng: np.random.Generator) -> np.ndarray:
+    if trial.start is None:
+        return tk.random_start(rng)
+    return tk.postevaluation_start(trial.start, rng)
+
+
+Observer = Callable[[int, dict], None]
+
+
+class Engine:
+    """Runs batches of trials on one scene's physics (Env. L and R differ only in the light)."""
+
+    def __init__(self, nthread: int = 1):
+        self.nthread = int(nthread)
+        self.scene: Scene = cached_scene("L")
+        self._light = {env: np.array(g.LIGHT_POSITIONS[env], dtype=float) for env in ("L", "R")}
+
+    def run(
+        self,
+        genotypes: np.ndarray,
+        trials: Sequence[Trial],
+        config: tk.TaskConfig = tk.EVOLUTION,
+        disruption: Disruption | None = None,
+        observer: Observer | None = None,
+        progress: Callable[[int], None] | None = None,
+    ) -> Results:
+        """Run `trials` to their end and return their results.
+
+        Args:
+          genotypes: (G, 84) genes; each trial names one by index.
+          trials: the trials.
+          config: task rules (evolution or postevaluation, noise, length, ...).
+          disruption: optional sound disruption (sec. 8.4-8.5).
+          observer: called as observer(cycle, info) every cycle with the active trials' state
+            (for recordings); None costs nothing.
+          progress: called with the number of trials that just ended.
+        """
+        genotypes = np.atleast_2d(np.asarray(genotypes, dtype=float))
+        n = len(trials)
+        if n == 0:
+            return _empty_results()
+        for t in trials:
+            if not 0 <= t.genotype < genotypes.shape[0]:
+                raise IndexError(f"trial names genotype {t.genotype} of {genotypes.shape[0]}")
+        with sn.sensor_callback_suspended():
+            return _Run(self, genotypes, list(trials), config, disruption, observer, progress).go()
+
+
+def _empty_results() -> Results:
+    e = np.zeros(0)
+    return Results(e, e, e, e, e, e, e, e.astype(int), e.astype(int), e)
+
+
+class _Run:
+    """The state of one `Engine.run`: arrays over the active trials, compacted as trials end."""
+
+    def __init__(self, engine, genotypes, trials, config, disruption, observer, progress):
+        sc = engine.scene
+        self.sc, self.config, self.observer, self.progress = sc, config, observer, progress
+        self.disruption = disruption if disruption is not None and disruption.active else None
+        n = len(trials)
+        self.batch = mjbatch.Batch(sc.model, nsim=n, nthread=engine.nthread)
+        self.qpos = self.batch.bind("qpos")
+        self.qvel = self.batch.bind("qvel")
+        self.ctrl = self.batch.bind("ctrl")
+        self.sensordata = self.batch.bind("sensordata")
+
+        nets = ctl.decode(genotypes)
+        self.net = nets.take(np.array([t.genotype for t in trials]))
+        self.ids = np.arange(n)  # batch simulation of each active trial == its trial index
+        self.light_xy = np.stack([engine._light[t.env] for t in trials])
+        streams = [trial_streams(t.seed) for t in trials]
+        self.noise_rngs = [s[1] for s in streams]
+        pose0 = np.stack([start_pose(t, s[0]) for t, s in zip(trials, streams, strict=True)])
+        self.signs = None
+        if self.disruption is not None:
+            # +-1 per (receiver, emitter) pair; drawn for every trial whatever the test
+            self.signs = np.stack([s[2].choice([-1.0, 1.0], size=(3, 3)) for s in streams])
+
+        q = np.zeros((n, sc.model.nq))
+        q[:, sc.qpos_adr] = pose0
+        self.qpos[:] = q
+        self.qvel[:] = 0.0
+        self.ctrl[:] = 0.0
+        self.batch.forward(stage=_POS)
+
+        self.y = np.zeros((n, 3, ctl.N_NEURONS))
+        self.eta_prev = np.zeros((n, 3))  # the speakers are silent before the first cycle
+        self.contact_prev = self.sensordata[:, sc.contact_adr] > 0
+        self.C = np.zeros(n)
+        self.n_wall = np.zeros(n)
+        self.n_robot = np.zeros(n)
+        self.tracker = tk.FitnessTracker(pose0[:, :, :2].mean(axis=1), form=config.dispersal)
+        self.noise = None
+        self.out = {
+            "fitness": np.zeros(n),
+            "gain_sum": np.zeros(n),
+            "P": np.zeros(n),
+            "K": np.zeros(n),
+            "collisions": np.zeros(n),
+            "robot_wall": np.zeros(n),
+            "robot_robot": np.zeros(n),
+            "end": np.full(n, -1, dtype=int),
+            "cycles": np.zeros(n, dtype=int),
+            "final_distance": np.zeros(n),
+        }
+
+    # ------------------------------------------------------------------------------------------
+    def _draw_noise(self) -> None:
+        self.noise = np.stack(
+            [r.uniform(-sn.NOISE_AMPLITUDE, sn.NOISE_AMPLITUDE, size=(NOISE_CHUNK, NOISE_PER_CYCLE)) for r in self.noise_rngs]
+        )
+
+    def _sound(self, pose: np.ndarray, t: int) -> tuple[np.ndarray, np.ndarray]:
+        d = self.disruption
+        if d is None or t < d.from_cycle or d.test == "iid":
+            return sn.sound_components(pose, self.eta_prev)
+        centres = pose[:, :, :2]
+        src = np.broadcast_to(centres[:, None, :, :], (len(pose), 3, 3, 2)).copy()
+        receivers = [g.AL_ROBOT] if d.test == "A" else list(g.IR_ROBOTS)
+        emitters = list(g.IR_ROBOTS) if d.test == "A" else [g.AL_ROBOT]
+        alpha = np.deg2rad(d.alpha_deg)
+        for i in receivers:
+            for j in emitters:
+                ang = alpha * self.signs[:, i, j]
+                rel = centres[:, j] - centres[:, i]
+                c, s = np.cos(ang), np.sin(ang)
+                rot = np.stack([c * rel[:, 0] - s * rel[:, 1], s * rel[:, 0] + c * rel[:, 1]], -1)
+                src[:, i, j] = centres[:, i] + rot
+        return sn.sound_components(pose, self.eta_prev, source_xy=src)
+
+    def _iid(self, sound: np.ndarray, t: int) -> np.ndarray:
+        d = self.disruption
+        if d is None or d.test != "iid" or t < d.from_cycle:
+            return sound
+        robots = [g.AL_ROBOT] if d.robot_type == "AL" else list(g.IR_ROBOTS)
+        sound = sound.copy()
+        dis, other = d.mic, 1 - d.mic
+        for r in robots:
+            sound[:, r, dis] = sound[:, r, dis] + d.reduction * (sound[:, r, other] - sound[:, r, dis])
+        return sound
+
+    # ------------------------------------------------------------------------------------------
+    def go(self) -> Results:
+        sc, cfg = self.sc, self.config
+        noise_on = cfg.noise
+        mode = cfg.noise_mode
+        post = cfg.mode == "postevaluation"
+        nosensor = sc.nosensor_model
+        for t in range(1, cfg.cycles + 1):
+            ids = self.ids
+            n = len(ids)
+            if noise_on and (t - 1) % NOISE_CHUNK == 0:
+                self._draw_noise()
+            # (1) sensors at the current poses; sound with the eta of cycle t-1
+            q = self.qpos[ids]
+            pose = q[:, sc.qpos_adr]
+            sd = self.sensordata[ids]
+            ir = sn.ir_reading(sd[:, sc.ir_adr])
+            light = sn.light_readings(pose[:, g.AL_ROBOT], self.light_xy)
+            s_self, s_nonself = self._sound(pose, t)
+            sound = self._iid(sn.sound_readings(s_self, s_nonself), t)
+            if noise_on:
+                u = self.noise[:, (t - 1) % NOISE_CHUNK]
+                ir = np.clip(sn.apply_noise(ir, u[:, _IR].reshape(n, 2, 12), mode), 0.0, 1.0)
+                light = np.clip(sn.apply_noise(light, u[:, _LIGHT], mode), 0.0, 1.0)
+                sound = np.clip(sn.apply_noise(sound, u[:, _SOUND].reshape(n, 3, 2), mode), 0.0, 1.0)
+            inputs = sn.network_inputs(ir, light, sound)
+            # (2)-(3) every CTRNN once; wheel speeds and eta of cycle t
+            self.y = ctl.ctrnn_step(self.y, inputs, self.net)
+            wheels, eta = ctl.motor_outputs(self.y, self.net)
+            if self.observer is not None:
+                self.observer(
+                    t,
+                    {
+                        "trials": ids.copy(),
+                        "pose": pose,
+                        "eta_heard": self.eta_prev.copy(),
+                        "ir": ir,
+                        "light": light,
+                        "sound": sound,
+                        "sound_self": s_self,
+                        "sound_nonself": s_nonself,
+                        "inputs": inputs,
+                        "neurons": self.y.copy(),
+                        "wheels": wheels,
+                        "eta": eta,
+                    },
+                )
+            drive = wheels
+            if noise_on:
+                drive = wheels * (1.0 + u[:, _WHEEL].reshape(n, 3, 2))
+            vel = sn.wheel_velocity(drive, pose[..., 2])
+            if noise_on:
+                vel = vel * (1.0 + u[:, _DISP].reshape(n, 3, 3))
+            qv = np.zeros((n, sc.model.nv))
+            qv[:, sc.qvel_adr] = vel
+            self.qvel[ids] = qv
+            c = self.ctrl[ids]
+            c[:, sc.speaker_ctrl] = eta
+            self.ctrl[ids] = c
+            # (4) physics: one MuJoCo step without sensors, then the sensors at the new state
+            self.batch.set_models(nosensor)
+            self.batch.step(ids=ids)
+            self.batch.set_models(None)
+            self.batch.forward(ids=ids, stage=_POS)
+            self.eta_prev = eta
+            # (5) collision onsets, fitness terms, end rules
+            contact = self.sensordata[ids][:, sc.contact_adr] > 0
+            wall_on, robot_on = tk.collision_onsets(contact, self.contact_prev)
+            self.contact_prev = contact
+            self.n_wall += wall_on
+            self.n_robot += robot_on
+            self.C += wall_on + 2 * robot_on
+            xy = self.qpos[ids][:, sc.qpos_adr[:, :2]]
+            centroid = self.tracker.update(xy)
+            dist_light = np.linalg.norm(centroid - self.light_xy, axis=-1)
+            end = np.full(n, -1)
+            if post:
+                failed = self.C > cfg.collisions_allowed
+                end[failed] = np.where(robot_on[failed] > 0, tk.ROBOT_ROBOT, tk.ROBOT_WALL)
+                end[(end < 0) & (dist_light < tk.LIGHT_REACHED)] = tk.SUCCESS
+                if not cfg.early_end:
+                    end[:] = -1
+                if t == cfg.cycles:
+                    end[end < 0] = tk.TIMEOUT
+            else:
+                if cfg.early_end:
+                    end[self.C > tk.MAX_COLLISIONS] = tk.COLLISIONS
+                    end[(end < 0) & (dist_light < tk.LIGHT_REACHED)] = tk.LIGHT
+                    end[(end < 0) & (dist_light > tk.LIGHT_LOST)] = tk.LOST
+                if t == cfg.cycles:
+                    end[end < 0] = tk.TIME
+            done = end >= 0
+            if done.any():
+                self._finish(done, end, t, centroid, dist_light)
+                if not self.ids.size:
+                    break
+        return Results(**self.out)
+
+    def _finish(self, done, end, t, centroid, dist_light) -> None:
+        idx = self.ids[done]
+        k = tk.light_bonus(self.tracker.c0[done], centroid[done], self.light_xy[done])
+        p = tk.collision_penalty(self.C[done])
+        o = self.out
+        o["gain_sum"][idx] = self.tracker.gain_sum[done]
+        o["K"][idx] = k
+        o["P"][idx] = p
+        o["fitness"][idx] = k * p * self.tracker.gain_sum[done]
+        o["collisions"][idx] = self.C[done]
+        o["robot_wall"][idx] = self.n_wall[done]
+        o["robot_robot"][idx] = self.n_robot[done]
+        o["end"][idx] = end[done]
+        o["cycles"][idx] = t
+        o["final_distance"][idx] = dist_light[done]
+        keep = ~done
+        self.ids = self.ids[keep]
+        self.net = self.net.take(keep)
+        self.light_xy = self.light_xy[keep]
+        self.noise_rngs = [r for r, kk in zip(self.noise_rngs, keep, strict=True) if kk]
+        if self.noise is not None:
+            self.noise = self.noise[keep]
+        if self.signs is not None:
+            self.signs = self.signs[keep]
+        self.y, self.eta_prev = self.y[keep], self.eta_prev[keep]
+        self.contact_prev = self.contact_prev[keep]
+        self.C, self.n_wall, self.n_robot = self.C[keep], self.n_wall[keep], self.n_robot[keep]
+        self.tracker.keep(keep)
+        if self.progress is not None:
+            self.progress(int(done.sum()))
+
+
+# ----------------------------------------------------------------------------------------------
+# Process-level entry points (picklable, module-level: for process pools and Dask workers)
+_ENGINE: Engine | None = None
+
+
+def process_engine() -> Engine:
+    """This process's engine, made once (one MuJoCo scene per process)."""
+    global _ENGINE
+    if _ENGINE is None:
+        _ENGINE = Engine(nthread=1)
+    return _ENGINE
+
+
+def run_trials(
+    genotypes: np.ndarray,
+    trials: Sequence[Trial],
+    config: tk.TaskConfig = tk.EVOLUTION,
+    disruption: Disruption | None = None,
+) -> Results:
+    """Evaluate `trials` in this process; the function a worker pool maps over chunks."""
+    return process_engine().run(genotypes, trials, config, disruption=disruption)
+
+
+def genotype_trials(n_genotypes: int, trial_seeds: Sequence[int]) -> list[Trial]:
+    """Evolution's trials: every genotype meets the same seeds; the first half in Env. L.
+
+    With the paper's 12 seeds per generation this is 6 trials in Env. L and 6 in Env. R per
+    genotype, shared by the whole population (SPEC sec. 4).
+    """
+    k = len(trial_seeds)
+    envs = ["L" if j < k // 2 else "R" for j in range(k)]
+    return [
+        Trial(genotype=i, env=envs[j], seed=int(trial_seeds[j]))
+        for i in range(n_genotypes)
+        for j in range(k)
+    ]

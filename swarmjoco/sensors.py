@@ -1,0 +1,288 @@
+"""The sensor and drive equations (paper sec. 5; SPEC sec. 2) as pure functions of poses.
+
+Every function is vectorised over any leading batch axes: a pose array has shape (..., 3, 3) for
+(robot, [x, y, heading]) in metres and radians, world frame. The batched engine calls these
+functions on whole batches; the MuJoCo sensor callback below calls the same functions on a batch
+of one, so the readings in `MjData.sensordata` and those of the engine are one implementation.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+import mujoco
+import numpy as np
+
+from swarmjoco import geometry as g
+
+
+# ----------------------------------------------------------------------------------------------
+# Infrared
+def ir_reading(dist: np.ndarray, ir_range: float = g.IR_RANGE) -> np.ndarray:
+    """IR reading from the rangefinder distance d (m): 1 - d/0.13 for 0 <= d < 0.13, else 0.
+
+    MuJoCo reports -1 when a ray meets nothing; that reads 0.
+    """
+    dist = np.asarray(dist, dtype=float)
+    hit = (dist >= 0.0) & (dist < ir_range)
+    return np.where(hit, 1.0 - dist / ir_range, 0.0)
+
+
+def ir_inputs(ir12: np.ndarray) -> np.ndarray:
+    """N1..N4 from the 12 used IR readings (in `geometry.IR_USED` order): (..., 12) -> (..., 4).
+
+    N1 = mean(IR0..2) front-left, N2 = mean(IR4..6) rear-left, N3 = mean(IR8..10) rear-right,
+    N4 = mean(IR12..14) front-right (Fig. 2).
+    """
+    ir12 = np.asarray(ir12, dtype=float)
+    return ir12.reshape(*ir12.shape[:-1], 4, 3).mean(axis=-1)
+
+
+# ----------------------------------------------------------------------------------------------
+# Ambient light
+def perimeter_points(pose: np.ndarray, angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Points on the robots' perimeter at body angles `angles`, and their outward unit axes.
+
+    Args:
+      pose: (..., 3) x, y, heading of one robot, or (..., n, 3) of several.
+      angles: (k,) body-frame angles (rad, counter-clockwise from the heading).
+
+    Returns:
+      points (..., k, 2) and axes (..., k, 2), world frame.
+    """
+    pose = np.asarray(pose, dtype=float)
+    phi = pose[..., 2:3] + np.asarray(angles, dtype=float)  # (..., k)
+    axes = np.stack([np.cos(phi), np.sin(phi)], axis=-1)
+    points = pose[..., None, :2] + g.ROBOT_RADIUS * axes
+    return points, axes
+
+
+def light_readings(pose_al: np.ndarray, light_xy: np.ndarray) -> np.ndarray:
+    """AL1, AL2 of the R_AL robot: clip((1 - d/1.5) * max(0, cos phi), 0, 1).
+
+    d is the sensor-to-light distance (m); phi the angle between the sensor's outward axis and
+    the direction to the light. Walls do not occlude the light (sec. 5).
+
+    Args:
+      pose_al: (..., 3) pose of R_AL.
+      light_xy: (..., 2) or (2,) light position (m).
+
+    Returns:
+      (..., 2) readings [AL1 (left, +67.5 deg), AL2 (right, -67.5 deg)].
+    """
+    points, axes = perimeter_points(pose_al, g.AL_ANGLES)
+    to_light = np.asarray(light_xy, dtype=float)[..., None, :] - points
+    dist = np.linalg.norm(to_light, axis=-1)
+    cos_phi = np.einsum("...k,...k->...", axes, to_light) / np.maximum(dist, 1e-12)
+    return np.clip((1.0 - dist / g.LIGHT_RANGE) * np.maximum(cos_phi, 0.0), 0.0, 1.0)
+
+
+# ----------------------------------------------------------------------------------------------
+# Sound (Eq. 1-2)
+def shadow_attenuation(delta: np.ndarray, delta_sen: np.ndarray) -> np.ndarray:
+    """psi of Eq. 1: 1 - 0.45 * delta_sh / R, with delta_sh the path inside the receiver's body.
+
+    A = (delta^2 - R^2) / delta_sen^2; A >= 1 means the microphone faces the source (delta_sh = 0);
+    otherwise delta_sh = delta_sen * (1 - A), which is exactly the chord of the receiver's disc
+    cut by the line from the source to the microphone (0 to 2R).
+    """
+    r = g.ROBOT_RADIUS
+    a = (delta**2 - r**2) / delta_sen**2
+    delta_sh = np.where(a >= 1.0, 0.0, delta_sen * (1.0 - a))
+    return 1.0 - (1.0 - g.SHADOW_MIN) / 2.0 * delta_sh / r
+
+
+def sound_components(
+    pose: np.ndarray, eta: np.ndarray, source_xy: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
+    """Self and non-self components of every microphone of every robot (Eq. 2).
+
+    Args:
+      pose: (..., 3, 3) poses of the three robots.
+      eta: (..., 3) emitted intensities (of the previous cycle).
+      source_xy: optional (..., 3 receivers, 3 emitters, 2) positions at which each receiver
+        hears each emitter, for the displacement tests of sec. 8.4; by default the emitters'
+        own centres.
+
+    Returns:
+      self (..., 3, 2) = eta_i for both microphones, and non-self (..., 3, 2) =
+      sum_{j != i} eta_j (R / delta_sen)^2 psi, for microphones [S1 (left), S2 (right)].
+    """
+    pose = np.asarray(pose, dtype=float)
+    eta = np.asarray(eta, dtype=float)
+    mics, _ = perimeter_points(pose, g.MIC_ANGLES)  # (..., 3, 2, 2)
+    centres = pose[..., :2]  # (..., 3, 2)
+    if source_xy is None:
+        src = np.broadcast_to(centres[..., None, :, :], (*centres.shape[:-2], 3, 3, 2))
+    else:
+        src = np.asarray(source_xy, dtype=float)
+    # receiver i, emitter j, microphone s
+    delta = np.linalg.norm(src - centres[..., :, None, :], axis=-1)[..., None]  # (..., i, j, 1)
+    delta_sen = np.linalg.norm(src[..., :, :, None, :] - mics[..., :, None, :, :], axis=-1)
+    others = ~np.eye(3, dtype=bool)[..., None]  # (i, j, 1)
+    # The diagonal (a robot hearing itself through the non-self path) is masked out; give it a
+    # harmless distance so that no division by zero happens there.
+    delta_sen = np.where(others, delta_sen, 1.0)
+    psi = shadow_attenuation(delta, delta_sen)
+    gain = (g.ROBOT_RADIUS / delta_sen) ** 2 * psi * others
+    nonself = np.einsum("...ijs,...j->...is", gain, eta)
+    self_part = np.broadcast_to(eta[..., :, None], nonself.shape).copy()
+    return self_part, nonself
+
+
+def sound_readings(self_part: np.ndarray, nonself: np.ndarray) -> np.ndarray:
+    """S = clip(self + non-self, 0, 1): the microphones saturate at 1 (sec. 5)."""
+    return np.clip(self_part + nonself, 0.0, 1.0)
+
+
+# ----------------------------------------------------------------------------------------------
+# Network inputs
+def network_inputs(ir12: np.ndarray, light: np.ndarray, sound: np.ndarray) -> np.ndarray:
+    """The six sensory inputs of each robot (Fig. 2).
+
+    Args:
+      ir12: (..., 2, 12) IR readings of the two R_IR.
+      light: (..., 2) AL1, AL2 of R_AL.
+      sound: (..., 3, 2) S1, S2 of every robot.
+
+    Returns:
+      (..., 3, 6): R_IR: N1..N4 = IR groups; R_AL: N1 = N2 = AL1, N3 = N4 = AL2; all: N5 = S2,
+      N6 = S1.
+    """
+    light = np.asarray(light, dtype=float)
+    out = np.empty((*light.shape[:-1], 3, 6))
+    out[..., list(g.IR_ROBOTS), :4] = ir_inputs(ir12)
+    out[..., g.AL_ROBOT, 0:2] = light[..., 0:1]
+    out[..., g.AL_ROBOT, 2:4] = light[..., 1:2]
+    out[..., :, 4] = sound[..., 1]
+    out[..., :, 5] = sound[..., 0]
+    return out
+
+
+# ----------------------------------------------------------------------------------------------
+# Noise (sec. 5: "ten percent uniform noise")
+NOISE_AMPLITUDE = 0.1
+
+
+def apply_noise(x: np.ndarray, u: np.ndarray, mode: str = "multiplicative") -> np.ndarray:
+    """Perturb x with uniform draws u in [-0.1, 0.1]: x (1 + u), or x + u in additive mode."""
+    if mode == "multiplicative":
+        return x * (1.0 + u)
+    if mode == "additive":
+        return x + u
+    raise ValueError(f"unknown noise mode {mode!r}: use 'multiplicative' or 'additive'")
+
+
+# ----------------------------------------------------------------------------------------------
+# Drive
+def wheel_velocity(wheels: np.ndarray, heading: np.ndarray, dt: float = g.CONTROL_DT) -> np.ndarray:
+    """Joint velocities (vx, vy, yaw rate) of a differential drive with no lateral slip.
+
+    With v = (l + r)/2 and w = (r - l)/L the robot follows an arc for dt; the returned constant
+    world-frame velocity moves it along that arc's chord, so that one step of length dt lands on
+    the arc's end point exactly: |v| sinc(w dt / 2) along heading + w dt / 2.
+
+    Args:
+      wheels: (..., 2) left and right wheel speeds (m/s).
+      heading: (...) headings (rad).
+
+    Returns:
+      (..., 3) vx, vy (m/s) and yaw rate (rad/s).
+    """
+    wheels = np.asarray(wheels, dtype=float)
+    v = 0.5 * (wheels[..., 0] + wheels[..., 1])
+    w = (wheels[..., 1] - wheels[..., 0]) / g.WHEEL_SEPARATION
+    half = 0.5 * w * dt
+    chord = v * np.sinc(half / np.pi)  # np.sinc(x) = sin(pi x) / (pi x)
+    direction = heading + half
+    return np.stack([chord * np.cos(direction), chord * np.sin(direction), w], axis=-1)
+
+
+# ----------------------------------------------------------------------------------------------
+# Geometry helpers used by the task and the analyses
+def pairwise_distances(xy: np.ndarray) -> np.ndarray:
+    """(..., 3, 2) centres -> (..., 3) distances of pairs (0, 1), (0, 2), (1, 2)."""
+    xy = np.asarray(xy, dtype=float)
+    d01 = np.linalg.norm(xy[..., 0, :] - xy[..., 1, :], axis=-1)
+    d02 = np.linalg.norm(xy[..., 0, :] - xy[..., 2, :], axis=-1)
+    d12 = np.linalg.norm(xy[..., 1, :] - xy[..., 2, :], axis=-1)
+    return np.stack([d01, d02, d12], axis=-1)
+
+
+# ----------------------------------------------------------------------------------------------
+# The MuJoCo sensor callback: fills the `user` sensors light, sound, sound_self, sound_nonself.
+_LAYOUTS: dict[int, dict | None] = {}
+
+
+def _layout(m: mujoco.MjModel) -> dict | None:
+    key = m._address
+    if key not in _LAYOUTS:
+        _LAYOUTS[key] = _find_layout(m)
+    return _LAYOUTS[key]
+
+
+def _find_layout(m: mujoco.MjModel) -> dict | None:
+    """Addresses of swarmjoco's user sensors in model m, or None if m is not a swarm scene."""
+
+    def sensor(name: str) -> int | None:
+        sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, name)
+        return None if sid < 0 else int(m.sensor_adr[sid])
+
+    def joint_adr(name: str) -> int | None:
+        jid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)
+        return None if jid < 0 else int(m.jnt_qposadr[jid])
+
+    names = g.ROBOT_NAMES
+    qpos = [[joint_adr(f"{r}/{j}") for j in ("x", "y", "yaw")] for r in names]
+    light_site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "light")
+    speakers = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{r}/speaker") for r in names]
+    if any(a is None for row in qpos for a in row) or light_site < 0 or min(speakers) < 0:
+        return None
+    return {
+        "qpos": np.array(qpos),
+        "speaker": np.array(speakers),
+        "light_site": light_site,
+        "light": [sensor(f"{r}/light") for r in names],
+        "sound": [sensor(f"{r}/sound") for r in names],
+        "sound_self": [sensor(f"{r}/sound_self") for r in names],
+        "sound_nonself": [sensor(f"{r}/sound_nonself") for r in names],
+    }
+
+
+def sensor_callback(m: mujoco.MjModel, d: mujoco.MjData, stage: int) -> None:
+    """mjcb_sensor: light and sound readings, noise-free, at the current poses and controls."""
+    if stage != mujoco.mjtStage.mjSTAGE_POS:
+        return
+    lay = _layout(m)
+    if lay is None:
+        return
+    pose = d.qpos[lay["qpos"]]
+    eta = d.ctrl[lay["speaker"]]
+    light_xy = d.site_xpos[lay["light_site"], :2]
+    self_part, nonself = sound_components(pose, eta)
+    sound = sound_readings(self_part, nonself)
+    for i in range(g.N_ROBOTS):
+        for key, values in (("sound", sound), ("sound_self", self_part), ("sound_nonself", nonself)):
+            adr = lay[key][i]
+            if adr is not None:
+                d.sensordata[adr : adr + 2] = values[i]
+        adr = lay["light"][i]
+        if adr is not None:
+            d.sensordata[adr : adr + 2] = light_readings(pose[i], light_xy)
+
+
+def install_sensor_callback() -> None:
+    """Install `sensor_callback` as MuJoCo's mjcb_sensor (idempotent)."""
+    mujoco.set_mjcb_sensor(sensor_callback)
+
+
+@contextmanager
+def sensor_callback_suspended() -> Iterator[None]:
+    """Remove any Python mjcb_sensor for a while: mujoco.batch refuses Python callbacks."""
+    previous = mujoco.get_mjcb_sensor()
+    mujoco.set_mjcb_sensor(None)
+    try:
+        yield
+    finally:
+        mujoco.set_mjcb_sensor(previous)
