@@ -96,9 +96,9 @@ def ctrnn_step(y: np.ndarray, inputs: np.ndarray, net: Network, dt: float = DT) 
     rate = sigmoid(y + net.bias[..., None, :])
     drive = np.empty_like(y)
     drive[..., SENSORY] = net.gain[..., None, None] * inputs
-    drive[..., INTER] = np.einsum("...rs,...si->...ri", rate[..., SENSORY], net.w_sensory_inter)
-    drive[..., INTER] += np.einsum("...rj,...ji->...ri", rate[..., INTER], net.w_inter_inter)
-    drive[..., OUTPUT] = np.einsum("...rj,...jk->...rk", rate[..., INTER], net.w_inter_output)
+    drive[..., INTER] = rate[..., SENSORY] @ net.w_sensory_inter
+    drive[..., INTER] += rate[..., INTER] @ net.w_inter_inter
+    drive[..., OUTPUT] = rate[..., INTER] @ net.w_inter_output
     return y + dt / net.tau[..., None, :] * (drive - y)
 
 
@@ -131,7 +131,7 @@ def validate_genes(genes: Any, source: str = "genotype") -> np.ndarray:
         raise GenotypeError(f"{source}: gene {bad} is not finite")
     if np.any((arr < 0.0) | (arr > 1.0)):
         bad = int(np.flatnonzero((arr < 0.0) | (arr > 1.0))[0])
-        raise GenotypeError(f"{source}: gene {bad} = {arr[bad]!r} is outside [0, 1]")
+        raise GenotypeError(f"{source}: gene {bad} = {float(arr[bad])!r} is outside [0, 1]")
     return arr
 
 
@@ -170,4 +170,3 @@ def save_genotype(path: str | Path, genes: np.ndarray, **meta: Any) -> None:
 
     doc = genotype_document(genes, **meta)
     atomic_write_text(Path(path), json.dumps(doc, indent=1, allow_nan=False) + "\n")
-

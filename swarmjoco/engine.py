@@ -126,7 +126,9 @@ class Results:
         return Results(**{k: np.concatenate([getattr(p, k) for p in parts]) for k in names})
 
 
-def trial_streams(seed: int) -> tuple[np.random.Generator, np.random.Generator, np.random.Generator]:
+def trial_streams(
+    seed: int,
+) -> tuple[np.random.Generator, np.random.Generator, np.random.Generator]:
     """The start, noise and disruption generators of a trial seed."""
     s_start, s_noise, s_disrupt = np.random.SeedSequence(int(seed)).spawn(3)
     return (
@@ -246,7 +248,12 @@ class _Run:
     # ------------------------------------------------------------------------------------------
     def _draw_noise(self) -> None:
         self.noise = np.stack(
-            [r.uniform(-sn.NOISE_AMPLITUDE, sn.NOISE_AMPLITUDE, size=(NOISE_CHUNK, NOISE_PER_CYCLE)) for r in self.noise_rngs]
+            [
+                r.uniform(
+                    -sn.NOISE_AMPLITUDE, sn.NOISE_AMPLITUDE, size=(NOISE_CHUNK, NOISE_PER_CYCLE)
+                )
+                for r in self.noise_rngs
+            ]
         )
 
     def _sound(self, pose: np.ndarray, t: int) -> tuple[np.ndarray, np.ndarray]:
@@ -275,7 +282,9 @@ class _Run:
         sound = sound.copy()
         dis, other = d.mic, 1 - d.mic
         for r in robots:
-            sound[:, r, dis] = sound[:, r, dis] + d.reduction * (sound[:, r, other] - sound[:, r, dis])
+            sound[:, r, dis] = sound[:, r, dis] + d.reduction * (
+                sound[:, r, other] - sound[:, r, dis]
+            )
         return sound
 
     # ------------------------------------------------------------------------------------------
@@ -283,7 +292,6 @@ class _Run:
         sc, cfg = self.sc, self.config
         noise_on = cfg.noise
         mode = cfg.noise_mode
-        post = cfg.mode == "postevaluation"
         nosensor = sc.nosensor_model
         for t in range(1, cfg.cycles + 1):
             ids = self.ids
@@ -302,7 +310,9 @@ class _Run:
                 u = self.noise[:, (t - 1) % NOISE_CHUNK]
                 ir = np.clip(sn.apply_noise(ir, u[:, _IR].reshape(n, 2, 12), mode), 0.0, 1.0)
                 light = np.clip(sn.apply_noise(light, u[:, _LIGHT], mode), 0.0, 1.0)
-                sound = np.clip(sn.apply_noise(sound, u[:, _SOUND].reshape(n, 3, 2), mode), 0.0, 1.0)
+                sound = np.clip(
+                    sn.apply_noise(sound, u[:, _SOUND].reshape(n, 3, 2), mode), 0.0, 1.0
+                )
             inputs = sn.network_inputs(ir, light, sound)
             # (2)-(3) every CTRNN once; wheel speeds and eta of cycle t
             self.y = ctl.ctrnn_step(self.y, inputs, self.net)
@@ -353,22 +363,7 @@ class _Run:
             xy = self.qpos[ids][:, sc.qpos_adr[:, :2]]
             centroid = self.tracker.update(xy)
             dist_light = np.linalg.norm(centroid - self.light_xy, axis=-1)
-            end = np.full(n, -1)
-            if post:
-                failed = self.C > cfg.collisions_allowed
-                end[failed] = np.where(robot_on[failed] > 0, tk.ROBOT_ROBOT, tk.ROBOT_WALL)
-                end[(end < 0) & (dist_light < tk.LIGHT_REACHED)] = tk.SUCCESS
-                if not cfg.early_end:
-                    end[:] = -1
-                if t == cfg.cycles:
-                    end[end < 0] = tk.TIMEOUT
-            else:
-                if cfg.early_end:
-                    end[self.C > tk.MAX_COLLISIONS] = tk.COLLISIONS
-                    end[(end < 0) & (dist_light < tk.LIGHT_REACHED)] = tk.LIGHT
-                    end[(end < 0) & (dist_light > tk.LIGHT_LOST)] = tk.LOST
-                if t == cfg.cycles:
-                    end[end < 0] = tk.TIME
+            end = tk.end_causes(cfg, t, self.C, dist_light, robot_on)
             done = end >= 0
             if done.any():
                 self._finish(done, end, t, centroid, dist_light)

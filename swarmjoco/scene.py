@@ -19,6 +19,7 @@ import numpy as np
 from dm_control import mjcf
 
 from swarmjoco import geometry as g
+from swarmjoco import sensors as sn
 
 ENVS = ("L", "R")
 
@@ -29,7 +30,8 @@ def models_dir() -> Path:
     path = Path(env) if env else Path(__file__).resolve().parent.parent / "models"
     if not (path / "robot.xml").is_file():
         raise FileNotFoundError(
-            f"MJCF models not found in {path}: set SWARMJOCO_MODELS to the repository's models/ folder"
+            f"MJCF models not found in {path}: "
+            "set SWARMJOCO_MODELS to the repository's models/ folder"
         )
     return path
 
@@ -81,21 +83,38 @@ def compose(env: str = "L", render: bool = False) -> mjcf.RootElement:
             for i in g.IR_USED:
                 robot.find("sensor", f"ir_{i}").remove()
             robot.find("geom", "body").rgba = [0.95, 0.95, 0.92, 1.0]
-            unused_sites = [f"ir_{i}" for i in range(15)]
+            drop = [f"ir_{i}" for i in range(15)]
         else:  # R_IR has no ambient-light sensors
             robot.find("sensor", "light").remove()
-            unused_sites = ["al_1", "al_2"] + [f"ir_{i}" for i in g.IR_UNUSED]
-        if not render:  # every site costs a pose computation per step
-            for site in unused_sites:
-                robot.find("site", site).remove()
+            drop = ["al_1", "al_2"]
+        if not render:
+            # The simulation keeps only the rangefinders' sites: every site costs a pose
+            # computation per step, and the light and sound functions work from poses and
+            # geometry.py's angles (tests check those against the MJCF sites). The rays meet the
+            # collision sphere (the cheapest ray test; in the 0.058 m plane it is the disc)
+            # instead of the drawn cylinder, which is left out.
+            drop += ["mic_1", "mic_2", "centre", "heading", "speaker"]
+            if kind == "IR":
+                drop += [f"ir_{i}" for i in g.IR_UNUSED]
+            robot.find("geom", "body").remove()
+            robot.find("geom", "shell").rgba = [0.5, 0.5, 0.5, 1.0]
+        for site in drop:
+            robot.find("site", site).remove()
         arena.attach(robot)
         robots.append(robot)
     walls = arena.find("body", "walls")
-    bodies = {name: r.find("body", "chassis") for name, r in zip(g.ROBOT_NAMES, robots, strict=True)}
+    bodies = {
+        name: r.find("body", "chassis") for name, r in zip(g.ROBOT_NAMES, robots, strict=True)
+    }
     bodies["walls"] = walls
     for a, b in COLLISION_PAIRS:
         arena.sensor.add(
-            "contact", name=f"contact_{a}_{b}", body1=bodies[a], body2=bodies[b], data="found", num=1
+            "contact",
+            name=f"contact_{a}_{b}",
+            body1=bodies[a],
+            body2=bodies[b],
+            data="found",
+            num=1,
         )
     return arena
 
@@ -133,7 +152,10 @@ def _sensor_adr(model: mujoco.MjModel, name: str) -> int:
 def make_scene(env: str = "L", render: bool = False) -> Scene:
     """Compile the composed scene for `env` and look up its addresses by name."""
     root = compose(env, render=render)
-    model = mujoco.MjModel.from_xml_string(root.to_xml_string(), root.get_assets())
+    # mujoco 4.0.1 cannot compile a model with user sensors while a Python mjcb_sensor is
+    # installed ("engine error: Python exception raised"), and SwarmPhysics installs one.
+    with sn.sensor_callback_suspended():
+        model = mujoco.MjModel.from_xml_string(root.to_xml_string(), root.get_assets())
     names = g.ROBOT_NAMES
     qpos_adr = np.array(
         [[model.jnt_qposadr[model.joint(f"{r}/{j}").id] for j in ("x", "y", "yaw")] for r in names]

@@ -93,6 +93,11 @@ def shadow_attenuation(delta: np.ndarray, delta_sen: np.ndarray) -> np.ndarray:
     return 1.0 - (1.0 - g.SHADOW_MIN) / 2.0 * delta_sh / r
 
 
+# Ordered (receiver, emitter) pairs, grouped by receiver: the non-self sum runs over them.
+_RECEIVER = np.array([0, 0, 1, 1, 2, 2])
+_EMITTER = np.array([1, 2, 0, 2, 0, 1])
+
+
 def sound_components(
     pose: np.ndarray, eta: np.ndarray, source_xy: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray]:
@@ -103,7 +108,7 @@ def sound_components(
       eta: (..., 3) emitted intensities (of the previous cycle).
       source_xy: optional (..., 3 receivers, 3 emitters, 2) positions at which each receiver
         hears each emitter, for the displacement tests of sec. 8.4; by default the emitters'
-        own centres.
+        own centres. The diagonal (a robot and itself) is ignored.
 
     Returns:
       self (..., 3, 2) = eta_i for both microphones, and non-self (..., 3, 2) =
@@ -111,23 +116,20 @@ def sound_components(
     """
     pose = np.asarray(pose, dtype=float)
     eta = np.asarray(eta, dtype=float)
-    mics, _ = perimeter_points(pose, g.MIC_ANGLES)  # (..., 3, 2, 2)
-    centres = pose[..., :2]  # (..., 3, 2)
+    mics, _ = perimeter_points(pose, g.MIC_ANGLES)  # (..., 3, 2 mics, 2)
+    centres = pose[..., :2]
     if source_xy is None:
-        src = np.broadcast_to(centres[..., None, :, :], (*centres.shape[:-2], 3, 3, 2))
+        src = centres[..., _EMITTER, :]  # (..., 6, 2)
     else:
-        src = np.asarray(source_xy, dtype=float)
-    # receiver i, emitter j, microphone s
-    delta = np.linalg.norm(src - centres[..., :, None, :], axis=-1)[..., None]  # (..., i, j, 1)
-    delta_sen = np.linalg.norm(src[..., :, :, None, :] - mics[..., :, None, :, :], axis=-1)
-    others = ~np.eye(3, dtype=bool)[..., None]  # (i, j, 1)
-    # The diagonal (a robot hearing itself through the non-self path) is masked out; give it a
-    # harmless distance so that no division by zero happens there.
-    delta_sen = np.where(others, delta_sen, 1.0)
-    psi = shadow_attenuation(delta, delta_sen)
-    gain = (g.ROBOT_RADIUS / delta_sen) ** 2 * psi * others
-    nonself = np.einsum("...ijs,...j->...is", gain, eta)
-    self_part = np.broadcast_to(eta[..., :, None], nonself.shape).copy()
+        src = np.asarray(source_xy, dtype=float)[..., _RECEIVER, _EMITTER, :]
+    rel = src - centres[..., _RECEIVER, :]
+    delta = np.sqrt(rel[..., 0] ** 2 + rel[..., 1] ** 2)[..., None]  # (..., 6, 1)
+    to_mic = src[..., None, :] - mics[..., _RECEIVER, :, :]  # (..., 6, 2 mics, 2)
+    delta_sen = np.sqrt(to_mic[..., 0] ** 2 + to_mic[..., 1] ** 2)
+    gain = (g.ROBOT_RADIUS / delta_sen) ** 2 * shadow_attenuation(delta, delta_sen)
+    heard = gain * eta[..., _EMITTER, None]  # (..., 6, 2)
+    nonself = heard.reshape(*heard.shape[:-2], 3, 2, 2).sum(axis=-2)
+    self_part = np.repeat(eta[..., :, None], 2, axis=-1)
     return self_part, nonself
 
 
@@ -204,10 +206,8 @@ def wheel_velocity(wheels: np.ndarray, heading: np.ndarray, dt: float = g.CONTRO
 def pairwise_distances(xy: np.ndarray) -> np.ndarray:
     """(..., 3, 2) centres -> (..., 3) distances of pairs (0, 1), (0, 2), (1, 2)."""
     xy = np.asarray(xy, dtype=float)
-    d01 = np.linalg.norm(xy[..., 0, :] - xy[..., 1, :], axis=-1)
-    d02 = np.linalg.norm(xy[..., 0, :] - xy[..., 2, :], axis=-1)
-    d12 = np.linalg.norm(xy[..., 1, :] - xy[..., 2, :], axis=-1)
-    return np.stack([d01, d02, d12], axis=-1)
+    diff = xy[..., [0, 0, 1], :] - xy[..., [1, 2, 2], :]
+    return np.sqrt(diff[..., 0] ** 2 + diff[..., 1] ** 2)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -263,7 +263,11 @@ def sensor_callback(m: mujoco.MjModel, d: mujoco.MjData, stage: int) -> None:
     self_part, nonself = sound_components(pose, eta)
     sound = sound_readings(self_part, nonself)
     for i in range(g.N_ROBOTS):
-        for key, values in (("sound", sound), ("sound_self", self_part), ("sound_nonself", nonself)):
+        for key, values in (
+            ("sound", sound),
+            ("sound_self", self_part),
+            ("sound_nonself", nonself),
+        ):
             adr = lay[key][i]
             if adr is not None:
                 d.sensordata[adr : adr + 2] = values[i]

@@ -52,11 +52,15 @@ class TaskConfig:
         if not isinstance(self.cycles, int) or self.cycles < 1:
             raise ValueError(f"cycles must be a positive integer, not {self.cycles!r}")
         if self.noise_mode not in ("multiplicative", "additive"):
-            raise ValueError(f"noise_mode must be 'multiplicative' or 'additive', not {self.noise_mode!r}")
+            raise ValueError(
+                f"noise_mode must be 'multiplicative' or 'additive', not {self.noise_mode!r}"
+            )
         if self.dispersal not in ("inverse", "linear"):
             raise ValueError(f"dispersal must be 'inverse' or 'linear', not {self.dispersal!r}")
         if not isinstance(self.collisions_allowed, int) or self.collisions_allowed < 0:
-            raise ValueError(f"collisions_allowed must be an integer >= 0, not {self.collisions_allowed!r}")
+            raise ValueError(
+                f"collisions_allowed must be an integer >= 0, not {self.collisions_allowed!r}"
+            )
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -198,6 +202,41 @@ def collision_onsets(contact: np.ndarray, previous: np.ndarray) -> tuple[np.ndar
     """
     onset = np.asarray(contact, dtype=bool) & ~np.asarray(previous, dtype=bool)
     return onset[..., :3].sum(axis=-1), onset[..., 3:].sum(axis=-1)
+
+
+def end_causes(
+    config: TaskConfig,
+    t: int,
+    collisions: np.ndarray,
+    dist_light: np.ndarray,
+    robot_onsets: np.ndarray,
+) -> np.ndarray:
+    """End cause of every trial after cycle t, or -1 for trials that go on.
+
+    Evolution (sec. 4): C > 4, the centroid within 0.10 m of the light, or farther than 1.50 m
+    from it, end a trial early; at the last cycle it ends on time. Postevaluation (sec. 8.1): once
+    C exceeds `collisions_allowed` the trial fails (robot-robot if such a collision began this
+    cycle, else robot-wall); a centroid within 0.10 m is a success; the last cycle is a timeout.
+    With `early_end` off, trials end only at the last cycle (benchmarks).
+    """
+    n = np.shape(dist_light)[0]
+    end = np.full(n, -1)
+    last = t >= config.cycles
+    if config.mode == "postevaluation":
+        if config.early_end:
+            failed = collisions > config.collisions_allowed
+            end[failed] = np.where(robot_onsets[failed] > 0, ROBOT_ROBOT, ROBOT_WALL)
+            end[(end < 0) & (dist_light < LIGHT_REACHED)] = SUCCESS
+        if last:
+            end[end < 0] = TIMEOUT
+    else:
+        if config.early_end:
+            end[collisions > MAX_COLLISIONS] = COLLISIONS
+            end[(end < 0) & (dist_light < LIGHT_REACHED)] = LIGHT
+            end[(end < 0) & (dist_light > LIGHT_LOST)] = LOST
+        if last:
+            end[end < 0] = TIME
+    return end
 
 
 def fitness_from_path(

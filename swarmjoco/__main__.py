@@ -1,0 +1,5 @@
+import sys
+
+from swarmjoco.cli import main
+
+sys.exit(main())

@@ -1,0 +1,46 @@
+"""`swarmjoco bench`: the engine benchmark (pipeline, MuJoCo-only limit, naive loop) as JSON."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from swarmjoco import benchmark
+
+
+def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    p = sub.add_parser(
+        "bench",
+        help="measure the engine on one paper generation's workload",
+        description="Measure (a) the batched engine on all cores, (b) the MuJoCo-only limit and "
+        "(c) a naive one-trial-at-a-time loop, on 80 genotypes x 12 trials x 4,000 cycles "
+        "with early ends disabled. Prints one JSON object.",
+    )
+    p.add_argument("--genotypes", type=int, default=80)
+    p.add_argument("--trials", type=int, default=12, help="trials per genotype")
+    p.add_argument("--cycles", type=int, default=4000)
+    p.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
+    p.add_argument("--naive-trials", type=int, default=8)
+    p.add_argument("--naive-cycles", type=int, default=500)
+    p.add_argument("--seed", type=int, default=0)
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    for name in ("genotypes", "trials", "cycles", "naive_trials", "naive_cycles"):
+        if getattr(args, name) < 1:
+            raise ValueError(f"--{name.replace('_', '-')} must be at least 1")
+    if args.workers is not None and args.workers < 1:
+        raise ValueError("--workers must be at least 1")
+    result = benchmark.run(
+        genotypes=args.genotypes,
+        trials_per_genotype=args.trials,
+        cycles=args.cycles,
+        workers=args.workers,
+        naive_trials=args.naive_trials,
+        naive_cycles=args.naive_cycles,
+        seed=args.seed,
+    )
+    print(json.dumps(result, indent=1))
+    return 0

@@ -1,0 +1,5 @@
+"""Test setup: offscreen GL by EGL unless the environment says otherwise."""
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")

@@ -1,0 +1,107 @@
+"""The batched engine: batch invariance, seeding, early ends, and the evaluate command."""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from swarmjoco import engine as en
+from swarmjoco import task as tk
+from swarmjoco.controller import save_genotype
+
+CFG = tk.TaskConfig(cycles=120)
+
+
+@pytest.fixture(scope="module")
+def genotypes():
+    return np.random.default_rng(7).uniform(size=(8, 84))
+
+
+def fields(r: en.Results, i: int) -> tuple:
+    return tuple(getattr(r, k)[i] for k in en.Results.__dataclass_fields__)
+
+
+def test_a_trial_alone_and_in_a_batch_of_64_is_bit_identical(genotypes):
+    target = en.Trial(genotype=3, env="R", seed=12345)
+    rng = np.random.default_rng(0)
+    others = [
+        en.Trial(int(rng.integers(8)), "LR"[int(rng.integers(2))], int(rng.integers(1 << 30)),
+                 None if k % 3 else int(rng.integers(12)))
+        for k in range(64)
+    ]
+    alone = en.Engine().run(genotypes, [target], CFG)
+    batch = others[:20] + [target] + others[20:]
+    together = en.Engine().run(genotypes, batch, CFG)
+    assert fields(alone, 0) == fields(together, 20)
+    threads = en.Engine(nthread=2).run(genotypes, batch[::-1], CFG)
+    assert fields(alone, 0) == fields(threads, 64 - 20)
+
+
+def test_noise_free_results_are_also_batch_invariant(genotypes):
+    cfg = tk.TaskConfig(cycles=120, noise=False)
+    t = en.Trial(1, "L", 99, start=4)
+    alone = en.Engine().run(genotypes, [t], cfg)
+    batch = en.Engine().run(genotypes, [en.Trial(2, "R", 5), t, en.Trial(0, "L", 6)], cfg)
+    assert fields(alone, 0) == fields(batch, 1)
+
+
+def test_seeds_make_a_difference_and_repeat_exactly(genotypes):
+    trials = [en.Trial(g, "L", s) for g in range(8) for s in (1, 2)]
+    a = en.Engine().run(genotypes, trials, CFG)
+    b = en.Engine().run(genotypes, trials, CFG)
+    for k in en.Results.__dataclass_fields__:
+        assert np.array_equal(getattr(a, k), getattr(b, k))
+    # the same genotype with two seeds: different starts and noise, different outcomes
+    assert np.any(a.final_distance[0::2] != a.final_distance[1::2])
+
+
+def test_trials_end_early_and_leave_the_batch(genotypes):
+    # Random genotypes collide often: with early ends, some trials stop before the limit.
+    trials = en.genotype_trials(8, [11, 12, 13, 14])
+    res = en.Engine().run(genotypes, trials, tk.TaskConfig(cycles=400))
+    assert set(np.unique(res.end)) <= {tk.LIGHT, tk.LOST, tk.COLLISIONS, tk.TIME}
+    early = res.end != tk.TIME
+    assert early.any() and np.all(res.cycles[early] < 400) and np.all(res.cycles[~early] == 400)
+    collided = res.end == tk.COLLISIONS
+    assert np.all(res.collisions[collided] > 4) and np.all(res.fitness[collided] == 0.0)
+    assert np.allclose(res.fitness, res.K * res.P * res.gain_sum)
+    assert np.array_equal(res.collisions, res.robot_wall + 2 * res.robot_robot)
+
+
+def test_genotype_trials_layout():
+    trials = en.genotype_trials(3, list(range(12)))
+    assert len(trials) == 36
+    assert [t.env for t in trials[:12]] == ["L"] * 6 + ["R"] * 6
+    assert [t.seed for t in trials[12:24]] == list(range(12))
+
+
+def test_evaluate_command_prints_the_same_json_twice(tmp_path, genotypes):
+    path = tmp_path / "g.json"
+    save_genotype(path, genotypes[2])
+    cmd = [sys.executable, "-m", "swarmjoco", "evaluate", str(path), "--trials", "4",
+           "--cycles", "80", "--seed", "5"]
+    out1 = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
+    out2 = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
+    assert out1 == out2
+    doc = json.loads(out1)
+    assert len(doc["trials"]) == 4 and [t["env"] for t in doc["trials"]] == ["L", "L", "R", "R"]
+    mean = np.mean([t["fitness"] for t in doc["trials"]])
+    assert doc["mean_fitness"] == pytest.approx(mean)
+    for t in doc["trials"]:
+        p = t["parts"]
+        assert t["fitness"] == pytest.approx(p["K"] * p["P"] * p["gain_sum"])
+        assert t["end"] in ("light", "lost", "collisions", "time")
+
+
+def test_evaluate_command_rejects_bad_input(tmp_path):
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"genes": [0.1, 0.2]}')
+    r = subprocess.run([sys.executable, "-m", "swarmjoco", "evaluate", str(bad)],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and r.stderr.strip().count("\n") == 0
+    assert "expected 84 genes" in r.stderr
+    r = subprocess.run([sys.executable, "-m", "swarmjoco", "evaluate", str(bad), "--env", "X"],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "invalid choice" in r.stderr

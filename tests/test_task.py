@@ -1,0 +1,147 @@
+"""Starts, fitness and end rules against hand-derived numbers (SPEC sec. 4, 6)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from swarmjoco import geometry as g
+from swarmjoco import task as tk
+
+LIGHT = np.array(g.LIGHT_POSITIONS["L"])
+
+
+def triangle(centre, side=0.15):
+    """Three centres on an equilateral triangle: every pair 0.15 m apart (< rho: S = 0)."""
+    r = side / math.sqrt(3)
+    ang = np.deg2rad([90, 210, 330])
+    return np.asarray(centre) + r * np.stack([np.cos(ang), np.sin(ang)], axis=-1)
+
+
+def path_along(direction, steps, length, start=(0.0, 0.0)):
+    u = np.asarray(direction, float) / np.linalg.norm(direction)
+    return np.stack([triangle(np.asarray(start) + u * length * k / steps) for k in range(steps + 1)])
+
+
+def test_straight_advance_towards_the_light():
+    # 0.5 m towards the light in 50 steps, cohesive: gain 50 cm, K = 3, P = 1 -> 150
+    parts = tk.fitness_from_path(path_along(LIGHT, 50, 0.5), LIGHT)
+    assert math.isclose(parts["gain_sum"], 50.0, rel_tol=1e-9)
+    assert parts["K"] == 3.0 and parts["P"] == 1.0
+    assert math.isclose(parts["fitness"], 150.0, rel_tol=1e-9)
+    assert math.isclose(parts["fitness"], parts["K"] * parts["P"] * parts["gain_sum"])
+
+
+def test_back_and_forth_earns_only_its_gains():
+    # away from the light: out 0.2 m, back to the start, out 0.3 m: only 0.2 + 0.1 m count.
+    away = -LIGHT
+    out = path_along(away, 20, 0.2)
+    back = out[::-1][1:]
+    again = path_along(away, 30, 0.3)[1:]
+    parts = tk.fitness_from_path(np.concatenate([out, back, again]), LIGHT)
+    assert math.isclose(parts["gain_sum"], 30.0, rel_tol=1e-9)
+    assert parts["K"] == 1.0
+    assert math.isclose(parts["fitness"], 30.0, rel_tol=1e-9)
+
+
+@pytest.mark.parametrize("form", ["inverse", "linear"])
+def test_dispersed_group_is_discounted(form):
+    # robots on a line 0.3 m apart: sides 0.3, 0.3, 0.6; the MST's longer edge 0.3;
+    # S = 0.3 - 0.246 = 0.054 m; advance 0.1 m towards the light in one step.
+    line = np.array([[0.0, 0.0], [0.3, 0.0], [0.6, 0.0]])
+    u = LIGHT / np.linalg.norm(LIGHT)
+    path = np.stack([line, line + 0.1 * u])
+    s = 0.3 - 0.246
+    factor = 1 / (1 + math.tanh(s / 0.246)) if form == "inverse" else 1 - math.tanh(s / 0.246)
+    parts = tk.fitness_from_path(path, LIGHT, form=form)
+    assert math.isclose(float(tk.dispersal(line)), s, rel_tol=1e-12)
+    assert math.isclose(parts["gain_sum"], 10.0 * factor, rel_tol=1e-9)
+    assert math.isclose(parts["fitness"], 3 * 10.0 * factor, rel_tol=1e-9)
+
+
+def test_two_collisions_halve_the_score_and_k_depends_on_the_light():
+    toward = tk.fitness_from_path(path_along(LIGHT, 10, 0.2), LIGHT, collisions=2)
+    away = tk.fitness_from_path(path_along(-LIGHT, 10, 0.2), LIGHT, collisions=2)
+    assert toward["P"] == 0.5 and toward["K"] == 3.0
+    assert math.isclose(toward["fitness"], 3 * 0.5 * 20.0, rel_tol=1e-9)
+    assert away["K"] == 1.0 and math.isclose(away["fitness"], 0.5 * 20.0, rel_tol=1e-9)
+    assert float(tk.collision_penalty(4)) == 0.0 and float(tk.collision_penalty(5)) == 0.0
+    assert float(tk.collision_penalty(1)) == 0.75
+
+
+def test_collision_onsets_count_a_lasting_contact_once():
+    #            robot-wall pairs | robot-robot pairs
+    frames = [
+        [0, 0, 0, 0, 0, 0],
+        [1, 0, 0, 0, 0, 0],  # robot0 touches a wall: +1
+        [1, 0, 0, 1, 0, 0],  # still touching; robots 0-1 touch: +2
+        [1, 0, 0, 1, 0, 0],  # nothing new
+        [0, 0, 0, 0, 0, 0],
+        [1, 1, 0, 0, 0, 0],  # two new wall contacts: +2
+    ]
+    c = 0
+    prev = np.zeros(6, bool)
+    for f in frames:
+        wall, robot = tk.collision_onsets(np.array(f, bool), prev)
+        c += int(wall) + 2 * int(robot)
+        prev = np.array(f, bool)
+    assert c == 5
+
+
+def test_end_rules_trigger_at_their_thresholds():
+    cfg = tk.TaskConfig(cycles=100)
+    zero = np.zeros(6)
+    dist = np.array([0.0999, 0.1001, 1.4999, 1.5001, 0.5, 0.5])
+    coll = np.array([0, 0, 0, 0, 4, 5])
+    end = tk.end_causes(cfg, 10, coll, dist, zero)
+    assert list(end) == [tk.LIGHT, -1, -1, tk.LOST, -1, tk.COLLISIONS]
+    end = tk.end_causes(cfg, 100, coll, dist, zero)
+    assert list(end) == [tk.LIGHT, tk.TIME, tk.TIME, tk.LOST, tk.TIME, tk.COLLISIONS]
+    post = tk.TaskConfig(mode="postevaluation", cycles=100)
+    end = tk.end_causes(post, 10, np.array([0, 1, 2, 0]), np.array([0.05, 0.05, 1, 1]),
+                        np.array([0, 0, 1, 0]))
+    assert list(end) == [tk.SUCCESS, tk.ROBOT_WALL, tk.ROBOT_ROBOT, -1]
+    relaxed = tk.TaskConfig(mode="postevaluation", cycles=100, collisions_allowed=4)
+    end = tk.end_causes(relaxed, 100, np.array([4, 5, 0]), np.array([0.05, 0.5, 0.5]), zero[:3])
+    assert list(end) == [tk.SUCCESS, tk.ROBOT_WALL, tk.TIMEOUT]
+    fixed = tk.TaskConfig(cycles=100, early_end=False)
+    assert list(tk.end_causes(fixed, 50, coll, dist, zero)) == [-1] * 6
+
+
+def test_random_starts_follow_the_rules():
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        pose = tk.random_start(rng)
+        xy = pose[:, :2]
+        assert np.allclose(np.linalg.norm(xy, axis=1), 0.12)
+        d = np.linalg.norm(xy[:, None] - xy[None], axis=-1)[np.triu_indices(3, 1)]
+        assert d.min() >= 2 * 0.058 + 0.03 - 1e-12
+        to_c = xy.mean(axis=0) - xy
+        off = (pose[:, 2] - np.arctan2(to_c[:, 1], to_c[:, 0]) + np.pi) % (2 * np.pi) - np.pi
+        assert np.all(np.abs(off) <= np.pi / 6 + 1e-12)
+
+
+def test_postevaluation_starts_geometry():
+    rng = np.random.default_rng(1)
+    al_angles = []
+    for k in range(12):
+        pose = tk.postevaluation_start(k, rng)
+        xy = pose[:, :2]
+        assert np.allclose(np.linalg.norm(xy, axis=1), 0.12)
+        d = np.linalg.norm(xy[:, None] - xy[None], axis=-1)[np.triu_indices(3, 1)]
+        assert np.allclose(d, 0.12 * math.sqrt(3))  # equilateral, inscribed in the circle
+        al_angles.append(round(math.degrees(math.atan2(xy[2, 1], xy[2, 0])) % 360) % 360)
+    assert sorted(al_angles) == list(range(0, 360, 30))
+    assert tk.parse_start("P1") == 0 and tk.parse_start("p12") == 11
+    assert tk.parse_start("random") is None
+    with pytest.raises(ValueError, match="P1..P12"):
+        tk.parse_start("P0")
+
+
+def test_task_config_rejects_bad_values():
+    with pytest.raises(ValueError, match="mode"):
+        tk.TaskConfig(mode="race")
+    with pytest.raises(ValueError, match="cycles"):
+        tk.TaskConfig(cycles=0)
+    with pytest.raises(ValueError, match="dispersal"):
+        tk.TaskConfig(dispersal="tanh")
