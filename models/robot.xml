@@ -6,6 +6,8 @@
      Collision: an invisible sphere of radius R whose centre lies in the 0.058 m sensor plane, so
      that in that plane it is the disc itself (cheaper than a cylinder against boxes and planes).
      Sensors: rangefinders at the 12 used IR positions (IR_3, IR_7 and IR_11 have sites only); the
+     IR sites sit 0.01 m inside the perimeter, on the sensors' axes, so that a ray still starts in
+     front of a wall the body has sunk into on impact (swarmjoco subtracts the 0.01 m); the
      ambient light and sound readings are user sensors filled by swarmjoco's sensor callback.
      The loudspeaker is an actuator with zero gear: its control is the emitted intensity eta. -->
 <mujoco model="sbot">
@@ -52,21 +54,21 @@
       <site name="centre" pos="0 0 0.058"/>
       <site name="heading" type="box" size="0.026 0.006 0.002" pos="0.026 0 0.105" rgba="0.05 0.05 0.05 1" group="1"/>
       <site name="speaker" type="cylinder" size="0.014 0.002" pos="0 0 0.104" rgba="0.2 0.8 0.2 1" group="1"/>
-      <site name="ir_0" class="ir" pos="0.056732561 0.012058878 0.058" zaxis="0.978147600734 0.207911690818 0"/>
-      <site name="ir_1" class="ir" pos="0.046922986 0.034091545 0.058" zaxis="0.809016994375 0.587785252292 0"/>
-      <site name="ir_2" class="ir" pos="0.029000000 0.050229473 0.058" zaxis="0.500000000000 0.866025403784 0"/>
-      <site name="ir_3" class="ir_unused" pos="0.006062651 0.057682270 0.058" zaxis="0.104528463268 0.994521895368 0"/>
-      <site name="ir_4" class="ir" pos="-0.017922986 0.055161278 0.058" zaxis="-0.309016994375 0.951056516295 0"/>
-      <site name="ir_5" class="ir" pos="-0.038809575 0.043102400 0.058" zaxis="-0.669130606359 0.743144825477 0"/>
-      <site name="ir_6" class="ir" pos="-0.052985637 0.023590725 0.058" zaxis="-0.913545457643 0.406736643076 0"/>
-      <site name="ir_7" class="ir_unused" pos="-0.058000000 0.000000000 0.058" zaxis="-1.000000000000 0.000000000000 0"/>
-      <site name="ir_8" class="ir" pos="-0.052985637 -0.023590725 0.058" zaxis="-0.913545457643 -0.406736643076 0"/>
-      <site name="ir_9" class="ir" pos="-0.038809575 -0.043102400 0.058" zaxis="-0.669130606359 -0.743144825477 0"/>
-      <site name="ir_10" class="ir" pos="-0.017922986 -0.055161278 0.058" zaxis="-0.309016994375 -0.951056516295 0"/>
-      <site name="ir_11" class="ir_unused" pos="0.006062651 -0.057682270 0.058" zaxis="0.104528463268 -0.994521895368 0"/>
-      <site name="ir_12" class="ir" pos="0.029000000 -0.050229473 0.058" zaxis="0.500000000000 -0.866025403784 0"/>
-      <site name="ir_13" class="ir" pos="0.046922986 -0.034091545 0.058" zaxis="0.809016994375 -0.587785252292 0"/>
-      <site name="ir_14" class="ir" pos="0.056732561 -0.012058878 0.058" zaxis="0.978147600734 -0.207911690818 0"/>
+      <site name="ir_0" class="ir" pos="0.046951085 0.009979761 0.058" zaxis="0.978147600734 0.207911690818 0"/>
+      <site name="ir_1" class="ir" pos="0.038832816 0.028213692 0.058" zaxis="0.809016994375 0.587785252292 0"/>
+      <site name="ir_2" class="ir" pos="0.024000000 0.041569219 0.058" zaxis="0.500000000000 0.866025403784 0"/>
+      <site name="ir_3" class="ir_unused" pos="0.005017366 0.047737051 0.058" zaxis="0.104528463268 0.994521895368 0"/>
+      <site name="ir_4" class="ir" pos="-0.014832816 0.045650713 0.058" zaxis="-0.309016994375 0.951056516295 0"/>
+      <site name="ir_5" class="ir" pos="-0.032118269 0.035670952 0.058" zaxis="-0.669130606359 0.743144825477 0"/>
+      <site name="ir_6" class="ir" pos="-0.043850182 0.019523359 0.058" zaxis="-0.913545457643 0.406736643076 0"/>
+      <site name="ir_7" class="ir_unused" pos="-0.048000000 0.000000000 0.058" zaxis="-1.000000000000 0.000000000000 0"/>
+      <site name="ir_8" class="ir" pos="-0.043850182 -0.019523359 0.058" zaxis="-0.913545457643 -0.406736643076 0"/>
+      <site name="ir_9" class="ir" pos="-0.032118269 -0.035670952 0.058" zaxis="-0.669130606359 -0.743144825477 0"/>
+      <site name="ir_10" class="ir" pos="-0.014832816 -0.045650713 0.058" zaxis="-0.309016994375 -0.951056516295 0"/>
+      <site name="ir_11" class="ir_unused" pos="0.005017366 -0.047737051 0.058" zaxis="0.104528463268 -0.994521895368 0"/>
+      <site name="ir_12" class="ir" pos="0.024000000 -0.041569219 0.058" zaxis="0.500000000000 -0.866025403784 0"/>
+      <site name="ir_13" class="ir" pos="0.038832816 -0.028213692 0.058" zaxis="0.809016994375 -0.587785252292 0"/>
+      <site name="ir_14" class="ir" pos="0.046951085 -0.009979761 0.058" zaxis="0.978147600734 -0.207911690818 0"/>
       <site name="al_1" class="al" pos="0.022195639 0.053585013 0.058" zaxis="0.382683432365 0.923879532511 0"/>
       <site name="al_2" class="al" pos="0.022195639 -0.053585013 0.058" zaxis="0.382683432365 -0.923879532511 0"/>
       <site name="mic_1" class="mic" pos="0.041012193 0.041012193 0.058" zaxis="0.707106781187 0.707106781187 0"/>

@@ -165,3 +165,77 @@ def run(
         "peak_rss_mb_per_worker": a["peak_rss_mb_per_worker"],
         "peak_rss_mb_total": a["peak_rss_mb_total"],
     }
+
+
+def cycle_cost(cycles: int = 2000, batch: int = 480, seed: int = 0) -> dict:
+    """Cost of one control cycle of the composed scene, split into its parts (microseconds).
+
+    Single MjData (the callback path, as `SwarmPhysics` runs it): the physics step in C, the
+    position-stage sensor pass in C (rangefinders, contact sensors) and the Python sensor
+    callback (light and sound). Batched (the engine's path): the same step and sensor pass per
+    trial on `mujoco.batch` with one thread, without any callback.
+    """
+    sc = cached_scene("L")
+    m = sc.model
+    rng = np.random.default_rng(seed)
+    starts = [tk.random_start(rng) for _ in range(16)]
+    wheels = rng.uniform(-g.MAX_WHEEL_SPEED, g.MAX_WHEEL_SPEED, size=(cycles, 3, 2))
+
+    def loop(callback: bool) -> tuple[float, float]:
+        d = mujoco.MjData(m)
+        d.qpos[sc.qpos_adr] = starts[0]
+        step = fwd = 0.0
+        if callback:
+            sn.install_sensor_callback()
+        else:
+            mujoco.set_mjcb_sensor(None)
+        try:
+            for c in range(cycles):
+                d.qvel[sc.qvel_adr] = sn.wheel_velocity(wheels[c], d.qpos[sc.qpos_adr][:, 2])
+                t0 = time.perf_counter()
+                mujoco.mj_step(sc.nosensor_model, d)
+                t1 = time.perf_counter()
+                mujoco.mj_forward(m, d)
+                fwd += time.perf_counter() - t1
+                step += t1 - t0
+        finally:
+            mujoco.set_mjcb_sensor(None)
+        return step / cycles * 1e6, fwd / cycles * 1e6
+
+    step_c, forward_c = loop(callback=False)
+    _, forward_cb = loop(callback=True)
+    # batched: the engine's per-trial physics cost
+    b = mjbatch.Batch(m, nsim=batch, nthread=1)
+    q = np.zeros((batch, m.nq))
+    q[:, sc.qpos_adr] = np.stack([starts[i % len(starts)] for i in range(batch)])
+    b.qpos[:] = q
+    qvel = b.bind("qvel")
+    n_batch = max(1, cycles // 10)
+    pos = mujoco.mjtStage.mjSTAGE_POS.value
+    with sn.sensor_callback_suspended():
+        t_step = t_fwd = 0.0
+        for c in range(n_batch):
+            v = np.zeros((batch, m.nv))
+            hd = b.qpos[:, sc.qpos_adr[:, 2]]
+            v[:, sc.qvel_adr] = sn.wheel_velocity(np.broadcast_to(wheels[c], (batch, 3, 2)), hd)
+            qvel[:] = v
+            t0 = time.perf_counter()
+            b.set_models(sc.nosensor_model)
+            b.step()
+            b.set_models(None)
+            t1 = time.perf_counter()
+            b.forward(stage=pos)
+            t_fwd += time.perf_counter() - t1
+            t_step += t1 - t0
+    per = 1e6 / (n_batch * batch)
+    return {
+        "single_step_c_us": step_c,
+        "single_sensor_pass_c_us": forward_c,
+        "single_sensor_callback_python_us": forward_cb - forward_c,
+        "single_cycle_total_us": step_c + forward_cb,
+        "batch_step_us_per_trial": t_step * per,
+        "batch_sensor_pass_us_per_trial": t_fwd * per,
+        "batch_cycle_us_per_trial": (t_step + t_fwd) * per,
+        "cycles": cycles,
+        "batch": batch,
+    }

@@ -302,7 +302,7 @@ class _Run:
             q = self.qpos[ids]
             pose = q[:, sc.qpos_adr]
             sd = self.sensordata[ids]
-            ir = sn.ir_reading(sd[:, sc.ir_adr])
+            ir = sn.ir_reading(sn.ir_distance(sd[:, sc.ir_adr]))
             light = sn.light_readings(pose[:, g.AL_ROBOT], self.light_xy)
             s_self, s_nonself = self._sound(pose, t)
             sound = self._iid(sn.sound_readings(s_self, s_nonself), t)

@@ -1,6 +1,6 @@
 """Fixed geometry of the arena and the robots (SPEC sec. 1-2), in SI units.
 
-The MJCF files in models/ are built from the same numbers; tests/test_scene.py checks that the
+The MJCF files in models/ are built from the same numbers; tests/test_models.py checks that the
 compiled model agrees with this module, so the pure sensor functions and MuJoCo never drift apart.
 """
 
@@ -20,6 +20,10 @@ IR_ANGLES = np.deg2rad(12.0 + 24.0 * np.arange(15))
 IR_UNUSED = (3, 7, 11)
 IR_USED = tuple(i for i in range(15) if i not in IR_UNUSED)  # 12 sensors with rangefinders
 IR_RANGE = 0.13  # m: reading 1 - d / IR_RANGE below it, 0 beyond
+# The rangefinder sites sit this far inside the perimeter on each sensor's axis: a robot can sink
+# up to one cycle's travel (6.5 mm) into a wall on impact, and a ray starting behind a wall's
+# surface would miss it. The reading subtracts the inset (d = ray length - inset).
+IR_SITE_INSET = 0.01  # m
 # N1..N4 average these IR indices (Fig. 2): front-left, rear-left, rear-right, front-right.
 IR_GROUPS = ((0, 1, 2), (4, 5, 6), (8, 9, 10), (12, 13, 14))
 RHO = 2 * ROBOT_RADIUS + IR_RANGE  # 0.246 m: dispersal threshold of the fitness (sec. 4)

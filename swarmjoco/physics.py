@@ -89,8 +89,8 @@ class SwarmPhysics:
 
     # -- readers --------------------------------------------------------------------------------
     def ir_distances(self) -> np.ndarray:
-        """(2, 12) rangefinder distances of the two R_IR (m; -1 where a ray meets nothing)."""
-        return self.data.sensordata[self.scene.ir_adr].copy()
+        """(2, 12) sensor-to-surface distances of the two R_IR (m; -1 where a ray meets nothing)."""
+        return sn.ir_distance(self.data.sensordata[self.scene.ir_adr])
 
     def ir_readings(self) -> np.ndarray:
         """(2, 12) IR readings 1 - d/0.13 of the two R_IR, noise-free."""

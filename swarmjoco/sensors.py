@@ -19,10 +19,20 @@ from swarmjoco import geometry as g
 
 # ----------------------------------------------------------------------------------------------
 # Infrared
-def ir_reading(dist: np.ndarray, ir_range: float = g.IR_RANGE) -> np.ndarray:
-    """IR reading from the rangefinder distance d (m): 1 - d/0.13 for 0 <= d < 0.13, else 0.
+def ir_distance(ray: np.ndarray) -> np.ndarray:
+    """Sensor-to-surface distance d (m) from a rangefinder's ray length; -1 where nothing is hit.
 
-    MuJoCo reports -1 when a ray meets nothing; that reads 0.
+    The rangefinder sites sit IR_SITE_INSET inside the perimeter, so d = ray - inset; a surface
+    closer than the perimeter (a body sunk into a wall on impact) gives d = 0.
+    """
+    ray = np.asarray(ray, dtype=float)
+    return np.where(ray < 0.0, -1.0, np.maximum(ray - g.IR_SITE_INSET, 0.0))
+
+
+def ir_reading(dist: np.ndarray, ir_range: float = g.IR_RANGE) -> np.ndarray:
+    """IR reading from the sensor-to-surface distance d (m): 1 - d/0.13 for 0 <= d < 0.13, else 0.
+
+    A negative d means the ray met nothing (MuJoCo's -1); that reads 0.
     """
     dist = np.asarray(dist, dtype=float)
     hit = (dist >= 0.0) & (dist < ir_range)
@@ -235,11 +245,20 @@ def _find_layout(m: mujoco.MjModel) -> dict | None:
 
     names = g.ROBOT_NAMES
     qpos = [[joint_adr(f"{r}/{j}") for j in ("x", "y", "yaw")] for r in names]
+    chassis = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"{r}/chassis") for r in names]
     light_site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "light")
     speakers = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"{r}/speaker") for r in names]
     if any(a is None for row in qpos for a in row) or light_site < 0 or min(speakers) < 0:
         return None
+    if min(chassis) < 0:
+        return None
+    # A robot's frame may be placed and turned by its parent (models/scene.xml attaches the
+    # robots in rotated frames): its yaw offset is that of its parent body and its own body_quat.
+    quat = m.body_quat[chassis]
     return {
+        "chassis": np.array(chassis),
+        "parent": m.body_parentid[chassis],
+        "own_yaw": 2.0 * np.arctan2(quat[:, 3], quat[:, 0]),
         "qpos": np.array(qpos),
         "speaker": np.array(speakers),
         "light_site": light_site,
@@ -250,14 +269,33 @@ def _find_layout(m: mujoco.MjModel) -> dict | None:
     }
 
 
+def world_pose(d: mujoco.MjData, lay: dict) -> np.ndarray:
+    """(3, 3) world x, y, heading of the robots, whatever frames they are attached in.
+
+    In swarmjoco's composed scene the frames are the identity, and this equals the joint
+    positions exactly (positions are sums with zeros; the yaw offsets are exactly 0).
+    """
+    xmat = d.xmat[lay["parent"]]
+    frame_yaw = np.arctan2(xmat[:, 3], xmat[:, 0]) + lay["own_yaw"]
+    pose = np.empty((g.N_ROBOTS, 3))
+    pose[:, :2] = d.xpos[lay["chassis"], :2]
+    pose[:, 2] = d.qpos[lay["qpos"][:, 2]] + frame_yaw
+    return pose
+
+
 def sensor_callback(m: mujoco.MjModel, d: mujoco.MjData, stage: int) -> None:
-    """mjcb_sensor: light and sound readings, noise-free, at the current poses and controls."""
+    """mjcb_sensor: light and sound readings, noise-free, at the current poses and controls.
+
+    Poses come from the robots' bodies (world frame), eta from the loudspeakers' controls and the
+    light position from the `light` site, so the readings are right in any scene built from
+    models/robot.xml and models/arena.xml, including models/scene.xml in MuJoCo's viewer.
+    """
     if stage != mujoco.mjtStage.mjSTAGE_POS:
         return
     lay = _layout(m)
     if lay is None:
         return
-    pose = d.qpos[lay["qpos"]]
+    pose = world_pose(d, lay)
     eta = d.ctrl[lay["speaker"]]
     light_xy = d.site_xpos[lay["light_site"], :2]
     self_part, nonself = sound_components(pose, eta)

@@ -1,0 +1,8 @@
+"""Print the cost of one control cycle of the composed scene (physics, sensors, callback)."""
+
+import json
+
+from swarmjoco.benchmark import cycle_cost
+
+if __name__ == "__main__":
+    print(json.dumps(cycle_cost(), indent=1))
