@@ -171,8 +171,13 @@ class Engine:
           trials: the trials.
           config: task rules (evolution or postevaluation, noise, length, ...).
           disruption: optional sound disruption (sec. 8.4-8.5).
-          observer: called as observer(cycle, info) every cycle with the active trials' state
-            (for recordings); None costs nothing.
+          observer: called as observer(cycle, info) at the end of every cycle with the active
+            trials' state (for recordings; None costs nothing): "trials" (their indices),
+            "pose" (n, 3, 3) at the start of the cycle, "eta_heard" (the eta its sound readings
+            used), "ir", "light", "sound" (after noise), "sound_self", "sound_nonself"
+            (noise-free), "inputs", "neurons" (after the update), "wheels" (commanded, m/s),
+            "eta" (emitted this cycle), "pose_after" (after the physics step), "collisions" (C
+            after the cycle) and "end" (the end code of trials that end now, else -1).
           progress: called with the number of trials that just ended.
         """
         genotypes = np.atleast_2d(np.asarray(genotypes, dtype=float))
@@ -281,10 +286,10 @@ class _Run:
         robots = [g.AL_ROBOT] if d.robot_type == "AL" else list(g.IR_ROBOTS)
         sound = sound.copy()
         dis, other = d.mic, 1 - d.mic
+        p = d.reduction
         for r in robots:
-            sound[:, r, dis] = sound[:, r, dis] + d.reduction * (
-                sound[:, r, other] - sound[:, r, dis]
-            )
+            # (1 - p) S_dis + p S_other: at p = 1 both ears read the same, exactly
+            sound[:, r, dis] = (1.0 - p) * sound[:, r, dis] + p * sound[:, r, other]
         return sound
 
     # ------------------------------------------------------------------------------------------
@@ -305,7 +310,7 @@ class _Run:
             ir = sn.ir_reading(sn.ir_distance(sd[:, sc.ir_adr]))
             light = sn.light_readings(pose[:, g.AL_ROBOT], self.light_xy)
             s_self, s_nonself = self._sound(pose, t)
-            sound = self._iid(sn.sound_readings(s_self, s_nonself), t)
+            sound = sn.sound_readings(s_self, s_nonself)
             if noise_on:
                 u = self.noise[:, (t - 1) % NOISE_CHUNK]
                 ir = np.clip(sn.apply_noise(ir, u[:, _IR].reshape(n, 2, 12), mode), 0.0, 1.0)
@@ -313,28 +318,12 @@ class _Run:
                 sound = np.clip(
                     sn.apply_noise(sound, u[:, _SOUND].reshape(n, 3, 2), mode), 0.0, 1.0
                 )
+            # the IID test (sec. 8.5) alters what a microphone reports, noise included
+            sound = self._iid(sound, t)
             inputs = sn.network_inputs(ir, light, sound)
             # (2)-(3) every CTRNN once; wheel speeds and eta of cycle t
             self.y = ctl.ctrnn_step(self.y, inputs, self.net)
             wheels, eta = ctl.motor_outputs(self.y, self.net)
-            if self.observer is not None:
-                self.observer(
-                    t,
-                    {
-                        "trials": ids.copy(),
-                        "pose": pose,
-                        "eta_heard": self.eta_prev.copy(),
-                        "ir": ir,
-                        "light": light,
-                        "sound": sound,
-                        "sound_self": s_self,
-                        "sound_nonself": s_nonself,
-                        "inputs": inputs,
-                        "neurons": self.y.copy(),
-                        "wheels": wheels,
-                        "eta": eta,
-                    },
-                )
             drive = wheels
             if noise_on:
                 drive = wheels * (1.0 + u[:, _WHEEL].reshape(n, 3, 2))
@@ -352,7 +341,7 @@ class _Run:
             self.batch.step(ids=ids)
             self.batch.set_models(None)
             self.batch.forward(ids=ids, stage=_POS)
-            self.eta_prev = eta
+            eta_heard, self.eta_prev = self.eta_prev, eta
             # (5) collision onsets, fitness terms, end rules
             contact = self.sensordata[ids][:, sc.contact_adr] > 0
             wall_on, robot_on = tk.collision_onsets(contact, self.contact_prev)
@@ -364,6 +353,27 @@ class _Run:
             centroid = self.tracker.update(xy)
             dist_light = np.linalg.norm(centroid - self.light_xy, axis=-1)
             end = tk.end_causes(cfg, t, self.C, dist_light, robot_on)
+            if self.observer is not None:
+                self.observer(
+                    t,
+                    {
+                        "trials": ids.copy(),
+                        "pose": pose,
+                        "eta_heard": eta_heard,
+                        "ir": ir,
+                        "light": light,
+                        "sound": sound,
+                        "sound_self": s_self,
+                        "sound_nonself": s_nonself,
+                        "inputs": inputs,
+                        "neurons": self.y.copy(),
+                        "wheels": wheels,
+                        "eta": eta,
+                        "pose_after": self.qpos[ids][:, sc.qpos_adr],
+                        "collisions": self.C.copy(),
+                        "end": end,
+                    },
+                )
             done = end >= 0
             if done.any():
                 self._finish(done, end, t, centroid, dist_light)

@@ -1,0 +1,180 @@
+"""`swarmjoco analyze sound|disrupt|trajectory`: analyses of one genotype (paper sec. 8.2-8.5)."""
+
+from __future__ import annotations
+
+import argparse
+
+from swarmjoco import analysis as an
+from swarmjoco import postevaluation as pe
+from swarmjoco.cli import CliError
+from swarmjoco.commands.postevaluate import add_run_options, int_option
+
+
+def register(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser(
+        "analyze",
+        help="sound, disruption and trajectory analyses (paper sec. 8.2-8.5)",
+        description="Analyses of one genotype: sound (sec. 8.3), disrupt (tests A, B, IID: "
+        "sec. 8.4-8.5), trajectory (Fig. 7).",
+    )
+    sub = p.add_subparsers(dest="analysis", metavar="ANALYSIS")
+    sub.required = True
+
+    s = sub.add_parser("sound", help="self/non-self sound, heading, spectra of a successful trial")
+    _single_trial_options(s)
+    s.add_argument(
+        "--skip-cycles",
+        default="0",
+        metavar="N",
+        help="leave the first N cycles out of the summary",
+    )
+    s.set_defaults(func=run_sound)
+
+    d = sub.add_parser("disrupt", help="tests A, B (Fig. 9) or IID (Fig. 10): failure %% by cause")
+    d.add_argument("genotype", metavar="GENOTYPE.json")
+    d.add_argument("--test", required=True, metavar="A|B|iid", help="which disruption")
+    d.add_argument("--out", required=True, metavar="DIR")
+    d.add_argument("--env", default="both", metavar="L|R|both", help="environments (default both)")
+    d.add_argument(
+        "--levels",
+        default=None,
+        metavar="X,Y,...",
+        help="alphas in deg (A, B; default 18,36,...,180) or reductions in %% (iid; default "
+        "10,20,...,100)",
+    )
+    add_run_options(d, repeats=an.DISRUPT_REPEATS)
+    d.set_defaults(func=run_disrupt)
+
+    t = sub.add_parser("trajectory", help="Fig. 7: the robots' paths in a successful trial")
+    _single_trial_options(t)
+    t.set_defaults(func=run_trajectory)
+    return p
+
+
+def _single_trial_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("genotype", metavar="GENOTYPE.json")
+    p.add_argument("--env", required=True, metavar="L|R")
+    p.add_argument("--out", required=True, metavar="DIR")
+    add_run_options(p)
+    p.add_argument(
+        "--attempts",
+        default=str(an.ATTEMPTS),
+        metavar="N",
+        help=f"trials tried for a success: P1..P12, then the next repetition (default "
+        f"{an.ATTEMPTS})",
+    )
+    p.add_argument(
+        "--allow-failure",
+        action="store_true",
+        help="analyse the first trial (P1) even if it does not succeed",
+    )
+
+
+def _one_env(text: str) -> str:
+    envs = pe.parse_envs(text)
+    if len(envs) != 1:
+        raise CliError(f"--env must be L or R, not {text!r}")
+    return envs[0]
+
+
+def _genes(path: str):
+    return pe.load_genotypes([path])[0].genes
+
+
+def run_sound(args: argparse.Namespace) -> int:
+    env = _one_env(args.env)
+    cycles = int_option(args, "cycles", 1)
+    seed = int_option(args, "seed", 0)
+    attempts = int_option(args, "attempts", 1)
+    skip = int_option(args, "skip_cycles", 0)
+    genes = _genes(args.genotype)
+    out = pe.prepare_out_dir(args.out)
+    summary, rec, spectra = an.sound_analysis(
+        genes, env, seed, attempts, cycles, skip, require_success=not args.allow_failure
+    )
+    files = an.write_sound_analysis(out, summary, rec, spectra)
+    t = summary["trial"]
+    print(
+        f"Env. {env}: {t['start']} repetition {t['repeat']}, {t['end']} after {t['cycles']} cycles"
+    )
+    print(f"self share of what is heard: {summary['self_share']['overall']:.3f}")
+    for name, r in summary["robots"].items():
+        print(f"{name} ({r['kind']}): rotation {r['rotation_rate_rad_s']:+.3f} rad/s")
+    print("wrote " + ", ".join(files.values()))
+    return 0
+
+
+def _levels(text: str | None) -> tuple[float, ...] | None:
+    if text is None:
+        return None
+    try:
+        vals = tuple(float(v) for v in text.split(",") if v.strip())
+    except ValueError:
+        raise CliError(f"--levels must be numbers separated by commas, not {text!r}") from None
+    if not vals:
+        raise CliError("--levels is empty")
+    return vals
+
+
+def run_disrupt(args: argparse.Namespace) -> int:
+    test = args.test if args.test in ("A", "B") else args.test.lower()
+    if test not in ("A", "B", "iid"):
+        raise CliError(f"--test must be A, B or iid, not {args.test!r}")
+    levels = _levels(args.levels)
+    if levels is not None and test == "iid":
+        if any(not 0 < v <= 100 for v in levels):
+            raise CliError("--levels for iid are reductions in % in (0, 100]")
+        levels = tuple(v / 100.0 for v in levels)
+    envs = pe.parse_envs(args.env)
+    repeats = int_option(args, "repeats", 1)
+    cycles = int_option(args, "cycles", 1)
+    workers = int_option(args, "workers", 1)
+    seed = int_option(args, "seed", 0)
+    genes = _genes(args.genotype)
+    out = pe.prepare_out_dir(args.out)
+    report = an.disruption_sweep(
+        genes,
+        test,
+        repeats=repeats,
+        cycles=cycles,
+        seed=seed,
+        envs=envs,
+        levels=levels,
+        workers=workers,
+        scheduler=args.scheduler,
+        progress=not args.quiet,
+    )
+    files = an.write_disruption(out, report)
+    for r in report["conditions"]:
+        what = {
+            k: v
+            for k, v in r.items()
+            if k in ("env", "alpha_deg", "robot_type", "mic", "reduction_pct")
+        }
+        pct = r["failure_pct"]
+        print(
+            " ".join(f"{k}={v}" for k, v in what.items())
+            + f": failure {pct['total']:.1f}% (timeout {pct['timeout']:.1f}, robot-robot "
+            f"{pct['robot_robot']:.1f}, robot-wall {pct['robot_wall']:.1f})"
+        )
+    print("wrote " + ", ".join(files.values()))
+    return 0
+
+
+def run_trajectory(args: argparse.Namespace) -> int:
+    env = _one_env(args.env)
+    cycles = int_option(args, "cycles", 1)
+    seed = int_option(args, "seed", 0)
+    attempts = int_option(args, "attempts", 1)
+    genes = _genes(args.genotype)
+    out = pe.prepare_out_dir(args.out)
+    summary, rec = an.trajectory_analysis(
+        genes, env, seed, attempts, cycles, require_success=not args.allow_failure
+    )
+    files = an.write_trajectory(out, summary, rec)
+    t = summary["trial"]
+    print(
+        f"Env. {env}: {t['start']} repetition {t['repeat']}, {t['end']} after {t['cycles']} cycles"
+    )
+    print("wrote " + ", ".join(files.values()))
+    return 0

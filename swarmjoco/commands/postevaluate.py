@@ -1,0 +1,108 @@
+"""`swarmjoco postevaluate`: success rates, failure causes, Table 1 and Fig. 6 (paper sec. 8.1)."""
+
+from __future__ import annotations
+
+import argparse
+
+from swarmjoco import postevaluation as pe
+from swarmjoco.cli import CliError
+
+
+def register(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser(
+        "postevaluate",
+        help="postevaluate genotypes on P1..P12 (paper sec. 8.1)",
+        description=(
+            "Postevaluate genotypes: in each environment the starts P1..P12 x --repeats, "
+            "--cycles cycles, strict success rule. Writes DIR/postevaluation.json, table1.md, "
+            "success.png (Fig. 6) and trials.csv."
+        ),
+    )
+    p.add_argument("genotypes", nargs="+", metavar="GENOTYPE.json", help="genotype file(s)")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    add_run_options(p, repeats=pe.DEFAULT_REPEATS)
+    p.add_argument(
+        "--collisions-allowed",
+        default="0",
+        metavar="N",
+        help="a trial fails once more than N collisions are counted (default 0; the paper "
+        "mentions 4; a robot-robot contact counts 2)",
+    )
+    p.add_argument("--env", default="both", metavar="L|R|both", help="environments (default both)")
+    p.set_defaults(func=run)
+    return p
+
+
+def add_run_options(p: argparse.ArgumentParser, repeats: int | None = None) -> None:
+    """Options shared with `swarmjoco analyze`: values are checked in `run` (one-line errors)."""
+    if repeats is not None:
+        p.add_argument(
+            "--repeats",
+            default=str(repeats),
+            metavar="N",
+            help=f"repetitions of each start (default {repeats}: 12 x {repeats} trials per env)",
+        )
+        p.add_argument("--workers", default="1", metavar="N", help="local processes (default 1)")
+        p.add_argument(
+            "--scheduler",
+            default=None,
+            metavar="ADDRESS",
+            help="Dask scheduler address (tcp://host:8786); overrides --workers",
+        )
+        p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--cycles",
+        default=str(pe.DEFAULT_CYCLES),
+        metavar="N",
+        help="cycles per trial (default 10000)",
+    )
+    p.add_argument(
+        "--seed", default="0", metavar="N", help="run seed of the trial seeds (default 0)"
+    )
+
+
+def int_option(args: argparse.Namespace, name: str, minimum: int) -> int:
+    text = getattr(args, name)
+    flag = "--" + name.replace("_", "-")
+    try:
+        value = int(text)
+    except (TypeError, ValueError):
+        raise CliError(f"{flag} must be an integer, not {text!r}") from None
+    if value < minimum:
+        raise CliError(f"{flag} must be >= {minimum}, not {value}")
+    return value
+
+
+def run(args: argparse.Namespace) -> int:
+    repeats = int_option(args, "repeats", 1)
+    cycles = int_option(args, "cycles", 1)
+    allowed = int_option(args, "collisions_allowed", 0)
+    workers = int_option(args, "workers", 1)
+    seed = int_option(args, "seed", 0)
+    envs = pe.parse_envs(args.env)
+    genotypes = pe.load_genotypes(args.genotypes)
+    out = pe.prepare_out_dir(args.out)
+    report, rows = pe.postevaluate(
+        genotypes,
+        envs=envs,
+        repeats=repeats,
+        cycles=cycles,
+        collisions_allowed=allowed,
+        seed=seed,
+        workers=workers,
+        scheduler=args.scheduler,
+        progress=not args.quiet,
+    )
+    files = pe.write_postevaluation(report, rows, out)
+    for g in report["genotypes"]:
+        for env, e in g["envs"].items():
+            lo, hi = e["ci95"]
+            f = e["failures"]
+            print(
+                f"n. {g['index'] + 1} {g['label']} Env. {env}: "
+                f"success {100 * e['success_rate']:.1f}% "
+                f"[{100 * lo:.1f}, {100 * hi:.1f}] of {e['trials']}; failures robot-robot "
+                f"{f['robot_robot']}, robot-wall {f['robot_wall']}, timeout {f['timeout']}"
+            )
+    print("wrote " + ", ".join(files.values()))
+    return 0

@@ -1,0 +1,575 @@
+"""Postevaluation (paper sec. 8.1; SPEC sec. 6): success rates, failure causes, Table 1, Fig. 6.
+
+Every genotype meets, in each environment, the twelve starts P1..P12 `repeats` times under the
+strict rule (the first collision ends a trial as a failure; `collisions_allowed` relaxes it). A
+trial's seed is derived from the run seed, the genotype's index, the environment, the start and
+the repetition, so results never depend on chunking, worker count or evaluation order.
+
+Trials go through `parallel_map`: in this process, over a local process pool or over a Dask
+cluster; only module-level functions (`swarmjoco.engine.run_trials`) travel to workers.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import multiprocessing as mp
+import os
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.stats import binomtest
+
+from swarmjoco import engine as en
+from swarmjoco import task as tk
+from swarmjoco.controller import N_GENES, load_genotype
+from swarmjoco.io import atomic_write_bytes, atomic_write_text, write_json
+
+ENVS = ("L", "R")
+CAUSES = ("robot_robot", "robot_wall", "timeout")
+CAUSE_CODES = {"robot_robot": tk.ROBOT_ROBOT, "robot_wall": tk.ROBOT_WALL, "timeout": tk.TIMEOUT}
+DEFAULT_REPEATS = 100
+DEFAULT_CYCLES = 10_000
+MAX_CHUNK = 200  # trials per engine batch: big enough to amortise Python per cycle, small in memory
+CONFIDENCE = 0.95
+
+
+# ----------------------------------------------------------------------------------------------
+# Seeds and trials
+def trial_seed(seed: int, genotype: int, env: str, start: int, repeat: int) -> int:
+    """The seed of one postevaluation trial, a pure function of its coordinates.
+
+    SeedSequence's spawn key keeps the derived seeds independent of each other and of the run
+    seed's own stream; the 63-bit result is what `engine.Trial.seed` takes.
+    """
+    key = (int(genotype), ENVS.index(env), int(start), int(repeat))
+    ss = np.random.SeedSequence(entropy=int(seed), spawn_key=key)
+    return int(ss.generate_state(1, np.uint64)[0] >> np.uint64(1))
+
+
+@dataclass(frozen=True)
+class TrialKey:
+    """Where a postevaluation trial sits: genotype index, env, start index (0..11), repetition."""
+
+    genotype: int
+    env: str
+    start: int
+    repeat: int
+
+
+def postevaluation_trials(
+    n_genotypes: int, envs: Sequence[str], repeats: int, seed: int
+) -> tuple[list[en.Trial], list[TrialKey]]:
+    """All trials of a postevaluation, ordered genotype, env, repetition, start (P1..P12)."""
+    check_envs(envs)
+    if repeats < 1:
+        raise ValueError(f"repeats must be >= 1, not {repeats}")
+    trials, keys = [], []
+    for gi in range(n_genotypes):
+        for env in envs:
+            for rep in range(repeats):
+                for start in range(tk.N_POSTEVALUATION_STARTS):
+                    s = trial_seed(seed, gi, env, start, rep)
+                    trials.append(en.Trial(genotype=gi, env=env, seed=s, start=start))
+                    keys.append(TrialKey(gi, env, start, rep))
+    return trials, keys
+
+
+def check_envs(envs: Sequence[str]) -> None:
+    if not envs or any(e not in ENVS for e in envs) or len(set(envs)) != len(envs):
+        raise ValueError(f"environments must be a non-empty selection of 'L', 'R', not {envs!r}")
+
+
+def parse_envs(text: str) -> tuple[str, ...]:
+    """'L' | 'R' | 'both' -> the environments."""
+    t = text.strip()
+    if t.lower() == "both":
+        return ENVS
+    if t.upper() in ENVS:
+        return (t.upper(),)
+    raise ValueError(f"--env must be L, R or both, not {text!r}")
+
+
+def postevaluation_config(
+    cycles: int = DEFAULT_CYCLES, collisions_allowed: int = 0, **kw
+) -> tk.TaskConfig:
+    return tk.TaskConfig(
+        mode="postevaluation", cycles=cycles, collisions_allowed=collisions_allowed, **kw
+    )
+
+
+# ----------------------------------------------------------------------------------------------
+# Parallel map over (trials, disruption) jobs
+@dataclass(frozen=True)
+class Job:
+    """A list of trials run under one disruption (None: undisturbed)."""
+
+    trials: tuple[en.Trial, ...]
+    disruption: en.Disruption | None = None
+
+
+def _chunks(jobs: Sequence[Job], chunk_size: int) -> list[tuple[int, int, int]]:
+    """(job index, first, stop) slices of at most chunk_size trials."""
+    out = []
+    for j, job in enumerate(jobs):
+        for a in range(0, len(job.trials), chunk_size):
+            out.append((j, a, min(a + chunk_size, len(job.trials))))
+    return out
+
+
+def default_chunk_size(n_trials: int, workers: int) -> int:
+    return max(1, min(MAX_CHUNK, math.ceil(n_trials / max(1, workers))))
+
+
+def parallel_map(
+    genotypes: np.ndarray,
+    jobs: Sequence[Job],
+    config: tk.TaskConfig,
+    workers: int = 1,
+    scheduler: str | None = None,
+    chunk_size: int | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> list[en.Results]:
+    """Run every job's trials; one Results per job, in the trials' order.
+
+    Args:
+      genotypes: (G, 84) genes the trials index.
+      jobs: the trial lists, each with its disruption.
+      config: task rules shared by all jobs.
+      workers: local processes (1: this process, no pool). Ignored with `scheduler`.
+      scheduler: a Dask scheduler address ("tcp://host:8786"); chunks go to its workers.
+      chunk_size: trials per engine batch (default: up to MAX_CHUNK, spread over the workers).
+      progress: called with the number of trials just finished.
+    """
+    genotypes = np.atleast_2d(np.asarray(genotypes, dtype=float))
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, not {workers}")
+    n = sum(len(j.trials) for j in jobs)
+    size = chunk_size or default_chunk_size(n, workers)
+    chunks = _chunks(jobs, size)
+    parts: dict[int, en.Results] = {}
+
+    def args(c: int) -> tuple:
+        j, a, b = chunks[c]
+        return genotypes, list(jobs[j].trials[a:b]), config, jobs[j].disruption
+
+    if scheduler:
+        parts = _dask_map(scheduler, chunks, args, progress)
+    elif workers == 1 or len(chunks) == 1:
+        engine = en.process_engine()
+        for c in range(len(chunks)):
+            g, t, cfg, d = args(c)
+            parts[c] = engine.run(g, t, cfg, disruption=d, progress=progress)
+    else:
+        # spawn: a forked child would inherit MuJoCo's state and any thread pool of the parent
+        ctx = mp.get_context("spawn")
+        with ProcessPoolExecutor(max_workers=min(workers, len(chunks)), mp_context=ctx) as pool:
+            futures = {pool.submit(en.run_trials, *args(c)): c for c in range(len(chunks))}
+            try:
+                for fut in as_completed(futures):
+                    c = futures[fut]
+                    parts[c] = fut.result()
+                    if progress is not None:
+                        progress(len(parts[c].end))
+            except BaseException:
+                pool.shutdown(wait=False, cancel_futures=True)
+                raise
+    out = []
+    for j in range(len(jobs)):
+        own = [parts[c] for c in range(len(chunks)) if chunks[c][0] == j]
+        out.append(en.Results.concatenate(own) if own else en._empty_results())
+    return out
+
+
+def _dask_map(scheduler: str, chunks, args, progress) -> dict[int, en.Results]:
+    try:
+        from dask.distributed import Client
+        from dask.distributed import as_completed as dask_completed
+    except ImportError as exc:  # pragma: no cover - dask[distributed] is a dependency
+        raise ValueError(f"--scheduler needs dask.distributed ({exc})") from None
+    try:
+        client = Client(scheduler, timeout=30)
+    except OSError as exc:
+        raise OSError(f"cannot reach the Dask scheduler at {scheduler} ({exc})") from None
+    parts = {}
+    try:
+        cols = list(zip(*(args(c) for c in range(len(chunks))), strict=True))
+        futures = client.map(en.run_trials, *cols, pure=False)
+        index = {f.key: c for c, f in enumerate(futures)}
+        for fut in dask_completed(futures):
+            c = index[fut.key]
+            parts[c] = fut.result()
+            if progress is not None:
+                progress(len(parts[c].end))
+    finally:
+        client.close()
+    return parts
+
+
+def progress_bar(total: int, desc: str, enabled: bool = True):
+    """A tqdm bar on stderr (or a no-op); use as a context manager, call `.update(n)`."""
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="trial", disable=not enabled, smoothing=0.05)
+
+
+# ----------------------------------------------------------------------------------------------
+# Statistics
+def clopper_pearson(successes: int, trials: int, confidence: float = CONFIDENCE) -> list[float]:
+    """The exact (Clopper-Pearson) binomial interval [low, high] of a success rate."""
+    if trials < 1:
+        raise ValueError("a confidence interval needs at least one trial")
+    ci = binomtest(int(successes), int(trials)).proportion_ci(
+        confidence_level=confidence, method="exact"
+    )
+    return [float(ci.low), float(ci.high)]
+
+
+def _std(x: np.ndarray) -> float:
+    return float(np.std(x, ddof=1)) if x.size > 1 else 0.0
+
+
+def outcome_summary(results: en.Results, index: np.ndarray | None = None) -> dict:
+    """Counts, rates, interval, failure causes and final distance of a set of trials."""
+    idx = np.arange(len(results.end)) if index is None else np.asarray(index)
+    end = results.end[idx]
+    n = int(end.size)
+    k = int(np.sum(end == tk.SUCCESS))
+    dist = results.final_distance[idx]
+    fail_dist = dist[end != tk.SUCCESS]
+    failures = {c: int(np.sum(end == code)) for c, code in CAUSE_CODES.items()}
+    collided = failures["robot_robot"] + failures["robot_wall"]
+    return {
+        "trials": n,
+        "successes": k,
+        "success_rate": k / n if n else None,
+        "ci95": clopper_pearson(k, n) if n else None,
+        "failures": failures,
+        "failure_pct": {c: 100.0 * v / n for c, v in failures.items()} if n else None,
+        "collision_failure_pct": 100.0 * collided / n if n else None,
+        "collision_share_of_failures": collided / (n - k) if n > k else None,
+        "final_distance": {"mean": float(dist.mean()), "std": _std(dist)} if n else None,
+        "final_distance_failures": (
+            {"mean": float(fail_dist.mean()), "std": _std(fail_dist)} if fail_dist.size else None
+        ),
+        "mean_cycles": float(results.cycles[idx].mean()) if n else None,
+    }
+
+
+def failure_summary(results: en.Results) -> dict:
+    """Failure percentages by cause (Fig. 9-10): timeout, robot-robot, robot-wall, total."""
+    n = len(results.end)
+    counts = {c: int(np.sum(results.end == code)) for c, code in CAUSE_CODES.items()}
+    pct = {c: 100.0 * v / n for c, v in counts.items()}
+    pct["total"] = sum(pct.values())
+    return {
+        "trials": n,
+        "successes": int(results.success.sum()),
+        "failures": counts,
+        "failure_pct": pct,
+    }
+
+
+# ----------------------------------------------------------------------------------------------
+# The postevaluation
+@dataclass(frozen=True)
+class Genotype:
+    """A genotype to postevaluate and the label it is reported under."""
+
+    genes: np.ndarray
+    label: str
+    source: str = ""
+
+
+def labels_for(paths: Sequence[str | os.PathLike]) -> list[str]:
+    """File stems, made unique (stem, stem-2, ...) when two files share one."""
+    out, seen = [], {}
+    for p in paths:
+        stem = Path(p).stem
+        seen[stem] = seen.get(stem, 0) + 1
+        out.append(stem if seen[stem] == 1 else f"{stem}-{seen[stem]}")
+    return out
+
+
+def load_genotypes(paths: Sequence[str | os.PathLike]) -> list[Genotype]:
+    """Read genotype files (swarmjoco.controller.load_genotype); GenotypeError names the bad one."""
+    if not paths:
+        raise ValueError("give at least one genotype file")
+    labels = labels_for(paths)
+    return [
+        Genotype(load_genotype(p)[0], lab, str(p)) for p, lab in zip(paths, labels, strict=True)
+    ]
+
+
+def postevaluate(
+    genotypes: Sequence[Genotype],
+    envs: Sequence[str] = ENVS,
+    repeats: int = DEFAULT_REPEATS,
+    cycles: int = DEFAULT_CYCLES,
+    collisions_allowed: int = 0,
+    seed: int = 0,
+    workers: int = 1,
+    scheduler: str | None = None,
+    noise: bool = True,
+    progress: bool = False,
+) -> tuple[dict, list[dict]]:
+    """Postevaluate genotypes; returns the report (postevaluation.json) and per-trial rows."""
+    check_envs(envs)
+    config = postevaluation_config(cycles, collisions_allowed, noise=noise)
+    genes = np.stack([g.genes for g in genotypes])
+    trials, keys = postevaluation_trials(len(genotypes), envs, repeats, seed)
+    t0 = time.perf_counter()
+    with progress_bar(len(trials), "postevaluation", progress) as bar:
+        (res,) = parallel_map(
+            genes, [Job(tuple(trials))], config, workers, scheduler, progress=bar.update
+        )
+    elapsed = time.perf_counter() - t0
+
+    gi = np.array([k.genotype for k in keys])
+    env = np.array([k.env for k in keys])
+    start = np.array([k.start for k in keys])
+    report_genotypes = []
+    for i, g in enumerate(genotypes):
+        per_env = {}
+        for e in envs:
+            sel = np.flatnonzero((gi == i) & (env == e))
+            entry = outcome_summary(res, sel)
+            entry["per_start"] = {
+                f"P{s + 1}": outcome_summary(res, sel[start[sel] == s])
+                for s in range(tk.N_POSTEVALUATION_STARTS)
+            }
+            per_env[e] = entry
+        report_genotypes.append({"index": i, "label": g.label, "source": g.source, "envs": per_env})
+    report = {
+        "kind": "swarmjoco postevaluation",
+        "settings": {
+            "envs": list(envs),
+            "repeats": repeats,
+            "starts": tk.N_POSTEVALUATION_STARTS,
+            "cycles": cycles,
+            "collisions_allowed": collisions_allowed,
+            "seed": seed,
+            "noise": noise,
+            "success_rule": "centroid < 0.10 m from the light with C <= collisions_allowed",
+            "confidence": CONFIDENCE,
+            "interval": "Clopper-Pearson (exact), scipy.stats.binomtest",
+            "std": "sample (ddof=1), m",
+            "config": config.to_dict(),
+        },
+        "elapsed_s": elapsed,
+        "trial_cycles": int(res.cycles.sum()),
+        "genotypes": report_genotypes,
+    }
+    rows = [
+        {
+            "genotype": k.genotype,
+            "label": genotypes[k.genotype].label,
+            "env": k.env,
+            "start": f"P{k.start + 1}",
+            "repeat": k.repeat,
+            "seed": t.seed,
+            "end": tk.END_NAMES[int(res.end[i])],
+            "cycles": int(res.cycles[i]),
+            "collisions": int(res.collisions[i]),
+            "final_distance": float(res.final_distance[i]),
+        }
+        for i, (k, t) in enumerate(zip(keys, trials, strict=True))
+    ]
+    return report, rows
+
+
+# ----------------------------------------------------------------------------------------------
+# Outputs
+def _pct(x: float | None) -> str:
+    return "–" if x is None else f"{x:.1f}"
+
+
+def table1_markdown(report: dict) -> str:
+    """The paper's Table 1 for these genotypes, as Markdown.
+
+    Columns: 1 group; 2-3 success % in Env. L, R; 4-5 failures by collision (% of the trials);
+    6-7 mean final centroid-to-light distance (cm); 8-9 its standard deviation (cm). The paper's
+    text names columns 4-5 (Env. R is "sensibly better"), 6-7 (mean distances) and 8-9 (their
+    standard deviations); that 2-3 are the success rates shown in Fig. 6 is our reading.
+    """
+
+    def cell(entry: dict | None, what: str) -> str:
+        if entry is None:
+            return "–"
+        if what == "success":
+            return _pct(100.0 * entry["success_rate"])
+        if what == "collision":
+            return _pct(entry["collision_failure_pct"])
+        return _pct(100.0 * entry["final_distance"][what])
+
+    head = (
+        "| Group | Success Env. L (%) | Success Env. R (%) | Collision failures Env. L (%) "
+        "| Collision failures Env. R (%) | Mean distance Env. L (cm) | Mean distance Env. R (cm) "
+        "| Std distance Env. L (cm) | Std distance Env. R (cm) |"
+    )
+    lines = [head, "|" + "---|" * 9]
+    for g in report["genotypes"]:
+        el, er = g["envs"].get("L"), g["envs"].get("R")
+        cells = [f"n. {g['index'] + 1} ({g['label']})"]
+        for what in ("success", "collision", "mean", "std"):
+            cells += [cell(el, what), cell(er, what)]
+        lines.append("| " + " | ".join(cells) + " |")
+    s = report["settings"]
+    note = (
+        f"\n{s['starts']} starts x {s['repeats']} repetitions per environment, "
+        f"{s['cycles']} cycles, "
+        f"a trial fails once more than {s['collisions_allowed']} collisions are counted "
+        "(a robot-robot contact counts 2); seed "
+        f"{s['seed']}. Collision failures are robot-robot plus robot-wall, in % of all trials; "
+        "distances are centroid to light at the end of each trial (all trials). The paper's text "
+        "names columns 4-5, 6-7 and 8-9; that 2-3 are the success rates of Fig. 6 is our "
+        "reading.\n"
+    )
+    return "# Table 1: postevaluation\n\n" + "\n".join(lines) + "\n" + note
+
+
+def _png_bytes(fig) -> bytes:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=120)
+    return buf.getvalue()
+
+
+def success_figure(report: dict):
+    """Fig. 6: success rate per genotype, black Env. L, white Env. R, with 95% intervals."""
+    from matplotlib.figure import Figure
+
+    gens = report["genotypes"]
+    envs = report["settings"]["envs"]
+    fig = Figure(figsize=(max(4.0, 0.9 * len(gens) + 2.0), 3.6))
+    ax = fig.add_subplot()
+    width = 0.38
+    x = np.arange(len(gens))
+    for k, e in enumerate(envs):
+        off = (k - (len(envs) - 1) / 2) * width
+        rate = np.array([100.0 * g["envs"][e]["success_rate"] for g in gens])
+        ci = np.array([g["envs"][e]["ci95"] for g in gens]) * 100.0
+        err = np.stack([rate - ci[:, 0], ci[:, 1] - rate])
+        face = "black" if e == "L" else "white"
+        ax.bar(x + off, rate, width, color=face, edgecolor="black", label=f"Env. {e}")
+        ax.errorbar(
+            x + off, rate, yerr=err, fmt="none", ecolor="gray" if e == "L" else "black", capsize=3
+        )
+    ax.set_xticks(x, [str(g["index"] + 1) for g in gens])
+    ax.set_xlabel("group n.")
+    ax.set_ylabel("success (%)")
+    ax.set_ylim(0, 105)
+    ax.legend(loc="upper left", fontsize="small")
+    s = report["settings"]
+    ax.set_title(
+        f"Postevaluation: {s['repeats'] * s['starts']} trials per environment", fontsize="medium"
+    )
+    fig.tight_layout()
+    return fig
+
+
+def trials_csv(rows: Sequence[dict]) -> str:
+    buf = io.StringIO()
+    if rows:
+        w = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
+        w.writeheader()
+        w.writerows(rows)
+    return buf.getvalue()
+
+
+def write_postevaluation(
+    report: dict, rows: Sequence[dict], out: str | os.PathLike
+) -> dict[str, str]:
+    """Write postevaluation.json, table1.md, success.png and trials.csv atomically into `out`."""
+    out = Path(out)
+    files = {
+        "json": out / "postevaluation.json",
+        "table": out / "table1.md",
+        "figure": out / "success.png",
+        "trials": out / "trials.csv",
+    }
+    fig_bytes = _png_bytes(success_figure(report))  # render before writing anything
+    table = table1_markdown(report)
+    write_json(files["json"], report)
+    atomic_write_text(files["table"], table)
+    atomic_write_bytes(files["figure"], fig_bytes)
+    atomic_write_text(files["trials"], trials_csv(rows))
+    return {k: str(v) for k, v in files.items()}
+
+
+def prepare_out_dir(out: str | os.PathLike) -> Path:
+    """Check (before any long run) that `out` is, or can be made, a writable folder."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {out}: exists and is not a folder")
+    out.mkdir(parents=True, exist_ok=True)
+    if not os.access(out, os.W_OK):
+        raise ValueError(f"--out {out}: folder is not writable")
+    return out
+
+
+# ----------------------------------------------------------------------------------------------
+# Benchmark
+def benchmark(
+    genes: np.ndarray | None = None,
+    trials_per_env: int = 48,
+    cycles: int = 200,
+    workers: int = 1,
+    seed: int = 0,
+    full_trials_per_env: int = 1200,
+    full_cycles: int = DEFAULT_CYCLES,
+) -> dict[str, Any]:
+    """Time a small postevaluation in which every trial runs all its cycles; extrapolate.
+
+    Early ends are switched off, so the figure is the worst case (no trial ends before the
+    last cycle); a real postevaluation with successes and collisions is faster.
+    """
+    if genes is None:
+        genes = np.random.default_rng(seed).uniform(size=N_GENES)
+    genes = np.atleast_2d(np.asarray(genes, dtype=float))
+    config = tk.TaskConfig(mode="postevaluation", cycles=cycles, early_end=False)
+    starts = tk.N_POSTEVALUATION_STARTS
+    trials = [
+        en.Trial(0, env, trial_seed(seed, 0, env, i % starts, i // starts), i % starts)
+        for env in ENVS
+        for i in range(trials_per_env)
+    ]
+    en.process_engine()  # build the scene outside the timing
+    startup = 0.0
+    if workers > 1:
+        # a pool's start-up (spawning, importing MuJoCo, building the scene) costs seconds once
+        # per run, not per trial-cycle: time it with 1-cycle trials and take it off
+        one = tk.TaskConfig(mode="postevaluation", cycles=1, early_end=False)
+        t0 = time.perf_counter()
+        parallel_map(genes, [Job(tuple(trials))], one, workers=workers)
+        startup = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    parallel_map(genes, [Job(tuple(trials))], config, workers=workers)
+    elapsed = time.perf_counter() - t0
+    trial_cycles = len(trials) * cycles
+    per = max(elapsed - startup, 1e-9) / trial_cycles
+    full = 2 * full_trials_per_env * full_cycles
+    return {
+        "trials": len(trials),
+        "cycles": cycles,
+        "workers": workers,
+        "chunk_size": default_chunk_size(len(trials), workers),
+        "elapsed_s": elapsed,
+        "pool_startup_s": startup,
+        "us_per_trial_cycle": per * 1e6,
+        "full_postevaluation": {"trials": 2 * full_trials_per_env, "cycles": full_cycles},
+        "extrapolated_full_s": per * full,
+        "extrapolated_full_min": per * full / 60.0,
+        "cpu_count": os.cpu_count(),
+        "ideal_full_min_on_all_cores": per * full / 60.0 * workers / (os.cpu_count() or 1),
+        "note": (
+            "all trials run every cycle (early_end off), so an upper bound; us_per_trial_cycle "
+            "is wall time over trial-cycles (with workers > 1, after the pool start-up); the "
+            "all-cores figure assumes linear scaling"
+        ),
+    }

@@ -1,0 +1,227 @@
+"""Analyses (sec. 8.2-8.5): sound summary, spectra, rotation, disruption sweeps, trajectories."""
+
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+from test_postevaluation import random_genes, spinner_genes
+
+from swarmjoco import analysis as an
+from swarmjoco import controller as ctl
+from swarmjoco import engine as en
+from swarmjoco import geometry as g
+from swarmjoco import postevaluation as pe
+from swarmjoco import task as tk
+from swarmjoco.cli import main
+
+SPIN_RATE = 2 * g.MAX_WHEEL_SPEED / g.WHEEL_SEPARATION  # 1.625 rad/s, counter-clockwise
+
+
+def test_self_share_by_hand():
+    s = np.zeros((4, 3, 2))
+    n = np.zeros((4, 3, 2))
+    s[:] = 0.9
+    n[:, 0, 0] = [0.1, 0.1, 0.1, 0.1]  # robot0 S1: 0.9 / 1.0
+    n[:, 1, 1] = [0.0, 0.2, 0.4, 0.2]  # robot1 S2: mean 0.2 -> 0.9 / 1.1
+    share = an.self_share(s, n)
+    assert share["per_robot"]["robot0"]["S1"] == pytest.approx(0.9)
+    assert share["per_robot"]["robot1"]["S2"] == pytest.approx(0.9 / 1.1)
+    assert share["per_robot"]["robot2"]["S1"] == pytest.approx(1.0)
+    assert share["per_robot"]["robot2"]["kind"] == "AL"
+    assert share["overall"] == pytest.approx(5.4 / (5.4 + 0.3))
+
+
+def test_rotation_rate_unwraps_and_signs():
+    t = np.arange(500) * g.CONTROL_DT
+
+    def wrapped(x):
+        return (x + np.pi) % (2 * np.pi) - np.pi
+
+    heading = np.stack([wrapped(1.3 * t), wrapped(-0.4 * t + 2.0), np.full_like(t, 0.3)], axis=1)
+    np.testing.assert_allclose(an.rotation_rate(heading), [1.3, -0.4, 0.0], atol=1e-12)
+
+
+def test_heading_spectrum_peak_is_the_signed_rotation_frequency():
+    t = np.arange(1000) * g.CONTROL_DT
+    heading = np.stack([2 * np.pi * 0.25 * t, -2 * np.pi * 0.5 * t], axis=1)
+    f, p = an.heading_spectrum(heading)
+    assert an._peak(f, p[:, 0], positive_only=False) == pytest.approx(0.25)
+    assert an._peak(f, p[:, 1], positive_only=False) == pytest.approx(-0.5)
+    f1, p1 = an.power_spectrum(np.sin(2 * np.pi * 0.7 * t))
+    assert an._peak(f1, p1) == pytest.approx(0.7)
+
+
+@pytest.fixture
+def spin_file(tmp_path):
+    path = tmp_path / "spin.json"
+    ctl.save_genotype(path, spinner_genes())
+    return path
+
+
+def test_sound_analysis_of_the_spinner(tmp_path, spin_file, capsys):
+    out = tmp_path / "a"
+    argv = ["analyze", "sound", str(spin_file), "--env", "L", "--out", str(out),
+            "--cycles", "200", "--allow-failure"]  # fmt: skip
+    assert main(argv) == 0
+    summary = json.loads((out / "sound_L.json").read_text())
+    assert summary["trial"]["end"] == "timeout" and summary["trial"]["start"] == "P1"
+    for name, r in summary["robots"].items():
+        # counter-clockwise on the spot at ~ 1.625 rad/s (multiplicative noise averages out)
+        assert r["rotation_rate_rad_s"] == pytest.approx(SPIN_RATE, rel=0.03), name
+        assert r["heading_peak_hz"] == pytest.approx(SPIN_RATE / (2 * np.pi), abs=0.02)
+        assert r["eta_mean"] == pytest.approx(0.5, abs=0.01)  # sigma(0): gene 0.5 everywhere
+        for mic in ("S1", "S2"):
+            m = r["mics"][mic]
+            assert m["nonself_mean"] > 0
+            # the non-self component oscillates with the rotation
+            assert m["nonself_peak_hz"] == pytest.approx(SPIN_RATE / (2 * np.pi), abs=0.02)
+    share = summary["self_share"]["overall"]
+    assert 0.5 < share < 1.0
+    with open(out / "sound_L_timeseries.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 200 and "robot2_S1_nonself" in rows[0]
+    assert (out / "sound_L.png").stat().st_size > 0
+    assert (out / "sound_L_spectra.png").stat().st_size > 0
+    assert "rotation +1.6" in capsys.readouterr().out
+
+
+def test_no_success_is_a_clear_error(tmp_path, spin_file, capsys):
+    argv = ["analyze", "sound", str(spin_file), "--env", "R", "--out", str(tmp_path / "a"),
+            "--cycles", "20", "--attempts", "3"]  # fmt: skip
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert "no successful trial in Env. R within 3 attempts" in err
+    assert not list((tmp_path / "a").glob("sound_*"))
+
+
+def test_find_trial_takes_the_first_success_in_order(monkeypatch):
+    """Attempts run P1..P12 per repetition; the first success in that order is taken."""
+    calls = []
+
+    def fake_map(genotypes, jobs, config, workers=1, **kw):
+        trials = jobs[0].trials
+        calls.append(trials)
+        end = np.full(len(trials), tk.TIMEOUT)
+        if len(calls) == 2:  # second round (repetition 1): P4 and P9 succeed
+            end[[3, 8]] = tk.SUCCESS
+        z = np.zeros(len(trials))
+        return [en.Results(z, z, z, z, z, z, z, end, np.ones(len(trials), dtype=int), z)]
+
+    monkeypatch.setattr(pe, "parallel_map", fake_map)
+    cfg = pe.postevaluation_config(10)
+    found = an.find_trial(spinner_genes(), "L", cfg, seed=3, attempts=30)
+    assert (found.key.start, found.key.repeat, found.attempt) == (3, 1, 15)
+    assert found.trial.seed == pe.trial_seed(3, 0, "L", 3, 1)
+    assert [len(c) for c in calls] == [12, 12]
+    with pytest.raises(ValueError, match="within 12 attempts"):
+        an.find_trial(spinner_genes(), "L", cfg, seed=3, attempts=12)
+
+
+def test_disrupt_test_a_json_and_figure(tmp_path, capsys):
+    path = tmp_path / "rand.json"
+    ctl.save_genotype(path, random_genes())
+    out = tmp_path / "d"
+    argv = ["analyze", "disrupt", str(path), "--test", "A", "--out", str(out), "--repeats", "1",
+            "--cycles", "110", "--env", "L", "--levels", "18,180", "--quiet"]  # fmt: skip
+    assert main(argv) == 0
+    report = json.loads((out / "disrupt_A.json").read_text())
+    assert [r["alpha_deg"] for r in report["conditions"]] == [18.0, 180.0]
+    for r in report["conditions"]:
+        assert r["trials"] == 12 and r["env"] == "L"
+        pct = r["failure_pct"]
+        parts = pct["timeout"] + pct["robot_robot"] + pct["robot_wall"]
+        assert pct["total"] == pytest.approx(parts)
+        assert r["successes"] + sum(r["failures"].values()) == 12
+    assert (out / "disrupt_A.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_disrupt_defaults_are_the_papers_grid():
+    a = an.disruption_conditions("B")
+    assert len(a) == 20 and sorted({c.disruption.alpha_deg for c in a}) == list(an.ALPHAS_DEG)
+    assert an.ALPHAS_DEG == tuple(18.0 * k for k in range(1, 11))
+    iid = an.disruption_conditions("iid")
+    assert len(iid) == 2 * 2 * 2 * 10
+    assert {(c.disruption.robot_type, c.disruption.mic, c.env) for c in iid} == {
+        (t, m, e) for t in ("AL", "IR") for m in (0, 1) for e in ("L", "R")
+    }
+    assert sorted({c.disruption.reduction for c in iid}) == pytest.approx(
+        [p / 10 for p in range(1, 11)]
+    )
+
+
+def test_disrupt_iid_sweep_and_figure(tmp_path):
+    report = an.disruption_sweep(
+        random_genes(), "iid", repeats=1, cycles=105, envs=("R",), levels=(1.0,)
+    )
+    cells = {(r["robot_type"], r["mic"]) for r in report["conditions"]}
+    assert cells == {("AL", "S1"), ("AL", "S2"), ("IR", "S1"), ("IR", "S2")}
+    assert all(r["reduction_pct"] == 100.0 for r in report["conditions"])
+    files = an.write_disruption(tmp_path, report)
+    assert json.loads(open(files["json"]).read())["test"] == "iid"
+
+
+def test_trajectory_outputs(tmp_path, spin_file):
+    out = tmp_path / "t"
+    argv = ["analyze", "trajectory", str(spin_file), "--env", "R", "--out", str(out),
+            "--cycles", "50", "--allow-failure"]  # fmt: skip
+    assert main(argv) == 0
+    doc = json.loads((out / "trajectory_R.json").read_text())
+    assert doc["light"] == list(g.LIGHT_POSITIONS["R"])
+    assert [r["kind"] for r in doc["robots"]] == list(g.ROBOT_KINDS)
+    assert all(len(r["x"]) == 50 for r in doc["robots"])
+    lines = (out / "trajectory_R.csv").read_text().splitlines()
+    assert lines[0] == "cycle,time_s,robot,kind,x,y,heading" and len(lines) == 1 + 50 * 3
+    assert (out / "trajectory_R.png").read_bytes()[:4] == b"\x89PNG"
+    # spinning in place: every path stays within a few mm of its start
+    for r in doc["robots"]:
+        assert np.hypot(np.ptp(r["x"]), np.ptp(r["y"])) < 0.01
+
+
+def test_arena_outline_is_the_closed_inverted_u():
+    w = an.arena_outline()
+    assert np.array_equal(w[0], w[-1])
+    assert w[:, 0].max() == g.CORRIDOR_X and w[:, 1].min() == g.LEG_END_Y
+    # shoelace area: corridor 1.8 x 0.5 plus two legs 0.5 x 0.55
+    x, y = w[:-1, 0], w[:-1, 1]
+    area = 0.5 * abs(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+    assert area == pytest.approx(1.8 * 0.5 + 2 * 0.5 * 0.55)
+
+
+@pytest.mark.parametrize(
+    "argv,needle",
+    [
+        (["sound", "{g}", "--env", "both", "--out", "{o}"], "--env must be L or R"),
+        (["trajectory", "{g}", "--env", "Q", "--out", "{o}"], "--env must be L, R or both"),
+        (["sound", "{g}", "--env", "L", "--out", "{o}", "--attempts", "0"], "--attempts"),
+        (["disrupt", "{g}", "--test", "C", "--out", "{o}"], "--test must be A, B or iid"),
+        (["disrupt", "{g}", "--test", "A", "--out", "{o}", "--levels", "x"], "--levels"),
+        (["disrupt", "{g}", "--test", "iid", "--out", "{o}", "--levels", "150"], "(0, 100]"),
+        (["disrupt", "{m}", "--test", "A", "--out", "{o}"], "no such file"),
+    ],
+)
+def test_analyze_bad_inputs(tmp_path, spin_file, capsys, argv, needle):
+    fill = {"{g}": str(spin_file), "{o}": str(tmp_path / "o"), "{m}": str(tmp_path / "nope.json")}
+    assert main(["analyze", *[fill.get(a, a) for a in argv]]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and needle in err, err
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["postevaluate"],
+        ["analyze"],
+        ["analyze", "sound"],
+        ["analyze", "disrupt"],
+        ["analyze", "trajectory"],
+    ],
+)
+def test_help_pages_render(argv, capsys):
+    with pytest.raises(SystemExit) as exc:
+        main([*argv, "--help"])
+    assert exc.value.code == 0
+    assert "usage: swarmjoco" in capsys.readouterr().out

@@ -1,0 +1,356 @@
+"""Postevaluation (SPEC sec. 6): intervals, P1..P12, seeds, disruptions, outputs and the CLI."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.stats import beta, binomtest
+
+from swarmjoco import controller as ctl
+from swarmjoco import engine as en
+from swarmjoco import geometry as g
+from swarmjoco import postevaluation as pe
+from swarmjoco import task as tk
+from swarmjoco.cli import main
+
+
+def spinner_genes() -> np.ndarray:
+    """A controller that turns on the spot counter-clockwise whatever it senses.
+
+    Sensory->inter weights are 0 (gene 0.5), so the inputs never reach the network. The
+    interneurons excite each other with +10 (gene 1) and have bias +5 (gene 1): from y = 0 their
+    firing rates are sigma(5) ~ 0.993 and their potentials climb to ~ +50, so the rates stay ~ 1.
+    All inter->N12 weights are -10 (gene 0) and all inter->N13 weights +10 (gene 1): with tau =
+    0.1 = dt, y12 ~ -50 and y13 ~ +50 from the first cycle, so left = -0.065 + 0.13 sigma(-50)
+    ~ -0.065 m/s and right ~ +0.065 m/s: rotation in place at 0.13 / 0.08 = 1.625 rad/s.
+    Decay genes 0 give tau = 0.1 s (fast interneurons); eta = sigma(0) = 0.5.
+    """
+    genes = np.full(ctl.N_GENES, 0.5)
+    genes[ctl.GENES_INTER_INTER] = 1.0
+    genes[ctl.GENES_INTER_BIAS] = 1.0
+    w = np.full((5, 3), 0.5)  # [inter j, output k]: gene 55 + 3 j + k
+    w[:, 0], w[:, 1] = 0.0, 1.0
+    genes[ctl.GENES_INTER_OUTPUT] = w.ravel()
+    genes[ctl.GENES_TAU] = 0.0
+    return genes
+
+
+def random_genes(seed: int = 3) -> np.ndarray:
+    return np.random.default_rng(seed).uniform(size=ctl.N_GENES)
+
+
+# ----------------------------------------------------------------------------------------------
+# Intervals
+@pytest.mark.parametrize("k,n", [(0, 10), (10, 10), (3, 10), (0, 1200), (1111, 1200), (600, 1200)])
+def test_clopper_pearson_equals_scipy_and_beta_quantiles(k, n):
+    low, high = pe.clopper_pearson(k, n)
+    ci = binomtest(k, n).proportion_ci(confidence_level=0.95, method="exact")
+    assert (low, high) == (ci.low, ci.high)
+    # the textbook definition, independently: beta quantiles
+    ref_low = 0.0 if k == 0 else beta.ppf(0.025, k, n - k + 1)
+    ref_high = 1.0 if k == n else beta.ppf(0.975, k + 1, n - k)
+    assert low == pytest.approx(ref_low, abs=1e-9)
+    assert high == pytest.approx(ref_high, abs=1e-9)
+
+
+def test_clopper_pearson_hand_cases():
+    # 0/10: the upper end solves (1 - p)^10 = 0.025, p = 1 - 0.025^(1/10) = 0.3085
+    assert pe.clopper_pearson(0, 10) == pytest.approx([0.0, 0.3085], abs=5e-5)
+    assert pe.clopper_pearson(10, 10) == pytest.approx([0.6915, 1.0], abs=5e-5)
+    with pytest.raises(ValueError):
+        pe.clopper_pearson(0, 0)
+
+
+# ----------------------------------------------------------------------------------------------
+# Starts and seeds
+def test_p1_p12_geometry():
+    rng = np.random.default_rng(0)
+    al_angles = []
+    side = g.START_RADIUS * np.sqrt(3.0)
+    for i in range(tk.N_POSTEVALUATION_STARTS):
+        pose = tk.postevaluation_start(i, rng)
+        xy = pose[:, :2]
+        np.testing.assert_allclose(np.linalg.norm(xy, axis=1), g.START_RADIUS, atol=1e-12)
+        d = [np.linalg.norm(xy[a] - xy[b]) for a, b in ((0, 1), (0, 2), (1, 2))]
+        np.testing.assert_allclose(d, side, atol=1e-12)  # equilateral, inscribed in 0.12 m
+        angles = np.rad2deg(np.arctan2(xy[:, 1], xy[:, 0])) % 360.0
+        # one vertex points N, E, S or W (arrangement i // 3)
+        point = (90.0, 0.0, 270.0, 180.0)[i // 3]
+        assert np.any(np.isclose((angles - point + 180.0) % 360.0 - 180.0, 0.0, atol=1e-9))
+        al_angles.append(round(float(angles[g.AL_ROBOT]), 6) % 360.0)
+        # headings: towards the centroid (the origin) within +-30 deg
+        to_c = np.arctan2(-xy[:, 1], -xy[:, 0])
+        off = (pose[:, 2] - to_c + np.pi) % (2 * np.pi) - np.pi
+        assert np.all(np.abs(off) <= np.pi / 6 + 1e-12)
+    assert sorted(al_angles) == [float(a) for a in range(0, 360, 30)]  # each clock position once
+
+
+def test_trials_cover_every_start_once_per_repeat_and_seeds_are_stable():
+    trials, keys = pe.postevaluation_trials(2, ["L", "R"], 3, seed=7)
+    assert len(trials) == 2 * 2 * 3 * 12
+    for gi in range(2):
+        for env in "LR":
+            for rep in range(3):
+                starts = [t.start for t, k in zip(trials, keys, strict=True)
+                          if k.genotype == gi and k.env == env and k.repeat == rep]  # fmt: skip
+                assert sorted(starts) == list(range(12))
+    seeds = [t.seed for t in trials]
+    assert len(set(seeds)) == len(seeds)
+    again, _ = pe.postevaluation_trials(2, ["L", "R"], 3, seed=7)
+    assert [t.seed for t in again] == seeds
+    other, _ = pe.postevaluation_trials(2, ["L", "R"], 3, seed=8)
+    assert not set(t.seed for t in other) & set(seeds)
+    # a trial's seed does not depend on which other trials are run
+    only_r, _ = pe.postevaluation_trials(1, ["R"], 1, seed=7)
+    assert only_r[5].seed == pe.trial_seed(7, 0, "R", 5, 0) == trials[12 * 3 + 5].seed
+
+
+def test_results_do_not_depend_on_chunking_or_workers():
+    genes = random_genes()[None]
+    trials, _ = pe.postevaluation_trials(1, ["L", "R"], 1, seed=1)
+    cfg = pe.postevaluation_config(60)
+    jobs = [pe.Job(tuple(trials))]
+    (a,) = pe.parallel_map(genes, jobs, cfg)
+    (b,) = pe.parallel_map(genes, jobs, cfg, chunk_size=5)
+    (c,) = pe.parallel_map(genes, jobs, cfg, workers=2, chunk_size=7)
+    for field in en.Results.__dataclass_fields__:
+        np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
+        np.testing.assert_array_equal(getattr(a, field), getattr(c, field))
+
+
+def test_dask_scheduler_gives_the_same_results():
+    distributed = pytest.importorskip("dask.distributed")
+    genes = random_genes()[None]
+    trials, _ = pe.postevaluation_trials(1, ["L"], 1, seed=1)
+    cfg = pe.postevaluation_config(40)
+    jobs = [pe.Job(tuple(trials))]
+    (a,) = pe.parallel_map(genes, jobs, cfg)
+    with distributed.LocalCluster(
+        n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None
+    ) as cluster:
+        (b,) = pe.parallel_map(genes, jobs, cfg, scheduler=cluster.scheduler_address, chunk_size=5)
+    np.testing.assert_array_equal(a.end, b.end)
+    np.testing.assert_array_equal(a.final_distance, b.final_distance)
+
+
+# ----------------------------------------------------------------------------------------------
+# The constructed spinner
+def test_spinner_times_out_without_collision():
+    genes = spinner_genes()
+    wheels = []
+    trials, _ = pe.postevaluation_trials(1, ["L", "R"], 1, seed=0)
+    res = en.Engine().run(
+        genes[None],
+        trials,
+        pe.postevaluation_config(200),
+        observer=lambda t, info: wheels.append(info["wheels"].copy()),
+    )
+    assert np.all(res.end == tk.TIMEOUT)
+    assert np.all(res.collisions == 0)
+    assert np.all(res.cycles == 200)
+    w = np.stack(wheels)  # (T, n, 3, 2): commands before noise
+    np.testing.assert_allclose(w[..., 0], -g.MAX_WHEEL_SPEED, atol=1e-9)
+    np.testing.assert_allclose(w[..., 1], g.MAX_WHEEL_SPEED, atol=1e-9)
+
+    report, _ = pe.postevaluate(
+        [pe.Genotype(genes, "spinner")], repeats=1, cycles=200, seed=0, progress=False
+    )
+    for env in "LR":
+        e = report["genotypes"][0]["envs"][env]
+        assert e["successes"] == 0
+        assert e["failures"] == {"robot_robot": 0, "robot_wall": 0, "timeout": 12}
+        assert e["ci95"] == pytest.approx(pe.clopper_pearson(0, 12))
+        # spinning in place: the centroid stays near the start, 0.885 m from the light
+        assert e["final_distance"]["mean"] == pytest.approx(0.885, abs=0.01)
+
+
+# ----------------------------------------------------------------------------------------------
+# Disruptions
+def _run(genes, trials, cfg, disruption=None, observe=False):
+    """Results and, per cycle, the active trials' ids and network inputs."""
+    seen = []
+
+    def obs(t, info):
+        seen.append((info["trials"].copy(), info["inputs"].copy()))
+
+    res = en.Engine().run(
+        genes[None], trials, cfg, disruption=disruption, observer=obs if observe else None
+    )
+    return res, seen
+
+
+def _same(a, b) -> bool:
+    if len(a) != len(b):
+        return False
+    pairs = zip(a, b, strict=True)
+    return all(np.array_equal(ia, ib) and np.array_equal(xa, xb) for (ia, xa), (ib, xb) in pairs)
+
+
+def test_zero_disruption_is_bit_identical_to_none():
+    genes = random_genes()
+    trials, _ = pe.postevaluation_trials(1, ["L"], 1, seed=2)
+    cfg = pe.postevaluation_config(140)  # past cycle 101, noise on
+    ref, ref_in = _run(genes, trials, cfg, observe=True)
+    for d in (
+        en.Disruption("A", alpha_deg=0.0),
+        en.Disruption("B", alpha_deg=0.0),
+        en.Disruption("iid", robot_type="AL", mic=0, reduction=0.0),
+        en.Disruption("iid", robot_type="IR", mic=1, reduction=0.0),
+    ):
+        res, inputs = _run(genes, trials, cfg, d, observe=True)
+        for field in en.Results.__dataclass_fields__:
+            np.testing.assert_array_equal(getattr(res, field), getattr(ref, field))
+        assert _same(inputs, ref_in)
+    # a real disruption does change something (the test above is not vacuous)
+    res, inputs = _run(genes, trials, cfg, en.Disruption("A", alpha_deg=90.0), observe=True)
+    assert not _same(inputs, ref_in)
+
+
+@pytest.mark.parametrize("robot_type,mic", [("AL", 0), ("AL", 1), ("IR", 0), ("IR", 1)])
+def test_full_iid_reduction_makes_the_ears_equal_after_cycle_100(robot_type, mic):
+    genes = random_genes()
+    trials, _ = pe.postevaluation_trials(1, ["R"], 1, seed=4)
+    trials = trials[:6]
+    # noise off makes "unchanged" exact; no early end keeps every trial in the observer's rows
+    cfg = tk.TaskConfig(mode="postevaluation", cycles=130, noise=False, early_end=False)
+    ref = np.stack([x for _, x in _run(genes, trials, cfg, observe=True)[1]])
+    d = en.Disruption("iid", robot_type=robot_type, mic=mic, reduction=1.0)
+    dis = np.stack([x for _, x in _run(genes, trials, cfg, d, observe=True)[1]])
+    robots = [g.AL_ROBOT] if robot_type == "AL" else list(g.IR_ROBOTS)
+    # inputs N5 = S2, N6 = S1 (row t - 1 is cycle t)
+    np.testing.assert_array_equal(dis[:100], ref[:100])
+    after = dis[100:][:, :, robots]
+    np.testing.assert_array_equal(after[..., 4], after[..., 5])
+    # ... which they were not without the disruption
+    ref_after = ref[100:][:, :, robots]
+    assert np.any(ref_after[..., 4] != ref_after[..., 5])
+
+
+def test_failure_summary_adds_up():
+    res = en.Results(
+        *(np.zeros(6) for _ in range(7)),
+        end=np.array([tk.SUCCESS, tk.TIMEOUT, tk.ROBOT_WALL, tk.ROBOT_WALL, tk.ROBOT_ROBOT, 4]),
+        cycles=np.ones(6, dtype=int),
+        final_distance=np.arange(6.0),
+    )
+    s = pe.failure_summary(res)
+    assert s["failures"] == {"robot_robot": 1, "robot_wall": 2, "timeout": 1}
+    assert s["failure_pct"]["total"] == pytest.approx(100.0 * 4 / 6)
+    o = pe.outcome_summary(res)
+    assert o["successes"] == 2 and o["trials"] == 6
+    assert o["collision_failure_pct"] == pytest.approx(50.0)
+    assert o["collision_share_of_failures"] == pytest.approx(0.75)
+    assert o["final_distance"]["mean"] == pytest.approx(2.5)
+    assert o["final_distance"]["std"] == pytest.approx(np.std(np.arange(6.0), ddof=1))
+
+
+# ----------------------------------------------------------------------------------------------
+# Outputs and the command line
+@pytest.fixture
+def genotype_files(tmp_path):
+    a, b = tmp_path / "spin.json", tmp_path / "rand.json"
+    ctl.save_genotype(a, spinner_genes())
+    ctl.save_genotype(b, random_genes())
+    return a, b
+
+
+def test_postevaluate_cli_writes_json_table_figure(tmp_path, genotype_files, capsys):
+    out = tmp_path / "out"
+    argv = ["postevaluate", *map(str, genotype_files), "--out", str(out), "--repeats", "1",
+            "--cycles", "40", "--quiet", "--seed", "5"]  # fmt: skip
+    assert main(argv) == 0
+    report = json.loads((out / "postevaluation.json").read_text())
+    assert report["settings"]["repeats"] == 1 and report["settings"]["cycles"] == 40
+    assert [g["label"] for g in report["genotypes"]] == ["spin", "rand"]
+    for gen in report["genotypes"]:
+        assert set(gen["envs"]) == {"L", "R"}
+        for e in gen["envs"].values():
+            for key in ("trials", "successes", "success_rate", "ci95", "failures",
+                        "final_distance", "per_start"):  # fmt: skip
+                assert key in e
+            assert e["trials"] == 12
+            assert e["successes"] + sum(e["failures"].values()) == e["trials"]
+            assert set(e["failures"]) == {"robot_robot", "robot_wall", "timeout"}
+            assert sorted(e["per_start"]) == sorted(f"P{i}" for i in range(1, 13))
+            assert sum(s["trials"] for s in e["per_start"].values()) == 12
+            assert set(e["final_distance"]) == {"mean", "std"}
+            lo, hi = e["ci95"]
+            assert 0.0 <= lo <= e["success_rate"] <= hi <= 1.0
+    table = (out / "table1.md").read_text().splitlines()
+    rows = [r for r in table if r.startswith("| n.")]
+    assert len(rows) == 2 and all(r.count("|") == 10 for r in rows)  # 9 columns
+    assert (out / "success.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert len((out / "trials.csv").read_text().splitlines()) == 1 + 48
+    assert "n. 1 spin Env. L: success 0.0%" in capsys.readouterr().out
+
+
+def test_postevaluate_cli_single_env_and_relaxed_rule(tmp_path, genotype_files):
+    out = tmp_path / "out"
+    argv = ["postevaluate", str(genotype_files[1]), "--out", str(out), "--repeats", "1",
+            "--cycles", "30", "--quiet", "--env", "R", "--collisions-allowed", "4"]  # fmt: skip
+    assert main(argv) == 0
+    report = json.loads((out / "postevaluation.json").read_text())
+    assert report["settings"]["envs"] == ["R"]
+    assert report["settings"]["collisions_allowed"] == 4
+    assert set(report["genotypes"][0]["envs"]) == {"R"}
+    assert "| – |" in (out / "table1.md").read_text()
+
+
+def _bad(tmp_path, argv, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err and len(err.splitlines()) == 1, err
+    return err
+
+
+def test_postevaluate_bad_inputs_fail_cleanly_and_keep_old_outputs(
+    tmp_path, genotype_files, capsys
+):
+    out = tmp_path / "out"
+    out.mkdir()
+    old = out / "postevaluation.json"
+    old.write_text('{"old": true}\n')
+    good = str(genotype_files[0])
+    bad_json = tmp_path / "bad.json"
+    bad_json.write_text("{not json")
+    short = tmp_path / "short.json"
+    short.write_text(json.dumps({"genes": [0.5] * 10}))
+    base = ["--out", str(out), "--cycles", "10", "--quiet"]
+    cases = {
+        "no such file": ["postevaluate", str(tmp_path / "missing.json"), *base],
+        "not valid JSON": ["postevaluate", str(bad_json), *base],
+        "expected 84 genes": ["postevaluate", good, str(short), *base],
+        "--repeats must be >= 1": ["postevaluate", good, *base, "--repeats", "0"],
+        "--repeats must be an integer": ["postevaluate", good, *base, "--repeats", "many"],
+        "--cycles must be >= 1": ["postevaluate", good, "--out", str(out), "--cycles", "-5"],
+        "--env must be L, R or both": ["postevaluate", good, *base, "--env", "X"],
+        "--workers must be >= 1": ["postevaluate", good, *base, "--workers", "0"],
+        "--collisions-allowed must be >= 0": [
+            "postevaluate",
+            good,
+            *base,
+            "--collisions-allowed",
+            "-1",
+        ],  # fmt: skip
+        "not a folder": ["postevaluate", good, "--out", str(old), "--cycles", "10"],
+    }
+    for needle, argv in cases.items():
+        err = _bad(tmp_path, argv, capsys)
+        assert needle in err, (needle, err)
+    assert old.read_text() == '{"old": true}\n'
+    assert sorted(p.name for p in out.iterdir()) == ["postevaluation.json"]
+
+
+def test_benchmark_reports_an_extrapolation():
+    b = pe.benchmark(trials_per_env=6, cycles=10)
+    assert b["trials"] == 12 and b["us_per_trial_cycle"] > 0
+    expected = b["us_per_trial_cycle"] * 1e-6 * 2 * 1200 * 10_000
+    assert b["extrapolated_full_s"] == pytest.approx(expected)
+
+
+def test_thin_script_exists():
+    text = Path(__file__).parents[1].joinpath("scripts", "postevaluate.py").read_text()
+    assert 'main(["postevaluate"' in text
