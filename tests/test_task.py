@@ -20,7 +20,8 @@ def triangle(centre, side=0.15):
 
 def path_along(direction, steps, length, start=(0.0, 0.0)):
     u = np.asarray(direction, float) / np.linalg.norm(direction)
-    return np.stack([triangle(np.asarray(start) + u * length * k / steps) for k in range(steps + 1)])
+    centres = [np.asarray(start) + u * length * k / steps for k in range(steps + 1)]
+    return np.stack([triangle(c) for c in centres])
 
 
 def test_straight_advance_towards_the_light():
@@ -98,8 +99,9 @@ def test_end_rules_trigger_at_their_thresholds():
     end = tk.end_causes(cfg, 100, coll, dist, zero)
     assert list(end) == [tk.LIGHT, tk.TIME, tk.TIME, tk.LOST, tk.TIME, tk.COLLISIONS]
     post = tk.TaskConfig(mode="postevaluation", cycles=100)
-    end = tk.end_causes(post, 10, np.array([0, 1, 2, 0]), np.array([0.05, 0.05, 1, 1]),
-                        np.array([0, 0, 1, 0]))
+    end = tk.end_causes(
+        post, 10, np.array([0, 1, 2, 0]), np.array([0.05, 0.05, 1, 1]), np.array([0, 0, 1, 0])
+    )
     assert list(end) == [tk.SUCCESS, tk.ROBOT_WALL, tk.ROBOT_ROBOT, -1]
     relaxed = tk.TaskConfig(mode="postevaluation", cycles=100, collisions_allowed=4)
     end = tk.end_causes(relaxed, 100, np.array([4, 5, 0]), np.array([0.05, 0.5, 0.5]), zero[:3])

@@ -1,0 +1,78 @@
+"""`swarmjoco render`: one trial as an H.264 MP4 video, rendered offscreen (no window)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from swarmjoco.commands.record import add_trial_arguments, int_arg, trial_from_args
+
+
+def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    p = sub.add_parser(
+        "render",
+        help="film one trial into an MP4 video",
+        description="Simulate one trial of GENOTYPE.json and film it offscreen with MuJoCo "
+        "(MUJOCO_GL=egl by default, osmesa as the fallback) into an H.264 MP4 (yuv420p). "
+        "One frame per control cycle (0.1 s) by default, played at 10 frames/s: real time. "
+        "The video plays FPS x EVERY / 10 times faster than real time.",
+    )
+    add_trial_arguments(p, out_help="the .mp4 file to write")
+    p.add_argument("--width", default="640", help="frame width in pixels, even (default 640)")
+    p.add_argument("--height", default="480", help="frame height in pixels, even (default 480)")
+    p.add_argument("--fps", default="10", help="playback frames per second (default 10)")
+    p.add_argument("--every", default="1", help="one frame per EVERY control cycles (default 1)")
+    p.add_argument(
+        "--camera",
+        default="top",
+        metavar="top|follow",
+        help="top: the whole arena from above (default); follow: tracks the group centroid",
+    )
+    p.add_argument(
+        "--samples", default="0", help="anti-aliasing samples (default 0; 4 is ~4x slower)"
+    )
+    p.set_defaults(func=run)
+    return p
+
+
+def _fps(text: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise ValueError(f"--fps must be a number, not {text!r}") from None
+
+
+def run(args: argparse.Namespace) -> int:
+    from swarmjoco.rendering import VideoOptions, render_video
+
+    options = VideoOptions(
+        width=int_arg(args.width, "--width", low=1),
+        height=int_arg(args.height, "--height", low=1),
+        fps=_fps(args.fps),
+        every=int_arg(args.every, "--every", low=1),
+        camera=args.camera,
+        samples=int_arg(args.samples, "--samples"),
+    )
+    trial = trial_from_args(args)
+    from swarmjoco.recording import simulate_trial
+
+    log = simulate_trial(**trial)
+    progress = None
+    bar = None
+    if sys.stderr.isatty():
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(options.frame_rows(log.n_cycles)), unit="frame", leave=False)
+        progress = bar.update
+    try:
+        n = render_video(log, args.out, options, progress=progress)
+    finally:
+        if bar is not None:
+            bar.close()
+    r = log.result
+    print(
+        f"wrote {args.out}: {n} frames {options.width}x{options.height} at {options.fps:g} fps "
+        f"({options.speed:g}x real time); trial: {log.n_cycles} cycles, end {r['end']}, "
+        f"fitness {r['fitness']:.2f} cm"
+    )
+    return 0

@@ -1,0 +1,507 @@
+"""Offscreen videos of a trial: MuJoCo's renderer with no window (EGL, else OSMesa) to H.264 MP4.
+
+A video is drawn from a `recording.TrialLog`: frame k shows the poses at the start of the cycle of
+row k (simulated time (t - 1) * 0.1 s, printed in the frame), each loudspeaker coloured and sized
+by the eta it is emitting then (the eta the sound readings of that cycle used: dark blue when
+silent, bright magenta at 1; the same colours as the Foxglove scene of a recording), the heading
+as an orange bar from the centre to the perimeter, R_IR dark and R_AL white, the light as its
+bulb over a translucent yellow disc of radius 0.10 m (the zone the centroid must reach).
+
+Frames: one per control cycle by default, played at 10 frames/s, which is real time. `fps` sets
+the playback rate and `every` keeps one frame in `every` cycles, so the video plays
+fps * every / 10 times faster than real time (fps 30: 3x; fps 20 with every 5: 10x).
+
+GL: MuJoCo fixes its OpenGL backend when it is first imported (MUJOCO_GL; swarmjoco's command line
+sets egl unless told otherwise). If no context can be made with that backend, the others (egl,
+osmesa) are probed in a subprocess and the video is drawn by a child process that uses the first
+that works; if none does, `RenderingUnavailable` says what failed and how to fix it.
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import subprocess
+import sys
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from swarmjoco import geometry as g
+from swarmjoco import task as tk
+from swarmjoco.recording import (
+    TrialLog,
+    atomic_output,
+    eta_rgba,
+    simulate_trial,
+    speaker_radius,
+)
+from swarmjoco.scene import make_scene
+
+CAMERAS = ("top", "follow")
+BACKENDS = ("egl", "osmesa")
+MAX_SIZE = 4096
+# The arena's outer extent (the drawn walls are 0.03 m thick outside the free space), m.
+ARENA_X = (-g.CORRIDOR_X - 0.03, g.CORRIDOR_X + 0.03)
+ARENA_Y = (g.LEG_END_Y - 0.03, g.CORRIDOR_Y + 0.03)
+FOLLOW_DISTANCE = 1.1  # m from the centroid, 60 degrees above the horizon, looking north
+FOLLOW_ELEVATION = -60.0
+HEADING_RGBA = (1.0, 0.45, 0.0, 1.0)
+GOAL_RGBA = (1.0, 0.85, 0.1, 0.45)
+
+
+class RenderingUnavailable(OSError):
+    """No OpenGL context for offscreen rendering could be made (one-line message)."""
+
+
+class GLContextError(RenderingUnavailable):
+    """This process's MuJoCo could not make an offscreen GL context (others may)."""
+
+
+@dataclass(frozen=True)
+class VideoOptions:
+    """How a trial is filmed.
+
+    width, height: frame size in pixels, even (H.264 in yuv420p needs even sizes).
+    fps: playback frames per second; every: one frame per `every` control cycles.
+    camera: 'top' (the whole arena from above, orthographic) or 'follow' (tracks the centroid).
+    samples: multisample anti-aliasing samples (MuJoCo's offsamples). 0 by default: with Mesa's
+      software renderer 4 samples cost about four times the frame time.
+    """
+
+    width: int = 640
+    height: int = 480
+    fps: float = 10.0
+    every: int = 1
+    camera: str = "top"
+    samples: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("width", "height"):
+            v = getattr(self, name)
+            if not isinstance(v, int) or not 16 <= v <= MAX_SIZE or v % 2:
+                raise ValueError(
+                    f"{name} must be an even number of pixels in [16, {MAX_SIZE}], not {v!r}"
+                )
+        if not (isinstance(self.fps, int | float) and 0.0 < self.fps <= 240.0):
+            raise ValueError(f"fps must be in (0, 240], not {self.fps!r}")
+        if not isinstance(self.every, int) or self.every < 1:
+            raise ValueError(f"every must be a positive integer, not {self.every!r}")
+        if self.camera not in CAMERAS:
+            raise ValueError(f"camera must be 'top' or 'follow', not {self.camera!r}")
+        if not isinstance(self.samples, int) or not 0 <= self.samples <= 16:
+            raise ValueError(f"samples must be an integer in [0, 16], not {self.samples!r}")
+
+    @property
+    def speed(self) -> float:
+        """How many times faster than real time the video plays."""
+        return self.fps * self.every * g.CONTROL_DT
+
+    def frame_rows(self, n_cycles: int) -> range:
+        """The log rows that become frames."""
+        return range(0, n_cycles, self.every)
+
+
+# ----------------------------------------------------------------------------------------------
+# GL backends
+def current_backend() -> str:
+    """The OpenGL backend this process's MuJoCo uses ('egl', 'osmesa', 'glfw', ...)."""
+    cls = getattr(mujoco, "GLContext", None)
+    module = getattr(cls, "__module__", "") or ""
+    leaf = module.rsplit(".", 1)[-1]
+    if leaf in ("egl", "osmesa", "glfw", "cgl", "wgl"):
+        return leaf
+    return os.environ.get("MUJOCO_GL", "glfw").lower() or "glfw"
+
+
+_PROBE = (
+    "import mujoco\n"
+    "r = mujoco.Renderer(mujoco.MjModel.from_xml_string('<mujoco/>'), 16, 16)\n"
+    "r.render()\n"
+    "r.close()\n"
+)
+
+
+def _child_env(backend: str) -> dict[str, str]:
+    env = dict(os.environ)
+    env["MUJOCO_GL"] = backend
+    env["PYOPENGL_PLATFORM"] = backend  # mujoco.egl / mujoco.osmesa insist on their own
+    return env
+
+
+def _last_line(text: str) -> str:
+    lines = [ln.strip() for ln in text.strip().splitlines() if ln.strip()]
+    return lines[-1] if lines else "failed"
+
+
+def probe_backend(backend: str, timeout: float = 60.0) -> str | None:
+    """Try to render with `backend` in a fresh process: None if it works, else why not."""
+    try:
+        out = subprocess.run(
+            [sys.executable, "-c", _PROBE],
+            env=_child_env(backend),
+            capture_output=True,
+            text=True,
+            timeout=timeout,
+        )
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        return f"{type(exc).__name__}: {exc}"
+    return None if out.returncode == 0 else _last_line(out.stderr)
+
+
+def _reason(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return f"{type(exc).__name__}: {text[0]}" if text and text[0] else type(exc).__name__
+
+
+def unavailable_message(errors: dict[str, str]) -> str:
+    tried = "; ".join(f"MUJOCO_GL={b}: {e}" for b, e in errors.items())
+    return (
+        f"no OpenGL context for offscreen rendering ({tried}); install Mesa's EGL "
+        "(apt-get install libegl1 libgl1-mesa-dri) or OSMesa (libosmesa6), or set MUJOCO_GL "
+        "to a backend that works here"
+    )
+
+
+def gl_backend() -> str | None:
+    """A backend that renders here, this process's own first; None if there is none."""
+    here = current_backend()
+    try:
+        mujoco.Renderer(mujoco.MjModel.from_xml_string("<mujoco/>"), 16, 16).close()
+        return here
+    except Exception:  # noqa: BLE001 - any failure to make a context means "not this one"
+        pass
+    for backend in BACKENDS:
+        if backend != here and probe_backend(backend) is None:
+            return backend
+    return None
+
+
+# ----------------------------------------------------------------------------------------------
+# Frames
+class TrialRenderer:
+    """Draws frames of a trial's scene; owns a render-model copy whose speaker sites it recolours.
+
+    Raises:
+      GLContextError: this process's MuJoCo cannot make an offscreen context.
+    """
+
+    def __init__(self, env: str, options: VideoOptions):
+        self.options = options
+        scene = make_scene(env, render=True)  # our own copy: its site colours change per frame
+        m = scene.model
+        self.scene, self.model = scene, m
+        m.vis.global_.offwidth = max(m.vis.global_.offwidth, options.width)
+        m.vis.global_.offheight = max(m.vis.global_.offheight, options.height)
+        m.vis.quality.offsamples = options.samples
+        m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)  # poses only
+        names = g.ROBOT_NAMES
+        self.speaker = np.array([m.site(f"{r}/speaker").id for r in names])
+        heading = np.array([m.site(f"{r}/heading").id for r in names])
+        # The heading: an orange bar from the centre to just past the perimeter, above the
+        # loudspeaker disc (which grows with eta) so that neither hides the other.
+        m.site_rgba[heading] = HEADING_RGBA
+        m.site_size[heading] = [0.032, 0.007, 0.0015]
+        m.site_pos[heading] = [0.032, 0.0, 0.1075]
+        m.site_pos[self.speaker, 2] = 0.1045
+        m.site_size[self.speaker, 1] = 0.001
+        self.data = mujoco.MjData(m)
+        self.light_xy = scene.light_xy
+        self.camera = mujoco.MjvCamera()
+        self.camera.type = mujoco.mjtCamera.mjCAMERA_FREE
+        self.camera.azimuth = 90.0  # looking north: x to the right, y up the frame
+        self._font, self._line_px = _font(options.height)
+        n_lines = len(frame_lines(None, 0, options.width))
+        self.band_px = n_lines * self._line_px + 8  # the text band at the top of the frame
+        if options.camera == "top":
+            # Orthographic from straight above: the whole arena fills the frame below the
+            # text band, with no parallax (the bulb is drawn right over the light).
+            self.camera.orthographic = 1
+            self.camera.elevation = -90.0
+            self.camera.distance = 3.0
+            span_x, span_y = ARENA_X[1] - ARENA_X[0] + 0.04, ARENA_Y[1] - ARENA_Y[0] + 0.04
+            free = 1.0 - self.band_px / options.height
+            fovy = max(span_y / max(free, 0.3), span_x * options.height / options.width)
+            m.vis.global_.fovy = fovy
+            self.camera.lookat[:] = [np.mean(ARENA_X), ARENA_Y[0] - 0.02 + fovy / 2.0, 0.0]
+        else:
+            self.camera.orthographic = 0
+            self.camera.elevation = FOLLOW_ELEVATION
+            self.camera.distance = FOLLOW_DISTANCE
+            m.vis.global_.fovy = 45.0
+        self.option = mujoco.MjvOption()
+        self.option.flags[mujoco.mjtVisFlag.mjVIS_RANGEFINDER] = 0
+        try:
+            self.renderer = mujoco.Renderer(m, options.height, options.width)
+        except Exception as exc:  # noqa: BLE001 - GL context failures come in many types
+            raise GLContextError(_reason(exc)) from exc
+        # Shadows cost three quarters of the frame time with Mesa and add nothing here.
+        self.renderer.scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
+
+    def pixel(self, xy: np.ndarray) -> np.ndarray:
+        """Pixel (column, row) of world points xy (..., 2) in a 'top' frame."""
+        if self.options.camera != "top":
+            raise ValueError("pixel() maps the orthographic 'top' camera only")
+        h, w = self.options.height, self.options.width
+        scale = h / self.model.vis.global_.fovy  # pixels per metre
+        xy = np.asarray(xy, dtype=float)
+        col = w / 2.0 + (xy[..., 0] - self.camera.lookat[0]) * scale
+        row = h / 2.0 - (xy[..., 1] - self.camera.lookat[1]) * scale
+        return np.stack([col, row], axis=-1)
+
+    def close(self) -> None:
+        self.renderer.close()
+
+    def __enter__(self) -> TrialRenderer:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def frame(self, pose: np.ndarray, eta: np.ndarray, lines: list[str] = ()) -> np.ndarray:
+        """(height, width, 3) uint8 image of the robots at `pose` (3, 3) emitting `eta` (3,)."""
+        m, d, sc = self.model, self.data, self.scene
+        d.qpos[sc.qpos_adr] = pose
+        d.ctrl[sc.speaker_ctrl] = eta
+        m.site_rgba[self.speaker] = eta_rgba(eta)
+        m.site_size[self.speaker, 0] = speaker_radius(eta)
+        mujoco.mj_forward(m, d)
+        if self.options.camera == "follow":
+            self.camera.lookat[:] = [*np.asarray(pose)[:, :2].mean(axis=0), 0.05]
+        self.renderer.update_scene(d, camera=self.camera, scene_option=self.option)
+        self._add_goal_zone()
+        pixels = self.renderer.render()
+        if lines:
+            _overlay(pixels, lines, self._font, self.band_px)
+        return pixels
+
+    def _add_goal_zone(self) -> None:
+        scn = self.renderer.scene
+        if scn.ngeom >= scn.maxgeom:
+            return
+        mujoco.mjv_initGeom(
+            scn.geoms[scn.ngeom],
+            mujoco.mjtGeom.mjGEOM_CYLINDER,
+            np.array([tk.LIGHT_REACHED, 0.0005, 0.0]),
+            np.array([*self.light_xy, 0.001]),
+            np.eye(3).reshape(-1),
+            np.array(GOAL_RGBA, dtype=np.float32),
+        )
+        scn.ngeom += 1
+
+
+def _font(height: int):
+    """A font for the frame text and its line height in pixels."""
+    from PIL import ImageFont
+
+    size = max(9, round(height / 32))
+    try:
+        font = ImageFont.load_default(size=size)
+    except TypeError:  # Pillow < 10.1: one small bitmap font
+        font = ImageFont.load_default()
+    top, bottom = font.getbbox("Ag")[1::2]
+    return font, int(bottom - top) + 3
+
+
+def _overlay(pixels: np.ndarray, lines: list[str], font, band_px: int) -> None:
+    """Print `lines` on a translucent dark band across the top `band_px` rows, in place."""
+    from PIL import Image, ImageDraw
+
+    band_px = min(band_px, pixels.shape[0])
+    # Darken and draw on the band only: a full-frame PIL round trip would cost more than a frame.
+    band = Image.fromarray((pixels[:band_px] * 0.4).astype(np.uint8))
+    draw = ImageDraw.Draw(band)
+    step = (band_px - 8) / max(len(lines), 1)
+    for i, line in enumerate(lines):
+        draw.text((6, 4 + i * step), line, font=font, fill=(255, 255, 255))
+    pixels[:band_px] = np.asarray(band)
+
+
+def frame_lines(log: TrialLog | None, k: int, width: int) -> list[str]:
+    """The text printed on frame k: simulated time, cycle, collisions, every robot's eta.
+
+    With log None, placeholder lines of the same count (to size the text band).
+    """
+    if log is None:
+        lines = ["t", "eta"]
+    else:
+        etas = "  ".join(
+            f"{kind}{i if kind == 'IR' else ''} {log.eta[k, i]:.2f}"
+            for i, kind in enumerate(g.ROBOT_KINDS)
+        )
+        time, cycle, c = log.time[k], int(log.cycle[k]), int(log.collisions[k])
+        lines = [f"t = {time:6.1f} s   cycle {cycle}   C = {c}", f"eta: {etas}"]
+    if width >= 480:
+        lines.append("R_IR dark, R_AL white; heading orange; speaker blue (0) to magenta (1)")
+    return lines
+
+
+# ----------------------------------------------------------------------------------------------
+# Videos
+def _encode(
+    log: TrialLog,
+    out: Path,
+    options: VideoOptions,
+    renderer: TrialRenderer,
+    progress: Callable[[int], None] | None = None,
+) -> int:
+    """Render every frame of `log` into an H.264 MP4 at `out`, atomically; returns the count."""
+    import imageio_ffmpeg
+
+    n = 0
+    # The temporary name ends in .mp4: ffmpeg picks the container from it.
+    with atomic_output(out, suffix=".tmp.mp4") as tmp:
+        writer = imageio_ffmpeg.write_frames(
+            str(tmp),
+            (options.width, options.height),
+            fps=options.fps,
+            codec="libx264",
+            pix_fmt_in="rgb24",
+            pix_fmt_out="yuv420p",
+            quality=None,
+            macro_block_size=2,
+            ffmpeg_log_level="error",
+            output_params=["-preset", "veryfast", "-crf", "20", "-movflags", "+faststart"],
+        )
+        writer.send(None)
+        try:
+            for k in options.frame_rows(log.n_cycles):
+                pixels = renderer.frame(log.pose[k], log.eta[k], frame_lines(log, k, options.width))
+                writer.send(np.ascontiguousarray(pixels))
+                n += 1
+                if progress is not None:
+                    progress(1)
+        finally:
+            writer.close()
+    return n
+
+
+def render_video(
+    log: TrialLog,
+    out: str | Path,
+    options: VideoOptions | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> int:
+    """Film the trial in `log` into the MP4 file `out` (replaced atomically); returns the frames.
+
+    Raises:
+      RenderingUnavailable: no OpenGL backend works on this machine.
+    """
+    options = options or VideoOptions()
+    out = Path(out)
+    try:
+        renderer = TrialRenderer(log.env, options)
+    except GLContextError as exc:
+        here = current_backend()
+        errors = {here: str(exc)}
+        for backend in BACKENDS:
+            if backend == here:
+                continue
+            err = probe_backend(backend)
+            if err is None:
+                return _render_in_child(log, out, options, backend)
+            errors[backend] = err
+        raise RenderingUnavailable(unavailable_message(errors)) from None
+    with renderer:
+        return _encode(log, out, options, renderer, progress)
+
+
+def _render_in_child(log: TrialLog, out: Path, options: VideoOptions, backend: str) -> int:
+    """Render in a fresh Python process whose MuJoCo uses `backend`."""
+    job = pickle.dumps({"log": log, "out": str(out), "options": options})
+    proc = subprocess.run(
+        [sys.executable, "-c", "from swarmjoco.rendering import _child_main; _child_main()"],
+        input=job,
+        env=_child_env(backend),
+        capture_output=True,
+    )
+    if proc.returncode != 0:
+        raise RenderingUnavailable(
+            f"rendering with MUJOCO_GL={backend} failed: {_last_line(proc.stderr.decode())}"
+        )
+    return int(proc.stdout.decode().strip().splitlines()[-1])
+
+
+def _child_main() -> None:
+    job = pickle.loads(sys.stdin.buffer.read())
+    with TrialRenderer(job["log"].env, job["options"]) as renderer:
+        n = _encode(job["log"], Path(job["out"]), job["options"], renderer)
+    print(n)
+
+
+def render_trial(
+    genes: np.ndarray,
+    env: str,
+    out: str | Path,
+    seed: int = 0,
+    start: int | None = None,
+    config: tk.TaskConfig | None = None,
+    options: VideoOptions | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> tuple[TrialLog, int]:
+    """Simulate one trial and film it into `out`; returns its log and the number of frames."""
+    options = options or VideoOptions()
+    log = simulate_trial(genes, env, seed=seed, start=start, config=config)
+    return log, render_video(log, out, options, progress=progress)
+
+
+# ----------------------------------------------------------------------------------------------
+# Benchmark
+def benchmark(
+    frames: int = 100,
+    width: int = 640,
+    height: int = 480,
+    camera: str = "top",
+    samples: int = 0,
+    trial_seconds: float = 400.0,
+) -> dict:
+    """Measure rendering on a short trial and extrapolate to a `trial_seconds` trial.
+
+    Simulates `frames` cycles (early ends off), then times (a) drawing the frames alone and
+    (b) drawing, printing the text and encoding them into an MP4 (a temporary file), and
+    extrapolates the whole job (simulation + rendering + encoding) at one frame per cycle.
+    """
+    import time
+
+    options = VideoOptions(width=width, height=height, camera=camera, samples=samples)
+    genes = np.random.default_rng(9).uniform(size=84)
+    config = tk.TaskConfig(cycles=int(frames), noise=True, early_end=False)
+    t0 = time.perf_counter()
+    log = simulate_trial(genes, "L", seed=1, config=config)
+    sim_s = time.perf_counter() - t0
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        renderer = TrialRenderer("L", options)
+        setup_s = time.perf_counter() - t0
+        with renderer:
+            renderer.frame(log.pose[0], log.eta[0])  # warm-up: first-frame shader compilation
+            t0 = time.perf_counter()
+            for k in range(log.n_cycles):
+                renderer.frame(log.pose[k], log.eta[k])
+            draw_s = time.perf_counter() - t0
+            t0 = time.perf_counter()
+            n = _encode(log, Path(tmp) / "bench.mp4", options, renderer)
+            video_s = time.perf_counter() - t0
+    cycles = round(trial_seconds / g.CONTROL_DT)
+    per_frame = video_s / n
+    return {
+        "backend": current_backend(),
+        "width": width,
+        "height": height,
+        "camera": camera,
+        "samples": samples,
+        "frames_measured": n,
+        "draw_frames_per_s": n / draw_s,
+        "video_frames_per_s": n / video_s,  # draw + text + H.264 encoding
+        "simulation_s_per_cycle": sim_s / log.n_cycles,
+        "renderer_setup_s": setup_s,
+        "trial_seconds": trial_seconds,
+        "trial_frames": cycles,
+        "trial_render_s_estimate": setup_s + cycles * (per_frame + sim_s / log.n_cycles),
+        "cpu_count": os.cpu_count(),
+        "load_average_1min": os.getloadavg()[0],
+    }

@@ -1,0 +1,201 @@
+"""Offscreen videos: they decode with the right frames and size, show what they must, fail cleanly.
+
+Tests that need OpenGL skip where no backend (egl, osmesa) can make a context.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from swarmjoco import geometry as g
+from swarmjoco import recording as rc
+from swarmjoco import rendering as rd
+from swarmjoco.cli import main
+
+W, H = 160, 120
+CYCLES = 30
+
+
+@pytest.fixture(scope="module")
+def backend():
+    found = rd.gl_backend()
+    if found is None:
+        pytest.skip("no OpenGL backend for offscreen rendering (egl, osmesa) on this machine")
+    return found
+
+
+@pytest.fixture(scope="module")
+def log():
+    genes = np.random.default_rng(9).uniform(size=84)  # robots that move, turn and sing
+    return rc.simulate_trial(genes, "L", seed=1, config=rc.task_config(CYCLES, noise=False))
+
+
+@pytest.fixture(scope="module")
+def top(backend):
+    if backend != rd.current_backend():
+        pytest.skip(f"this process's MuJoCo cannot render; {backend} works only in a child")
+    with rd.TrialRenderer("L", rd.VideoOptions(width=W, height=H)) as renderer:
+        yield renderer
+
+
+def read_video(path):
+    import imageio_ffmpeg
+
+    gen = imageio_ffmpeg.read_frames(str(path))
+    meta = next(gen)
+    w, h = meta["size"]
+    frames = [np.frombuffer(b, np.uint8).reshape(h, w, 3) for b in gen]
+    return meta, np.stack(frames)
+
+
+def check_video(meta, frames, n, band_px=0):
+    assert meta["codec"] == "h264" and meta["pix_fmt"].startswith("yuv420p")
+    assert meta["size"] == (W, H)
+    assert frames.shape == (n, H, W, 3)
+    scene = frames[:, band_px:].astype(float)
+    assert all(f.std() > 10.0 for f in scene), "a frame is blank"
+    assert np.abs(scene[-1] - scene[0]).mean() > 0.5, "the scene does not change over time"
+    assert (np.abs(np.diff(scene, axis=0)).mean(axis=(1, 2, 3)) > 0.0).all(), "a frame repeats"
+
+
+def test_video_decodes_with_expected_frames_and_size(backend, log, tmp_path):
+    out = tmp_path / "trial.mp4"
+    n = rd.render_video(log, out, rd.VideoOptions(width=W, height=H))
+    assert n == log.n_cycles == CYCLES
+    meta, frames = read_video(out)
+    assert meta["fps"] == pytest.approx(10.0)
+    check_video(meta, frames, CYCLES, band_px=30)
+    assert [p.name for p in tmp_path.iterdir()] == ["trial.mp4"]  # no temporary file left
+
+
+def test_every_and_fps_subsample_and_speed_up(backend, log, tmp_path):
+    out = tmp_path / "fast.mp4"
+    options = rd.VideoOptions(width=W, height=H, fps=5, every=3, camera="follow")
+    assert options.speed == pytest.approx(1.5)
+    assert rd.render_video(log, out, options) == 10
+    meta, frames = read_video(out)
+    assert meta["fps"] == pytest.approx(5.0)
+    check_video(meta, frames, 10, band_px=30)
+
+
+def _disc(renderer, xy, radius_m):
+    """Pixels within radius_m of world point xy in a 'top' frame (a boolean mask)."""
+    col, row = renderer.pixel(xy)
+    rows, cols = np.mgrid[0 : renderer.options.height, 0 : renderer.options.width]
+    scale = renderer.options.height / renderer.model.vis.global_.fovy
+    return (cols - col) ** 2 + (rows - row) ** 2 <= (radius_m * scale) ** 2
+
+
+def test_robots_eta_heading_and_light_are_visible(top):
+    pose = np.array([[-0.3, 0.0, 0.0], [0.0, 0.0, 0.0], [0.3, 0.0, 0.0]])
+    quiet = top.frame(pose, np.zeros(3)).astype(float)
+    loud = top.frame(pose, np.array([1.0, 0.0, 0.0])).astype(float)
+    turned = top.frame(pose + [[0, 0, np.pi], [0, 0, 0], [0, 0, 0]], np.zeros(3)).astype(float)
+    inside = [_disc(top, pose[i, :2], 0.8 * g.ROBOT_RADIUS) for i in range(3)]
+    changed = np.abs(loud - quiet).sum(axis=-1) > 30
+    assert changed[inside[0]].any(), "robot 0's eta is not visible"
+    assert not changed[inside[1] | inside[2]].any(), "eta of robot 0 drawn elsewhere"
+    assert (np.abs(turned - quiet).sum(axis=-1) > 30)[inside[0]].any(), "heading not visible"
+    # R_IR dark, R_AL white: compare a ring of the body outside the speaker and heading bar
+    ring = [
+        _disc(top, pose[i, :2], 0.9 * g.ROBOT_RADIUS)
+        & ~_disc(top, pose[i, :2], 0.7 * g.ROBOT_RADIUS)
+        for i in range(3)
+    ]
+    brightness = [quiet[r].mean() for r in ring]
+    assert brightness[2] > brightness[0] + 60 and brightness[2] > brightness[1] + 60
+    light = quiet[_disc(top, g.LIGHT_POSITIONS["L"], 0.05)]
+    assert (light[:, 0] > 200).mean() > 0.9 and (light[:, 2] < 150).mean() > 0.5, "light"
+
+
+def test_time_is_printed(top, log):
+    pose, eta = log.pose[0], log.eta[0]
+    a = top.frame(pose, eta, ["t =    0.0 s"]).astype(float)
+    b = top.frame(pose, eta, ["t =    1.0 s"]).astype(float)
+    band = top.band_px
+    assert np.abs(a[:band] - b[:band]).sum() > 0, "the time text is not drawn"
+    np.testing.assert_array_equal(a[band:], b[band:])
+    lines = rd.frame_lines(log, 12, W)
+    assert lines[0].startswith("t =    1.2 s") and "cycle 13" in lines[0]
+
+
+def test_child_process_renders_with_a_named_backend(backend, log, tmp_path):
+    out = tmp_path / "child.mp4"
+    options = rd.VideoOptions(width=W, height=H, every=10)
+    assert rd._render_in_child(log, out, options, backend) == 3
+    meta, frames = read_video(out)
+    assert frames.shape == (3, H, W, 3)
+
+
+def test_render_cli(backend, tmp_path, capsys):
+    genotype = tmp_path / "g.json"
+    genotype.write_text(json.dumps({"genes": np.random.default_rng(9).uniform(size=84).tolist()}))
+    out = tmp_path / "v.mp4"
+    argv = ["render", str(genotype), "--env", "R", "--out", str(out), "--cycles", "12"]
+    assert main([*argv, "--width", str(W), "--height", str(H), "--start", "P2", "--fps", "20"]) == 0
+    assert "12 frames" in capsys.readouterr().out
+    meta, frames = read_video(out)
+    assert frames.shape == (12, H, W, 3) and meta["fps"] == pytest.approx(20.0)
+
+
+# ----------------------------------------------------------------------------------------------
+# Errors (no GL needed): one line, exit status 2, an existing output left alone
+@pytest.mark.parametrize(
+    "flags, words",
+    [
+        (["--width", "161"], "even"),
+        (["--height", "abc"], "--height"),
+        (["--fps", "0"], "fps"),
+        (["--fps", "fast"], "--fps"),
+        (["--every", "0"], "--every"),
+        (["--camera", "side"], "camera"),
+        (["--env", "M"], "environment"),
+        (["--start", "north"], "P1..P12"),
+    ],
+)
+def test_render_bad_flags(tmp_path, capsys, flags, words):
+    genotype = tmp_path / "g.json"
+    genotype.write_text(json.dumps({"genes": [0.5] * 84}))
+    out = tmp_path / "old.mp4"
+    out.write_bytes(b"precious")
+    argv = ["render", str(genotype), "--env", "L", "--out", str(out), "--cycles", "3"]
+    assert main([*argv, *flags]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and words in err
+    assert out.read_bytes() == b"precious"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["g.json", "old.mp4"]
+
+
+def test_render_bad_genotype(tmp_path, capsys):
+    genotype = tmp_path / "g.json"
+    genotype.write_text('{"genes": [0.5, "x"]}')
+    assert main(["render", str(genotype), "--env", "L", "--out", str(tmp_path / "v.mp4")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "g.json" in err
+    assert not (tmp_path / "v.mp4").exists()
+
+
+def test_no_gl_is_a_clear_one_line_error(monkeypatch, log, tmp_path, capsys):
+    def no_context(*args, **kwargs):
+        raise RuntimeError("Cannot initialize a display\nsecond line")
+
+    monkeypatch.setattr(rd.mujoco, "Renderer", no_context)
+    monkeypatch.setattr(rd, "probe_backend", lambda b, timeout=60.0: f"{b} is missing")
+    out = tmp_path / "v.mp4"
+    out.write_bytes(b"precious")
+    with pytest.raises(rd.RenderingUnavailable) as info:
+        rd.render_video(log, out, rd.VideoOptions(width=W, height=H))
+    msg = str(info.value)
+    assert "\n" not in msg and "Cannot initialize a display" in msg
+    assert "osmesa is missing" in msg and "MUJOCO_GL" in msg
+    assert out.read_bytes() == b"precious"
+    genotype = tmp_path / "g.json"
+    genotype.write_text(json.dumps({"genes": [0.5] * 84}))
+    argv = ["render", str(genotype), "--env", "L", "--out", str(out), "--cycles", "3"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "no OpenGL context" in err
+    assert out.read_bytes() == b"precious"
