@@ -1,0 +1,474 @@
+"""Evolution: DEAP operators with SPEC parameters, determinism over backends, resume, errors."""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from deap import tools
+
+from swarmjoco import cli
+from swarmjoco import controller as ctl
+from swarmjoco import evolution as evo
+
+TINY = dict(population=6, cycles=30, generations=3, seed=7)
+
+
+def tiny(**kw) -> evo.Settings:
+    return evo.build_settings(None, {**TINY, **kw})
+
+
+def log_without_timing(run_dir: Path) -> list[dict]:
+    lines = evo.read_log(Path(run_dir) / evo.LOG)
+    return [{k: v for k, v in d.items() if k not in evo.TIMING_KEYS} for d in lines]
+
+
+def checkpoint_arrays(run_dir: Path) -> dict:
+    st = evo.load_checkpoint(Path(run_dir) / evo.CHECKPOINT)
+    return {
+        "generation": st.generation,
+        "population": st.population,
+        "py": st.py_random,
+        "best": st.best_fitness,
+    }
+
+
+def assert_same_run(a: Path, b: Path) -> None:
+    assert log_without_timing(a) == log_without_timing(b)
+    ca, cb = checkpoint_arrays(a), checkpoint_arrays(b)
+    assert (
+        ca["generation"] == cb["generation"] and ca["py"] == cb["py"] and ca["best"] == cb["best"]
+    )
+    np.testing.assert_array_equal(ca["population"], cb["population"])
+    ga, ma = ctl.load_genotype(Path(a) / evo.BEST)
+    gb, mb = ctl.load_genotype(Path(b) / evo.BEST)
+    np.testing.assert_array_equal(ga, gb)
+    assert (ma["fitness"], ma["generation"]) == (mb["fitness"], mb["generation"])
+
+
+# ----------------------------------------------------------------------------------------------
+# Operators
+def _population(n, rng, fitness=None):
+    genes = rng.uniform(size=(n, ctl.N_GENES))
+    fit = rng.uniform(0, 10, size=n) if fitness is None else np.asarray(fitness, dtype=float)
+    return genes, fit
+
+
+class _Holder:
+    def __init__(self, seed):
+        self.py_random = random.Random(seed).getstate()
+
+
+def _breed(genes, fit, params, seed=0):
+    holder = _Holder(seed)
+    with evo._python_random(holder):
+        return evo.breed(evo.make_toolbox(params), genes, fit, params)
+
+
+def test_toolbox_is_deaps_operators_with_spec_parameters():
+    p = evo.EvolutionParams()
+    assert (p.population, p.elitism, p.crossover, p.trials) == (80, 3, 0.3, 12)
+    tb = evo.make_toolbox(p)
+    assert tb.mate.func is tools.cxOnePoint
+    assert tb.elite.func is tools.selBest
+    assert tb.mutate.func.__wrapped__ is tools.mutGaussian
+    assert tb.mutate.keywords == {"mu": 0.0, "sigma": 0.1, "indpb": 0.15}
+    assert tb.select.func is evo.select_roulette
+
+
+def test_elite_survives_unchanged_and_genes_stay_in_unit_interval():
+    rng = np.random.default_rng(1)
+    p = evo.EvolutionParams(mutation_sigma=3.0)  # huge steps: clipping must act
+    genes, fit = _population(80, rng)
+    new = _breed(genes, fit, p)
+    assert new.shape == (80, ctl.N_GENES)
+    top = np.argsort(-fit, kind="stable")[:3]
+    np.testing.assert_array_equal(new[:3], genes[top])
+    assert new.min() >= 0.0 and new.max() <= 1.0
+    assert np.any(new[3:] == 0.0) and np.any(new[3:] == 1.0)
+
+
+def test_mutation_rate_is_per_gene_probability():
+    p = evo.EvolutionParams(population=1000, elitism=0, crossover=0.0)
+    genes = np.full((1000, ctl.N_GENES), 0.5)
+    new = _breed(genes, np.ones(1000), p, seed=3)
+    rate = np.mean(new != 0.5)
+    assert abs(rate - 0.15) < 0.01
+    steps = (new - 0.5)[new != 0.5]
+    assert abs(np.std(steps) - 0.1) < 0.01  # sigma 0.1 (rarely clipped from 0.5)
+
+
+def test_crossover_rate_is_per_pair_probability():
+    n = 2000
+    p = evo.EvolutionParams(population=n, elitism=0, mutation_indpb=0.0)
+    genes = np.repeat(np.arange(n, dtype=float)[:, None] / n, ctl.N_GENES, axis=1)
+    new = _breed(genes, np.ones(n), p, seed=4)
+    mixed = np.array([len(set(row)) > 1 for row in new])
+    # both children of a crossed pair are mixed (one-point, cut in 1..83)
+    assert abs(mixed.mean() - 0.3) < 0.04
+    pairs = mixed[: n // 2 * 2].reshape(-1, 2)
+    assert np.all(pairs[:, 0] == pairs[:, 1])
+
+
+def test_roulette_is_fitness_proportional_and_uniform_when_all_zero():
+    from deap import creator
+
+    holder = _Holder(5)
+    pop = [creator.SwarmjocoGenotype([float(i)] * 3) for i in range(4)]
+    for ind, f in zip(pop, [0.0, 1.0, 3.0, 0.0], strict=True):
+        ind.fitness.values = (f,)
+    with evo._python_random(holder):
+        chosen = evo.select_roulette(pop, 4000)
+    counts = np.bincount([int(ind[0]) for ind in chosen], minlength=4)
+    assert counts[0] == counts[3] == 0
+    assert abs(counts[2] / 4000 - 0.75) < 0.03
+    for ind in pop:
+        ind.fitness.values = (0.0,)
+    with evo._python_random(holder):
+        chosen = evo.select_roulette(pop, 4000)
+    assert len(chosen) == 4000
+    counts = np.bincount([int(ind[0]) for ind in chosen], minlength=4)
+    assert np.all(np.abs(counts / 4000 - 0.25) < 0.03)
+
+
+def test_trial_seeds_per_generation():
+    a = evo.trial_seeds(3, 0, 12)
+    assert len(a) == 12 == len(set(a))
+    assert a == evo.trial_seeds(3, 0, 12)
+    assert a != evo.trial_seeds(3, 1, 12) and a != evo.trial_seeds(4, 0, 12)
+
+
+# ----------------------------------------------------------------------------------------------
+# Runs, outputs, determinism
+def test_outputs_and_caller_random_state_untouched(tmp_path):
+    random.seed(11)
+    np.random.seed(11)  # noqa: NPY002 - checking that evolution leaves the globals alone
+    py0, np0 = random.getstate(), np.random.get_state(legacy=False)  # noqa: NPY002
+    res = evo.evolve(tmp_path, tiny(runs=2), progress=False, command="test")
+    assert random.getstate() == py0
+    legacy = np.random.get_state(legacy=False)  # noqa: NPY002
+    assert np.array_equal(legacy["state"]["key"], np0["state"]["key"])
+    assert [r.seed for r in res] == [7, 8] and all(r.generations == 3 for r in res)
+    lines = evo.read_log(tmp_path / "run-00" / evo.LOG)
+    assert [d["generation"] for d in lines] == [0, 1, 2]
+    for d in lines:
+        assert {
+            "best",
+            "mean",
+            "std",
+            "min",
+            "elapsed_seconds",
+            "cpu_seconds",
+            "genes",
+            "seeds",
+        } <= set(d)
+        assert d["best"] >= d["mean"] >= d["min"] >= 0 and len(d["genes"]) == ctl.N_GENES
+    assert lines[0]["cpu_seconds"] > 0 and lines[2]["cpu_seconds"] > lines[0]["cpu_seconds"]
+    genes, meta = ctl.load_genotype(tmp_path / "run-00" / evo.BEST)
+    best = max(lines, key=lambda d: d["best"])
+    assert meta["fitness"] == best["best"] and meta["generation"] == best["generation"]
+    assert genes.tolist() == best["genes"]
+    assert meta["seed"] == 7 and meta["command"] == "test" and meta["trial_seeds"] == best["seeds"]
+    assert meta["config"]["population"] == 6 and meta["config"]["task"]["cycles"] == 30
+    for png in (
+        tmp_path / "run-00" / evo.PLOT,
+        tmp_path / "run-01" / evo.PLOT,
+        tmp_path / evo.PLOT,
+    ):
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # different seeds, different runs
+    assert log_without_timing(tmp_path / "run-00") != log_without_timing(tmp_path / "run-01")
+
+
+def test_same_seed_same_log_with_1_and_2_workers(tmp_path):
+    s = tiny()
+    evo.evolve(tmp_path / "one", s, progress=False)
+    with evo.evaluation_map(workers=2) as m:
+        assert isinstance(m, evo.ProcessMap)
+        evo.evolve(tmp_path / "two", s, map=m, progress=False)
+    assert_same_run(tmp_path / "one" / "run-00", tmp_path / "two" / "run-00")
+
+
+def test_cpu_seconds_stops_and_extending_generations_resumes(tmp_path):
+    res = evo.evolve(tmp_path, tiny(generations=None, cpu_seconds=1e-6), progress=False)
+    assert res[0].generations == 1 and res[0].stopped == "cpu_seconds"
+    res = evo.evolve(tmp_path, tiny(generations=3), progress=False)
+    assert res[0].generations == 3
+    evo.evolve(tmp_path / "ref", tiny(generations=3), progress=False)
+    assert_same_run(tmp_path / "run-00", tmp_path / "ref" / "run-00")
+    again = evo.evolve(tmp_path, tiny(generations=2), progress=False)
+    assert again[0].stopped == "already complete" and again[0].generations == 3
+
+
+def test_torn_log_and_stale_best_are_repaired_on_resume(tmp_path):
+    evo.evolve(tmp_path / "ref", tiny(generations=4), progress=False)
+    evo.evolve(tmp_path / "cut", tiny(generations=2), progress=False)
+    run = tmp_path / "cut" / "run-00"
+    # as if killed after logging generation 2 (and writing best.json) but before its checkpoint
+    ref_lines = (tmp_path / "ref" / "run-00" / evo.LOG).read_bytes().split(b"\n")
+    with open(run / evo.LOG, "ab") as fh:
+        fh.write(ref_lines[2] + b"\n" + ref_lines[3][:25])
+    ctl.save_genotype(run / evo.BEST, np.zeros(ctl.N_GENES), fitness=1e9)
+    (run / ".checkpoint.npz.abc.tmp").write_bytes(b"half")
+    evo.evolve(tmp_path / "cut", tiny(generations=4), progress=False)
+    assert not (run / ".checkpoint.npz.abc.tmp").exists()
+    assert_same_run(run, tmp_path / "ref" / "run-00")
+
+
+def test_cmaes_genes_in_bounds_and_resume_identical(tmp_path):
+    s2, s4 = tiny(algorithm="cmaes", generations=2), tiny(algorithm="cmaes", generations=4)
+    evo.evolve(tmp_path / "a", s2, progress=False)
+    evo.evolve(tmp_path / "a", s4, progress=False)
+    evo.evolve(tmp_path / "b", s4, progress=False)
+    assert_same_run(tmp_path / "a" / "run-00", tmp_path / "b" / "run-00")
+    lines = evo.read_log(tmp_path / "a" / "run-00" / evo.LOG)
+    assert all(0.0 <= g <= 1.0 for d in lines for g in d["genes"])
+    assert all(d["sigma"] > 0 for d in lines)
+    st = evo.load_checkpoint(tmp_path / "a" / "run-00" / evo.CHECKPOINT)
+    assert st.strategy.update_count == 4 and st.evaluated.min() >= 0 and st.evaluated.max() <= 1
+
+
+# ----------------------------------------------------------------------------------------------
+# Dask
+@pytest.fixture(scope="module")
+def dask_client():
+    distributed = pytest.importorskip("distributed")
+    cluster = distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    )
+    client = distributed.Client(cluster)
+    yield client
+    client.close()
+    cluster.close()
+
+
+class KillingDaskMap(evo.DaskMap):
+    """Kills the process of a worker that is running a task of the `kill_at`-th map call."""
+
+    def __init__(self, client, kill_at):
+        super().__init__(client)
+        self.calls, self.kill_at, self.killed = 0, kill_at, None
+
+    def __call__(self, fn, *iterables):
+        self.calls += 1
+        futures = self.client.map(fn, *iterables, pure=False)
+        if self.calls == self.kill_at:
+            deadline = time.monotonic() + 30
+            time.sleep(0.05)  # let the tasks start computing
+            busy = []
+            while not busy and time.monotonic() < deadline:
+                pending = {f.key for f in futures if f.status == "pending"}
+                busy = [w for w, keys in self.client.processing().items() if pending & set(keys)]
+                time.sleep(0.01)
+            if busy:  # a worker is computing a task whose result is not back yet
+                pid = self.client.run(os.getpid, workers=[busy[0]])[busy[0]]
+                os.kill(pid, signal.SIGKILL)
+                self.killed = pid
+        try:
+            return self.client.gather(futures)
+        finally:
+            self.client.cancel(futures)
+
+
+def test_dask_local_cluster_gives_the_same_log(tmp_path, dask_client):
+    s = tiny()
+    evo.evolve(tmp_path / "serial", s, progress=False)
+    m = evo.DaskMap(dask_client)
+    assert m.parallelism == 2
+    evo.evolve(tmp_path / "dask", s, map=m, progress=False)
+    assert_same_run(tmp_path / "serial" / "run-00", tmp_path / "dask" / "run-00")
+
+
+def test_dask_worker_killed_mid_generation_changes_nothing(tmp_path, dask_client):
+    s = tiny(cycles=400)  # tasks of ~0.5 s, so that one is running when the worker dies
+    evo.evolve(tmp_path / "serial", s, progress=False)
+    m = KillingDaskMap(dask_client, kill_at=2)
+    res = evo.evolve(tmp_path / "dask", s, map=m, progress=False)
+    assert m.killed is not None, "no task was running to kill"
+    assert res[0].generations == 3
+    assert m.killed not in dask_client.run(os.getpid).values()  # it really died
+    assert_same_run(tmp_path / "serial" / "run-00", tmp_path / "dask" / "run-00")
+    dask_client.wait_for_workers(2, timeout=60)  # the nanny restarts the dead worker
+
+
+# ----------------------------------------------------------------------------------------------
+# SIGKILL at any instant, through the command line
+def _cli(out: Path, generations: int) -> list[str]:
+    args = [
+        "--out",
+        str(out),
+        "--population",
+        "6",
+        "--cycles",
+        "60",
+        "--generations",
+        str(generations),
+    ]
+    return [
+        sys.executable,
+        "-m",
+        "swarmjoco",
+        "evolve",
+        *args,
+        "--seed",
+        "3",
+        "--workers",
+        "1",
+        "--quiet",
+    ]
+
+
+def _generation(run: Path) -> int:
+    try:
+        return evo.load_checkpoint(run / evo.CHECKPOINT).generation
+    except (evo.EvolutionError, FileNotFoundError):
+        return -1
+
+
+def _kill_when(cmd, run: Path, generation: int) -> int:
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 120
+        while _generation(run) < generation and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.005)
+        assert proc.poll() is None, "the run ended before it could be killed"
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    return _generation(run)
+
+
+def test_sigkill_twice_then_resume_equals_uninterrupted(tmp_path):
+    n = 8
+    ref, cut = tmp_path / "ref", tmp_path / "cut"
+    subprocess.run(_cli(ref, n), check=True, capture_output=True)
+    run = cut / "run-00"
+    g1 = _kill_when(_cli(cut, n), run, 1)
+    g2 = _kill_when(_cli(cut, n), run, g1 + 2)
+    assert 1 <= g1 < g2 < n
+    subprocess.run(_cli(cut, n), check=True, capture_output=True)
+    assert_same_run(ref / "run-00", run)
+
+
+# ----------------------------------------------------------------------------------------------
+# Bad input: refused before any work, one line, exit 2, nothing overwritten
+def _main(capsys, *argv) -> tuple[int, str]:
+    rc = cli.main(["evolve", *map(str, argv), "--quiet"])
+    err = capsys.readouterr().err.strip()
+    return rc, err
+
+
+@pytest.mark.parametrize(
+    "flags, config, message",
+    [
+        (["--population", "1"], None, "population"),
+        (["--generations", "0"], None, "generations"),
+        (["--cpu-seconds", "-5"], None, "cpu_seconds"),
+        (["--workers", "0"], None, "workers"),
+        (["--cycles", "0"], None, "cycles"),
+        (["--seed", "-1"], None, "seed"),
+        ([], "populaton = 8\n", "unknown key 'populaton'"),
+        ([], "[task]\ncycels = 8\n", "unknown key 'cycels' in [task]"),
+        ([], "crossover = 1.5\n", "crossover"),
+        ([], "population = 4\nelitism = 4\n", "elitism"),
+        ([], "trials = 5\n", "trials"),
+        ([], "mutation_sigma = 'big'\n", "mutation_sigma"),
+        ([], "[task]\nmode = 'postevaluation'\n", "task.mode"),
+        ([], "[task]\nnoise_mode = 'loud'\n", "noise_mode"),
+        ([], "[task]\nnoise = 'yes'\n", "task.noise"),
+        ([], "population = [\n", "not valid TOML"),
+    ],
+)
+def test_bad_parameters_are_refused_before_any_work(tmp_path, capsys, flags, config, message):
+    out = tmp_path / "out"
+    extra = []
+    if config is not None:
+        (tmp_path / "c.toml").write_text(config)
+        extra = ["--config", tmp_path / "c.toml"]
+    rc, err = _main(capsys, "--out", out, *flags, *extra)
+    assert rc == 2 and message in err and err.startswith("swarmjoco evolve: error:")
+    assert "\n" not in err
+    assert not out.exists()
+
+
+def test_config_file_sets_parameters_and_flags_override(tmp_path):
+    (tmp_path / "c.toml").write_text(
+        "population = 8\ngenerations = 9\nseed = 4\n[task]\ncycles = 20\n"
+    )
+    s = evo.build_settings(tmp_path / "c.toml", {"generations": 2})
+    assert (s.params.population, s.generations, s.seed, s.params.task.cycles) == (8, 2, 4, 20)
+    assert evo.build_settings(None, {"cpu_seconds": 10}).generations is None
+    assert evo.build_settings(None, {}).generations == evo.DEFAULT_GENERATIONS
+
+
+def _snapshot(folder: Path) -> dict:
+    return {p.name: p.read_bytes() for p in sorted(folder.iterdir())}
+
+
+def test_other_parameters_corrupt_or_foreign_checkpoints_are_refused(tmp_path, capsys):
+    out = tmp_path / "out"
+    base = [
+        "--out",
+        out,
+        "--population",
+        "6",
+        "--cycles",
+        "30",
+        "--generations",
+        "2",
+        "--workers",
+        "1",
+    ]
+    assert _main(capsys, *base)[0] == 0
+    run = out / "run-00"
+    before = _snapshot(run)
+    rc, err = _main(capsys, *base[:-4], "--generations", "2", "--workers", "1", "--seed", "1")
+    assert rc == 2 and "other parameters" in err and "seed: 0 there, 1 here" in err
+    rc, err = _main(capsys, *base, "--algorithm", "cmaes")
+    assert rc == 2 and "algorithm" in err
+    assert _snapshot(run) == before
+
+    # a log that is not this run's
+    log = (run / evo.LOG).read_bytes()
+    (run / evo.LOG).write_bytes(log.replace(b'"generation": 1', b'"generation": 5'))
+    rc, err = _main(capsys, *base)
+    assert rc == 2 and "does not match the checkpoint" in err
+    (run / evo.LOG).write_bytes(log)
+
+    ckpt = run / evo.CHECKPOINT
+    good = ckpt.read_bytes()
+    for bad, message in [
+        (good[: len(good) // 2], "corrupt"),
+        (b"not a zip file at all", "corrupt"),
+        (good[:200] + bytes(b ^ 0xFF for b in good[200:260]) + good[260:], "corrupt"),
+    ]:
+        ckpt.write_bytes(bad)
+        rc, err = _main(capsys, *base)
+        assert rc == 2 and message in err and "left untouched" in err, err
+        assert ckpt.read_bytes() == bad
+    np.savez(ckpt.with_suffix(".tmp.npz"), meta=np.array(json.dumps({"format": "other"})))
+    ckpt.with_suffix(".tmp.npz").replace(ckpt)
+    foreign = ckpt.read_bytes()
+    rc, err = _main(capsys, *base)
+    assert rc == 2 and "not a swarmjoco evolution checkpoint" in err
+    assert ckpt.read_bytes() == foreign
+
+
+def test_folder_without_checkpoint_is_refused_and_no_run_starts(tmp_path, capsys):
+    out = tmp_path / "out"
+    (out / "run-01").mkdir(parents=True)
+    (out / "run-01" / "notes.txt").write_text("mine")
+    rc, err = _main(capsys, "--out", out, "--runs", "2", "--population", "6", "--cycles", "30")
+    assert rc == 2 and "no checkpoint.npz" in err
+    assert not (out / "run-00").exists()
+    (tmp_path / "file").write_text("x")
+    rc, err = _main(capsys, "--out", tmp_path / "file", "--population", "6", "--cycles", "30")
+    assert rc == 2 and "not a folder" in err
