@@ -10,7 +10,6 @@ from __future__ import annotations
 import os
 import resource
 import time
-from concurrent.futures import ProcessPoolExecutor
 
 import mujoco
 import numpy as np
@@ -21,6 +20,7 @@ from swarmjoco import engine as en
 from swarmjoco import geometry as g
 from swarmjoco import sensors as sn
 from swarmjoco import task as tk
+from swarmjoco.parallel import ProcessMap
 from swarmjoco.physics import SwarmPhysics
 from swarmjoco.scene import cached_scene
 
@@ -47,19 +47,20 @@ def _pipeline_part(genes: np.ndarray, trials: list, cycles: int) -> tuple[float,
 
 def pipeline(genes: np.ndarray, trials: list, cycles: int, workers: int) -> dict:
     """(a) The batched engine, trials split over `workers` processes."""
-    with ProcessPoolExecutor(workers) as pool:
+    pool = ProcessMap(workers)
+    try:
         # warm up: every worker builds its scene before the clock starts
-        list(pool.map(_warm, range(workers)))
+        pool(_warm, range(workers))
         t0 = time.perf_counter()
-        parts = list(
-            pool.map(
-                _pipeline_part,
-                [genes] * workers,
-                [trials[s] for s in _split(len(trials), workers)],
-                [cycles] * workers,
-            )
+        parts = pool(
+            _pipeline_part,
+            [genes] * workers,
+            [trials[s] for s in _split(len(trials), workers)],
+            [cycles] * workers,
         )
         wall = time.perf_counter() - t0
+    finally:
+        pool.close()
     return {
         "seconds": wall,
         "group_cycles_per_s": len(trials) * cycles / wall,

@@ -66,13 +66,10 @@ import functools
 import hashlib
 import io
 import json
-import logging
 import math
 import os
 import random
-import signal
 import sys
-import threading
 import time
 import tomllib
 from collections.abc import Callable, Iterator, Sequence
@@ -89,6 +86,13 @@ from swarmjoco import controller as ctl
 from swarmjoco import engine
 from swarmjoco import task as tk
 from swarmjoco.io import atomic_write_bytes
+from swarmjoco.parallel import (  # noqa: F401  (re-exported: the maps evolution runs on)
+    DaskMap,
+    ProcessMap,
+    SerialMap,
+    WorkerError,
+    evaluation_map,
+)
 
 # DEAP's types, created once at import (also in every worker that unpickles a task of this module).
 if not hasattr(creator, "SwarmjocoFitness"):
@@ -356,151 +360,6 @@ def evaluate(
     if fitness.shape != (len(genes),) or not np.all(np.isfinite(fitness)):
         raise EvolutionError(f"evaluation returned unusable fitness values {fitness!r}")
     return Evaluation(fitness, float(sum(o["cpu"] for o in out)), wall, [o["wall"] for o in out])
-
-
-class SerialMap:
-    """Evaluation in this process."""
-
-    parallelism = 1
-
-    def __call__(self, fn, *iterables):
-        return list(map(fn, *iterables))
-
-
-def _die_with_parent(parent: int) -> None:
-    """Pool worker initializer: exit when the main process dies (even by SIGKILL)."""
-    try:  # Linux: the kernel sends SIGKILL when the parent goes
-        import ctypes
-
-        libc = ctypes.CDLL(None, use_errno=True)
-        if libc.prctl(1, signal.SIGKILL, 0, 0, 0) == 0:  # PR_SET_PDEATHSIG
-            if os.getppid() != parent:  # died before prctl took effect
-                os._exit(1)
-            return
-    except (OSError, AttributeError):
-        pass
-
-    def watch() -> None:
-        while os.getppid() == parent:
-            time.sleep(1.0)
-        os._exit(1)
-
-    threading.Thread(target=watch, daemon=True).start()
-
-
-class ProcessMap:
-    """Evaluation in a local pool of worker processes (spawned: no fork of a threaded parent)."""
-
-    def __init__(self, workers: int):
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
-
-        self.parallelism = int(workers)
-        ctx = multiprocessing.get_context("spawn")
-        self.executor = ProcessPoolExecutor(
-            max_workers=self.parallelism,
-            mp_context=ctx,
-            initializer=_die_with_parent,
-            initargs=(os.getpid(),),
-        )
-
-    def __call__(self, fn, *iterables):
-        from concurrent.futures.process import BrokenProcessPool
-
-        try:
-            return list(self.executor.map(fn, *iterables))
-        except BrokenProcessPool:
-            raise EvolutionError(
-                "a local worker process died; the run is saved at its last generation: "
-                "rerun the same command to resume"
-            ) from None
-
-    def close(self) -> None:
-        self.executor.shutdown(wait=True, cancel_futures=True)
-
-
-class DaskMap:
-    """Evaluation on a Dask distributed cluster: client.map, then gather.
-
-    A task whose worker dies is rerun on another worker by the scheduler (up to Dask's
-    `distributed.scheduler.allowed-failures` times), so a lost worker costs time, not results.
-    """
-
-    def __init__(self, client):
-        self.client = client
-
-    @property
-    def parallelism(self) -> int:
-        return max(1, sum(self.client.nthreads().values()))
-
-    def __call__(self, fn, *iterables):
-        futures = self.client.map(fn, *iterables, pure=False)
-        try:
-            return self.client.gather(futures)
-        finally:
-            self.client.cancel(futures)
-
-
-@contextmanager
-def evaluation_map(workers: int | None = None, scheduler: str | None = None) -> Iterator[Callable]:
-    """The map that evaluation uses: serial (1 worker), local processes, or a Dask cluster.
-
-    Args:
-      workers: local processes (default: all cores); with scheduler "local", the LocalCluster's
-        worker processes.
-      scheduler: None; "local" for a LocalCluster on this machine; or a scheduler address.
-    """
-    n = (
-        int(workers)
-        if workers
-        else (
-            len(os.sched_getaffinity(0))
-            if hasattr(os, "sched_getaffinity")
-            else os.cpu_count() or 1
-        )
-    )
-    if scheduler is None:
-        if n == 1:
-            yield SerialMap()
-            return
-        pm = ProcessMap(n)
-        try:
-            yield pm
-        finally:
-            pm.close()
-        return
-    from distributed import Client, LocalCluster
-
-    # distributed logs at INFO; through the root handler that absl installs they would flood
-    # the progress bar
-    dlog = logging.getLogger("distributed")
-    level = dlog.level
-    dlog.setLevel(logging.WARNING)
-    cluster = None
-    try:
-        if scheduler.strip().lower() == "local":
-            # worker processes read this when they import distributed (set before they start)
-            os.environ.setdefault("DASK_LOGGING__DISTRIBUTED", "warning")
-            cluster = LocalCluster(
-                n_workers=n,
-                threads_per_worker=1,
-                processes=True,
-                dashboard_address=None,  # no dashboard server
-                silence_logs=logging.ERROR,
-            )
-            client = Client(cluster)
-        else:
-            client = Client(scheduler, timeout="20s")
-    except (OSError, TimeoutError) as exc:
-        raise EvolutionError(f"cannot reach the Dask scheduler {scheduler!r}: {exc}") from None
-    try:
-        client.wait_for_workers(1, timeout=120)
-        yield DaskMap(client)
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
-        dlog.setLevel(level)
 
 
 # ----------------------------------------------------------------------------------------------

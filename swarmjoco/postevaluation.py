@@ -14,11 +14,9 @@ from __future__ import annotations
 import csv
 import io
 import math
-import multiprocessing as mp
 import os
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -30,6 +28,7 @@ from swarmjoco import engine as en
 from swarmjoco import task as tk
 from swarmjoco.controller import N_GENES, load_genotype
 from swarmjoco.io import atomic_write_bytes, atomic_write_text, write_json
+from swarmjoco.parallel import evaluation_map
 
 ENVS = ("L", "R")
 CAUSES = ("robot_robot", "robot_wall", "timeout")
@@ -159,57 +158,20 @@ def parallel_map(
         j, a, b = chunks[c]
         return genotypes, list(jobs[j].trials[a:b]), config, jobs[j].disruption
 
-    if scheduler:
-        parts = _dask_map(scheduler, chunks, args, progress)
-    elif workers == 1 or len(chunks) == 1:
-        engine = en.process_engine()
-        for c in range(len(chunks)):
-            g, t, cfg, d = args(c)
-            parts[c] = engine.run(g, t, cfg, disruption=d, progress=progress)
-    else:
-        # spawn: a forked child would inherit MuJoCo's state and any thread pool of the parent
-        ctx = mp.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=min(workers, len(chunks)), mp_context=ctx) as pool:
-            futures = {pool.submit(en.run_trials, *args(c)): c for c in range(len(chunks))}
-            try:
-                for fut in as_completed(futures):
-                    c = futures[fut]
-                    parts[c] = fut.result()
-                    if progress is not None:
-                        progress(len(parts[c].end))
-            except BaseException:
-                pool.shutdown(wait=False, cancel_futures=True)
-                raise
+    columns = list(zip(*(args(c) for c in range(len(chunks))), strict=True))
+
+    def done(c: int, res: en.Results) -> None:
+        parts[c] = res
+        if progress is not None:
+            progress(len(res.end))
+
+    with evaluation_map(1 if len(chunks) == 1 and not scheduler else workers, scheduler) as pmap:
+        pmap(en.run_trials, *columns, on_result=done)
     out = []
     for j in range(len(jobs)):
         own = [parts[c] for c in range(len(chunks)) if chunks[c][0] == j]
         out.append(en.Results.concatenate(own) if own else en._empty_results())
     return out
-
-
-def _dask_map(scheduler: str, chunks, args, progress) -> dict[int, en.Results]:
-    try:
-        from dask.distributed import Client
-        from dask.distributed import as_completed as dask_completed
-    except ImportError as exc:  # pragma: no cover - dask[distributed] is a dependency
-        raise ValueError(f"--scheduler needs dask.distributed ({exc})") from None
-    try:
-        client = Client(scheduler, timeout=30)
-    except OSError as exc:
-        raise OSError(f"cannot reach the Dask scheduler at {scheduler} ({exc})") from None
-    parts = {}
-    try:
-        cols = list(zip(*(args(c) for c in range(len(chunks))), strict=True))
-        futures = client.map(en.run_trials, *cols, pure=False)
-        index = {f.key: c for c, f in enumerate(futures)}
-        for fut in dask_completed(futures):
-            c = index[fut.key]
-            parts[c] = fut.result()
-            if progress is not None:
-                progress(len(parts[c].end))
-    finally:
-        client.close()
-    return parts
 
 
 def progress_bar(total: int, desc: str, enabled: bool = True):
