@@ -176,13 +176,7 @@ def evaluation_map(workers: int | None = None, scheduler: str | None = None) -> 
         if scheduler.strip().lower() == "local":
             # worker processes read this when they import distributed (set before they start)
             os.environ.setdefault("DASK_LOGGING__DISTRIBUTED", "warning")
-            cluster = LocalCluster(
-                n_workers=n,
-                threads_per_worker=1,
-                processes=True,
-                dashboard_address=None,  # no dashboard server
-                silence_logs=logging.ERROR,
-            )
+            cluster = _local_cluster(n, LocalCluster)
             client = Client(cluster)
         else:
             client = Client(scheduler, timeout="20s")
@@ -196,3 +190,30 @@ def evaluation_map(workers: int | None = None, scheduler: str | None = None) -> 
         if cluster is not None:
             cluster.close()
         dlog.setLevel(level)
+
+
+# Dask's nannies start workers with MALLOC_TRIM_THRESHOLD_=65536, which makes glibc hand memory
+# back to the system after almost every free; the engine allocates many small numpy temporaries
+# per cycle, and with that setting the same evaluation took 15% more CPU in a Dask worker than in
+# a pool process (measured here). A LocalCluster's workers get a 128 MiB threshold instead (glibc
+# trims only when that much lies free at the top of the heap); start a remote cluster's workers
+# with the same environment.
+WORKER_ENVIRON = {
+    "MALLOC_TRIM_THRESHOLD_": str(128 * 1024 * 1024),
+    "OMP_NUM_THREADS": "1",
+    "MKL_NUM_THREADS": "1",
+    "OPENBLAS_NUM_THREADS": "1",
+}
+
+
+def _local_cluster(n: int, cluster_class):
+    import dask
+
+    with dask.config.set({"distributed.nanny.pre-spawn-environ": WORKER_ENVIRON}):
+        return cluster_class(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,  # no dashboard server
+            silence_logs=logging.ERROR,
+        )

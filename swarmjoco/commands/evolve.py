@@ -119,7 +119,11 @@ def run(args: argparse.Namespace) -> int:
             if r.generations
             else "no generation yet"
         )
-        print(f"{r.directory}: {r.generations} generations ({r.stopped}), {best}")
+        why = {
+            "generations": "reached --generations",
+            "cpu_seconds": "reached --cpu-seconds",
+        }.get(r.stopped, r.stopped)
+        print(f"{r.directory}: {r.generations} generations ({why}), {best}")
     print(f"outputs: {', '.join(evo.OUR_FILES)} in each of the folders above")
     if settings.runs > 1:
         print(f"all runs: {Path(args.out) / evo.PLOT}")
