@@ -228,6 +228,10 @@ class _Run:
         self.qvel[:] = 0.0
         self.ctrl[:] = 0.0
         self.batch.forward(stage=_POS)
+        # joint positions and sensor values of the active trials at the current state: read once
+        # after each physics step, used by the bookkeeping and then by the next cycle's sensors
+        self.pose_now = self.qpos[:, sc.qpos_adr]
+        self.sensors_now = self.sensordata.copy()
 
         self.y = np.zeros((n, 3, ctl.N_NEURONS))
         self.eta_prev = np.zeros((n, 3))  # the speakers are silent before the first cycle
@@ -304,9 +308,8 @@ class _Run:
             if noise_on and (t - 1) % NOISE_CHUNK == 0:
                 self._draw_noise()
             # (1) sensors at the current poses; sound with the eta of cycle t-1
-            q = self.qpos[ids]
-            pose = q[:, sc.qpos_adr]
-            sd = self.sensordata[ids]
+            pose = self.pose_now
+            sd = self.sensors_now
             ir = sn.ir_reading(sn.ir_distance(sd[:, sc.ir_adr]))
             light = sn.light_readings(pose[:, g.AL_ROBOT], self.light_xy)
             s_self, s_nonself = self._sound(pose, t)
@@ -333,9 +336,7 @@ class _Run:
             qv = np.zeros((n, sc.model.nv))
             qv[:, sc.qvel_adr] = vel
             self.qvel[ids] = qv
-            c = self.ctrl[ids]
-            c[:, sc.speaker_ctrl] = eta
-            self.ctrl[ids] = c
+            self.ctrl[ids[:, None], sc.speaker_ctrl] = eta
             # (4) physics: one MuJoCo step without sensors, then the sensors at the new state
             self.batch.set_models(nosensor)
             self.batch.step(ids=ids)
@@ -343,13 +344,15 @@ class _Run:
             self.batch.forward(ids=ids, stage=_POS)
             eta_heard, self.eta_prev = self.eta_prev, eta
             # (5) collision onsets, fitness terms, end rules
-            contact = self.sensordata[ids][:, sc.contact_adr] > 0
+            self.sensors_now = self.sensordata[ids]
+            self.pose_now = self.qpos[ids][:, sc.qpos_adr]
+            contact = self.sensors_now[:, sc.contact_adr] > 0
             wall_on, robot_on = tk.collision_onsets(contact, self.contact_prev)
             self.contact_prev = contact
             self.n_wall += wall_on
             self.n_robot += robot_on
             self.C += wall_on + 2 * robot_on
-            xy = self.qpos[ids][:, sc.qpos_adr[:, :2]]
+            xy = self.pose_now[:, :, :2]
             centroid = self.tracker.update(xy)
             dist_light = np.linalg.norm(centroid - self.light_xy, axis=-1)
             end = tk.end_causes(cfg, t, self.C, dist_light, robot_on)
@@ -369,7 +372,7 @@ class _Run:
                         "neurons": self.y.copy(),
                         "wheels": wheels,
                         "eta": eta,
-                        "pose_after": self.qpos[ids][:, sc.qpos_adr],
+                        "pose_after": self.pose_now.copy(),
                         "collisions": self.C.copy(),
                         "end": end,
                     },
@@ -407,6 +410,7 @@ class _Run:
             self.signs = self.signs[keep]
         self.y, self.eta_prev = self.y[keep], self.eta_prev[keep]
         self.contact_prev = self.contact_prev[keep]
+        self.pose_now, self.sensors_now = self.pose_now[keep], self.sensors_now[keep]
         self.C, self.n_wall, self.n_robot = self.C[keep], self.n_wall[keep], self.n_robot[keep]
         self.tracker.keep(keep)
         if self.progress is not None:
