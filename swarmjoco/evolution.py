@@ -996,6 +996,19 @@ def evolve(
     return results
 
 
+def _result(folder: RunFolder, stopped: str) -> RunResult:
+    st = folder.state
+    return RunResult(
+        folder.index,
+        folder.seed,
+        folder.dir,
+        st.generation,
+        st.best_fitness,
+        st.best_generation,
+        stopped,
+    )
+
+
 def _evolve_run(folder: RunFolder, algo, map_fn, progress: bool, observer) -> RunResult:
     from tqdm import tqdm
 
@@ -1005,15 +1018,7 @@ def _evolve_run(folder: RunFolder, algo, map_fn, progress: bool, observer) -> Ru
     stopped = folder.done()
     if stopped is not None:
         folder.plot()
-        return RunResult(
-            folder.index,
-            folder.seed,
-            folder.dir,
-            st.generation,
-            st.best_fitness,
-            st.best_generation,
-            "already complete",
-        )
+        return _result(folder, "already complete")
     bar = tqdm(
         total=s.generations,
         initial=st.generation,
@@ -1042,15 +1047,7 @@ def _evolve_run(folder: RunFolder, algo, map_fn, progress: bool, observer) -> Ru
     finally:
         bar.close()
     folder.plot()
-    return RunResult(
-        folder.index,
-        folder.seed,
-        folder.dir,
-        st.generation,
-        st.best_fitness,
-        st.best_generation,
-        stopped,
-    )
+    return _result(folder, stopped)
 
 
 def _time_left(folder: RunFolder, start: float, cpu0: float) -> str:

@@ -34,6 +34,7 @@ import numpy as np
 from swarmjoco import geometry as g
 from swarmjoco import task as tk
 from swarmjoco.recording import (
+    HEADING_RGBA,
     TrialLog,
     atomic_output,
     eta_rgba,
@@ -50,7 +51,6 @@ ARENA_X = (-g.CORRIDOR_X - 0.03, g.CORRIDOR_X + 0.03)
 ARENA_Y = (g.LEG_END_Y - 0.03, g.CORRIDOR_Y + 0.03)
 FOLLOW_DISTANCE = 1.1  # m from the centroid, 60 degrees above the horizon, looking north
 FOLLOW_ELEVATION = -60.0
-HEADING_RGBA = (1.0, 0.45, 0.0, 1.0)
 GOAL_RGBA = (1.0, 0.85, 0.1, 0.45)
 
 

@@ -6,14 +6,9 @@ import argparse
 import json
 
 from swarmjoco import task as tk
+from swarmjoco.commands.record import on_off
 from swarmjoco.controller import load_genotype
 from swarmjoco.evaluation import evaluate_genotype
-
-
-def on_off(text: str) -> bool:
-    if text not in ("on", "off"):
-        raise argparse.ArgumentTypeError(f"expected on or off, not {text!r}")
-    return text == "on"
 
 
 def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
