@@ -99,6 +99,7 @@ class Results:
     end: np.ndarray  # end cause codes (swarmjoco.task END_NAMES)
     cycles: np.ndarray  # T, the last cycle
     final_distance: np.ndarray  # m, centroid to light at the end
+    eta_emitted_mean: np.ndarray  # (n, 3): each robot's mean emitted eta over the trial's cycles
 
     @property
     def success(self) -> np.ndarray:
@@ -193,7 +194,7 @@ class Engine:
 
 def _empty_results() -> Results:
     e = np.zeros(0)
-    return Results(e, e, e, e, e, e, e, e.astype(int), e.astype(int), e)
+    return Results(e, e, e, e, e, e, e, e.astype(int), e.astype(int), e, np.zeros((0, 3)))
 
 
 class _Run:
@@ -239,6 +240,7 @@ class _Run:
         self.C = np.zeros(n)
         self.n_wall = np.zeros(n)
         self.n_robot = np.zeros(n)
+        self.eta_sum = np.zeros((n, 3))
         self.tracker = tk.FitnessTracker(pose0[:, :, :2].mean(axis=1), form=config.dispersal)
         self.noise = None
         self.out = {
@@ -252,6 +254,7 @@ class _Run:
             "end": np.full(n, -1, dtype=int),
             "cycles": np.zeros(n, dtype=int),
             "final_distance": np.zeros(n),
+            "eta_emitted_mean": np.zeros((n, 3)),
         }
 
     # ------------------------------------------------------------------------------------------
@@ -343,6 +346,7 @@ class _Run:
             self.batch.set_models(None)
             self.batch.forward(ids=ids, stage=_POS)
             eta_heard, self.eta_prev = self.eta_prev, eta
+            self.eta_sum += eta
             # (5) collision onsets, fitness terms, end rules
             self.sensors_now = self.sensordata[ids]
             self.pose_now = self.qpos[ids][:, sc.qpos_adr]
@@ -399,6 +403,7 @@ class _Run:
         o["end"][idx] = end[done]
         o["cycles"][idx] = t
         o["final_distance"][idx] = dist_light[done]
+        o["eta_emitted_mean"][idx] = self.eta_sum[done] / t
         keep = ~done
         self.ids = self.ids[keep]
         self.net = self.net.take(keep)
@@ -412,6 +417,7 @@ class _Run:
         self.contact_prev = self.contact_prev[keep]
         self.pose_now, self.sensors_now = self.pose_now[keep], self.sensors_now[keep]
         self.C, self.n_wall, self.n_robot = self.C[keep], self.n_wall[keep], self.n_robot[keep]
+        self.eta_sum = self.eta_sum[keep]
         self.tracker.keep(keep)
         if self.progress is not None:
             self.progress(int(done.sum()))

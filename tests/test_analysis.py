@@ -109,7 +109,8 @@ def test_find_trial_takes_the_first_success_in_order(monkeypatch):
         if len(calls) == 2:  # second round (repetition 1): P4 and P9 succeed
             end[[3, 8]] = tk.SUCCESS
         z = np.zeros(len(trials))
-        return [en.Results(z, z, z, z, z, z, z, end, np.ones(len(trials), dtype=int), z)]
+        ones = np.ones(len(trials), dtype=int)
+        return [en.Results(z, z, z, z, z, z, z, end, ones, z, np.zeros((len(trials), 3)))]
 
     monkeypatch.setattr(pe, "parallel_map", fake_map)
     cfg = pe.postevaluation_config(10)

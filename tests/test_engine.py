@@ -20,7 +20,7 @@ def genotypes():
 
 
 def fields(r: en.Results, i: int) -> tuple:
-    return tuple(getattr(r, k)[i] for k in en.Results.__dataclass_fields__)
+    return tuple(np.asarray(getattr(r, k)[i]).tobytes() for k in en.Results.__dataclass_fields__)
 
 
 def test_a_trial_alone_and_in_a_batch_of_64_is_bit_identical(genotypes):
@@ -105,3 +105,13 @@ def test_evaluate_command_rejects_bad_input(tmp_path):
     r = subprocess.run([sys.executable, "-m", "swarmjoco", "evaluate", str(bad), "--env", "X"],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "invalid choice" in r.stderr
+
+
+def test_mean_emitted_eta_of_a_constant_speaker():
+    # every weight 0 (genes 0.5): y14 stays 0 and each robot emits sigma(beta14) every cycle;
+    # gene 82 = 0.7 puts beta14 at -5 + 10 * 0.7 = 2
+    genes = np.full((1, 84), 0.5)
+    genes[0, 82] = 0.7
+    res = en.Engine().run(genes, [en.Trial(0, "L", 7), en.Trial(0, "R", 8)], CFG)
+    np.testing.assert_allclose(res.eta_emitted_mean, 1.0 / (1.0 + np.exp(-2.0)), rtol=1e-12)
+    assert res.eta_emitted_mean.shape == (2, 3)

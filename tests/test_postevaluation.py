@@ -235,6 +235,7 @@ def test_failure_summary_adds_up():
         end=np.array([tk.SUCCESS, tk.TIMEOUT, tk.ROBOT_WALL, tk.ROBOT_WALL, tk.ROBOT_ROBOT, 4]),
         cycles=np.ones(6, dtype=int),
         final_distance=np.arange(6.0),
+        eta_emitted_mean=np.zeros((6, 3)),
     )
     s = pe.failure_summary(res)
     assert s["failures"] == {"robot_robot": 1, "robot_wall": 2, "timeout": 1}
