@@ -7,6 +7,8 @@ import importlib
 import os
 import sys
 
+from swarmjoco.io import os_error_line
+
 # Each module swarmjoco.commands.<name> defines register(subparsers) -> parser with
 # parser.set_defaults(func=run), and run(args) -> int.
 COMMANDS = (
@@ -26,10 +28,38 @@ class CliError(Exception):
 
 
 class OneLineParser(argparse.ArgumentParser):
-    """Usage errors as one line ("swarmjoco evolve: error: ..."), exit status 2."""
+    """Usage errors as one line ("swarmjoco evolve: error: ..."), exit status 2.
+
+    Abbreviated options are refused (`--generation 5` is an error, not `--generations 5`), and
+    the innermost (sub)command's parser records itself in the parsed namespace, so that an error
+    found after parsing names the subcommand it belongs to.
+    """
+
+    def __init__(self, *args, **kwargs) -> None:
+        kwargs.setdefault("allow_abbrev", False)
+        super().__init__(*args, **kwargs)
+        self.set_defaults(_parser=self)
 
     def error(self, message: str) -> None:  # type: ignore[override]
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def add_force(p: argparse.ArgumentParser) -> None:
+    """The --force flag of every command that writes files."""
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="replace outputs that already exist (default: refuse, naming them); the "
+        "replacement is atomic",
+    )
+
+
+def parse_args(parser: argparse.ArgumentParser, argv: list[str] | None) -> argparse.Namespace:
+    """Parse; unknown arguments are reported by the subcommand they were given to."""
+    args, extra = parser.parse_known_args(argv)
+    if extra:
+        getattr(args, "_parser", parser).error(f"unrecognized arguments: {' '.join(extra)}")
+    return args
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -53,15 +83,20 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     os.environ.setdefault("MUJOCO_GL", "egl")
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parse_args(parser, argv)
+    prog = getattr(args, "_parser", parser).prog  # "swarmjoco analyze sound"
     try:
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
-        print("swarmjoco: interrupted", file=sys.stderr)
+        print(f"{prog}: interrupted", file=sys.stderr)
         return 130
-    except (CliError, ValueError, FileNotFoundError, OSError) as exc:
-        # ValueError covers swarmjoco's input errors (GenotypeError, config errors).
-        print(f"swarmjoco {args.command}: error: {exc}", file=sys.stderr)
+    except (CliError, ValueError) as exc:
+        # ValueError covers swarmjoco's input errors (GenotypeError, OutputError, config errors).
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        # "[Errno 30] Read-only file system: 'x'" -> "x: read-only file system"
+        print(f"{prog}: error: {os_error_line(exc)}", file=sys.stderr)
         return 2
 
 

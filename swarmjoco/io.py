@@ -1,12 +1,23 @@
-"""Small file helpers: atomic writes, so that a crash never leaves half a file behind."""
+"""Small file helpers: atomic writes, and the checks every command makes before it writes.
+
+Nothing a command wrote earlier is destroyed by accident: an output that exists is refused
+(naming it) unless the command was given `--force`, and a file output must carry the extension
+of what is written into it. Replacements go through a temporary file and a rename, so a crash
+never leaves half a file behind and never destroys the file already there.
+"""
 
 from __future__ import annotations
 
 import json
 import os
 import tempfile
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
+
+
+class OutputError(ValueError):
+    """An output that may not be written (exists without --force, wrong extension, ...)."""
 
 
 def _umask() -> int:
@@ -39,3 +50,81 @@ def atomic_write_text(path: Path, text: str) -> None:
 
 def write_json(path: Path, obj: Any) -> None:
     atomic_write_text(Path(path), json.dumps(obj, indent=1, allow_nan=False) + "\n")
+
+
+def os_error_line(exc: OSError) -> str:
+    """One line for an OSError: the path and the cause ("out/x.png: read-only file system")."""
+    cause = (exc.strerror or str(exc) or type(exc).__name__).strip()
+    cause = cause[:1].lower() + cause[1:]
+    paths = [str(p) for p in (exc.filename, exc.filename2) if p is not None]
+    return f"{' -> '.join(paths)}: {cause}" if paths else cause
+
+
+def _nearest_existing(path: Path) -> Path:
+    path = Path(os.path.abspath(path))
+    while not path.exists() and path != path.parent:
+        path = path.parent
+    return path
+
+
+def check_writable_folder(folder: str | os.PathLike, flag: str = "--out") -> Path:
+    """Check, without creating anything, that `folder` is or can be made a writable folder."""
+    folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise OutputError(f"{flag} {folder}: exists and is not a folder")
+    base = _nearest_existing(folder)
+    if not base.is_dir():
+        raise OutputError(f"{flag} {folder}: {base} is a file, not a folder")
+    # Probe by creating (and at once removing) a folder: permission bits alone miss a read-only
+    # file system, and root passes every access() test.
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=".swarmjoco-probe-", dir=base))
+    except OSError as exc:
+        where = "" if base == Path(os.path.abspath(folder)) else f" (in {base})"
+        raise OutputError(
+            f"{flag} {folder}: cannot write{where}: {os_error_line(exc).split(': ')[-1]}"
+        ) from None
+    return folder
+
+
+def check_output_file(
+    path: str | os.PathLike, suffix: str, force: bool = False, flag: str = "--out"
+) -> Path:
+    """Check an output file before any work: its extension, that it is not a folder, and that it
+    does not exist yet (unless `force`). Creates nothing.
+
+    Args:
+      path: the file to be written.
+      suffix: its required extension, e.g. ".mp4" (compared case-insensitively).
+      force: allow replacing an existing file (atomically, once the new one is complete).
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise OutputError(f"{flag} {path} is a folder: give a file name ending in {suffix}")
+    if path.suffix.lower() != suffix:
+        raise OutputError(
+            f"{flag} {path}: the file name must end in {suffix} (this command writes {suffix} data)"
+        )
+    if path.exists() and not force:
+        raise OutputError(f"{flag} {path} exists: pass --force to replace it")
+    check_writable_folder(path.parent if str(path.parent) else Path("."), flag)
+    return path
+
+
+def check_output_folder(
+    folder: str | os.PathLike, names: Iterable[str], force: bool = False, flag: str = "--out"
+) -> Path:
+    """Check an output folder before any work: that it is (or can be made) a writable folder and
+    that none of the files `names` to be written into it exists (unless `force`). Creates
+    nothing: a command that fails before writing leaves no empty folder behind.
+    """
+    folder = Path(folder)
+    check_writable_folder(folder, flag)
+    existing = [n for n in names if (folder / n).exists()]
+    if existing and not force:
+        listed = ", ".join(existing)
+        raise OutputError(
+            f"{flag} {folder} already holds {listed}: pass --force to replace "
+            f"{'it' if len(existing) == 1 else 'them'}, or choose another --out"
+        )
+    return folder

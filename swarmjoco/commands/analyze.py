@@ -6,8 +6,8 @@ import argparse
 
 from swarmjoco import analysis as an
 from swarmjoco import postevaluation as pe
-from swarmjoco.cli import CliError
-from swarmjoco.commands.postevaluate import add_run_options, int_option
+from swarmjoco.cli import CliError, add_force
+from swarmjoco.commands.postevaluate import add_run_options, int_option, workers_option
 
 
 def register(subparsers) -> argparse.ArgumentParser:
@@ -21,19 +21,25 @@ def register(subparsers) -> argparse.ArgumentParser:
     sub.required = True
 
     s = sub.add_parser("sound", help="self/non-self sound, heading, spectra of a successful trial")
-    _single_trial_options(s)
+    _single_trial_options(s, "sound_ENV.json, .png, _spectra.png and two CSV files")
     s.add_argument(
         "--skip-cycles",
         default="0",
         metavar="N",
-        help="leave the first N cycles out of the summary",
+        help="leave the first N cycles out of the summary and spectra (default 0)",
     )
     s.set_defaults(func=run_sound)
 
     d = sub.add_parser("disrupt", help="tests A, B (Fig. 9) or IID (Fig. 10): failure %% by cause")
-    d.add_argument("genotype", metavar="GENOTYPE.json")
-    d.add_argument("--test", required=True, metavar="A|B|iid", help="which disruption")
-    d.add_argument("--out", required=True, metavar="DIR")
+    _genotype_argument(d)
+    d.add_argument(
+        "--test",
+        required=True,
+        metavar="A|B|iid",
+        help="which disruption (required): A, R_AL hears the R_IRs displaced; B, the R_IRs hear "
+        "R_AL displaced (paper sec. 8.4); iid, one microphone hears the other (sec. 8.5)",
+    )
+    _out_argument(d, "disrupt_TEST.json and disrupt_TEST.png")
     d.add_argument("--env", default="both", metavar="L|R|both", help="environments (default both)")
     d.add_argument(
         "--levels",
@@ -46,15 +52,39 @@ def register(subparsers) -> argparse.ArgumentParser:
     d.set_defaults(func=run_disrupt)
 
     t = sub.add_parser("trajectory", help="Fig. 7: the robots' paths in a successful trial")
-    _single_trial_options(t)
+    _single_trial_options(t, "trajectory_ENV.json, .csv and .png")
     t.set_defaults(func=run_trajectory)
     return p
 
 
-def _single_trial_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("genotype", metavar="GENOTYPE.json")
-    p.add_argument("--env", required=True, metavar="L|R")
-    p.add_argument("--out", required=True, metavar="DIR")
+def _genotype_argument(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "genotype",
+        metavar="GENOTYPE.json",
+        help='genotype file: {"genes": [84 numbers in [0, 1]], ...}',
+    )
+
+
+def _out_argument(p: argparse.ArgumentParser, files: str) -> None:
+    p.add_argument(
+        "--out",
+        required=True,
+        metavar="DIR",
+        help=f"output folder (made if missing; required) for {files}; existing outputs are "
+        "refused unless --force",
+    )
+    add_force(p)
+
+
+def _single_trial_options(p: argparse.ArgumentParser, files: str) -> None:
+    _genotype_argument(p)
+    p.add_argument(
+        "--env",
+        required=True,
+        metavar="L|R",
+        help="the environment of the trial: light in the left (L) or right (R) leg (required)",
+    )
+    _out_argument(p, files)
     add_run_options(p)
     p.add_argument(
         "--attempts",
@@ -66,7 +96,8 @@ def _single_trial_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--allow-failure",
         action="store_true",
-        help="analyse the first trial (P1) even if it does not succeed",
+        help="analyse the first trial (P1) even if it does not succeed (default: only a "
+        "successful trial; the figure then says the trial failed)",
     )
 
 
@@ -88,7 +119,7 @@ def run_sound(args: argparse.Namespace) -> int:
     attempts = int_option(args, "attempts", 1)
     skip = int_option(args, "skip_cycles", 0)
     genes = _genes(args.genotype)
-    out = pe.prepare_out_dir(args.out)
+    out = pe.prepare_out_dir(args.out, an.sound_files(env).values(), force=args.force)
     summary, rec, spectra = an.sound_analysis(
         genes, env, seed, attempts, cycles, skip, require_success=not args.allow_failure
     )
@@ -128,10 +159,10 @@ def run_disrupt(args: argparse.Namespace) -> int:
     envs = pe.parse_envs(args.env)
     repeats = int_option(args, "repeats", 1)
     cycles = int_option(args, "cycles", 1)
-    workers = int_option(args, "workers", 1)
+    workers = workers_option(args)
     seed = int_option(args, "seed", 0)
     genes = _genes(args.genotype)
-    out = pe.prepare_out_dir(args.out)
+    out = pe.prepare_out_dir(args.out, an.disruption_files(test).values(), force=args.force)
     report = an.disruption_sweep(
         genes,
         test,
@@ -167,7 +198,7 @@ def run_trajectory(args: argparse.Namespace) -> int:
     seed = int_option(args, "seed", 0)
     attempts = int_option(args, "attempts", 1)
     genes = _genes(args.genotype)
-    out = pe.prepare_out_dir(args.out)
+    out = pe.prepare_out_dir(args.out, an.trajectory_files(env).values(), force=args.force)
     summary, rec = an.trajectory_analysis(
         genes, env, seed, attempts, cycles, require_success=not args.allow_failure
     )

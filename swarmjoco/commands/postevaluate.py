@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from swarmjoco import postevaluation as pe
-from swarmjoco.cli import CliError
+from swarmjoco.cli import CliError, add_force
 
 
 def register(subparsers) -> argparse.ArgumentParser:
@@ -14,12 +14,31 @@ def register(subparsers) -> argparse.ArgumentParser:
         help="postevaluate genotypes on P1..P12 (paper sec. 8.1)",
         description=(
             "Postevaluate genotypes: in each environment the starts P1..P12 x --repeats, "
-            "--cycles cycles, strict success rule. Writes DIR/postevaluation.json, table1.md, "
-            "success.png (Fig. 6) and trials.csv."
+            "--cycles cycles, strict success rule (docs/model.md, Task). Writes "
+            "DIR/postevaluation.json, table1.md, success.png (Fig. 6) and trials.csv."
         ),
     )
-    p.add_argument("genotypes", nargs="+", metavar="GENOTYPE.json", help="genotype file(s)")
-    p.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    p.add_argument(
+        "genotypes",
+        nargs="+",
+        metavar="GENOTYPE.json",
+        help="genotype file(s); group n. k in the table and figure is the k-th file",
+    )
+    p.add_argument(
+        "--out",
+        required=True,
+        metavar="DIR",
+        help="output folder (made if missing; required); existing outputs are refused "
+        "unless --force",
+    )
+    add_force(p)
+    p.add_argument(
+        "--label",
+        action="append",
+        metavar="NAME",
+        help="name of a group in the table and figure, once per genotype file in order "
+        "(default: each file's stem, e.g. best for run-00/best.json)",
+    )
     add_run_options(p, repeats=pe.DEFAULT_REPEATS)
     p.add_argument(
         "--collisions-allowed",
@@ -42,14 +61,22 @@ def add_run_options(p: argparse.ArgumentParser, repeats: int | None = None) -> N
             metavar="N",
             help=f"repetitions of each start (default {repeats}: 12 x {repeats} trials per env)",
         )
-        p.add_argument("--workers", default="1", metavar="N", help="local processes (default 1)")
+        p.add_argument(
+            "--workers",
+            default=None,
+            metavar="N",
+            help="local processes (default: all cores, as evolve); results do not depend on it",
+        )
         p.add_argument(
             "--scheduler",
             default=None,
             metavar="ADDRESS",
-            help="Dask scheduler address (tcp://host:8786); overrides --workers",
+            help="Dask scheduler address (tcp://host:8786); overrides --workers (default: "
+            "none, local processes)",
         )
-        p.add_argument("--quiet", action="store_true", help="no progress bar")
+        p.add_argument(
+            "--quiet", action="store_true", help="no progress bar (default: a bar on stderr)"
+        )
     p.add_argument(
         "--cycles",
         default=str(pe.DEFAULT_CYCLES),
@@ -59,6 +86,15 @@ def add_run_options(p: argparse.ArgumentParser, repeats: int | None = None) -> N
     p.add_argument(
         "--seed", default="0", metavar="N", help="run seed of the trial seeds (default 0)"
     )
+
+
+def workers_option(args: argparse.Namespace) -> int:
+    """--workers, or all cores this process may use when it is not given."""
+    if args.workers is None:
+        from swarmjoco.parallel import default_workers
+
+        return default_workers()
+    return int_option(args, "workers", 1)
 
 
 def int_option(args: argparse.Namespace, name: str, minimum: int) -> int:
@@ -77,11 +113,11 @@ def run(args: argparse.Namespace) -> int:
     repeats = int_option(args, "repeats", 1)
     cycles = int_option(args, "cycles", 1)
     allowed = int_option(args, "collisions_allowed", 0)
-    workers = int_option(args, "workers", 1)
+    workers = workers_option(args)
     seed = int_option(args, "seed", 0)
     envs = pe.parse_envs(args.env)
-    genotypes = pe.load_genotypes(args.genotypes)
-    out = pe.prepare_out_dir(args.out)
+    genotypes = pe.load_genotypes(args.genotypes, labels=args.label)
+    out = pe.prepare_out_dir(args.out, pe.OUTPUT_FILES.values(), force=args.force)
     report, rows = pe.postevaluate(
         genotypes,
         envs=envs,

@@ -17,11 +17,22 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "One frame per control cycle (0.1 s) by default, played at 10 frames/s: real time. "
         "The video plays FPS x EVERY / 10 times faster than real time.",
     )
-    add_trial_arguments(p, out_help="the .mp4 file to write")
-    p.add_argument("--width", default="640", help="frame width in pixels, even (default 640)")
-    p.add_argument("--height", default="480", help="frame height in pixels, even (default 480)")
-    p.add_argument("--fps", default="10", help="playback frames per second (default 10)")
-    p.add_argument("--every", default="1", help="one frame per EVERY control cycles (default 1)")
+    add_trial_arguments(p, ".mp4", "H.264 MP4 video")
+    p.add_argument(
+        "--width", default="640", metavar="PX", help="frame width in pixels, even (default 640)"
+    )
+    p.add_argument(
+        "--height", default="480", metavar="PX", help="frame height in pixels, even (default 480)"
+    )
+    p.add_argument(
+        "--fps", default="10", metavar="FPS", help="playback frames per second (default 10)"
+    )
+    p.add_argument(
+        "--every",
+        default="1",
+        metavar="N",
+        help="one frame per N control cycles (default 1: every cycle)",
+    )
     p.add_argument(
         "--camera",
         default="top",
@@ -29,7 +40,10 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         help="top: the whole arena from above (default); follow: tracks the group centroid",
     )
     p.add_argument(
-        "--samples", default="0", help="anti-aliasing samples (default 0; 4 is ~4x slower)"
+        "--samples",
+        default="0",
+        metavar="N",
+        help="anti-aliasing samples (default 0; 4 is ~4x slower)",
     )
     p.set_defaults(func=run)
     return p
@@ -53,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
         camera=args.camera,
         samples=int_arg(args.samples, "--samples"),
     )
-    trial = trial_from_args(args)
+    trial = trial_from_args(args, ".mp4")
     from swarmjoco.recording import simulate_trial
 
     log = simulate_trial(**trial)

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from swarmjoco.cli import add_force
+
 
 def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p = sub.add_parser(
@@ -14,16 +16,27 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "sound (per robot and microphone, with its self and non-self parts), IR inputs, light "
         "readings, eta and wheel speeds over time, as PNG files in --out.",
     )
-    p.add_argument("recording", help="MCAP file written by `swarmjoco record`")
-    p.add_argument("--out", required=True, help="folder for the PNG files (made if missing)")
+    p.add_argument(
+        "recording", metavar="RECORDING.mcap", help="MCAP file written by `swarmjoco record`"
+    )
+    p.add_argument(
+        "--out",
+        required=True,
+        metavar="DIR",
+        help="folder for the PNG files (made if missing; required): trajectory.png, sound.png, "
+        "ir.png, light.png, eta.png, wheels.png",
+    )
+    add_force(p)
     p.set_defaults(func=run)
     return p
 
 
 def run(args: argparse.Namespace) -> int:
-    from swarmjoco.recording import read_mcap, replay_plots
+    from swarmjoco.io import check_output_folder
+    from swarmjoco.recording import REPLAY_FILES, read_mcap, replay_plots
 
     recording = read_mcap(args.recording)  # every check before anything is written
+    check_output_folder(args.out, REPLAY_FILES, force=args.force)
     for path in replay_plots(recording, args.out):
         print(path)
     return 0
