@@ -1,4 +1,4 @@
-"""The robots' controller (paper sec. 6-7; SPEC sec. 3): a 14-neuron CTRNN and its genotype.
+"""The robots' controller (paper sec. 6-7; docs/model.md, Controller): a 14-neuron CTRNN.
 
 N1-N6 sensory, N7-N11 inter, N12-N14 output (0-based: 0-5, 6-10, 11-13). Every array carries
 leading batch axes; a network state is (..., 14) and the parameters are per genotype, so a batch
@@ -25,7 +25,8 @@ OUTPUT = slice(11, 14)
 TAU_FIXED = 0.1  # s: sensory neurons and the motor neurons N12, N13
 DT = g.CONTROL_DT
 
-# Gene layout (SPEC sec. 3). Inside each weight block the source neuron is the slow index.
+# Gene layout (docs/model.md, Controller). Inside each weight block the source neuron is the
+# slow index.
 GENES_SENSORY_INTER = slice(0, 30)  # gene 5 s + i: sensory s -> inter i, [-6, 6]
 GENES_INTER_INTER = slice(30, 55)  # gene 30 + 5 j + i: inter j -> inter i, [-10, 10]
 GENES_INTER_OUTPUT = slice(55, 70)  # gene 55 + 3 j + k: inter j -> output k, [-10, 10]
@@ -57,7 +58,7 @@ class Network:
 
 
 def decode(genes: np.ndarray) -> Network:
-    """Map genes in [0, 1] to network parameters (SPEC sec. 3), vectorised over leading axes."""
+    """Map genes in [0, 1] to network parameters (docs/model.md, Controller), vectorised."""
     genes = np.asarray(genes, dtype=float)
     if genes.shape[-1] != N_GENES:
         raise ValueError(f"a genotype has {N_GENES} genes, got {genes.shape[-1]}")
@@ -119,7 +120,17 @@ class GenotypeError(ValueError):
 
 
 def validate_genes(genes: Any, source: str = "genotype") -> np.ndarray:
-    """Return genes as a float array of 84 values in [0, 1], or raise GenotypeError saying why."""
+    """Return genes as a float array of 84 values in [0, 1], or raise GenotypeError saying why.
+
+    Strict: a gene must be a number; a string ("0.5") or a boolean (true) is refused like NaN
+    and 1.5 are, rather than being converted.
+    """
+    if isinstance(genes, list | tuple):
+        for i, x in enumerate(genes):
+            if isinstance(x, bool | np.bool_) or not isinstance(x, int | float | np.number):
+                raise GenotypeError(f"{source}: gene {i} = {x!r} is not a number")
+    elif isinstance(genes, np.ndarray) and genes.dtype.kind not in "fiu":
+        raise GenotypeError(f"{source}: genes must be numbers, not an array of {genes.dtype}")
     try:
         arr = np.asarray(genes, dtype=float)
     except (TypeError, ValueError) as exc:

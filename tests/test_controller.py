@@ -1,4 +1,4 @@
-"""CTRNN and genotype checks against numbers worked out by hand (SPEC sec. 3)."""
+"""CTRNN and genotype checks against numbers worked out by hand (docs/model.md, Controller)."""
 
 import json
 import math
@@ -115,6 +115,25 @@ def test_genotype_file_roundtrip_and_rejections(tmp_path):
     bad('{"genes": [' + ", ".join(["0.5"] * 83) + ", NaN]}", "gene 83 is not finite")
     bad('{"genes": [0.5, ', "not valid JSON")
     bad(json.dumps([0.5] * 84), 'JSON object with a "genes"')
-    bad(json.dumps({"genes": ["a"] * 84}), "must be numbers")
+    bad(json.dumps({"genes": ["a"] * 84}), "gene 0 = 'a' is not a number")
     with pytest.raises(ctl.GenotypeError, match="no such file"):
         ctl.load_genotype(tmp_path / "missing.json")
+
+
+@pytest.mark.parametrize(
+    "gene, shown",
+    [("0.5", "'0.5'"), (True, "True"), (False, "False"), (None, "None"), ([0.5], r"\[0.5\]")],
+)
+def test_genotype_file_refuses_a_gene_that_is_not_a_number(tmp_path, gene, shown):
+    """A string or a boolean gene is refused like NaN and 1.5, naming the gene (here gene 7)."""
+    genes = [0.5] * 84
+    genes[7] = gene
+    p = tmp_path / "g.json"
+    p.write_text(json.dumps({"genes": genes}))
+    with pytest.raises(ctl.GenotypeError, match=rf"gene 7 = {shown} is not a number"):
+        ctl.load_genotype(p)
+    with pytest.raises(ctl.GenotypeError, match="not a number"):
+        ctl.validate_genes(genes)
+    with pytest.raises(ctl.GenotypeError, match="not an array of bool"):
+        ctl.validate_genes(np.ones(84, dtype=bool))
+    assert ctl.validate_genes([1, 0] * 42).tolist() == [1.0, 0.0] * 42  # integers are numbers

@@ -4,43 +4,144 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 
 from swarmjoco import task as tk
-from swarmjoco.commands.record import on_off
+from swarmjoco.cli import CliError
+from swarmjoco.commands.record import int_arg, on_off
 from swarmjoco.controller import load_genotype
-from swarmjoco.evaluation import evaluate_genotype
+from swarmjoco.evaluation import (
+    evaluate_genotype,
+    human_summary,
+    read_recorded_seeds,
+    recorded_config,
+    recorded_trials,
+)
+
+DESCRIPTION = """\
+Run GENOTYPE.json on evolution's trials (random starts, evolution's end rules; docs/model.md,
+Task) and print each trial's fitness (cm), its parts, its end cause and the mean as JSON on
+stdout, and a short summary (mean, per environment, end causes) on stderr.
+
+The trials are drawn from --seed, so they are not the ones a genotype met in evolution: a
+best.json's "fitness" is its score on the 12 trials of one generation. --seeds-from best.json
+reruns exactly those trials under the run's recorded task rules and prints exactly that
+fitness."""
 
 
 def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p = sub.add_parser(
         "evaluate",
         help="evaluate a genotype file on evolution's trials",
-        description="Run GENOTYPE.json on --trials trials (random starts; with --env both, "
-        "half in Env. L, half in Env. R) and print each trial's fitness (cm), its parts, "
-        "its end cause and the mean, as JSON.",
+        description=DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("genotype", help="genotype JSON file")
-    p.add_argument("--trials", type=int, default=12)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--env", choices=("L", "R", "both"), default="both")
-    p.add_argument("--cycles", type=int, default=4000)
-    p.add_argument("--noise", type=on_off, default=True, metavar="on|off")
-    p.add_argument("--start", default="random", help="P1..P12 or random (default)")
+    p.add_argument(
+        "genotype",
+        metavar="GENOTYPE.json",
+        help='genotype file: {"genes": [84 numbers in [0, 1]], ...}',
+    )
+    p.add_argument(
+        "--seeds-from",
+        metavar="FILE",
+        help='rerun the trials whose seeds FILE records ("trial_seeds" of a best.json: one '
+        "generation's 12 seeds, the first half in Env. L), with the cycles, noise and fitness "
+        'rules of its "config" -> "task"; excludes --trials, --seed, --env, --start '
+        "(default: fresh trials from --seed)",
+    )
+    p.add_argument(
+        "--trials",
+        default=None,
+        metavar="N",
+        help="number of trials (default 12, as in evolution)",
+    )
+    p.add_argument(
+        "--seed",
+        default=None,
+        metavar="N",
+        help="seed the trial seeds are drawn from (default 0)",
+    )
+    p.add_argument(
+        "--env",
+        default=None,
+        metavar="L|R|both",
+        help="environment: L, R, or both (the first half of the trials in L; default both)",
+    )
+    p.add_argument(
+        "--cycles",
+        default=None,
+        metavar="N",
+        help="most control cycles of 0.1 s per trial (default 4000 = 400 s, or the recorded "
+        "run's with --seeds-from)",
+    )
+    p.add_argument(
+        "--noise",
+        default=None,
+        metavar="on|off",
+        help="10%% uniform noise on readings, wheel speeds and displacement (default on, or "
+        "the recorded run's with --seeds-from)",
+    )
+    p.add_argument(
+        "--start",
+        default=None,
+        metavar="P1..P12|random",
+        help="start positions: a postevaluation start P1..P12 or random ones (default random)",
+    )
     p.set_defaults(func=run)
     return p
 
 
 def run(args: argparse.Namespace) -> int:
-    genes, _ = load_genotype(args.genotype)
-    config = tk.TaskConfig(cycles=args.cycles, noise=args.noise)
-    summary = evaluate_genotype(
-        genes,
-        n_trials=args.trials,
-        seed=args.seed,
-        env=args.env,
-        config=config,
-        start=tk.parse_start(args.start),
-    )
+    cycles = None if args.cycles is None else int_arg(args.cycles, "--cycles", low=1)
+    noise = None if args.noise is None else on_off(args.noise)
+    genes, meta = load_genotype(args.genotype)
+    if args.seeds_from is not None:
+        clash = [f"--{n}" for n in ("trials", "seed", "env", "start") if getattr(args, n)]
+        if clash:
+            raise CliError(f"--seeds-from fixes the trials: drop {', '.join(clash)}")
+        recorded = read_recorded_seeds(args.seeds_from)
+        config = recorded_config(recorded, cycles=cycles, noise=noise)
+        summary = evaluate_genotype(genes, config=config, trials=recorded_trials(recorded))
+        summary["seeds_from"] = recorded.path
+        summary["recorded_fitness"] = recorded.fitness
+    else:
+        n_trials = 12 if args.trials is None else int_arg(args.trials, "--trials", low=1)
+        seed = 0 if args.seed is None else int_arg(args.seed, "--seed")
+        env = "both" if args.env is None else args.env
+        if env not in ("L", "R", "both"):
+            raise CliError(f"--env must be L, R or both, not {env!r}")
+        start = tk.parse_start("random" if args.start is None else args.start)
+        config = tk.TaskConfig(
+            cycles=4000 if cycles is None else cycles, noise=True if noise is None else noise
+        )
+        summary = evaluate_genotype(
+            genes, n_trials=n_trials, seed=seed, env=env, config=config, start=start
+        )
+        recorded = None
     summary["genotype"] = args.genotype
     print(json.dumps(summary, indent=1))
+    lines = human_summary(summary, args.genotype)
+    lines += _recorded_note(summary, meta, recorded, args.genotype)
+    print("\n".join(lines), file=sys.stderr)
     return 0
+
+
+def _recorded_note(summary: dict, meta: dict, recorded, genotype: str) -> list[str]:
+    """How the mean compares with the fitness the genotype file records."""
+    if recorded is not None:
+        if recorded.fitness is None:
+            return [f"  {recorded.path} records no fitness to compare with"]
+        gen = "" if recorded.generation is None else f" (generation {recorded.generation})"
+        if summary["mean_fitness"] == recorded.fitness:
+            return [f"  reproduces the recorded fitness {recorded.fitness:.2f} cm{gen} exactly"]
+        return [
+            f"  differs from the recorded fitness {recorded.fitness!r} cm{gen}: other cycles, "
+            "noise or code version than the run's?"
+        ]
+    fitness = meta.get("fitness")
+    if isinstance(fitness, int | float) and "trial_seeds" in meta:
+        return [
+            f"  {genotype} records {fitness:.2f} cm on its generation's own 12 trials; "
+            f"--seeds-from {genotype} reruns those"
+        ]
+    return []
