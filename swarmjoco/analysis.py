@@ -27,6 +27,7 @@ from swarmjoco import engine as en
 from swarmjoco import geometry as g
 from swarmjoco import postevaluation as pe
 from swarmjoco import task as tk
+from swarmjoco.figures import png_bytes
 from swarmjoco.io import atomic_write_bytes, atomic_write_text, write_json
 
 ATTEMPTS = 48  # trials tried (P1..P12, then the next repetition) before giving up on a success
@@ -363,55 +364,109 @@ def sound_spectra_csv(spectra: dict) -> str:
 
 
 def _robot_style(r: int) -> dict:
-    if g.ROBOT_KINDS[r] == "AL":
-        return {"color": "black", "label": f"{g.ROBOT_NAMES[r]} (R_AL)"}
-    shade = ("0.45", "0.65")[g.IR_ROBOTS.index(r)]
-    return {"color": shade, "label": f"{g.ROBOT_NAMES[r]} (R_IR)"}
+    from swarmjoco.figures import robot_style
+
+    return robot_style(r)
 
 
-def sound_figures(rec: Recording, spectra: dict, env: str):
+def _zoom(f: np.ndarray, p: np.ndarray, signed: bool = False) -> tuple[float, float]:
+    """An x range that shows a spectrum's peak: up to 4 times its frequency (at least 0.25 Hz),
+    within the computed band."""
+    top = float(np.max(np.abs(f)))
+    peak = _peak(f, p, positive_only=not signed)
+    reach = top if peak is None else min(top, max(0.25, 4.0 * abs(peak)))
+    return (-reach, reach) if signed else (0.0, reach)
+
+
+def sound_figures(rec: Recording, spectra: dict, env: str, trial: dict | None = None):
     """(time-series figure, spectra figure) of a sound recording."""
     from matplotlib.figure import Figure
 
+    from swarmjoco.figures import trial_note
+
+    note = trial_note(trial)
     t = rec.time
-    fig = Figure(figsize=(10, 9))
+    fig = Figure(figsize=(10, 9.5))
     axes = fig.subplots(4, 2, sharex=True)
     for r, name in enumerate(g.ROBOT_NAMES):
         for m, mic in enumerate(MIC_NAMES):
             ax = axes[r, m]
-            ax.plot(t, rec.sound_self[:, r, m], color="black", lw=0.8, label="self")
-            ax.plot(t, rec.sound_nonself[:, r, m], color="0.5", lw=0.6, label="non-self")
-            ax.plot(t, rec.sound[:, r, m], color="tab:blue", lw=0.4, alpha=0.6, label="reading")
-            ax.set_title(f"{name} ({g.ROBOT_KINDS[r]}) {mic}", fontsize="small")
+            ax.plot(t, rec.sound_self[:, r, m], color="black", lw=0.8, label="self (own eta)")
+            ax.plot(t, rec.sound_nonself[:, r, m], color="0.55", lw=0.6, label="non-self")
+            ax.plot(
+                t, rec.sound[:, r, m], color="tab:red", lw=0.4, alpha=0.6, label="reading (noisy)"
+            )
+            side = "left, +45 deg" if mic == "S1" else "right, -45 deg"
+            ax.set_title(f"{name} (R_{g.ROBOT_KINDS[r]}) microphone {mic} ({side})",
+                         fontsize="small", color=_robot_style(r)["color"])  # fmt: skip
             ax.set_ylim(-0.02, 1.05)
-    axes[0, 0].legend(fontsize="x-small", loc="center right")
+            ax.set_ylabel("sound (0-1)", fontsize="small")
+    axes[0, 1].legend(fontsize="x-small", loc="upper left", bbox_to_anchor=(1.01, 1.0))
     for r in range(3):
-        axes[3, 0].plot(t, np.unwrap(rec.pose[:, r, 2]), lw=0.8, **_robot_style(r))
-        axes[3, 1].plot(t, rec.eta[:, r], lw=0.8, **_robot_style(r))
-    axes[3, 0].set_title("heading, unwrapped (rad)", fontsize="small")
-    axes[3, 1].set_title("emitted eta", fontsize="small")
-    axes[3, 0].legend(fontsize="x-small")
+        axes[3, 0].plot(t, np.unwrap(rec.pose[:, r, 2]), lw=1.0, **_robot_style(r))
+        axes[3, 1].plot(t, rec.eta[:, r], lw=1.0, **_robot_style(r))
+    axes[3, 0].set_title("heading, unwrapped (counter-clockwise > 0)", fontsize="small")
+    axes[3, 0].set_ylabel("heading (rad)", fontsize="small")
+    axes[3, 1].set_title("emitted sound intensity eta", fontsize="small")
+    axes[3, 1].set_ylabel("eta (0-1)", fontsize="small")
+    axes[3, 1].set_ylim(-0.02, 1.05)
+    axes[3, 1].legend(fontsize="x-small", loc="upper left", bbox_to_anchor=(1.01, 1.0))
     for ax in axes[3]:
         ax.set_xlabel("time (s)")
-    fig.suptitle(f"Sound components and heading, Env. {env}", fontsize="medium")
+    fig.suptitle(
+        f"Sound components and heading, Env. {env}" + (f"\n{note}" if note else ""),
+        fontsize="medium",
+    )
     fig.tight_layout()
 
-    fig2 = Figure(figsize=(10, 7))
+    fig2 = Figure(figsize=(11, 7.5))
     ax2 = fig2.subplots(3, 3)
     f = spectra["f"]
     for r, name in enumerate(g.ROBOT_NAMES):
+        colour = _robot_style(r)["color"]
         for m, mic in enumerate(MIC_NAMES):
             ax = ax2[r, m]
-            ax.semilogy(f[1:], spectra["nonself"][1:, r, m] + 1e-30, color="0.3", lw=0.7)
-            ax.set_title(f"{name} {mic} non-self power", fontsize="small")
-            ax.set_xlabel("Hz", fontsize="small")
+            p = spectra["nonself"][:, r, m]
+            ax.semilogy(f[1:], p[1:] + 1e-30, color=colour, lw=0.8)
+            peak = _peak(f, p)
+            if peak is not None:
+                ax.axvline(peak, color="0.5", ls=":", lw=0.8)
+                ax.text(peak, 0.95, f" peak {peak:.3f} Hz", transform=ax.get_xaxis_transform(),
+                        fontsize="x-small", va="top")  # fmt: skip
+            ax.set_xlim(*_zoom(f, p))
+            ax.set_title(f"{name} {mic}: non-self sound", fontsize="small", color=colour)
+            ax.set_ylabel("power (1/Hz)", fontsize="small")
+            ax.set_xlabel("frequency (Hz)", fontsize="small")
         ax = ax2[r, 2]
-        ax.plot(spectra["fh"], spectra["heading"][:, r], color=_robot_style(r)["color"], lw=0.7)
-        ax.set_title(f"{name} exp(i heading) power (CCW > 0)", fontsize="small")
-        ax.set_xlabel("Hz", fontsize="small")
-    fig2.suptitle(f"Spectra, Env. {env}", fontsize="medium")
+        ph = spectra["heading"][:, r]
+        ax.plot(spectra["fh"], ph, color=colour, lw=0.8)
+        ax.set_xlim(*_zoom(spectra["fh"], ph, signed=True))
+        peak = _peak(spectra["fh"], ph, positive_only=False)
+        if peak is not None:
+            ax.text(0.02, 0.95, f"peak {peak:+.3f} Hz", transform=ax.transAxes,
+                    fontsize="x-small", va="top")  # fmt: skip
+        ax.set_title(f"{name} heading (CCW > 0 Hz)", fontsize="small", color=colour)
+        ax.set_ylabel("power (1 = steady turn)", fontsize="small")
+        ax.set_xlabel("frequency (Hz)", fontsize="small")
+    fig2.suptitle(
+        f"Spectra, Env. {env}. Sound: periodogram (Hann window, mean removed) of the noise-free "
+        "non-self component\n(sound units^2 per Hz); heading: |FFT(exp(i heading))/n|^2, "
+        "signed frequency = turns per second" + (f"\n{note}" if note else ""),
+        fontsize="small",
+    )
     fig2.tight_layout()
     return fig, fig2
+
+
+def sound_files(env: str) -> dict[str, str]:
+    """The files `write_sound_analysis` writes for Env. `env`."""
+    return {
+        "json": f"sound_{env}.json",
+        "timeseries": f"sound_{env}_timeseries.csv",
+        "spectra": f"sound_{env}_spectra.csv",
+        "figure": f"sound_{env}.png",
+        "spectra_figure": f"sound_{env}_spectra.png",
+    }
 
 
 def write_sound_analysis(
@@ -419,19 +474,13 @@ def write_sound_analysis(
 ) -> dict[str, str]:
     out = Path(out)
     env = summary["env"]
-    fig, fig2 = sound_figures(rec, spectra, env)
-    files = {
-        "json": out / f"sound_{env}.json",
-        "timeseries": out / f"sound_{env}_timeseries.csv",
-        "spectra": out / f"sound_{env}_spectra.csv",
-        "figure": out / f"sound_{env}.png",
-        "spectra_figure": out / f"sound_{env}_spectra.png",
-    }
+    fig, fig2 = sound_figures(rec, spectra, env, summary.get("trial"))
+    files = {k: out / name for k, name in sound_files(env).items()}
     payloads = {
         "timeseries": sound_timeseries_csv(rec).encode(),
         "spectra": sound_spectra_csv(spectra).encode(),
-        "figure": pe._png_bytes(fig),
-        "spectra_figure": pe._png_bytes(fig2),
+        "figure": png_bytes(fig),
+        "spectra_figure": png_bytes(fig2),
     }
     summary = {**summary, "files": {k: v.name for k, v in files.items()}}
     for k, data in payloads.items():
@@ -495,13 +544,19 @@ def disruption_sweep(
     conds = disruption_conditions(test, envs, levels)
     config = pe.postevaluation_config(cycles)
     per_env = {e: tuple(pe.postevaluation_trials(1, [e], repeats, seed)[0]) for e in envs}
+    # the undisrupted trials (the postevaluation of these seeds) are the baseline of the figure
     jobs = [pe.Job(per_env[c.env], c.disruption) for c in conds]
+    jobs += [pe.Job(per_env[e], None) for e in envs]
     total = sum(len(j.trials) for j in jobs)
     with pe.progress_bar(total, f"test {test}", progress) as bar:
         results = pe.parallel_map(
             np.atleast_2d(genes), jobs, config, workers, scheduler, progress=bar.update
         )
-    rows = [{**c.describe(), **pe.failure_summary(r)} for c, r in zip(conds, results, strict=True)]
+    rows = [{**c.describe(), **pe.failure_summary(r)} for c, r in zip(conds, results, strict=False)]
+    baseline = [
+        {"env": e, **pe.failure_summary(r)}
+        for e, r in zip(envs, results[len(conds) :], strict=True)
+    ]
     return {
         "kind": "swarmjoco disruption test",
         "test": test,
@@ -516,48 +571,68 @@ def disruption_sweep(
             "`swarmjoco postevaluate` of this genotype alone with the same --seed",
         },
         "conditions": rows,
+        "baseline": baseline,
     }
 
 
-def _stacked(ax, x, rows, width) -> None:
+CAUSE_LABELS = {"timeout": "time out", "robot_robot": "robot-robot", "robot_wall": "robot-wall"}
+
+
+def _stacked(ax, x, rows, width, **kw) -> None:
     bottom = np.zeros(len(rows))
     for cause in ("timeout", "robot_robot", "robot_wall"):
         h = np.array([r["failure_pct"][cause] for r in rows])
-        ax.bar(
-            x,
-            h,
-            width,
-            bottom=bottom,
-            color=CAUSE_COLOURS[cause],
-            edgecolor="black",
-            lw=0.4,
-            label={"timeout": "time out", "robot_robot": "robot-robot", "robot_wall": "robot-wall"}[
-                cause
-            ],
-        )
+        ax.bar(x, h, width, bottom=bottom, color=CAUSE_COLOURS[cause], edgecolor="black", lw=0.4,
+               label=CAUSE_LABELS[cause], **kw)  # fmt: skip
         bottom += h
-    ax.set_ylim(0, 100)
+    ax.set_ylim(0, 105)
+
+
+def _with_baseline(ax, x, sel, base, width) -> None:
+    """The disrupted bars at x, and the undisrupted baseline as a hatched bar at 0 ("none")."""
+    _stacked(ax, x, sel, width)
+    if base is not None:
+        _stacked(ax, np.array([0.0]), [base], width)
+        ax.axhline(base["failure_pct"]["total"], color="tab:red", ls=":", lw=1.2)
+        if len(x):
+            ax.axvline(x.min() / 2.0, color="0.5", lw=0.8, ls="--")  # baseline | disrupted
+    ticks = ([0.0] if base is not None else []) + list(x)
+    names = (["none"] if base is not None else []) + [f"{v:g}" for v in x]
+    ax.set_xticks(ticks, names, fontsize="small")
 
 
 def disruption_figure(report: dict):
-    """Fig. 9 (tests A, B: one panel per env) or Fig. 10 (IID: type x mic rows, env columns)."""
+    """Fig. 9 (tests A, B: one panel per env) or Fig. 10 (IID: type x mic rows, env columns).
+
+    Each panel starts with the undisrupted baseline (bar "none"; the dotted line is its total
+    failure), and the title gives the trials behind every bar.
+    """
     from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
 
     rows, envs = report["conditions"], report["settings"]["envs"]
+    base = {b["env"]: b for b in report.get("baseline", [])}
+    s = report["settings"]
+    n = s["repeats"] * s["starts"]
+    per_bar = f"{n} trials per bar ({s['starts']} starts x {s['repeats']}), {s['cycles']} cycles"
     if report["test"] in ("A", "B"):
-        fig = Figure(figsize=(4.5 * len(envs), 3.7))
+        fig = Figure(figsize=(4.8 * len(envs), 4.0))
         axes = np.atleast_1d(fig.subplots(1, len(envs)))
         for ax, e in zip(axes, envs, strict=True):
             sel = [r for r in rows if r["env"] == e]
             x = np.array([r["alpha_deg"] for r in sel])
-            _stacked(ax, x, sel, width=12.0)
-            ax.set_xticks(x, [f"{a:g}" for a in x], fontsize="small")
+            _with_baseline(ax, x, sel, base.get(e), width=12.0)
             ax.set_xlabel("angular displacement alpha (deg)")
-            ax.set_ylabel("failure (%)")
+            ax.set_ylabel("failed trials (%)")
             ax.set_title(f"Test {report['test']}, Env. {e}", fontsize="medium")
+        what = {
+            "A": "R_AL hears each R_IR rotated by alpha about itself",
+            "B": "each R_IR hears R_AL rotated by alpha about itself",
+        }[report["test"]]
+        head = f"Test {report['test']}: {what}, from cycle {s['from_cycle']} on; {per_bar}"
     else:
         cells = [(rt, mic) for rt in ("AL", "IR") for mic in MIC_NAMES]
-        fig = Figure(figsize=(4.5 * len(envs), 2.6 * len(cells)))
+        fig = Figure(figsize=(4.8 * len(envs), 2.7 * len(cells) + 0.6))
         axes = np.array(fig.subplots(len(cells), len(envs), squeeze=False))
         for i, (rt, mic) in enumerate(cells):
             for j, e in enumerate(envs):
@@ -566,25 +641,35 @@ def disruption_figure(report: dict):
                 ]
                 x = np.array([r["reduction_pct"] for r in sel])
                 ax = axes[i, j]
-                _stacked(ax, x, sel, width=6.5)
-                ax.set_xticks(x, [f"{p:g}" for p in x], fontsize="small")
-                ax.set_title(f"R_{rt} {mic}, Env. {e}", fontsize="medium")
-                ax.set_ylabel("failure (%)")
+                _with_baseline(ax, x, sel, base.get(e), width=6.5)
+                ax.set_title(f"R_{rt} microphone {mic} disrupted, Env. {e}", fontsize="medium")
+                ax.set_ylabel("failed trials (%)")
         for ax in axes[-1]:
             ax.set_xlabel("IID reduction (%)")
+        head = (
+            f"IID test: one microphone hears (1 - p) own + p other ear, from cycle "
+            f"{s['from_cycle']} on; {per_bar}"
+        )
     handles, labels = axes.flat[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="upper center", ncol=3, fontsize="small", frameon=False)
-    fig.tight_layout(rect=(0, 0, 1, 1 - 0.3 / fig.get_figheight()))
+    handles, labels = handles[:3], labels[:3]
+    handles.append(Line2D([], [], color="tab:red", ls=":", lw=1.2))
+    labels.append('undisrupted baseline (bar "none"; dotted: its failure %)')
+    fig.suptitle(head, fontsize="small")
+    fig.legend(handles, labels, loc="upper center", ncol=4, fontsize="small", frameon=False,
+               bbox_to_anchor=(0.5, 1 - 0.35 / fig.get_figheight()))  # fmt: skip
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.6 / fig.get_figheight()))
     return fig
+
+
+def disruption_files(test: str) -> dict[str, str]:
+    """The files `write_disruption` writes for test A, B or iid."""
+    return {"json": f"disrupt_{test}.json", "figure": f"disrupt_{test}.png"}
 
 
 def write_disruption(out: str | os.PathLike, report: dict) -> dict[str, str]:
     out = Path(out)
-    files = {
-        "json": out / f"disrupt_{report['test']}.json",
-        "figure": out / f"disrupt_{report['test']}.png",
-    }
-    png = pe._png_bytes(disruption_figure(report))
+    files = {k: out / name for k, name in disruption_files(report["test"]).items()}
+    png = png_bytes(disruption_figure(report))
     write_json(files["json"], report)
     atomic_write_bytes(files["figure"], png)
     return {k: str(v) for k, v in files.items()}
@@ -593,7 +678,7 @@ def write_disruption(out: str | os.PathLike, report: dict) -> dict[str, str]:
 # ----------------------------------------------------------------------------------------------
 # Trajectories (sec. 8.2, Fig. 7)
 def arena_outline() -> np.ndarray:
-    """The closed inverted-U boundary of the free space (SPEC sec. 1): (9, 2), closed."""
+    """The closed inverted-U boundary of the free space (docs/model.md, Arena): (9, 2), closed."""
     cx, cy, lx, ly = g.CORRIDOR_X, g.CORRIDOR_Y, g.LEG_INNER_X, g.LEG_END_Y
     return np.array(
         [
@@ -658,29 +743,50 @@ def trajectory_csv(rec: Recording) -> str:
     return buf.getvalue()
 
 
-def trajectory_figure(rec: Recording, env: str, title: str = ""):
-    """Fig. 7: paths over the walls (thick lines) and the light (small black dot)."""
+def trajectory_figure(rec: Recording, env: str, title: str = "", note: str = ""):
+    """Fig. 7: paths over the walls and the light, start (circle) and end (square) marked."""
     from matplotlib.figure import Figure
+    from matplotlib.patches import Circle
 
-    fig = Figure(figsize=(7.0, 3.9))
+    from swarmjoco.figures import LIGHT_COLOR, WALL_COLOR
+
+    fig = Figure(figsize=(9.0, 4.4))
     ax = fig.add_subplot()
     wall = arena_outline()
-    ax.plot(wall[:, 0], wall[:, 1], color="black", lw=3.0, solid_capstyle="projecting")
+    ax.plot(wall[:, 0], wall[:, 1], color=WALL_COLOR, lw=3.0, solid_capstyle="projecting")
+    lx, ly = g.LIGHT_POSITIONS[env]
+    ax.add_patch(Circle((lx, ly), tk.LIGHT_REACHED, color=LIGHT_COLOR, alpha=0.35, lw=0))
+    ax.plot([lx], [ly], marker="*", ms=14, color=LIGHT_COLOR, mec="black", ls="none",
+            label=f"light (zone of {tk.LIGHT_REACHED:.2f} m)")  # fmt: skip
     for r in range(3):
         st = _robot_style(r)
-        ax.plot(rec.pose[:, r, 0], rec.pose[:, r, 1], lw=1.2 if r == g.AL_ROBOT else 0.9, **st)
-        ax.plot(rec.pose[0, r, 0], rec.pose[0, r, 1], "o", ms=4, mfc="white", mec=st["color"])
-    lx, ly = g.LIGHT_POSITIONS[env]
-    ax.plot([lx], [ly], "o", color="black", ms=5, label="light")
+        ax.plot(rec.pose[:, r, 0], rec.pose[:, r, 1], lw=1.1, **st)
+        c = st["color"]
+        ax.plot(*rec.pose[0, r, :2], "o", ms=6, mfc="white", mec=c, mew=1.5)
+        ax.plot(*rec.pose[-1, r, :2], "s", ms=6, mfc=c, mec=c)
+    ax.plot([], [], "o", ms=6, mfc="white", mec="black", ls="none", label="start (t = 0)")
+    ax.plot([], [], "s", ms=6, color="black", ls="none", label="end of the trial")
     ax.set_aspect("equal")
     ax.set_xlim(-g.CORRIDOR_X - 0.05, g.CORRIDOR_X + 0.05)
     ax.set_ylim(g.LEG_END_Y - 0.05, g.CORRIDOR_Y + 0.05)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.legend(fontsize="x-small", loc="lower center")
+    ax.legend(fontsize="x-small", loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax.set_title(title or f"Trajectories, Env. {env}", fontsize="medium")
+    if note:  # in the solid block between the legs, where no path can go
+        ax.text(0.0, -0.5, note, ha="center", va="center", fontsize="small", color="white",
+                bbox={"facecolor": "tab:red", "edgecolor": "none"})  # fmt: skip
     fig.tight_layout()
     return fig
+
+
+def trajectory_files(env: str) -> dict[str, str]:
+    """The files `write_trajectory` writes for Env. `env`."""
+    return {
+        "json": f"trajectory_{env}.json",
+        "csv": f"trajectory_{env}.csv",
+        "figure": f"trajectory_{env}.png",
+    }
 
 
 def write_trajectory(out: str | os.PathLike, summary: dict, rec: Recording) -> dict[str, str]:
@@ -690,12 +796,9 @@ def write_trajectory(out: str | os.PathLike, summary: dict, rec: Recording) -> d
     title = (
         f"Env. {env}, {t['start']} repetition {t['repeat']}: {t['end']} after {t['cycles']} cycles"
     )
-    files = {
-        "json": out / f"trajectory_{env}.json",
-        "csv": out / f"trajectory_{env}.csv",
-        "figure": out / f"trajectory_{env}.png",
-    }
-    png = pe._png_bytes(trajectory_figure(rec, env, title))
+    note = "" if t["end"] == "success" else "FAILED trial: not a success (--allow-failure)"
+    files = {k: out / name for k, name in trajectory_files(env).items()}
+    png = png_bytes(trajectory_figure(rec, env, title, note))
     atomic_write_text(files["csv"], trajectory_csv(rec))
     atomic_write_bytes(files["figure"], png)
     write_json(files["json"], {**summary, "files": {k: v.name for k, v in files.items()}})

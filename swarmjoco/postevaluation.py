@@ -1,4 +1,4 @@
-"""Postevaluation (paper sec. 8.1; SPEC sec. 6): success rates, failure causes, Table 1, Fig. 6.
+"""Postevaluation (paper sec. 8.1; docs/model.md, Postevaluation): success rates, Table 1, Fig. 6.
 
 Every genotype meets, in each environment, the twelve starts P1..P12 `repeats` times under the
 strict rule (the first collision ends a trial as a failure; `collisions_allowed` relaxes it). A
@@ -27,7 +27,7 @@ from scipy.stats import binomtest
 from swarmjoco import engine as en
 from swarmjoco import task as tk
 from swarmjoco.controller import N_GENES, load_genotype
-from swarmjoco.io import atomic_write_bytes, atomic_write_text, write_json
+from swarmjoco.io import atomic_write_bytes, atomic_write_text, check_output_folder, write_json
 from swarmjoco.parallel import evaluation_map
 
 ENVS = ("L", "R")
@@ -37,6 +37,12 @@ DEFAULT_REPEATS = 100
 DEFAULT_CYCLES = 10_000
 MAX_CHUNK = 200  # trials per engine batch: big enough to amortise Python per cycle, small in memory
 CONFIDENCE = 0.95
+OUTPUT_FILES = {
+    "json": "postevaluation.json",
+    "table": "table1.md",
+    "figure": "success.png",
+    "trials": "trials.csv",
+}
 
 
 # ----------------------------------------------------------------------------------------------
@@ -259,11 +265,26 @@ def labels_for(paths: Sequence[str | os.PathLike]) -> list[str]:
     return out
 
 
-def load_genotypes(paths: Sequence[str | os.PathLike]) -> list[Genotype]:
-    """Read genotype files (swarmjoco.controller.load_genotype); GenotypeError names the bad one."""
+def load_genotypes(
+    paths: Sequence[str | os.PathLike], labels: Sequence[str] | None = None
+) -> list[Genotype]:
+    """Read genotype files (swarmjoco.controller.load_genotype); GenotypeError names the bad one.
+
+    Args:
+      paths: the files.
+      labels: one name per file (default: the files' stems, made unique).
+    """
     if not paths:
         raise ValueError("give at least one genotype file")
-    labels = labels_for(paths)
+    if labels is None:
+        labels = labels_for(paths)
+    elif len(labels) != len(paths):
+        raise ValueError(
+            f"--label given {len(labels)} times for {len(paths)} genotype files: give one "
+            "label per file, in order"
+        )
+    elif any(not str(lab).strip() for lab in labels):
+        raise ValueError("--label must not be empty")
     return [
         Genotype(load_genotype(p)[0], lab, str(p)) for p, lab in zip(paths, labels, strict=True)
     ]
@@ -397,18 +418,26 @@ def table1_markdown(report: dict) -> str:
 
 
 def _png_bytes(fig) -> bytes:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=120)
-    return buf.getvalue()
+    from swarmjoco.figures import png_bytes
+
+    return png_bytes(fig)
+
+
+ENV_FACE = {"L": "0.25", "R": "white"}  # Fig. 6: dark Env. L, white Env. R, black outlines
 
 
 def success_figure(report: dict):
-    """Fig. 6: success rate per genotype, black Env. L, white Env. R, with 95% intervals."""
+    """Fig. 6: success rate per genotype, dark Env. L, white Env. R, with 95% intervals.
+
+    Every bar carries its value above it, so a 0% bar (no height) still reads as one; error
+    bars are black, as their legend entry.
+    """
     from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
 
     gens = report["genotypes"]
     envs = report["settings"]["envs"]
-    fig = Figure(figsize=(max(4.0, 0.9 * len(gens) + 2.0), 3.6))
+    fig = Figure(figsize=(max(4.0, 1.1 * len(gens) + 1.8) + 3.0, 4.0))
     ax = fig.add_subplot()
     width = 0.38
     x = np.arange(len(gens))
@@ -417,19 +446,28 @@ def success_figure(report: dict):
         rate = np.array([100.0 * g["envs"][e]["success_rate"] for g in gens])
         ci = np.array([g["envs"][e]["ci95"] for g in gens]) * 100.0
         err = np.stack([rate - ci[:, 0], ci[:, 1] - rate])
-        face = "black" if e == "L" else "white"
-        ax.bar(x + off, rate, width, color=face, edgecolor="black", label=f"Env. {e}")
-        ax.errorbar(
-            x + off, rate, yerr=err, fmt="none", ecolor="gray" if e == "L" else "black", capsize=3
+        ax.bar(
+            x + off, rate, width, color=ENV_FACE[e], edgecolor="black", lw=1.0, label=f"Env. {e}"
         )
-    ax.set_xticks(x, [str(g["index"] + 1) for g in gens])
-    ax.set_xlabel("group n.")
-    ax.set_ylabel("success (%)")
-    ax.set_ylim(0, 105)
-    ax.legend(loc="upper left", fontsize="small")
+        # a 0% bar has no height: its outline on the zero line and its value keep it visible
+        ax.plot(x + off, rate, ls="none", marker="_", ms=width * 40, mew=1.5, color="black")
+        ax.errorbar(x + off, rate, yerr=err, fmt="none", ecolor="black", elinewidth=1.0, capsize=3)
+        for xi, r, hi in zip(x + off, rate, ci[:, 1], strict=True):
+            ax.text(xi, hi + 1.5, f"{r:.0f}", ha="center", va="bottom", fontsize="x-small")
+    ax.set_xticks(x, [f"n. {g['index'] + 1}\n{g['label']}" for g in gens], fontsize="small")
+    ax.set_xlabel("group (genotype)")
+    ax.set_ylabel("successful trials (%)")
+    ax.set_ylim(-2, 112)
+    ax.axhline(0, color="black", lw=0.6)
+    handles, labels = ax.get_legend_handles_labels()
+    handles.append(Line2D([], [], color="black", marker="_", ms=8, lw=1.0))
+    labels.append("95% interval (Clopper-Pearson)")
+    ax.legend(handles, labels, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small")
     s = report["settings"]
     ax.set_title(
-        f"Postevaluation: {s['repeats'] * s['starts']} trials per environment", fontsize="medium"
+        f"Postevaluation: {s['repeats'] * s['starts']} trials per environment\n"
+        f"({s['starts']} starts x {s['repeats']}), {s['cycles']} cycles",
+        fontsize="small",
     )
     fig.tight_layout()
     return fig
@@ -449,12 +487,7 @@ def write_postevaluation(
 ) -> dict[str, str]:
     """Write postevaluation.json, table1.md, success.png and trials.csv atomically into `out`."""
     out = Path(out)
-    files = {
-        "json": out / "postevaluation.json",
-        "table": out / "table1.md",
-        "figure": out / "success.png",
-        "trials": out / "trials.csv",
-    }
+    files = {k: out / name for k, name in OUTPUT_FILES.items()}
     fig_bytes = _png_bytes(success_figure(report))  # render before writing anything
     table = table1_markdown(report)
     write_json(files["json"], report)
@@ -464,15 +497,12 @@ def write_postevaluation(
     return {k: str(v) for k, v in files.items()}
 
 
-def prepare_out_dir(out: str | os.PathLike) -> Path:
-    """Check (before any long run) that `out` is, or can be made, a writable folder."""
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"--out {out}: exists and is not a folder")
-    out.mkdir(parents=True, exist_ok=True)
-    if not os.access(out, os.W_OK):
-        raise ValueError(f"--out {out}: folder is not writable")
-    return out
+def prepare_out_dir(out: str | os.PathLike, names: Sequence[str] = (), force: bool = False) -> Path:
+    """Check (before any long run) that `out` is, or can be made, a writable folder in which
+    none of `names` exists yet (unless `force`). Creates nothing: the writers make the folder
+    once there is something to put in it.
+    """
+    return check_output_folder(out, list(names), force=force)
 
 
 # ----------------------------------------------------------------------------------------------

@@ -759,7 +759,7 @@ def _reason(exc: BaseException) -> str:
 
 # ----------------------------------------------------------------------------------------------
 # Replay plots (from a recording alone)
-ROBOT_COLORS = ("tab:blue", "tab:green", "tab:orange")
+REPLAY_FILES = ("trajectory.png", "sound.png", "ir.png", "light.png", "eta.png", "wheels.png")
 
 
 def _figure(nrows: int, ncols: int = 1, size=(9.0, 6.0)):
@@ -771,13 +771,21 @@ def _figure(nrows: int, ncols: int = 1, size=(9.0, 6.0)):
 
 
 def _save(fig, path: Path) -> Path:
-    with atomic_output(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=110)
-    return path
+    from swarmjoco.figures import save_png
+
+    return save_png(fig, path)
 
 
 def _labels(rec: Recording) -> list[str]:
     return [f"{n} (R_{k})" for n, k in zip(rec.names, rec.kinds, strict=True)]
+
+
+def _colour(rec: Recording, i: int) -> str:
+    """The shared colour of robot i (swarmjoco.figures), by its name in the recording."""
+    from swarmjoco.figures import robot_color
+
+    name = rec.names[i]
+    return robot_color(g.ROBOT_NAMES.index(name) if name in g.ROBOT_NAMES else i)
 
 
 def plot_trajectory(rec: Recording, path: Path) -> Path:
@@ -808,13 +816,16 @@ def plot_trajectory(rec: Recording, path: Path) -> Path:
         ax.plot(*light, marker="*", ms=18, color="gold", mec="k", zorder=5, label="light")
     pose = rec.pose
     for i, label in enumerate(_labels(rec)):
-        c = ROBOT_COLORS[i % len(ROBOT_COLORS)]
-        ax.plot(pose[:, i, 0], pose[:, i, 1], color=c, lw=1.2, label=label, zorder=3)
-        for k, mk in ((0, "o"), (-1, "s")):
+        c = _colour(rec, i)
+        ls = "--" if i == 1 else "-"
+        ax.plot(pose[:, i, 0], pose[:, i, 1], color=c, ls=ls, lw=1.2, label=label, zorder=3)
+        for k, mk, face in ((0, "o", "white"), (-1, "s", c)):
             x, y, h = pose[k, i]
             ax.add_patch(Circle((x, y), g.ROBOT_RADIUS, fill=False, ec=c, lw=1.0, zorder=4))
-            ax.plot(x, y, marker=mk, color=c, ms=4, zorder=4)
+            ax.plot(x, y, marker=mk, mfc=face, mec=c, ms=5, zorder=4)
             ax.arrow(x, y, 0.06 * np.cos(h), 0.06 * np.sin(h), color=c, width=0.004, zorder=4)
+    ax.plot([], [], "o", mfc="white", mec="black", ls="none", label="start: body, heading")
+    ax.plot([], [], "s", color="black", ls="none", label="end: body, heading")
     title = "trajectory"
     if rec.trial:
         t = rec.trial
@@ -829,7 +840,7 @@ def plot_trajectory(rec: Recording, path: Path) -> Path:
     ax.set_ylim(-0.9, 0.35)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    ax.legend(loc="upper right", fontsize=7)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7)
     return _save(fig, path)
 
 
@@ -842,7 +853,7 @@ def _per_robot(rec: Recording, path: Path, title: str, series: Callable, ylabel:
         for name, values, style in series(i):
             ax.plot(t, values, label=name, lw=1.0, **style)
         ax.set_ylabel(ylabel)
-        ax.set_title(label, fontsize=9)
+        ax.set_title(label, fontsize=9, color=_colour(rec, i))
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7)
     axes[-1, 0].set_xlabel("simulated time (s)")
     fig.suptitle(title)
@@ -852,7 +863,6 @@ def _per_robot(rec: Recording, path: Path, title: str, series: Callable, ylabel:
 def replay_plots(rec: Recording, out_dir: str | Path) -> list[Path]:
     """Draw a recording's trajectory and sensor plots into `out_dir`; returns the PNG paths."""
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     sound, s_self, s_non = rec.array("sound"), rec.array("sound_self"), rec.array("sound_nonself")
     inputs, eta, wheels = rec.array("inputs"), rec.array("eta"), rec.array("wheels")
     kinds = rec.kinds
@@ -867,7 +877,14 @@ def replay_plots(rec: Recording, out_dir: str | Path) -> list[Path]:
             yield f"{mic} non-self", s_non[:, i, s], {"color": f"C{s}", "ls": "--"}
 
     paths.append(
-        _per_robot(rec, out_dir / "sound.png", "sound per robot and microphone", sound_series, "S")
+        _per_robot(
+            rec,
+            out_dir / "sound.png",
+            "sound per robot and microphone: reading (solid, noisy), noise-free self (dotted) "
+            "and non-self (dashed)",
+            sound_series,
+            "sound (0-1)",
+        )
     )
 
     t = rec.time
@@ -877,8 +894,8 @@ def replay_plots(rec: Recording, out_dir: str | Path) -> list[Path]:
         ax = axes[row, 0]
         for n in range(4):
             ax.plot(t, inputs[:, i, n], lw=1.0, label=names[n])
-        ax.set_title(_labels(rec)[i], fontsize=9)
-        ax.set_ylabel("IR input")
+        ax.set_title(_labels(rec)[i], fontsize=9, color=_colour(rec, i))
+        ax.set_ylabel("IR input (0-1)")
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7)
     axes[-1, 0].set_xlabel("simulated time (s)")
     fig.suptitle("IR inputs (means of the IR groups)")
@@ -890,8 +907,8 @@ def replay_plots(rec: Recording, out_dir: str | Path) -> list[Path]:
         ax = axes[row, 0]
         ax.plot(t, light[:, i, 0], lw=1.0, label="AL1 (left)")
         ax.plot(t, light[:, i, 1], lw=1.0, label="AL2 (right)")
-        ax.set_title(_labels(rec)[i], fontsize=9)
-        ax.set_ylabel("light")
+        ax.set_title(_labels(rec)[i], fontsize=9, color=_colour(rec, i))
+        ax.set_ylabel("light reading (0-1)")
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7)
     axes[-1, 0].set_xlabel("simulated time (s)")
     fig.suptitle("ambient light readings")
@@ -900,9 +917,10 @@ def replay_plots(rec: Recording, out_dir: str | Path) -> list[Path]:
     fig, axes = _figure(1, 1, size=(9.0, 3.5))
     ax = axes[0, 0]
     for i, label in enumerate(_labels(rec)):
-        ax.plot(t, eta[:, i], lw=1.0, label=label, color=ROBOT_COLORS[i % 3])
+        ls = "--" if i == 1 else "-"
+        ax.plot(t, eta[:, i], lw=1.0, label=label, color=_colour(rec, i), ls=ls)
     ax.set_ylim(-0.02, 1.02)
-    ax.set_ylabel("eta")
+    ax.set_ylabel("eta (0-1)")
     ax.set_xlabel("simulated time (s)")
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7)
     fig.suptitle("emitted sound intensity (as heard, one cycle late)")
@@ -913,7 +931,9 @@ def replay_plots(rec: Recording, out_dir: str | Path) -> list[Path]:
         yield "right", wheels[:, i, 1], {}
 
     paths.append(
-        _per_robot(rec, out_dir / "wheels.png", "commanded wheel speeds", wheel_series, "m/s")
+        _per_robot(
+            rec, out_dir / "wheels.png", "commanded wheel speeds", wheel_series, "speed (m/s)"
+        )
     )
     return paths
 

@@ -4,8 +4,10 @@ A video is drawn from a `recording.TrialLog`: frame k shows the poses at the sta
 row k (simulated time (t - 1) * 0.1 s, printed in the frame), each loudspeaker coloured and sized
 by the eta it is emitting then (the eta the sound readings of that cycle used: dark blue when
 silent, bright magenta at 1; the same colours as the Foxglove scene of a recording), the heading
-as an orange bar from the centre to the perimeter, R_IR dark and R_AL white, the light as its
-bulb over a translucent yellow disc of radius 0.10 m (the zone the centroid must reach).
+as an orange bar from the centre to the perimeter, each robot's body in its own colour (the one of
+every figure: swarmjoco.figures) and, seen from above, tagged with its name and type (robot0 R_IR,
+robot1 R_IR, robot2 R_AL), the light as its bulb over a translucent yellow disc of radius 0.10 m
+(the zone the centroid must reach), and the environment in the text band.
 
 Frames: one per control cycle by default, played at 10 frames/s, which is real time. `fps` sets
 the playback rate and `every` keeps one frame in `every` cycles, so the video plays
@@ -33,6 +35,7 @@ import numpy as np
 
 from swarmjoco import geometry as g
 from swarmjoco import task as tk
+from swarmjoco.figures import robot_rgba
 from swarmjoco.recording import (
     HEADING_RGBA,
     TrialLog,
@@ -209,12 +212,16 @@ class TrialRenderer:
         m.site_pos[heading] = [0.032, 0.0, 0.1075]
         m.site_pos[self.speaker, 2] = 0.1045
         m.site_size[self.speaker, 1] = 0.001
+        # one colour per robot, the one of every figure (swarmjoco.figures)
+        for i, r in enumerate(names):
+            m.geom_rgba[m.geom(f"{r}/body").id] = robot_rgba(i)
         self.data = mujoco.MjData(m)
         self.light_xy = scene.light_xy
         self.camera = mujoco.MjvCamera()
         self.camera.type = mujoco.mjtCamera.mjCAMERA_FREE
         self.camera.azimuth = 90.0  # looking north: x to the right, y up the frame
         self._font, self._line_px = _font(options.height)
+        self._tag_font = _font(round(options.height * 0.75))[0]
         n_lines = len(frame_lines(None, 0, options.width))
         self.band_px = n_lines * self._line_px + 8  # the text band at the top of the frame
         if options.camera == "top":
@@ -262,7 +269,7 @@ class TrialRenderer:
     def __exit__(self, *exc) -> None:
         self.close()
 
-    def frame(self, pose: np.ndarray, eta: np.ndarray, lines: list[str] = ()) -> np.ndarray:
+    def frame(self, pose: np.ndarray, eta: np.ndarray, lines: list[Line] = ()) -> np.ndarray:
         """(height, width, 3) uint8 image of the robots at `pose` (3, 3) emitting `eta` (3,)."""
         m, d, sc = self.model, self.data, self.scene
         d.qpos[sc.qpos_adr] = pose
@@ -275,6 +282,10 @@ class TrialRenderer:
         self.renderer.update_scene(d, camera=self.camera, scene_option=self.option)
         self._add_goal_zone()
         pixels = self.renderer.render()
+        if self.options.camera == "top":
+            scale = self.options.height / self.model.vis.global_.fovy
+            px = self.pixel(np.asarray(pose)[:, :2])
+            _label_robots(pixels, px, self._tag_font, 1.15 * g.ROBOT_RADIUS * scale)
         if lines:
             _overlay(pixels, lines, self._font, self.band_px)
         return pixels
@@ -307,8 +318,15 @@ def _font(height: int):
     return font, int(bottom - top) + 3
 
 
-def _overlay(pixels: np.ndarray, lines: list[str], font, band_px: int) -> None:
-    """Print `lines` on a translucent dark band across the top `band_px` rows, in place."""
+Line = str | list[tuple[str, tuple[int, int, int] | None]]
+
+
+def _overlay(pixels: np.ndarray, lines: list[Line], font, band_px: int) -> None:
+    """Print `lines` on a translucent dark band across the top `band_px` rows, in place.
+
+    A line is a string, or a list of (text, rgb) segments: a segment with a colour is drawn
+    after a square swatch of that colour (outlined in white, so that black shows too).
+    """
     from PIL import Image, ImageDraw
 
     band_px = min(band_px, pixels.shape[0])
@@ -316,27 +334,72 @@ def _overlay(pixels: np.ndarray, lines: list[str], font, band_px: int) -> None:
     band = Image.fromarray((pixels[:band_px] * 0.4).astype(np.uint8))
     draw = ImageDraw.Draw(band)
     step = (band_px - 8) / max(len(lines), 1)
+    top, bottom = font.getbbox("Ag")[1::2]
     for i, line in enumerate(lines):
-        draw.text((6, 4 + i * step), line, font=font, fill=(255, 255, 255))
+        y = 4 + i * step
+        if isinstance(line, str):
+            draw.text((6, y), line, font=font, fill=(255, 255, 255))
+            continue
+        x = 6.0
+        for text, rgb in line:
+            if rgb is not None:
+                side = bottom - top
+                draw.rectangle([x, y + top, x + side, y + bottom], fill=rgb, outline=(255,) * 3)
+                x += side + 4
+            draw.text((x, y), text, font=font, fill=(255, 255, 255))
+            x += font.getlength(text)
     pixels[:band_px] = np.asarray(band)
 
 
-def frame_lines(log: TrialLog | None, k: int, width: int) -> list[str]:
-    """The text printed on frame k: simulated time, cycle, collisions, every robot's eta.
+def _robot_rgb(i: int) -> tuple[int, int, int]:
+    from swarmjoco.figures import robot_rgba
+
+    return tuple(round(255 * c) for c in robot_rgba(i)[:3])
+
+
+def _label_robots(pixels: np.ndarray, px: np.ndarray, font, below_px: float) -> None:
+    """Write each robot's name ("robot0 R_IR") under it, in place, on a white tag outlined in
+    the robot's colour. Only the tags' pixels go through PIL (cheap)."""
+    from PIL import Image, ImageDraw
+
+    h, w = pixels.shape[:2]
+    for i, (col, row) in enumerate(px):
+        text = f"{g.ROBOT_NAMES[i]} R_{g.ROBOT_KINDS[i]}"
+        left, top, right, bottom = font.getbbox(text)
+        tw, th = int(right - left) + 6, int(bottom - top) + 6
+        x0 = int(round(col - tw / 2))
+        y0 = int(round(row + below_px))
+        x0, y0 = min(max(x0, 0), w - tw), min(max(y0, 0), h - th)
+        if tw > w or th > h:
+            continue
+        tag = Image.new("RGB", (tw, th), (255, 255, 255))
+        draw = ImageDraw.Draw(tag)
+        draw.rectangle([0, 0, tw - 1, th - 1], outline=_robot_rgb(i), width=2)
+        draw.text((3 - left, 3 - top), text, font=font, fill=(0, 0, 0))
+        pixels[y0 : y0 + th, x0 : x0 + tw] = np.asarray(tag)
+
+
+def frame_lines(log: TrialLog | None, k: int, width: int) -> list[Line]:
+    """The text printed on frame k: the environment, simulated time, cycle, collisions, and
+    each robot (its colour, name, type) with the eta it emits.
 
     With log None, placeholder lines of the same count (to size the text band).
     """
     if log is None:
-        lines = ["t", "eta"]
+        lines: list[Line] = ["t", "eta"]
     else:
-        etas = "  ".join(
-            f"{kind}{i if kind == 'IR' else ''} {log.eta[k, i]:.2f}"
-            for i, kind in enumerate(g.ROBOT_KINDS)
-        )
         time, cycle, c = log.time[k], int(log.cycle[k]), int(log.collisions[k])
-        lines = [f"t = {time:6.1f} s   cycle {cycle}   C = {c}", f"eta: {etas}"]
+        lines = [
+            f"t = {time:6.1f} s   cycle {cycle}   C = {c}   Env. {log.env} (light "
+            f"{'left' if log.env == 'L' else 'right'})",
+            [("eta:  ", None)]
+            + [
+                (f"{g.ROBOT_NAMES[i]} R_{kind} {log.eta[k, i]:.2f}  ", _robot_rgb(i))
+                for i, kind in enumerate(g.ROBOT_KINDS)
+            ],
+        ]
     if width >= 480:
-        lines.append("R_IR dark, R_AL white; heading orange; speaker blue (0) to magenta (1)")
+        lines.append("heading orange bar; speaker disc blue (eta 0) to magenta (eta 1)")
     return lines
 
 

@@ -95,7 +95,7 @@ def test_no_success_is_a_clear_error(tmp_path, spin_file, capsys):
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1
     assert "no successful trial in Env. R within 3 attempts" in err
-    assert not list((tmp_path / "a").glob("sound_*"))
+    assert not (tmp_path / "a").exists()  # no empty folder left behind
 
 
 def test_find_trial_takes_the_first_success_in_order(monkeypatch):
@@ -127,7 +127,8 @@ def test_disrupt_test_a_json_and_figure(tmp_path, capsys):
     ctl.save_genotype(path, random_genes())
     out = tmp_path / "d"
     argv = ["analyze", "disrupt", str(path), "--test", "A", "--out", str(out), "--repeats", "1",
-            "--cycles", "110", "--env", "L", "--levels", "18,180", "--quiet"]  # fmt: skip
+            "--cycles", "110", "--env", "L", "--levels", "18,180", "--quiet",
+            "--workers", "1"]  # fmt: skip
     assert main(argv) == 0
     report = json.loads((out / "disrupt_A.json").read_text())
     assert [r["alpha_deg"] for r in report["conditions"]] == [18.0, 180.0]
@@ -138,6 +139,16 @@ def test_disrupt_test_a_json_and_figure(tmp_path, capsys):
         assert pct["total"] == pytest.approx(parts)
         assert r["successes"] + sum(r["failures"].values()) == 12
     assert (out / "disrupt_A.png").read_bytes()[:4] == b"\x89PNG"
+    # the baseline is the undisrupted postevaluation of the same seeds: the same counts as
+    # `swarmjoco postevaluate` of this genotype alone
+    (base,) = report["baseline"]
+    assert base["env"] == "L" and base["trials"] == 12
+    pe_out = tmp_path / "pe"
+    argv = ["postevaluate", str(path), "--out", str(pe_out), "--repeats", "1", "--cycles", "110",
+            "--env", "L", "--workers", "1", "--quiet"]  # fmt: skip
+    assert main(argv) == 0
+    post = json.loads((pe_out / "postevaluation.json").read_text())["genotypes"][0]["envs"]["L"]
+    assert base["successes"] == post["successes"] and base["failures"] == post["failures"]
 
 
 def test_disrupt_defaults_are_the_papers_grid():

@@ -1,4 +1,4 @@
-"""Postevaluation (SPEC sec. 6): intervals, P1..P12, seeds, disruptions, outputs and the CLI."""
+"""Postevaluation (docs/model.md, Postevaluation): intervals, P1..P12, seeds, outputs, CLI."""
 
 from __future__ import annotations
 
@@ -261,7 +261,7 @@ def genotype_files(tmp_path):
 def test_postevaluate_cli_writes_json_table_figure(tmp_path, genotype_files, capsys):
     out = tmp_path / "out"
     argv = ["postevaluate", *map(str, genotype_files), "--out", str(out), "--repeats", "1",
-            "--cycles", "40", "--quiet", "--seed", "5"]  # fmt: skip
+            "--cycles", "40", "--quiet", "--seed", "5", "--workers", "1"]  # fmt: skip
     assert main(argv) == 0
     report = json.loads((out / "postevaluation.json").read_text())
     assert report["settings"]["repeats"] == 1 and report["settings"]["cycles"] == 40
@@ -291,7 +291,8 @@ def test_postevaluate_cli_writes_json_table_figure(tmp_path, genotype_files, cap
 def test_postevaluate_cli_single_env_and_relaxed_rule(tmp_path, genotype_files):
     out = tmp_path / "out"
     argv = ["postevaluate", str(genotype_files[1]), "--out", str(out), "--repeats", "1",
-            "--cycles", "30", "--quiet", "--env", "R", "--collisions-allowed", "4"]  # fmt: skip
+            "--cycles", "30", "--quiet", "--env", "R", "--collisions-allowed", "4",
+            "--workers", "1"]  # fmt: skip
     assert main(argv) == 0
     report = json.loads((out / "postevaluation.json").read_text())
     assert report["settings"]["envs"] == ["R"]
@@ -355,3 +356,39 @@ def test_benchmark_reports_an_extrapolation():
 def test_thin_script_exists():
     text = Path(__file__).parents[1].joinpath("scripts", "postevaluate.py").read_text()
     assert 'main(["postevaluate"' in text
+
+
+def _report(rates: dict[str, float], labels=("best",)) -> dict:
+    """A postevaluation report by hand: one genotype per label, the given success rates."""
+    envs = {e: {"success_rate": r, "ci95": pe.clopper_pearson(round(12 * r), 12)}
+            for e, r in rates.items()}  # fmt: skip
+    return {
+        "settings": {"envs": list(rates), "repeats": 1, "starts": 12, "cycles": 40},
+        "genotypes": [{"index": i, "label": lab, "envs": envs} for i, lab in enumerate(labels)],
+    }
+
+
+def test_success_figure_names_groups_shows_zero_bars_and_explains_error_bars():
+    fig = pe.success_figure(_report({"L": 0.0, "R": 0.5}, labels=("best", "run-03")))
+    ax = fig.axes[0]
+    ticks = [t.get_text() for t in ax.get_xticklabels()]
+    assert ticks == ["n. 1\nbest", "n. 2\nrun-03"]
+    values = sorted(t.get_text() for t in ax.texts)
+    assert values == ["0", "0", "50", "50"]  # every bar, the 0% ones too, carries its value
+    legend = [t.get_text() for t in ax.get_legend().get_texts()]
+    assert legend == ["Env. L", "Env. R", "95% interval (Clopper-Pearson)"]
+    # error bars are black, as their legend entry (not grey on one environment)
+    colours = {tuple(c.get_color()[0]) for c in ax.collections}
+    assert colours == {(0.0, 0.0, 0.0, 1.0)}
+    assert ax.get_ylim()[0] < 0  # the zero line and a 0% bar's outline sit inside the axes
+
+
+def test_postevaluate_labels(tmp_path, genotype_files, capsys):
+    out = tmp_path / "out"
+    argv = ["postevaluate", *map(str, genotype_files), "--out", str(out), "--repeats", "1",
+            "--cycles", "5", "--quiet", "--workers", "1", "--env", "L"]  # fmt: skip
+    assert main([*argv, "--label", "spinner", "--label", "random"]) == 0
+    report = json.loads((out / "postevaluation.json").read_text())
+    assert [g["label"] for g in report["genotypes"]] == ["spinner", "random"]
+    assert main([*argv, "--label", "one", "--force"]) == 2
+    assert "--label given 1 times for 2 genotype files" in capsys.readouterr().err

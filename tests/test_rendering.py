@@ -99,14 +99,17 @@ def test_robots_eta_heading_and_light_are_visible(top):
     assert changed[inside[0]].any(), "robot 0's eta is not visible"
     assert not changed[inside[1] | inside[2]].any(), "eta of robot 0 drawn elsewhere"
     assert (np.abs(turned - quiet).sum(axis=-1) > 30)[inside[0]].any(), "heading not visible"
-    # R_IR dark, R_AL white: compare a ring of the body outside the speaker and heading bar
+    # one colour per robot, the figures' (robot0 blue #0072B2, robot1 green #009E73, robot2
+    # black #1A1A1A): compare a ring of the body outside the speaker and heading bar
     ring = [
         _disc(top, pose[i, :2], 0.9 * g.ROBOT_RADIUS)
         & ~_disc(top, pose[i, :2], 0.7 * g.ROBOT_RADIUS)
         for i in range(3)
     ]
-    brightness = [quiet[r].mean() for r in ring]
-    assert brightness[2] > brightness[0] + 60 and brightness[2] > brightness[1] + 60
+    r0, r1, r2 = (np.median(quiet[r], axis=0) for r in ring)  # RGB, shaded by the lights
+    assert r0[2] > r0[0] + 60 and r0[2] > r0[1] + 20, r0  # blue
+    assert r1[1] > r1[0] + 60 and r1[1] > r1[2] + 10, r1  # green
+    assert r2.max() < 60, r2  # black
     light = quiet[_disc(top, g.LIGHT_POSITIONS["L"], 0.05)]
     assert (light[:, 0] > 200).mean() > 0.9 and (light[:, 2] < 150).mean() > 0.5, "light"
 
@@ -194,7 +197,8 @@ def test_no_gl_is_a_clear_one_line_error(monkeypatch, log, tmp_path, capsys):
     assert out.read_bytes() == b"precious"
     genotype = tmp_path / "g.json"
     genotype.write_text(json.dumps({"genes": [0.5] * 84}))
-    argv = ["render", str(genotype), "--env", "L", "--out", str(out), "--cycles", "3"]
+    # --force: replacing is allowed, yet the old file survives a failed render
+    argv = ["render", str(genotype), "--env", "L", "--out", str(out), "--cycles", "3", "--force"]
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and "no OpenGL context" in err
