@@ -1,4 +1,4 @@
-"""Fixed geometry of the arena and the robots (SPEC sec. 1-2), in SI units.
+"""Fixed geometry of the arena and the robots (docs/model.md, Arena and Robots), in SI units.
 
 The MJCF files in models/ are built from the same numbers; tests/test_models.py checks that the
 compiled model agrees with this module, so the pure sensor functions and MuJoCo never drift apart.
@@ -10,7 +10,7 @@ import numpy as np
 
 # Robots (sec. 5)
 ROBOT_RADIUS = 0.058  # m
-WHEEL_SEPARATION = 0.08  # m (assumed, SPEC sec. 2)
+WHEEL_SEPARATION = 0.08  # m (assumed: docs/model.md, Drive)
 MAX_WHEEL_SPEED = 0.065  # m/s; the paper's "[-6.5, 6.5]" read as cm/s
 SENSOR_HEIGHT = 0.058  # m: IR rays run horizontally at the height of the collision sphere's centre
 CONTROL_DT = 0.1  # s: one control cycle (sec. 4: 400 s = 4,000 cycles)

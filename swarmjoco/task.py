@@ -1,4 +1,4 @@
-"""The task (paper sec. 3-4, 8.1; SPEC sec. 4, 6): starts, fitness and the end of a trial.
+"""The task (paper sec. 3-4, 8.1; docs/model.md, Task): starts, fitness and the end of a trial.
 
 All functions are vectorised over a leading batch of trials. Distances are metres inside the
 package; the fitness is reported in centimetres, as in the paper.
@@ -94,8 +94,8 @@ def random_start(rng: np.random.Generator) -> np.ndarray:
     return np.column_stack([xy, _headings(xy, rng)])
 
 
-# P1..P12 (Fig. 5; SPEC sec. 6): an equilateral triangle inscribed in the start circle with a
-# vertex pointing N, E, S or W, and R_AL on each of its vertices in turn.
+# P1..P12 (Fig. 5; docs/model.md, Task): an equilateral triangle inscribed in the start circle
+# with a vertex pointing N, E, S or W, and R_AL on each of its vertices in turn.
 ARRANGEMENTS = {"N": 90.0, "E": 0.0, "S": 270.0, "W": 180.0}
 N_POSTEVALUATION_STARTS = 12
 

@@ -17,7 +17,7 @@ from swarmjoco.physics import SwarmPhysics
 
 MODELS = sc.models_dir()
 FILES = ("robot.xml", "arena.xml", "scene.xml")
-R = 0.058  # m (SPEC sec. 2)
+R = 0.058  # m (docs/model.md, Robots)
 CYCLES = 1000
 # Element kinds MuJoCo can name, and the sections whose children are named elements.
 NAMED_TAGS = {
@@ -271,7 +271,7 @@ def test_env_l_and_r_differ_only_in_the_lamp(render: bool) -> None:
 # ----------------------------------------------------------------------------------------------
 # Sensor sites against geometry.py
 def test_geometry_angles_are_the_papers() -> None:
-    # Sec. 5 and SPEC sec. 2, written out by hand.
+    # Paper sec. 5 and docs/model.md, Sensors, written out by hand.
     np.testing.assert_allclose(np.rad2deg(g.IR_ANGLES), [12 + 24 * i for i in range(15)])
     np.testing.assert_allclose(np.rad2deg(g.AL_ANGLES), [67.5, -67.5])
     np.testing.assert_allclose(np.rad2deg(g.MIC_ANGLES), [45.0, -45.0])

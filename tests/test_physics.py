@@ -8,7 +8,7 @@ import pytest
 from swarmjoco import geometry as g
 from swarmjoco.physics import SwarmPhysics
 
-R = 0.058  # m, robot radius (SPEC sec. 2), written out so the tests do not read it back
+R = 0.058  # m, robot radius (docs/model.md, Robots), written out so the tests do not read it back
 DT = 0.1  # s, one control cycle
 V_MAX = 0.065  # m/s, full wheel speed
 # Out of the way of every test below: the far ends of the two legs.

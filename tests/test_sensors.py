@@ -1,4 +1,4 @@
-"""Acceptance tests of the sensor equations (sec. 5; SPEC sec. 2) against hand-computed values."""
+"""Acceptance tests of the sensor equations (paper sec. 5; docs/model.md, Sensors), by hand."""
 
 from __future__ import annotations
 
@@ -13,8 +13,8 @@ from swarmjoco import sensors as sn
 from swarmjoco.physics import SwarmPhysics
 from swarmjoco.scene import cached_scene
 
-R = 0.058  # m, robot radius (SPEC sec. 2)
-LIGHT = {"L": (-0.65, -0.60), "R": (0.65, -0.60)}  # SPEC sec. 1
+R = 0.058  # m, robot radius (docs/model.md, Robots)
+LIGHT = {"L": (-0.65, -0.60), "R": (0.65, -0.60)}  # docs/model.md, Arena
 
 
 @pytest.fixture(scope="module")
@@ -420,7 +420,8 @@ def test_physics_follows_the_arc(phys_l: SwarmPhysics) -> None:
 
 def test_displacement_noise_scales_the_step(phys_l: SwarmPhysics) -> None:
     # Straight at 0.05 m/s with heading 0, one cycle moves 5 mm; u = +0.1 on vx makes it 5.5 mm
-    # (the multiplicative displacement noise of SPEC sec. 2), u = -0.1 on yaw rate is moot (w = 0).
+    # (the multiplicative displacement noise of docs/model.md, Noise), u = -0.1 on yaw rate is
+    # moot (w = 0).
     phys_l.reset(np.array([(0.0, 0.0, 0.0), (-0.65, -0.65, 0.0), (0.65, -0.65, 0.0)]))
     noise = np.zeros((3, 3))
     noise[0] = (0.1, 0.05, -0.1)

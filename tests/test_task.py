@@ -1,4 +1,4 @@
-"""Starts, fitness and end rules against hand-derived numbers (SPEC sec. 4, 6)."""
+"""Starts, fitness and end rules against hand-derived numbers (docs/model.md, Task)."""
 
 import math
 
