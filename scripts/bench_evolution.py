@@ -12,7 +12,7 @@ import argparse
 import json
 import os
 
-from swarmjoco.evolution import benchmark
+from swarmjoco.evolution.benchmark import benchmark
 
 
 def main() -> None:

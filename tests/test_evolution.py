@@ -1,4 +1,5 @@
-"""Evolution: DEAP operators with SPEC parameters, determinism over backends, resume, errors."""
+"""Evolution: the GA's DEAP operators, determinism of every optimiser over workers, backends and
+SIGKILL + resume, validation and its seeds, refusals."""
 
 from __future__ import annotations
 
@@ -19,7 +20,11 @@ from swarmjoco import cli
 from swarmjoco import controller as ctl
 from swarmjoco import evolution as evo
 
-TINY = dict(population=6, cycles=30, generations=3, seed=7)
+# validation every ~4,100 trial-cycles (about every other generation), 24 trials of 40 cycles
+TINY_VALIDATION = dict(validation_interval=0.07, validation_repeats=1, validation_cycles=40)
+TINY = dict(population=6, cycles=30, generations=3, seed=7, **TINY_VALIDATION)
+CLI_VALIDATION = ["--validation-interval", "0.07", "--validation-repeats", "1",
+                  "--validation-cycles", "40"]
 
 
 def tiny(**kw) -> evo.Settings:
@@ -28,30 +33,71 @@ def tiny(**kw) -> evo.Settings:
 
 def log_without_timing(run_dir: Path) -> list[dict]:
     lines = evo.read_log(Path(run_dir) / evo.LOG)
-    return [{k: v for k, v in d.items() if k not in evo.TIMING_KEYS} for d in lines]
+    out = []
+    for d in lines:
+        d = {k: v for k, v in d.items() if k not in evo.TIMING_KEYS}
+        if "validation" in d:
+            d["validation"] = {k: v for k, v in d["validation"].items() if k != "cpu_seconds"}
+        out.append(d)
+    return out
+
+
+def _cma_distribution(st) -> list | None:
+    if "cma" not in st.algo_arrays:
+        return None
+    from swarmjoco.evolution.checkpoint import unpickled
+
+    es = unpickled(st.algo_arrays["cma"], st.algo_meta["cma_sha256"])
+    return [es.mean.tolist(), float(es.sigma), np.asarray(es.C).tolist(), es.countiter]
 
 
 def checkpoint_arrays(run_dir: Path) -> dict:
     st = evo.load_checkpoint(Path(run_dir) / evo.CHECKPOINT)
+    legacy = None if st.np_legacy is None else st.np_legacy["state"]["key"].tolist()
     return {
         "generation": st.generation,
         "population": st.population,
         "py": st.py_random,
+        "rng": st.rng,
+        "legacy": legacy,
         "best": st.best_fitness,
+        # pycma's pickle carries its timers: compare its distribution instead of its bytes
+        "algo_meta": {k: v for k, v in st.algo_meta.items() if k != "cma_sha256"},
+        "algo_arrays": {k: v.tolist() for k, v in st.algo_arrays.items() if k != "cma"},
+        "cma": _cma_distribution(st),
+        "trial_cycles": st.trial_cycles,
+        "champion": st.champion and {k: v for k, v in st.champion.items() if k != "cpu_seconds"},
     }
+
+
+VALIDATION_FIELDS = ("validation", "validation_cpu_seconds")
+
+
+def assert_same_evolution(a: Path, b: Path) -> None:
+    """The same search (the validations, which never steer it, may differ)."""
+    la, lb = log_without_timing(a), log_without_timing(b)
+    strip = [{k: v for k, v in d.items() if k not in VALIDATION_FIELDS} for d in la + lb]
+    assert strip[: len(la)] == strip[len(la) :]
+    ca, cb = checkpoint_arrays(a), checkpoint_arrays(b)
+    np.testing.assert_array_equal(ca.pop("population"), cb.pop("population"))
+    ca.pop("champion"), cb.pop("champion")
+    assert ca == cb
 
 
 def assert_same_run(a: Path, b: Path) -> None:
     assert log_without_timing(a) == log_without_timing(b)
     ca, cb = checkpoint_arrays(a), checkpoint_arrays(b)
-    assert (
-        ca["generation"] == cb["generation"] and ca["py"] == cb["py"] and ca["best"] == cb["best"]
-    )
-    np.testing.assert_array_equal(ca["population"], cb["population"])
+    np.testing.assert_array_equal(ca.pop("population"), cb.pop("population"))
+    assert ca == cb
     ga, ma = ctl.load_genotype(Path(a) / evo.BEST)
     gb, mb = ctl.load_genotype(Path(b) / evo.BEST)
     np.testing.assert_array_equal(ga, gb)
     assert (ma["fitness"], ma["generation"]) == (mb["fitness"], mb["generation"])
+    if (Path(a) / evo.CHAMPION).exists() or (Path(b) / evo.CHAMPION).exists():
+        ga, ma = ctl.load_genotype(Path(a) / evo.CHAMPION)
+        gb, mb = ctl.load_genotype(Path(b) / evo.CHAMPION)
+        np.testing.assert_array_equal(ga, gb)
+        assert ma["validation"] == mb["validation"]
 
 
 # ----------------------------------------------------------------------------------------------
@@ -69,7 +115,7 @@ class _Holder:
 
 def _breed(genes, fit, params, seed=0):
     holder = _Holder(seed)
-    with evo._python_random(holder):
+    with evo.python_random(holder):
         return evo.breed(evo.make_toolbox(params), genes, fit, params)
 
 
@@ -125,14 +171,14 @@ def test_roulette_is_fitness_proportional_and_uniform_when_all_zero():
     pop = [creator.SwarmjocoGenotype([float(i)] * 3) for i in range(4)]
     for ind, f in zip(pop, [0.0, 1.0, 3.0, 0.0], strict=True):
         ind.fitness.values = (f,)
-    with evo._python_random(holder):
+    with evo.python_random(holder):
         chosen = evo.select_roulette(pop, 4000)
     counts = np.bincount([int(ind[0]) for ind in chosen], minlength=4)
     assert counts[0] == counts[3] == 0
     assert abs(counts[2] / 4000 - 0.75) < 0.03
     for ind in pop:
         ind.fitness.values = (0.0,)
-    with evo._python_random(holder):
+    with evo.python_random(holder):
         chosen = evo.select_roulette(pop, 4000)
     assert len(chosen) == 4000
     counts = np.bincount([int(ind[0]) for ind in chosen], minlength=4)
@@ -203,7 +249,8 @@ def test_cpu_seconds_stops_and_extending_generations_resumes(tmp_path):
     res = evo.evolve(tmp_path, tiny(generations=3), progress=False)
     assert res[0].generations == 3
     evo.evolve(tmp_path / "ref", tiny(generations=3), progress=False)
-    assert_same_run(tmp_path / "run-00", tmp_path / "ref" / "run-00")
+    # the search is the same; the first session's end added a validation the other run lacks
+    assert_same_evolution(tmp_path / "run-00", tmp_path / "ref" / "run-00")
     again = evo.evolve(tmp_path, tiny(generations=2), progress=False)
     assert again[0].stopped == "already complete" and again[0].generations == 3
 
@@ -223,17 +270,32 @@ def test_torn_log_and_stale_best_are_repaired_on_resume(tmp_path):
     assert_same_run(run, tmp_path / "ref" / "run-00")
 
 
-def test_cmaes_genes_in_bounds_and_resume_identical(tmp_path):
-    s2, s4 = tiny(algorithm="cmaes", generations=2), tiny(algorithm="cmaes", generations=4)
+@pytest.mark.parametrize("algorithm", ["cmaes", "openai-es"])
+def test_optimiser_genes_in_bounds_and_resume_identical(tmp_path, algorithm):
+    s2, s4 = tiny(algorithm=algorithm, generations=2), tiny(algorithm=algorithm, generations=4)
     evo.evolve(tmp_path / "a", s2, progress=False)
     evo.evolve(tmp_path / "a", s4, progress=False)
     evo.evolve(tmp_path / "b", s4, progress=False)
-    assert_same_run(tmp_path / "a" / "run-00", tmp_path / "b" / "run-00")
+    assert_same_evolution(tmp_path / "a" / "run-00", tmp_path / "b" / "run-00")
     lines = evo.read_log(tmp_path / "a" / "run-00" / evo.LOG)
     assert all(0.0 <= g <= 1.0 for d in lines for g in d["genes"])
-    assert all(d["sigma"] > 0 for d in lines)
     st = evo.load_checkpoint(tmp_path / "a" / "run-00" / evo.CHECKPOINT)
-    assert st.strategy.update_count == 4 and st.evaluated.min() >= 0 and st.evaluated.max() <= 1
+    assert st.evaluated.min() >= 0 and st.evaluated.max() <= 1
+    assert st.evaluated.shape == (6, 84)  # TINY population
+    if algorithm == "cmaes":
+        assert all(d["sigma"] > 0 and d["popsize"] == 6 for d in lines)
+    else:
+        c = st.algo_arrays["centre"]
+        assert c.min() >= 0 and c.max() <= 1 and st.algo_meta["adam_steps"] == 4
+
+
+@pytest.mark.parametrize("algorithm", ["cmaes", "openai-es"])
+def test_optimiser_same_log_with_1_and_2_workers(tmp_path, algorithm):
+    s = tiny(algorithm=algorithm)
+    evo.evolve(tmp_path / "one", s, progress=False)
+    with evo.evaluation_map(workers=2) as m:
+        evo.evolve(tmp_path / "two", s, map=m, progress=False)
+    assert_same_run(tmp_path / "one" / "run-00", tmp_path / "two" / "run-00")
 
 
 # ----------------------------------------------------------------------------------------------
@@ -301,16 +363,19 @@ def test_dask_worker_killed_mid_generation_changes_nothing(tmp_path, dask_client
 
 # ----------------------------------------------------------------------------------------------
 # SIGKILL at any instant, through the command line
-def _cli(out: Path, generations: int) -> list[str]:
+def _cli(out: Path, generations: int, algorithm: str = "ga") -> list[str]:
     args = [
         "--out",
         str(out),
+        "--algorithm",
+        algorithm,
         "--population",
         "6",
         "--cycles",
         "60",
         "--generations",
         str(generations),
+        *CLI_VALIDATION,
     ]
     return [
         sys.executable,
@@ -346,22 +411,24 @@ def _kill_when(cmd, run: Path, generation: int) -> int:
     return _generation(run)
 
 
-def test_sigkill_twice_then_resume_equals_uninterrupted(tmp_path):
+@pytest.mark.parametrize("algorithm", ["ga", "cmaes", "openai-es"])
+def test_sigkill_twice_then_resume_equals_uninterrupted(tmp_path, algorithm):
     n = 8
     ref, cut = tmp_path / "ref", tmp_path / "cut"
-    subprocess.run(_cli(ref, n), check=True, capture_output=True)
+    subprocess.run(_cli(ref, n, algorithm), check=True, capture_output=True)
     run = cut / "run-00"
-    g1 = _kill_when(_cli(cut, n), run, 1)
-    g2 = _kill_when(_cli(cut, n), run, g1 + 2)
+    g1 = _kill_when(_cli(cut, n, algorithm), run, 1)
+    g2 = _kill_when(_cli(cut, n, algorithm), run, g1 + 2)
     assert 1 <= g1 < g2 < n
-    subprocess.run(_cli(cut, n), check=True, capture_output=True)
+    subprocess.run(_cli(cut, n, algorithm), check=True, capture_output=True)
     assert_same_run(ref / "run-00", run)
+    assert any("validation" in d for d in evo.read_log(run / evo.LOG))
 
 
 # ----------------------------------------------------------------------------------------------
 # Bad input: refused before any work, one line, exit 2, nothing overwritten
 def _main(capsys, *argv) -> tuple[int, str]:
-    rc = cli.main(["evolve", *map(str, argv), "--quiet"])
+    rc = cli.main(["evolve", *map(str, argv), "--quiet", "--validation-interval", "0"])
     err = capsys.readouterr().err.strip()
     return rc, err
 
@@ -472,3 +539,179 @@ def test_folder_without_checkpoint_is_refused_and_no_run_starts(tmp_path, capsys
     (tmp_path / "file").write_text("x")
     rc, err = _main(capsys, "--out", tmp_path / "file", "--population", "6", "--cycles", "30")
     assert rc == 2 and "not a folder" in err
+
+
+# ----------------------------------------------------------------------------------------------
+# The optimisers' updates, by hand
+def _es_state(centre: float):
+    st = evo.RunState(identity={})
+    z = np.zeros(ctl.N_GENES)
+    st.algo_arrays = {"centre": np.full(ctl.N_GENES, centre), "m": z.copy(), "v": z.copy()}
+    st.algo_meta = {"adam_steps": 0}
+    return st
+
+
+def test_openai_es_first_adam_step_follows_the_centred_rank_gradient():
+    from swarmjoco.evolution.algorithms import OpenAIES
+
+    algo = OpenAIES(evo.EvolutionParams(algorithm="openai-es", population=4, es_weight_decay=0))
+    st = _es_state(0.5)
+    eps = np.random.default_rng(1).standard_normal((2, ctl.N_GENES))
+    algo._eps = eps
+    # fitness of +e0, -e0, +e1, -e1: ranks 3, 0, 1, 2 -> utilities 1/2, -1/2, -1/6, 1/6,
+    # pair weights 1 and -1/3, gradient (e0 - e1 / 3) / 4; Adam's first step (m = 0.1 g,
+    # v = 0.001 g^2, bias correction sqrt(0.001) / 0.1) is lr * sign(gradient) up to its epsilon
+    algo.tell(st, np.zeros((4, ctl.N_GENES)), np.array([4.0, 1.0, 2.0, 3.0]))
+    grad = (eps[0] - eps[1] / 3.0) / 4.0
+    step = 0.01 * np.sqrt(0.001) / 0.1 * (0.1 * grad) / (np.sqrt(0.001) * np.abs(grad) + 1e-8)
+    np.testing.assert_allclose(st.algo_arrays["centre"], 0.5 + step, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(np.abs(step), 0.01, rtol=1e-3)
+    assert st.algo_meta["adam_steps"] == 1
+
+
+def test_openai_es_ties_give_no_gradient_and_weight_decay_pulls_to_the_middle():
+    from swarmjoco.evolution.algorithms import OpenAIES
+
+    algo = OpenAIES(evo.EvolutionParams(algorithm="openai-es", population=4))
+    st = _es_state(0.5)
+    algo._eps = np.ones((2, ctl.N_GENES))
+    algo.tell(st, np.zeros((4, ctl.N_GENES)), np.zeros(4))  # all tied: every weight 0
+    np.testing.assert_array_equal(st.algo_arrays["centre"], np.full(ctl.N_GENES, 0.5))
+    st = _es_state(0.7)  # g = 0.005 * (0.7 - 0.5): Adam's first step is about -lr
+    algo._eps = np.ones((2, ctl.N_GENES))
+    algo.tell(st, np.zeros((4, ctl.N_GENES)), np.zeros(4))
+    g = 0.005 * 0.2
+    step = 0.01 * np.sqrt(0.001) / 0.1 * (0.1 * g) / (np.sqrt(0.001) * g + 1e-8)
+    np.testing.assert_allclose(st.algo_arrays["centre"], 0.7 - step, rtol=0, atol=1e-15)
+    assert abs(step - 0.01) < 1e-5
+
+
+def test_openai_es_pairs_are_antithetic_about_the_centre():
+    from swarmjoco.evolution.algorithms import OpenAIES
+
+    algo = OpenAIES(evo.EvolutionParams(algorithm="openai-es", population=6, es_sigma=0.02))
+    st = _es_state(0.5)
+    st.rng = np.random.default_rng(3).bit_generator.state
+    genes = algo.ask(st)
+    np.testing.assert_allclose(genes[0::2] + genes[1::2], 1.0, atol=1e-15)
+    np.testing.assert_allclose(genes[0::2] - 0.5, 0.02 * algo._eps, atol=1e-15)
+
+
+def test_cmaes_ipop_doubles_and_bipop_alternates_regimes():
+    from swarmjoco.evolution.algorithms import CMAES
+
+    for mode, expected in (("ipop", [12, 24, 48]), ("bipop", [12, None, None])):
+        algo = CMAES(evo.EvolutionParams(algorithm="cmaes", population=6, cmaes_restarts=mode))
+        st = evo.RunState(identity={})
+        algo.start(st, seed=4)
+        sizes = []
+        for _ in range(3):
+            es = algo._restart(st)
+            sizes.append(es.popsize)
+            regime = "small" if st.algo_meta["regime"] == "small" else "large"
+            st.algo_meta["evaluations"][regime] += 100 * es.popsize  # as if it ran 100 gens
+        if mode == "ipop":
+            assert sizes == expected and st.algo_meta["sigma0"] == 0.25
+        else:
+            # large (12), then small while it has used fewer evaluations than the large regime:
+            # lambda_s = floor(6 * (12 / 12)^(u^2)) = 6, sigma_s = 0.25 * 10^(-2u) <= 0.25
+            assert sizes[0] == 12 and sizes[1] == 6 and st.algo_meta["regime"] in ("small", "large")
+            assert 0.0025 <= st.algo_meta["sigma0"] <= 0.25
+
+
+def test_cmaes_default_population_is_pycmas():
+    assert evo.EvolutionParams(algorithm="cmaes").population == 17  # 4 + floor(3 ln 84)
+    assert evo.EvolutionParams(algorithm="ga").population == 80
+    assert evo.EvolutionParams(algorithm="openai-es").population == 40
+
+
+# ----------------------------------------------------------------------------------------------
+# Validation
+def test_validation_set_is_p1_to_p12_in_both_envs_with_seeds_evolution_never_uses():
+    from swarmjoco import postevaluation as pe
+    from swarmjoco.evolution import validation as vl
+
+    trials = vl.validation_trials(4)
+    assert len(trials) == 96
+    assert [t.env for t in trials].count("L") == 48
+    assert sorted({t.start for t in trials}) == list(range(12))
+    seeds = {t.seed for t in trials}
+    assert len(seeds) == 96
+    assert seeds == {t.seed for t in vl.validation_trials(4, genotype=5)}  # fixed for everyone
+    evolution = {
+        s for run in range(10) for gen in range(1000) for s in evo.trial_seeds(run, gen, 12)
+    }
+    assert not seeds & evolution
+    post = {
+        pe.trial_seed(seed, gi, env, start, rep)
+        for seed in range(3)
+        for gi in range(3)
+        for env in "LR"
+        for start in range(12)
+        for rep in range(100)
+    }
+    assert not seeds & post
+
+
+def test_validation_interval_in_trial_cycles():
+    from swarmjoco.evolution import validation as vl
+
+    with pytest.raises(evo.EvolutionError, match="validation_interval"):
+        evo.build_settings(None, {"validation_interval": -1})
+    # 900 nominal CPU-seconds at 17 us per trial-cycle
+    assert vl.interval_trial_cycles(evo.ValidationParams()) == round(900 / 17e-6)
+    assert vl.interval_trial_cycles(evo.ValidationParams(interval=0)) == 0
+
+
+def test_champion_is_best_in_the_worse_environment_then_by_fitness():
+    from swarmjoco.evolution import validation as vl
+
+    a = {"worse_success": 0.5, "mean_fitness": 10.0}
+    b = {"worse_success": 0.4, "mean_fitness": 99.0}
+    c = {"worse_success": 0.5, "mean_fitness": 12.0}
+    assert max([a, b, c], key=vl.champion_key) is c
+
+
+def test_run_logs_costs_markers_and_champion(tmp_path):
+    res = evo.evolve(tmp_path, tiny(generations=4), progress=False)
+    lines = evo.read_log(tmp_path / "run-00" / evo.LOG)
+    cycles = [d["trial_cycles"] for d in lines]
+    steps = np.diff([0] + cycles)
+    assert np.all((steps > 0) & (steps <= 6 * 12 * 30))  # at most population x 12 x 30 cycles
+    for d in lines:
+        eta = d["best_eta_emitted"]
+        assert 0 <= eta["IR"] <= 1 and 0 <= eta["AL"] <= 1
+        assert sum(d["best_ends"].values()) == 12
+        assert d["evaluation_cpu_seconds"] > 0
+    validated = [d for d in lines if "validation" in d]
+    assert validated and validated[-1]["generation"] == 3  # the end is always validated
+    for d in validated:
+        assert [c["label"] for c in d["validation"]["candidates"]] == ["top1", "top2", "top3"]
+        assert all(c["trials"] == 24 for c in d["validation"]["candidates"])
+    genes, meta = ctl.load_genotype(tmp_path / "run-00" / evo.CHAMPION)
+    best = max((c for d in validated for c in d["validation"]["candidates"]), key=lambda c: (
+        c["worse_success"], c["mean_fitness"]))
+    assert meta["validation"] == best and res[0].champion == best
+    assert lines[-1]["validation_cpu_seconds"] > 0
+
+
+@pytest.mark.parametrize(
+    "config, message",
+    [
+        ("algorithm = 'pso'\n", "algorithm"),
+        ("algorithm = 'openai-es'\npopulation = 7\n", "even"),
+        ("cmaes_restarts = 'often'\n", "cmaes_restarts"),
+        ("cmaes_diagonal = 1\n", "cmaes_diagonal"),
+        ("cmaes_sigma = 0\n", "cmaes_sigma"),
+        ("es_sigma = -0.1\n", "es_sigma"),
+        ("es_learning_rate = 'fast'\n", "es_learning_rate"),
+        ("validation_repeats = 0\n", "validation_repeats"),
+        ("validation_cycles = 0\n", "validation_cycles"),
+        ("cmaes_penalty = 10\n", "unknown key 'cmaes_penalty'"),
+    ],
+)
+def test_bad_optimiser_configs_are_refused_with_one_line(tmp_path, capsys, config, message):
+    (tmp_path / "c.toml").write_text(config)
+    out = tmp_path / "out"
+    rc, err = _main(capsys, "--out", out, "--config", tmp_path / "c.toml")
+    assert rc == 2 and message in err and "\n" not in err and not out.exists()

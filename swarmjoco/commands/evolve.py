@@ -1,24 +1,34 @@
-"""`swarmjoco evolve`: run or resume the paper's GA (or CMA-ES) into an output folder."""
+"""`swarmjoco evolve`: run or resume an evolution (the paper's GA, CMA-ES or OpenAI-ES)."""
 
 from __future__ import annotations
 
 import argparse
 import shlex
+import sys
 from pathlib import Path
 
+ALGORITHMS = ("ga", "cmaes", "openai-es")  # swarmjoco.evolution.ALGORITHMS, without importing it
+
 DESCRIPTION = """\
-Evolve the shared CTRNN with the paper's GA (SPEC sec. 5): population 80, elitism 3, roulette
-selection, one-point crossover p 0.3, Gaussian mutation sigma 0.1 per gene p 0.15, 12 trials per
-genotype and generation. Run k (seed SEED+k) is written to OUT/run-XX/: evolution.jsonl,
-best.json, fitness.png and checkpoint.npz; with --runs > 1, OUT/fitness.png shows every run.
-Running the same command again resumes from the checkpoints (a larger --generations extends the
-runs). With no stopping flag a run stops after 3 generations: a short demonstration."""
+Evolve the shared CTRNN. --algorithm ga is the paper's (sec. 7): population 80, elitism 3,
+roulette selection, one-point crossover p 0.3, Gaussian mutation sigma 0.1 per gene p 0.15;
+cmaes is pycma's CMA-ES (population 17, genes bounded to [0, 1], IPOP restarts); openai-es is
+OpenAI-ES (20 antithetic pairs, centred ranks, Adam) - docs/search.md. Every genotype meets 12
+trials per generation (6 in Env. L, 6 in Env. R). Every 900 evaluation CPU-seconds (nominal) and
+at the end, the run's candidates are validated on P1-P12 x 4 per environment (10,000 cycles,
+strict rule) and the best is kept as champion.json. Run k (seed SEED+k) is written to
+OUT/run-XX/: evolution.jsonl, best.json, champion.json, fitness.png and checkpoint.npz; with
+--runs > 1, OUT/fitness.png shows every run. Running the same command again resumes from the
+checkpoints (a larger --generations extends the runs). With no stopping flag a run stops after
+3 generations: a short demonstration."""
 
 EPILOG = """\
---config FILE.toml may set every parameter: top-level keys algorithm, population, trials,
-elitism, crossover, mutation_sigma, mutation_indpb, cmaes_sigma, cmaes_penalty, seed, runs,
-generations, cpu_seconds, workers, scheduler, and a [task] table (cycles, noise, noise_mode,
-dispersal, early_end). Flags override the file."""
+--config FILE.toml may set every parameter: top-level keys algorithm, population, trials;
+elitism, crossover, mutation_sigma, mutation_indpb (ga); cmaes_sigma, cmaes_diagonal,
+cmaes_restarts (none|ipop|bipop), cmaes_stagnation, cmaes_max_restarts (cmaes); es_sigma,
+es_learning_rate, es_weight_decay (openai-es); validation_interval, validation_repeats,
+validation_cycles; seed, runs, generations, cpu_seconds, workers, scheduler; and a [task] table
+(cycles, noise, noise_mode, dispersal, early_end). Flags override the file."""
 
 
 def register(subparsers) -> argparse.ArgumentParser:
@@ -60,13 +70,37 @@ def register(subparsers) -> argparse.ArgumentParser:
     )
     p.add_argument("--config", type=Path, metavar="FILE.toml", help="parameters file")
     p.add_argument(
-        "--algorithm", choices=("ga", "cmaes"), help="ga (the paper's, default) or cmaes"
+        "--algorithm",
+        choices=ALGORITHMS,
+        help="ga (the paper's, default), cmaes (pycma) or openai-es",
     )
     p.add_argument(
-        "--population", type=int, metavar="N", help="genotypes per generation (default 80)"
+        "--population",
+        type=int,
+        metavar="N",
+        help="genotypes per generation (default: ga 80, cmaes 17, openai-es 40)",
     )
     p.add_argument(
         "--cycles", type=int, metavar="N", help="control cycles per trial (default 4000 = 400 s)"
+    )
+    p.add_argument(
+        "--validation-interval",
+        type=float,
+        metavar="S",
+        help="nominal evaluation CPU-seconds between champion validations; 0: no validation "
+        "(default 900)",
+    )
+    p.add_argument(
+        "--validation-repeats",
+        type=int,
+        metavar="N",
+        help="validation trials: P1-P12 x N per environment (default 4)",
+    )
+    p.add_argument(
+        "--validation-cycles",
+        type=int,
+        metavar="N",
+        help="cycles per validation trial (default 10000 = 1,000 s)",
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
@@ -83,6 +117,9 @@ _SETTING_FLAGS = (
     "algorithm",
     "population",
     "cycles",
+    "validation_interval",
+    "validation_repeats",
+    "validation_cycles",
 )
 
 
@@ -104,15 +141,23 @@ def run(args: argparse.Namespace) -> int:
     settings = evo.build_settings(args.config, {k: getattr(args, k) for k in _SETTING_FLAGS})
     command = command_line(args)
     folders = evo.prepare(args.out, settings, command)  # refuses a bad folder before any work
-    with evo.evaluation_map(settings.workers, settings.scheduler) as map_fn:
-        results = evo.evolve(
-            args.out,
-            settings,
-            map=map_fn,
-            command=command,
-            progress=not args.quiet,
-            folders=folders,
+    try:
+        with evo.evaluation_map(settings.workers, settings.scheduler) as map_fn:
+            results = evo.evolve(
+                args.out,
+                settings,
+                map=map_fn,
+                command=command,
+                progress=not args.quiet,
+                folders=folders,
+            )
+    except KeyboardInterrupt:
+        print(
+            f"swarmjoco evolve: interrupted; every completed generation is saved. Resume with:\n"
+            f"  {command}",
+            file=sys.stderr,
         )
+        return 130
     for r in results:
         best = (
             f"best {r.best_fitness:.2f} at generation {r.best_generation}"
@@ -123,7 +168,11 @@ def run(args: argparse.Namespace) -> int:
             "generations": "reached --generations",
             "cpu_seconds": "reached --cpu-seconds",
         }.get(r.stopped, r.stopped)
-        print(f"{r.directory}: {r.generations} generations ({why}), {best}")
+        champ = ""
+        if r.champion is not None:
+            c = r.champion["success"]
+            champ = f"; champion validated L {c['L']:.1%} R {c['R']:.1%}"
+        print(f"{r.directory}: {r.generations} generations ({why}), {best}{champ}")
     print(f"outputs: {', '.join(evo.OUR_FILES)} in each of the folders above")
     if settings.runs > 1:
         print(f"all runs: {Path(args.out) / evo.PLOT}")

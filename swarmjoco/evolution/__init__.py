@@ -1,0 +1,102 @@
+"""Evolution of the shared CTRNN: the paper's GA, CMA-ES and OpenAI-ES, resumable and parallel.
+
+One job per module: `params` (what decides a run, the TOML config), `algorithms` (the
+optimisers behind ask/tell), `checkpoint` (a run's state on disk), `validation` (champion
+validation on postevaluation starts), `run` (the run folder and the generation loop), `plots`,
+`compare` (several runs against CPU-hours) and `benchmark` (the cost of a generation).
+docs/search.md describes the optimisers and the study that compares them.
+
+Randomness: one integer seed per run rules all of it, split with `numpy.random.SeedSequence`
+(the trial seeds of each generation, the initial genes, every optimiser's draws); each state is
+in the checkpoint, and a trial's result never depends on the chunk or worker it ran in, so the
+number of workers, the backend and a resume never change a result.
+"""
+
+from swarmjoco.evolution.algorithms import (
+    ALGORITHM_CLASSES,
+    breed,
+    make_algorithm,
+    make_toolbox,
+    python_random,
+    select_roulette,
+)
+from swarmjoco.evolution.checkpoint import RunState, load_checkpoint, read_meta, save_checkpoint
+from swarmjoco.evolution.params import (
+    ALGORITHMS,
+    DEFAULT_GENERATIONS,
+    DEFAULT_POPULATION,
+    EvolutionError,
+    EvolutionParams,
+    Settings,
+    ValidationParams,
+    build_settings,
+    fingerprint,
+    read_config,
+)
+from swarmjoco.evolution.run import (
+    BEST,
+    CHAMPION,
+    CHECKPOINT,
+    LOG,
+    OUR_FILES,
+    PLOT,
+    TIMING_KEYS,
+    GenerationReport,
+    RunFolder,
+    RunResult,
+    evaluate,
+    evaluate_chunk,
+    evolve,
+    prepare,
+    read_log,
+    run_directory,
+    trial_seeds,
+    validation_points,
+)
+from swarmjoco.parallel import DaskMap, ProcessMap, SerialMap, WorkerError, evaluation_map
+
+__all__ = [
+    "ALGORITHMS",
+    "ALGORITHM_CLASSES",
+    "BEST",
+    "CHAMPION",
+    "CHECKPOINT",
+    "DEFAULT_GENERATIONS",
+    "DEFAULT_POPULATION",
+    "LOG",
+    "OUR_FILES",
+    "PLOT",
+    "TIMING_KEYS",
+    "DaskMap",
+    "EvolutionError",
+    "EvolutionParams",
+    "GenerationReport",
+    "ProcessMap",
+    "RunFolder",
+    "RunResult",
+    "RunState",
+    "SerialMap",
+    "Settings",
+    "ValidationParams",
+    "WorkerError",
+    "breed",
+    "build_settings",
+    "evaluate",
+    "evaluate_chunk",
+    "evaluation_map",
+    "evolve",
+    "fingerprint",
+    "load_checkpoint",
+    "make_algorithm",
+    "make_toolbox",
+    "prepare",
+    "python_random",
+    "read_config",
+    "read_log",
+    "read_meta",
+    "run_directory",
+    "save_checkpoint",
+    "select_roulette",
+    "trial_seeds",
+    "validation_points",
+]

@@ -1,0 +1,308 @@
+"""Evolution parameters: what decides a run's results, how long it runs, the TOML config file."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from swarmjoco import task as tk
+
+ALGORITHMS = ("ga", "cmaes", "openai-es")
+RESTARTS = ("none", "ipop", "bipop")
+# genotypes per generation when `population` is not given: the paper's 80 for the GA, pycma's
+# 4 + floor(3 ln 84) = 17 for CMA-ES, evorobotpy2's 20 antithetic pairs for OpenAI-ES
+DEFAULT_POPULATION = {"ga": 80, "cmaes": 4 + int(3 * math.log(84)), "openai-es": 40}
+DEFAULT_GENERATIONS = 3  # when neither generations nor cpu_seconds is given: a short visible run
+# The "checkpoint_version" of a run's identity: the version of the rules its results follow
+# (bumping it would refuse every earlier run). The file format has its own version (checkpoint.py).
+RESULTS_VERSION = 1
+
+
+class EvolutionError(ValueError):
+    """A user-fixable problem with an evolution: bad parameters, a foreign or damaged run folder."""
+
+
+def check_int(name: str, value: Any, low: int, high: int | None = None) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise EvolutionError(f"{name} must be an integer, not {value!r}")
+    if value < low or (high is not None and value > high):
+        rng = f">= {low}" if high is None else f"in [{low}, {high}]"
+        raise EvolutionError(f"{name} must be {rng}, not {value}")
+    return int(value)
+
+
+def check_float(
+    name: str, value: Any, low: float, high: float | None = None, open_low=False
+) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise EvolutionError(f"{name} must be a number, not {value!r}")
+    v = float(value)
+    bad = (
+        not math.isfinite(v)
+        or v < low
+        or (open_low and v == low)
+        or (high is not None and v > high)
+    )
+    if bad:
+        lo = f"> {low}" if open_low else f">= {low}"
+        rng = lo if high is None else f"in [{low}, {high}]"
+        raise EvolutionError(f"{name} must be {rng}, not {value!r}")
+    return v
+
+
+def check_bool(name: str, value: Any) -> bool:
+    if not isinstance(value, bool):
+        raise EvolutionError(f"{name} must be true or false, not {value!r}")
+    return value
+
+
+@dataclass(frozen=True)
+class EvolutionParams:
+    """Everything that decides a run's results besides its seed (docs/search.md).
+
+    Keys are grouped by algorithm; only the chosen algorithm's keys enter a run's identity.
+    """
+
+    algorithm: str = "ga"
+    population: int | None = None  # genotypes per generation; None: DEFAULT_POPULATION
+    trials: int = 12  # per genotype and generation; the first half in Env. L
+    # ga: the paper's (sec. 7)
+    elitism: int = 3
+    crossover: float = 0.3  # probability per pair (tools.cxOnePoint)
+    mutation_sigma: float = 0.1  # tools.mutGaussian
+    mutation_indpb: float = 0.15  # probability per gene
+    # cmaes: pycma
+    cmaes_sigma: float = 0.25  # initial step size, in gene units (genes span [0, 1])
+    cmaes_diagonal: bool = False  # separable CMA-ES (diagonal covariance)
+    cmaes_restarts: str = "ipop"  # "none", "ipop" or "bipop"
+    cmaes_stagnation: int | None = None  # pycma's tolstagnation; None: pycma's default
+    cmaes_max_restarts: int = 9
+    # openai-es: Salimans et al. 2017 as in evorobotpy2
+    es_sigma: float = 0.02  # sample noise, in gene units
+    es_learning_rate: float = 0.01  # Adam step size
+    es_weight_decay: float = 0.005  # L2 pull of the centre towards the middle of each gene range
+    task: tk.TaskConfig = tk.EVOLUTION
+
+    def __post_init__(self) -> None:
+        if self.algorithm not in ALGORITHMS:
+            raise EvolutionError(
+                f"algorithm must be one of {', '.join(ALGORITHMS)}, not {self.algorithm!r}"
+            )
+        if self.population is None:
+            object.__setattr__(self, "population", DEFAULT_POPULATION[self.algorithm])
+        check_int("population", self.population, 2)
+        if self.algorithm == "openai-es" and self.population % 2:
+            raise EvolutionError(
+                f"population must be even for openai-es (antithetic pairs), not {self.population}"
+            )
+        check_int("trials", self.trials, 2)
+        if self.trials % 2:
+            raise EvolutionError(
+                f"trials must be even (half in Env. L, half in Env. R), not {self.trials}"
+            )
+        check_int("elitism", self.elitism, 0, self.population - 1)
+        check_float("crossover", self.crossover, 0.0, 1.0)
+        check_float("mutation_sigma", self.mutation_sigma, 0.0)
+        check_float("mutation_indpb", self.mutation_indpb, 0.0, 1.0)
+        check_float("cmaes_sigma", self.cmaes_sigma, 0.0, 1.0, open_low=True)
+        check_bool("cmaes_diagonal", self.cmaes_diagonal)
+        if self.cmaes_restarts not in RESTARTS:
+            raise EvolutionError(
+                f"cmaes_restarts must be one of {', '.join(RESTARTS)}, not {self.cmaes_restarts!r}"
+            )
+        if self.cmaes_stagnation is not None:
+            check_int("cmaes_stagnation", self.cmaes_stagnation, 1)
+        check_int("cmaes_max_restarts", self.cmaes_max_restarts, 0)
+        check_float("es_sigma", self.es_sigma, 0.0, 1.0, open_low=True)
+        check_float("es_learning_rate", self.es_learning_rate, 0.0, open_low=True)
+        check_float("es_weight_decay", self.es_weight_decay, 0.0)
+        if not isinstance(self.task, tk.TaskConfig):
+            raise EvolutionError("task must be a swarmjoco.task.TaskConfig")
+        if self.task.mode != "evolution":
+            raise EvolutionError(f"task.mode must be 'evolution' to evolve, not {self.task.mode!r}")
+
+    def identity(self, seed: int) -> dict:
+        """The parameters a run's results depend on (the other algorithms' left out)."""
+        d: dict[str, Any] = {
+            "checkpoint_version": RESULTS_VERSION,
+            "algorithm": self.algorithm,
+            "seed": int(seed),
+            "population": self.population,
+            "trials": self.trials,
+        }
+        if self.algorithm == "ga":
+            d.update(elitism=self.elitism, crossover=self.crossover)
+            d.update(mutation_sigma=self.mutation_sigma, mutation_indpb=self.mutation_indpb)
+        elif self.algorithm == "cmaes":
+            import cma
+
+            d.update(
+                cmaes_sigma=self.cmaes_sigma,
+                cmaes_diagonal=self.cmaes_diagonal,
+                cmaes_restarts=self.cmaes_restarts,
+                cmaes_stagnation=self.cmaes_stagnation,
+                cmaes_max_restarts=self.cmaes_max_restarts,
+                pycma=cma.__version__,  # its sampling and update are part of the results
+            )
+        else:
+            d.update(
+                es_sigma=self.es_sigma,
+                es_learning_rate=self.es_learning_rate,
+                es_weight_decay=self.es_weight_decay,
+            )
+        d["task"] = self.task.to_dict()
+        return d
+
+
+def fingerprint(identity: dict) -> str:
+    return hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:16]
+
+
+@dataclass(frozen=True)
+class ValidationParams:
+    """Champion validation (docs/search.md): when, on how many trials, how long.
+
+    Validation never changes what evolution does, so these are not part of a run's identity.
+    The schedule is counted in simulated trial-cycles, not in measured CPU time, so that the same
+    seed validates at the same generations on any machine and with any number of workers:
+    `interval` CPU-seconds are NOMINAL_TRIAL_CYCLE_SECONDS each.
+    """
+
+    interval: float = 900.0  # nominal evaluation CPU-seconds between two validations; 0: never
+    repeats: int = 4  # of each start P1..P12 in each environment (96 trials)
+    cycles: int = 10_000  # per validation trial (the postevaluation's 1,000 s)
+
+    def __post_init__(self) -> None:
+        check_float("validation_interval", self.interval, 0.0)
+        check_int("validation_repeats", self.repeats, 1)
+        check_int("validation_cycles", self.cycles, 1)
+
+
+# What one trial-cycle costs on the reference machine (docs/performance.md: 16.7-19.3 us per
+# trial-cycle on one core); it converts the validation interval into trial-cycles.
+NOMINAL_TRIAL_CYCLE_SECONDS = 17e-6
+
+
+@dataclass(frozen=True)
+class Settings:
+    """One `evolve` call: parameters, seeds, stopping rules, validation, where evaluation runs."""
+
+    params: EvolutionParams = field(default_factory=EvolutionParams)
+    validation: ValidationParams = field(default_factory=ValidationParams)
+    seed: int = 0  # run k uses seed + k
+    runs: int = 1
+    generations: int | None = None  # total per run; None with cpu_seconds: no generation limit
+    cpu_seconds: float | None = None  # evaluation CPU seconds per run (the paper: 86,400)
+    workers: int | None = None  # local processes; None: all cores
+    scheduler: str | None = None  # a Dask scheduler address, or "local" for a LocalCluster
+
+    def __post_init__(self) -> None:
+        check_int("seed", self.seed, 0, 2**63 - 1)
+        check_int("runs", self.runs, 1, 1000)
+        if self.generations is None and self.cpu_seconds is None:
+            object.__setattr__(self, "generations", DEFAULT_GENERATIONS)
+        if self.generations is not None:
+            check_int("generations", self.generations, 1)
+        if self.cpu_seconds is not None:
+            object.__setattr__(
+                self,
+                "cpu_seconds",
+                check_float("cpu_seconds", self.cpu_seconds, 0.0, open_low=True),
+            )
+        if self.workers is not None:
+            check_int("workers", self.workers, 1)
+        if self.scheduler is not None and (
+            not isinstance(self.scheduler, str) or not self.scheduler.strip()
+        ):
+            raise EvolutionError(
+                "scheduler must be an address such as tcp://host:8786 or 'local', "
+                f"not {self.scheduler!r}"
+            )
+
+    def to_dict(self) -> dict:
+        p = self.params
+        d = {f.name: getattr(p, f.name) for f in fields(p) if f.name != "task"}
+        d.update(
+            seed=self.seed,
+            runs=self.runs,
+            generations=self.generations,
+            cpu_seconds=self.cpu_seconds,
+            validation_interval=self.validation.interval,
+            validation_repeats=self.validation.repeats,
+            validation_cycles=self.validation.cycles,
+        )
+        d["task"] = p.task.to_dict()
+        return d
+
+
+PARAM_KEYS = tuple(f.name for f in fields(EvolutionParams) if f.name != "task")
+VALIDATION_KEYS = {f"validation_{f.name}": f.name for f in fields(ValidationParams)}
+SETTING_KEYS = ("seed", "runs", "generations", "cpu_seconds", "workers", "scheduler")
+TASK_KEYS = tuple(f.name for f in fields(tk.TaskConfig))
+
+
+def read_config(path: str | Path) -> dict:
+    """Read an evolve TOML file: top-level keys of Settings/EvolutionParams and a [task] table."""
+    path = Path(path)
+    try:
+        raw = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise EvolutionError(f"{path}: no such config file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise EvolutionError(f"{path}: cannot read ({exc})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise EvolutionError(f"{path}: not valid TOML ({exc})") from None
+    known = set(PARAM_KEYS) | set(SETTING_KEYS) | set(VALIDATION_KEYS) | {"task"}
+    unknown = sorted(set(raw) - known)
+    if unknown:
+        raise EvolutionError(
+            f"{path}: unknown key {unknown[0]!r}; known keys: {', '.join(sorted(known))} "
+            f"and, in [task], {', '.join(TASK_KEYS)}"
+        )
+    task = raw.get("task", {})
+    if not isinstance(task, dict):
+        raise EvolutionError(f"{path}: 'task' must be a table ([task])")
+    unknown = sorted(set(task) - set(TASK_KEYS))
+    if unknown:
+        raise EvolutionError(
+            f"{path}: unknown key {unknown[0]!r} in [task]; known: {', '.join(TASK_KEYS)}"
+        )
+    return raw
+
+
+def build_settings(config: str | Path | None = None, overrides: dict | None = None) -> Settings:
+    """Settings from defaults, then a TOML file, then `overrides` (None values are ignored).
+
+    `overrides` may hold any top-level key and `cycles` (the task's cycles). Every value is
+    checked here, before any work starts; errors are EvolutionError (a ValueError).
+    """
+    raw = read_config(config) if config is not None else {}
+    task = dict(raw.pop("task", {}))
+    for key, value in (overrides or {}).items():
+        if value is None:
+            continue
+        if key == "cycles":
+            task["cycles"] = value
+        elif key in PARAM_KEYS or key in SETTING_KEYS or key in VALIDATION_KEYS:
+            raw[key] = value
+        else:
+            raise EvolutionError(f"unknown setting {key!r}")
+    for key in ("noise", "early_end"):
+        if key in task and not isinstance(task[key], bool):
+            raise EvolutionError(f"task.{key} must be true or false, not {task[key]!r}")
+    try:
+        task_config = replace(tk.EVOLUTION, **task)
+    except (TypeError, ValueError) as exc:
+        raise EvolutionError(f"task: {exc}") from None
+    params = EvolutionParams(**{k: raw[k] for k in PARAM_KEYS if k in raw}, task=task_config)
+    validation = ValidationParams(**{v: raw[k] for k, v in VALIDATION_KEYS.items() if k in raw})
+    return Settings(
+        params=params, validation=validation, **{k: raw[k] for k in SETTING_KEYS if k in raw}
+    )

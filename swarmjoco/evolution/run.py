@@ -1,0 +1,594 @@
+"""A run folder and the generation loop: evaluate, tell the optimiser, validate, log, checkpoint.
+
+Outputs. `evolve(out, settings)` writes run k (seed `seed + k`) to `out/run-XX/`:
+`evolution.jsonl` (one object per generation), `best.json` (the highest best-of-generation
+fitness, with its trial seeds), `champion.json` (the best validated candidate, validation.py),
+`fitness.png` (rewritten every generation) and `checkpoint.npz`; with several runs
+`out/fitness.png` shows the best of every run, like the paper's Fig. 4.
+
+A log line holds: generation, best, mean, std, min (cm, over the generation's genotypes), the
+optimiser's fields (CMA-ES: sigma, popsize, restart), elapsed_seconds and cpu_seconds (both
+cumulative; evaluation only), evaluation_cpu_seconds (this generation), trial_cycles (cumulative,
+simulated by evaluation), validation_cpu_seconds (cumulative), best_eta_emitted (the best
+genotype's mean emitted eta per robot type over its trials), best_ends (how its trials ended:
+light, lost, collisions, time), `validation` when one ran (every candidate's summary and the
+champion), then the generation's trial seeds and the best genes.
+
+Resume. Each generation appends its line to evolution.jsonl (fsync), updates best.json and
+champion.json, then replaces the checkpoint, so after a kill at any instant the log holds at least
+the checkpoint's generations; on resume lines beyond them (or a torn last line) are dropped,
+best.json and champion.json are rewritten from the checkpoint, and the run continues to the same
+results as an uninterrupted one. A checkpoint whose identity differs (other algorithm,
+population, seed, trials, operators or task rules) is refused with the differing parameters
+named; the stopping rules (generations, CPU seconds) are not part of it, so the same command
+with a larger --generations extends a run.
+
+CPU seconds. Each evaluation task measures `time.thread_time()` around its engine call, and a
+run sums them over its completed generations: the paper's "CPU time" of evaluation, whatever the
+number of workers. Validation is counted apart. A run stops at the first generation end at which
+its total reaches `cpu_seconds`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import swarmjoco
+from swarmjoco import controller as ctl
+from swarmjoco import engine
+from swarmjoco import geometry as geo
+from swarmjoco import task as tk
+from swarmjoco.evolution import validation as vl
+from swarmjoco.evolution.algorithms import make_algorithm
+from swarmjoco.evolution.checkpoint import RunState, load_checkpoint, save_checkpoint
+from swarmjoco.evolution.params import EvolutionError, Settings, fingerprint
+from swarmjoco.evolution.plots import plot_fitness, plot_runs
+from swarmjoco.io import atomic_write_bytes
+from swarmjoco.parallel import SerialMap
+
+CHECKPOINT = "checkpoint.npz"
+LOG = "evolution.jsonl"
+BEST = "best.json"
+CHAMPION = "champion.json"
+PLOT = "fitness.png"
+OUR_FILES = (CHECKPOINT, LOG, BEST, CHAMPION, PLOT)
+TIMING_KEYS = ("elapsed_seconds", "cpu_seconds", "evaluation_cpu_seconds", "validation_cpu_seconds")
+_TRIALS = 0  # SeedSequence spawn key of the trial seeds (algorithms.py has the others)
+END_KEYS = {tk.LIGHT: "light", tk.LOST: "lost", tk.COLLISIONS: "collisions", tk.TIME: "time"}
+
+
+def trial_seeds(seed: int, generation: int, n: int) -> list[int]:
+    """The n trial seeds of a run's generation, shared by its whole population."""
+    ss = np.random.SeedSequence(int(seed), spawn_key=(_TRIALS, int(generation)))
+    return [int(x) for x in ss.generate_state(n, dtype=np.uint64)]
+
+
+# ----------------------------------------------------------------------------------------------
+# Evaluation: a module-level task for any map (builtin, process pool, Dask)
+def evaluate_chunk(genes: np.ndarray, seeds: Sequence[int], config: tk.TaskConfig) -> dict:
+    """Fitness (mean over the trials of `seeds`) of each row of `genes`, with its cost.
+
+    Returns {"fitness": (n,), "end": (n, k) end codes, "eta": (n, k, 3) mean emitted eta,
+    "trial_cycles": cycles simulated, "cpu": CPU seconds of this thread, "wall": seconds}.
+    """
+    cpu0, wall0 = time.thread_time(), time.perf_counter()
+    genes = np.asarray(genes, dtype=float)
+    k = len(seeds)
+    res = engine.run_trials(genes, engine.genotype_trials(len(genes), seeds), config)
+    # fsum: the mean of a genotype is the same number whatever the chunk it was evaluated in
+    fit = np.array([math.fsum(row) / k for row in res.fitness.reshape(len(genes), k)])
+    return {
+        "fitness": fit,
+        "end": res.end.reshape(len(genes), k),
+        "eta": res.eta_emitted_mean.reshape(len(genes), k, 3),
+        "trial_cycles": int(np.sum(res.cycles)),
+        "cpu": time.thread_time() - cpu0,
+        "wall": time.perf_counter() - wall0,
+    }
+
+
+@dataclass
+class Evaluation:
+    fitness: np.ndarray
+    end: np.ndarray  # (n, k)
+    eta: np.ndarray  # (n, k, 3)
+    trial_cycles: int
+    cpu: float  # summed over tasks
+    wall: float  # seconds in the map call
+    task_wall: list[float]  # seconds inside each task
+
+
+def evaluate(
+    genes: np.ndarray, seeds: Sequence[int], config: tk.TaskConfig, map_fn=map, chunks=1
+) -> Evaluation:
+    """Evaluate a population in `chunks` pieces with `map_fn(evaluate_chunk, ...)`."""
+    parts = np.array_split(np.asarray(genes, dtype=float), max(1, min(int(chunks), len(genes))))
+    n = len(parts)
+    t0 = time.perf_counter()
+    out = list(map_fn(evaluate_chunk, parts, [list(seeds)] * n, [config] * n))
+    wall = time.perf_counter() - t0
+    fitness = np.concatenate([o["fitness"] for o in out])
+    if fitness.shape != (len(genes),) or not np.all(np.isfinite(fitness)):
+        raise EvolutionError(f"evaluation returned unusable fitness values {fitness!r}")
+    return Evaluation(
+        fitness,
+        np.concatenate([o["end"] for o in out]),
+        np.concatenate([o["eta"] for o in out]),
+        int(sum(o["trial_cycles"] for o in out)),
+        float(sum(o["cpu"] for o in out)),
+        wall,
+        [o["wall"] for o in out],
+    )
+
+
+def behaviour(ev: Evaluation, i: int) -> dict:
+    """Genotype i's signalling and end causes over its trials (the log's behaviour markers)."""
+    eta = ev.eta[i]
+    return {
+        "best_eta_emitted": {
+            "IR": float(np.mean(eta[:, list(geo.IR_ROBOTS)])),
+            "AL": float(np.mean(eta[:, geo.AL_ROBOT])),
+        },
+        "best_ends": {name: int(np.sum(ev.end[i] == code)) for code, name in END_KEYS.items()},
+    }
+
+
+# ----------------------------------------------------------------------------------------------
+@dataclass
+class GenerationReport:
+    """What one generation cost, for progress displays and benchmarks (seconds)."""
+
+    run: int
+    record: dict
+    generation_wall: float  # the whole generation, writes included
+    evaluation_wall: float  # inside the map call
+    task_wall: list  # inside each evaluation task
+    cpu: float  # evaluation CPU, summed over tasks
+    chunks: int
+
+
+@dataclass
+class RunResult:
+    run: int
+    seed: int
+    directory: Path
+    generations: int
+    best_fitness: float
+    best_generation: int
+    stopped: str  # "generations", "cpu_seconds" or "already complete"
+    champion: dict | None = None  # the champion's validation summary
+
+
+def json_line(obj: dict) -> bytes:
+    return (json.dumps(obj, allow_nan=False) + "\n").encode()
+
+
+def read_log(path: str | Path) -> list[dict]:
+    """The complete lines of an evolution.jsonl (a torn last line is ignored)."""
+    data = Path(path).read_bytes()
+    lines = data.split(b"\n")[:-1]  # the part after the last newline is not a complete line
+    return [json.loads(line) for line in lines]
+
+
+def validation_points(log: list[dict]) -> list[dict]:
+    """Per validation in a log: generation, cumulative evaluation CPU, the best candidate."""
+    points = []
+    for rec in log:
+        v = rec.get("validation")
+        if not v:
+            continue
+        best = max(v["candidates"], key=vl.champion_key)
+        points.append(
+            {
+                "generation": rec["generation"],
+                "cpu_seconds": rec["cpu_seconds"],
+                "trial_cycles": rec.get("trial_cycles", 0),
+                "best": best,
+                "champion": v["champion"],
+            }
+        )
+    return points
+
+
+def _is_stale_tmp(name: str) -> bool:
+    return (
+        name.startswith(".")
+        and name.endswith(".tmp")
+        and any(name.startswith(f".{f}.") for f in OUR_FILES)
+    )
+
+
+class RunFolder:
+    """One run's folder: checks it (prepare), then evolves it generation by generation."""
+
+    def __init__(self, directory: Path, index: int, settings: Settings, command: str):
+        self.dir = Path(directory)
+        self.index = index
+        self.seed = settings.seed + index
+        self.settings = settings
+        self.params = settings.params
+        self.command = command
+        self.identity = self.params.identity(self.seed)
+        self.state: RunState | None = None
+        self.log_fix: bytes | None = None  # the log to write back on resume, if it had extra lines
+        self.session_first_generation = 0
+        self.points: list[dict] = []  # validations so far (for the plot)
+        self.interval = vl.interval_trial_cycles(settings.validation)
+
+    # -- checks, no writes ---------------------------------------------------------------------
+    def prepare(self) -> None:
+        d = self.dir
+        if d.exists() and not d.is_dir():
+            raise EvolutionError(f"{d} exists and is not a folder")
+        ckpt = d / CHECKPOINT
+        if not ckpt.exists():
+            others = (
+                [p.name for p in d.iterdir() if not _is_stale_tmp(p.name)] if d.exists() else []
+            )
+            if others:
+                raise EvolutionError(
+                    f"{d} holds {', '.join(sorted(others)[:3])} but no {CHECKPOINT}: it is not a "
+                    "swarmjoco evolution run (or it was damaged); move it away or choose "
+                    "another --out"
+                )
+            return
+        st = load_checkpoint(ckpt)
+        if st.identity != self.identity:
+            diff = _differences(st.identity, self.identity)
+            raise EvolutionError(
+                f"{d} holds a run with other parameters ({'; '.join(diff)}): use the same "
+                "parameters to resume it, or another --out for a new run"
+            )
+        self._check_log(st)
+        self.state = st
+
+    def _check_log(self, st: RunState) -> None:
+        path = self.dir / LOG
+        n = st.generation
+        if not path.exists():
+            if n:
+                raise EvolutionError(
+                    f"{path} is missing but the checkpoint has {n} generations; restore it "
+                    "or start afresh elsewhere"
+                )
+            return
+        data = path.read_bytes()
+        lines = data.split(b"\n")
+        complete = lines[:-1]
+        if len(complete) < n:
+            raise EvolutionError(
+                f"{path} has {len(complete)} generations but the checkpoint {n}: the log "
+                "was edited or truncated; restore it or start afresh in another --out"
+            )
+        kept = []
+        for i in range(n):
+            try:
+                obj = json.loads(complete[i])
+                ok = (
+                    obj["generation"] == i
+                    and obj["best"] == st.history_best[i]
+                    and obj["mean"] == st.history_mean[i]
+                )
+            except (ValueError, KeyError, TypeError):
+                ok = False
+            if not ok:
+                raise EvolutionError(
+                    f"{path}: line {i + 1} does not match the checkpoint; the log is not this run's"
+                )
+            kept.append(obj)
+        self.points = validation_points(kept)
+        if len(complete) > n or lines[-1]:
+            self.log_fix = b"".join(line + b"\n" for line in complete[:n])
+
+    # -- writes ----------------------------------------------------------------------------------
+    def open(self, algo) -> None:
+        """Create or repair the folder so that it agrees with its checkpoint."""
+        self.dir.mkdir(parents=True, exist_ok=True)
+        for p in self.dir.iterdir():
+            if _is_stale_tmp(p.name):
+                p.unlink(missing_ok=True)
+        if self.state is None:
+            self.state = RunState(identity=self.identity)
+            algo.start(self.state, self.seed)
+            self.state.next_validation = self.interval
+            save_checkpoint(self.dir / CHECKPOINT, self.state)
+            (self.dir / LOG).unlink(missing_ok=True)
+            atomic_write_bytes(self.dir / LOG, b"")
+            return
+        if self.log_fix is not None:
+            atomic_write_bytes(self.dir / LOG, self.log_fix)
+            self.log_fix = None
+        if self.state.generation:
+            self._write_best()
+        if self.state.champion is not None:
+            self._write_champion()
+
+    def done(self) -> str | None:
+        """Why the run is complete ("generations" or "cpu_seconds"), or None."""
+        st, s = self.state, self.settings
+        if s.generations is not None and st.generation >= s.generations:
+            return "generations"
+        if s.cpu_seconds is not None and st.cpu >= s.cpu_seconds:
+            return "cpu_seconds"
+        return None
+
+    def _meta(self) -> dict:
+        return {
+            "run": self.index,
+            "seed": self.seed,
+            "algorithm": self.params.algorithm,
+            "version": swarmjoco.__version__,
+            "fingerprint": fingerprint(self.identity),
+            "config": {**self.settings.to_dict(), "seed": self.seed},
+        }
+
+    def _write_best(self) -> None:
+        st, m = self.state, self._meta()
+        ctl.save_genotype(
+            self.dir / BEST,
+            st.best_genes,
+            fitness=st.best_fitness,
+            generation=st.best_generation,
+            run=m["run"],
+            seed=m["seed"],
+            algorithm=m["algorithm"],
+            trial_seeds=st.best_seeds,
+            command=st.best_command,
+            version=m["version"],
+            fingerprint=m["fingerprint"],
+            config=m["config"],
+        )
+
+    def _write_champion(self) -> None:
+        ch = dict(self.state.champion)
+        genes = np.array(ch.pop("genes"), dtype=float)
+        ctl.save_genotype(self.dir / CHAMPION, genes, **ch, **self._meta())
+
+    def _validate(self, algo, genes, fitness, map_fn, chunks, record: dict) -> None:
+        st = self.state
+        cands = algo.candidates(st, genes, fitness)
+        summaries, cpu, cycles = vl.validate(cands, self.settings.validation, map_fn, chunks)
+        st.validation_cpu += cpu
+        st.validation_trial_cycles += cycles
+        st.next_validation = st.trial_cycles + self.interval
+        best_i = max(range(len(cands)), key=lambda i: vl.champion_key(summaries[i]))
+        best = summaries[best_i]
+        old = st.champion
+        if old is None or vl.champion_key(best) > vl.champion_key(old["validation"]):
+            st.champion = {
+                "genes": [float(x) for x in cands[best_i][1]],
+                "validation": best,
+                "generation": st.generation - 1,
+                "candidate": best["label"],
+                "cpu_seconds": st.cpu,
+                "trial_cycles": st.trial_cycles,
+                "validation_set": {
+                    "starts": "P1..P12",
+                    "repeats": self.settings.validation.repeats,
+                    "cycles": self.settings.validation.cycles,
+                    "rule": "strict: the first collision fails the trial",
+                },
+            }
+            self._write_champion()
+        record["validation"] = {
+            "candidates": summaries,
+            "cpu_seconds": cpu,
+            "trial_cycles": cycles,
+            "champion": {
+                "generation": st.champion["generation"],
+                "candidate": st.champion["candidate"],
+                "success": st.champion["validation"]["success"],
+                "mean_fitness": st.champion["validation"]["mean_fitness"],
+            },
+        }
+        record["validation_cpu_seconds"] = st.validation_cpu
+
+    def step(self, algo, map_fn, session_start: float, elapsed0: float) -> GenerationReport:
+        """Evaluate one generation, then validate if due, log it, update the files, checkpoint."""
+        t0 = time.perf_counter()
+        st, p = self.state, self.params
+        g = st.generation
+        seeds = trial_seeds(self.seed, g, p.trials)
+        genes = algo.ask(st)
+        chunks = int(getattr(map_fn, "parallelism", 1))
+        ev = evaluate(genes, seeds, p.task, map_fn, chunks)
+        extra = algo.tell(st, genes, ev.fitness)
+        f = ev.fitness
+        ib = int(np.argmax(f))
+        st.cpu += ev.cpu
+        st.trial_cycles += ev.trial_cycles
+        st.elapsed = elapsed0 + (time.perf_counter() - session_start)
+        record: dict[str, Any] = {
+            "generation": g,
+            "best": float(f[ib]),
+            "mean": float(np.mean(f)),
+            "std": float(np.std(f)),
+            "min": float(np.min(f)),
+            "elapsed_seconds": st.elapsed,
+            "cpu_seconds": st.cpu,
+            **extra,
+            "evaluation_cpu_seconds": ev.cpu,
+            "trial_cycles": st.trial_cycles,
+            "validation_cpu_seconds": st.validation_cpu,
+            **behaviour(ev, ib),
+        }
+        st.generation = g + 1
+        st.evaluated, st.evaluated_fitness = np.array(genes, dtype=float), f
+        st.history_best.append(record["best"])
+        st.history_mean.append(record["mean"])
+        due = self.interval > 0 and (st.trial_cycles >= st.next_validation or self.done())
+        if due:
+            self._validate(algo, genes, f, map_fn, chunks, record)
+        record["seeds"] = seeds
+        record["genes"] = [float(x) for x in genes[ib]]
+        with open(self.dir / LOG, "ab") as fh:
+            fh.write(json_line(record))
+            fh.flush()
+            os.fsync(fh.fileno())
+        if due:
+            self.points += validation_points([record])
+        if record["best"] > st.best_fitness:
+            st.best_fitness, st.best_generation = record["best"], g
+            st.best_genes, st.best_seeds = np.array(genes[ib], dtype=float), seeds
+            st.best_command = self.command
+            self._write_best()
+        save_checkpoint(self.dir / CHECKPOINT, st)
+        return GenerationReport(
+            self.index, record, time.perf_counter() - t0, ev.wall, ev.task_wall, ev.cpu, chunks
+        )
+
+    def plot(self) -> None:
+        st = self.state
+        plot_fitness(
+            self.dir / PLOT,
+            f"run {self.index} (seed {self.seed}, {self.params.algorithm})",
+            st.history_best,
+            st.history_mean,
+            self.points,
+        )
+
+
+def _differences(old: dict, new: dict, prefix: str = "") -> list[str]:
+    out = []
+    for key in sorted(set(old) | set(new)):
+        a, b = old.get(key), new.get(key)
+        if isinstance(a, dict) and isinstance(b, dict):
+            out += _differences(a, b, f"{prefix}{key}.")
+        elif a != b:
+            out.append(f"{prefix}{key}: {a!r} there, {b!r} here")
+    return out
+
+
+def run_directory(out: Path, index: int) -> Path:
+    return Path(out) / f"run-{index:02d}"
+
+
+# ----------------------------------------------------------------------------------------------
+# The job
+def prepare(out: str | Path, settings: Settings, command: str = "") -> list[RunFolder]:
+    """Check every run folder of `out` against `settings`; raise before any work if one is bad."""
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise EvolutionError(f"--out {out} exists and is not a folder")
+    folders = [RunFolder(run_directory(out, k), k, settings, command) for k in range(settings.runs)]
+    for f in folders:
+        f.prepare()
+    return folders
+
+
+def evolve(
+    out: str | Path,
+    settings: Settings,
+    map: Callable | None = None,  # noqa: A002 - DEAP's name for it
+    command: str = "",
+    progress: bool = True,
+    observer: Callable[[GenerationReport], None] | None = None,
+    folders: list[RunFolder] | None = None,
+) -> list[RunResult]:
+    """Run (or resume) `settings.runs` evolutions into `out/run-XX/`.
+
+    Args:
+      out: the output folder.
+      settings: parameters, seed, stopping rules (workers/scheduler are the caller's business:
+        pass the matching `map`, e.g. from `evaluation_map`).
+      map: a map(func, *iterables) for evaluation tasks; it may have a `parallelism` attribute
+        (the number of chunks per generation). Default: this process.
+      command: the command line, recorded in best.json.
+      progress: show a tqdm bar per run on stderr.
+      observer: called with a GenerationReport after every generation.
+      folders: the result of `prepare(out, settings, command)` if already done.
+    """
+    map_fn = map if map is not None else SerialMap()
+    if folders is None:
+        folders = prepare(out, settings, command)
+    results = []
+    for folder in folders:
+        results.append(
+            _evolve_run(folder, make_algorithm(settings.params), map_fn, progress, observer)
+        )
+        if settings.runs > 1:
+            plot_runs(
+                Path(out) / PLOT,
+                {f"run {f.index}": f.state.history_best for f in folders if f.state},
+            )
+    return results
+
+
+def _result(folder: RunFolder, stopped: str) -> RunResult:
+    st = folder.state
+    champ = st.champion["validation"] if st.champion else None
+    return RunResult(
+        folder.index,
+        folder.seed,
+        folder.dir,
+        st.generation,
+        st.best_fitness,
+        st.best_generation,
+        stopped,
+        champ,
+    )
+
+
+def _evolve_run(folder: RunFolder, algo, map_fn, progress: bool, observer) -> RunResult:
+    from tqdm import tqdm
+
+    folder.open(algo)
+    st, s = folder.state, folder.settings
+    folder.session_first_generation = st.generation
+    stopped = folder.done()
+    if stopped is not None:
+        folder.plot()
+        return _result(folder, "already complete")
+    bar = tqdm(
+        total=s.generations,
+        initial=st.generation,
+        desc=f"{folder.dir.name}",
+        unit="gen",
+        file=sys.stderr,
+        disable=not progress,
+        dynamic_ncols=True,
+    )
+    start, elapsed0, cpu0 = time.perf_counter(), st.elapsed, st.cpu
+    try:
+        while stopped is None:
+            rep = folder.step(algo, map_fn, start, elapsed0)
+            stopped = folder.done()
+            folder.plot()
+            bar.update(1)
+            champ = st.champion["validation"]["success"] if st.champion else None
+            val = f" champion L {champ['L']:.0%} R {champ['R']:.0%}" if champ else ""
+            bar.set_postfix_str(
+                f"gen {rep.record['generation']} best {rep.record['best']:.2f} "
+                f"mean {rep.record['mean']:.2f}{val} left {_time_left(folder, start, cpu0)}"
+            )
+            if observer is not None:
+                observer(rep)
+    finally:
+        bar.close()
+    return _result(folder, stopped)
+
+
+def _time_left(folder: RunFolder, start: float, cpu0: float) -> str:
+    """Wall time left at this session's pace: to the generation limit or the CPU budget."""
+    st, s = folder.state, folder.settings
+    wall = time.perf_counter() - start
+    options = []
+    if s.generations is not None:
+        done_here = max(1, st.generation - folder.session_first_generation)
+        options.append(wall / done_here * max(0, s.generations - st.generation))
+    if s.cpu_seconds is not None and st.cpu > cpu0:
+        options.append(wall * max(0.0, s.cpu_seconds - st.cpu) / (st.cpu - cpu0))
+    if not options:
+        return "?"
+    secs = int(round(min(options)))
+    return f"{secs // 3600}:{secs % 3600 // 60:02d}:{secs % 60:02d}"
