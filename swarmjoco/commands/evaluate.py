@@ -64,7 +64,7 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument(
         "--env",
         default=None,
-        metavar="L|R|both",
+        choices=("L", "R", "both"),
         help="environment: L, R, or both (the first half of the trials in L; default both)",
     )
     p.add_argument(
@@ -108,8 +108,6 @@ def run(args: argparse.Namespace) -> int:
         n_trials = 12 if args.trials is None else int_arg(args.trials, "--trials", low=1)
         seed = 0 if args.seed is None else int_arg(args.seed, "--seed")
         env = "both" if args.env is None else args.env
-        if env not in ("L", "R", "both"):
-            raise CliError(f"--env must be L, R or both, not {env!r}")
         start = tk.parse_start("random" if args.start is None else args.start)
         config = tk.TaskConfig(
             cycles=4000 if cycles is None else cycles, noise=True if noise is None else noise
