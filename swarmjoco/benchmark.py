@@ -3,6 +3,10 @@
 All three run the paper's generation workload (80 genotypes x 12 trials x 4,000 cycles, early
 ends disabled so that the work is fixed) or a scaled copy of it, and report group-cycles per
 second (one group-cycle = one control cycle of one trial: three robots).
+
+The machine's speed drifts by tens of percent within minutes, so the pipeline and MuJoCo-only
+legs are interleaved (A B A B ...) and reported as medians with their spread (issue 9): a drift
+then moves both legs alike instead of one of them.
 """
 
 from __future__ import annotations
@@ -37,42 +41,55 @@ def _split(n: int, parts: int) -> list[slice]:
     return [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a]
 
 
-def _pipeline_part(genes: np.ndarray, trials: list, cycles: int) -> tuple[float, float, int]:
+def _pipeline_part(genes: np.ndarray, trials: list, cycles: int) -> tuple[float, int, int, int]:
     cfg = tk.TaskConfig(cycles=cycles, early_end=False)
     cpu0 = time.process_time()
-    en.run_trials(genes, trials, cfg)
+    res = en.run_trials(genes, trials, cfg)
     cpu = time.process_time() - cpu0
-    return cpu, 0.0, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-
-
-def pipeline(genes: np.ndarray, trials: list, cycles: int, workers: int) -> dict:
-    """(a) The batched engine, trials split over `workers` processes."""
-    pool = ProcessMap(workers)
-    try:
-        # warm up: every worker builds its scene before the clock starts
-        pool(_warm, range(workers))
-        t0 = time.perf_counter()
-        parts = pool(
-            _pipeline_part,
-            [genes] * workers,
-            [trials[s] for s in _split(len(trials), workers)],
-            [cycles] * workers,
-        )
-        wall = time.perf_counter() - t0
-    finally:
-        pool.close()
-    return {
-        "seconds": wall,
-        "group_cycles_per_s": len(trials) * cycles / wall,
-        "cpu_seconds": sum(p[0] for p in parts),
-        "peak_rss_mb_per_worker": max(p[2] for p in parts) / 1024.0,
-        "peak_rss_mb_total": sum(p[2] for p in parts) / 1024.0,
-    }
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return cpu, int(res.cycles.sum()), rss, os.getpid()
 
 
 def _warm(_: int) -> int:
     en.process_engine()
     return os.getpid()
+
+
+class _Pool:
+    """A warmed-up worker pool that the pipeline legs of one benchmark share."""
+
+    def __init__(self, workers: int):
+        self.workers = workers
+        self.map = ProcessMap(workers)
+        # every worker builds its scene before any clock starts
+        self.map(_warm, range(workers))
+
+    def close(self) -> None:
+        self.map.close()
+
+
+def pipeline(genes: np.ndarray, trials: list, cycles: int, workers: int, pool=None) -> dict:
+    """(a) The batched engine, trials split over `workers` processes (one part each)."""
+    own = pool is None
+    pool = _Pool(workers) if own else pool
+    try:
+        chunks = [trials[s] for s in _split(len(trials), workers)]
+        t0 = time.perf_counter()
+        parts = pool.map(_pipeline_part, [genes] * len(chunks), chunks, [cycles] * len(chunks))
+        wall = time.perf_counter() - t0
+    finally:
+        if own:
+            pool.close()
+    group_cycles = sum(p[1] for p in parts)
+    return {
+        "seconds": wall,
+        "group_cycles": group_cycles,
+        "group_cycles_per_s": group_cycles / wall,
+        "cpu_seconds": sum(p[0] for p in parts),
+        "worker_pids": len({p[3] for p in parts}),
+        "peak_rss_mb_per_worker": max(p[2] for p in parts) / 1024.0,
+        "peak_rss_mb_total": sum(p[2] for p in parts) / 1024.0,
+    }
 
 
 def mujoco_only(n_trials: int, cycles: int, nthread: int, seed: int = 0) -> dict:
@@ -88,6 +105,7 @@ def mujoco_only(n_trials: int, cycles: int, nthread: int, seed: int = 0) -> dict
     qvel = b.bind("qvel")
     chunk = 100
     pos = mujoco.mjtStage.mjSTAGE_POS.value
+    stepped = 0
     with sn.sensor_callback_suspended():
         b.forward(stage=pos)
         elapsed = 0.0
@@ -105,7 +123,8 @@ def mujoco_only(n_trials: int, cycles: int, nthread: int, seed: int = 0) -> dict
                 b.set_models(None)
                 b.forward(stage=pos)
             elapsed += time.perf_counter() - t0
-    return {"seconds": elapsed, "group_cycles_per_s": n_trials * cycles / elapsed}
+            stepped += k * n_trials
+    return {"seconds": elapsed, "group_cycles": stepped, "group_cycles_per_s": stepped / elapsed}
 
 
 def naive(genes: np.ndarray, trials: list, cycles: int) -> dict:
@@ -132,6 +151,42 @@ def naive(genes: np.ndarray, trials: list, cycles: int) -> dict:
     return {"seconds": wall, "group_cycles_per_s": len(trials) * cycles / wall}
 
 
+LEGS = ("pipeline", "mujoco_only")
+
+
+def summarize(legs: list[dict]) -> dict:
+    """Medians and spreads of the interleaved legs, and the pipeline / MuJoCo-only ratios.
+
+    `legs` is the list of recorded legs, each {"leg": "pipeline" or "mujoco_only", "round": r,
+    "group_cycles_per_s": ...}. The spread of a leg is its (min, max) rate and
+    (max - min) / median. The headline ratio is the median pipeline rate over the median
+    MuJoCo-only rate; the ratio of each round (its pipeline leg over the MuJoCo-only leg that ran
+    right after it) shows how far drift moves a ratio measured in one go.
+    """
+    out: dict = {}
+    for name in LEGS:
+        rates = [x["group_cycles_per_s"] for x in legs if x["leg"] == name]
+        med = float(np.median(rates))
+        out[name] = {
+            "legs": len(rates),
+            "median_group_cycles_per_s": med,
+            "min_group_cycles_per_s": float(min(rates)),
+            "max_group_cycles_per_s": float(max(rates)),
+            "spread": float((max(rates) - min(rates)) / med),
+        }
+    rounds = sorted({x["round"] for x in legs})
+    rate = {(x["leg"], x["round"]): x["group_cycles_per_s"] for x in legs}
+    per_round = [rate["pipeline", r] / rate["mujoco_only", r] for r in rounds]
+    out["ratio_pipeline_to_mujoco_only"] = (
+        out["pipeline"]["median_group_cycles_per_s"]
+        / out["mujoco_only"]["median_group_cycles_per_s"]
+    )
+    out["ratio_per_round"] = per_round
+    out["ratio_per_round_min"] = float(min(per_round))
+    out["ratio_per_round_max"] = float(max(per_round))
+    return out
+
+
 def run(
     genotypes: int = 80,
     trials_per_genotype: int = 12,
@@ -140,13 +195,26 @@ def run(
     naive_trials: int = 8,
     naive_cycles: int = 500,
     seed: int = 0,
+    repeats: int = 3,
 ) -> dict:
-    """All three measurements; the naive baseline runs on a subset and is reported as a rate."""
+    """The pipeline and MuJoCo-only legs interleaved (A B A B ..., `repeats` of each) on one
+    warmed-up worker pool, then the naive baseline once, on a subset, reported as a rate."""
     workers = workers or os.cpu_count() or 1
     genes, trials = workload(genotypes, trials_per_genotype, seed)
-    a = pipeline(genes, trials, cycles, workers)
-    b = mujoco_only(len(trials), cycles, nthread=workers, seed=seed)
+    legs: list[dict] = []
+    pool = _Pool(workers)
+    try:
+        for r in range(repeats):
+            a = pipeline(genes, trials, cycles, workers, pool=pool)
+            legs.append({"leg": "pipeline", "round": r, **a})
+            b = mujoco_only(len(trials), cycles, nthread=workers, seed=seed)
+            legs.append({"leg": "mujoco_only", "round": r, **b})
+    finally:
+        pool.close()
     c = naive(genes, trials[:naive_trials], naive_cycles)
+    summary = summarize(legs)
+    pipe = [x for x in legs if x["leg"] == "pipeline"]
+    median_pipeline = summary["pipeline"]["median_group_cycles_per_s"]
     return {
         "workload": {
             "genotypes": genotypes,
@@ -154,18 +222,156 @@ def run(
             "cycles": cycles,
             "group_cycles": len(trials) * cycles,
             "workers": workers,
+            "repeats": repeats,
             "naive_subset": {"trials": naive_trials, "cycles": naive_cycles},
         },
-        "pipeline_group_cycles_per_s": a["group_cycles_per_s"],
-        "mujoco_only_group_cycles_per_s": b["group_cycles_per_s"],
+        "pipeline_group_cycles_per_s": median_pipeline,
+        "mujoco_only_group_cycles_per_s": summary["mujoco_only"]["median_group_cycles_per_s"],
         "naive_group_cycles_per_s": c["group_cycles_per_s"],
-        "ratio_pipeline_to_mujoco_only": a["group_cycles_per_s"] / b["group_cycles_per_s"],
-        "ratio_pipeline_to_naive": a["group_cycles_per_s"] / c["group_cycles_per_s"],
-        "generation_seconds": a["seconds"],
-        "pipeline_cpu_seconds": a["cpu_seconds"],
-        "peak_rss_mb_per_worker": a["peak_rss_mb_per_worker"],
-        "peak_rss_mb_total": a["peak_rss_mb_total"],
+        "ratio_pipeline_to_mujoco_only": summary["ratio_pipeline_to_mujoco_only"],
+        "ratio_pipeline_to_naive": median_pipeline / c["group_cycles_per_s"],
+        "generation_seconds": float(np.median([x["seconds"] for x in pipe])),
+        "pipeline_cpu_seconds": float(np.median([x["cpu_seconds"] for x in pipe])),
+        "peak_rss_mb_per_worker": max(x["peak_rss_mb_per_worker"] for x in pipe),
+        "peak_rss_mb_total": max(x["peak_rss_mb_total"] for x in pipe),
+        "summary": summary,
+        "legs": legs,
     }
+
+
+_BATCH = mjbatch.Batch  # the class itself: `_engine_with_timed_batch` swaps the module's name
+
+
+class _TimedBatch:
+    """A `mujoco.batch.Batch` that adds up the time of its step and forward calls and can
+    record the joint velocities every step starts from (for `physics_share`)."""
+
+    def __init__(self, *args, **kwargs):
+        self._batch = _BATCH(*args, **kwargs)
+        self.seconds = 0.0
+        self.qpos0: np.ndarray | None = None
+        self.qvel_log: list[np.ndarray] | None = None
+
+    def __getattr__(self, name):
+        return getattr(self._batch, name)
+
+    def step(self, **kwargs):
+        if self.qvel_log is not None:
+            if self.qpos0 is None:
+                self.qpos0 = np.array(self._batch.bind("qpos"))
+            self.qvel_log.append(np.array(self._batch.bind("qvel")))
+        t0 = time.perf_counter()
+        self._batch.step(**kwargs)
+        self.seconds += time.perf_counter() - t0
+
+    def forward(self, **kwargs):
+        t0 = time.perf_counter()
+        self._batch.forward(**kwargs)
+        self.seconds += time.perf_counter() - t0
+
+
+def _engine_with_timed_batch(genes, trials, cfg, record: bool) -> tuple[float, _TimedBatch]:
+    made: list[_TimedBatch] = []
+
+    def factory(*args, **kwargs):
+        made.append(_TimedBatch(*args, **kwargs))
+        if record:
+            made[-1].qvel_log = []
+        return made[-1]
+
+    saved = en.mjbatch.Batch
+    en.mjbatch.Batch = factory
+    try:
+        t0 = time.perf_counter()
+        en.process_engine().run(genes, trials, cfg)
+        wall = time.perf_counter() - t0
+    finally:
+        en.mjbatch.Batch = saved
+    return wall, made[-1]
+
+
+def replay(qpos0: np.ndarray, qvel_log: list[np.ndarray]) -> dict:
+    """MuJoCo alone on the pipeline's own physics: the same start state and, cycle by cycle, the
+    same joint velocities the engine handed to MuJoCo (step without sensors, then the sensor
+    pass), one thread, nothing else between the calls. Engine trials that run all their cycles
+    (early ends off) go through exactly these states."""
+    sc = cached_scene("L")
+    n = qpos0.shape[0]
+    b = mjbatch.Batch(sc.model, nsim=n, nthread=1)
+    b.qpos[:] = qpos0
+    qvel = b.bind("qvel")
+    pos = mujoco.mjtStage.mjSTAGE_POS.value
+    elapsed = 0.0
+    with sn.sensor_callback_suspended():
+        b.forward(stage=pos)
+        for v in qvel_log:
+            qvel[:] = v
+            t0 = time.perf_counter()
+            b.set_models(sc.nosensor_model)
+            b.step()
+            b.set_models(None)
+            b.forward(stage=pos)
+            elapsed += time.perf_counter() - t0
+    cycles = len(qvel_log)
+    return {"seconds": elapsed, "group_cycles": n * cycles, "qpos": np.array(b.bind("qpos"))}
+
+
+def physics_share(n_trials: int = 480, cycles: int = 1000, repeats: int = 3, seed: int = 0) -> dict:
+    """Where one worker's time goes, in one process on one thread (microseconds per trial-cycle).
+
+    Interleaved `repeats` times: (i) the engine on `n_trials` trials of the benchmark workload
+    (one worker's share of a generation), with the time inside MuJoCo's step and forward calls
+    summed, the rest being the engine's Python and numpy; (ii) `replay` of the velocities that
+    engine run handed to MuJoCo; (iii) the MuJoCo-only leg of `run` (random velocities) on as
+    many trials and cycles. (i)'s MuJoCo time against (ii) shows whether the numpy work slows the
+    physics down; (ii) against (iii) whether the pipeline's own states cost what the MuJoCo-only
+    leg's do.
+    """
+    genes, trials = workload(80, 12, seed)
+    trials = trials[:n_trials]
+    n = len(trials)
+    cfg = tk.TaskConfig(cycles=cycles, early_end=False)
+    _, rec = _engine_with_timed_batch(genes, trials, cfg, record=True)
+    engine_qpos = np.array(rec._batch.bind("qpos"))
+    per = 1e6 / (n * cycles)
+    same_physics = True
+    legs: list[dict] = []
+    for r in range(repeats):
+        wall, tb = _engine_with_timed_batch(genes, trials, cfg, record=False)
+        legs.append(
+            {
+                "leg": "pipeline",
+                "round": r,
+                "us_per_trial_cycle": wall * per,
+                "mujoco_us_per_trial_cycle": tb.seconds * per,
+                "python_us_per_trial_cycle": (wall - tb.seconds) * per,
+            }
+        )
+        rp = replay(rec.qpos0, rec.qvel_log)
+        same_physics = same_physics and bool(np.array_equal(rp["qpos"], engine_qpos))
+        legs.append({"leg": "replay", "round": r, "us_per_trial_cycle": rp["seconds"] * per})
+        mo = mujoco_only(n, cycles, nthread=1, seed=seed)
+        legs.append({"leg": "mujoco_only", "round": r, "us_per_trial_cycle": mo["seconds"] * per})
+
+    def med(leg: str, key: str = "us_per_trial_cycle") -> float:
+        return float(np.median([x[key] for x in legs if x["leg"] == leg]))
+
+    out = {
+        "trials": n,
+        "cycles": cycles,
+        "repeats": repeats,
+        "replay_ends_where_the_engine_did": same_physics,
+        "pipeline_us": med("pipeline"),
+        "pipeline_mujoco_us": med("pipeline", "mujoco_us_per_trial_cycle"),
+        "pipeline_python_us": med("pipeline", "python_us_per_trial_cycle"),
+        "replay_us": med("replay"),
+        "mujoco_only_us": med("mujoco_only"),
+        "legs": legs,
+    }
+    out["ratio_pipeline_to_replay"] = out["replay_us"] / out["pipeline_us"]
+    out["ratio_pipeline_to_mujoco_only"] = out["mujoco_only_us"] / out["pipeline_us"]
+    out["ratio_replay_to_mujoco_only"] = out["mujoco_only_us"] / out["replay_us"]
+    return out
 
 
 def cycle_cost(cycles: int = 2000, batch: int = 480, seed: int = 0) -> dict:

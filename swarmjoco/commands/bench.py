@@ -14,21 +14,38 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         help="measure the engine on one paper generation's workload",
         description="Measure (a) the batched engine on all cores, (b) the MuJoCo-only limit and "
         "(c) a naive one-trial-at-a-time loop, on 80 genotypes x 12 trials x 4,000 cycles "
-        "with early ends disabled. Prints one JSON object.",
+        "with early ends disabled. (a) and (b) run interleaved, a b a b ..., --repeats times "
+        "each, and are reported as medians with their spread; every leg is listed. Prints one "
+        "JSON object.",
     )
-    p.add_argument("--genotypes", type=int, default=80)
-    p.add_argument("--trials", type=int, default=12, help="trials per genotype")
-    p.add_argument("--cycles", type=int, default=4000)
-    p.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
-    p.add_argument("--naive-trials", type=int, default=8)
-    p.add_argument("--naive-cycles", type=int, default=500)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--genotypes", type=int, default=80, help="genotypes (default: 80)")
+    p.add_argument("--trials", type=int, default=12, help="trials per genotype (default: 12)")
+    p.add_argument("--cycles", type=int, default=4000, help="cycles per trial (default: 4000)")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="processes (default: all cores); also the MuJoCo-only leg's threads",
+    )
+    p.add_argument(
+        "--naive-trials", type=int, default=8, help="trials of the naive loop (default: 8)"
+    )
+    p.add_argument(
+        "--naive-cycles", type=int, default=500, help="cycles of the naive loop (default: 500)"
+    )
+    p.add_argument("--seed", type=int, default=0, help="workload seed (default: 0)")
+    p.add_argument(
+        "--repeats",
+        type=int,
+        default=3,
+        help="legs of (a) and of (b) each, interleaved a b a b ... (default: 3)",
+    )
     p.set_defaults(func=run)
     return p
 
 
 def run(args: argparse.Namespace) -> int:
-    for name in ("genotypes", "trials", "cycles", "naive_trials", "naive_cycles"):
+    for name in ("genotypes", "trials", "cycles", "naive_trials", "naive_cycles", "repeats"):
         if getattr(args, name) < 1:
             raise ValueError(f"--{name.replace('_', '-')} must be at least 1")
     if args.workers is not None and args.workers < 1:
@@ -41,6 +58,7 @@ def run(args: argparse.Namespace) -> int:
         naive_trials=args.naive_trials,
         naive_cycles=args.naive_cycles,
         seed=args.seed,
+        repeats=args.repeats,
     )
     print(json.dumps(result, indent=1))
     return 0
