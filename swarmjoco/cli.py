@@ -20,6 +20,7 @@ COMMANDS = (
     "record",
     "replay",
     "bench",
+    "compare",
 )
 
 

@@ -1,0 +1,47 @@
+"""`swarmjoco compare`: several runs' validated success and fitness against CPU-hours."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+DESCRIPTION = """\
+Compare evolution runs (docs/search.md). Each RUN_DIR is a run folder (holding evolution.jsonl
+and checkpoint.npz) or an evolve --out folder whose run-XX folders are all taken. Writes
+OUT/compare.png (the champion's validated success in its worse environment and the best fitness
+against evaluation CPU-hours: a thin line per run, a thick median per algorithm), OUT/compare.md
+(per algorithm the CPU-hours to a validated 50%, 80% and 90% in both environments, and the final
+champions) and OUT/compare.json."""
+
+
+def register(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser(
+        "compare",
+        help="compare runs against CPU-hours",
+        description=DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("runs", nargs="+", metavar="RUN_DIR", help="run folders or evolve --out folders")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    p.add_argument("--force", action="store_true", help="replace earlier compare outputs in DIR")
+    p.set_defaults(func=run)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    from swarmjoco.evolution.compare import compare
+
+    summary = compare(args.runs, args.out, force=args.force)
+    for r in summary["runs"]:
+        c = r["final_champion"]
+        champ = (
+            "no validation"
+            if c is None
+            else (f"champion L {c['success']['L']:.1%} R {c['success']['R']:.1%}")
+        )
+        print(
+            f"{r['label']} ({r['algorithm']}): {r['generations']} generations, "
+            f"{r['cpu_hours']:.2f} CPU-h, {champ}"
+        )
+    print(f"wrote {args.out / 'compare.png'}, compare.md, compare.json")
+    return 0

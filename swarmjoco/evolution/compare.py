@@ -1,0 +1,260 @@
+"""Several runs side by side against evaluation CPU-hours: `swarmjoco compare`.
+
+For every run folder (or every run-XX of an evolve --out folder) it reads evolution.jsonl and the
+checkpoint's identity, then draws validated success and best fitness against the run's
+cumulative evaluation CPU-hours (a line per run, the median per algorithm) and writes
+compare.md: per algorithm, the CPU-hours at which a run's champion first reached a validated
+50%, 80% and 90% in both environments, and every run's final champion.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from swarmjoco.evolution.checkpoint import read_meta
+from swarmjoco.evolution.params import EvolutionError
+from swarmjoco.evolution.plots import DPI
+from swarmjoco.evolution.run import CHECKPOINT, LOG, read_log, validation_points
+from swarmjoco.io import atomic_write_bytes, atomic_write_text
+
+THRESHOLDS = (0.5, 0.8, 0.9)
+ALGORITHM_COLOURS = {"ga": "#555555", "cmaes": "#1f77b4", "openai-es": "#d62728"}
+SMOOTH = 10  # generations in the running mean of the best-fitness panel
+
+
+@dataclass
+class RunSeries:
+    label: str
+    algorithm: str
+    directory: Path
+    cpu_hours: np.ndarray  # cumulative evaluation CPU-hours after each generation
+    best: np.ndarray  # best-of-generation fitness (cm)
+    points: list = field(default_factory=list)  # validations (run.validation_points)
+
+    @property
+    def generations(self) -> int:
+        return len(self.best)
+
+    def champion_worse(self) -> tuple[np.ndarray, np.ndarray]:
+        """(CPU-hours, the champion's validated success in its worse environment) per validation."""
+        h = np.array([p["cpu_seconds"] / 3600.0 for p in self.points])
+        w = np.array([min(p["champion"]["success"].values()) for p in self.points])
+        return h, w
+
+    def hours_to(self, threshold: float) -> float | None:
+        for p in self.points:
+            if min(p["champion"]["success"].values()) >= threshold:
+                return p["cpu_seconds"] / 3600.0
+        return None
+
+    @property
+    def final_champion(self) -> dict | None:
+        return self.points[-1]["champion"] if self.points else None
+
+
+def run_folders(paths: list[str | Path]) -> list[Path]:
+    """Each path is a run folder (with evolution.jsonl) or a folder of run-XX run folders."""
+    out = []
+    for p in map(Path, paths):
+        if (p / LOG).exists():
+            out.append(p)
+            continue
+        subs = sorted(d for d in p.glob("run-*") if (d / LOG).exists()) if p.is_dir() else []
+        if not subs:
+            raise EvolutionError(f"{p}: no {LOG} here nor in a run-XX folder inside")
+        out += subs
+    return out
+
+
+def load_run(directory: Path) -> RunSeries:
+    ckpt = directory / CHECKPOINT
+    if not ckpt.exists():
+        raise EvolutionError(f"{directory}: no {CHECKPOINT}, so its algorithm is unknown")
+    identity = read_meta(ckpt)["identity"]
+    try:
+        log = read_log(directory / LOG)
+    except (OSError, ValueError) as exc:
+        raise EvolutionError(f"{directory / LOG}: unreadable ({exc})") from None
+    label = directory.parent.name if directory.name.startswith("run-") else directory.name
+    if directory.name.startswith("run-") and directory.name != "run-00":
+        label += f"/{directory.name}"
+    return RunSeries(
+        label=label,
+        algorithm=str(identity["algorithm"]),
+        directory=directory,
+        cpu_hours=np.array([d["cpu_seconds"] for d in log]) / 3600.0,
+        best=np.array([d["best"] for d in log]),
+        points=validation_points(log),
+    )
+
+
+def _running_mean(x: np.ndarray, k: int) -> np.ndarray:
+    if len(x) < k:
+        return np.cumsum(x) / np.arange(1, len(x) + 1)
+    c = np.cumsum(np.insert(x, 0, 0.0))
+    head = c[1:k] / np.arange(1, k)
+    return np.concatenate([head, (c[k:] - c[:-k]) / k])
+
+
+def _step_on(grid: np.ndarray, h: np.ndarray, y: np.ndarray, end: float, before=np.nan):
+    """A step function on `grid`: the last value at or before each time, `before` ahead of the
+    first point, NaN after `end` (what the run has not spent)."""
+    out = np.full(grid.shape, np.nan)
+    idx = np.searchsorted(h, grid, side="right") - 1
+    live = grid <= end
+    out[live & (idx < 0)] = before
+    ok = live & (idx >= 0)
+    out[ok] = y[idx[ok]]
+    return out
+
+
+def median_by_algorithm(runs: list[RunSeries], series: str) -> dict[str, tuple]:
+    """Per algorithm: (grid of CPU-hours, the median across its runs) of `series`."""
+    out = {}
+    for algo in sorted({r.algorithm for r in runs}):
+        mine = [r for r in runs if r.algorithm == algo]
+        top = max(float(r.cpu_hours[-1]) if r.generations else 0.0 for r in mine)
+        grid = np.linspace(0.0, top, 200)
+        rows = []
+        for r in mine:
+            end = float(r.cpu_hours[-1]) if r.generations else 0.0
+            if series == "success":  # no champion before the first validation: 0%
+                h, w = r.champion_worse()
+                rows.append(_step_on(grid, h, w, end, before=0.0))
+            else:
+                rows.append(_step_on(grid, r.cpu_hours, _running_mean(r.best, SMOOTH), end))
+        stack = np.array(rows)
+        ok = np.sum(np.isfinite(stack), axis=0) == len(mine)  # only where every run has data
+        med = np.full_like(grid, np.nan)
+        if ok.any():
+            med[ok] = np.median(stack[:, ok], axis=0)
+        out[algo] = (grid, med)
+    return out
+
+
+def plot_compare(runs: list[RunSeries], path: Path) -> None:
+    import io
+
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(8.0, 7.0), layout="constrained")
+    av, af = fig.subplots(2, 1, sharex=True)
+    for r in runs:
+        c = ALGORITHM_COLOURS.get(r.algorithm, "C7")
+        h, w = r.champion_worse()
+        if len(h):
+            av.step(h, 100 * w, where="post", color=c, lw=0.8, alpha=0.5)
+        af.plot(r.cpu_hours, _running_mean(r.best, SMOOTH), color=c, lw=0.7, alpha=0.45)
+    for algo, (grid, med) in median_by_algorithm(runs, "success").items():
+        av.plot(
+            grid,
+            100 * med,
+            color=ALGORITHM_COLOURS.get(algo, "C7"),
+            lw=2.2,
+            label=f"{algo}: median of {sum(r.algorithm == algo for r in runs)} runs",
+        )
+    for algo, (grid, med) in median_by_algorithm(runs, "fitness").items():
+        af.plot(grid, med, color=ALGORITHM_COLOURS.get(algo, "C7"), lw=2.2, label=f"{algo}: median")
+    for t in THRESHOLDS:
+        av.axhline(100 * t, color="black", lw=0.5, ls=":")
+    av.set_ylabel("champion's validated success,\nworse environment (%)")
+    av.set_ylim(-3, 103)
+    av.set_title("thin: one run; thick: median per algorithm", fontsize=9)
+    av.legend(fontsize=8, loc="upper left")
+    af.set_ylabel(f"best-of-generation fitness (cm),\nrunning mean of {SMOOTH} generations")
+    af.set_xlabel("evaluation CPU-hours")
+    af.legend(fontsize=8, loc="upper left")
+    for ax in (av, af):
+        ax.grid(alpha=0.3)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=DPI)
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def _pct(x: float) -> str:
+    return f"{100 * x:.1f}%"
+
+
+def compare_markdown(runs: list[RunSeries]) -> str:
+    lines = [
+        "# Runs compared",
+        "",
+        "Validated success: the run's champion on P1-P12 in both",
+        "environments (strict rule); CPU-hours of evaluation (validation not included).",
+        "",
+    ]
+    head = (
+        "| algorithm | runs | CPU-h each | "
+        + " | ".join(f"CPU-h to {int(100 * t)}% (per run; median)" for t in THRESHOLDS)
+        + " | final champions L / R |"
+    )
+    lines += [head, "|" + " --- |" * (4 + len(THRESHOLDS))]
+    for algo in sorted({r.algorithm for r in runs}):
+        mine = [r for r in runs if r.algorithm == algo]
+        spent = ", ".join(f"{r.cpu_hours[-1]:.2f}" if r.generations else "0" for r in mine)
+        cells = []
+        for t in THRESHOLDS:
+            hs = [r.hours_to(t) for r in mine]
+            per = ", ".join("not reached" if h is None else f"{h:.2f}" for h in hs)
+            reached = [h for h in hs if h is not None]
+            med = f"{np.median(reached):.2f}" if len(reached) == len(hs) else "not reached"
+            cells.append(f"{per}; {med}")
+        finals = []
+        for r in mine:
+            c = r.final_champion
+            finals.append(
+                "none" if c is None else f"{_pct(c['success']['L'])} / {_pct(c['success']['R'])}"
+            )
+        lines.append(
+            f"| {algo} | {len(mine)} | {spent} | " + " | ".join(cells) + f" | {'; '.join(finals)} |"
+        )
+    lines += [
+        "",
+        "| run | algorithm | generations | CPU-h | best fitness (cm) | champion L / R "
+        "| champion generation |",
+        "|" + " --- |" * 7,
+    ]
+    for r in runs:
+        c = r.final_champion
+        ch = "none" if c is None else f"{_pct(c['success']['L'])} / {_pct(c['success']['R'])}"
+        gen = "-" if c is None else str(c["generation"])
+        best = f"{r.best.max():.1f}" if r.generations else "-"
+        hours = f"{r.cpu_hours[-1]:.2f}" if r.generations else "0"
+        lines.append(
+            f"| {r.label} | {r.algorithm} | {r.generations} | {hours} | {best} | {ch} | {gen} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def compare(paths: list[str | Path], out: str | Path, force: bool = False) -> dict:
+    """Write OUT/compare.png, OUT/compare.md and OUT/compare.json; returns the summary."""
+    out = Path(out)
+    files = [out / "compare.png", out / "compare.md", out / "compare.json"]
+    runs = [load_run(d) for d in run_folders(paths)]
+    existing = [f.name for f in files if f.exists()]
+    if existing and not force:
+        raise EvolutionError(f"{out} already holds {', '.join(existing)}; use --force to replace")
+    out.mkdir(parents=True, exist_ok=True)
+    plot_compare(runs, files[0])
+    atomic_write_text(files[1], compare_markdown(runs))
+    summary = {
+        "runs": [
+            {
+                "label": r.label,
+                "algorithm": r.algorithm,
+                "directory": str(r.directory),
+                "generations": r.generations,
+                "cpu_hours": float(r.cpu_hours[-1]) if r.generations else 0.0,
+                "best_fitness": float(r.best.max()) if r.generations else None,
+                "hours_to": {str(t): r.hours_to(t) for t in THRESHOLDS},
+                "final_champion": r.final_champion,
+            }
+            for r in runs
+        ]
+    }
+    atomic_write_text(files[2], json.dumps(summary, indent=1) + "\n")
+    return summary

@@ -1,0 +1,84 @@
+"""`swarmjoco compare`: hours to a validated success and medians, on hand-made run logs."""
+
+from __future__ import annotations
+
+import json
+import random
+
+import numpy as np
+import pytest
+
+from swarmjoco import cli
+from swarmjoco import evolution as evo
+from swarmjoco.evolution import compare as cp
+
+
+def _validation(success_l: float, success_r: float) -> dict:
+    cand = {
+        "label": "top1",
+        "trials": 96,
+        "success": {"L": success_l, "R": success_r},
+        "worse_success": min(success_l, success_r),
+        "mean_fitness": 10.0 * (success_l + success_r),
+    }
+    champ = {"generation": 0, "candidate": "top1", "success": cand["success"], "mean_fitness": 1.0}
+    return {"candidates": [cand], "cpu_seconds": 1.0, "trial_cycles": 1, "champion": champ}
+
+
+def fake_run(folder, algorithm: str, hours: list[float], validations: dict[int, tuple]):
+    """A run folder whose generation g ended at hours[g] CPU-hours, validated as given."""
+    run = folder / "run-00"
+    run.mkdir(parents=True)
+    st = evo.RunState(identity={"algorithm": algorithm}, generation=len(hours))
+    st.py_random = random.Random(0).getstate()
+    st.rng = np.random.default_rng(0).bit_generator.state
+    st.history_best = [float(g) for g in range(len(hours))]
+    st.history_mean = st.history_best
+    evo.save_checkpoint(run / evo.CHECKPOINT, st)
+    with open(run / evo.LOG, "w") as fh:
+        for g, h in enumerate(hours):
+            rec = {"generation": g, "best": float(g), "mean": float(g), "cpu_seconds": 3600.0 * h}
+            if g in validations:
+                rec["validation"] = _validation(*validations[g])
+            fh.write(json.dumps(rec) + "\n")
+    return run
+
+
+def test_hours_to_thresholds_and_table(tmp_path):
+    # run a: champion 40/60 at 0.5 h, 85/95 at 1.0 h; run b never better than 50/10
+    fake_run(tmp_path / "a", "cmaes", [0.25, 0.5, 0.75, 1.0], {1: (0.4, 0.6), 3: (0.85, 0.95)})
+    fake_run(tmp_path / "b", "cmaes", [0.5, 1.0, 1.5], {2: (0.5, 0.1)})
+    runs = [cp.load_run(d) for d in cp.run_folders([tmp_path / "a", tmp_path / "b"])]
+    a, b = runs
+    assert a.label == "a" and a.algorithm == "cmaes"
+    assert a.hours_to(0.5) == 1.0 and a.hours_to(0.8) == 1.0 and a.hours_to(0.9) is None
+    assert b.hours_to(0.5) is None  # 10% in Env. R: not both environments
+    md = cp.compare_markdown(runs)
+    assert "| cmaes | 2 | 1.00, 1.50 | 1.00, not reached; not reached |" in md
+    assert "| a | cmaes | 4 | 1.00 | 3.0 | 85.0% / 95.0% | 0 |" in md
+
+
+def test_median_success_is_the_middle_run_at_every_time(tmp_path):
+    # three runs' champions (worse env): 20% from 0.5 h / 60% from 0.5 h / 100% from 1.0 h
+    fake_run(tmp_path / "a", "ga", [0.5, 2.0], {0: (0.2, 0.9)})
+    fake_run(tmp_path / "b", "ga", [0.5, 2.0], {0: (0.6, 0.6)})
+    fake_run(tmp_path / "c", "ga", [0.5, 1.0, 2.0], {1: (1.0, 1.0)})
+    runs = [cp.load_run(tmp_path / n / "run-00") for n in "abc"]
+    grid, med = cp.median_by_algorithm(runs, "success")["ga"]
+    at = lambda h: med[np.argmin(np.abs(grid - h))]  # noqa: E731
+    assert at(0.25) == 0.0  # nobody validated yet
+    assert at(0.75) == pytest.approx(0.2)  # 0.2, 0.6 and 0 (c not validated yet)
+    assert at(1.5) == pytest.approx(0.6)  # 0.2, 0.6, 1.0
+
+
+def test_compare_command_writes_and_refuses_to_overwrite(tmp_path, capsys):
+    fake_run(tmp_path / "a", "openai-es", [0.1, 0.2], {1: (0.5, 0.5)})
+    out = tmp_path / "cmp"
+    assert cli.main(["compare", str(tmp_path / "a"), "--out", str(out)]) == 0
+    assert (out / "compare.png").read_bytes()[:4] == b"\x89PNG"
+    summary = json.loads((out / "compare.json").read_text())
+    assert summary["runs"][0]["hours_to"]["0.5"] == pytest.approx(0.2)
+    before = (out / "compare.md").read_bytes()
+    assert cli.main(["compare", str(tmp_path / "a"), "--out", str(out)]) == 2
+    assert "--force" in capsys.readouterr().err and (out / "compare.md").read_bytes() == before
+    assert cli.main(["compare", str(tmp_path / "nothing"), "--out", str(out), "--force"]) == 2
