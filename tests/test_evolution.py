@@ -715,3 +715,19 @@ def test_bad_optimiser_configs_are_refused_with_one_line(tmp_path, capsys, confi
     out = tmp_path / "out"
     rc, err = _main(capsys, "--out", out, "--config", tmp_path / "c.toml")
     assert rc == 2 and message in err and "\n" not in err and not out.exists()
+
+
+def test_ctrl_c_prints_the_command_that_resumes(tmp_path):
+    out = tmp_path / "out"
+    cmd = _cli(out, 50)
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    while _generation(out / "run-00") < 2 and time.monotonic() < deadline:
+        time.sleep(0.01)
+    # generation 1's plot was written before generation 2 began
+    png = (out / "run-00" / evo.PLOT).read_bytes()
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130
+    assert "Resume with:" in err and f"swarmjoco evolve --out {out}" in err
+    assert png[:4] == b"\x89PNG"  # fitness.png is rewritten every generation, not at the end
