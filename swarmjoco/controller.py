@@ -82,6 +82,15 @@ def sigmoid(x: np.ndarray) -> np.ndarray:
     return 1.0 / (1.0 + np.exp(-x))
 
 
+def _sigmoid_inplace(x: np.ndarray) -> np.ndarray:
+    """`sigmoid` written into x: the same four operations (negate, exp, 1 + e, 1 / that)."""
+    np.negative(x, out=x)
+    np.exp(x, out=x)
+    np.add(1.0, x, out=x)
+    np.divide(1.0, x, out=x)
+    return x
+
+
 def ctrnn_step(y: np.ndarray, inputs: np.ndarray, net: Network, dt: float = DT) -> np.ndarray:
     """One forward-Euler step of Eq. 3, strictly: all derivatives at the state y of the cycle start.
 
@@ -94,13 +103,19 @@ def ctrnn_step(y: np.ndarray, inputs: np.ndarray, net: Network, dt: float = DT) 
       the new (..., R, 14) potentials. Sensory: y + dt/tau (-y + g I); inter: fed by every
       sensory and interneuron firing rate sigma(y + beta); outputs: fed by the interneurons.
     """
-    rate = sigmoid(y + net.bias[..., None, :])
+    # The operations of Eq. 3 as written (sigma, the weighted sums, y + dt/tau (drive - y)),
+    # element by element in the same order, done in place in two work arrays: no temporaries.
+    rate = np.add(y, net.bias[..., None, :])
+    _sigmoid_inplace(rate)
     drive = np.empty_like(y)
-    drive[..., SENSORY] = net.gain[..., None, None] * inputs
+    np.multiply(net.gain[..., None, None], inputs, out=drive[..., SENSORY])
     drive[..., INTER] = rate[..., SENSORY] @ net.w_sensory_inter
     drive[..., INTER] += rate[..., INTER] @ net.w_inter_inter
     drive[..., OUTPUT] = rate[..., INTER] @ net.w_inter_output
-    return y + dt / net.tau[..., None, :] * (drive - y)
+    np.subtract(drive, y, out=drive)
+    np.multiply(dt / net.tau[..., None, :], drive, out=drive)
+    np.add(y, drive, out=drive)
+    return drive
 
 
 def motor_outputs(y: np.ndarray, net: Network) -> tuple[np.ndarray, np.ndarray]:
@@ -108,8 +123,10 @@ def motor_outputs(y: np.ndarray, net: Network) -> tuple[np.ndarray, np.ndarray]:
 
     speed = -0.065 + 0.13 sigma(y12 or y13) (no bias); eta = sigma(y14 + beta14).
     """
-    wheels = -g.MAX_WHEEL_SPEED + 2.0 * g.MAX_WHEEL_SPEED * sigmoid(y[..., 11:13])
-    eta = sigmoid(y[..., 13] + net.bias[..., None, 13])
+    wheels = _sigmoid_inplace(np.array(y[..., 11:13]))
+    np.multiply(2.0 * g.MAX_WHEEL_SPEED, wheels, out=wheels)
+    np.add(-g.MAX_WHEEL_SPEED, wheels, out=wheels)
+    eta = _sigmoid_inplace(np.add(y[..., 13], net.bias[..., None, 13]))
     return wheels, eta
 
 

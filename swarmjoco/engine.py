@@ -242,6 +242,11 @@ class _Run:
         self.n_robot = np.zeros(n)
         self.eta_sum = np.zeros((n, 3))
         self.tracker = tk.FitnessTracker(pose0[:, :, :2].mean(axis=1), form=config.dispersal)
+        # the robots' joints are the whole qpos and qvel, robot by robot (swarmjoco's scene): a
+        # trial's (3, 3) poses and velocities are then its rows reshaped, no gather or scatter
+        plain = np.arange(g.N_ROBOTS * 3).reshape(g.N_ROBOTS, 3)
+        self._qpos_plain = sc.model.nq == plain.size and np.array_equal(sc.qpos_adr, plain)
+        self._qvel_plain = sc.model.nv == plain.size and np.array_equal(sc.qvel_adr, plain)
         self.noise = None
         self.out = {
             "fitness": np.zeros(n),
@@ -259,19 +264,26 @@ class _Run:
 
     # ------------------------------------------------------------------------------------------
     def _draw_noise(self) -> None:
-        self.noise = np.stack(
-            [
-                r.uniform(
-                    -sn.NOISE_AMPLITUDE, sn.NOISE_AMPLITUDE, size=(NOISE_CHUNK, NOISE_PER_CYCLE)
-                )
-                for r in self.noise_rngs
-            ]
-        )
+        """The next NOISE_CHUNK cycles of every active trial's noise, U(-0.1, 0.1).
 
-    def _sound(self, pose: np.ndarray, t: int) -> tuple[np.ndarray, np.ndarray]:
+        Generator.uniform(low, high) is low + (high - low) * random(), one double per draw; the
+        same two operations on a buffer filled in place by random() give the same numbers from
+        the same streams, without a fresh array per trial and a stack of them every chunk.
+        """
+        n = len(self.noise_rngs)
+        if self.noise is None or self.noise.shape[0] != n:
+            self.noise = np.empty((n, NOISE_CHUNK, NOISE_PER_CYCLE))
+        buf = self.noise
+        for i, r in enumerate(self.noise_rngs):
+            r.random(out=buf[i])
+        low, high = -sn.NOISE_AMPLITUDE, sn.NOISE_AMPLITUDE
+        np.multiply(buf, high - low, out=buf)
+        np.add(buf, low, out=buf)
+
+    def _sound(self, pose: np.ndarray, t: int, mics: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         d = self.disruption
         if d is None or t < d.from_cycle or d.test == "iid":
-            return sn.sound_components(pose, self.eta_prev)
+            return sn.sound_components(pose, self.eta_prev, mics=mics)
         centres = pose[:, :, :2]
         src = np.broadcast_to(centres[:, None, :, :], (len(pose), 3, 3, 2)).copy()
         receivers = [g.AL_ROBOT] if d.test == "A" else list(g.IR_ROBOTS)
@@ -284,7 +296,7 @@ class _Run:
                 c, s = np.cos(ang), np.sin(ang)
                 rot = np.stack([c * rel[:, 0] - s * rel[:, 1], s * rel[:, 0] + c * rel[:, 1]], -1)
                 src[:, i, j] = centres[:, i] + rot
-        return sn.sound_components(pose, self.eta_prev, source_xy=src)
+        return sn.sound_components(pose, self.eta_prev, source_xy=src, mics=mics)
 
     def _iid(self, sound: np.ndarray, t: int) -> np.ndarray:
         d = self.disruption
@@ -313,9 +325,10 @@ class _Run:
             # (1) sensors at the current poses; sound with the eta of cycle t-1
             pose = self.pose_now
             sd = self.sensors_now
-            ir = sn.ir_reading(sn.ir_distance(sd[:, sc.ir_adr]))
-            light = sn.light_readings(pose[:, g.AL_ROBOT], self.light_xy)
-            s_self, s_nonself = self._sound(pose, t)
+            ir = sn.ir_readings(sd[:, sc.ir_adr])
+            mics, al_points, al_axes = sn.sensor_points(pose)
+            light = sn.light_readings_at(al_points, al_axes, self.light_xy)
+            s_self, s_nonself = self._sound(pose, t, mics)
             sound = sn.sound_readings(s_self, s_nonself)
             if noise_on:
                 u = self.noise[:, (t - 1) % NOISE_CHUNK]
@@ -336,8 +349,11 @@ class _Run:
             vel = sn.wheel_velocity(drive, pose[..., 2])
             if noise_on:
                 vel = vel * (1.0 + u[:, _DISP].reshape(n, 3, 3))
-            qv = np.zeros((n, sc.model.nv))
-            qv[:, sc.qvel_adr] = vel
+            if self._qvel_plain:
+                qv = vel.reshape(n, sc.model.nv)
+            else:
+                qv = np.zeros((n, sc.model.nv))
+                qv[:, sc.qvel_adr] = vel
             self.qvel[ids] = qv
             self.ctrl[ids[:, None], sc.speaker_ctrl] = eta
             # (4) physics: one MuJoCo step without sensors, then the sensors at the new state
@@ -349,7 +365,10 @@ class _Run:
             self.eta_sum += eta
             # (5) collision onsets, fitness terms, end rules
             self.sensors_now = self.sensordata[ids]
-            self.pose_now = self.qpos[ids][:, sc.qpos_adr]
+            if self._qpos_plain:
+                self.pose_now = self.qpos[ids].reshape(n, g.N_ROBOTS, 3)
+            else:
+                self.pose_now = self.qpos[ids][:, sc.qpos_adr]
             contact = self.sensors_now[:, sc.contact_adr] > 0
             wall_on, robot_on = tk.collision_onsets(contact, self.contact_prev)
             self.contact_prev = contact
@@ -358,7 +377,7 @@ class _Run:
             self.C += wall_on + 2 * robot_on
             xy = self.pose_now[:, :, :2]
             centroid = self.tracker.update(xy)
-            dist_light = np.linalg.norm(centroid - self.light_xy, axis=-1)
+            dist_light = tk._norm2(centroid - self.light_xy)  # = np.linalg.norm(axis=-1)
             end = tk.end_causes(cfg, t, self.C, dist_light, robot_on)
             if self.observer is not None:
                 self.observer(

@@ -39,6 +39,17 @@ def ir_reading(dist: np.ndarray, ir_range: float = g.IR_RANGE) -> np.ndarray:
     return np.where(hit, 1.0 - dist / ir_range, 0.0)
 
 
+def ir_readings(ray: np.ndarray, ir_range: float = g.IR_RANGE) -> np.ndarray:
+    """IR readings straight from rangefinder rays: `ir_reading(ir_distance(ray))` in fewer passes.
+
+    The same operations on every element (d = max(ray - inset, 0), then 1 - d/0.13), so the
+    readings are bit-identical; a ray that met nothing (negative) or is NaN reads 0, as there.
+    """
+    ray = np.asarray(ray, dtype=float)
+    dist = np.maximum(ray - g.IR_SITE_INSET, 0.0)
+    return np.where((ray >= 0.0) & (dist < ir_range), 1.0 - dist / ir_range, 0.0)
+
+
 def ir_inputs(ir12: np.ndarray) -> np.ndarray:
     """N1..N4 from the 12 used IR readings (in `geometry.IR_USED` order): (..., 12) -> (..., 4).
 
@@ -46,7 +57,9 @@ def ir_inputs(ir12: np.ndarray) -> np.ndarray:
     N4 = mean(IR12..14) front-right (Fig. 2).
     """
     ir12 = np.asarray(ir12, dtype=float)
-    return ir12.reshape(*ir12.shape[:-1], 4, 3).mean(axis=-1)
+    # np.mean's own operations (a sum along the axis, then a division by the count) without its
+    # Python overhead
+    return np.add.reduce(ir12.reshape(*ir12.shape[:-1], 4, 3), axis=-1) / 3.0
 
 
 # ----------------------------------------------------------------------------------------------
@@ -63,7 +76,9 @@ def perimeter_points(pose: np.ndarray, angles: np.ndarray) -> tuple[np.ndarray, 
     """
     pose = np.asarray(pose, dtype=float)
     phi = pose[..., 2:3] + np.asarray(angles, dtype=float)  # (..., k)
-    axes = np.stack([np.cos(phi), np.sin(phi)], axis=-1)
+    axes = np.empty((*phi.shape, 2))
+    np.cos(phi, out=axes[..., 0])
+    np.sin(phi, out=axes[..., 1])
     points = pose[..., None, :2] + g.ROBOT_RADIUS * axes
     return points, axes
 
@@ -82,10 +97,42 @@ def light_readings(pose_al: np.ndarray, light_xy: np.ndarray) -> np.ndarray:
       (..., 2) readings [AL1 (left, +67.5 deg), AL2 (right, -67.5 deg)].
     """
     points, axes = perimeter_points(pose_al, g.AL_ANGLES)
+    return light_readings_at(points, axes, light_xy)
+
+
+def light_readings_at(points: np.ndarray, axes: np.ndarray, light_xy: np.ndarray) -> np.ndarray:
+    """`light_readings` from R_AL's sensor points and axes (..., 2, 2), e.g. of `sensor_points`."""
     to_light = np.asarray(light_xy, dtype=float)[..., None, :] - points
     dist = np.linalg.norm(to_light, axis=-1)
     cos_phi = np.einsum("...k,...k->...", axes, to_light) / np.maximum(dist, 1e-12)
     return np.clip((1.0 - dist / g.LIGHT_RANGE) * np.maximum(cos_phi, 0.0), 0.0, 1.0)
+
+
+# Every microphone (robot 0, 1, 2; S1, S2) and R_AL's two light sensors, as one row of angles
+_POINT_ROBOT = np.array([0, 0, 1, 1, 2, 2, g.AL_ROBOT, g.AL_ROBOT])
+_POINT_ANGLES = np.concatenate([np.tile(g.MIC_ANGLES, g.N_ROBOTS), g.AL_ANGLES])
+
+
+def sensor_points(pose: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The microphones of all robots and R_AL's light sensors, in one pass over the angles.
+
+    Args:
+      pose: (..., 3, 3) poses.
+
+    Returns:
+      mics (..., 3, 2, 2) = perimeter_points(pose, MIC_ANGLES)[0], and R_AL's light sensor
+      points and axes (..., 2, 2) = perimeter_points(pose[..., AL_ROBOT, :], AL_ANGLES): each
+      value from the same operations (heading + angle, cos, sin, centre + R axis), bit for bit.
+    """
+    pose = np.asarray(pose, dtype=float)
+    phi = pose[..., _POINT_ROBOT, 2] + _POINT_ANGLES  # (..., 8)
+    axes = np.empty((*phi.shape, 2))
+    np.cos(phi, out=axes[..., 0])
+    np.sin(phi, out=axes[..., 1])
+    # np.take copies the same rows as fancy indexing, with less overhead
+    points = np.take(pose, _POINT_ROBOT, axis=-2)[..., :2] + g.ROBOT_RADIUS * axes
+    mics = points[..., :6, :].reshape(*points.shape[:-2], g.N_ROBOTS, 2, 2)
+    return mics, points[..., 6:, :], axes[..., 6:, :]
 
 
 # ----------------------------------------------------------------------------------------------
@@ -109,7 +156,10 @@ _EMITTER = np.array([1, 2, 0, 2, 0, 1])
 
 
 def sound_components(
-    pose: np.ndarray, eta: np.ndarray, source_xy: np.ndarray | None = None
+    pose: np.ndarray,
+    eta: np.ndarray,
+    source_xy: np.ndarray | None = None,
+    mics: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Self and non-self components of every microphone of every robot (Eq. 2).
 
@@ -119,6 +169,7 @@ def sound_components(
       source_xy: optional (..., 3 receivers, 3 emitters, 2) positions at which each receiver
         hears each emitter, for the displacement tests of sec. 8.4; by default the emitters'
         own centres. The diagonal (a robot and itself) is ignored.
+      mics: optional (..., 3, 2, 2) microphone positions of these poses (`sensor_points`).
 
     Returns:
       self (..., 3, 2) = eta_i for both microphones, and non-self (..., 3, 2) =
@@ -126,20 +177,23 @@ def sound_components(
     """
     pose = np.asarray(pose, dtype=float)
     eta = np.asarray(eta, dtype=float)
-    mics, _ = perimeter_points(pose, g.MIC_ANGLES)  # (..., 3, 2 mics, 2)
+    if mics is None:
+        mics, _ = perimeter_points(pose, g.MIC_ANGLES)  # (..., 3, 2 mics, 2)
     centres = pose[..., :2]
+    # np.take: the same copies as fancy indexing along these axes, with less overhead
     if source_xy is None:
-        src = centres[..., _EMITTER, :]  # (..., 6, 2)
+        src = np.take(centres, _EMITTER, axis=-2)  # (..., 6, 2)
     else:
         src = np.asarray(source_xy, dtype=float)[..., _RECEIVER, _EMITTER, :]
-    rel = src - centres[..., _RECEIVER, :]
+    rel = src - np.take(centres, _RECEIVER, axis=-2)
     delta = np.sqrt(rel[..., 0] ** 2 + rel[..., 1] ** 2)[..., None]  # (..., 6, 1)
-    to_mic = src[..., None, :] - mics[..., _RECEIVER, :, :]  # (..., 6, 2 mics, 2)
+    to_mic = src[..., None, :] - np.take(mics, _RECEIVER, axis=-3)  # (..., 6, 2 mics, 2)
     delta_sen = np.sqrt(to_mic[..., 0] ** 2 + to_mic[..., 1] ** 2)
     gain = (g.ROBOT_RADIUS / delta_sen) ** 2 * shadow_attenuation(delta, delta_sen)
     heard = gain * eta[..., _EMITTER, None]  # (..., 6, 2)
     nonself = heard.reshape(*heard.shape[:-2], 3, 2, 2).sum(axis=-2)
-    self_part = np.repeat(eta[..., :, None], 2, axis=-1)
+    self_part = np.empty((*eta.shape, 2))
+    self_part[...] = eta[..., :, None]
     return self_part, nonself
 
 
@@ -150,6 +204,14 @@ def sound_readings(self_part: np.ndarray, nonself: np.ndarray) -> np.ndarray:
 
 # ----------------------------------------------------------------------------------------------
 # Network inputs
+# the R_IR rows as a slice when they are adjacent (a view instead of a fancy-index copy)
+_IR_ROBOTS = (
+    slice(g.IR_ROBOTS[0], g.IR_ROBOTS[-1] + 1)
+    if list(g.IR_ROBOTS) == list(range(g.IR_ROBOTS[0], g.IR_ROBOTS[-1] + 1))
+    else list(g.IR_ROBOTS)
+)
+
+
 def network_inputs(ir12: np.ndarray, light: np.ndarray, sound: np.ndarray) -> np.ndarray:
     """The six sensory inputs of each robot (Fig. 2).
 
@@ -164,7 +226,7 @@ def network_inputs(ir12: np.ndarray, light: np.ndarray, sound: np.ndarray) -> np
     """
     light = np.asarray(light, dtype=float)
     out = np.empty((*light.shape[:-1], 3, 6))
-    out[..., list(g.IR_ROBOTS), :4] = ir_inputs(ir12)
+    out[..., _IR_ROBOTS, :4] = ir_inputs(ir12)
     out[..., g.AL_ROBOT, 0:2] = light[..., 0:1]
     out[..., g.AL_ROBOT, 2:4] = light[..., 1:2]
     out[..., :, 4] = sound[..., 1]
@@ -208,7 +270,11 @@ def wheel_velocity(wheels: np.ndarray, heading: np.ndarray, dt: float = g.CONTRO
     half = 0.5 * w * dt
     chord = v * np.sinc(half / np.pi)  # np.sinc(x) = sin(pi x) / (pi x)
     direction = heading + half
-    return np.stack([chord * np.cos(direction), chord * np.sin(direction), w], axis=-1)
+    out = np.empty((*w.shape, 3))
+    np.multiply(chord, np.cos(direction), out=out[..., 0])
+    np.multiply(chord, np.sin(direction), out=out[..., 1])
+    out[..., 2] = w
+    return out
 
 
 # ----------------------------------------------------------------------------------------------
@@ -216,7 +282,10 @@ def wheel_velocity(wheels: np.ndarray, heading: np.ndarray, dt: float = g.CONTRO
 def pairwise_distances(xy: np.ndarray) -> np.ndarray:
     """(..., 3, 2) centres -> (..., 3) distances of pairs (0, 1), (0, 2), (1, 2)."""
     xy = np.asarray(xy, dtype=float)
-    diff = xy[..., [0, 0, 1], :] - xy[..., [1, 2, 2], :]
+    diff = np.empty((*np.broadcast_shapes(xy.shape[:-2]), 3, 2))
+    np.subtract(xy[..., 0, :], xy[..., 1, :], out=diff[..., 0, :])
+    np.subtract(xy[..., 0, :], xy[..., 2, :], out=diff[..., 1, :])
+    np.subtract(xy[..., 1, :], xy[..., 2, :], out=diff[..., 2, :])
     return np.sqrt(diff[..., 0] ** 2 + diff[..., 1] ** 2)
 
 

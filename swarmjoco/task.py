@@ -162,6 +162,19 @@ def light_bonus(c0: np.ndarray, c_final: np.ndarray, light_xy: np.ndarray) -> np
     return np.where(d1 < d0, 3.0, 1.0)
 
 
+def _norm2(v: np.ndarray) -> np.ndarray:
+    """np.linalg.norm(v, axis=-1) of 2-vectors without its overhead: sqrt(x*x + y*y), which is
+    what norm computes (its sum of two non-negative squares has only one order)."""
+    x, y = v[..., 0], v[..., 1]
+    return np.sqrt(x * x + y * y)
+
+
+def _median3(v: np.ndarray) -> np.ndarray:
+    """np.median(v, axis=-1) of three values: the middle one, exactly (NaN if any is NaN)."""
+    a, b, c = v[..., 0], v[..., 1], v[..., 2]
+    return np.maximum(np.minimum(a, b), np.minimum(np.maximum(a, b), c))
+
+
 @dataclass
 class FitnessTracker:
     """Running fitness terms of a batch of trials; `update` once per cycle t = 1..T."""
@@ -179,9 +192,10 @@ class FitnessTracker:
     def update(self, xy: np.ndarray) -> np.ndarray:
         """Add cycle t's gain for group centres xy (n, 3, 2); returns the centroids (n, 2)."""
         c = xy.mean(axis=-2)
-        d = np.linalg.norm(c - self.c0, axis=-1)
+        d = _norm2(c - self.c0)
         gain = np.maximum(0.0, d - self.best)
-        self.gain_sum += 100.0 * gain * dispersal_factor(dispersal(xy), self.form)
+        s = np.maximum(0.0, _median3(pairwise_distances(xy)) - g.RHO)  # = dispersal(xy)
+        self.gain_sum += 100.0 * gain * dispersal_factor(s, self.form)
         np.maximum(self.best, d, out=self.best)
         return c
 
