@@ -7,6 +7,7 @@ A plan is a TOML file beside its runs:
     [[run]]
     name = "cmaes-s0"       # the run's folder, next to the plan (or `out`, relative to it)
     cpu_hours = 2.0         # its evaluation budget
+    goal = 0.9              # optional: see below (postevaluation_repeats, _cycles: its size)
     algorithm = "cmaes"     # then any key of an evolve --config file ([task] included)
     seed = 0
 
@@ -15,10 +16,17 @@ A plan is a TOML file beside its runs:
 holds the exact command that continues it), and stops them with SIGINT at the sitting's
 deadline: every completed generation is in each run's checkpoint, and the next call resumes
 there. A run's output goes to NAME/evolve.log.
+
+A run may also have a `goal` (a success rate, e.g. 0.9). Whenever its champion's validated
+success reaches the goal in both environments, the run is paused and the champion gets the
+full postevaluation (`swarmjoco postevaluate`, 2 x 1,200 trials of 10,000 cycles) into
+NAME/postevaluation/gen-GGGGG/; if it succeeds at the goal in both environments the run is done
+(NAME/goal.json says so, with the postevaluation's figures), otherwise evolution resumes.
 """
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -32,6 +40,9 @@ from swarmjoco.evolution.checkpoint import read_meta
 from swarmjoco.evolution.params import EvolutionError, build_settings
 from swarmjoco.evolution.run import CHECKPOINT, run_directory
 
+GOAL = "goal.json"
+POLL = 2.0  # s between two looks at the running children
+
 
 @dataclass(frozen=True)
 class PlannedRun:
@@ -39,6 +50,9 @@ class PlannedRun:
     cpu_seconds: float
     config: dict  # an evolve --config table (cpu_seconds and runs = 1 included)
     directory: Path  # the --out folder; the run itself is in directory/run-00
+    goal: float | None = None  # stop once the champion's postevaluation reaches this in both
+    postevaluation_repeats: int = 100  # the paper's 1,200 trials per environment
+    postevaluation_cycles: int = 10_000
 
     @property
     def run_dir(self) -> Path:
@@ -50,7 +64,30 @@ class PlannedRun:
         return float(read_meta(ckpt)["cpu"]) if ckpt.exists() else 0.0
 
     def complete(self) -> bool:
-        return self.spent() >= self.cpu_seconds
+        return self.spent() >= self.cpu_seconds or (self.directory / GOAL).exists()
+
+    def champion(self) -> dict | None:
+        """The champion's metadata (its validation, generation), or None."""
+        path = self.run_dir / "champion.json"
+        if not path.exists():
+            return None
+        try:
+            meta = json.loads(path.read_text())
+        except (OSError, ValueError):
+            return None  # being replaced: look again later
+        return {k: v for k, v in meta.items() if k != "genes"}
+
+    def champion_due(self) -> dict | None:
+        """The champion, if it reached the goal in validation and was not postevaluated yet."""
+        c = self.champion() if self.goal is not None else None
+        if c is None or min(c["validation"]["success"].values()) < self.goal:
+            return None
+        if (self.postevaluation_dir(c) / "postevaluation.json").exists():
+            return None
+        return c
+
+    def postevaluation_dir(self, champion: dict) -> Path:
+        return self.directory / "postevaluation" / f"gen-{int(champion['generation']):05d}"
 
 
 def _toml_value(v) -> str:
@@ -92,6 +129,17 @@ def read_plan(path: str | Path) -> list[PlannedRun]:
         out = entry.pop("out", name)
         if not isinstance(out, str) or not out:
             raise EvolutionError(f"{path}: run {name!r}: out must be a folder, not {out!r}")
+        goal = entry.pop("goal", None)
+        if goal is not None and (
+            isinstance(goal, bool) or not isinstance(goal, int | float) or not 0 < goal <= 1
+        ):
+            raise EvolutionError(f"{path}: run {name!r}: goal must be in (0, 1], not {goal!r}")
+        pe = {}
+        for key, default in (("postevaluation_repeats", 100), ("postevaluation_cycles", 10_000)):
+            v = entry.pop(key, default)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise EvolutionError(f"{path}: run {name!r}: {key} must be an integer >= 1")
+            pe[key] = v
         hours = entry.pop("cpu_hours", None)
         if isinstance(hours, bool) or not isinstance(hours, int | float) or hours <= 0:
             raise EvolutionError(f"{path}: run {name!r} needs cpu_hours > 0, not {hours!r}")
@@ -101,7 +149,8 @@ def read_plan(path: str | Path) -> list[PlannedRun]:
             _check(config)
         except EvolutionError as exc:
             raise EvolutionError(f"{path}: run {name!r}: {exc}") from None
-        runs.append(PlannedRun(name, float(hours) * 3600.0, config, path.parent / out))
+        goal = None if goal is None else float(goal)
+        runs.append(PlannedRun(name, float(hours) * 3600.0, config, path.parent / out, goal, **pe))
     names = [r.name for r in runs]
     if len(set(names)) != len(names):
         raise EvolutionError(f"{path}: two runs share a name")
@@ -145,6 +194,79 @@ def _start(run: PlannedRun) -> subprocess.Popen:
     return subprocess.Popen(evolve_command(run), stdout=log, stderr=log, start_new_session=True)
 
 
+def postevaluate_champion(run: PlannedRun, champion: dict, workers: int, deadline: float) -> bool:
+    """The full postevaluation of the run's champion; True if it reached the goal in both."""
+    out = run.postevaluation_dir(champion)
+    cmd = [
+        sys.executable,
+        "-m",
+        "swarmjoco",
+        "postevaluate",
+        str(run.run_dir / "champion.json"),
+        "--out",
+        str(out),
+        "--workers",
+        str(workers),
+        "--label",
+        f"{run.name} gen {champion['generation']}",
+        "--repeats",
+        str(run.postevaluation_repeats),
+        "--cycles",
+        str(run.postevaluation_cycles),
+        "--quiet",
+        "--force",
+    ]
+    with open(run.directory / "evolve.log", "ab") as log:
+        log.write(
+            f"# postevaluation of the champion of generation {champion['generation']}\n".encode()
+        )
+        log.flush()
+        proc = subprocess.Popen(cmd, stdout=log, stderr=log, start_new_session=True)
+        while proc.poll() is None:
+            if time.monotonic() > deadline:
+                os.killpg(proc.pid, signal.SIGINT)
+                proc.wait()
+                return False
+            time.sleep(POLL)
+    if proc.returncode != 0:
+        raise EvolutionError(f"{run.name}: postevaluation failed; see {run.directory}/evolve.log")
+    return judge(run, champion)
+
+
+def judge(run: PlannedRun, champion: dict) -> bool:
+    """Read the champion's postevaluation; at the goal in both environments, write goal.json."""
+    out = run.postevaluation_dir(champion)
+    report = json.loads((out / "postevaluation.json").read_text())
+    envs = report["genotypes"][0]["envs"]
+    rates = {e: envs[e]["success_rate"] for e in envs}
+    reached = min(rates.values()) >= run.goal
+    if reached:
+        (run.directory / GOAL).write_text(
+            json.dumps(
+                {
+                    "goal": run.goal,
+                    "success_rate": rates,
+                    "generation": champion["generation"],
+                    "cpu_seconds": champion["cpu_seconds"],
+                    "postevaluation": str(out.relative_to(run.directory)),
+                },
+                indent=1,
+            )
+            + "\n"
+        )
+    return reached
+
+
+def _stop(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        os.killpg(proc.pid, signal.SIGINT)
+    try:
+        proc.wait(timeout=600)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+
+
 def run_plan(path: str | Path, hours: float, jobs: int = 1, echo=print) -> list[PlannedRun]:
     """Continue the plan's unfinished runs for at most `hours` of wall time; returns them all."""
     runs = read_plan(path)
@@ -155,24 +277,35 @@ def run_plan(path: str | Path, hours: float, jobs: int = 1, echo=print) -> list[
         while (todo or active) and time.monotonic() < deadline:
             while todo and len(active) < jobs:
                 r = todo.pop(0)
+                due = r.champion_due()
+                if due is not None:  # validated at the goal in an earlier sitting
+                    echo(f"{r.name}: postevaluating the generation-{due['generation']} champion")
+                    if postevaluate_champion(r, due, 1, deadline) or r.complete():
+                        echo(f"{r.name}: goal reached" if r.complete() else f"{r.name}: done")
+                        continue
+                    if time.monotonic() >= deadline:
+                        break
                 echo(f"{r.name}: {r.spent() / 3600:.2f} of {r.cpu_seconds / 3600:.2f} CPU-h")
                 active[r.name] = (r, _start(r))
-            time.sleep(2.0)
+            time.sleep(POLL)
             for name, (r, proc) in list(active.items()):
+                if proc.poll() is None and r.champion_due() is not None:
+                    _stop(proc)  # paused for its champion's postevaluation, then resumed
+                    del active[name]
+                    todo.insert(0, r)
+                    continue
                 if proc.poll() is not None:
                     del active[name]
                     echo(f"{name}: exit {proc.returncode}, {r.spent() / 3600:.2f} CPU-h")
                     if proc.returncode not in (0, 130):
                         raise EvolutionError(f"{name}: evolve failed; see {r.directory}/evolve.log")
+                    if r.champion_due() is not None:
+                        todo.insert(0, r)
     finally:
         for _name, (_r, proc) in active.items():
             if proc.poll() is None:
                 os.killpg(proc.pid, signal.SIGINT)
         for name, (r, proc) in active.items():
-            try:
-                proc.wait(timeout=600)
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait()
+            _stop(proc)
             echo(f"{name}: stopped at {r.spent() / 3600:.2f} CPU-h (resumes next time)")
     return runs
