@@ -108,3 +108,12 @@ def test_goal_needs_the_goal_in_both_environments(tmp_path, rates, reached):
     if reached:
         goal = json.loads((tmp_path / "a" / pl.GOAL).read_text())
         assert goal["success_rate"] == {"L": 0.95, "R": 0.92} and goal["generation"] == 7
+
+
+def test_plan_command_line_refuses_bad_input_with_one_line(tmp_path, capsys):
+    assert pl.main(["--plan", str(tmp_path / "none.toml"), "--hours", "1"], "x", "d") == 2
+    err = capsys.readouterr().err.strip()
+    assert "no such plan file" in err and "\n" not in err
+    with pytest.raises(SystemExit) as exc:
+        pl.main(["--hours", "0"], "x", "d")
+    assert exc.value.code == 2

@@ -309,3 +309,26 @@ def run_plan(path: str | Path, hours: float, jobs: int = 1, echo=print) -> list[
             _stop(proc)
             echo(f"{name}: stopped at {r.spent() / 3600:.2f} CPU-h (resumes next time)")
     return runs
+
+
+def main(argv: list[str] | None, default_plan: str, description: str) -> int:
+    """The command line of a plan script (scripts/study.py, scripts/campaign.py)."""
+    import argparse
+
+    parser = argparse.ArgumentParser(description=description, allow_abbrev=False)
+    parser.add_argument("--plan", default=default_plan, help="plan file (default %(default)s)")
+    parser.add_argument(
+        "--hours", type=float, required=True, help="wall hours to work this sitting"
+    )
+    parser.add_argument(
+        "--jobs", type=int, default=2, help="runs at a time, one core each (default 2)"
+    )
+    args = parser.parse_args(argv)
+    if args.hours <= 0 or args.jobs < 1:
+        parser.error("--hours must be > 0 and --jobs >= 1")
+    try:
+        run_plan(args.plan, args.hours, args.jobs, echo=lambda m: print(m, flush=True))
+    except EvolutionError as exc:
+        print(f"{parser.prog}: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
