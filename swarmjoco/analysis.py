@@ -7,7 +7,7 @@
   reduction (robot type x microphone x env x 10..100 %, Fig. 10) (sec. 8.4-8.5).
 - `trajectory_analysis`: the robots' paths in a successful trial over the arena (Fig. 7).
 
-Trials use the postevaluation seeds of genotype index 0 (`postevaluation.trial_seed`), so a
+Trials use the postevaluation seeds of genotype index 0 (`seeds.postevaluation_seed`), so a
 disruption sweep and `swarmjoco postevaluate` of the same genotype with the same seed share their
 starts and noise: the undisturbed postevaluation is the sweep's control.
 """
@@ -17,7 +17,7 @@ from __future__ import annotations
 import csv
 import io
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -27,8 +27,12 @@ from swarmjoco import engine as en
 from swarmjoco import geometry as g
 from swarmjoco import postevaluation as pe
 from swarmjoco import task as tk
-from swarmjoco.figures import png_bytes
+from swarmjoco.figures import draw_trajectories, png_bytes, robot_style, trial_note
+from swarmjoco.geometry import ENVS
 from swarmjoco.io import atomic_write_bytes, atomic_write_text, write_json
+from swarmjoco.parallel import TrialJob, progress_bar, run_trial_jobs
+from swarmjoco.seeds import postevaluation_seed
+from swarmjoco.trace import TrialTrace, trace_trial
 
 ATTEMPTS = 48  # trials tried (P1..P12, then the next repetition) before giving up on a success
 ALPHAS_DEG = tuple(float(a) for a in range(18, 181, 18))  # tests A and B (sec. 8.4)
@@ -40,68 +44,7 @@ CAUSE_COLOURS = {"timeout": "black", "robot_robot": "0.78", "robot_wall": "0.40"
 
 
 # ----------------------------------------------------------------------------------------------
-# Finding and recording a trial
-@dataclass
-class Recording:
-    """Per-cycle state of one trial, taken by the engine observer (cycle t = 1..T).
-
-    The pose is the one at which cycle t reads its sensors (the start of the cycle, time
-    (t - 1) dt); sound components are noise-free, `sound` is the reading the network got.
-    """
-
-    cycle: np.ndarray  # (T,)
-    pose: np.ndarray  # (T, 3, 3) x, y, heading
-    sound_self: np.ndarray  # (T, 3, 2) [S1, S2]
-    sound_nonself: np.ndarray  # (T, 3, 2)
-    sound: np.ndarray  # (T, 3, 2)
-    eta: np.ndarray  # (T, 3) emitted in cycle t
-    inputs: np.ndarray  # (T, 3, 6)
-    wheels: np.ndarray  # (T, 3, 2)
-
-    @property
-    def time(self) -> np.ndarray:
-        return (self.cycle - 1) * g.CONTROL_DT
-
-
-@dataclass
-class _Recorder:
-    """Engine observer keeping the state of the single trial of a run."""
-
-    cycles: int
-    store: dict = field(default_factory=dict)
-    n: int = 0
-
-    KEYS = ("pose", "sound_self", "sound_nonself", "sound", "eta", "inputs", "wheels")
-
-    def __call__(self, t: int, info: dict) -> None:
-        if not self.store:
-            for k in self.KEYS:
-                self.store[k] = np.zeros((self.cycles, *np.shape(info[k])[1:]))
-            self.store["cycle"] = np.zeros(self.cycles, dtype=int)
-        i = self.n
-        for k in self.KEYS:
-            self.store[k][i] = info[k][0]
-        self.store["cycle"][i] = t
-        self.n += 1
-
-    def recording(self) -> Recording:
-        return Recording(**{k: v[: self.n] for k, v in self.store.items()})
-
-
-def record_trial(
-    genes: np.ndarray,
-    trial: en.Trial,
-    config: tk.TaskConfig,
-    disruption: en.Disruption | None = None,
-) -> tuple[Recording, en.Results]:
-    """Run one trial alone with an observer; returns its recording and its results."""
-    rec = _Recorder(config.cycles)
-    res = en.process_engine().run(
-        np.atleast_2d(genes), [trial], config, disruption=disruption, observer=rec
-    )
-    return rec.recording(), res
-
-
+# Finding and tracing a trial
 @dataclass(frozen=True)
 class FoundTrial:
     trial: en.Trial
@@ -143,9 +86,10 @@ def find_trial(
     for first in range(0, len(keys), starts):
         batch = keys[first : first + starts]
         trials = [
-            en.Trial(0, env, pe.trial_seed(seed, 0, env, k.start, k.repeat), k.start) for k in batch
+            en.Trial(0, env, postevaluation_seed(seed, 0, env, k.start, k.repeat), k.start)
+            for k in batch
         ]
-        (res,) = pe.parallel_map(genes, [pe.Job(tuple(trials))], config, workers=workers)
+        (res,) = run_trial_jobs(genes, [TrialJob(tuple(trials))], config, workers=workers)
         ok = np.flatnonzero(res.success) if require_success else np.array([0])
         if ok.size:
             i = int(ok[0])
@@ -157,10 +101,13 @@ def find_trial(
     )
 
 
-def _check_rerun(found: FoundTrial, res: en.Results) -> None:
+def _traced(genes: np.ndarray, found: FoundTrial, config: tk.TaskConfig) -> TrialTrace:
+    """The found trial run again with an observer; its trace."""
+    trace = trace_trial(genes, found.trial, config)
     # a trial's result depends only on its own seed: a re-run that differs is an engine bug
-    if res.record(0) != found.record:
-        raise RuntimeError(f"the recorded re-run of trial {found.key} differs from its first run")
+    if {k: trace.result[k] for k in found.record} != found.record:
+        raise RuntimeError(f"the traced re-run of trial {found.key} differs from its first run")
+    return trace
 
 
 def _trial_info(found: FoundTrial) -> dict:
@@ -238,7 +185,7 @@ def _peak(f: np.ndarray, p: np.ndarray, positive_only: bool = True) -> float | N
     return float(f[sel][np.argmax(p[sel])])
 
 
-def sound_summary(rec: Recording, skip_cycles: int = 0) -> tuple[dict, dict]:
+def sound_summary(rec: TrialTrace, skip_cycles: int = 0) -> tuple[dict, dict]:
     """The JSON summary of a recording and the spectra it rests on.
 
     Args:
@@ -250,7 +197,7 @@ def sound_summary(rec: Recording, skip_cycles: int = 0) -> tuple[dict, dict]:
     heading = rec.pose[sl, :, 2]
     f1, p_non = power_spectrum(s_non)  # (F,), (F, 3, 2)
     _, p_read = power_spectrum(rec.sound[sl])
-    _, p_eta = power_spectrum(rec.eta[sl])
+    _, p_eta = power_spectrum(rec.eta_emitted[sl])
     fh, p_head = heading_spectrum(heading)
     rate = rotation_rate(heading)
     robots = {}
@@ -271,9 +218,9 @@ def sound_summary(rec: Recording, skip_cycles: int = 0) -> tuple[dict, dict]:
             "rotation_rate_rad_s": float(rate[r]),
             "turns_per_s": float(rate[r] / (2 * np.pi)),
             "heading_peak_hz": _peak(fh, p_head[:, r], positive_only=False),
-            "eta_mean": float(rec.eta[sl][:, r].mean()),
-            "eta_std": float(rec.eta[sl][:, r].std()),
-            "eta_peak_hz": _peak(f1, p_eta[:, r]),
+            "eta_emitted_mean": float(rec.eta_emitted[sl][:, r].mean()),
+            "eta_emitted_std": float(rec.eta_emitted[sl][:, r].std()),
+            "eta_emitted_peak_hz": _peak(f1, p_eta[:, r]),
             "mics": mics,
         }
     summary = {
@@ -292,15 +239,11 @@ def sound_summary(rec: Recording, skip_cycles: int = 0) -> tuple[dict, dict]:
         "f": f1,
         "nonself": p_non,
         "reading": p_read,
-        "eta": p_eta,
+        "eta_emitted": p_eta,
         "fh": fh,
         "heading": p_head,
     }
     return summary, spectra
-
-
-def analysis_config(cycles: int, collisions_allowed: int = 0, noise: bool = True) -> tk.TaskConfig:
-    return pe.postevaluation_config(cycles, collisions_allowed, noise=noise)
 
 
 def sound_analysis(
@@ -308,16 +251,15 @@ def sound_analysis(
     env: str,
     seed: int = 0,
     attempts: int = ATTEMPTS,
-    cycles: int = pe.DEFAULT_CYCLES,
+    cycles: int = tk.POSTEVALUATION_CYCLES,
     skip_cycles: int = 0,
     require_success: bool = True,
     workers: int = 1,
-) -> tuple[dict, Recording, dict]:
+) -> tuple[dict, TrialTrace, dict]:
     """Sec. 8.3 on one (successful) trial: summary, recording and spectra."""
-    config = analysis_config(cycles)
+    config = tk.postevaluation_config(cycles)
     found = find_trial(genes, env, config, seed, attempts, require_success, workers)
-    rec, res = record_trial(genes, found.trial, config)
-    _check_rerun(found, res)
+    rec = _traced(genes, found, config)
     summary, spectra = sound_summary(rec, skip_cycles)
     summary = {
         "kind": "swarmjoco sound analysis",
@@ -337,11 +279,11 @@ def _csv(header: list[str], rows: np.ndarray) -> str:
     return buf.getvalue()
 
 
-def sound_timeseries_csv(rec: Recording) -> str:
+def sound_timeseries_csv(rec: TrialTrace) -> str:
     cols, header = [rec.cycle, rec.time], ["cycle", "time_s"]
     for r, name in enumerate(g.ROBOT_NAMES):
-        cols += [rec.pose[:, r, 2], rec.eta[:, r]]
-        header += [f"{name}_heading", f"{name}_eta"]
+        cols += [rec.pose[:, r, 2], rec.eta_emitted[:, r]]
+        header += [f"{name}_heading", f"{name}_eta_emitted"]
         for m, mic in enumerate(MIC_NAMES):
             cols += [rec.sound_self[:, r, m], rec.sound_nonself[:, r, m], rec.sound[:, r, m]]
             header += [f"{name}_{mic}_self", f"{name}_{mic}_nonself", f"{name}_{mic}_reading"]
@@ -355,18 +297,12 @@ def sound_spectra_csv(spectra: dict) -> str:
         # the two-sided heading spectrum, folded: counter-clockwise power at +f, clockwise at -f
         ccw = np.interp(f, fh, ph[:, r])
         cw = np.interp(-f, fh, ph[:, r])
-        cols += [spectra["eta"][:, r], ccw, cw]
-        header += [f"{name}_eta", f"{name}_heading_ccw", f"{name}_heading_cw"]
+        cols += [spectra["eta_emitted"][:, r], ccw, cw]
+        header += [f"{name}_eta_emitted", f"{name}_heading_ccw", f"{name}_heading_cw"]
         for m, mic in enumerate(MIC_NAMES):
             cols += [spectra["nonself"][:, r, m], spectra["reading"][:, r, m]]
             header += [f"{name}_{mic}_nonself", f"{name}_{mic}_reading"]
     return _csv(header, np.column_stack(cols))
-
-
-def _robot_style(r: int) -> dict:
-    from swarmjoco.figures import robot_style
-
-    return robot_style(r)
 
 
 def _zoom(f: np.ndarray, p: np.ndarray, signed: bool = False) -> tuple[float, float]:
@@ -378,11 +314,9 @@ def _zoom(f: np.ndarray, p: np.ndarray, signed: bool = False) -> tuple[float, fl
     return (-reach, reach) if signed else (0.0, reach)
 
 
-def sound_figures(rec: Recording, spectra: dict, env: str, trial: dict | None = None):
+def sound_figures(rec: TrialTrace, spectra: dict, env: str, trial: dict | None = None):
     """(time-series figure, spectra figure) of a sound recording."""
     from matplotlib.figure import Figure
-
-    from swarmjoco.figures import trial_note
 
     note = trial_note(trial)
     t = rec.time
@@ -398,17 +332,17 @@ def sound_figures(rec: Recording, spectra: dict, env: str, trial: dict | None = 
             )
             side = "left, +45 deg" if mic == "S1" else "right, -45 deg"
             ax.set_title(f"{name} (R_{g.ROBOT_KINDS[r]}) microphone {mic} ({side})",
-                         fontsize="small", color=_robot_style(r)["color"])  # fmt: skip
+                         fontsize="small", color=robot_style(r)["color"])  # fmt: skip
             ax.set_ylim(-0.02, 1.05)
             ax.set_ylabel("sound (0-1)", fontsize="small")
     axes[0, 1].legend(fontsize="x-small", loc="upper left", bbox_to_anchor=(1.01, 1.0))
     for r in range(3):
-        axes[3, 0].plot(t, np.unwrap(rec.pose[:, r, 2]), lw=1.0, **_robot_style(r))
-        axes[3, 1].plot(t, rec.eta[:, r], lw=1.0, **_robot_style(r))
+        axes[3, 0].plot(t, np.unwrap(rec.pose[:, r, 2]), lw=1.0, **robot_style(r))
+        axes[3, 1].plot(t, rec.eta_emitted[:, r], lw=1.0, **robot_style(r))
     axes[3, 0].set_title("heading, unwrapped (counter-clockwise > 0)", fontsize="small")
     axes[3, 0].set_ylabel("heading (rad)", fontsize="small")
-    axes[3, 1].set_title("emitted sound intensity eta", fontsize="small")
-    axes[3, 1].set_ylabel("eta (0-1)", fontsize="small")
+    axes[3, 1].set_title("emitted sound intensity eta_emitted", fontsize="small")
+    axes[3, 1].set_ylabel("eta_emitted (0-1)", fontsize="small")
     axes[3, 1].set_ylim(-0.02, 1.05)
     axes[3, 1].legend(fontsize="x-small", loc="upper left", bbox_to_anchor=(1.01, 1.0))
     for ax in axes[3]:
@@ -423,7 +357,7 @@ def sound_figures(rec: Recording, spectra: dict, env: str, trial: dict | None = 
     ax2 = fig2.subplots(3, 3)
     f = spectra["f"]
     for r, name in enumerate(g.ROBOT_NAMES):
-        colour = _robot_style(r)["color"]
+        colour = robot_style(r)["color"]
         for m, mic in enumerate(MIC_NAMES):
             ax = ax2[r, m]
             p = spectra["nonself"][:, r, m]
@@ -470,7 +404,7 @@ def sound_files(env: str) -> dict[str, str]:
 
 
 def write_sound_analysis(
-    out: str | os.PathLike, summary: dict, rec: Recording, spectra: dict
+    out: str | os.PathLike, summary: dict, rec: TrialTrace, spectra: dict
 ) -> dict[str, str]:
     out = Path(out)
     env = summary["env"]
@@ -510,7 +444,7 @@ class Condition:
         }
 
 
-def disruption_conditions(test: str, envs=pe.ENVS, levels=None) -> list[Condition]:
+def disruption_conditions(test: str, envs=ENVS, levels=None) -> list[Condition]:
     """The paper's grid: alpha 18..180 deg (A, B), or type x mic x reduction 10..100 % (iid)."""
     pe.check_envs(envs)
     if test in ("A", "B"):
@@ -532,9 +466,9 @@ def disruption_sweep(
     genes: np.ndarray,
     test: str,
     repeats: int = DISRUPT_REPEATS,
-    cycles: int = pe.DEFAULT_CYCLES,
+    cycles: int = tk.POSTEVALUATION_CYCLES,
     seed: int = 0,
-    envs=pe.ENVS,
+    envs=ENVS,
     levels=None,
     workers: int = 1,
     scheduler: str | None = None,
@@ -542,14 +476,14 @@ def disruption_sweep(
 ) -> dict:
     """Failure % by cause in every condition of a test; JSON-ready."""
     conds = disruption_conditions(test, envs, levels)
-    config = pe.postevaluation_config(cycles)
+    config = tk.postevaluation_config(cycles)
     per_env = {e: tuple(pe.postevaluation_trials(1, [e], repeats, seed)[0]) for e in envs}
     # the undisrupted trials (the postevaluation of these seeds) are the baseline of the figure
-    jobs = [pe.Job(per_env[c.env], c.disruption) for c in conds]
-    jobs += [pe.Job(per_env[e], None) for e in envs]
+    jobs = [TrialJob(per_env[c.env], c.disruption) for c in conds]
+    jobs += [TrialJob(per_env[e], None) for e in envs]
     total = sum(len(j.trials) for j in jobs)
-    with pe.progress_bar(total, f"test {test}", progress) as bar:
-        results = pe.parallel_map(
+    with progress_bar(total, f"test {test}", progress) as bar:
+        results = run_trial_jobs(
             np.atleast_2d(genes), jobs, config, workers, scheduler, progress=bar.update
         )
     rows = [{**c.describe(), **pe.failure_summary(r)} for c, r in zip(conds, results, strict=False)]
@@ -677,37 +611,18 @@ def write_disruption(out: str | os.PathLike, report: dict) -> dict[str, str]:
 
 # ----------------------------------------------------------------------------------------------
 # Trajectories (sec. 8.2, Fig. 7)
-def arena_outline() -> np.ndarray:
-    """The closed inverted-U boundary of the free space (docs/model.md, Arena): (9, 2), closed."""
-    cx, cy, lx, ly = g.CORRIDOR_X, g.CORRIDOR_Y, g.LEG_INNER_X, g.LEG_END_Y
-    return np.array(
-        [
-            (-cx, cy),
-            (cx, cy),
-            (cx, ly),
-            (lx, ly),
-            (lx, -cy),
-            (-lx, -cy),
-            (-lx, ly),
-            (-cx, ly),
-            (-cx, cy),
-        ]  # fmt: skip
-    )
-
-
 def trajectory_analysis(
     genes: np.ndarray,
     env: str,
     seed: int = 0,
     attempts: int = ATTEMPTS,
-    cycles: int = pe.DEFAULT_CYCLES,
+    cycles: int = tk.POSTEVALUATION_CYCLES,
     require_success: bool = True,
     workers: int = 1,
-) -> tuple[dict, Recording]:
-    config = analysis_config(cycles)
+) -> tuple[dict, TrialTrace]:
+    config = tk.postevaluation_config(cycles)
     found = find_trial(genes, env, config, seed, attempts, require_success, workers)
-    rec, res = record_trial(genes, found.trial, config)
-    _check_rerun(found, res)
+    rec = _traced(genes, found, config)
     robots = [
         {
             "name": name,
@@ -731,7 +646,7 @@ def trajectory_analysis(
     return summary, rec
 
 
-def trajectory_csv(rec: Recording) -> str:
+def trajectory_csv(rec: TrialTrace) -> str:
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(["cycle", "time_s", "robot", "kind", "x", "y", "heading"])
@@ -743,39 +658,15 @@ def trajectory_csv(rec: Recording) -> str:
     return buf.getvalue()
 
 
-def trajectory_figure(rec: Recording, env: str, title: str = "", note: str = ""):
+def trajectory_figure(rec: TrialTrace, env: str, title: str = "", note: str = ""):
     """Fig. 7: paths over the walls and the light, start (circle) and end (square) marked."""
     from matplotlib.figure import Figure
-    from matplotlib.patches import Circle
-
-    from swarmjoco.figures import LIGHT_COLOR, WALL_COLOR
 
     fig = Figure(figsize=(9.0, 4.4))
-    ax = fig.add_subplot()
-    wall = arena_outline()
-    ax.plot(wall[:, 0], wall[:, 1], color=WALL_COLOR, lw=3.0, solid_capstyle="projecting")
-    lx, ly = g.LIGHT_POSITIONS[env]
-    ax.add_patch(Circle((lx, ly), tk.LIGHT_REACHED, color=LIGHT_COLOR, alpha=0.35, lw=0))
-    ax.plot([lx], [ly], marker="*", ms=14, color=LIGHT_COLOR, mec="black", ls="none",
-            label=f"light (zone of {tk.LIGHT_REACHED:.2f} m)")  # fmt: skip
-    for r in range(3):
-        st = _robot_style(r)
-        ax.plot(rec.pose[:, r, 0], rec.pose[:, r, 1], lw=1.1, **st)
-        c = st["color"]
-        ax.plot(*rec.pose[0, r, :2], "o", ms=6, mfc="white", mec=c, mew=1.5)
-        ax.plot(*rec.pose[-1, r, :2], "s", ms=6, mfc=c, mec=c)
-    ax.plot([], [], "o", ms=6, mfc="white", mec="black", ls="none", label="start (t = 0)")
-    ax.plot([], [], "s", ms=6, color="black", ls="none", label="end of the trial")
-    ax.set_aspect("equal")
-    ax.set_xlim(-g.CORRIDOR_X - 0.05, g.CORRIDOR_X + 0.05)
-    ax.set_ylim(g.LEG_END_Y - 0.05, g.CORRIDOR_Y + 0.05)
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
-    ax.legend(fontsize="x-small", loc="upper left", bbox_to_anchor=(1.01, 1.0))
-    ax.set_title(title or f"Trajectories, Env. {env}", fontsize="medium")
-    if note:  # in the solid block between the legs, where no path can go
-        ax.text(0.0, -0.5, note, ha="center", va="center", fontsize="small", color="white",
-                bbox={"facecolor": "tab:red", "edgecolor": "none"})  # fmt: skip
+    draw_trajectories(
+        fig.add_subplot(), rec.pose, g.LIGHT_POSITIONS[env], title or f"Trajectories, Env. {env}",
+        note,
+    )  # fmt: skip
     fig.tight_layout()
     return fig
 
@@ -789,7 +680,7 @@ def trajectory_files(env: str) -> dict[str, str]:
     }
 
 
-def write_trajectory(out: str | os.PathLike, summary: dict, rec: Recording) -> dict[str, str]:
+def write_trajectory(out: str | os.PathLike, summary: dict, rec: TrialTrace) -> dict[str, str]:
     out = Path(out)
     env = summary["env"]
     t = summary["trial"]

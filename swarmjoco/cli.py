@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import os
 import sys
 
 from swarmjoco.io import os_error_line
@@ -71,18 +70,11 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
     sub.required = True
     for name in COMMANDS:
-        try:
-            module = importlib.import_module(f"swarmjoco.commands.{name}")
-        except ModuleNotFoundError as exc:
-            if exc.name == f"swarmjoco.commands.{name}":
-                continue  # command not built yet
-            raise
-        module.register(sub)
+        importlib.import_module(f"swarmjoco.commands.{name}").register(sub)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    os.environ.setdefault("MUJOCO_GL", "egl")
     parser = build_parser()
     args = parse_args(parser, argv)
     prog = getattr(args, "_parser", parser).prog  # "swarmjoco analyze sound"

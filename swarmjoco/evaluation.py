@@ -18,11 +18,7 @@ import numpy as np
 from swarmjoco import __version__
 from swarmjoco import engine as en
 from swarmjoco import task as tk
-
-
-def trial_seeds(seed: int, n: int) -> list[int]:
-    """n trial seeds derived from one seed (SeedSequence: independent, reproducible streams)."""
-    return [int(s) for s in np.random.SeedSequence(int(seed)).generate_state(n)]
+from swarmjoco.seeds import evaluation_seeds
 
 
 def evaluation_trials(
@@ -33,7 +29,7 @@ def evaluation_trials(
         raise ValueError(f"--trials must be at least 1, not {n_trials}")
     if env not in ("L", "R", "both"):
         raise ValueError(f"--env must be L, R or both, not {env!r}")
-    seeds = trial_seeds(seed, n_trials)
+    seeds = evaluation_seeds(seed, n_trials)
     envs = (
         ["L" if j < n_trials // 2 or n_trials == 1 else "R" for j in range(n_trials)]
         if env == "both"

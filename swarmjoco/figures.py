@@ -1,4 +1,8 @@
-"""Shared figure style: one colour per robot (every plot and the video), resolution, PNG output.
+"""The one figure style: a colour per robot (every plot and the video), scene colours, DPI, PNG.
+
+Every PNG the package writes goes through `png_bytes`/`save_png` (one DPI); font sizes are
+matplotlib's relative ones ("small", "medium") on its default base; both trajectory plots (Fig. 7
+and `replay`'s) are `draw_trajectories`.
 
 robot0 and robot1 (both R_IR) are blue and bluish green, robot2 (R_AL) is black: three colours
 that stay apart in print, on screen and for the common colour-vision deficiencies (Okabe & Ito's
@@ -72,3 +76,84 @@ def trial_note(trial: dict | None) -> str:
     if trial.get("end") != "success":
         text += "  (FAILED trial: not a success, shown because of --allow-failure)"
     return text
+
+
+# ----------------------------------------------------------------------------------------------
+# The scene's colours, shared by the video (swarmjoco.rendering) and the Foxglove scene
+# (swarmjoco.recording)
+KIND_RGBA = {"IR": (0.35, 0.35, 0.40, 1.0), "AL": (0.95, 0.95, 0.92, 1.0)}  # as in the scene
+HEADING_RGBA = (1.0, 0.45, 0.0, 1.0)
+LIGHT_RGBA = (1.0, 0.85, 0.1, 1.0)
+
+
+def eta_rgba(eta):
+    """Colour of a loudspeaker emitting eta in [0, 1]: dark blue (silent) to bright magenta."""
+    import numpy as np
+
+    e = np.clip(np.asarray(eta, dtype=float), 0.0, 1.0)[..., None]
+    lo, hi = np.array([0.10, 0.12, 0.30, 1.0]), np.array([1.0, 0.10, 0.85, 1.0])
+    return (1.0 - e) * lo + e * hi
+
+
+def speaker_radius(eta):
+    """Drawn radius (m) of a loudspeaker emitting eta: 0.010 m when silent, 0.036 m at eta = 1."""
+    import numpy as np
+
+    return 0.010 + 0.026 * np.clip(np.asarray(eta, dtype=float), 0.0, 1.0)
+
+
+# ----------------------------------------------------------------------------------------------
+# Figures and the one trajectory plot
+def arena_outline():
+    """The closed inverted-U boundary of the free space (docs/model.md, Arena): (9, 2), closed."""
+    import numpy as np
+
+    cx, cy, lx, ly = g.CORRIDOR_X, g.CORRIDOR_Y, g.LEG_INNER_X, g.LEG_END_Y
+    return np.array(
+        [
+            (-cx, cy),
+            (cx, cy),
+            (cx, ly),
+            (lx, ly),
+            (lx, -cy),
+            (-lx, -cy),
+            (-lx, ly),
+            (-cx, ly),
+            (-cx, cy),
+        ]  # fmt: skip
+    )
+
+
+def draw_trajectories(ax, pose, light_xy, title: str = "", note: str = "") -> None:
+    """Paths (pose (T, 3, 3)) over the walls and the light, start (circle) and end (square)
+    marked, each robot in its colour (Fig. 7; `swarmjoco replay`'s trajectory.png)."""
+    from matplotlib.patches import Circle
+
+    from swarmjoco.task import LIGHT_REACHED
+
+    wall = arena_outline()
+    ax.plot(wall[:, 0], wall[:, 1], color=WALL_COLOR, lw=3.0, solid_capstyle="projecting")
+    if light_xy is not None:
+        lx, ly = (float(v) for v in light_xy)
+        ax.add_patch(Circle((lx, ly), LIGHT_REACHED, color=LIGHT_COLOR, alpha=0.35, lw=0))
+        ax.plot([lx], [ly], marker="*", ms=14, color=LIGHT_COLOR, mec="black", ls="none",
+                label=f"light (zone of {LIGHT_REACHED:.2f} m)")  # fmt: skip
+    for r in range(g.N_ROBOTS):
+        st = robot_style(r)
+        ax.plot(pose[:, r, 0], pose[:, r, 1], lw=1.1, **st)
+        c = st["color"]
+        ax.plot(*pose[0, r, :2], "o", ms=6, mfc="white", mec=c, mew=1.5)
+        ax.plot(*pose[-1, r, :2], "s", ms=6, mfc=c, mec=c)
+    ax.plot([], [], "o", ms=6, mfc="white", mec="black", ls="none", label="start (t = 0)")
+    ax.plot([], [], "s", ms=6, color="black", ls="none", label="end of the trial")
+    ax.set_aspect("equal")
+    ax.set_xlim(-g.CORRIDOR_X - 0.05, g.CORRIDOR_X + 0.05)
+    ax.set_ylim(g.LEG_END_Y - 0.05, g.CORRIDOR_Y + 0.05)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.legend(fontsize="x-small", loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    if title:
+        ax.set_title(title, fontsize="medium")
+    if note:  # in the solid block between the legs, where no path can go
+        ax.text(0.0, -0.5, note, ha="center", va="center", fontsize="small", color="white",
+                bbox={"facecolor": "tab:red", "edgecolor": "none"})  # fmt: skip

@@ -24,8 +24,6 @@ IR_RANGE = 0.13  # m: reading 1 - d / IR_RANGE below it, 0 beyond
 # up to one cycle's travel (6.5 mm) into a wall on impact, and a ray starting behind a wall's
 # surface would miss it. The reading subtracts the inset (d = ray length - inset).
 IR_SITE_INSET = 0.01  # m
-# N1..N4 average these IR indices (Fig. 2): front-left, rear-left, rear-right, front-right.
-IR_GROUPS = ((0, 1, 2), (4, 5, 6), (8, 9, 10), (12, 13, 14))
 RHO = 2 * ROBOT_RADIUS + IR_RANGE  # 0.246 m: dispersal threshold of the fitness (sec. 4)
 
 # Ambient light (R_AL only): AL1 left, AL2 right.
@@ -41,6 +39,7 @@ CORRIDOR_X = 0.90  # top corridor x in [-0.9, 0.9]
 CORRIDOR_Y = 0.25  # top corridor y in [-0.25, 0.25]
 LEG_INNER_X = 0.40  # legs x in [0.4, 0.9] and [-0.9, -0.4]
 LEG_END_Y = -0.80  # the legs are closed at y = -0.8
+ENVS = ("L", "R")  # Env. L: the light in the left leg; Env. R: in the right one
 LIGHT_POSITIONS = {"L": (-0.65, -0.60), "R": (0.65, -0.60)}
 START_RADIUS = 0.12  # m: start circle around the origin
 MIN_START_GAP = 0.03  # m between bodies at the start

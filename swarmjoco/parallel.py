@@ -5,18 +5,28 @@ order; `on_result(index, result)` is called as each task finishes (for progress 
 module-level functions go to workers (no lambdas or closures). A trial's result never depends on
 the chunk it runs in (swarmjoco.engine), so the backend and the number of workers never change a
 result.
+
+`run_trial_jobs` is the public trial-job API: lists of engine trials (`TrialJob`, each under one
+disruption) cut into chunks and run with `engine.run_trials` on one of these maps; the
+postevaluation, the analyses and `swarmjoco.api.Evaluator` go through it.
 """
 
 from __future__ import annotations
 
 import logging
+import math
 import os
 import signal
 import threading
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
-from typing import Any
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # the engine (MuJoCo) is imported only where trials run
+    from swarmjoco.engine import Disruption, Results, Trial
+    from swarmjoco.task import TaskConfig
 
 OnResult = Callable[[int, Any], None] | None
 
@@ -217,3 +227,96 @@ def _local_cluster(n: int, cluster_class):
             dashboard_address=None,  # no dashboard server
             silence_logs=logging.ERROR,
         )
+
+
+# ----------------------------------------------------------------------------------------------
+# Trial jobs: lists of engine trials, each under one disruption, run in chunks on any map
+MAX_CHUNK = 200  # trials per engine batch: big enough to amortise Python per cycle, small in memory
+
+
+@dataclass(frozen=True)
+class TrialJob:
+    """A list of trials run under one disruption (None: undisturbed)."""
+
+    trials: tuple[Trial, ...]
+    disruption: Disruption | None = None
+
+
+def _chunks(jobs: Sequence[TrialJob], chunk_size: int) -> list[tuple[int, int, int]]:
+    """(job index, first, stop) slices of at most chunk_size trials."""
+    out = []
+    for j, job in enumerate(jobs):
+        for a in range(0, len(job.trials), chunk_size):
+            out.append((j, a, min(a + chunk_size, len(job.trials))))
+    return out
+
+
+def default_chunk_size(n_trials: int, workers: int) -> int:
+    """Trials per engine batch: the trials spread over the workers, at most MAX_CHUNK."""
+    return max(1, min(MAX_CHUNK, math.ceil(n_trials / max(1, workers))))
+
+
+def run_trial_jobs(
+    genotypes,
+    jobs: Sequence[TrialJob],
+    config: TaskConfig,
+    workers: int = 1,
+    scheduler: str | None = None,
+    chunk_size: int | None = None,
+    progress: Callable[[int], None] | None = None,
+    pmap: Callable | None = None,
+) -> list[Results]:
+    """Run every job's trials; one `engine.Results` per job, in the trials' order.
+
+    Args:
+      genotypes: (G, 84) genes the trials index.
+      jobs: the trial lists, each with its disruption.
+      config: task rules shared by all jobs.
+      workers: local processes (1: this process, no pool). Ignored with `scheduler` or `pmap`.
+      scheduler: a Dask scheduler address ("tcp://host:8786") or "local"; chunks go to its
+        workers.
+      chunk_size: trials per engine batch (default: up to MAX_CHUNK, spread over the workers).
+      progress: called with the number of trials just finished.
+      pmap: a map already open (from `evaluation_map`) to use instead of opening one.
+    """
+    import numpy as np
+
+    from swarmjoco import engine as en
+
+    genotypes = np.atleast_2d(np.asarray(genotypes, dtype=float))
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, not {workers}")
+    n = sum(len(j.trials) for j in jobs)
+    spread = workers if pmap is None else pmap.parallelism
+    chunks = _chunks(jobs, chunk_size or default_chunk_size(n, spread))
+    parts: dict[int, Results] = {}
+    columns = [[], [], [], []]
+    for j, a, b in chunks:
+        for col, value in zip(
+            columns, (genotypes, list(jobs[j].trials[a:b]), config, jobs[j].disruption), strict=True
+        ):
+            col.append(value)
+
+    def done(c: int, res: Results) -> None:
+        parts[c] = res
+        if progress is not None:
+            progress(len(res.end))
+
+    if pmap is not None:
+        pmap(en.run_trials, *columns, on_result=done)
+    else:
+        own = 1 if len(chunks) == 1 and not scheduler else workers
+        with evaluation_map(own, scheduler) as opened:
+            opened(en.run_trials, *columns, on_result=done)
+    out = []
+    for j in range(len(jobs)):
+        mine = [parts[c] for c in range(len(chunks)) if chunks[c][0] == j]
+        out.append(en.Results.concatenate(mine) if mine else en._empty_results())
+    return out
+
+
+def progress_bar(total: int, desc: str, enabled: bool = True):
+    """A tqdm bar of trials on stderr (or a no-op); use as a context manager, call `.update(n)`."""
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit="trial", disable=not enabled, smoothing=0.05)

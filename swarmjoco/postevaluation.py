@@ -5,18 +5,18 @@ strict rule (the first collision ends a trial as a failure; `collisions_allowed`
 trial's seed is derived from the run seed, the genotype's index, the environment, the start and
 the repetition, so results never depend on chunking, worker count or evaluation order.
 
-Trials go through `parallel_map`: in this process, over a local process pool or over a Dask
-cluster; only module-level functions (`swarmjoco.engine.run_trials`) travel to workers.
+Trials go through `swarmjoco.parallel.run_trial_jobs`: in this process, over a local process
+pool or over a Dask cluster. Seeds come from `swarmjoco.seeds.postevaluation_seed` (re-exported
+here as `trial_seed`).
 """
 
 from __future__ import annotations
 
 import csv
 import io
-import math
 import os
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -28,14 +28,13 @@ from swarmjoco import engine as en
 from swarmjoco import task as tk
 from swarmjoco.controller import N_GENES, load_genotype
 from swarmjoco.io import atomic_write_bytes, atomic_write_text, check_output_folder, write_json
-from swarmjoco.parallel import evaluation_map
+from swarmjoco.parallel import TrialJob, default_chunk_size, progress_bar, run_trial_jobs
+from swarmjoco.scene import ENVS
+from swarmjoco.seeds import postevaluation_seed as trial_seed
 
-ENVS = ("L", "R")
-CAUSES = ("robot_robot", "robot_wall", "timeout")
 CAUSE_CODES = {"robot_robot": tk.ROBOT_ROBOT, "robot_wall": tk.ROBOT_WALL, "timeout": tk.TIMEOUT}
 DEFAULT_REPEATS = 100
-DEFAULT_CYCLES = 10_000
-MAX_CHUNK = 200  # trials per engine batch: big enough to amortise Python per cycle, small in memory
+DEFAULT_CYCLES = tk.POSTEVALUATION_CYCLES
 CONFIDENCE = 0.95
 OUTPUT_FILES = {
     "json": "postevaluation.json",
@@ -46,18 +45,7 @@ OUTPUT_FILES = {
 
 
 # ----------------------------------------------------------------------------------------------
-# Seeds and trials
-def trial_seed(seed: int, genotype: int, env: str, start: int, repeat: int) -> int:
-    """The seed of one postevaluation trial, a pure function of its coordinates.
-
-    SeedSequence's spawn key keeps the derived seeds independent of each other and of the run
-    seed's own stream; the 63-bit result is what `engine.Trial.seed` takes.
-    """
-    key = (int(genotype), ENVS.index(env), int(start), int(repeat))
-    ss = np.random.SeedSequence(entropy=int(seed), spawn_key=key)
-    return int(ss.generate_state(1, np.uint64)[0] >> np.uint64(1))
-
-
+# Trials
 @dataclass(frozen=True)
 class TrialKey:
     """Where a postevaluation trial sits: genotype index, env, start index (0..11), repetition."""
@@ -89,102 +77,6 @@ def postevaluation_trials(
 def check_envs(envs: Sequence[str]) -> None:
     if not envs or any(e not in ENVS for e in envs) or len(set(envs)) != len(envs):
         raise ValueError(f"environments must be a non-empty selection of 'L', 'R', not {envs!r}")
-
-
-def parse_envs(text: str) -> tuple[str, ...]:
-    """'L' | 'R' | 'both' -> the environments."""
-    t = text.strip()
-    if t.lower() == "both":
-        return ENVS
-    if t.upper() in ENVS:
-        return (t.upper(),)
-    raise ValueError(f"--env must be L, R or both, not {text!r}")
-
-
-def postevaluation_config(
-    cycles: int = DEFAULT_CYCLES, collisions_allowed: int = 0, **kw
-) -> tk.TaskConfig:
-    return tk.TaskConfig(
-        mode="postevaluation", cycles=cycles, collisions_allowed=collisions_allowed, **kw
-    )
-
-
-# ----------------------------------------------------------------------------------------------
-# Parallel map over (trials, disruption) jobs
-@dataclass(frozen=True)
-class Job:
-    """A list of trials run under one disruption (None: undisturbed)."""
-
-    trials: tuple[en.Trial, ...]
-    disruption: en.Disruption | None = None
-
-
-def _chunks(jobs: Sequence[Job], chunk_size: int) -> list[tuple[int, int, int]]:
-    """(job index, first, stop) slices of at most chunk_size trials."""
-    out = []
-    for j, job in enumerate(jobs):
-        for a in range(0, len(job.trials), chunk_size):
-            out.append((j, a, min(a + chunk_size, len(job.trials))))
-    return out
-
-
-def default_chunk_size(n_trials: int, workers: int) -> int:
-    return max(1, min(MAX_CHUNK, math.ceil(n_trials / max(1, workers))))
-
-
-def parallel_map(
-    genotypes: np.ndarray,
-    jobs: Sequence[Job],
-    config: tk.TaskConfig,
-    workers: int = 1,
-    scheduler: str | None = None,
-    chunk_size: int | None = None,
-    progress: Callable[[int], None] | None = None,
-) -> list[en.Results]:
-    """Run every job's trials; one Results per job, in the trials' order.
-
-    Args:
-      genotypes: (G, 84) genes the trials index.
-      jobs: the trial lists, each with its disruption.
-      config: task rules shared by all jobs.
-      workers: local processes (1: this process, no pool). Ignored with `scheduler`.
-      scheduler: a Dask scheduler address ("tcp://host:8786"); chunks go to its workers.
-      chunk_size: trials per engine batch (default: up to MAX_CHUNK, spread over the workers).
-      progress: called with the number of trials just finished.
-    """
-    genotypes = np.atleast_2d(np.asarray(genotypes, dtype=float))
-    if workers < 1:
-        raise ValueError(f"workers must be >= 1, not {workers}")
-    n = sum(len(j.trials) for j in jobs)
-    size = chunk_size or default_chunk_size(n, workers)
-    chunks = _chunks(jobs, size)
-    parts: dict[int, en.Results] = {}
-
-    def args(c: int) -> tuple:
-        j, a, b = chunks[c]
-        return genotypes, list(jobs[j].trials[a:b]), config, jobs[j].disruption
-
-    columns = list(zip(*(args(c) for c in range(len(chunks))), strict=True))
-
-    def done(c: int, res: en.Results) -> None:
-        parts[c] = res
-        if progress is not None:
-            progress(len(res.end))
-
-    with evaluation_map(1 if len(chunks) == 1 and not scheduler else workers, scheduler) as pmap:
-        pmap(en.run_trials, *columns, on_result=done)
-    out = []
-    for j in range(len(jobs)):
-        own = [parts[c] for c in range(len(chunks)) if chunks[c][0] == j]
-        out.append(en.Results.concatenate(own) if own else en._empty_results())
-    return out
-
-
-def progress_bar(total: int, desc: str, enabled: bool = True):
-    """A tqdm bar on stderr (or a no-op); use as a context manager, call `.update(n)`."""
-    from tqdm import tqdm
-
-    return tqdm(total=total, desc=desc, unit="trial", disable=not enabled, smoothing=0.05)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -304,13 +196,13 @@ def postevaluate(
 ) -> tuple[dict, list[dict]]:
     """Postevaluate genotypes; returns the report (postevaluation.json) and per-trial rows."""
     check_envs(envs)
-    config = postevaluation_config(cycles, collisions_allowed, noise=noise)
+    config = tk.postevaluation_config(cycles, collisions_allowed, noise=noise)
     genes = np.stack([g.genes for g in genotypes])
     trials, keys = postevaluation_trials(len(genotypes), envs, repeats, seed)
     t0 = time.perf_counter()
     with progress_bar(len(trials), "postevaluation", progress) as bar:
-        (res,) = parallel_map(
-            genes, [Job(tuple(trials))], config, workers, scheduler, progress=bar.update
+        (res,) = run_trial_jobs(
+            genes, [TrialJob(tuple(trials))], config, workers, scheduler, progress=bar.update
         )
     elapsed = time.perf_counter() - t0
 
@@ -538,10 +430,10 @@ def benchmark(
         # per run, not per trial-cycle: time it with 1-cycle trials and take it off
         one = tk.TaskConfig(mode="postevaluation", cycles=1, early_end=False)
         t0 = time.perf_counter()
-        parallel_map(genes, [Job(tuple(trials))], one, workers=workers)
+        run_trial_jobs(genes, [TrialJob(tuple(trials))], one, workers=workers)
         startup = time.perf_counter() - t0
     t0 = time.perf_counter()
-    parallel_map(genes, [Job(tuple(trials))], config, workers=workers)
+    run_trial_jobs(genes, [TrialJob(tuple(trials))], config, workers=workers)
     elapsed = time.perf_counter() - t0
     trial_cycles = len(trials) * cycles
     per = max(elapsed - startup, 1e-9) / trial_cycles

@@ -1,13 +1,14 @@
 """Offscreen videos of a trial: MuJoCo's renderer with no window (EGL, else OSMesa) to H.264 MP4.
 
-A video is drawn from a `recording.TrialLog`: frame k shows the poses at the start of the cycle of
-row k (simulated time (t - 1) * 0.1 s, printed in the frame), each loudspeaker coloured and sized
-by the eta it is emitting then (the eta the sound readings of that cycle used: dark blue when
-silent, bright magenta at 1; the same colours as the Foxglove scene of a recording), the heading
-as an orange bar from the centre to the perimeter, each robot's body in its own colour (the one of
-every figure: swarmjoco.figures) and, seen from above, tagged with its name and type (robot0 R_IR,
-robot1 R_IR, robot2 R_AL), the light as its bulb over a translucent yellow disc of radius 0.10 m
-(the zone the centroid must reach), and the environment in the text band.
+A video is drawn from a `swarmjoco.trace.TrialTrace`: frame k shows the poses at the start of
+the cycle of row k (simulated time (t - 1) * 0.1 s, printed in the frame), each loudspeaker
+coloured and sized by the eta it is emitting then (`eta_heard`, the eta the sound readings of
+that cycle used: dark blue when silent, bright magenta at 1; the same colours as the Foxglove
+scene of a recording), the heading as an orange bar from the centre to the perimeter, each
+robot's body in its own colour (the one of every figure: swarmjoco.figures) and, seen from
+above, tagged with its name and type (robot0 R_IR, robot1 R_IR, robot2 R_AL), the light as its
+bulb over a translucent yellow disc of radius 0.10 m (the zone the centroid must reach), and the
+environment in the text band.
 
 Frames: one per control cycle by default, played at 10 frames/s, which is real time. `fps` sets
 the playback rate and `every` keeps one frame in `every` cycles, so the video plays
@@ -35,16 +36,11 @@ import numpy as np
 
 from swarmjoco import geometry as g
 from swarmjoco import task as tk
-from swarmjoco.figures import robot_rgba
-from swarmjoco.recording import (
-    HEADING_RGBA,
-    TrialLog,
-    atomic_output,
-    eta_rgba,
-    simulate_trial,
-    speaker_radius,
-)
+from swarmjoco.engine import Trial
+from swarmjoco.figures import HEADING_RGBA, eta_rgba, robot_rgba, speaker_radius
+from swarmjoco.io import atomic_output
 from swarmjoco.scene import make_scene
+from swarmjoco.trace import TrialTrace, trace_trial
 
 CAMERAS = ("top", "follow")
 BACKENDS = ("egl", "osmesa")
@@ -379,7 +375,7 @@ def _label_robots(pixels: np.ndarray, px: np.ndarray, font, below_px: float) -> 
         pixels[y0 : y0 + th, x0 : x0 + tw] = np.asarray(tag)
 
 
-def frame_lines(log: TrialLog | None, k: int, width: int) -> list[Line]:
+def frame_lines(log: TrialTrace | None, k: int, width: int) -> list[Line]:
     """The text printed on frame k: the environment, simulated time, cycle, collisions, and
     each robot (its colour, name, type) with the eta it emits.
 
@@ -394,7 +390,7 @@ def frame_lines(log: TrialLog | None, k: int, width: int) -> list[Line]:
             f"{'left' if log.env == 'L' else 'right'})",
             [("eta:  ", None)]
             + [
-                (f"{g.ROBOT_NAMES[i]} R_{kind} {log.eta[k, i]:.2f}  ", _robot_rgb(i))
+                (f"{g.ROBOT_NAMES[i]} R_{kind} {log.eta_heard[k, i]:.2f}  ", _robot_rgb(i))
                 for i, kind in enumerate(g.ROBOT_KINDS)
             ],
         ]
@@ -406,7 +402,7 @@ def frame_lines(log: TrialLog | None, k: int, width: int) -> list[Line]:
 # ----------------------------------------------------------------------------------------------
 # Videos
 def _encode(
-    log: TrialLog,
+    log: TrialTrace,
     out: Path,
     options: VideoOptions,
     renderer: TrialRenderer,
@@ -433,7 +429,9 @@ def _encode(
         writer.send(None)
         try:
             for k in options.frame_rows(log.n_cycles):
-                pixels = renderer.frame(log.pose[k], log.eta[k], frame_lines(log, k, options.width))
+                pixels = renderer.frame(
+                    log.pose[k], log.eta_heard[k], frame_lines(log, k, options.width)
+                )
                 writer.send(np.ascontiguousarray(pixels))
                 n += 1
                 if progress is not None:
@@ -444,7 +442,7 @@ def _encode(
 
 
 def render_video(
-    log: TrialLog,
+    log: TrialTrace,
     out: str | Path,
     options: VideoOptions | None = None,
     progress: Callable[[int], None] | None = None,
@@ -473,7 +471,7 @@ def render_video(
         return _encode(log, out, options, renderer, progress)
 
 
-def _render_in_child(log: TrialLog, out: Path, options: VideoOptions, backend: str) -> int:
+def _render_in_child(log: TrialTrace, out: Path, options: VideoOptions, backend: str) -> int:
     """Render in a fresh Python process whose MuJoCo uses `backend`."""
     job = pickle.dumps({"log": log, "out": str(out), "options": options})
     proc = subprocess.run(
@@ -494,22 +492,6 @@ def _child_main() -> None:
     with TrialRenderer(job["log"].env, job["options"]) as renderer:
         n = _encode(job["log"], Path(job["out"]), job["options"], renderer)
     print(n)
-
-
-def render_trial(
-    genes: np.ndarray,
-    env: str,
-    out: str | Path,
-    seed: int = 0,
-    start: int | None = None,
-    config: tk.TaskConfig | None = None,
-    options: VideoOptions | None = None,
-    progress: Callable[[int], None] | None = None,
-) -> tuple[TrialLog, int]:
-    """Simulate one trial and film it into `out`; returns its log and the number of frames."""
-    options = options or VideoOptions()
-    log = simulate_trial(genes, env, seed=seed, start=start, config=config)
-    return log, render_video(log, out, options, progress=progress)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -534,17 +516,17 @@ def benchmark(
     genes = np.random.default_rng(9).uniform(size=84)
     config = tk.TaskConfig(cycles=int(frames), noise=True, early_end=False)
     t0 = time.perf_counter()
-    log = simulate_trial(genes, "L", seed=1, config=config)
+    log = trace_trial(genes, Trial(0, "L", 1), config)
     sim_s = time.perf_counter() - t0
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         renderer = TrialRenderer("L", options)
         setup_s = time.perf_counter() - t0
         with renderer:
-            renderer.frame(log.pose[0], log.eta[0])  # warm-up: first-frame shader compilation
+            renderer.frame(log.pose[0], log.eta_heard[0])  # warm-up: first-frame shader compilation
             t0 = time.perf_counter()
             for k in range(log.n_cycles):
-                renderer.frame(log.pose[k], log.eta[k])
+                renderer.frame(log.pose[k], log.eta_heard[k])
             draw_s = time.perf_counter() - t0
             t0 = time.perf_counter()
             n = _encode(log, Path(tmp) / "bench.mp4", options, renderer)

@@ -20,8 +20,7 @@ from dm_control import mjcf
 
 from swarmjoco import geometry as g
 from swarmjoco import sensors as sn
-
-ENVS = ("L", "R")
+from swarmjoco.geometry import ENVS
 
 
 def models_dir() -> Path:
@@ -53,8 +52,6 @@ COLLISION_PAIRS = (
     ("robot1", "robot2"),
 )
 ROBOT_WALL = np.array([True, True, True, False, False, False])
-# Robot indices of each pair (-1: the walls), for per-robot collision counts.
-PAIR_ROBOTS = np.array([[0, -1], [1, -1], [2, -1], [0, 1], [0, 2], [1, 2]])
 
 
 def compose(env: str = "L", render: bool = False) -> mjcf.RootElement:

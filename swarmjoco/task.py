@@ -6,7 +6,7 @@ package; the fitness is reported in centimetres, as in the paper.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
@@ -66,8 +66,27 @@ class TaskConfig:
         return asdict(self)
 
 
-EVOLUTION = TaskConfig()
-POSTEVALUATION = TaskConfig(mode="postevaluation", cycles=10_000)
+EVOLUTION = TaskConfig()  # evolution's rules (sec. 4): 4,000 cycles, noise on, early ends
+POSTEVALUATION_CYCLES = 10_000  # 1,000 s (sec. 8.1)
+
+
+def postevaluation_config(
+    cycles: int = POSTEVALUATION_CYCLES, collisions_allowed: int = 0, **changes
+) -> TaskConfig:
+    """The postevaluation's rules (sec. 8.1), also the analyses': a trial fails once C exceeds
+    `collisions_allowed`; `changes` sets other fields (noise=False, ...)."""
+    return TaskConfig(
+        mode="postevaluation", cycles=cycles, collisions_allowed=collisions_allowed, **changes
+    )
+
+
+def preset(mode: str = "evolution", **changes) -> TaskConfig:
+    """The preset rules of `mode` (EVOLUTION or `postevaluation_config()`) with `changes`."""
+    if mode == "postevaluation":
+        return postevaluation_config(**changes)
+    if mode != "evolution":
+        raise ValueError(f"mode must be 'evolution' or 'postevaluation', not {mode!r}")
+    return replace(EVOLUTION, **changes)
 
 
 # ----------------------------------------------------------------------------------------------

@@ -12,6 +12,7 @@ from test_postevaluation import random_genes, spinner_genes
 from swarmjoco import analysis as an
 from swarmjoco import controller as ctl
 from swarmjoco import engine as en
+from swarmjoco import figures
 from swarmjoco import geometry as g
 from swarmjoco import postevaluation as pe
 from swarmjoco import task as tk
@@ -112,8 +113,8 @@ def test_find_trial_takes_the_first_success_in_order(monkeypatch):
         ones = np.ones(len(trials), dtype=int)
         return [en.Results(z, z, z, z, z, z, z, end, ones, z, np.zeros((len(trials), 3)))]
 
-    monkeypatch.setattr(pe, "parallel_map", fake_map)
-    cfg = pe.postevaluation_config(10)
+    monkeypatch.setattr(an, "run_trial_jobs", fake_map)
+    cfg = tk.postevaluation_config(10)
     found = an.find_trial(spinner_genes(), "L", cfg, seed=3, attempts=30)
     assert (found.key.start, found.key.repeat, found.attempt) == (3, 1, 15)
     assert found.trial.seed == pe.trial_seed(3, 0, "L", 3, 1)
@@ -194,7 +195,7 @@ def test_trajectory_outputs(tmp_path, spin_file):
 
 
 def test_arena_outline_is_the_closed_inverted_u():
-    w = an.arena_outline()
+    w = figures.arena_outline()
     assert np.array_equal(w[0], w[-1])
     assert w[:, 0].max() == g.CORRIDOR_X and w[:, 1].min() == g.LEG_END_Y
     # shoelace area: corridor 1.8 x 0.5 plus two legs 0.5 x 0.55
@@ -207,7 +208,7 @@ def test_arena_outline_is_the_closed_inverted_u():
     "argv,needle",
     [
         (["sound", "{g}", "--env", "both", "--out", "{o}"], "--env must be L or R"),
-        (["trajectory", "{g}", "--env", "Q", "--out", "{o}"], "--env must be L, R or both"),
+        (["trajectory", "{g}", "--env", "Q", "--out", "{o}"], "--env must be L or R"),
         (["sound", "{g}", "--env", "L", "--out", "{o}", "--attempts", "0"], "--attempts"),
         (["disrupt", "{g}", "--test", "C", "--out", "{o}"], "--test must be A, B or iid"),
         (["disrupt", "{g}", "--test", "A", "--out", "{o}", "--levels", "x"], "--levels"),

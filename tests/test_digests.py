@@ -22,8 +22,12 @@ DIGESTS = {
     "evaluate": "7f721074939aa1eeb45536cc2235365cf7f94ef9181e3653c51436aebc76c7af",
     "postevaluate-trials": "08cc2138675837680ffe9da3edeee34e21f93965244b2905e0d65d70a14dd49f",
     "postevaluate-report": "873708b15d17563204ee2f8e57c20bd8a9cac990ba7e2876a0e1667d29d84bb2",
-    "record": "55fdde11c4974ca815ce47f068ede1836261ab34a4049417193b5616a8a18d44",
+    # The /state field "eta" was renamed "eta_heard" (issue 11), which changes the bytes but no
+    # number: test_record_numbers_unchanged_by_the_eta_rename renames it back and finds the
+    # digest taken before (RECORD_BEFORE_RENAME).
+    "record": "97b3f3472ccaa9f2a9375a8163bb2fbb60448bc7f54d7237aa5ffc6ef8cd1306",
 }
+RECORD_BEFORE_RENAME = "55fdde11c4974ca815ce47f068ede1836261ab34a4049417193b5616a8a18d44"
 # fields of an evolution.jsonl line that depend on the machine or on what was added later
 _VARYING = {"elapsed_seconds", "cpu_seconds"}
 
@@ -86,18 +90,37 @@ def test_postevaluate_digest(tmp_path, capsys):
     assert _sha(json.dumps(report, sort_keys=True).encode()) == DIGESTS["postevaluate-report"]
 
 
-def test_record_digest(tmp_path, capsys):
+def _record_digest(path: Path, rename_back: bool = False) -> str:
+    """Digest of a recording's messages; `rename_back`: each /state robot's "eta_heard" written
+    as "eta" again (same place, same JSON encoding), i.e. the bytes before the rename."""
     from mcap.reader import make_reader
 
-    path = tmp_path / "rec.mcap"
-    _main(
-        f"record {GENOTYPE} --env L --out {path} --seed 4 --cycles 400".split(),
-        capsys,
-    )
     h = hashlib.sha256()
     with open(path, "rb") as fh:
         for _schema, channel, msg in make_reader(fh).iter_messages():
+            data = msg.data
+            if rename_back and channel.topic == "/state":
+                obj = json.loads(data)
+                obj["robots"] = [
+                    {("eta" if k == "eta_heard" else k): v for k, v in r.items()}
+                    for r in obj["robots"]
+                ]
+                data = json.dumps(obj, separators=(",", ":"), allow_nan=False).encode()
             h.update(channel.topic.encode())
             h.update(str(msg.log_time).encode())
-            h.update(msg.data)
-    assert h.hexdigest() == DIGESTS["record"]
+            h.update(data)
+    return h.hexdigest()
+
+
+def _record(tmp_path: Path, capsys) -> Path:
+    path = tmp_path / "rec.mcap"
+    _main(f"record {GENOTYPE} --env L --out {path} --seed 4 --cycles 400".split(), capsys)
+    return path
+
+
+def test_record_digest(tmp_path, capsys):
+    assert _record_digest(_record(tmp_path, capsys)) == DIGESTS["record"]
+
+
+def test_record_numbers_unchanged_by_the_eta_rename(tmp_path, capsys):
+    assert _record_digest(_record(tmp_path, capsys), rename_back=True) == RECORD_BEFORE_RENAME

@@ -15,6 +15,7 @@ from swarmjoco import geometry as g
 from swarmjoco import postevaluation as pe
 from swarmjoco import task as tk
 from swarmjoco.cli import main
+from swarmjoco.parallel import TrialJob, run_trial_jobs
 
 
 def spinner_genes() -> np.ndarray:
@@ -111,11 +112,11 @@ def test_trials_cover_every_start_once_per_repeat_and_seeds_are_stable():
 def test_results_do_not_depend_on_chunking_or_workers():
     genes = random_genes()[None]
     trials, _ = pe.postevaluation_trials(1, ["L", "R"], 1, seed=1)
-    cfg = pe.postevaluation_config(60)
-    jobs = [pe.Job(tuple(trials))]
-    (a,) = pe.parallel_map(genes, jobs, cfg)
-    (b,) = pe.parallel_map(genes, jobs, cfg, chunk_size=5)
-    (c,) = pe.parallel_map(genes, jobs, cfg, workers=2, chunk_size=7)
+    cfg = tk.postevaluation_config(60)
+    jobs = [TrialJob(tuple(trials))]
+    (a,) = run_trial_jobs(genes, jobs, cfg)
+    (b,) = run_trial_jobs(genes, jobs, cfg, chunk_size=5)
+    (c,) = run_trial_jobs(genes, jobs, cfg, workers=2, chunk_size=7)
     for field in en.Results.__dataclass_fields__:
         np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
         np.testing.assert_array_equal(getattr(a, field), getattr(c, field))
@@ -125,13 +126,13 @@ def test_dask_scheduler_gives_the_same_results():
     distributed = pytest.importorskip("dask.distributed")
     genes = random_genes()[None]
     trials, _ = pe.postevaluation_trials(1, ["L"], 1, seed=1)
-    cfg = pe.postevaluation_config(40)
-    jobs = [pe.Job(tuple(trials))]
-    (a,) = pe.parallel_map(genes, jobs, cfg)
+    cfg = tk.postevaluation_config(40)
+    jobs = [TrialJob(tuple(trials))]
+    (a,) = run_trial_jobs(genes, jobs, cfg)
     with distributed.LocalCluster(
         n_workers=1, threads_per_worker=1, processes=False, dashboard_address=None
     ) as cluster:
-        (b,) = pe.parallel_map(genes, jobs, cfg, scheduler=cluster.scheduler_address, chunk_size=5)
+        (b,) = run_trial_jobs(genes, jobs, cfg, scheduler=cluster.scheduler_address, chunk_size=5)
     np.testing.assert_array_equal(a.end, b.end)
     np.testing.assert_array_equal(a.final_distance, b.final_distance)
 
@@ -145,7 +146,7 @@ def test_spinner_times_out_without_collision():
     res = en.Engine().run(
         genes[None],
         trials,
-        pe.postevaluation_config(200),
+        tk.postevaluation_config(200),
         observer=lambda t, info: wheels.append(info["wheels"].copy()),
     )
     assert np.all(res.end == tk.TIMEOUT)
@@ -192,7 +193,7 @@ def _same(a, b) -> bool:
 def test_zero_disruption_is_bit_identical_to_none():
     genes = random_genes()
     trials, _ = pe.postevaluation_trials(1, ["L"], 1, seed=2)
-    cfg = pe.postevaluation_config(140)  # past cycle 101, noise on
+    cfg = tk.postevaluation_config(140)  # past cycle 101, noise on
     ref, ref_in = _run(genes, trials, cfg, observe=True)
     for d in (
         en.Disruption("A", alpha_deg=0.0),

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
+from swarmjoco import figures
 from swarmjoco import geometry as g
 from swarmjoco import recording as rc
 from swarmjoco import sensors as sn
@@ -17,6 +18,7 @@ from swarmjoco import task as tk
 from swarmjoco.cli import main
 from swarmjoco.engine import Engine, Trial
 from swarmjoco.scene import cached_scene
+from swarmjoco.trace import trace_trial
 
 CYCLES = 50
 ENV, SEED = "L", 1
@@ -30,8 +32,9 @@ def moving_genes() -> np.ndarray:
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory):
     path = tmp_path_factory.mktemp("rec") / "trial.mcap"
-    config = rc.task_config(cycles=CYCLES, noise=False)
-    log = rc.record_trial(moving_genes(), ENV, path, seed=SEED, config=config)
+    config = tk.preset(cycles=CYCLES, noise=False)
+    log = trace_trial(moving_genes(), Trial(0, ENV, SEED), config)
+    rc.write_mcap(log, path)
     return log, path, rc.read_mcap(path)
 
 
@@ -51,7 +54,7 @@ def test_values_read_back_equal_simulated(recorded):
     rows, results = observe_engine(moving_genes(), ENV, SEED, log.config)
     assert len(rec.states) == len(rows) == log.n_cycles
     assert np.ptp(rec.pose[:, :, :2], axis=0).max() > 0.01, "robots should move"
-    assert np.ptp(rec.array("eta"), axis=0).min() > 0.01, "eta should vary"
+    assert np.ptp(rec.array("eta_heard"), axis=0).min() > 0.01, "eta should vary"
     for state, (cycle, info) in zip(rec.states, rows, strict=True):
         assert state["cycle"] == cycle
         assert state["time"] == pytest.approx((cycle - 1) * g.CONTROL_DT, abs=1e-12)
@@ -59,7 +62,7 @@ def test_values_read_back_equal_simulated(recorded):
             assert robot["name"] == g.ROBOT_NAMES[i]
             assert robot["kind"] == g.ROBOT_KINDS[i]
             assert [robot["x"], robot["y"], robot["heading"]] == info["pose"][i].tolist()
-            assert robot["eta"] == info["eta_heard"][i]
+            assert robot["eta_heard"] == info["eta_heard"][i]
             for key in ("sound", "sound_self", "sound_nonself", "inputs", "neurons", "wheels"):
                 assert robot[key] == info[key][i].tolist(), key
             if robot["kind"] == "IR":
@@ -69,8 +72,10 @@ def test_values_read_back_equal_simulated(recorded):
                 assert robot["light"] == info["light"].tolist()
                 assert robot["ir"] is None
     # the eta a message heard is the eta emitted the cycle before (silence before the first)
-    assert rec.array("eta")[0].tolist() == [0.0, 0.0, 0.0]
-    np.testing.assert_array_equal(rec.array("eta")[1:], np.stack([r[1]["eta"] for r in rows])[:-1])
+    assert rec.array("eta_heard")[0].tolist() == [0.0, 0.0, 0.0]
+    np.testing.assert_array_equal(
+        rec.array("eta_heard")[1:], np.stack([r[1]["eta"] for r in rows])[:-1]
+    )
     expected = results.record(0)
     trial = rec.trial
     for key in ("fitness", "parts", "end", "cycles", "final_distance"):
@@ -92,7 +97,7 @@ def test_messages_are_self_consistent(recorded):
     for state in rec.states:
         robots = state["robots"]
         pose = np.array([[r["x"], r["y"], r["heading"]] for r in robots])
-        eta = np.array([r["eta"] for r in robots])
+        eta = np.array([r["eta_heard"] for r in robots])
         s_self, s_non = sn.sound_components(pose, eta)
         sound = sn.sound_readings(s_self, s_non)
         np.testing.assert_allclose([r["sound"] for r in robots], sound, rtol=0, atol=1e-12)
@@ -113,7 +118,7 @@ def test_messages_are_self_consistent(recorded):
 
 
 def test_noisy_readings_stay_within_ten_percent_of_the_clean_ones():
-    log = rc.simulate_trial(moving_genes(), "R", seed=4, config=rc.task_config(cycles=20))
+    log = trace_trial(moving_genes(), Trial(0, "R", 4), tk.preset(cycles=20))
     clean = sn.sound_readings(log.sound_self, log.sound_nonself)
     assert not np.array_equal(log.sound, clean)
     assert np.all(np.abs(log.sound - clean) <= 0.1 * clean + 1e-12)
@@ -122,7 +127,7 @@ def test_noisy_readings_stay_within_ten_percent_of_the_clean_ones():
 def test_collisions_are_the_engines_count_before_each_cycle():
     """C of the message of cycle t equals the engine's C after t - 1 cycles."""
     genes = moving_genes()
-    log = rc.simulate_trial(genes, ENV, seed=SEED, config=rc.task_config(CYCLES, noise=False))
+    log = trace_trial(genes, Trial(0, ENV, SEED), tk.preset(cycles=CYCLES, noise=False))
     assert log.collisions[0] == 0 and log.collisions[-1] > 0, "the test trial should collide"
     ks = sorted({int(k) for k in np.flatnonzero(np.diff(log.collisions))} | {log.n_cycles - 1})
     engine = Engine()
@@ -202,7 +207,7 @@ def test_foxglove_messages_follow_the_state(recorded):
             assert ent["frame_id"] == g.ROBOT_NAMES[i] and ent["frame_locked"] is True
             assert len(ent["cylinders"]) == 2 and len(ent["arrows"]) == 1
             speaker = ent["cylinders"][1]
-            assert speaker["color"]["r"] == pytest.approx(rc.eta_rgba(log.eta[k, i])[0])
+            assert speaker["color"]["r"] == pytest.approx(figures.eta_rgba(log.eta_heard[k, i])[0])
     body_colors = {tuple(e["cylinders"][0]["color"].values()) for e in robots[0]["entities"]}
     assert len(body_colors) == 2, "R_IR and R_AL must look different"
 
@@ -238,7 +243,7 @@ def _one_line_error(capsys) -> str:
         (None, [], "no such file"),
         ("{not json", [], "not valid JSON"),
         ('{"genes": [0.5, 0.5]}', [], "84 genes"),
-        ("ok", ["--env", "X"], "environment"),
+        ("ok", ["--env", "X"], "--env must be L or R"),
         ("ok", ["--cycles", "ten"], "--cycles"),
         ("ok", ["--cycles", "0"], "--cycles"),
         ("ok", ["--noise", "maybe"], "--noise"),

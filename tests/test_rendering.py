@@ -11,9 +11,11 @@ import numpy as np
 import pytest
 
 from swarmjoco import geometry as g
-from swarmjoco import recording as rc
 from swarmjoco import rendering as rd
+from swarmjoco import task as tk
 from swarmjoco.cli import main
+from swarmjoco.engine import Trial
+from swarmjoco.trace import trace_trial
 
 W, H = 160, 120
 CYCLES = 30
@@ -30,7 +32,7 @@ def backend():
 @pytest.fixture(scope="module")
 def log():
     genes = np.random.default_rng(9).uniform(size=84)  # robots that move, turn and sing
-    return rc.simulate_trial(genes, "L", seed=1, config=rc.task_config(CYCLES, noise=False))
+    return trace_trial(genes, Trial(0, "L", 1), tk.preset(cycles=CYCLES, noise=False))
 
 
 @pytest.fixture(scope="module")
@@ -115,7 +117,7 @@ def test_robots_eta_heading_and_light_are_visible(top):
 
 
 def test_time_is_printed(top, log):
-    pose, eta = log.pose[0], log.eta[0]
+    pose, eta = log.pose[0], log.eta_heard[0]
     a = top.frame(pose, eta, ["t =    0.0 s"]).astype(float)
     b = top.frame(pose, eta, ["t =    1.0 s"]).astype(float)
     band = top.band_px
@@ -155,7 +157,7 @@ def test_render_cli(backend, tmp_path, capsys):
         (["--fps", "fast"], "--fps"),
         (["--every", "0"], "--every"),
         (["--camera", "side"], "camera"),
-        (["--env", "M"], "environment"),
+        (["--env", "M"], "--env must be L or R"),
         (["--start", "north"], "P1..P12"),
     ],
 )

@@ -7,7 +7,8 @@ import argparse
 from swarmjoco import analysis as an
 from swarmjoco import postevaluation as pe
 from swarmjoco.cli import CliError, add_force
-from swarmjoco.commands.postevaluate import add_run_options, int_option, workers_option
+from swarmjoco.commands import options as op
+from swarmjoco.commands.postevaluate import add_run_options
 
 
 def register(subparsers) -> argparse.ArgumentParser:
@@ -101,23 +102,16 @@ def _single_trial_options(p: argparse.ArgumentParser, files: str) -> None:
     )
 
 
-def _one_env(text: str) -> str:
-    envs = pe.parse_envs(text)
-    if len(envs) != 1:
-        raise CliError(f"--env must be L or R, not {text!r}")
-    return envs[0]
-
-
 def _genes(path: str):
     return pe.load_genotypes([path])[0].genes
 
 
 def run_sound(args: argparse.Namespace) -> int:
-    env = _one_env(args.env)
-    cycles = int_option(args, "cycles", 1)
-    seed = int_option(args, "seed", 0)
-    attempts = int_option(args, "attempts", 1)
-    skip = int_option(args, "skip_cycles", 0)
+    env = op.env(args.env)
+    cycles = op.option(args, "cycles", op.positive)
+    seed = op.option(args, "seed")
+    attempts = op.option(args, "attempts", op.positive)
+    skip = op.option(args, "skip_cycles")
     genes = _genes(args.genotype)
     out = pe.prepare_out_dir(args.out, an.sound_files(env).values(), force=args.force)
     summary, rec, spectra = an.sound_analysis(
@@ -156,11 +150,11 @@ def run_disrupt(args: argparse.Namespace) -> int:
         if any(not 0 < v <= 100 for v in levels):
             raise CliError("--levels for iid are reductions in % in (0, 100]")
         levels = tuple(v / 100.0 for v in levels)
-    envs = pe.parse_envs(args.env)
-    repeats = int_option(args, "repeats", 1)
-    cycles = int_option(args, "cycles", 1)
-    workers = workers_option(args)
-    seed = int_option(args, "seed", 0)
+    envs = op.envs(args.env)
+    repeats = op.option(args, "repeats", op.positive)
+    cycles = op.option(args, "cycles", op.positive)
+    workers = op.workers(args)
+    seed = op.option(args, "seed")
     genes = _genes(args.genotype)
     out = pe.prepare_out_dir(args.out, an.disruption_files(test).values(), force=args.force)
     report = an.disruption_sweep(
@@ -193,10 +187,10 @@ def run_disrupt(args: argparse.Namespace) -> int:
 
 
 def run_trajectory(args: argparse.Namespace) -> int:
-    env = _one_env(args.env)
-    cycles = int_option(args, "cycles", 1)
-    seed = int_option(args, "seed", 0)
-    attempts = int_option(args, "attempts", 1)
+    env = op.env(args.env)
+    cycles = op.option(args, "cycles", op.positive)
+    seed = op.option(args, "seed")
+    attempts = op.option(args, "attempts", op.positive)
     genes = _genes(args.genotype)
     out = pe.prepare_out_dir(args.out, an.trajectory_files(env).values(), force=args.force)
     summary, rec = an.trajectory_analysis(

@@ -8,7 +8,7 @@ import sys
 
 from swarmjoco import task as tk
 from swarmjoco.cli import CliError
-from swarmjoco.commands.record import int_arg, on_off
+from swarmjoco.commands import options as op
 from swarmjoco.controller import load_genotype
 from swarmjoco.evaluation import (
     evaluate_genotype,
@@ -92,8 +92,8 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
-    cycles = None if args.cycles is None else int_arg(args.cycles, "--cycles", low=1)
-    noise = None if args.noise is None else on_off(args.noise)
+    cycles = None if args.cycles is None else op.option(args, "cycles", op.positive)
+    noise = None if args.noise is None else op.on_off(args.noise)
     genes, meta = load_genotype(args.genotype)
     if args.seeds_from is not None:
         clash = [f"--{n}" for n in ("trials", "seed", "env", "start") if getattr(args, n)]
@@ -105,13 +105,12 @@ def run(args: argparse.Namespace) -> int:
         summary["seeds_from"] = recorded.path
         summary["recorded_fitness"] = recorded.fitness
     else:
-        n_trials = 12 if args.trials is None else int_arg(args.trials, "--trials", low=1)
-        seed = 0 if args.seed is None else int_arg(args.seed, "--seed")
+        n_trials = 12 if args.trials is None else op.option(args, "trials", op.positive)
+        seed = 0 if args.seed is None else op.option(args, "seed")
         env = "both" if args.env is None else args.env
-        start = tk.parse_start("random" if args.start is None else args.start)
-        config = tk.TaskConfig(
-            cycles=4000 if cycles is None else cycles, noise=True if noise is None else noise
-        )
+        start = op.start("random" if args.start is None else args.start)
+        changes = {"cycles": cycles, "noise": noise}
+        config = tk.preset("evolution", **{k: v for k, v in changes.items() if v is not None})
         summary = evaluate_genotype(
             genes, n_trials=n_trials, seed=seed, env=env, config=config, start=start
         )

@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 
 from swarmjoco import postevaluation as pe
-from swarmjoco.cli import CliError, add_force
+from swarmjoco.cli import add_force
+from swarmjoco.commands import options as op
 
 
 def register(subparsers) -> argparse.ArgumentParser:
@@ -88,34 +89,13 @@ def add_run_options(p: argparse.ArgumentParser, repeats: int | None = None) -> N
     )
 
 
-def workers_option(args: argparse.Namespace) -> int:
-    """--workers, or all cores this process may use when it is not given."""
-    if args.workers is None:
-        from swarmjoco.parallel import default_workers
-
-        return default_workers()
-    return int_option(args, "workers", 1)
-
-
-def int_option(args: argparse.Namespace, name: str, minimum: int) -> int:
-    text = getattr(args, name)
-    flag = "--" + name.replace("_", "-")
-    try:
-        value = int(text)
-    except (TypeError, ValueError):
-        raise CliError(f"{flag} must be an integer, not {text!r}") from None
-    if value < minimum:
-        raise CliError(f"{flag} must be >= {minimum}, not {value}")
-    return value
-
-
 def run(args: argparse.Namespace) -> int:
-    repeats = int_option(args, "repeats", 1)
-    cycles = int_option(args, "cycles", 1)
-    allowed = int_option(args, "collisions_allowed", 0)
-    workers = workers_option(args)
-    seed = int_option(args, "seed", 0)
-    envs = pe.parse_envs(args.env)
+    repeats = op.option(args, "repeats", op.positive)
+    cycles = op.option(args, "cycles", op.positive)
+    allowed = op.option(args, "collisions_allowed")
+    workers = op.workers(args)
+    seed = op.option(args, "seed")
+    envs = op.envs(args.env)
     genotypes = pe.load_genotypes(args.genotypes, labels=args.label)
     out = pe.prepare_out_dir(args.out, pe.OUTPUT_FILES.values(), force=args.force)
     report, rows = pe.postevaluate(

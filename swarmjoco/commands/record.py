@@ -6,10 +6,10 @@ import argparse
 from pathlib import Path
 
 from swarmjoco import task as tk
-from swarmjoco.cli import add_force
+from swarmjoco.cli import CliError, add_force
+from swarmjoco.commands import options as op
 from swarmjoco.controller import load_genotype
 from swarmjoco.io import check_output_file
-from swarmjoco.scene import check_env
 
 
 def add_trial_arguments(p: argparse.ArgumentParser, suffix: str, what: str) -> None:
@@ -67,44 +67,30 @@ def add_trial_arguments(p: argparse.ArgumentParser, suffix: str, what: str) -> N
     )
 
 
-def int_arg(text: str, flag: str, low: int = 0) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise ValueError(f"{flag} must be an integer, not {text!r}") from None
-    if value < low:
-        raise ValueError(f"{flag} must be >= {low}, not {value}")
-    return value
-
-
-def on_off(text: str, flag: str = "--noise") -> bool:
-    """'on' -> True, 'off' -> False; anything else is a one-line error naming the flag."""
-    if text not in ("on", "off"):
-        raise ValueError(f"{flag} must be on or off, not {text!r}")
-    return text == "on"
-
-
 def trial_from_args(args: argparse.Namespace, suffix: str) -> dict:
     """Check the trial arguments, the output and the genotype before anything is simulated.
 
     The output (`args.out`, which must end in `suffix`) is checked last, so that a wrong
     argument is reported as such even when the output exists.
 
-    Returns keyword arguments for `recording.simulate_trial` (genes, env, seed, start, config).
+    Returns the trial's genes, the trial and its task rules (evolution's end rules by default:
+    the trial stops when the group reaches the light, is lost or has collided more than four
+    times, so a video shows the collisions it pays for; --mode postevaluation stops it at the
+    first collision).
     """
-    env = check_env(args.env)
-    seed = int_arg(args.seed, "--seed")
-    start = tk.parse_start(args.start)
-    cycles = int_arg(args.cycles, "--cycles", low=1)
-    noise = on_off(args.noise)
+    from swarmjoco.engine import Trial
+
+    env = op.env(args.env)
+    seed = op.option(args, "seed")
+    start = op.start(args.start)
+    cycles = op.option(args, "cycles", op.positive)
+    noise = op.on_off(args.noise)
     if args.mode not in ("evolution", "postevaluation"):
-        raise ValueError(f"--mode must be evolution or postevaluation, not {args.mode!r}")
+        raise CliError(f"--mode must be evolution or postevaluation, not {args.mode!r}")
     genes, _ = load_genotype(args.genotype)
     check_output_file(Path(args.out), suffix, force=args.force)
-    from swarmjoco.recording import task_config
-
-    config = task_config(cycles=cycles, noise=noise, mode=args.mode)
-    return {"genes": genes, "env": env, "seed": seed, "start": start, "config": config}
+    config = tk.preset(args.mode, cycles=cycles, noise=noise)
+    return {"genes": genes, "trial": Trial(0, env, seed, start), "config": config}
 
 
 def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -113,7 +99,7 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         help="record one trial as an MCAP file",
         description="Simulate one trial of GENOTYPE.json and write it as an MCAP file with "
         "JSON-schema channels, log time = simulated time: /state (one message per control "
-        "cycle: poses, eta, every reading, input, neuron and wheel command), /trial (at the "
+        "cycle: poses, eta heard, every reading, input, neuron and wheel command), /trial (at the "
         "end: fitness, parts, end cause, ...), and Foxglove's foxglove.FrameTransform (/tf) "
         "and foxglove.SceneUpdate (/scene/arena, /scene/robots) for the 3D panel.",
     )
@@ -124,9 +110,10 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> int:
     trial = trial_from_args(args, ".mcap")
-    from swarmjoco.recording import simulate_trial, write_mcap
+    from swarmjoco.recording import write_mcap
+    from swarmjoco.trace import trace_trial
 
-    log = simulate_trial(**trial)
+    log = trace_trial(**trial)
     path = write_mcap(log, args.out)
     r = log.result
     print(

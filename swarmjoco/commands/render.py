@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from swarmjoco.commands.record import add_trial_arguments, int_arg, trial_from_args
+from swarmjoco.commands import options as op
+from swarmjoco.commands.record import add_trial_arguments, trial_from_args
 
 
 def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -49,28 +50,21 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     return p
 
 
-def _fps(text: str) -> float:
-    try:
-        return float(text)
-    except ValueError:
-        raise ValueError(f"--fps must be a number, not {text!r}") from None
-
-
 def run(args: argparse.Namespace) -> int:
     from swarmjoco.rendering import VideoOptions, render_video
 
     options = VideoOptions(
-        width=int_arg(args.width, "--width", low=1),
-        height=int_arg(args.height, "--height", low=1),
-        fps=_fps(args.fps),
-        every=int_arg(args.every, "--every", low=1),
+        width=op.option(args, "width", op.positive),
+        height=op.option(args, "height", op.positive),
+        fps=op.option(args, "fps", op.number),
+        every=op.option(args, "every", op.positive),
         camera=args.camera,
-        samples=int_arg(args.samples, "--samples"),
+        samples=op.option(args, "samples"),
     )
     trial = trial_from_args(args, ".mp4")
-    from swarmjoco.recording import simulate_trial
+    from swarmjoco.trace import trace_trial
 
-    log = simulate_trial(**trial)
+    log = trace_trial(**trial)
     progress = None
     bar = None
     if sys.stderr.isatty():

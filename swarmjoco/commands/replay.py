@@ -14,7 +14,7 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         description="Read a recording written by `swarmjoco record` back with the mcap reader "
         "and draw, from the log alone, the trajectory over the arena and the light, and the "
         "sound (per robot and microphone, with its self and non-self parts), IR inputs, light "
-        "readings, eta and wheel speeds over time, as PNG files in --out.",
+        "readings, eta heard and wheel speeds over time, as PNG files in --out.",
     )
     p.add_argument(
         "recording", metavar="RECORDING.mcap", help="MCAP file written by `swarmjoco record`"
@@ -33,10 +33,11 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> int:
     from swarmjoco.io import check_output_folder
-    from swarmjoco.recording import REPLAY_FILES, read_mcap, replay_plots
+    from swarmjoco.recording import read_mcap
+    from swarmjoco.replay import REPLAY_FILES, replay_plots
 
-    recording = read_mcap(args.recording)  # every check before anything is written
+    trace = read_mcap(args.recording).trace()  # every check before anything is written
     check_output_folder(args.out, REPLAY_FILES, force=args.force)
-    for path in replay_plots(recording, args.out):
+    for path in replay_plots(trace, args.out):
         print(path)
     return 0

@@ -1,0 +1,135 @@
+"""Replay plots: the trajectory and sensor traces of one trial as PNG files (`swarmjoco replay`).
+
+Drawn from a `swarmjoco.trace.TrialTrace` alone: `replay` reads an MCAP recording back
+(`swarmjoco.recording.read_mcap`) and plots its trace; `replay_plots` plots any trace.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+from swarmjoco import geometry as g
+from swarmjoco.figures import draw_trajectories, robot_color, robot_label, robot_style, save_png
+from swarmjoco.trace import TrialTrace
+
+REPLAY_FILES = ("trajectory.png", "sound.png", "ir.png", "light.png", "eta.png", "wheels.png")
+IR_INPUT_NAMES = ("N1 front-left", "N2 rear-left", "N3 rear-right", "N4 front-right")
+
+
+def _figure(nrows: int, ncols: int = 1, size=(9.0, 6.0)):
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=size, layout="constrained")
+    axes = fig.subplots(nrows, ncols, squeeze=False, sharex=True)
+    return fig, axes
+
+
+def _title(trace: TrialTrace) -> str:
+    r = trace.result
+    if not r:
+        return f"Env. {trace.env}: unfinished recording ({trace.n_cycles} cycles)"
+    start = "random" if trace.start is None else f"P{trace.start + 1}"
+    return (
+        f"Env. {trace.env}, start {start}, seed {trace.seed}: {r['end']}, {r['cycles']} cycles, "
+        f"fitness {r['fitness']:.1f} cm, final distance {r['final_distance']:.3f} m"
+    )
+
+
+def plot_trajectory(trace: TrialTrace, path: Path) -> Path:
+    """The robots' paths over the arena walls and the light (figures.draw_trajectories)."""
+    fig, axes = _figure(1, 1, size=(9.0, 4.6))
+    draw_trajectories(axes[0, 0], trace.pose, trace.light_xy, _title(trace))
+    return save_png(fig, path)
+
+
+def _per_robot(trace: TrialTrace, path: Path, title: str, series: Callable, ylabel: str) -> Path:
+    """One panel per robot; `series(i)` yields (label, values, style) for robot i."""
+    t = trace.time
+    fig, axes = _figure(g.N_ROBOTS, 1, size=(9.0, 7.0))
+    for i in range(g.N_ROBOTS):
+        ax = axes[i, 0]
+        for name, values, style in series(i):
+            ax.plot(t, values, label=name, lw=1.0, **style)
+        ax.set_ylabel(ylabel)
+        ax.set_title(robot_label(i), fontsize=9, color=robot_color(i))
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7)
+    axes[-1, 0].set_xlabel("simulated time (s)")
+    fig.suptitle(title)
+    return save_png(fig, path)
+
+
+def replay_plots(trace: TrialTrace, out_dir: str | Path) -> list[Path]:
+    """Draw a trace's trajectory and sensor plots into `out_dir`; returns the PNG paths."""
+    out_dir = Path(out_dir)
+    t = trace.time
+    paths = [plot_trajectory(trace, out_dir / "trajectory.png")]
+
+    def sound_series(i):
+        for s, mic in enumerate(("S1", "S2")):
+            yield mic, trace.sound[:, i, s], {"color": f"C{s}"}
+            yield f"{mic} self", trace.sound_self[:, i, s], {"color": f"C{s}", "ls": ":"}
+            yield f"{mic} non-self", trace.sound_nonself[:, i, s], {"color": f"C{s}", "ls": "--"}
+
+    paths.append(
+        _per_robot(
+            trace,
+            out_dir / "sound.png",
+            "sound per robot and microphone: reading (solid, noisy), noise-free self (dotted) "
+            "and non-self (dashed)",
+            sound_series,
+            "sound (0-1)",
+        )
+    )
+
+    fig, axes = _figure(len(g.IR_ROBOTS), 1, size=(9.0, 5.5))
+    for row, i in enumerate(g.IR_ROBOTS):
+        ax = axes[row, 0]
+        for n in range(4):
+            ax.plot(t, trace.inputs[:, i, n], lw=1.0, label=IR_INPUT_NAMES[n])
+        ax.set_title(robot_label(i), fontsize=9, color=robot_color(i))
+        ax.set_ylabel("IR input (0-1)")
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7)
+    axes[-1, 0].set_xlabel("simulated time (s)")
+    fig.suptitle("IR inputs (means of the IR groups)")
+    paths.append(save_png(fig, out_dir / "ir.png"))
+
+    fig, axes = _figure(1, 1, size=(9.0, 3.5))
+    ax = axes[0, 0]
+    ax.plot(t, trace.light[:, 0], lw=1.0, label="AL1 (left)")
+    ax.plot(t, trace.light[:, 1], lw=1.0, label="AL2 (right)")
+    ax.set_title(robot_label(g.AL_ROBOT), fontsize=9, color=robot_color(g.AL_ROBOT))
+    ax.set_ylabel("light reading (0-1)")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7)
+    ax.set_xlabel("simulated time (s)")
+    fig.suptitle("ambient light readings")
+    paths.append(save_png(fig, out_dir / "light.png"))
+
+    fig, axes = _figure(1, 1, size=(9.0, 3.5))
+    ax = axes[0, 0]
+    for i in range(g.N_ROBOTS):
+        ax.plot(t, trace.eta_heard[:, i], lw=1.0, **robot_style(i))
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_ylabel("eta heard (0-1)")
+    ax.set_xlabel("simulated time (s)")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7)
+    fig.suptitle("sound intensity heard (eta_heard: emitted the cycle before)")
+    paths.append(save_png(fig, out_dir / "eta.png"))
+
+    def wheel_series(i):
+        yield "left", trace.wheels[:, i, 0], {}
+        yield "right", trace.wheels[:, i, 1], {}
+
+    paths.append(
+        _per_robot(
+            trace, out_dir / "wheels.png", "commanded wheel speeds", wheel_series, "speed (m/s)"
+        )
+    )
+    return paths
+
+
+def replay(path: str | Path, out_dir: str | Path) -> list[Path]:
+    """Read the recording at `path` and draw its plots into `out_dir` (nothing written on error)."""
+    from swarmjoco.recording import read_mcap
+
+    return replay_plots(read_mcap(path).trace(), out_dir)

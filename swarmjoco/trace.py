@@ -1,0 +1,144 @@
+"""The trace of one trial: what the engine's observer saw, cycle by cycle (`TrialTrace`).
+
+One type for every per-trial log: the analyses (sec. 8.2-8.5), the MCAP recorder and the video
+renderer take a `TrialTrace` from `trace_trial`, and `swarmjoco.recording.read_mcap` turns a
+recording back into one. Row k is cycle t = k + 1:
+
+- `pose` at the start of cycle t (simulated time (t - 1) * 0.1 s), and every reading taken there;
+- `eta_heard`: the intensities the loudspeakers emit while those readings are taken, i.e. the
+  ones emitted in cycle t - 1 (0 before the first cycle), which the sound readings used;
+- `eta_emitted`: the intensities the network outputs in cycle t (heard in cycle t + 1), so
+  `eta_heard[k + 1] == eta_emitted[k]`;
+- `neurons` after the network update, `wheels` commanded, `collisions` C counted before cycle t.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from swarmjoco import engine as en
+from swarmjoco import geometry as g
+from swarmjoco import task as tk
+
+# the observer's keys kept per cycle (engine.Engine.run documents them); "eta" is the emitted one
+_OBSERVED = {
+    "pose": "pose",
+    "eta_heard": "eta_heard",
+    "eta_emitted": "eta",
+    "ir": "ir",
+    "light": "light",
+    "sound": "sound",
+    "sound_self": "sound_self",
+    "sound_nonself": "sound_nonself",
+    "inputs": "inputs",
+    "neurons": "neurons",
+    "wheels": "wheels",
+}
+
+
+@dataclass
+class TrialTrace:
+    """Everything the engine's observer saw in one trial, cycle by cycle (arrays over T cycles)."""
+
+    env: str
+    seed: int
+    start: int | None
+    config: tk.TaskConfig
+    genes: np.ndarray  # (84,)
+    cycle: np.ndarray  # (T,) 1..T
+    pose: np.ndarray  # (T, 3, 3) x, y (m), heading (rad, the yaw joint: continuous, not wrapped)
+    eta_heard: np.ndarray  # (T, 3) eta the sound readings used (emitted in the previous cycle)
+    eta_emitted: np.ndarray  # (T, 3) eta emitted in this cycle (NaN where unknown)
+    ir: np.ndarray  # (T, 2, 12) readings of the two R_IR (after noise if noise is on)
+    light: np.ndarray  # (T, 2) AL1, AL2 of R_AL
+    sound: np.ndarray  # (T, 3, 2) S1, S2 (after noise if on)
+    sound_self: np.ndarray  # (T, 3, 2) noise-free components
+    sound_nonself: np.ndarray  # (T, 3, 2)
+    inputs: np.ndarray  # (T, 3, 6)
+    neurons: np.ndarray  # (T, 3, 14) after the update
+    wheels: np.ndarray  # (T, 3, 2) commanded m/s
+    collisions: np.ndarray  # (T,) C counted before cycle t (at these poses)
+    result: dict = field(default_factory=dict)  # engine.Results.record(i) plus "success"
+
+    @property
+    def n_cycles(self) -> int:
+        return int(self.cycle.shape[0])
+
+    @property
+    def time(self) -> np.ndarray:
+        """(T,) simulated time (s) of each row's poses: (t - 1) * 0.1."""
+        return (self.cycle - 1) * g.CONTROL_DT
+
+    @property
+    def light_xy(self) -> np.ndarray:
+        """(2,) the light's position (m) in this trial's environment."""
+        return np.array(g.LIGHT_POSITIONS[self.env], dtype=float)
+
+
+class TraceRecorder:
+    """Engine observer that keeps the per-cycle state of one trial of a run (by trial index)."""
+
+    def __init__(self, trial_index: int = 0):
+        self.trial_index = trial_index
+        self.rows: dict[str, list[np.ndarray]] = {k: [] for k in _OBSERVED}
+        self.cycles: list[int] = []
+        self.collisions: list[int] = []
+        self._counted = 0  # C after the previous cycle = C before this one
+
+    def __call__(self, cycle: int, info: dict) -> None:
+        hit = np.flatnonzero(info["trials"] == self.trial_index)
+        if not hit.size:
+            return
+        row = int(hit[0])
+        self.cycles.append(cycle)
+        for key, source in _OBSERVED.items():
+            self.rows[key].append(np.array(info[source][row], dtype=float))
+        self.collisions.append(self._counted)
+        self._counted = int(info["collisions"][row])
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        out = {k: np.stack(v) for k, v in self.rows.items()}
+        out["cycle"] = np.array(self.cycles, dtype=int)
+        out["collisions"] = np.array(self.collisions, dtype=int)
+        return out
+
+
+def success(record: dict) -> bool:
+    """Whether a trial reached the light (centroid < 0.10 m) without any collision."""
+    return bool(record["final_distance"] < tk.LIGHT_REACHED and record["parts"]["collisions"] == 0)
+
+
+def trace_trial(
+    genes: np.ndarray,
+    trial: en.Trial,
+    config: tk.TaskConfig = tk.EVOLUTION,
+    disruption: en.Disruption | None = None,
+    engine: en.Engine | None = None,
+) -> TrialTrace:
+    """Run one trial alone on the engine and keep everything its observer reports, every cycle.
+
+    Args:
+      genes: (84,) genotype.
+      trial: env, seed and start of the trial (its genotype index is ignored: 0).
+      config: task rules (evolution's, 4,000 cycles, noise on, by default).
+      disruption: optional sound disruption (sec. 8.4-8.5).
+      engine: the engine to run it on (default: this process's).
+    """
+    genes = np.asarray(genes, dtype=float).reshape(-1)
+    trial = en.Trial(0, trial.env, int(trial.seed), trial.start)
+    recorder = TraceRecorder(0)
+    engine = engine or en.process_engine()
+    results = engine.run(genes[None], [trial], config, disruption=disruption, observer=recorder)
+    record = results.record(0)
+    record["success"] = success(record)
+    return TrialTrace(
+        env=trial.env,
+        seed=trial.seed,
+        start=trial.start,
+        config=config,
+        genes=genes.copy(),
+        result=record,
+        **recorder.arrays(),
+    )
