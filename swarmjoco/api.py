@@ -1,0 +1,231 @@
+"""The scripting API: `Evaluator`, the surface a researcher's own optimiser (DEAP, pycma, ...) uses.
+
+    from swarmjoco import Evaluator
+
+    with Evaluator(seed=1, workers=2) as ev:
+        scores = ev.evaluate(population, generation=g)   # (n, 84) genes in [0, 1]
+        scores.fitness                                   # (n,) cm, what `swarmjoco evolve` scores
+
+A population is evaluated at once: every genotype meets the same trials (evolution's rule: the
+first half in Env. L, the rest in Env. R, random starts), the trials are cut into chunks and run
+on the batched engine in this process, in local worker processes (`workers=`) or on a Dask
+cluster (`scheduler=`); a result never depends on which. Fitness is the mean over a genotype's
+trials exactly as evolution computes it (`math.fsum` / k), with every trial's parts (gain sum,
+P, K, collisions, end cause, ...). `validate` and `postevaluate` run the champion validation
+(P1..P12) and the paper's postevaluation. docs/api.md shows it with two complete scripts
+(scripts/deap_ga.py, scripts/cma_es.py).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from swarmjoco import engine as en
+from swarmjoco import seeds
+from swarmjoco import task as tk
+from swarmjoco.controller import N_GENES
+from swarmjoco.parallel import TrialJob, evaluation_map, run_trial_jobs
+
+TRIALS_PER_GENERATION = 12  # the paper's: 6 in Env. L, 6 in Env. R (sec. 4)
+
+
+@dataclass
+class Scores:
+    """A population's fitness and its parts: arrays (n genotypes, k trials) unless said.
+
+    fitness (n,) is the mean over the k trials (cm); per trial: `trial_fitness` = K * P *
+    gain_sum, `gain_sum` (cm, with the dispersal factor), `P` (collision penalty), `K` (light
+    bonus), `collisions` (C), `end` (task.END_NAMES codes), `cycles`, `final_distance` (m),
+    `eta_emitted_mean` (n, k, 3). `seeds` and `envs` say which trials they were.
+    """
+
+    fitness: np.ndarray
+    trial_fitness: np.ndarray
+    gain_sum: np.ndarray
+    P: np.ndarray
+    K: np.ndarray
+    collisions: np.ndarray
+    end: np.ndarray
+    cycles: np.ndarray
+    final_distance: np.ndarray
+    eta_emitted_mean: np.ndarray
+    seeds: list[int]
+    envs: list[str]
+
+    def record(self, i: int) -> dict:
+        """Genotype i as JSON: its fitness and, per trial, the seed, env, parts and end cause."""
+        return {
+            "fitness": float(self.fitness[i]),
+            "trials": [
+                {
+                    "seed": s,
+                    "env": e,
+                    "fitness": float(self.trial_fitness[i, j]),
+                    "gain_sum": float(self.gain_sum[i, j]),
+                    "P": float(self.P[i, j]),
+                    "K": float(self.K[i, j]),
+                    "collisions": int(self.collisions[i, j]),
+                    "end": tk.END_NAMES[int(self.end[i, j])],
+                    "cycles": int(self.cycles[i, j]),
+                    "final_distance": float(self.final_distance[i, j]),
+                }
+                for j, (s, e) in enumerate(zip(self.seeds, self.envs, strict=True))
+            ],
+        }
+
+
+class Evaluator:
+    """Evaluates populations of genotypes on the paper's task, for any optimiser.
+
+    Args:
+      seed: the run seed; generation g's trial seeds are `generation_seeds(g)`, the ones
+        `swarmjoco evolve --seed SEED` uses, so the same genes score the same fitness.
+      trials: trials per genotype and generation (12: 6 in Env. L, 6 in Env. R).
+      config: the task rules: a `task.TaskConfig`, or a dict of its fields changed from
+        evolution's (e.g. {"cycles": 1000, "noise": False}).
+      workers: local processes (1: this process); ignored with `scheduler`.
+      scheduler: a Dask scheduler address ("tcp://host:8786") or "local" (a LocalCluster).
+      chunk_size: trials per engine batch (default: spread over the workers, at most 200).
+
+    Use it as a context manager (or call `close()`): the worker pool or Dask client is opened
+    once, at the first evaluation, and kept for the next ones.
+    """
+
+    def __init__(
+        self,
+        seed: int = 0,
+        trials: int = TRIALS_PER_GENERATION,
+        config: tk.TaskConfig | dict | None = None,
+        workers: int = 1,
+        scheduler: str | None = None,
+        chunk_size: int | None = None,
+    ):
+        if isinstance(config, dict):
+            config = replace(tk.EVOLUTION, **config)
+        self.config: tk.TaskConfig = config or tk.EVOLUTION
+        if int(trials) < 1:
+            raise ValueError(f"trials must be >= 1, not {trials}")
+        if int(workers) < 1:
+            raise ValueError(f"workers must be >= 1, not {workers}")
+        self.seed, self.trials = int(seed), int(trials)
+        self.workers, self.scheduler, self.chunk_size = int(workers), scheduler, chunk_size
+        self._stack: contextlib.ExitStack | None = None
+        self._map = None
+
+    # -- the map, opened once ------------------------------------------------------------------
+    def _pmap(self):
+        if self._map is None:
+            self._stack = contextlib.ExitStack()
+            self._map = self._stack.enter_context(evaluation_map(self.workers, self.scheduler))
+        return self._map
+
+    def close(self) -> None:
+        """Shut the worker pool or the Dask client down (a later call opens a new one)."""
+        if self._stack is not None:
+            self._stack.close()
+        self._stack = self._map = None
+
+    def __enter__(self) -> Evaluator:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def _run(self, genes: np.ndarray, jobs: list[TrialJob], config: tk.TaskConfig):
+        return run_trial_jobs(
+            genes, jobs, config, chunk_size=self.chunk_size, pmap=self._pmap()
+        )  # fmt: skip
+
+    # -- evaluation ----------------------------------------------------------------------------
+    def generation_seeds(self, generation: int) -> list[int]:
+        """The trial seeds every genotype of `generation` meets (seeds.generation_seeds)."""
+        return seeds.generation_seeds(self.seed, generation, self.trials)
+
+    def evaluate(
+        self, population, generation: int = 0, trial_seeds: Sequence[int] | None = None
+    ) -> Scores:
+        """Score every genotype of `population` ((n, 84) genes in [0, 1], or n sequences).
+
+        Args:
+          generation: whose trial seeds to use (`generation_seeds(generation)`).
+          trial_seeds: these seeds instead (e.g. a best.json's "trial_seeds").
+        """
+        genes = np.atleast_2d(np.asarray(population, dtype=float))
+        if genes.shape[1] != N_GENES:
+            raise ValueError(f"a genotype has {N_GENES} genes, not {genes.shape[1]}")
+        if np.any(~np.isfinite(genes)) or genes.min() < 0.0 or genes.max() > 1.0:
+            raise ValueError("genes must be finite numbers in [0, 1]")
+        chosen = list(self.generation_seeds(generation) if trial_seeds is None else trial_seeds)
+        k, n = len(chosen), len(genes)
+        trials = en.genotype_trials(n, chosen)
+        (res,) = self._run(genes, [TrialJob(tuple(trials))], self.config)
+
+        def grid(a: np.ndarray) -> np.ndarray:
+            return a.reshape(n, k, *a.shape[1:])
+
+        # fsum: the same mean `swarmjoco evolve` computes, whatever the chunks
+        fitness = np.array([math.fsum(row) / k for row in grid(res.fitness)])
+        return Scores(
+            fitness=fitness,
+            trial_fitness=grid(res.fitness),
+            gain_sum=grid(res.gain_sum),
+            P=grid(res.P),
+            K=grid(res.K),
+            collisions=grid(res.collisions),
+            end=grid(res.end),
+            cycles=grid(res.cycles),
+            final_distance=grid(res.final_distance),
+            eta_emitted_mean=grid(res.eta_emitted_mean),
+            seeds=[int(s) for s in chosen],
+            envs=[t.env for t in trials[:k]],
+        )
+
+    # -- after evolution -----------------------------------------------------------------------
+    def validate(
+        self, candidates, repeats: int = 4, cycles: int = tk.POSTEVALUATION_CYCLES
+    ) -> list[dict]:
+        """Champion validation (docs/search.md): each candidate on P1..P12 x `repeats` per
+        environment under the strict rule, on the validation seeds (never met in evolution).
+
+        Args:
+          candidates: (m, 84) genes, or a list of (label, genes) pairs.
+
+        Returns:
+          one summary per candidate (success rate, failures by cause, mean final distance).
+        """
+        from swarmjoco.evolution import validation as vl
+        from swarmjoco.evolution.params import ValidationParams
+
+        labelled = _labelled(candidates)
+        params = ValidationParams(repeats=int(repeats), cycles=int(cycles))
+        pmap = self._pmap()
+        summaries, _cpu, _cycles = vl.validate(labelled, params, pmap, pmap.parallelism)
+        return summaries
+
+    def postevaluate(self, candidates, repeats: int = 100, **options) -> tuple[dict, list[dict]]:
+        """The paper's postevaluation (sec. 8.1) of each candidate: P1..P12 x `repeats` per
+        environment, 10,000 cycles, strict rule. Returns the report and the per-trial rows that
+        `swarmjoco postevaluate` writes (postevaluation.postevaluate; `options`: envs, cycles,
+        collisions_allowed, seed, noise, progress)."""
+        from swarmjoco import postevaluation as pe
+
+        genotypes = [
+            pe.Genotype(np.asarray(g, dtype=float), lab) for lab, g in _labelled(candidates)
+        ]
+        return pe.postevaluate(
+            genotypes, repeats=repeats, workers=self.workers, scheduler=self.scheduler, **options
+        )
+
+
+def _labelled(candidates) -> list[tuple[str, np.ndarray]]:
+    """(label, genes) pairs from an (m, 84) array, a list of genes or of (label, genes)."""
+    items = list(candidates) if not isinstance(candidates, np.ndarray) else list(candidates)
+    if items and isinstance(items[0], tuple) and isinstance(items[0][0], str):
+        return [(str(lab), np.asarray(g, dtype=float)) for lab, g in items]
+    arr = np.atleast_2d(np.asarray(items, dtype=float))
+    return [(f"candidate{i}", row) for i, row in enumerate(arr)]
