@@ -73,7 +73,7 @@ def test_sound_analysis_of_the_spinner(tmp_path, spin_file, capsys):
         # counter-clockwise on the spot at ~ 1.625 rad/s (multiplicative noise averages out)
         assert r["rotation_rate_rad_s"] == pytest.approx(SPIN_RATE, rel=0.03), name
         assert r["heading_peak_hz"] == pytest.approx(SPIN_RATE / (2 * np.pi), abs=0.02)
-        assert r["eta_emitted_mean"] == pytest.approx(0.5, abs=0.01)  # sigma(0): gene 0.5 everywhere
+        assert r["eta_emitted_mean"] == pytest.approx(0.5, abs=0.01)  # sigma(0): genes all 0.5
         for mic in ("S1", "S2"):
             m = r["mics"][mic]
             assert m["nonself_mean"] > 0
