@@ -25,6 +25,7 @@ from deap import algorithms, base, creator, tools
 from scipy.stats import rankdata
 
 from swarmjoco import controller as ctl
+from swarmjoco import seeds
 from swarmjoco.evolution.checkpoint import RunState, digest, pickled, unpickled
 from swarmjoco.evolution.params import EvolutionError, EvolutionParams
 
@@ -34,13 +35,10 @@ if not hasattr(creator, "SwarmjocoFitness"):
 if not hasattr(creator, "SwarmjocoGenotype"):
     creator.create("SwarmjocoGenotype", list, fitness=creator.SwarmjocoFitness)
 
-# SeedSequence spawn keys of a run's independent streams (_TRIALS is evolution.run's)
-_INIT, _PYRANDOM, _LEGACY = 1, 2, 3
-
 
 def init_rng(seed: int) -> np.random.Generator:
     """The run's numpy generator: initial genes, CMA-ES restart points, OpenAI-ES samples."""
-    return np.random.default_rng(np.random.SeedSequence(int(seed), spawn_key=(_INIT,)))
+    return np.random.default_rng(seeds.run_stream(seed, seeds.INITIAL_GENES))
 
 
 @contextmanager
@@ -87,9 +85,7 @@ def legacy_randn(*shape: int) -> np.ndarray:
 
 
 def _python_random_state(seed: int) -> tuple:
-    words = np.random.SeedSequence(int(seed), spawn_key=(_PYRANDOM,)).generate_state(
-        4, dtype=np.uint64
-    )
+    words = seeds.run_stream(seed, seeds.PYTHON_RANDOM).generate_state(4, dtype=np.uint64)
     return random.Random(int.from_bytes(words.tobytes(), "little")).getstate()
 
 
@@ -251,7 +247,7 @@ class CMAES:
     def start(self, st: RunState, seed: int) -> None:
         st.rng = init_rng(seed).bit_generator.state
         st.py_random = _python_random_state(seed)
-        legacy = np.random.SeedSequence(int(seed), spawn_key=(_LEGACY,)).generate_state(1)[0]
+        legacy = seeds.run_stream(seed, seeds.NUMPY_LEGACY).generate_state(1)[0]
         st.np_legacy = np.random.RandomState(int(legacy)).get_state(legacy=False)
         lam = self.params.population
         st.algo_meta = {

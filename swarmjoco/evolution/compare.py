@@ -17,9 +17,9 @@ import numpy as np
 
 from swarmjoco.evolution.checkpoint import read_meta
 from swarmjoco.evolution.params import EvolutionError
-from swarmjoco.evolution.plots import DPI
 from swarmjoco.evolution.run import CHECKPOINT, LOG, read_log, validation_points
-from swarmjoco.io import atomic_write_bytes, atomic_write_text
+from swarmjoco.figures import save_png
+from swarmjoco.io import atomic_write_text
 
 THRESHOLDS = (0.5, 0.8, 0.9)
 ALGORITHM_COLOURS = {"ga": "#555555", "cmaes": "#1f77b4", "openai-es": "#d62728"}
@@ -137,8 +137,6 @@ def median_by_algorithm(runs: list[RunSeries], series: str) -> dict[str, tuple]:
 
 
 def plot_compare(runs: list[RunSeries], path: Path) -> None:
-    import io
-
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(8.0, 7.0), layout="constrained")
@@ -170,9 +168,7 @@ def plot_compare(runs: list[RunSeries], path: Path) -> None:
     af.legend(fontsize=8, loc="upper left")
     for ax in (av, af):
         ax.grid(alpha=0.3)
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=DPI)
-    atomic_write_bytes(path, buf.getvalue())
+    save_png(fig, path)
 
 
 def _pct(x: float) -> str:

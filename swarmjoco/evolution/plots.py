@@ -2,21 +2,13 @@
 
 from __future__ import annotations
 
-import io
 from pathlib import Path
 
 import numpy as np
 
-from swarmjoco.io import atomic_write_bytes
+from swarmjoco.figures import save_png as _save
 
 ENV_COLOURS = {"L": "#1f4e9c", "R": "#d9822b"}  # Env. L blue, Env. R orange, in every figure
-DPI = 110
-
-
-def _save(fig, path: Path) -> None:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=DPI)
-    atomic_write_bytes(Path(path), buf.getvalue())
 
 
 def plot_fitness(

@@ -45,7 +45,7 @@ import numpy as np
 
 import swarmjoco
 from swarmjoco import controller as ctl
-from swarmjoco import engine
+from swarmjoco import engine, seeds
 from swarmjoco import geometry as geo
 from swarmjoco import task as tk
 from swarmjoco.evolution import validation as vl
@@ -63,14 +63,10 @@ CHAMPION = "champion.json"
 PLOT = "fitness.png"
 OUR_FILES = (CHECKPOINT, LOG, BEST, CHAMPION, PLOT)
 TIMING_KEYS = ("elapsed_seconds", "cpu_seconds", "evaluation_cpu_seconds", "validation_cpu_seconds")
-_TRIALS = 0  # SeedSequence spawn key of the trial seeds (algorithms.py has the others)
 END_KEYS = {tk.LIGHT: "light", tk.LOST: "lost", tk.COLLISIONS: "collisions", tk.TIME: "time"}
 
 
-def trial_seeds(seed: int, generation: int, n: int) -> list[int]:
-    """The n trial seeds of a run's generation, shared by its whole population."""
-    ss = np.random.SeedSequence(int(seed), spawn_key=(_TRIALS, int(generation)))
-    return [int(x) for x in ss.generate_state(n, dtype=np.uint64)]
+trial_seeds = seeds.generation_seeds  # the n trial seeds of a generation (swarmjoco.seeds)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -398,10 +394,10 @@ class RunFolder:
         t0 = time.perf_counter()
         st, p = self.state, self.params
         g = st.generation
-        seeds = trial_seeds(self.seed, g, p.trials)
+        trials = trial_seeds(self.seed, g, p.trials)
         genes = algo.ask(st)
         chunks = int(getattr(map_fn, "parallelism", 1))
-        ev = evaluate(genes, seeds, p.task, map_fn, chunks)
+        ev = evaluate(genes, trials, p.task, map_fn, chunks)
         extra = algo.tell(st, genes, ev.fitness)
         f = ev.fitness
         ib = int(np.argmax(f))
@@ -429,7 +425,7 @@ class RunFolder:
         due = self.interval > 0 and (st.trial_cycles >= st.next_validation or self.done())
         if due:
             self._validate(algo, genes, f, map_fn, chunks, record)
-        record["seeds"] = seeds
+        record["seeds"] = trials
         record["genes"] = [float(x) for x in genes[ib]]
         with open(self.dir / LOG, "ab") as fh:
             fh.write(json_line(record))
@@ -439,7 +435,7 @@ class RunFolder:
             self.points += validation_points([record])
         if record["best"] > st.best_fitness:
             st.best_fitness, st.best_generation = record["best"], g
-            st.best_genes, st.best_seeds = np.array(genes[ib], dtype=float), seeds
+            st.best_genes, st.best_seeds = np.array(genes[ib], dtype=float), trials
             st.best_command = self.command
             self._write_best()
         save_checkpoint(self.dir / CHECKPOINT, st)

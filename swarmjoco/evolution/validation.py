@@ -9,13 +9,12 @@ The champion is the candidate with the highest validated success in the worse of
 environments, ties broken by mean validated fitness.
 
 The validation trials are the same for every candidate, run and algorithm (so their numbers
-compare), and their seeds come from a SeedSequence of their own: evolution never meets them,
-nor does a postevaluation with any seed below 2^64.
+compare), and their seeds come from a SeedSequence of their own (swarmjoco.seeds): evolution
+never meets them, nor does a postevaluation with any seed below 2^64.
 """
 
 from __future__ import annotations
 
-import hashlib
 import math
 import time
 from collections.abc import Sequence
@@ -24,27 +23,18 @@ import numpy as np
 
 from swarmjoco import engine as en
 from swarmjoco import geometry as g
+from swarmjoco import seeds
 from swarmjoco import task as tk
 from swarmjoco.evolution.params import NOMINAL_TRIAL_CYCLE_SECONDS, ValidationParams
+from swarmjoco.geometry import ENVS
 
-ENVS = ("L", "R")
-# 128 bits of entropy no user seed can equal (user seeds are < 2^64)
-VALIDATION_ENTROPY = int.from_bytes(
-    hashlib.sha256(b"swarmjoco champion validation").digest()[:16], "little"
-)
 FAILURES = {"robot_robot": tk.ROBOT_ROBOT, "robot_wall": tk.ROBOT_WALL, "timeout": tk.TIMEOUT}
-
-
-def validation_seed(env: str, start: int, repeat: int) -> int:
-    """The seed of one validation trial (63 bits, as engine.Trial takes)."""
-    ss = np.random.SeedSequence(VALIDATION_ENTROPY, spawn_key=(ENVS.index(env), start, repeat))
-    return int(ss.generate_state(1, np.uint64)[0] >> np.uint64(1))
 
 
 def validation_trials(repeats: int, genotype: int = 0) -> list[en.Trial]:
     """The validation set: per environment, `repeats` rounds of P1..P12."""
     return [
-        en.Trial(genotype, env, validation_seed(env, start, rep), start)
+        en.Trial(genotype, env, seeds.validation_seed(env, start, rep), start)
         for env in ENVS
         for rep in range(repeats)
         for start in range(tk.N_POSTEVALUATION_STARTS)
@@ -52,7 +42,7 @@ def validation_trials(repeats: int, genotype: int = 0) -> list[en.Trial]:
 
 
 def validation_config(params: ValidationParams) -> tk.TaskConfig:
-    return tk.TaskConfig(mode="postevaluation", cycles=params.cycles)
+    return tk.postevaluation_config(params.cycles)
 
 
 def interval_trial_cycles(params: ValidationParams) -> int:
