@@ -1,7 +1,8 @@
 """Evolution of the shared CTRNN: the paper's GA, CMA-ES and OpenAI-ES, resumable and parallel.
 
 One job per module: `params` (what decides a run, the TOML config), `algorithms` (the
-optimisers behind ask/tell), `checkpoint` (a run's state on disk), `validation` (champion
+optimisers behind ask/tell), `checkpoint` (a run's state on disk), `evaluation` (a
+generation's population on its trials), `validation` (champion
 validation on postevaluation starts), `run` (the run folder and the generation loop), `plots`,
 `compare` (several runs against CPU-hours) and `benchmark` (the cost of a generation).
 docs/search.md describes the optimisers and the study that compares them.
@@ -21,6 +22,7 @@ from swarmjoco.evolution.algorithms import (
     select_roulette,
 )
 from swarmjoco.evolution.checkpoint import RunState, load_checkpoint, read_meta, save_checkpoint
+from swarmjoco.evolution.evaluation import evaluate, evaluate_chunk
 from swarmjoco.evolution.params import (
     ALGORITHMS,
     DEFAULT_GENERATIONS,
@@ -44,8 +46,6 @@ from swarmjoco.evolution.run import (
     GenerationReport,
     RunFolder,
     RunResult,
-    evaluate,
-    evaluate_chunk,
     evolve,
     prepare,
     read_log,

@@ -32,11 +32,10 @@ its total reaches `cpu_seconds`.
 from __future__ import annotations
 
 import json
-import math
 import os
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -45,12 +44,11 @@ import numpy as np
 
 import swarmjoco
 from swarmjoco import controller as ctl
-from swarmjoco import engine, seeds
-from swarmjoco import geometry as geo
-from swarmjoco import task as tk
+from swarmjoco import seeds
 from swarmjoco.evolution import validation as vl
 from swarmjoco.evolution.algorithms import make_algorithm
 from swarmjoco.evolution.checkpoint import RunState, load_checkpoint, save_checkpoint
+from swarmjoco.evolution.evaluation import behaviour, evaluate
 from swarmjoco.evolution.params import EvolutionError, Settings, fingerprint
 from swarmjoco.evolution.plots import plot_fitness, plot_runs
 from swarmjoco.io import atomic_write_bytes
@@ -63,80 +61,9 @@ CHAMPION = "champion.json"
 PLOT = "fitness.png"
 OUR_FILES = (CHECKPOINT, LOG, BEST, CHAMPION, PLOT)
 TIMING_KEYS = ("elapsed_seconds", "cpu_seconds", "evaluation_cpu_seconds", "validation_cpu_seconds")
-END_KEYS = {tk.LIGHT: "light", tk.LOST: "lost", tk.COLLISIONS: "collisions", tk.TIME: "time"}
 
 
 trial_seeds = seeds.generation_seeds  # the n trial seeds of a generation (swarmjoco.seeds)
-
-
-# ----------------------------------------------------------------------------------------------
-# Evaluation: a module-level task for any map (builtin, process pool, Dask)
-def evaluate_chunk(genes: np.ndarray, seeds: Sequence[int], config: tk.TaskConfig) -> dict:
-    """Fitness (mean over the trials of `seeds`) of each row of `genes`, with its cost.
-
-    Returns {"fitness": (n,), "end": (n, k) end codes, "eta": (n, k, 3) mean emitted eta,
-    "trial_cycles": cycles simulated, "cpu": CPU seconds of this thread, "wall": seconds}.
-    """
-    cpu0, wall0 = time.thread_time(), time.perf_counter()
-    genes = np.asarray(genes, dtype=float)
-    k = len(seeds)
-    res = engine.run_trials(genes, engine.genotype_trials(len(genes), seeds), config)
-    # fsum: the mean of a genotype is the same number whatever the chunk it was evaluated in
-    fit = np.array([math.fsum(row) / k for row in res.fitness.reshape(len(genes), k)])
-    return {
-        "fitness": fit,
-        "end": res.end.reshape(len(genes), k),
-        "eta": res.eta_emitted_mean.reshape(len(genes), k, 3),
-        "trial_cycles": int(np.sum(res.cycles)),
-        "cpu": time.thread_time() - cpu0,
-        "wall": time.perf_counter() - wall0,
-    }
-
-
-@dataclass
-class Evaluation:
-    fitness: np.ndarray
-    end: np.ndarray  # (n, k)
-    eta: np.ndarray  # (n, k, 3)
-    trial_cycles: int
-    cpu: float  # summed over tasks
-    wall: float  # seconds in the map call
-    task_wall: list[float]  # seconds inside each task
-
-
-def evaluate(
-    genes: np.ndarray, seeds: Sequence[int], config: tk.TaskConfig, map_fn=map, chunks=1
-) -> Evaluation:
-    """Evaluate a population in `chunks` pieces with `map_fn(evaluate_chunk, ...)`."""
-    parts = np.array_split(np.asarray(genes, dtype=float), max(1, min(int(chunks), len(genes))))
-    n = len(parts)
-    t0 = time.perf_counter()
-    out = list(map_fn(evaluate_chunk, parts, [list(seeds)] * n, [config] * n))
-    wall = time.perf_counter() - t0
-    fitness = np.concatenate([o["fitness"] for o in out])
-    if fitness.shape != (len(genes),) or not np.all(np.isfinite(fitness)):
-        raise EvolutionError(f"evaluation returned unusable fitness values {fitness!r}")
-    return Evaluation(
-        fitness,
-        np.concatenate([o["end"] for o in out]),
-        np.concatenate([o["eta"] for o in out]),
-        int(sum(o["trial_cycles"] for o in out)),
-        float(sum(o["cpu"] for o in out)),
-        wall,
-        [o["wall"] for o in out],
-    )
-
-
-def behaviour(ev: Evaluation, i: int) -> dict:
-    """Genotype i's signalling and end causes over its trials (the log's behaviour markers)."""
-    eta = ev.eta[i]
-    return {
-        "best_eta_emitted": {
-            "IR": float(np.mean(eta[:, list(geo.IR_ROBOTS)])),
-            "AL": float(np.mean(eta[:, geo.AL_ROBOT])),
-        },
-        "best_ends": {name: int(np.sum(ev.end[i] == code)) for code, name in END_KEYS.items()},
-    }
 
 
 # ----------------------------------------------------------------------------------------------
