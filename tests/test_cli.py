@@ -17,7 +17,7 @@ from swarmjoco.cli import main
 DATA = Path(__file__).parent / "data"
 GENOTYPE = DATA / "long_seed1_gen89.json"
 # commands whose options must also state their default in the help text
-DEFAULTS_SHOWN = {"evaluate", "postevaluate", "analyze", "render", "record", "replay"}
+DEFAULTS_SHOWN = set(cli.COMMANDS)  # every command
 
 
 def _parsers(parser: argparse.ArgumentParser, path=()):
@@ -41,9 +41,7 @@ def _one_line_error(capsys, prog: str) -> str:
 
 
 @pytest.mark.parametrize("path, parser", COMMANDS, ids=[" ".join(p) for p, _ in COMMANDS])
-def test_every_option_has_help_and_shows_its_default(path, parser, request):
-    if path == ("bench",):  # owned by the benchmark work (swarmjoco/commands/bench.py)
-        request.applymarker(pytest.mark.xfail(reason="bench options lack help", strict=False))
+def test_every_option_has_help_and_shows_its_default(path, parser):
     assert path[0] in cli.COMMANDS
     for action in parser._actions:
         if isinstance(action, argparse._HelpAction):

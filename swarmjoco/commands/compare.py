@@ -23,7 +23,11 @@ def register(subparsers) -> argparse.ArgumentParser:
     )
     p.add_argument("runs", nargs="+", metavar="RUN_DIR", help="run folders or evolve --out folders")
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
-    p.add_argument("--force", action="store_true", help="replace earlier compare outputs in DIR")
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="replace earlier compare outputs in DIR (default: refuse)",
+    )
     p.set_defaults(func=run)
     return p
 

@@ -47,13 +47,16 @@ def register(subparsers) -> argparse.ArgumentParser:
         help="output folder (default: %(default)s)",
     )
     p.add_argument(
-        "--generations", type=int, metavar="N", help="generations per run (total, not additional)"
+        "--generations",
+        type=int,
+        metavar="N",
+        help="generations per run, in total (not additional); default: 3 when no --cpu-seconds",
     )
     p.add_argument(
         "--cpu-seconds",
         type=float,
         metavar="S",
-        help="evaluation CPU seconds per run (the paper: 86400)",
+        help="evaluation CPU seconds per run (the paper: 86400; default: no limit)",
     )
     p.add_argument(
         "--seed", type=int, metavar="N", help="seed of run 0; run k uses SEED+k (default 0)"
@@ -66,9 +69,11 @@ def register(subparsers) -> argparse.ArgumentParser:
         "--scheduler",
         metavar="ADDRESS",
         help="evaluate on a Dask cluster (e.g. tcp://host:8786), or 'local' for a "
-        "LocalCluster of --workers processes",
+        "LocalCluster of --workers processes (default: local worker processes, no Dask)",
     )
-    p.add_argument("--config", type=Path, metavar="FILE.toml", help="parameters file")
+    p.add_argument(
+        "--config", type=Path, metavar="FILE.toml", help="parameters file (default: none)"
+    )
     p.add_argument(
         "--algorithm",
         choices=ALGORITHMS,
@@ -102,7 +107,7 @@ def register(subparsers) -> argparse.ArgumentParser:
         metavar="N",
         help="cycles per validation trial (default 10000 = 1,000 s)",
     )
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--quiet", action="store_true", help="no progress bar (default: shown)")
     p.set_defaults(func=run)
     return p
 
