@@ -9,15 +9,23 @@ import numpy as np
 from swarmjoco.figures import save_png as _save
 
 ENV_COLOURS = {"L": "#1f4e9c", "R": "#d9822b"}  # Env. L blue, Env. R orange, in every figure
+ENV_MARKERS = {"L": "o", "R": "s"}
+ENV_LINES = {"L": "-", "R": "--"}  # equal values stay visible as one dashed over one solid line
 
 
 def plot_fitness(
-    path: Path, label: str, best: list, mean: list, points: list[dict] | None = None
+    path: Path,
+    label: str,
+    best: list,
+    mean: list,
+    points: list[dict] | None = None,
+    cpu_hours: float = 0.0,
 ) -> None:
     """Best and mean fitness per generation; below, validated success against CPU-hours.
 
     `points` are the run's validations (run.validation_points): each shows the success, in Env. L
-    and Env. R, of the best candidate validated then (dots) and of the champion so far (line).
+    and Env. R, of the best candidate validated then (markers) and of the champion so far (a step
+    line drawn on to `cpu_hours`, what the run has spent).
     """
     from matplotlib.figure import Figure
 
@@ -35,6 +43,8 @@ def plot_fitness(
     ax.legend(fontsize=8, loc="upper left")
 
     points = points or []
+    right = max([cpu_hours] + [p["cpu_seconds"] / 3600.0 for p in points])
+    av.set_xlim(0.0, max(right, 1e-6) * 1.03)
     av.set_xlabel("evaluation CPU-hours (cumulative)")
     av.set_ylabel("validated success (%)")
     av.set_ylim(-3, 103)
@@ -44,18 +54,25 @@ def plot_fitness(
         for env, colour in ENV_COLOURS.items():
             cand = [100.0 * p["best"]["success"][env] for p in points]
             champ = [100.0 * p["champion"]["success"][env] for p in points]
+            h_line, champ = np.append(h, max(right, h[-1])), champ + champ[-1:]
             av.plot(
                 h,
                 cand,
                 ls="none",
-                marker="o",
+                marker=ENV_MARKERS[env],
                 ms=4,
                 color=colour,
                 alpha=0.6,
                 label=f"Env. {env}: best candidate of the validation",
             )
             av.step(
-                h, champ, where="post", color=colour, lw=1.5, label=f"Env. {env}: champion so far"
+                h_line,
+                champ,
+                where="post",
+                color=colour,
+                lw=1.5,
+                ls=ENV_LINES[env],
+                label=f"Env. {env}: champion so far",
             )
         n = points[-1]["best"]["trials"] // 2
         av.set_title(f"validation: P1-P12 x {n // 12} per environment, strict rule", fontsize=9)

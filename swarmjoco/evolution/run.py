@@ -378,6 +378,7 @@ class RunFolder:
             st.history_best,
             st.history_mean,
             self.points,
+            st.cpu / 3600.0,
         )
 
 
