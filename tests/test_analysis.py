@@ -113,7 +113,7 @@ def test_find_trial_takes_the_first_success_in_order(monkeypatch):
         ones = np.ones(len(trials), dtype=int)
         return [en.Results(z, z, z, z, z, z, z, end, ones, z, np.zeros((len(trials), 3)))]
 
-    monkeypatch.setattr(an, "run_trial_jobs", fake_map)
+    monkeypatch.setattr("swarmjoco.analysis.trials.run_trial_jobs", fake_map)
     cfg = tk.postevaluation_config(10)
     found = an.find_trial(spinner_genes(), "L", cfg, seed=3, attempts=30)
     assert (found.key.start, found.key.repeat, found.attempt) == (3, 1, 15)

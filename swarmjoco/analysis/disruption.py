@@ -1,0 +1,210 @@
+"""Tests A and B (paper sec. 8.4, Fig. 9) and the IID test (sec. 8.5, Fig. 10): failure by cause."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from swarmjoco import engine as en
+from swarmjoco import postevaluation as pe
+from swarmjoco import task as tk
+from swarmjoco.analysis.sound import MIC_NAMES
+from swarmjoco.figures import png_bytes
+from swarmjoco.geometry import ENVS
+from swarmjoco.io import atomic_write_bytes, write_json
+from swarmjoco.parallel import TrialJob, progress_bar, run_trial_jobs
+
+ALPHAS_DEG = tuple(float(a) for a in range(18, 181, 18))  # tests A and B (sec. 8.4)
+REDUCTIONS = tuple(p / 100.0 for p in range(10, 101, 10))  # IID test (sec. 8.5)
+DISRUPT_REPEATS = 100
+# Fig. 9-10: black = time out without collision, light gray = robot-robot, dark gray = robot-wall
+CAUSE_COLOURS = {"timeout": "black", "robot_robot": "0.78", "robot_wall": "0.40"}
+
+
+# ----------------------------------------------------------------------------------------------
+# Tests A, B and IID (sec. 8.4-8.5)
+@dataclass(frozen=True)
+class Condition:
+    """One cell of a disruption sweep."""
+
+    env: str
+    disruption: en.Disruption
+
+    def describe(self) -> dict:
+        d = self.disruption
+        if d.test in ("A", "B"):
+            return {"env": self.env, "alpha_deg": d.alpha_deg}
+        return {
+            "env": self.env,
+            "robot_type": d.robot_type,
+            "mic": MIC_NAMES[d.mic],
+            "reduction_pct": round(100.0 * d.reduction, 6),
+        }
+
+
+def disruption_conditions(test: str, envs=ENVS, levels=None) -> list[Condition]:
+    """The paper's grid: alpha 18..180 deg (A, B), or type x mic x reduction 10..100 % (iid)."""
+    pe.check_envs(envs)
+    if test in ("A", "B"):
+        alphas = ALPHAS_DEG if levels is None else tuple(float(a) for a in levels)
+        return [Condition(e, en.Disruption(test, alpha_deg=a)) for e in envs for a in alphas]
+    if test == "iid":
+        reds = REDUCTIONS if levels is None else tuple(float(p) for p in levels)
+        return [
+            Condition(e, en.Disruption("iid", robot_type=rt, mic=m, reduction=p))
+            for rt in ("AL", "IR")
+            for m in (0, 1)
+            for e in envs
+            for p in reds
+        ]
+    raise ValueError(f"--test must be A, B or iid, not {test!r}")
+
+
+def disruption_sweep(
+    genes: np.ndarray,
+    test: str,
+    repeats: int = DISRUPT_REPEATS,
+    cycles: int = tk.POSTEVALUATION_CYCLES,
+    seed: int = 0,
+    envs=ENVS,
+    levels=None,
+    workers: int = 1,
+    scheduler: str | None = None,
+    progress: bool = False,
+) -> dict:
+    """Failure % by cause in every condition of a test; JSON-ready."""
+    conds = disruption_conditions(test, envs, levels)
+    config = tk.postevaluation_config(cycles)
+    per_env = {e: tuple(pe.postevaluation_trials(1, [e], repeats, seed)[0]) for e in envs}
+    # the undisrupted trials (the postevaluation of these seeds) are the baseline of the figure
+    jobs = [TrialJob(per_env[c.env], c.disruption) for c in conds]
+    jobs += [TrialJob(per_env[e], None) for e in envs]
+    total = sum(len(j.trials) for j in jobs)
+    with progress_bar(total, f"test {test}", progress) as bar:
+        results = run_trial_jobs(
+            np.atleast_2d(genes), jobs, config, workers, scheduler, progress=bar.update
+        )
+    rows = [{**c.describe(), **pe.failure_summary(r)} for c, r in zip(conds, results, strict=False)]
+    baseline = [
+        {"env": e, **pe.failure_summary(r)}
+        for e, r in zip(envs, results[len(conds) :], strict=True)
+    ]
+    return {
+        "kind": "swarmjoco disruption test",
+        "test": test,
+        "settings": {
+            "envs": list(envs),
+            "repeats": repeats,
+            "starts": tk.N_POSTEVALUATION_STARTS,
+            "cycles": cycles,
+            "seed": seed,
+            "from_cycle": en.Disruption(test).from_cycle,
+            "seeds": "postevaluation seeds of genotype index 0: the same starts and noise as "
+            "`swarmjoco postevaluate` of this genotype alone with the same --seed",
+        },
+        "conditions": rows,
+        "baseline": baseline,
+    }
+
+
+CAUSE_LABELS = {"timeout": "time out", "robot_robot": "robot-robot", "robot_wall": "robot-wall"}
+
+
+def _stacked(ax, x, rows, width, **kw) -> None:
+    bottom = np.zeros(len(rows))
+    for cause in ("timeout", "robot_robot", "robot_wall"):
+        h = np.array([r["failure_pct"][cause] for r in rows])
+        ax.bar(x, h, width, bottom=bottom, color=CAUSE_COLOURS[cause], edgecolor="black", lw=0.4,
+               label=CAUSE_LABELS[cause], **kw)  # fmt: skip
+        bottom += h
+    ax.set_ylim(0, 105)
+
+
+def _with_baseline(ax, x, sel, base, width) -> None:
+    """The disrupted bars at x, and the undisrupted baseline as a hatched bar at 0 ("none")."""
+    _stacked(ax, x, sel, width)
+    if base is not None:
+        _stacked(ax, np.array([0.0]), [base], width)
+        ax.axhline(base["failure_pct"]["total"], color="tab:red", ls=":", lw=1.2)
+        if len(x):
+            ax.axvline(x.min() / 2.0, color="0.5", lw=0.8, ls="--")  # baseline | disrupted
+    ticks = ([0.0] if base is not None else []) + list(x)
+    names = (["none"] if base is not None else []) + [f"{v:g}" for v in x]
+    ax.set_xticks(ticks, names, fontsize="small")
+
+
+def disruption_figure(report: dict):
+    """Fig. 9 (tests A, B: one panel per env) or Fig. 10 (IID: type x mic rows, env columns).
+
+    Each panel starts with the undisrupted baseline (bar "none"; the dotted line is its total
+    failure), and the title gives the trials behind every bar.
+    """
+    from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
+
+    rows, envs = report["conditions"], report["settings"]["envs"]
+    base = {b["env"]: b for b in report.get("baseline", [])}
+    s = report["settings"]
+    n = s["repeats"] * s["starts"]
+    per_bar = f"{n} trials per bar ({s['starts']} starts x {s['repeats']}), {s['cycles']} cycles"
+    if report["test"] in ("A", "B"):
+        fig = Figure(figsize=(4.8 * len(envs), 4.0))
+        axes = np.atleast_1d(fig.subplots(1, len(envs)))
+        for ax, e in zip(axes, envs, strict=True):
+            sel = [r for r in rows if r["env"] == e]
+            x = np.array([r["alpha_deg"] for r in sel])
+            _with_baseline(ax, x, sel, base.get(e), width=12.0)
+            ax.set_xlabel("angular displacement alpha (deg)")
+            ax.set_ylabel("failed trials (%)")
+            ax.set_title(f"Test {report['test']}, Env. {e}", fontsize="medium")
+        what = {
+            "A": "R_AL hears each R_IR rotated by alpha about itself",
+            "B": "each R_IR hears R_AL rotated by alpha about itself",
+        }[report["test"]]
+        head = f"Test {report['test']}: {what}, from cycle {s['from_cycle']} on; {per_bar}"
+    else:
+        cells = [(rt, mic) for rt in ("AL", "IR") for mic in MIC_NAMES]
+        fig = Figure(figsize=(4.8 * len(envs), 2.7 * len(cells) + 0.6))
+        axes = np.array(fig.subplots(len(cells), len(envs), squeeze=False))
+        for i, (rt, mic) in enumerate(cells):
+            for j, e in enumerate(envs):
+                sel = [
+                    r for r in rows if r["env"] == e and r["robot_type"] == rt and r["mic"] == mic
+                ]
+                x = np.array([r["reduction_pct"] for r in sel])
+                ax = axes[i, j]
+                _with_baseline(ax, x, sel, base.get(e), width=6.5)
+                ax.set_title(f"R_{rt} microphone {mic} disrupted, Env. {e}", fontsize="medium")
+                ax.set_ylabel("failed trials (%)")
+        for ax in axes[-1]:
+            ax.set_xlabel("IID reduction (%)")
+        head = (
+            f"IID test: one microphone hears (1 - p) own + p other ear, from cycle "
+            f"{s['from_cycle']} on; {per_bar}"
+        )
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    handles, labels = handles[:3], labels[:3]
+    handles.append(Line2D([], [], color="tab:red", ls=":", lw=1.2))
+    labels.append('undisrupted baseline (bar "none"; dotted: its failure %)')
+    fig.suptitle(head, fontsize="small")
+    fig.legend(handles, labels, loc="upper center", ncol=4, fontsize="small", frameon=False,
+               bbox_to_anchor=(0.5, 1 - 0.35 / fig.get_figheight()))  # fmt: skip
+    fig.tight_layout(rect=(0, 0, 1, 1 - 0.6 / fig.get_figheight()))
+    return fig
+
+
+def disruption_files(test: str) -> dict[str, str]:
+    """The files `write_disruption` writes for test A, B or iid."""
+    return {"json": f"disrupt_{test}.json", "figure": f"disrupt_{test}.png"}
+
+
+def write_disruption(out: str | os.PathLike, report: dict) -> dict[str, str]:
+    out = Path(out)
+    files = {k: out / name for k, name in disruption_files(report["test"]).items()}
+    png = png_bytes(disruption_figure(report))
+    write_json(files["json"], report)
+    atomic_write_bytes(files["figure"], png)
+    return {k: str(v) for k, v in files.items()}

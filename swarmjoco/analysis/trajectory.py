@@ -1,0 +1,104 @@
+"""The robots' paths in a successful trial over the arena (paper sec. 8.2, Fig. 7)."""
+
+from __future__ import annotations
+
+import csv
+import io
+import os
+from pathlib import Path
+
+import numpy as np
+
+from swarmjoco import geometry as g
+from swarmjoco import task as tk
+from swarmjoco.analysis.trials import ATTEMPTS, find_trial, traced, trial_info
+from swarmjoco.figures import draw_trajectories, png_bytes
+from swarmjoco.io import atomic_write_bytes, atomic_write_text, write_json
+from swarmjoco.trace import TrialTrace
+
+
+# ----------------------------------------------------------------------------------------------
+# Trajectories (sec. 8.2, Fig. 7)
+def trajectory_analysis(
+    genes: np.ndarray,
+    env: str,
+    seed: int = 0,
+    attempts: int = ATTEMPTS,
+    cycles: int = tk.POSTEVALUATION_CYCLES,
+    require_success: bool = True,
+    workers: int = 1,
+) -> tuple[dict, TrialTrace]:
+    config = tk.postevaluation_config(cycles)
+    found = find_trial(genes, env, config, seed, attempts, require_success, workers)
+    rec = traced(genes, found, config)
+    robots = [
+        {
+            "name": name,
+            "kind": g.ROBOT_KINDS[r],
+            "x": rec.pose[:, r, 0].tolist(),
+            "y": rec.pose[:, r, 1].tolist(),
+            "heading": rec.pose[:, r, 2].tolist(),
+        }
+        for r, name in enumerate(g.ROBOT_NAMES)
+    ]
+    summary = {
+        "kind": "swarmjoco trajectory",
+        "env": env,
+        "light": list(g.LIGHT_POSITIONS[env]),
+        "trial": trial_info(found),
+        "dt_s": g.CONTROL_DT,
+        "pose": "at the start of each cycle t = 1..T (time (t - 1) dt), m and rad",
+        "cycle": rec.cycle.tolist(),
+        "robots": robots,
+    }
+    return summary, rec
+
+
+def trajectory_csv(rec: TrialTrace) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["cycle", "time_s", "robot", "kind", "x", "y", "heading"])
+    for i in range(len(rec.cycle)):
+        for r, name in enumerate(g.ROBOT_NAMES):
+            x, y, h = rec.pose[i, r]
+            w.writerow([int(rec.cycle[i]), f"{rec.time[i]:.1f}", name, g.ROBOT_KINDS[r],
+                        f"{x:.6f}", f"{y:.6f}", f"{h:.6f}"])  # fmt: skip
+    return buf.getvalue()
+
+
+def trajectory_figure(rec: TrialTrace, env: str, title: str = "", note: str = ""):
+    """Fig. 7: paths over the walls and the light, start (circle) and end (square) marked."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(9.0, 4.4))
+    draw_trajectories(
+        fig.add_subplot(), rec.pose, g.LIGHT_POSITIONS[env], title or f"Trajectories, Env. {env}",
+        note,
+    )  # fmt: skip
+    fig.tight_layout()
+    return fig
+
+
+def trajectory_files(env: str) -> dict[str, str]:
+    """The files `write_trajectory` writes for Env. `env`."""
+    return {
+        "json": f"trajectory_{env}.json",
+        "csv": f"trajectory_{env}.csv",
+        "figure": f"trajectory_{env}.png",
+    }
+
+
+def write_trajectory(out: str | os.PathLike, summary: dict, rec: TrialTrace) -> dict[str, str]:
+    out = Path(out)
+    env = summary["env"]
+    t = summary["trial"]
+    title = (
+        f"Env. {env}, {t['start']} repetition {t['repeat']}: {t['end']} after {t['cycles']} cycles"
+    )
+    note = "" if t["end"] == "success" else "FAILED trial: not a success (--allow-failure)"
+    files = {k: out / name for k, name in trajectory_files(env).items()}
+    png = png_bytes(trajectory_figure(rec, env, title, note))
+    atomic_write_text(files["csv"], trajectory_csv(rec))
+    atomic_write_bytes(files["figure"], png)
+    write_json(files["json"], {**summary, "files": {k: v.name for k, v in files.items()}})
+    return {k: str(v) for k, v in files.items()}
