@@ -23,18 +23,14 @@ from swarmjoco import controller as ctl
 from swarmjoco import geometry as g
 from swarmjoco import sensors as sn
 from swarmjoco import task as tk
+from swarmjoco import team as tm
 from swarmjoco.scene import Scene, cached_scene, check_env
 
 NOISE_CHUNK = 100  # cycles of noise drawn at once per trial (the stream is the same for any chunk)
-# Noise draws per cycle, in this order: 24 IR, 2 light, 6 sound, 6 wheel speeds, 9 displacement.
-_IR, _LIGHT, _SOUND, _WHEEL, _DISP = (
-    slice(0, 24),
-    slice(24, 26),
-    slice(26, 32),
-    slice(32, 38),
-    slice(38, 47),
-)
-NOISE_PER_CYCLE = 47
+# Noise draws per cycle, laid out by swarmjoco.team.NOISE_TABLE; for the paper's team: 24 IR,
+# 2 light, 6 sound, 6 wheel speeds, 9 displacement.
+_IR, _LIGHT, _SOUND, _WHEEL, _DISP = (tm.PAPER.noise_slices[k] for k, *_ in tm.NOISE_TABLE)
+NOISE_PER_CYCLE = tm.PAPER.noise_per_cycle  # 47
 _POS = mujoco.mjtStage.mjSTAGE_POS.value
 
 
@@ -49,8 +45,8 @@ class Trial:
 
     def __post_init__(self) -> None:
         check_env(self.env)
-        if self.start is not None and not 0 <= self.start < tk.N_POSTEVALUATION_STARTS:
-            raise ValueError(f"start index must be 0..11 (P1..P12) or None, not {self.start}")
+        if self.start is not None and not 0 <= self.start:
+            raise ValueError(f"start index must be >= 0 (0..11: P1..P12) or None, not {self.start}")
 
 
 @dataclass(frozen=True)
@@ -139,10 +135,10 @@ def trial_streams(
     )
 
 
-def start_pose(trial: Trial, rng: np.random.Generator) -> np.ndarray:
+def start_pose(trial: Trial, rng: np.random.Generator, layout: tm.Layout = tm.PAPER) -> np.ndarray:
     if trial.start is None:
-        return tk.random_start(rng)
-    return tk.postevaluation_start(trial.start, rng)
+        return tk.random_start(rng, layout)
+    return tk.postevaluation_start(trial.start, rng, layout)
 
 
 Observer = Callable[[int, dict], None]
@@ -155,6 +151,10 @@ class Engine:
         self.nthread = int(nthread)
         self.scene: Scene = cached_scene("L")
         self._light = {env: np.array(g.LIGHT_POSITIONS[env], dtype=float) for env in ("L", "R")}
+
+    def scene_for(self, layout: tm.Layout) -> Scene:
+        """The scene of a team and its hardware (the paper's is made once, at start)."""
+        return self.scene if layout == tm.PAPER else cached_scene("L", layout=layout)
 
     def run(
         self,
@@ -185,9 +185,14 @@ class Engine:
         n = len(trials)
         if n == 0:
             return _empty_results()
+        n_starts = config.layout.n_starts
         for t in trials:
             if not 0 <= t.genotype < genotypes.shape[0]:
                 raise IndexError(f"trial names genotype {t.genotype} of {genotypes.shape[0]}")
+            if t.start is not None and t.start >= n_starts:
+                raise ValueError(
+                    f"start index {t.start} (P{t.start + 1}): this team has P1..P{n_starts}"
+                )
         with sn.sensor_callback_suspended():
             return _Run(self, genotypes, list(trials), config, disruption, observer, progress).go()
 
@@ -201,7 +206,27 @@ class _Run:
     """The state of one `Engine.run`: arrays over the active trials, compacted as trials end."""
 
     def __init__(self, engine, genotypes, trials, config, disruption, observer, progress):
-        sc = engine.scene
+        lay = self.layout = config.layout
+        sc = engine.scene_for(lay)
+        self.paper = lay == tm.PAPER
+        nr = self.nr = lay.n
+        sl = lay.noise_slices
+        self.s_ir, self.s_light, self.s_sound = sl["ir"], sl["light"], sl["sound"]
+        self.s_wheel, self.s_disp = sl["wheel"], sl["displacement"]
+        self.noise_per_cycle = lay.noise_per_cycle
+        self.ir_range = lay.ir_range
+        self.n_ir_sensing, self.n_al_sensing = len(lay.ir_sensing), len(lay.al_sensing)
+        # the rows of the network inputs: (R_IR, R_AL, their rows in the IR and light arrays)
+        self.rows = {}
+        for kinds in {lay.kinds, lay.kinds_at(config.cycles + 1)}:
+            ir_now = lay._of(kinds, "IR")
+            al_now = lay._of(kinds, "AL")
+            self.rows[kinds] = (
+                ir_now,
+                al_now,
+                [lay.ir_sensing.index(i) for i in ir_now],
+                [lay.al_sensing.index(i) for i in al_now],
+            )
         self.sc, self.config, self.observer, self.progress = sc, config, observer, progress
         self.disruption = disruption if disruption is not None and disruption.active else None
         n = len(trials)
@@ -217,11 +242,11 @@ class _Run:
         self.light_xy = np.stack([engine._light[t.env] for t in trials])
         streams = [trial_streams(t.seed) for t in trials]
         self.noise_rngs = [s[1] for s in streams]
-        pose0 = np.stack([start_pose(t, s[0]) for t, s in zip(trials, streams, strict=True)])
+        pose0 = np.stack([start_pose(t, s[0], lay) for t, s in zip(trials, streams, strict=True)])
         self.signs = None
         if self.disruption is not None:
             # +-1 per (receiver, emitter) pair; drawn for every trial whatever the test
-            self.signs = np.stack([s[2].choice([-1.0, 1.0], size=(3, 3)) for s in streams])
+            self.signs = np.stack([s[2].choice([-1.0, 1.0], size=(nr, nr)) for s in streams])
 
         q = np.zeros((n, sc.model.nq))
         q[:, sc.qpos_adr] = pose0
@@ -234,17 +259,17 @@ class _Run:
         self.pose_now = self.qpos[:, sc.qpos_adr]
         self.sensors_now = self.sensordata.copy()
 
-        self.y = np.zeros((n, 3, ctl.N_NEURONS))
-        self.eta_prev = np.zeros((n, 3))  # the speakers are silent before the first cycle
+        self.y = np.zeros((n, nr, ctl.N_NEURONS))
+        self.eta_prev = np.zeros((n, nr))  # the speakers are silent before the first cycle
         self.contact_prev = self.sensordata[:, sc.contact_adr] > 0
         self.C = np.zeros(n)
         self.n_wall = np.zeros(n)
         self.n_robot = np.zeros(n)
-        self.eta_sum = np.zeros((n, 3))
+        self.eta_sum = np.zeros((n, nr))
         self.tracker = tk.FitnessTracker(pose0[:, :, :2].mean(axis=1), form=config.dispersal)
         # the robots' joints are the whole qpos and qvel, robot by robot (swarmjoco's scene): a
         # trial's (3, 3) poses and velocities are then its rows reshaped, no gather or scatter
-        plain = np.arange(g.N_ROBOTS * 3).reshape(g.N_ROBOTS, 3)
+        plain = np.arange(nr * 3).reshape(nr, 3)
         self._qpos_plain = sc.model.nq == plain.size and np.array_equal(sc.qpos_adr, plain)
         self._qvel_plain = sc.model.nv == plain.size and np.array_equal(sc.qvel_adr, plain)
         self.noise = None
@@ -259,7 +284,7 @@ class _Run:
             "end": np.full(n, -1, dtype=int),
             "cycles": np.zeros(n, dtype=int),
             "final_distance": np.zeros(n),
-            "eta_emitted_mean": np.zeros((n, 3)),
+            "eta_emitted_mean": np.zeros((n, nr)),
         }
 
     # ------------------------------------------------------------------------------------------
@@ -272,7 +297,7 @@ class _Run:
         """
         n = len(self.noise_rngs)
         if self.noise is None or self.noise.shape[0] != n:
-            self.noise = np.empty((n, NOISE_CHUNK, NOISE_PER_CYCLE))
+            self.noise = np.empty((n, NOISE_CHUNK, self.noise_per_cycle))
         buf = self.noise
         for i, r in enumerate(self.noise_rngs):
             r.random(out=buf[i])
@@ -282,12 +307,15 @@ class _Run:
 
     def _sound(self, pose: np.ndarray, t: int, mics: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         d = self.disruption
+        lay = None if self.paper else self.layout
         if d is None or t < d.from_cycle or d.test == "iid":
-            return sn.sound_components(pose, self.eta_prev, mics=mics)
+            return sn.sound_components(pose, self.eta_prev, mics=mics, layout=lay)
         centres = pose[:, :, :2]
-        src = np.broadcast_to(centres[:, None, :, :], (len(pose), 3, 3, 2)).copy()
-        receivers = [g.AL_ROBOT] if d.test == "A" else list(g.IR_ROBOTS)
-        emitters = list(g.IR_ROBOTS) if d.test == "A" else [g.AL_ROBOT]
+        nr = self.nr
+        src = np.broadcast_to(centres[:, None, :, :], (len(pose), nr, nr, 2)).copy()
+        al, ir = list(self.layout.al), list(self.layout.ir)
+        receivers = al if d.test == "A" else ir
+        emitters = ir if d.test == "A" else al
         alpha = np.deg2rad(d.alpha_deg)
         for i in receivers:
             for j in emitters:
@@ -296,13 +324,13 @@ class _Run:
                 c, s = np.cos(ang), np.sin(ang)
                 rot = np.stack([c * rel[:, 0] - s * rel[:, 1], s * rel[:, 0] + c * rel[:, 1]], -1)
                 src[:, i, j] = centres[:, i] + rot
-        return sn.sound_components(pose, self.eta_prev, source_xy=src, mics=mics)
+        return sn.sound_components(pose, self.eta_prev, source_xy=src, mics=mics, layout=lay)
 
     def _iid(self, sound: np.ndarray, t: int) -> np.ndarray:
         d = self.disruption
         if d is None or d.test != "iid" or t < d.from_cycle:
             return sound
-        robots = [g.AL_ROBOT] if d.robot_type == "AL" else list(g.IR_ROBOTS)
+        robots = list(self.layout.al) if d.robot_type == "AL" else list(self.layout.ir)
         sound = sound.copy()
         dis, other = d.mic, 1 - d.mic
         p = d.reduction
@@ -317,6 +345,8 @@ class _Run:
         noise_on = cfg.noise
         mode = cfg.noise_mode
         nosensor = sc.nosensor_model
+        paper, lay, nr = self.paper, self.layout, self.nr
+        n_ir, n_al = self.n_ir_sensing, self.n_al_sensing
         for t in range(1, cfg.cycles + 1):
             ids = self.ids
             n = len(ids)
@@ -325,30 +355,38 @@ class _Run:
             # (1) sensors at the current poses; sound with the eta of cycle t-1
             pose = self.pose_now
             sd = self.sensors_now
-            ir = sn.ir_readings(sd[:, sc.ir_adr])
-            mics, al_points, al_axes = sn.sensor_points(pose)
+            ir = sn.ir_readings(sd[:, sc.ir_adr], self.ir_range)
+            mics, al_points, al_axes = sn.sensor_points(pose, None if paper else lay)
             light = sn.light_readings_at(al_points, al_axes, self.light_xy)
             s_self, s_nonself = self._sound(pose, t, mics)
             sound = sn.sound_readings(s_self, s_nonself)
             if noise_on:
                 u = self.noise[:, (t - 1) % NOISE_CHUNK]
-                ir = np.clip(sn.apply_noise(ir, u[:, _IR].reshape(n, 2, 12), mode), 0.0, 1.0)
-                light = np.clip(sn.apply_noise(light, u[:, _LIGHT], mode), 0.0, 1.0)
+                ir = np.clip(
+                    sn.apply_noise(ir, u[:, self.s_ir].reshape(n, n_ir, 12), mode), 0.0, 1.0
+                )
+                light = np.clip(sn.apply_noise(light, u[:, self.s_light], mode), 0.0, 1.0)
                 sound = np.clip(
-                    sn.apply_noise(sound, u[:, _SOUND].reshape(n, 3, 2), mode), 0.0, 1.0
+                    sn.apply_noise(sound, u[:, self.s_sound].reshape(n, nr, 2), mode), 0.0, 1.0
                 )
             # the IID test (sec. 8.5) alters what a microphone reports, noise included
             sound = self._iid(sound, t)
-            inputs = sn.network_inputs(ir, light, sound)
+            if paper:
+                inputs = sn.network_inputs(ir, light, sound)
+            else:
+                # the robots' current types choose their inputs (a role change: from cycle k)
+                light = light.reshape(n, n_al, 2)
+                ir_now, al_now, ir_of, al_of = self.rows[lay.kinds_at(t)]
+                inputs = sn.team_inputs(ir, light, sound, ir_now, al_now, ir_of, al_of)
             # (2)-(3) every CTRNN once; wheel speeds and eta of cycle t
             self.y = ctl.ctrnn_step(self.y, inputs, self.net)
             wheels, eta = ctl.motor_outputs(self.y, self.net)
             drive = wheels
             if noise_on:
-                drive = wheels * (1.0 + u[:, _WHEEL].reshape(n, 3, 2))
+                drive = wheels * (1.0 + u[:, self.s_wheel].reshape(n, nr, 2))
             vel = sn.wheel_velocity(drive, pose[..., 2])
             if noise_on:
-                vel = vel * (1.0 + u[:, _DISP].reshape(n, 3, 3))
+                vel = vel * (1.0 + u[:, self.s_disp].reshape(n, nr, 3))
             if self._qvel_plain:
                 qv = vel.reshape(n, sc.model.nv)
             else:
@@ -366,11 +404,11 @@ class _Run:
             # (5) collision onsets, fitness terms, end rules
             self.sensors_now = self.sensordata[ids]
             if self._qpos_plain:
-                self.pose_now = self.qpos[ids].reshape(n, g.N_ROBOTS, 3)
+                self.pose_now = self.qpos[ids].reshape(n, nr, 3)
             else:
                 self.pose_now = self.qpos[ids][:, sc.qpos_adr]
             contact = self.sensors_now[:, sc.contact_adr] > 0
-            wall_on, robot_on = tk.collision_onsets(contact, self.contact_prev)
+            wall_on, robot_on = tk.collision_onsets(contact, self.contact_prev, nr)
             self.contact_prev = contact
             self.n_wall += wall_on
             self.n_robot += robot_on

@@ -57,9 +57,14 @@ class TrialKey:
 
 
 def postevaluation_trials(
-    n_genotypes: int, envs: Sequence[str], repeats: int, seed: int
+    n_genotypes: int,
+    envs: Sequence[str],
+    repeats: int,
+    seed: int,
+    n_starts: int = tk.N_POSTEVALUATION_STARTS,
 ) -> tuple[list[en.Trial], list[TrialKey]]:
-    """All trials of a postevaluation, ordered genotype, env, repetition, start (P1..P12)."""
+    """All trials of a postevaluation, ordered genotype, env, repetition, start (P1..P12; for
+    a team of N robots P1..P{4N}, `n_starts`)."""
     check_envs(envs)
     if repeats < 1:
         raise ValueError(f"repeats must be >= 1, not {repeats}")
@@ -67,7 +72,7 @@ def postevaluation_trials(
     for gi in range(n_genotypes):
         for env in envs:
             for rep in range(repeats):
-                for start in range(tk.N_POSTEVALUATION_STARTS):
+                for start in range(n_starts):
                     s = trial_seed(seed, gi, env, start, rep)
                     trials.append(en.Trial(genotype=gi, env=env, seed=s, start=start))
                     keys.append(TrialKey(gi, env, start, rep))
@@ -193,12 +198,17 @@ def postevaluate(
     scheduler: str | None = None,
     noise: bool = True,
     progress: bool = False,
+    task: dict | None = None,
 ) -> tuple[dict, list[dict]]:
-    """Postevaluate genotypes; returns the report (postevaluation.json) and per-trial rows."""
+    """Postevaluate genotypes; returns the report (postevaluation.json) and per-trial rows.
+
+    `task`: TaskConfig fields of another team or hardware ({"team": "IR,IR,IR,AL"}, ...); the
+    starts are then that team's P1..P{4N} (docs/model.md, Starts)."""
     check_envs(envs)
-    config = tk.postevaluation_config(cycles, collisions_allowed, noise=noise)
+    config = tk.postevaluation_config(cycles, collisions_allowed, noise=noise, **(task or {}))
+    n_starts = config.layout.n_starts
     genes = np.stack([g.genes for g in genotypes])
-    trials, keys = postevaluation_trials(len(genotypes), envs, repeats, seed)
+    trials, keys = postevaluation_trials(len(genotypes), envs, repeats, seed, n_starts)
     t0 = time.perf_counter()
     with progress_bar(len(trials), "postevaluation", progress) as bar:
         (res,) = run_trial_jobs(
@@ -216,8 +226,7 @@ def postevaluate(
             sel = np.flatnonzero((gi == i) & (env == e))
             entry = outcome_summary(res, sel)
             entry["per_start"] = {
-                f"P{s + 1}": outcome_summary(res, sel[start[sel] == s])
-                for s in range(tk.N_POSTEVALUATION_STARTS)
+                f"P{s + 1}": outcome_summary(res, sel[start[sel] == s]) for s in range(n_starts)
             }
             per_env[e] = entry
         report_genotypes.append({"index": i, "label": g.label, "source": g.source, "envs": per_env})
@@ -226,7 +235,7 @@ def postevaluate(
         "settings": {
             "envs": list(envs),
             "repeats": repeats,
-            "starts": tk.N_POSTEVALUATION_STARTS,
+            "starts": n_starts,
             "cycles": cycles,
             "collisions_allowed": collisions_allowed,
             "seed": seed,

@@ -20,6 +20,7 @@ from dm_control import mjcf
 
 from swarmjoco import geometry as g
 from swarmjoco import sensors as sn
+from swarmjoco import team as tm
 from swarmjoco.geometry import ENVS
 
 
@@ -42,25 +43,31 @@ def check_env(env: str) -> str:
 
 
 # Pairs whose contacts are collisions, in the order of the contact sensors and of every
-# collision array in the package: three robot-wall pairs, then three robot-robot pairs.
-COLLISION_PAIRS = (
-    ("robot0", "walls"),
-    ("robot1", "walls"),
-    ("robot2", "walls"),
-    ("robot0", "robot1"),
-    ("robot0", "robot2"),
-    ("robot1", "robot2"),
-)
+# collision array in the package: three robot-wall pairs, then three robot-robot pairs (for N
+# robots: Layout.collision_pairs, N robot-wall pairs, then every robot-robot pair i < j).
+COLLISION_PAIRS = tm.PAPER.collision_pairs
 ROBOT_WALL = np.array([True, True, True, False, False, False])
 
 
-def compose(env: str = "L", render: bool = False) -> mjcf.RootElement:
+def _place_site(robot: mjcf.RootElement, name: str, angle: float) -> None:
+    """Put a perimeter site (microphone, light sensor) at body angle `angle` (rad)."""
+    site = robot.find("site", name)
+    c, s = np.cos(angle), np.sin(angle)
+    r = float(np.hypot(*site.pos[:2]))
+    site.pos = [r * c, r * s, site.pos[2]]
+    site.zaxis = [c, s, 0.0]
+
+
+def compose(env: str = "L", render: bool = False, layout: tm.Layout = tm.PAPER) -> mjcf.RootElement:
     """Compose the MJCF scene for environment `env` ('L' or 'R').
 
     Args:
       env: where the light stands, Env. L or Env. R.
       render: keep the drawn wall boxes (for cameras); the simulation model leaves them out,
         since they would only add ray tests to the rangefinders.
+      layout: the team and its hardware (default the paper's: robot0, robot1 R_IR, robot2
+        R_AL). A robot that is R_IR at any time of the trial carries the rangefinders; with
+        other sensor angles than the paper's, the microphone and light sites are moved.
     """
     check_env(env)
     root = models_dir()
@@ -73,14 +80,24 @@ def compose(env: str = "L", render: bool = False) -> mjcf.RootElement:
         arena.find("geom", "floor").remove()
         arena.find("geom", "bulb").remove()
     robots = []
-    for name, kind in zip(g.ROBOT_NAMES, g.ROBOT_KINDS, strict=True):
+    ir_sensing = set(layout.ir_sensing)
+    for i, (name, kind) in enumerate(zip(layout.names, layout.kinds, strict=True)):
         robot = mjcf.from_path(str(root / "robot.xml"))
         robot.model = name
-        if kind == "AL":  # R_AL has no infrared sensors
-            for i in g.IR_USED:
-                robot.find("sensor", f"ir_{i}").remove()
+        if layout.mic_deg != tm.PAPER_MICS:
+            for s_, a in enumerate(layout.mic_angles):
+                _place_site(robot, f"mic_{s_ + 1}", float(a))
+        if layout.light_deg != tm.PAPER_LIGHT:
+            for s_, a in enumerate(layout.light_angles):
+                _place_site(robot, f"al_{s_ + 1}", float(a))
+        if kind == "AL" and i in ir_sensing:  # R_AL now, R_IR after a role change: both sets
             robot.find("geom", "body").rgba = [0.95, 0.95, 0.92, 1.0]
-            drop = [f"ir_{i}" for i in range(15)]
+            drop = []
+        elif kind == "AL":  # R_AL has no infrared sensors
+            for j in g.IR_USED:
+                robot.find("sensor", f"ir_{j}").remove()
+            robot.find("geom", "body").rgba = [0.95, 0.95, 0.92, 1.0]
+            drop = [f"ir_{j}" for j in range(15)]
         else:  # R_IR has no ambient-light sensors
             robot.find("sensor", "light").remove()
             drop = ["al_1", "al_2"]
@@ -91,8 +108,10 @@ def compose(env: str = "L", render: bool = False) -> mjcf.RootElement:
             # collision sphere (the cheapest ray test; in the 0.058 m plane it is the disc)
             # instead of the drawn cylinder, which is left out.
             drop += ["mic_1", "mic_2", "centre", "heading", "speaker"]
-            if kind == "IR":
-                drop += [f"ir_{i}" for i in g.IR_UNUSED]
+            if i in ir_sensing:
+                drop += [f"ir_{j}" for j in g.IR_UNUSED]
+            if kind == "AL" and i in ir_sensing:
+                drop += ["al_1", "al_2"]
             robot.find("geom", "body").remove()
             robot.find("geom", "shell").rgba = [0.5, 0.5, 0.5, 1.0]
         for site in drop:
@@ -100,11 +119,9 @@ def compose(env: str = "L", render: bool = False) -> mjcf.RootElement:
         arena.attach(robot)
         robots.append(robot)
     walls = arena.find("body", "walls")
-    bodies = {
-        name: r.find("body", "chassis") for name, r in zip(g.ROBOT_NAMES, robots, strict=True)
-    }
+    bodies = {name: r.find("body", "chassis") for name, r in zip(layout.names, robots, strict=True)}
     bodies["walls"] = walls
-    for a, b in COLLISION_PAIRS:
+    for a, b in layout.collision_pairs:
         arena.sensor.add(
             "contact",
             name=f"contact_{a}_{b}",
@@ -123,19 +140,20 @@ class Scene:
     env: str
     model: mujoco.MjModel
     light_xy: np.ndarray  # (2,) m
-    qpos_adr: np.ndarray  # (3 robots, 3) qpos address of x, y, yaw
+    qpos_adr: np.ndarray  # (3 robots, 3) qpos address of x, y, yaw (N robots: (N, 3))
     qvel_adr: np.ndarray  # (3, 3)
     speaker_ctrl: np.ndarray  # (3,) ctrl index of each loudspeaker
-    ir_adr: np.ndarray  # (2 IR robots, 12) sensordata address of each rangefinder
+    ir_adr: np.ndarray  # (2 IR robots, 12) sensordata address of each rangefinder (I IR-sensing)
     contact_adr: np.ndarray  # (6,) sensordata address of each collision pair's contact sensor
-    light_adr: int  # sensordata address of R_AL's light sensor (2 values)
+    light_adr: int  # sensordata address of (the first) R_AL's light sensor (2 values); -1: none
     sound_adr: np.ndarray  # (3,) address of each robot's sound sensor (2 values)
     sound_self_adr: np.ndarray
     sound_nonself_adr: np.ndarray
     nosensor_model: mujoco.MjModel = field(repr=False, default=None)
+    layout: tm.Layout = field(repr=False, default=tm.PAPER)
 
     def pose(self, data: mujoco.MjData) -> np.ndarray:
-        """(3, 3) x, y, heading of every robot."""
+        """(N, 3) x, y, heading of every robot."""
         return data.qpos[self.qpos_adr]
 
     def set_pose(self, data: mujoco.MjData, pose: np.ndarray) -> None:
@@ -146,14 +164,15 @@ def _sensor_adr(model: mujoco.MjModel, name: str) -> int:
     return int(model.sensor_adr[model.sensor(name).id])
 
 
-def make_scene(env: str = "L", render: bool = False) -> Scene:
-    """Compile the composed scene for `env` and look up its addresses by name."""
-    root = compose(env, render=render)
+def make_scene(env: str = "L", render: bool = False, layout: tm.Layout = tm.PAPER) -> Scene:
+    """Compile the composed scene for `env` and `layout`; look up its addresses by name."""
+    root = compose(env, render=render, layout=layout)
     # mujoco 4.0.1 cannot compile a model with user sensors while a Python mjcb_sensor is
     # installed ("engine error: Python exception raised"), and SwarmPhysics installs one.
     with sn.sensor_callback_suspended():
         model = mujoco.MjModel.from_xml_string(root.to_xml_string(), root.get_assets())
-    names = g.ROBOT_NAMES
+    sn.register_team(model, layout)
+    names = layout.names
     qpos_adr = np.array(
         [[model.jnt_qposadr[model.joint(f"{r}/{j}").id] for j in ("x", "y", "yaw")] for r in names]
     )
@@ -170,18 +189,25 @@ def make_scene(env: str = "L", render: bool = False) -> Scene:
         qvel_adr=qvel_adr,
         speaker_ctrl=np.array([model.actuator(f"{r}/speaker").id for r in names]),
         ir_adr=np.array(
-            [[_sensor_adr(model, f"{names[k]}/ir_{i}") for i in g.IR_USED] for k in g.IR_ROBOTS]
+            [
+                [_sensor_adr(model, f"{names[k]}/ir_{i}") for i in g.IR_USED]
+                for k in layout.ir_sensing
+            ],
+            dtype=int,
+        ).reshape(len(layout.ir_sensing), len(g.IR_USED)),
+        contact_adr=np.array(
+            [_sensor_adr(model, f"contact_{a}_{b}") for a, b in layout.collision_pairs]
         ),
-        contact_adr=np.array([_sensor_adr(model, f"contact_{a}_{b}") for a, b in COLLISION_PAIRS]),
-        light_adr=_sensor_adr(model, f"{names[g.AL_ROBOT]}/light"),
+        light_adr=_sensor_adr(model, f"{names[layout.al[0]]}/light") if layout.al else -1,
         sound_adr=np.array([_sensor_adr(model, f"{r}/sound") for r in names]),
         sound_self_adr=np.array([_sensor_adr(model, f"{r}/sound_self") for r in names]),
         sound_nonself_adr=np.array([_sensor_adr(model, f"{r}/sound_nonself") for r in names]),
         nosensor_model=nosensor,
+        layout=layout,
     )
 
 
-@lru_cache(maxsize=4)
-def cached_scene(env: str = "L", render: bool = False) -> Scene:
-    """One compiled scene per (env, render) and process; treat it as read-only."""
-    return make_scene(env, render=render)
+@lru_cache(maxsize=8)
+def cached_scene(env: str = "L", render: bool = False, layout: tm.Layout = tm.PAPER) -> Scene:
+    """One compiled scene per (env, render, layout) and process; treat it as read-only."""
+    return make_scene(env, render=render, layout=layout)

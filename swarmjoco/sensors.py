@@ -113,26 +113,34 @@ _POINT_ROBOT = np.array([0, 0, 1, 1, 2, 2, g.AL_ROBOT, g.AL_ROBOT])
 _POINT_ANGLES = np.concatenate([np.tile(g.MIC_ANGLES, g.N_ROBOTS), g.AL_ANGLES])
 
 
-def sensor_points(pose: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def sensor_points(pose: np.ndarray, layout=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The microphones of all robots and R_AL's light sensors, in one pass over the angles.
 
     Args:
-      pose: (..., 3, 3) poses.
+      pose: (..., 3, 3) poses ((..., N, 3) with a `layout`).
+      layout: a `swarmjoco.team.Layout` (None: the paper's team and sensors).
 
     Returns:
       mics (..., 3, 2, 2) = perimeter_points(pose, MIC_ANGLES)[0], and R_AL's light sensor
       points and axes (..., 2, 2) = perimeter_points(pose[..., AL_ROBOT, :], AL_ANGLES): each
       value from the same operations (heading + angle, cos, sin, centre + R axis), bit for bit.
+      With a layout: mics (..., N, 2, 2) and the light sensors of every light-sensing robot,
+      (..., 2 A, 2), robot by robot.
     """
     pose = np.asarray(pose, dtype=float)
-    phi = pose[..., _POINT_ROBOT, 2] + _POINT_ANGLES  # (..., 8)
+    if layout is None:
+        robot, angles, n = _POINT_ROBOT, _POINT_ANGLES, g.N_ROBOTS
+    else:
+        robot, angles, n = layout.point_robot, layout.point_angles, layout.n
+    phi = pose[..., robot, 2] + angles  # (..., 8)
     axes = np.empty((*phi.shape, 2))
     np.cos(phi, out=axes[..., 0])
     np.sin(phi, out=axes[..., 1])
     # np.take copies the same rows as fancy indexing, with less overhead
-    points = np.take(pose, _POINT_ROBOT, axis=-2)[..., :2] + g.ROBOT_RADIUS * axes
-    mics = points[..., :6, :].reshape(*points.shape[:-2], g.N_ROBOTS, 2, 2)
-    return mics, points[..., 6:, :], axes[..., 6:, :]
+    points = np.take(pose, robot, axis=-2)[..., :2] + g.ROBOT_RADIUS * axes
+    m = 2 * n
+    mics = points[..., :m, :].reshape(*points.shape[:-2], n, 2, 2)
+    return mics, points[..., m:, :], axes[..., m:, :]
 
 
 # ----------------------------------------------------------------------------------------------
@@ -160,6 +168,7 @@ def sound_components(
     eta: np.ndarray,
     source_xy: np.ndarray | None = None,
     mics: np.ndarray | None = None,
+    layout=None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Self and non-self components of every microphone of every robot (Eq. 2).
 
@@ -170,6 +179,8 @@ def sound_components(
         hears each emitter, for the displacement tests of sec. 8.4; by default the emitters'
         own centres. The diagonal (a robot and itself) is ignored.
       mics: optional (..., 3, 2, 2) microphone positions of these poses (`sensor_points`).
+      layout: a `swarmjoco.team.Layout` for N robots and its microphone angles (None: the
+        paper's three robots); every shape above then has N for 3.
 
     Returns:
       self (..., 3, 2) = eta_i for both microphones, and non-self (..., 3, 2) =
@@ -177,21 +188,26 @@ def sound_components(
     """
     pose = np.asarray(pose, dtype=float)
     eta = np.asarray(eta, dtype=float)
+    if layout is None:
+        receiver, emitter, n, mic_angles = _RECEIVER, _EMITTER, g.N_ROBOTS, g.MIC_ANGLES
+    else:
+        receiver, emitter, n = layout.receiver, layout.emitter, layout.n
+        mic_angles = layout.mic_angles
     if mics is None:
-        mics, _ = perimeter_points(pose, g.MIC_ANGLES)  # (..., 3, 2 mics, 2)
+        mics, _ = perimeter_points(pose, mic_angles)  # (..., 3, 2 mics, 2)
     centres = pose[..., :2]
     # np.take: the same copies as fancy indexing along these axes, with less overhead
     if source_xy is None:
-        src = np.take(centres, _EMITTER, axis=-2)  # (..., 6, 2)
+        src = np.take(centres, emitter, axis=-2)  # (..., 6, 2)
     else:
-        src = np.asarray(source_xy, dtype=float)[..., _RECEIVER, _EMITTER, :]
-    rel = src - np.take(centres, _RECEIVER, axis=-2)
+        src = np.asarray(source_xy, dtype=float)[..., receiver, emitter, :]
+    rel = src - np.take(centres, receiver, axis=-2)
     delta = np.sqrt(rel[..., 0] ** 2 + rel[..., 1] ** 2)[..., None]  # (..., 6, 1)
-    to_mic = src[..., None, :] - np.take(mics, _RECEIVER, axis=-3)  # (..., 6, 2 mics, 2)
+    to_mic = src[..., None, :] - np.take(mics, receiver, axis=-3)  # (..., 6, 2 mics, 2)
     delta_sen = np.sqrt(to_mic[..., 0] ** 2 + to_mic[..., 1] ** 2)
     gain = (g.ROBOT_RADIUS / delta_sen) ** 2 * shadow_attenuation(delta, delta_sen)
-    heard = gain * eta[..., _EMITTER, None]  # (..., 6, 2)
-    nonself = heard.reshape(*heard.shape[:-2], 3, 2, 2).sum(axis=-2)
+    heard = gain * eta[..., emitter, None]  # (..., 6, 2)
+    nonself = heard.reshape(*heard.shape[:-2], n, n - 1, 2).sum(axis=-2)
     self_part = np.empty((*eta.shape, 2))
     self_part[...] = eta[..., :, None]
     return self_part, nonself
@@ -229,6 +245,38 @@ def network_inputs(ir12: np.ndarray, light: np.ndarray, sound: np.ndarray) -> np
     out[..., _IR_ROBOTS, :4] = ir_inputs(ir12)
     out[..., g.AL_ROBOT, 0:2] = light[..., 0:1]
     out[..., g.AL_ROBOT, 2:4] = light[..., 1:2]
+    out[..., :, 4] = sound[..., 1]
+    out[..., :, 5] = sound[..., 0]
+    return out
+
+
+def team_inputs(
+    ir12: np.ndarray,
+    light: np.ndarray,
+    sound: np.ndarray,
+    ir_rows: tuple[int, ...],
+    al_rows: tuple[int, ...],
+    ir_of: list[int] | None = None,
+    al_of: list[int] | None = None,
+) -> np.ndarray:
+    """`network_inputs` of a team of N robots: (..., N, 6).
+
+    Args:
+      ir12: (..., I, 12) IR readings of the I IR-sensing robots; light: (..., A, 2) AL1, AL2 of
+        the A light-sensing robots; sound: (..., N, 2).
+      ir_rows, al_rows: the robots that are R_IR, R_AL now (N1..N4 from IR, from light).
+      ir_of, al_of: for each of those robots, its row in ir12 / light (default: 0, 1, ...).
+    """
+    sound = np.asarray(sound, dtype=float)
+    out = np.empty((*sound.shape[:-1], 6))
+    ir_rows, al_rows = list(ir_rows), list(al_rows)
+    if ir_rows:
+        rows = ir12 if ir_of is None else ir12[..., ir_of, :]
+        out[..., ir_rows, :4] = ir_inputs(rows)
+    if al_rows:
+        lt = light if al_of is None else light[..., al_of, :]
+        out[..., al_rows, 0:2] = lt[..., 0:1]
+        out[..., al_rows, 2:4] = lt[..., 1:2]
     out[..., :, 4] = sound[..., 1]
     out[..., :, 5] = sound[..., 0]
     return out
@@ -280,8 +328,13 @@ def wheel_velocity(wheels: np.ndarray, heading: np.ndarray, dt: float = g.CONTRO
 # ----------------------------------------------------------------------------------------------
 # Geometry helpers used by the task and the analyses
 def pairwise_distances(xy: np.ndarray) -> np.ndarray:
-    """(..., 3, 2) centres -> (..., 3) distances of pairs (0, 1), (0, 2), (1, 2)."""
+    """(..., 3, 2) centres -> (..., 3) distances of pairs (0, 1), (0, 2), (1, 2); (..., N, 2) ->
+    (..., N(N-1)/2), pairs (i, j) with i < j in order."""
     xy = np.asarray(xy, dtype=float)
+    if xy.shape[-2] != 3:
+        i, j = np.triu_indices(xy.shape[-2], 1)
+        d = xy[..., i, :] - xy[..., j, :]
+        return np.sqrt(d[..., 0] ** 2 + d[..., 1] ** 2)
     diff = np.empty((*np.broadcast_shapes(xy.shape[:-2]), 3, 2))
     np.subtract(xy[..., 0, :], xy[..., 1, :], out=diff[..., 0, :])
     np.subtract(xy[..., 0, :], xy[..., 2, :], out=diff[..., 1, :])
@@ -292,6 +345,14 @@ def pairwise_distances(xy: np.ndarray) -> np.ndarray:
 # ----------------------------------------------------------------------------------------------
 # The MuJoCo sensor callback: fills the `user` sensors light, sound, sound_self, sound_nonself.
 _LAYOUTS: dict[int, dict | None] = {}
+_TEAMS: dict[int, object] = {}  # model address -> swarmjoco.team.Layout (scene.make_scene)
+
+
+def register_team(m: mujoco.MjModel, layout) -> None:
+    """Tell the callback the team and hardware of a model built by swarmjoco.scene (the paper's
+    microphone and light angles are used for models it was not told about)."""
+    _TEAMS[m._address] = layout
+    _LAYOUTS.pop(m._address, None)
 
 
 def _layout(m: mujoco.MjModel) -> dict | None:
@@ -312,7 +373,12 @@ def _find_layout(m: mujoco.MjModel) -> dict | None:
         jid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)
         return None if jid < 0 else int(m.jnt_qposadr[jid])
 
-    names = g.ROBOT_NAMES
+    names = []
+    while mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"robot{len(names)}/chassis") >= 0:
+        names.append(f"robot{len(names)}")
+    if len(names) < 2:
+        return None
+    team = _TEAMS.get(m._address)
     qpos = [[joint_adr(f"{r}/{j}") for j in ("x", "y", "yaw")] for r in names]
     chassis = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"{r}/chassis") for r in names]
     light_site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "light")
@@ -335,6 +401,8 @@ def _find_layout(m: mujoco.MjModel) -> dict | None:
         "sound": [sensor(f"{r}/sound") for r in names],
         "sound_self": [sensor(f"{r}/sound_self") for r in names],
         "sound_nonself": [sensor(f"{r}/sound_nonself") for r in names],
+        "team": team if team is not None and team.n == len(names) else None,
+        "light_angles": g.AL_ANGLES if team is None else team.light_angles,
     }
 
 
@@ -346,7 +414,7 @@ def world_pose(d: mujoco.MjData, lay: dict) -> np.ndarray:
     """
     xmat = d.xmat[lay["parent"]]
     frame_yaw = np.arctan2(xmat[:, 3], xmat[:, 0]) + lay["own_yaw"]
-    pose = np.empty((g.N_ROBOTS, 3))
+    pose = np.empty((len(lay["chassis"]), 3))
     pose[:, :2] = d.xpos[lay["chassis"], :2]
     pose[:, 2] = d.qpos[lay["qpos"][:, 2]] + frame_yaw
     return pose
@@ -367,9 +435,14 @@ def sensor_callback(m: mujoco.MjModel, d: mujoco.MjData, stage: int) -> None:
     pose = world_pose(d, lay)
     eta = d.ctrl[lay["speaker"]]
     light_xy = d.site_xpos[lay["light_site"], :2]
-    self_part, nonself = sound_components(pose, eta)
+    team = lay["team"]
+    if team is None and len(pose) != g.N_ROBOTS:
+        from swarmjoco.team import Layout  # a scene of other robots than the paper's three
+
+        team = Layout(("IR",) * len(pose))
+    self_part, nonself = sound_components(pose, eta, layout=team)
     sound = sound_readings(self_part, nonself)
-    for i in range(g.N_ROBOTS):
+    for i in range(len(pose)):
         for key, values in (
             ("sound", sound),
             ("sound_self", self_part),
@@ -380,7 +453,8 @@ def sensor_callback(m: mujoco.MjModel, d: mujoco.MjData, stage: int) -> None:
                 d.sensordata[adr : adr + 2] = values[i]
         adr = lay["light"][i]
         if adr is not None:
-            d.sensordata[adr : adr + 2] = light_readings(pose[i], light_xy)
+            points, axes = perimeter_points(pose[i], lay["light_angles"])
+            d.sensordata[adr : adr + 2] = light_readings_at(points, axes, light_xy)
 
 
 def install_sensor_callback() -> None:

@@ -6,11 +6,13 @@ package; the fitness is reported in centimetres, as in the paper.
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field, fields, replace
+from functools import lru_cache
 
 import numpy as np
 
 from swarmjoco import geometry as g
+from swarmjoco import team as tm
 from swarmjoco.sensors import pairwise_distances
 
 # ----------------------------------------------------------------------------------------------
@@ -45,8 +47,34 @@ class TaskConfig:
     dispersal: str = "inverse"  # 1/(1 + tanh(S/rho)); "linear": 1 - tanh(S/rho)
     early_end: bool = True  # False: every trial runs `cycles` cycles (benchmarks)
     collisions_allowed: int = 0  # postevaluation: a trial fails once C exceeds this
+    # Team and hardware (docs/model.md, Teams and hardware): left out of to_dict() at their
+    # defaults, so the paper's setting keeps its dict (and the fingerprints of its runs).
+    team: tuple[str, ...] = tm.PAPER_TEAM
+    mic_angles: tuple[float, float] = tm.PAPER_MICS  # deg, S1, S2
+    light_angles: tuple[float, float] = tm.PAPER_LIGHT  # deg, AL1, AL2
+    ir_range: float = g.IR_RANGE  # m
+    start_radius: float | None = None  # m; None: 0.12, grown for large teams
+    reassign_cycle: int | None = None  # role change (sec. 9): from this cycle ...
+    reassign_team: tuple[str, ...] | None = None  # ... the robots have these types
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "team", tm.parse_team(self.team))
+        object.__setattr__(self, "mic_angles", tm.parse_angles(self.mic_angles, "mic_angles"))
+        object.__setattr__(self, "light_angles", tm.parse_angles(self.light_angles, "light_angles"))
+        if not isinstance(self.ir_range, int | float) or not 0 < self.ir_range <= 1.0:
+            raise ValueError(f"ir_range must be in (0, 1] m, not {self.ir_range!r}")
+        object.__setattr__(self, "ir_range", float(self.ir_range))
+        if self.start_radius is not None:
+            object.__setattr__(self, "start_radius", float(self.start_radius))
+        if (self.reassign_cycle is None) != (self.reassign_team is None):
+            raise ValueError("a role change needs both reassign_cycle and reassign_team")
+        if self.reassign_team is not None:
+            object.__setattr__(self, "reassign_team", tm.parse_team(self.reassign_team))
+            if not isinstance(self.reassign_cycle, int) or self.reassign_cycle < 1:
+                raise ValueError(
+                    f"reassign_cycle must be a positive integer, not {self.reassign_cycle!r}"
+                )
+        layout_of(self)  # raises if the team does not fit its start circle
         if self.mode not in ("evolution", "postevaluation"):
             raise ValueError(f"mode must be 'evolution' or 'postevaluation', not {self.mode!r}")
         if not isinstance(self.cycles, int) or self.cycles < 1:
@@ -63,7 +91,52 @@ class TaskConfig:
             )
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        """The fields as a dict; the team and hardware fields only where they differ from the
+        paper's (a run's fingerprint includes this dict)."""
+        d = asdict(self)
+        for f in fields(self):
+            if f.name in _OPTIONAL and d[f.name] == f.default:
+                del d[f.name]
+        for k in ("team", "reassign_team"):
+            if d.get(k) is not None:
+                d[k] = ",".join(d[k])
+        for k in ("mic_angles", "light_angles"):
+            if k in d:
+                d[k] = list(d[k])
+        return d
+
+    @property
+    def layout(self) -> tm.Layout:
+        return layout_of(self)
+
+
+_OPTIONAL = (
+    "team",
+    "mic_angles",
+    "light_angles",
+    "ir_range",
+    "start_radius",
+    "reassign_cycle",
+    "reassign_team",
+)
+
+
+@lru_cache(maxsize=64)
+def _layout(team, mic, light, ir_range, radius, after, cycle) -> tm.Layout:
+    return tm.Layout(team, mic, light, ir_range, radius, after, cycle)
+
+
+def layout_of(config: TaskConfig) -> tm.Layout:
+    """The team, hardware and sensing of a config (PAPER for the paper's)."""
+    return _layout(
+        config.team,
+        config.mic_angles,
+        config.light_angles,
+        config.ir_range,
+        config.start_radius,
+        config.reassign_team,
+        config.reassign_cycle,
+    )
 
 
 EVOLUTION = TaskConfig()  # evolution's rules (sec. 4): 4,000 cycles, noise on, early ends
@@ -95,21 +168,33 @@ def _headings(xy: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     """Towards the group centroid plus U(-30, 30) degrees (sec. 3)."""
     to_centroid = xy.mean(axis=0) - xy
     base = np.arctan2(to_centroid[:, 1], to_centroid[:, 0])
-    return base + rng.uniform(-np.pi / 6, np.pi / 6, size=3)
+    return base + rng.uniform(-np.pi / 6, np.pi / 6, size=len(xy))
 
 
-def random_start(rng: np.random.Generator) -> np.ndarray:
+def random_start(rng: np.random.Generator, layout: tm.Layout = tm.PAPER) -> np.ndarray:
     """A random start (sec. 3): centres on the 0.12 m circle, bodies >= 0.03 m apart.
 
-    The three angles are drawn independently (rejecting overlaps), so which of the positions R_AL
-    (robot 2) takes is itself random. Returns the (3, 3) pose array.
+    The angles are drawn independently (rejecting overlaps), so which of the positions R_AL
+    (robot 2) takes is itself random. Returns the (N, 3) pose array. For more than three robots
+    the rejection would mostly reject; the same distribution (independent uniform angles given
+    no overlap) is drawn directly: the circular gaps are the least gap plus a uniform share of
+    the slack (a flat Dirichlet), from a uniform angle, in a random order of the robots.
     """
+    n, radius = layout.n, layout.radius
     min_centres = 2 * g.ROBOT_RADIUS + g.MIN_START_GAP
-    while True:
-        angles = rng.uniform(0.0, 2 * np.pi, size=3)
-        xy = g.START_RADIUS * np.stack([np.cos(angles), np.sin(angles)], axis=-1)
-        if pairwise_distances(xy).min() >= min_centres:
-            break
+    if n <= 3:
+        while True:
+            angles = rng.uniform(0.0, 2 * np.pi, size=n)
+            xy = radius * np.stack([np.cos(angles), np.sin(angles)], axis=-1)
+            if pairwise_distances(xy).min() >= min_centres:
+                break
+    else:
+        least = 2 * np.arcsin(min_centres / (2 * radius))
+        gaps = least + (2 * np.pi - n * least) * rng.dirichlet(np.ones(n))
+        order = np.concatenate([[0], 1 + rng.permutation(n - 1)])
+        angles = np.empty(n)
+        angles[order] = rng.uniform(0.0, 2 * np.pi) + np.concatenate([[0.0], np.cumsum(gaps[:-1])])
+        xy = radius * np.stack([np.cos(angles), np.sin(angles)], axis=-1)
     return np.column_stack([xy, _headings(xy, rng)])
 
 
@@ -119,44 +204,80 @@ ARRANGEMENTS = {"N": 90.0, "E": 0.0, "S": 270.0, "W": 180.0}
 N_POSTEVALUATION_STARTS = 12
 
 
-def start_angles(index: int) -> np.ndarray:
-    """Angles (deg) of robots 0, 1, 2 (R_AL last) on the start circle for start P{index + 1}."""
-    if not 0 <= index < N_POSTEVALUATION_STARTS:
-        raise ValueError(f"postevaluation starts are P1..P12, got index {index}")
-    point = list(ARRANGEMENTS.values())[index // 3]
-    vertices = [point, point + 120.0, point + 240.0]
-    al = index % 3
-    ir = [v for k, v in enumerate(vertices) if k != al]
-    return np.array([ir[0], ir[1], vertices[al]]) % 360.0
+def start_angles(index: int, layout: tm.Layout = tm.PAPER) -> np.ndarray:
+    """Angles (deg) of each robot on the start circle for start P{index + 1}.
+
+    A regular N-gon inscribed in the start circle with a vertex pointing N, E, S or W (index //
+    N); the pivot robot (the first R_AL) on vertex index % N, the others in team order on the
+    remaining vertices counter-clockwise from the pointing one. For the paper's team these are
+    P1..P12 (Fig. 5): R_AL (robot 2) on each vertex of the triangle in turn.
+    """
+    n = layout.n
+    if not 0 <= index < layout.n_starts:
+        raise ValueError(f"postevaluation starts are P1..P{layout.n_starts}, got index {index}")
+    point = list(ARRANGEMENTS.values())[index // n]
+    vertices = [point + 360.0 / n * k for k in range(n)]  # n = 3: point, +120, +240 exactly
+    pivot_vertex = index % n
+    rest = iter(v for k, v in enumerate(vertices) if k != pivot_vertex)
+    angles = [vertices[pivot_vertex] if r == layout.pivot else next(rest) for r in range(n)]
+    return np.array(angles) % 360.0
 
 
-def postevaluation_start(index: int, rng: np.random.Generator) -> np.ndarray:
-    """Pose (3, 3) of start P{index + 1}; headings drawn as in sec. 3."""
-    angles = np.deg2rad(start_angles(index))
-    xy = g.START_RADIUS * np.stack([np.cos(angles), np.sin(angles)], axis=-1)
+def postevaluation_start(
+    index: int, rng: np.random.Generator, layout: tm.Layout = tm.PAPER
+) -> np.ndarray:
+    """Pose (N, 3) of start P{index + 1}; headings drawn as in sec. 3."""
+    angles = np.deg2rad(start_angles(index, layout))
+    xy = layout.radius * np.stack([np.cos(angles), np.sin(angles)], axis=-1)
     return np.column_stack([xy, _headings(xy, rng)])
 
 
-def parse_start(text: str) -> int | None:
-    """'P1'..'P12' -> 0..11; 'random' -> None."""
+def parse_start(text: str, n_starts: int = N_POSTEVALUATION_STARTS) -> int | None:
+    """'P1'..'P12' (P{4N} for N robots) -> 0..11; 'random' -> None."""
     t = text.strip().upper()
     if t == "RANDOM":
         return None
-    if t.startswith("P") and t[1:].isdigit() and 1 <= int(t[1:]) <= N_POSTEVALUATION_STARTS:
+    if t.startswith("P") and t[1:].isdigit() and 1 <= int(t[1:]) <= n_starts:
         return int(t[1:]) - 1
-    raise ValueError(f"start must be P1..P12 or 'random', not {text!r}")
+    raise ValueError(f"start must be P1..P{n_starts} or 'random', not {text!r}")
 
 
 # ----------------------------------------------------------------------------------------------
 # Fitness (sec. 4)
 def dispersal(xy: np.ndarray) -> np.ndarray:
-    """S_t: how far the longer of the two shortest inter-robot lines exceeds rho (m).
+    """S_t: how far the longest edge of the robots' minimum spanning tree exceeds rho (m).
 
     For three robots the minimum spanning tree is the two shortest sides of their triangle, so
-    its longer edge is the median pairwise distance. (..., 3, 2) -> (...).
+    its longer edge is the median pairwise distance. (..., N, 2) -> (...).
     """
-    m = np.median(pairwise_distances(xy), axis=-1)
+    xy = np.asarray(xy, dtype=float)
+    if xy.shape[-2] == 3:
+        m = np.median(pairwise_distances(xy), axis=-1)
+    else:
+        m = mst_longest_edge(xy)
     return np.maximum(0.0, m - g.RHO)
+
+
+def mst_longest_edge(xy: np.ndarray) -> np.ndarray:
+    """The longest edge of the Euclidean minimum spanning tree of N points (Prim's algorithm,
+    vectorised over the leading axes): (..., N, 2) -> (...)."""
+    xy = np.asarray(xy, dtype=float)
+    n = xy.shape[-2]
+    diff = xy[..., :, None, :] - xy[..., None, :, :]
+    dist = np.sqrt(diff[..., 0] ** 2 + diff[..., 1] ** 2)  # (..., N, N)
+    inside = np.zeros(xy.shape[:-1], dtype=bool)
+    inside[..., 0] = True
+    reach = dist[..., 0, :].copy()  # distance of every point to the tree
+    longest = np.zeros(xy.shape[:-2])
+    for _ in range(n - 1):
+        cand = np.where(inside, np.inf, reach)
+        k = np.argmin(cand, axis=-1)
+        edge = np.take_along_axis(cand, k[..., None], axis=-1)[..., 0]
+        longest = np.maximum(longest, edge)
+        np.put_along_axis(inside, k[..., None], True, axis=-1)
+        row = np.take_along_axis(dist, k[..., None, None], axis=-2)[..., 0, :]
+        reach = np.minimum(reach, row)
+    return longest
 
 
 def dispersal_factor(s: np.ndarray, form: str = "inverse") -> np.ndarray:
@@ -213,7 +334,10 @@ class FitnessTracker:
         c = xy.mean(axis=-2)
         d = _norm2(c - self.c0)
         gain = np.maximum(0.0, d - self.best)
-        s = np.maximum(0.0, _median3(pairwise_distances(xy)) - g.RHO)  # = dispersal(xy)
+        if xy.shape[-2] == 3:
+            s = np.maximum(0.0, _median3(pairwise_distances(xy)) - g.RHO)  # = dispersal(xy)
+        else:
+            s = np.maximum(0.0, mst_longest_edge(xy) - g.RHO)
         self.gain_sum += 100.0 * gain * dispersal_factor(s, self.form)
         np.maximum(self.best, d, out=self.best)
         return c
@@ -222,19 +346,22 @@ class FitnessTracker:
         self.c0, self.best, self.gain_sum = self.c0[mask], self.best[mask], self.gain_sum[mask]
 
 
-def collision_onsets(contact: np.ndarray, previous: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def collision_onsets(
+    contact: np.ndarray, previous: np.ndarray, n_robots: int = 3
+) -> tuple[np.ndarray, np.ndarray]:
     """Collision onsets of a cycle: a pair's contact that was absent the cycle before.
 
     Args:
-      contact, previous: (..., 6) booleans per collision pair (swarmjoco.scene.COLLISION_PAIRS:
-        three robot-wall pairs, then three robot-robot pairs), now and one cycle earlier.
+      contact, previous: (..., P) booleans per collision pair (Layout.collision_pairs: N
+        robot-wall pairs, then the N(N-1)/2 robot-robot pairs), now and one cycle earlier.
+      n_robots: N, the number of robot-wall pairs (3: the paper's six pairs).
 
     Returns:
       robot-wall onsets and robot-robot onsets, (...) each. A lasting contact counts once; C
       grows by the robot-wall onsets plus twice the robot-robot ones (it counts for both robots).
     """
     onset = np.asarray(contact, dtype=bool) & ~np.asarray(previous, dtype=bool)
-    return onset[..., :3].sum(axis=-1), onset[..., 3:].sum(axis=-1)
+    return onset[..., :n_robots].sum(axis=-1), onset[..., n_robots:].sum(axis=-1)
 
 
 def end_causes(
@@ -275,7 +402,7 @@ def end_causes(
 def fitness_from_path(
     xy_path: np.ndarray, light_xy: np.ndarray, collisions: float = 0.0, form: str = "inverse"
 ) -> dict:
-    """Fitness parts of one synthetic centre path (T+1, 3, 2), t = 0..T, for tests and analyses."""
+    """Fitness parts of one synthetic centre path (T+1, N, 2), t = 0..T, for tests and analyses."""
     xy_path = np.asarray(xy_path, dtype=float)
     tracker = FitnessTracker(xy_path[0].mean(axis=0)[None], form=form)
     for t in range(1, xy_path.shape[0]):

@@ -87,6 +87,7 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         metavar="P1..P12|random",
         help="start positions: a postevaluation start P1..P12 or random ones (default random)",
     )
+    op.add_team_options(p)
     p.set_defaults(func=run)
     return p
 
@@ -94,8 +95,11 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     cycles = None if args.cycles is None else op.option(args, "cycles", op.positive)
     noise = None if args.noise is None else op.on_off(args.noise)
+    team = op.team_changes(args)
     genes, meta = load_genotype(args.genotype)
     if args.seeds_from is not None:
+        if team:
+            raise CliError("--seeds-from reruns the recorded run's team: drop --team etc.")
         clash = [f"--{n}" for n in ("trials", "seed", "env", "start") if getattr(args, n)]
         if clash:
             raise CliError(f"--seeds-from fixes the trials: drop {', '.join(clash)}")
@@ -108,8 +112,9 @@ def run(args: argparse.Namespace) -> int:
         n_trials = 12 if args.trials is None else op.option(args, "trials", op.positive)
         seed = 0 if args.seed is None else op.option(args, "seed")
         env = "both" if args.env is None else args.env
-        start = op.start("random" if args.start is None else args.start)
-        changes = {"cycles": cycles, "noise": noise}
+        n_starts = tk.TaskConfig(**team).layout.n_starts
+        start = op.start("random" if args.start is None else args.start, n_starts=n_starts)
+        changes = {"cycles": cycles, "noise": noise, **team}
         config = tk.preset("evolution", **{k: v for k, v in changes.items() if v is not None})
         summary = evaluate_genotype(
             genes, n_trials=n_trials, seed=seed, env=env, config=config, start=start

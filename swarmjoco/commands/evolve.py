@@ -107,6 +107,12 @@ def register(subparsers) -> argparse.ArgumentParser:
         metavar="N",
         help="cycles per validation trial (default 10000 = 1,000 s)",
     )
+    p.add_argument(
+        "--team",
+        metavar="IR,IR,AL",
+        help="the robots' types, any N >= 2 of IR and AL (default IR,IR,AL, the paper's; "
+        "[task] team in the config); the genotype is the same 84 genes for any team",
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar (default: shown)")
     p.set_defaults(func=run)
     return p
@@ -125,6 +131,7 @@ _SETTING_FLAGS = (
     "validation_interval",
     "validation_repeats",
     "validation_cycles",
+    "team",
 )
 
 

@@ -61,14 +61,14 @@ def env(text: str, flag: str = "--env") -> str:
     return text.strip().upper()
 
 
-def start(text: str, flag: str = "--start") -> int | None:
-    """'P1'..'P12' -> 0..11; 'random' -> None."""
+def start(text: str, flag: str = "--start", n_starts: int = 12) -> int | None:
+    """'P1'..'P12' (P{4N} for a team of N) -> 0..11; 'random' -> None."""
     from swarmjoco.task import parse_start
 
     try:
-        return parse_start(text)
+        return parse_start(text, n_starts)
     except ValueError:
-        raise CliError(f"{flag} must be P1..P12 or random, not {text!r}") from None
+        raise CliError(f"{flag} must be P1..P{n_starts} or random, not {text!r}") from None
 
 
 def option(args: argparse.Namespace, name: str, parse=integer, *extra):
@@ -83,3 +83,56 @@ def workers(args: argparse.Namespace) -> int:
 
         return default_workers()
     return option(args, "workers", positive)
+
+
+# ----------------------------------------------------------------------------------------------
+# Team and hardware (docs/model.md, Teams and hardware)
+def add_team_options(p: argparse.ArgumentParser) -> None:
+    """--team, --mics, --light-angles, --ir-range: the task config's team and hardware."""
+    p.add_argument(
+        "--team",
+        default=None,
+        metavar="IR,IR,AL",
+        help="the robots' types in order, any N >= 2 of IR and AL (default IR,IR,AL, the paper's)",
+    )
+    p.add_argument(
+        "--mics",
+        default=None,
+        metavar="DEG,DEG",
+        help="microphone angles S1,S2 in degrees from the heading (default 45,-45)",
+    )
+    p.add_argument(
+        "--light-angles",
+        default=None,
+        metavar="DEG,DEG",
+        help="ambient-light sensor angles AL1,AL2 in degrees (default 67.5,-67.5)",
+    )
+    p.add_argument(
+        "--ir-range", default=None, metavar="M", help="IR range in metres (default 0.13)"
+    )
+
+
+def team_changes(args: argparse.Namespace) -> dict:
+    """The TaskConfig fields --team, --mics, --light-angles, --ir-range set (only those given),
+    checked: a bad value is one line naming the flag."""
+    from swarmjoco import task as tk
+
+    changes = {}
+    flags = {}
+    for name, key in (("team", "team"), ("mics", "mic_angles"), ("light_angles", "light_angles")):
+        if getattr(args, name, None) is not None:
+            changes[key] = getattr(args, name)
+            flags[key] = "--" + name.replace("_", "-")
+    if getattr(args, "ir_range", None) is not None:
+        changes["ir_range"] = number(args.ir_range, "--ir-range")
+        flags["ir_range"] = "--ir-range"
+    for key, value in changes.items():
+        try:
+            tk.TaskConfig(**{key: value})
+        except ValueError as exc:
+            raise CliError(f"{flags[key]}: {exc}") from None
+    try:
+        tk.TaskConfig(**changes)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
+    return changes

@@ -87,6 +87,7 @@ def add_run_options(p: argparse.ArgumentParser, repeats: int | None = None) -> N
     p.add_argument(
         "--seed", default="0", metavar="N", help="run seed of the trial seeds (default 0)"
     )
+    op.add_team_options(p)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -96,6 +97,7 @@ def run(args: argparse.Namespace) -> int:
     workers = op.workers(args)
     seed = op.option(args, "seed")
     envs = op.envs(args.env)
+    team = op.team_changes(args)
     genotypes = pe.load_genotypes(args.genotypes, labels=args.label)
     out = pe.prepare_out_dir(args.out, pe.OUTPUT_FILES.values(), force=args.force)
     report, rows = pe.postevaluate(
@@ -108,6 +110,7 @@ def run(args: argparse.Namespace) -> int:
         workers=workers,
         scheduler=args.scheduler,
         progress=not args.quiet,
+        task=team,
     )
     files = pe.write_postevaluation(report, rows, out)
     for g in report["genotypes"]:
