@@ -234,3 +234,17 @@ def test_bad_teams_are_one_line_and_exit_non_zero(team, words, capsys):
 def test_a_start_circle_too_small_for_the_team_is_refused():
     with pytest.raises(ValueError, match="cannot hold 4 robots"):
         tk.TaskConfig(team="IR,IR,IR,AL", start_radius=0.09)
+
+
+def test_analyze_reassign_writes_both_conditions(tmp_path, capsys):
+    out = tmp_path / "re"
+    argv = f"analyze reassign {GENOTYPE} --out {out} --at 20 --to AL,IR,IR --repeats 1 "
+    argv += "--cycles 40 --env L --workers 1 --quiet"
+    assert cli.main(argv.split()) == 0
+    report = json.loads((out / "reassign.json").read_text())
+    assert report["settings"]["team_after"] == "AL,IR,IR" and report["settings"]["starts"] == 12
+    assert [r["condition"] for r in report["conditions"]] == ["reassigned", "control"]
+    assert all(r["trials"] == 12 for r in report["conditions"])
+    # a change at a cycle after the trial's end is refused with one line
+    rc = cli.main(f"analyze reassign {GENOTYPE} --out {out} --at 50 --cycles 40".split())
+    assert rc != 0 and len(capsys.readouterr().err.strip().splitlines()) == 1

@@ -1,4 +1,4 @@
-"""`swarmjoco analyze sound|disrupt|trajectory`: analyses of one genotype (paper sec. 8.2-8.5)."""
+"""`swarmjoco analyze sound|disrupt|trajectory|reassign`: analyses of one genotype (sec. 8-9)."""
 
 from __future__ import annotations
 
@@ -6,6 +6,13 @@ import argparse
 
 from swarmjoco import analysis as an
 from swarmjoco import postevaluation as pe
+from swarmjoco.analysis.reassign import (
+    REASSIGN_CYCLE,
+    REASSIGN_REPEATS,
+    reassignment_files,
+    reassignment_test,
+    write_reassignment,
+)
 from swarmjoco.cli import CliError, add_force
 from swarmjoco.commands import options as op
 from swarmjoco.commands.postevaluate import add_run_options
@@ -51,6 +58,28 @@ def register(subparsers) -> argparse.ArgumentParser:
     )
     add_run_options(d, repeats=an.DISRUPT_REPEATS)
     d.set_defaults(func=run_disrupt)
+
+    r = sub.add_parser(
+        "reassign",
+        help="role change (sec. 9): from cycle K robots change type; success with and without",
+    )
+    _genotype_argument(r)
+    _out_argument(r, "reassign.json")
+    r.add_argument("--env", default="both", metavar="L|R|both", help="environments (default both)")
+    r.add_argument(
+        "--at",
+        default=str(REASSIGN_CYCLE),
+        metavar="K",
+        help=f"first cycle of the new types (default {REASSIGN_CYCLE})",
+    )
+    r.add_argument(
+        "--to",
+        default=None,
+        metavar="AL,IR,IR",
+        help="the robots' types from cycle K (default: the first R_IR and the first R_AL swap)",
+    )
+    add_run_options(r, repeats=REASSIGN_REPEATS)
+    r.set_defaults(func=run_reassign)
 
     t = sub.add_parser("trajectory", help="Fig. 7: the robots' paths in a successful trial")
     _single_trial_options(t, "trajectory_ENV.json, .csv and .png")
@@ -102,11 +131,21 @@ def _single_trial_options(p: argparse.ArgumentParser, files: str) -> None:
     )
 
 
+def _paper_team_only(args: argparse.Namespace) -> None:
+    """sound, disrupt and trajectory analyse the paper's team (their figures name its robots)."""
+    if op.team_changes(args):
+        raise CliError(
+            f"analyze {args.analysis} runs the paper's team and hardware: drop --team, --mics, "
+            "--light-angles, --ir-range (analyze reassign and postevaluate take them)"
+        )
+
+
 def _genes(path: str):
     return pe.load_genotypes([path])[0].genes
 
 
 def run_sound(args: argparse.Namespace) -> int:
+    _paper_team_only(args)
     env = op.env(args.env)
     cycles = op.option(args, "cycles", op.positive)
     seed = op.option(args, "seed")
@@ -142,6 +181,7 @@ def _levels(text: str | None) -> tuple[float, ...] | None:
 
 
 def run_disrupt(args: argparse.Namespace) -> int:
+    _paper_team_only(args)
     test = args.test if args.test in ("A", "B") else args.test.lower()
     if test not in ("A", "B", "iid"):
         raise CliError(f"--test must be A, B or iid, not {args.test!r}")
@@ -187,6 +227,7 @@ def run_disrupt(args: argparse.Namespace) -> int:
 
 
 def run_trajectory(args: argparse.Namespace) -> int:
+    _paper_team_only(args)
     env = op.env(args.env)
     cycles = op.option(args, "cycles", op.positive)
     seed = op.option(args, "seed")
@@ -201,5 +242,54 @@ def run_trajectory(args: argparse.Namespace) -> int:
     print(
         f"Env. {env}: {t['start']} repetition {t['repeat']}, {t['end']} after {t['cycles']} cycles"
     )
+    print("wrote " + ", ".join(files.values()))
+    return 0
+
+
+def run_reassign(args: argparse.Namespace) -> int:
+    envs = op.envs(args.env)
+    repeats = op.option(args, "repeats", op.positive)
+    cycles = op.option(args, "cycles", op.positive)
+    at = op.option(args, "at", op.positive)
+    if at > cycles:
+        raise CliError(f"--at must be <= --cycles ({cycles}), not {at}")
+    workers = op.workers(args)
+    seed = op.option(args, "seed")
+    team = op.team_changes(args)
+    if args.to is not None:
+        changes = {**team, "reassign_team": args.to, "reassign_cycle": at}
+        try:
+            after = pe.tk.TaskConfig(**changes).reassign_team
+        except ValueError as exc:
+            raise CliError(f"--to: {exc}") from None
+    else:
+        after = None
+    genes = _genes(args.genotype)
+    out = pe.prepare_out_dir(args.out, reassignment_files().values(), force=args.force)
+    report = reassignment_test(
+        genes,
+        after,
+        cycle=at,
+        repeats=repeats,
+        cycles=cycles,
+        seed=seed,
+        envs=envs,
+        workers=workers,
+        scheduler=args.scheduler,
+        progress=not args.quiet,
+        task=team,
+    )
+    files = write_reassignment(out, report)
+    s = report["settings"]
+    print(f"{s['team_before']} -> {s['team_after']} at cycle {s['cycle']}:")
+    for r in report["conditions"]:
+        f = r["failure_pct"]
+        lo, hi = r["ci95_pct"]
+        print(
+            f"Env. {r['env']} {r['condition']}: success {r['success_pct']:.1f}% "
+            f"[{lo:.1f}, {hi:.1f}] of {r['trials']}; failures robot-robot "
+            f"{f['robot_robot']:.1f}%, robot-wall {f['robot_wall']:.1f}%, timeout "
+            f"{f['timeout']:.1f}%"
+        )
     print("wrote " + ", ".join(files.values()))
     return 0

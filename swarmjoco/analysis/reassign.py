@@ -1,0 +1,123 @@
+"""Role change during a trial (paper sec. 9): from cycle k the robots' sensors are reassigned.
+
+"An online reassignment of the association between an agent's sensors and the network's input
+neurons": from cycle k each robot feeds its network the inputs of its new type (an R_IR becomes
+R_AL or back; docs/model.md, Teams and hardware). The test runs the postevaluation starts twice
+on the same seeds: with the change at cycle k, and with it after the trial's end (the control:
+the same sensors and noise draws, so a trial's inputs are identical up to cycle k - 1).
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from swarmjoco import postevaluation as pe
+from swarmjoco import task as tk
+from swarmjoco import team as tm
+from swarmjoco.geometry import ENVS
+from swarmjoco.io import write_json
+from swarmjoco.parallel import TrialJob, progress_bar, run_trial_jobs
+
+REASSIGN_CYCLE = 1000
+REASSIGN_REPEATS = 2
+
+
+def swapped_team(kinds: tuple[str, ...]) -> tuple[str, ...]:
+    """The default change: the first R_IR and the first R_AL swap types."""
+    kinds = list(kinds)
+    if "IR" in kinds and "AL" in kinds:
+        i, a = kinds.index("IR"), kinds.index("AL")
+        kinds[i], kinds[a] = "AL", "IR"
+    return tuple(kinds)
+
+
+def reassignment_test(
+    genes: np.ndarray,
+    after=None,
+    cycle: int = REASSIGN_CYCLE,
+    repeats: int = REASSIGN_REPEATS,
+    cycles: int = tk.POSTEVALUATION_CYCLES,
+    seed: int = 0,
+    envs=ENVS,
+    workers: int = 1,
+    scheduler: str | None = None,
+    progress: bool = False,
+    task: dict | None = None,
+) -> dict:
+    """Success and failure causes with the role change at `cycle` and without it; JSON-ready.
+
+    Args:
+      after: the types from `cycle` on ("AL,IR,IR", ...); default: the first R_IR and the first
+        R_AL swap.
+      task: TaskConfig fields of the team and hardware before the change (default the paper's).
+    """
+    task = dict(task or {})
+    before = tm.parse_team(task.get("team", tm.PAPER_TEAM))
+    after = swapped_team(before) if after is None else tm.parse_team(after)
+    if after == before:
+        raise ValueError(f"the team after the change ({','.join(after)}) equals the one before")
+    if not 1 <= cycle <= cycles:
+        raise ValueError(f"the change cycle must be in 1..{cycles} (--cycles), not {cycle}")
+    task["team"] = before
+    configs = {
+        "reassigned": tk.postevaluation_config(
+            cycles, reassign_cycle=cycle, reassign_team=after, **task
+        ),
+        "control": tk.postevaluation_config(
+            cycles, reassign_cycle=cycles + 1, reassign_team=after, **task
+        ),
+    }
+    n_starts = configs["control"].layout.n_starts
+    per_env = {e: tuple(pe.postevaluation_trials(1, [e], repeats, seed, n_starts)[0]) for e in envs}
+    rows = []
+    total = 2 * sum(len(t) for t in per_env.values())
+    with progress_bar(total, "reassignment", progress) as bar:
+        for name, config in configs.items():
+            results = run_trial_jobs(
+                np.atleast_2d(genes),
+                [TrialJob(per_env[e]) for e in envs],
+                config,
+                workers,
+                scheduler,
+                progress=bar.update,
+            )
+            for e, r in zip(envs, results, strict=True):
+                s = pe.outcome_summary(r)
+                rows.append(
+                    {
+                        "env": e,
+                        "condition": name,
+                        "trials": s["trials"],
+                        "success_pct": 100.0 * s["success_rate"],
+                        "ci95_pct": [100.0 * v for v in s["ci95"]],
+                        "failure_pct": s["failure_pct"],
+                    }
+                )
+    return {
+        "kind": "swarmjoco reassignment test",
+        "settings": {
+            "team_before": ",".join(before),
+            "team_after": ",".join(after),
+            "cycle": cycle,
+            "envs": list(envs),
+            "repeats": repeats,
+            "starts": n_starts,
+            "cycles": cycles,
+            "seed": seed,
+            "control": "the same trials with the change after their end (same sensors, noise)",
+            "config": configs["reassigned"].to_dict(),
+        },
+        "conditions": rows,
+    }
+
+
+def reassignment_files() -> dict[str, str]:
+    return {"json": "reassign.json"}
+
+
+def write_reassignment(out: str | os.PathLike, report: dict) -> dict[str, str]:
+    path = os.path.join(out, reassignment_files()["json"])
+    write_json(path, report)
+    return {"json": path}
