@@ -76,6 +76,7 @@ def test_compare_command_writes_and_refuses_to_overwrite(tmp_path, capsys):
     out = tmp_path / "cmp"
     assert cli.main(["compare", str(tmp_path / "a"), "--out", str(out)]) == 0
     assert (out / "compare.png").read_bytes()[:4] == b"\x89PNG"
+    assert (out / "fig4.png").read_bytes()[:4] == b"\x89PNG"
     summary = json.loads((out / "compare.json").read_text())
     assert summary["runs"][0]["hours_to"]["0.5"] == pytest.approx(0.2)
     before = (out / "compare.md").read_bytes()

@@ -9,7 +9,8 @@ DESCRIPTION = """\
 Compare evolution runs (docs/search.md). Each RUN_DIR is a run folder (holding evolution.jsonl
 and checkpoint.npz) or an evolve --out folder whose run-XX folders are all taken. Writes
 OUT/compare.png (the champion's validated success in its worse environment and the best fitness
-against evaluation CPU-hours: a thin line per run, a thick median per algorithm), OUT/compare.md
+against evaluation CPU-hours: a thin line per run, a thick median per algorithm), OUT/fig4.png
+(the best fitness per generation of every run, like the paper's Fig. 4), OUT/compare.md
 (per algorithm the CPU-hours to a validated 50%, 80% and 90% in both environments, and the final
 champions) and OUT/compare.json."""
 
@@ -47,5 +48,5 @@ def run(args: argparse.Namespace) -> int:
             f"{r['label']} ({r['algorithm']}): {r['generations']} generations, "
             f"{r['cpu_hours']:.2f} CPU-h, {champ}"
         )
-    print(f"wrote {args.out / 'compare.png'}, compare.md, compare.json")
+    print(f"wrote {args.out / 'compare.png'}, fig4.png, compare.md, compare.json")
     return 0

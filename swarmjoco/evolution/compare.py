@@ -2,9 +2,10 @@
 
 For every run folder (or every run-XX of an evolve --out folder) it reads evolution.jsonl and the
 checkpoint's identity, then draws validated success and best fitness against the run's
-cumulative evaluation CPU-hours (a line per run, the median per algorithm) and writes
-compare.md: per algorithm, the CPU-hours at which a run's champion first reached a validated
-50%, 80% and 90% in both environments, and every run's final champion.
+cumulative evaluation CPU-hours (a line per run, the median per algorithm), the best fitness per
+generation of every run like the paper's Fig. 4 (fig4.png), and writes compare.md: per
+algorithm, the CPU-hours at which a run's champion first reached a validated 50%, 80% and 90% in
+both environments, and every run's final champion.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import numpy as np
 
 from swarmjoco.evolution.checkpoint import read_meta
 from swarmjoco.evolution.params import EvolutionError
+from swarmjoco.evolution.plots import plot_runs
 from swarmjoco.evolution.run import CHECKPOINT, LOG, read_log, validation_points
 from swarmjoco.figures import save_png
 from swarmjoco.io import atomic_write_text
@@ -227,15 +229,16 @@ def compare_markdown(runs: list[RunSeries]) -> str:
 
 
 def compare(paths: list[str | Path], out: str | Path, force: bool = False) -> dict:
-    """Write OUT/compare.png, OUT/compare.md and OUT/compare.json; returns the summary."""
+    """Write OUT/compare.png, fig4.png, compare.md and compare.json; returns the summary."""
     out = Path(out)
-    files = [out / "compare.png", out / "compare.md", out / "compare.json"]
+    files = [out / "compare.png", out / "compare.md", out / "compare.json", out / "fig4.png"]
     runs = [load_run(d) for d in run_folders(paths)]
     existing = [f.name for f in files if f.exists()]
     if existing and not force:
         raise EvolutionError(f"{out} already holds {', '.join(existing)}; use --force to replace")
     out.mkdir(parents=True, exist_ok=True)
     plot_compare(runs, files[0])
+    plot_runs(files[3], {f"{r.label} ({r.algorithm})": list(r.best) for r in runs})
     atomic_write_text(files[1], compare_markdown(runs))
     summary = {
         "runs": [
