@@ -37,7 +37,7 @@ def evaluate_chunk(genes: np.ndarray, seeds: Sequence[int], config: tk.TaskConfi
     return {
         "fitness": fit,
         "end": res.end.reshape(len(genes), k),
-        "eta": res.eta_emitted_mean.reshape(len(genes), k, 3),
+        "eta": res.eta_emitted_mean.reshape(len(genes), k, -1),
         "trial_cycles": int(np.sum(res.cycles)),
         "cpu": time.thread_time() - cpu0,
         "wall": time.perf_counter() - wall0,
