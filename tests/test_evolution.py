@@ -731,3 +731,17 @@ def test_ctrl_c_prints_the_command_that_resumes(tmp_path):
     assert proc.returncode == 130
     assert "Resume with:" in err and f"swarmjoco evolve --out {out}" in err
     assert png[:4] == b"\x89PNG"  # fitness.png is rewritten every generation, not at the end
+
+
+def test_a_four_robot_run_validates_on_its_own_team(tmp_path):
+    settings = evo.build_settings(
+        None, {**TINY, "generations": 2, "team": "IR,IR,IR,AL", "population": 4}
+    )
+    evo.evolve(tmp_path, settings, progress=False)
+    lines = evo.read_log(tmp_path / "run-00" / evo.LOG)
+    val = [d["validation"] for d in lines if "validation" in d][-1]
+    # a team of 4 has P1..P16: 16 starts x 1 repeat x 2 environments
+    assert all(c["trials"] == 32 for c in val["candidates"])
+    _genes, meta = ctl.load_genotype(tmp_path / "run-00" / evo.CHAMPION)
+    assert meta["validation_set"]["starts"] == "P1..P16"
+    assert all(0 <= d["best_eta_emitted"]["AL"] <= 1 for d in lines)

@@ -151,14 +151,6 @@ def run(args: argparse.Namespace) -> int:
     from swarmjoco import evolution as evo
 
     settings = evo.build_settings(args.config, {k: getattr(args, k) for k in _SETTING_FLAGS})
-    from swarmjoco.cli import CliError
-    from swarmjoco.team import PAPER_TEAM
-
-    if settings.params.task.team != PAPER_TEAM and settings.validation.interval > 0:
-        raise CliError(
-            "champion validation runs the paper's team (P1..P12 of IR,IR,AL): with another "
-            "team add --validation-interval 0"
-        )
     command = command_line(args)
     folders = evo.prepare(args.out, settings, command)  # refuses a bad folder before any work
     try:

@@ -15,7 +15,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from swarmjoco import engine
-from swarmjoco import geometry as geo
 from swarmjoco import task as tk
 from swarmjoco.evolution.params import EvolutionError
 
@@ -78,13 +77,11 @@ def evaluate(
     )
 
 
-def behaviour(ev: Evaluation, i: int) -> dict:
+def behaviour(ev: Evaluation, i: int, layout=None) -> dict:
     """Genotype i's signalling and end causes over its trials (the log's behaviour markers)."""
-    eta = ev.eta[i]
+    from swarmjoco.evolution.validation import mean_eta_by_kind
+
     return {
-        "best_eta_emitted": {
-            "IR": float(np.mean(eta[:, list(geo.IR_ROBOTS)])),
-            "AL": float(np.mean(eta[:, geo.AL_ROBOT])),
-        },
+        "best_eta_emitted": mean_eta_by_kind(ev.eta[i], layout or tk.EVOLUTION.layout),
         "best_ends": {name: int(np.sum(ev.end[i] == code)) for code, name in END_KEYS.items()},
     }

@@ -280,7 +280,9 @@ class RunFolder:
     def _validate(self, algo, genes, fitness, map_fn, chunks, record: dict) -> None:
         st = self.state
         cands = algo.candidates(st, genes, fitness)
-        summaries, cpu, cycles = vl.validate(cands, self.settings.validation, map_fn, chunks)
+        summaries, cpu, cycles = vl.validate(
+            cands, self.settings.validation, map_fn, chunks, self.params.task
+        )
         st.validation_cpu += cpu
         st.validation_trial_cycles += cycles
         st.next_validation = st.trial_cycles + self.interval
@@ -296,7 +298,7 @@ class RunFolder:
                 "cpu_seconds": st.cpu,
                 "trial_cycles": st.trial_cycles,
                 "validation_set": {
-                    "starts": "P1..P12",
+                    "starts": f"P1..P{self.params.task.layout.n_starts}",
                     "repeats": self.settings.validation.repeats,
                     "cycles": self.settings.validation.cycles,
                     "rule": "strict: the first collision fails the trial",
@@ -343,7 +345,7 @@ class RunFolder:
             "evaluation_cpu_seconds": ev.cpu,
             "trial_cycles": st.trial_cycles,
             "validation_cpu_seconds": st.validation_cpu,
-            **behaviour(ev, ib),
+            **behaviour(ev, ib, p.task.layout),
         }
         st.generation = g + 1
         st.evaluated, st.evaluated_fitness = np.array(genes, dtype=float), f

@@ -8,6 +8,8 @@ each environment, under the strict rule (the first collision fails a trial) for 
 The champion is the candidate with the highest validated success in the worse of the two
 environments, ties broken by mean validated fitness.
 
+Validation happens in the run's own world: its team and hardware (a team of N robots meets its
+P1..P4N) and its noise settings; for the paper's setting that is the paper's postevaluation.
 The validation trials are the same for every candidate, run and algorithm (so their numbers
 compare), and their seeds come from a SeedSequence of their own (swarmjoco.seeds): evolution
 never meets them, nor does a postevaluation with any seed below 2^64.
@@ -18,11 +20,11 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Sequence
+from dataclasses import replace
 
 import numpy as np
 
 from swarmjoco import engine as en
-from swarmjoco import geometry as g
 from swarmjoco import seeds
 from swarmjoco import task as tk
 from swarmjoco.evolution.params import NOMINAL_TRIAL_CYCLE_SECONDS, ValidationParams
@@ -31,18 +33,26 @@ from swarmjoco.geometry import ENVS
 FAILURES = {"robot_robot": tk.ROBOT_ROBOT, "robot_wall": tk.ROBOT_WALL, "timeout": tk.TIMEOUT}
 
 
-def validation_trials(repeats: int, genotype: int = 0) -> list[en.Trial]:
-    """The validation set: per environment, `repeats` rounds of P1..P12."""
+def validation_trials(
+    repeats: int, genotype: int = 0, n_starts: int = tk.N_POSTEVALUATION_STARTS
+) -> list[en.Trial]:
+    """The validation set: per environment, `repeats` rounds of the starts (P1..P12 for the
+    paper's team, P1..P4N for a team of N: docs/model.md)."""
     return [
         en.Trial(genotype, env, seeds.validation_seed(env, start, rep), start)
         for env in ENVS
         for rep in range(repeats)
-        for start in range(tk.N_POSTEVALUATION_STARTS)
+        for start in range(n_starts)
     ]
 
 
-def validation_config(params: ValidationParams) -> tk.TaskConfig:
-    return tk.postevaluation_config(params.cycles)
+def validation_config(
+    params: ValidationParams, task: tk.TaskConfig = tk.EVOLUTION
+) -> tk.TaskConfig:
+    """The postevaluation's rules in the run's own world: its team, hardware and noise."""
+    return replace(
+        task, mode="postevaluation", cycles=params.cycles, collisions_allowed=0, early_end=True
+    )
 
 
 def interval_trial_cycles(params: ValidationParams) -> int:
@@ -59,7 +69,15 @@ def validate_chunk(genes: np.ndarray, trials: Sequence[en.Trial], config: tk.Tas
     return {"results": res, "cpu": time.thread_time() - cpu0}
 
 
-def summarise(label: str, res: en.Results, trials: Sequence[en.Trial]) -> dict:
+def mean_eta_by_kind(eta: np.ndarray, layout) -> dict:
+    """Mean emitted eta of the R_IR and of the R_AL robots (None for a kind the team lacks)."""
+    out = {}
+    for kind, robots in (("IR", layout.ir), ("AL", layout.al)):
+        out[kind] = float(np.mean(eta[..., list(robots)])) if robots else None
+    return out
+
+
+def summarise(label: str, res: en.Results, trials: Sequence[en.Trial], layout=None) -> dict:
     """One candidate's validation: success and failure causes per environment, fitness, eta."""
     envs = np.array([t.env for t in trials])
     out: dict = {"label": label, "trials": len(trials), "success": {}, "failures": {}}
@@ -70,25 +88,27 @@ def summarise(label: str, res: en.Results, trials: Sequence[en.Trial]) -> dict:
         out["failures"][env] = {k: int(np.sum(ends == code)) for k, code in FAILURES.items()}
     out["worse_success"] = min(out["success"].values())
     out["mean_fitness"] = math.fsum(res.fitness) / len(trials)
-    eta = res.eta_emitted_mean
-    out["eta_emitted"] = {
-        "IR": float(np.mean(eta[:, list(g.IR_ROBOTS)])),
-        "AL": float(np.mean(eta[:, g.AL_ROBOT])),
-    }
+    out["eta_emitted"] = mean_eta_by_kind(res.eta_emitted_mean, layout or tk.EVOLUTION.layout)
     out["trial_cycles"] = int(np.sum(res.cycles))
     return out
 
 
 def validate(
-    candidates: Sequence[tuple[str, np.ndarray]], params: ValidationParams, map_fn, chunks: int
+    candidates: Sequence[tuple[str, np.ndarray]],
+    params: ValidationParams,
+    map_fn,
+    chunks: int,
+    task: tk.TaskConfig = tk.EVOLUTION,
 ) -> tuple[list[dict], float, int]:
-    """Validate every candidate; returns (summaries, CPU seconds, trial-cycles)."""
+    """Validate every candidate in the world of `task` (the run's evolution rules: team,
+    hardware, noise); returns (summaries, CPU seconds, trial-cycles)."""
     genes = np.array([c[1] for c in candidates], dtype=float)
-    base = validation_trials(params.repeats)
+    config = validation_config(params, task)
+    layout = config.layout
+    base = validation_trials(params.repeats, n_starts=layout.n_starts)
     trials = [en.Trial(i, t.env, t.seed, t.start) for i in range(len(candidates)) for t in base]
     parts = [list(p) for p in np.array_split(np.array(trials, dtype=object), max(1, chunks))]
     parts = [p for p in parts if p]
-    config = validation_config(params)
     out = list(map_fn(validate_chunk, [genes] * len(parts), parts, [config] * len(parts)))
     res = en.Results.concatenate([o["results"] for o in out])
     cpu = float(sum(o["cpu"] for o in out))
@@ -96,7 +116,7 @@ def validate(
     summaries = []
     for i, (label, _g) in enumerate(candidates):
         part = en.Results(**{f: getattr(res, f)[i * k : (i + 1) * k] for f in _fields()})
-        summaries.append(summarise(label, part, base))
+        summaries.append(summarise(label, part, base, layout))
     return summaries, cpu, int(np.sum(res.cycles))
 
 
