@@ -190,7 +190,8 @@ class Evaluator:
         self, candidates, repeats: int = 4, cycles: int = tk.POSTEVALUATION_CYCLES
     ) -> list[dict]:
         """Champion validation (docs/search.md): each candidate on P1..P12 x `repeats` per
-        environment under the strict rule, on the validation seeds (never met in evolution).
+        environment under the strict rule, on the validation seeds (never met in evolution), in
+        this evaluator's world (its team, hardware and noise).
 
         Args:
           candidates: (m, 84) genes, or a list of (label, genes) pairs.
@@ -204,7 +205,9 @@ class Evaluator:
         labelled = _labelled(candidates)
         params = ValidationParams(repeats=int(repeats), cycles=int(cycles))
         pmap = self._pmap()
-        summaries, _cpu, _cycles = vl.validate(labelled, params, pmap, pmap.parallelism)
+        summaries, _cpu, _cycles = vl.validate(
+            labelled, params, pmap, pmap.parallelism, self.config
+        )
         return summaries
 
     def postevaluate(self, candidates, repeats: int = 100, **options) -> tuple[dict, list[dict]]:
