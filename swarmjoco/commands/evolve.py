@@ -7,6 +7,8 @@ import shlex
 import sys
 from pathlib import Path
 
+from swarmjoco.commands import options as op
+
 ALGORITHMS = ("ga", "cmaes", "openai-es")  # swarmjoco.evolution.ALGORITHMS, without importing it
 
 DESCRIPTION = """\
@@ -28,7 +30,8 @@ elitism, crossover, mutation_sigma, mutation_indpb (ga); cmaes_sigma, cmaes_diag
 cmaes_restarts (none|ipop|bipop), cmaes_stagnation, cmaes_max_restarts (cmaes); es_sigma,
 es_learning_rate, es_weight_decay (openai-es); validation_interval, validation_repeats,
 validation_cycles; seed, runs, generations, cpu_seconds, workers, scheduler; and a [task] table
-(cycles, noise, noise_mode, dispersal, early_end). Flags override the file."""
+(cycles, noise, noise_mode, dispersal, early_end; team, mic_angles, light_angles, ir_range).
+Flags override the file."""
 
 
 def register(subparsers) -> argparse.ArgumentParser:
@@ -113,6 +116,7 @@ def register(subparsers) -> argparse.ArgumentParser:
         help="the robots' types, any N >= 2 of IR and AL (default IR,IR,AL, the paper's; "
         "[task] team in the config); the genotype is the same 84 genes for any team",
     )
+    op.add_hardware_options(p)  # [task] mic_angles, light_angles, ir_range in the config
     p.add_argument("--quiet", action="store_true", help="no progress bar (default: shown)")
     p.set_defaults(func=run)
     return p
@@ -132,7 +136,13 @@ _SETTING_FLAGS = (
     "validation_repeats",
     "validation_cycles",
     "team",
+    "mics",
+    "light_angles",
+    "ir_range",
 )
+# the task config's field of each team and hardware flag (options.team_changes checks them)
+_TASK_FLAGS = {"team": "team", "mics": "mic_angles", "light_angles": "light_angles",
+               "ir_range": "ir_range"}  # fmt: skip
 
 
 def command_line(args: argparse.Namespace) -> str:
@@ -150,7 +160,9 @@ def command_line(args: argparse.Namespace) -> str:
 def run(args: argparse.Namespace) -> int:
     from swarmjoco import evolution as evo
 
-    settings = evo.build_settings(args.config, {k: getattr(args, k) for k in _SETTING_FLAGS})
+    overrides = {k: getattr(args, k) for k in _SETTING_FLAGS if k not in _TASK_FLAGS}
+    overrides.update(op.team_changes(args))  # checked: a bad value is one line naming its flag
+    settings = evo.build_settings(args.config, overrides)
     command = command_line(args)
     folders = evo.prepare(args.out, settings, command)  # refuses a bad folder before any work
     try:

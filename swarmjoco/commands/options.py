@@ -95,6 +95,11 @@ def add_team_options(p: argparse.ArgumentParser) -> None:
         metavar="IR,IR,AL",
         help="the robots' types in order, any N >= 2 of IR and AL (default IR,IR,AL, the paper's)",
     )
+    add_hardware_options(p)
+
+
+def add_hardware_options(p: argparse.ArgumentParser) -> None:
+    """--mics, --light-angles, --ir-range: the robots' hardware (every robot the same)."""
     p.add_argument(
         "--mics",
         default=None,

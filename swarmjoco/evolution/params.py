@@ -280,7 +280,8 @@ def read_config(path: str | Path) -> dict:
 def build_settings(config: str | Path | None = None, overrides: dict | None = None) -> Settings:
     """Settings from defaults, then a TOML file, then `overrides` (None values are ignored).
 
-    `overrides` may hold any top-level key, `cycles` and `team` (the task's). Every value is
+    `overrides` may hold any top-level key, and the task's `cycles`, `team`, `mic_angles`,
+    `light_angles` and `ir_range`. Every value is
     checked here, before any work starts; errors are EvolutionError (a ValueError).
     """
     raw = read_config(config) if config is not None else {}
@@ -288,7 +289,7 @@ def build_settings(config: str | Path | None = None, overrides: dict | None = No
     for key, value in (overrides or {}).items():
         if value is None:
             continue
-        if key in ("cycles", "team"):  # the task's cycles; its team (--team IR,IR,AL)
+        if key in ("cycles", "team", "mic_angles", "light_angles", "ir_range"):  # [task]
             task[key] = value
         elif key in PARAM_KEYS or key in SETTING_KEYS or key in VALIDATION_KEYS:
             raw[key] = value
