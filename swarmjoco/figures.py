@@ -7,7 +7,9 @@ and `replay`'s) are `draw_trajectories`.
 robot0 and robot1 (both R_IR) are blue and bluish green, robot2 (R_AL) is black: three colours
 that stay apart in print, on screen and for the common colour-vision deficiencies (Okabe & Ito's
 palette), and none of them is the orange of a heading bar, the yellow of the light or the blue
-to magenta of a loudspeaker in the video.
+to magenta of a loudspeaker in the video. Larger teams (up to 7 robots, the most a start circle
+in the corridor holds) go on with Okabe & Ito's reddish purple, sky blue and vermillion and a
+mid grey, and with their own line styles, so that two robots differ in colour or style or both.
 """
 
 from __future__ import annotations
@@ -17,15 +19,16 @@ from pathlib import Path
 
 from swarmjoco import geometry as g
 
-ROBOT_COLORS = ("#0072B2", "#009E73", "#1A1A1A")  # robot0, robot1 (R_IR), robot2 (R_AL)
-ROBOT_LINESTYLES = ("-", "--", "-")  # the two R_IR also differ in line style
+# robot0, robot1 (R_IR), robot2 (R_AL): the paper's team; robot3..robot6 for larger teams
+ROBOT_COLORS = ("#0072B2", "#009E73", "#1A1A1A", "#CC79A7", "#56B4E9", "#D55E00", "#8C8C8C")
+ROBOT_LINESTYLES = ("-", "--", "-", "-.", ":", "--", "-.")  # the two R_IR also differ in style
 WALL_COLOR = (0.42, 0.30, 0.22)  # the walls' material in models/arena.xml
 LIGHT_COLOR = "gold"
 DPI = 120
 
 
 def robot_color(i: int) -> str:
-    """The colour of robot i (0, 1, 2) in every figure and in the video."""
+    """The colour of robot i (0..6) in every figure and in the video."""
     return ROBOT_COLORS[i % len(ROBOT_COLORS)]
 
 
@@ -35,17 +38,17 @@ def robot_rgba(i: int) -> tuple[float, float, float, float]:
     return (*(int(h[k : k + 2], 16) / 255.0 for k in (0, 2, 4)), 1.0)
 
 
-def robot_label(i: int) -> str:
-    """'robot0 (R_IR)', 'robot1 (R_IR)', 'robot2 (R_AL)'."""
-    return f"{g.ROBOT_NAMES[i]} (R_{g.ROBOT_KINDS[i]})"
+def robot_label(i: int, kinds=g.ROBOT_KINDS) -> str:
+    """'robot0 (R_IR)', 'robot1 (R_IR)', 'robot2 (R_AL)' (`kinds`: the team's types)."""
+    return f"robot{i} (R_{kinds[i]})"
 
 
-def robot_style(i: int) -> dict:
-    """Keyword arguments of a line of robot i: colour, line style, legend label."""
+def robot_style(i: int, kinds=g.ROBOT_KINDS) -> dict:
+    """Keyword arguments of a line of robot i of a team of `kinds`: colour, style, label."""
     return {
         "color": robot_color(i),
         "ls": ROBOT_LINESTYLES[i % len(ROBOT_LINESTYLES)],
-        "label": robot_label(i),
+        "label": robot_label(i, kinds),
     }
 
 
@@ -124,9 +127,12 @@ def arena_outline():
     )
 
 
-def draw_trajectories(ax, pose, light_xy, title: str = "", note: str = "") -> None:
-    """Paths (pose (T, 3, 3)) over the walls and the light, start (circle) and end (square)
-    marked, each robot in its colour (Fig. 7; `swarmjoco replay`'s trajectory.png)."""
+def draw_trajectories(
+    ax, pose, light_xy, title: str = "", note: str = "", kinds=g.ROBOT_KINDS
+) -> None:
+    """Paths (pose (T, N, 3)) over the walls and the light, start (circle) and end (square)
+    marked, each robot in its colour (Fig. 7; `swarmjoco replay`'s trajectory.png); `kinds`:
+    the team's types."""
     from matplotlib.patches import Circle
 
     from swarmjoco.task import LIGHT_REACHED
@@ -138,8 +144,8 @@ def draw_trajectories(ax, pose, light_xy, title: str = "", note: str = "") -> No
         ax.add_patch(Circle((lx, ly), LIGHT_REACHED, color=LIGHT_COLOR, alpha=0.35, lw=0))
         ax.plot([lx], [ly], marker="*", ms=14, color=LIGHT_COLOR, mec="black", ls="none",
                 label=f"light (zone of {LIGHT_REACHED:.2f} m)")  # fmt: skip
-    for r in range(g.N_ROBOTS):
-        st = robot_style(r)
+    for r in range(pose.shape[1]):
+        st = robot_style(r, kinds)
         ax.plot(pose[:, r, 0], pose[:, r, 1], lw=1.1, **st)
         c = st["color"]
         ax.plot(*pose[0, r, :2], "o", ms=6, mfc="white", mec=c, mew=1.5)

@@ -6,7 +6,8 @@ and `McapRecording.trace()` turns those back into a `TrialTrace` (what `swarmjoc
 
 Channels of a recording (every message JSON, every schema a JSON schema):
   /state  swarmjoco.State, one per control cycle: poses, the eta heard, every reading, network
-          input, cell potential and wheel command of the three robots.
+          input, cell potential and wheel command of each robot (three for the paper's team,
+          N for a team of N: robot0 .. robot{N-1}).
   /trial  swarmjoco.Trial, one at the end: environment, seed, start, fitness and its parts, ...
   /tf     foxglove.FrameTransform, one per robot and cycle: world -> robot<i>.
   /scene/arena   foxglove.SceneUpdate, at time 0 and every 10 s: walls (cubes), the light
@@ -76,8 +77,11 @@ def _floats(a: np.ndarray) -> list[float]:
 def state_message(log: TrialTrace, k: int) -> dict:
     """The /state message of row k (cycle k + 1)."""
     robots = []
-    for i, (name, kind) in enumerate(zip(g.ROBOT_NAMES, g.ROBOT_KINDS, strict=True)):
+    lay = log.layout
+    kinds = lay.kinds_at(int(log.cycle[k]))
+    for i, (name, kind) in enumerate(zip(lay.names, kinds, strict=True)):
         x, y, heading = (float(v) for v in log.pose[k, i])
+        ir, light = log.ir_of(i), log.light_of(i)
         robots.append(
             {
                 "name": name,
@@ -89,8 +93,8 @@ def state_message(log: TrialTrace, k: int) -> dict:
                 "sound": _floats(log.sound[k, i]),
                 "sound_self": _floats(log.sound_self[k, i]),
                 "sound_nonself": _floats(log.sound_nonself[k, i]),
-                "ir": _floats(log.ir[k, g.IR_ROBOTS.index(i)]) if kind == "IR" else None,
-                "light": _floats(log.light[k]) if kind == "AL" else None,
+                "ir": None if ir is None else _floats(ir[k]),
+                "light": None if light is None else _floats(light[k]),
                 "inputs": _floats(log.inputs[k, i]),
                 "neurons": _floats(log.neurons[k, i]),
                 "wheels": _floats(log.wheels[k, i]),
@@ -215,10 +219,12 @@ def _restamp(update: dict, ns: int) -> dict:
 
 
 def robots_update(log: TrialTrace, k: int, ns: int) -> dict:
-    """foxglove.SceneUpdate of the three robots at row k, each drawn in its own frame."""
+    """foxglove.SceneUpdate of the robots at row k, each drawn in its own frame."""
     r = g.ROBOT_RADIUS
     entities = []
-    for i, (name, kind) in enumerate(zip(g.ROBOT_NAMES, g.ROBOT_KINDS, strict=True)):
+    lay = log.layout
+    kinds = lay.kinds_at(int(log.cycle[k]))
+    for i, (name, kind) in enumerate(zip(lay.names, kinds, strict=True)):
         eta = float(log.eta_heard[k, i])
         sd = 2.0 * float(speaker_radius(eta))
         entities.append(
@@ -274,7 +280,7 @@ def frame_transform(log: TrialTrace, k: int, i: int, ns: int) -> dict:
     return {
         "timestamp": _time(ns),
         "parent_frame_id": WORLD_FRAME,
-        "child_frame_id": g.ROBOT_NAMES[i],
+        "child_frame_id": log.layout.names[i],
         "translation": _vec(x, y, 0.0),
         "rotation": _yaw_quat(yaw),
     }
@@ -377,7 +383,7 @@ def _fox_schemas() -> dict[str, dict]:
     return {"foxglove.SceneUpdate": scene, "foxglove.FrameTransform": tf}
 
 
-def _state_schema() -> dict:
+def _state_schema(n_robots: int = g.N_ROBOTS) -> dict:
     pair = _array(_NUM, 2)
     robot = _obj(
         {
@@ -394,8 +400,14 @@ def _state_schema() -> dict:
             "sound": {**pair, "description": "[S1, S2] as the network read them"},
             "sound_self": {**pair, "description": "[S1, S2] self component, noise-free"},
             "sound_nonself": {**pair, "description": "[S1, S2] non-self component, noise-free"},
-            "ir": {**_array(_NUM, 12, nullable=True), "description": "IR robots, IR_USED order"},
-            "light": {**_array(_NUM, 2, nullable=True), "description": "[AL1, AL2], R_AL only"},
+            "ir": {
+                **_array(_NUM, 12, nullable=True),
+                "description": "robots carrying IR (R_IR), IR_USED order",
+            },
+            "light": {
+                **_array(_NUM, 2, nullable=True),
+                "description": "[AL1, AL2], robots carrying light sensors (R_AL) only",
+            },
             "inputs": {**_array(_NUM, 6), "description": "network inputs N1..N6"},
             "neurons": {**_array(_NUM, 14), "description": "cell potentials after the update"},
             "wheels": {**_array(_NUM, 2), "description": "[left, right] commanded, m/s"},
@@ -407,7 +419,7 @@ def _state_schema() -> dict:
             "cycle": _INT,
             "time": {"type": "number", "description": "s of simulated time of the poses"},
             "collisions": {"type": "integer", "description": "cumulative C before this cycle"},
-            "robots": _array(robot, 3),
+            "robots": _array(robot, n_robots),
         },
         "swarmjoco.State",
         description="One control cycle of a swarmjoco trial (readings at the poses given)",
@@ -464,7 +476,7 @@ def _write_stream(log: TrialTrace, fh) -> None:
         sid = w.register_schema(name=schema_name, encoding="jsonschema", data=_json_bytes(schema))
         return w.register_channel(topic=topic, message_encoding="json", schema_id=sid)
 
-    ch_state = channel(STATE_TOPIC, "swarmjoco.State", _state_schema())
+    ch_state = channel(STATE_TOPIC, "swarmjoco.State", _state_schema(log.n_robots))
     ch_trial = channel(TRIAL_TOPIC, "swarmjoco.Trial", _trial_schema())
     ch_tf = channel(TF_TOPIC, "foxglove.FrameTransform", fox["foxglove.FrameTransform"])
     ch_arena = channel(ARENA_TOPIC, "foxglove.SceneUpdate", fox["foxglove.SceneUpdate"])
@@ -480,7 +492,7 @@ def _write_stream(log: TrialTrace, fh) -> None:
         ns = int(log.cycle[k] - 1) * NS_PER_CYCLE
         if k % ARENA_PERIOD == 0:
             put(ch_arena, ns, _restamp(arena, ns))
-        for i in range(g.N_ROBOTS):
+        for i in range(log.n_robots):
             put(ch_tf, ns, frame_transform(log, k, i, ns))
         put(ch_robots, ns, robots_update(log, k, ns))
         put(ch_state, ns, state_message(log, k))
@@ -503,7 +515,7 @@ class McapRecording:
     topics: dict[str, int]  # message count per topic
 
     def array(self, key: str) -> np.ndarray:
-        """(T, 3, ...) of a per-robot /state field; a null field (ir of R_AL, ...) reads NaN."""
+        """(T, N, ...) of a per-robot /state field; a null field (ir of R_AL, ...) reads NaN."""
         width = {"ir": 12, "light": 2}.get(key)
         out = [
             [np.full(width, np.nan) if width and r[key] is None else r[key] for r in s["robots"]]
@@ -542,9 +554,15 @@ class McapRecording:
         heard = self.array("eta_heard")
         emitted = np.full_like(heard, np.nan)
         emitted[:-1] = heard[1:]
-        ir = self.array("ir")[:, list(g.IR_ROBOTS)]
-        light = self.array("light")[:, g.AL_ROBOT]
         config = tk.TaskConfig(**t["config"]) if isinstance(t.get("config"), dict) else None
+        if config is None:  # the team the first message names; hardware unknown: the paper's
+            config = tk.TaskConfig(team=tuple(r["kind"] for r in self.states[0]["robots"]))
+        lay = config.layout
+        ir = self.array("ir")[:, list(lay.ir_sensing)]
+        if lay.is_paper:
+            light = self.array("light")[:, g.AL_ROBOT]
+        else:
+            light = self.array("light")[:, list(lay.al_sensing)]
         start = t.get("start", "random")
         keys = ("fitness", "parts", "end", "cycles", "final_distance", "success")
         result = {k: t[k] for k in keys if k in t}
@@ -552,7 +570,7 @@ class McapRecording:
             env=self.env(),
             seed=int(t.get("seed", -1)),
             start=tk.parse_start(start),
-            config=config or tk.EVOLUTION,
+            config=config,
             genes=np.array(t.get("genes", [np.nan] * 84), dtype=float),
             cycle=np.array([s["cycle"] for s in self.states], dtype=int),
             pose=self.pose,
@@ -604,8 +622,9 @@ def read_mcap(path: str | Path) -> McapRecording:
     if not states:
         raise RecordingError(f"{path}: no {STATE_TOPIC} messages: not a swarmjoco recording")
     try:
+        n_robots = len(states[0]["robots"])
         for s in states:
-            if len(s["robots"]) != g.N_ROBOTS:
+            if len(s["robots"]) != n_robots or n_robots < 2:
                 raise KeyError("robots")
             for r in s["robots"]:
                 if "eta_heard" not in r and "eta" in r:  # written before the field was renamed

@@ -6,7 +6,8 @@ coloured and sized by the eta it is emitting then (`eta_heard`, the eta the soun
 that cycle used: dark blue when silent, bright magenta at 1; the same colours as the Foxglove
 scene of a recording), the heading as an orange bar from the centre to the perimeter, each
 robot's body in its own colour (the one of every figure: swarmjoco.figures) and, seen from
-above, tagged with its name and type (robot0 R_IR, robot1 R_IR, robot2 R_AL), the light as its
+above, tagged with its name and type (robot0 R_IR, robot1 R_IR, robot2 R_AL; a team of N robots
+robot0 .. robot{N-1}, from the trace's layout), the light as its
 bulb over a translucent yellow disc of radius 0.10 m (the zone the centroid must reach), and the
 environment in the text band.
 
@@ -36,6 +37,7 @@ import numpy as np
 
 from swarmjoco import geometry as g
 from swarmjoco import task as tk
+from swarmjoco import team as tm
 from swarmjoco.engine import Trial
 from swarmjoco.figures import HEADING_RGBA, eta_rgba, robot_rgba, speaker_radius
 from swarmjoco.io import atomic_output
@@ -189,16 +191,18 @@ class TrialRenderer:
       GLContextError: this process's MuJoCo cannot make an offscreen context.
     """
 
-    def __init__(self, env: str, options: VideoOptions):
+    def __init__(self, env: str, options: VideoOptions, layout: tm.Layout = tm.PAPER):
         self.options = options
-        scene = make_scene(env, render=True)  # our own copy: its site colours change per frame
+        self.layout = layout
+        # our own copy: its site colours change per frame
+        scene = make_scene(env, render=True, layout=layout)
         m = scene.model
         self.scene, self.model = scene, m
         m.vis.global_.offwidth = max(m.vis.global_.offwidth, options.width)
         m.vis.global_.offheight = max(m.vis.global_.offheight, options.height)
         m.vis.quality.offsamples = options.samples
         m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_SENSOR)  # poses only
-        names = g.ROBOT_NAMES
+        names = layout.names
         self.speaker = np.array([m.site(f"{r}/speaker").id for r in names])
         heading = np.array([m.site(f"{r}/heading").id for r in names])
         # The heading: an orange bar from the centre to just past the perimeter, above the
@@ -218,7 +222,7 @@ class TrialRenderer:
         self.camera.azimuth = 90.0  # looking north: x to the right, y up the frame
         self._font, self._line_px = _font(options.height)
         self._tag_font = _font(round(options.height * 0.75))[0]
-        n_lines = len(frame_lines(None, 0, options.width))
+        n_lines = len(frame_lines(None, 0, options.width, layout.n))
         self.band_px = n_lines * self._line_px + 8  # the text band at the top of the frame
         if options.camera == "top":
             # Orthographic from straight above: the whole arena fills the frame below the
@@ -265,8 +269,13 @@ class TrialRenderer:
     def __exit__(self, *exc) -> None:
         self.close()
 
+    @property
+    def kinds(self) -> tuple[str, ...]:
+        """The robots' types the tags under them name."""
+        return self.layout.kinds
+
     def frame(self, pose: np.ndarray, eta: np.ndarray, lines: list[Line] = ()) -> np.ndarray:
-        """(height, width, 3) uint8 image of the robots at `pose` (3, 3) emitting `eta` (3,)."""
+        """(height, width, 3) uint8 image of the robots at `pose` (N, 3) emitting `eta` (N,)."""
         m, d, sc = self.model, self.data, self.scene
         d.qpos[sc.qpos_adr] = pose
         d.ctrl[sc.speaker_ctrl] = eta
@@ -281,7 +290,8 @@ class TrialRenderer:
         if self.options.camera == "top":
             scale = self.options.height / self.model.vis.global_.fovy
             px = self.pixel(np.asarray(pose)[:, :2])
-            _label_robots(pixels, px, self._tag_font, 1.15 * g.ROBOT_RADIUS * scale)
+            tags = [f"robot{i} R_{k}" for i, k in enumerate(self.kinds)]
+            _label_robots(pixels, px, self._tag_font, 1.15 * g.ROBOT_RADIUS * scale, tags)
         if lines:
             _overlay(pixels, lines, self._font, self.band_px)
         return pixels
@@ -353,14 +363,14 @@ def _robot_rgb(i: int) -> tuple[int, int, int]:
     return tuple(round(255 * c) for c in robot_rgba(i)[:3])
 
 
-def _label_robots(pixels: np.ndarray, px: np.ndarray, font, below_px: float) -> None:
-    """Write each robot's name ("robot0 R_IR") under it, in place, on a white tag outlined in
+def _label_robots(pixels: np.ndarray, px: np.ndarray, font, below_px: float, tags) -> None:
+    """Write each robot's tag ("robot0 R_IR") under it, in place, on a white tag outlined in
     the robot's colour. Only the tags' pixels go through PIL (cheap)."""
     from PIL import Image, ImageDraw
 
     h, w = pixels.shape[:2]
     for i, (col, row) in enumerate(px):
-        text = f"{g.ROBOT_NAMES[i]} R_{g.ROBOT_KINDS[i]}"
+        text = tags[i]
         left, top, right, bottom = font.getbbox(text)
         tw, th = int(right - left) + 6, int(bottom - top) + 6
         x0 = int(round(col - tw / 2))
@@ -375,25 +385,31 @@ def _label_robots(pixels: np.ndarray, px: np.ndarray, font, below_px: float) -> 
         pixels[y0 : y0 + th, x0 : x0 + tw] = np.asarray(tag)
 
 
-def frame_lines(log: TrialTrace | None, k: int, width: int) -> list[Line]:
-    """The text printed on frame k: the environment, simulated time, cycle, collisions, and
-    each robot (its colour, name, type) with the eta it emits.
+ETA_PER_LINE = 3  # robots per line of eta in the text band (the paper's team: one line)
 
-    With log None, placeholder lines of the same count (to size the text band).
+
+def frame_lines(log: TrialTrace | None, k: int, width: int, n_robots: int = 3) -> list[Line]:
+    """The text printed on frame k: the environment, simulated time, cycle, collisions, and
+    each robot (its colour, name, type) with the eta it emits, ETA_PER_LINE robots a line.
+
+    With log None, placeholder lines of the same count for `n_robots` (to size the text band).
     """
     if log is None:
-        lines: list[Line] = ["t", "eta"]
+        lines: list[Line] = ["t"] + ["eta"] * -(-n_robots // ETA_PER_LINE)
     else:
+        kinds = log.layout.kinds_at(int(log.cycle[k]))
+        tags = [
+            (f"robot{i} R_{kind} {log.eta_heard[k, i]:.2f}  ", _robot_rgb(i))
+            for i, kind in enumerate(kinds)
+        ]
         time, cycle, c = log.time[k], int(log.cycle[k]), int(log.collisions[k])
         lines = [
             f"t = {time:6.1f} s   cycle {cycle}   C = {c}   Env. {log.env} (light "
             f"{'left' if log.env == 'L' else 'right'})",
-            [("eta:  ", None)]
-            + [
-                (f"{g.ROBOT_NAMES[i]} R_{kind} {log.eta_heard[k, i]:.2f}  ", _robot_rgb(i))
-                for i, kind in enumerate(g.ROBOT_KINDS)
-            ],
         ]
+        for first in range(0, len(tags), ETA_PER_LINE):
+            lines.append([("eta:  " if first == 0 else "      ", None)]
+                         + tags[first : first + ETA_PER_LINE])  # fmt: skip
     if width >= 480:
         lines.append("heading orange bar; speaker disc blue (eta 0) to magenta (eta 1)")
     return lines
@@ -430,7 +446,7 @@ def _encode(
         try:
             for k in options.frame_rows(log.n_cycles):
                 pixels = renderer.frame(
-                    log.pose[k], log.eta_heard[k], frame_lines(log, k, options.width)
+                    log.pose[k], log.eta_heard[k], frame_lines(log, k, options.width, log.n_robots)
                 )
                 writer.send(np.ascontiguousarray(pixels))
                 n += 1
@@ -455,7 +471,7 @@ def render_video(
     options = options or VideoOptions()
     out = Path(out)
     try:
-        renderer = TrialRenderer(log.env, options)
+        renderer = TrialRenderer(log.env, options, log.layout)
     except GLContextError as exc:
         here = current_backend()
         errors = {here: str(exc)}
@@ -489,7 +505,7 @@ def _render_in_child(log: TrialTrace, out: Path, options: VideoOptions, backend:
 
 def _child_main() -> None:
     job = pickle.loads(sys.stdin.buffer.read())
-    with TrialRenderer(job["log"].env, job["options"]) as renderer:
+    with TrialRenderer(job["log"].env, job["options"], job["log"].layout) as renderer:
         n = _encode(job["log"], Path(job["out"]), job["options"], renderer)
     print(n)
 

@@ -1,7 +1,8 @@
 """Replay plots: the trajectory and sensor traces of one trial as PNG files (`swarmjoco replay`).
 
 Drawn from a `swarmjoco.trace.TrialTrace` alone: `replay` reads an MCAP recording back
-(`swarmjoco.recording.read_mcap`) and plots its trace; `replay_plots` plots any trace.
+(`swarmjoco.recording.read_mcap`) and plots its trace; `replay_plots` plots any trace, of the
+paper's team or of any other (one panel per robot, per R_IR, per light-sensing robot).
 """
 
 from __future__ import annotations
@@ -9,7 +10,6 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
-from swarmjoco import geometry as g
 from swarmjoco.figures import draw_trajectories, robot_color, robot_label, robot_style, save_png
 from swarmjoco.trace import TrialTrace
 
@@ -39,20 +39,20 @@ def _title(trace: TrialTrace) -> str:
 def plot_trajectory(trace: TrialTrace, path: Path) -> Path:
     """The robots' paths over the arena walls and the light (figures.draw_trajectories)."""
     fig, axes = _figure(1, 1, size=(9.0, 4.6))
-    draw_trajectories(axes[0, 0], trace.pose, trace.light_xy, _title(trace))
+    draw_trajectories(axes[0, 0], trace.pose, trace.light_xy, _title(trace), kinds=trace.kinds)
     return save_png(fig, path)
 
 
 def _per_robot(trace: TrialTrace, path: Path, title: str, series: Callable, ylabel: str) -> Path:
     """One panel per robot; `series(i)` yields (label, values, style) for robot i."""
-    t = trace.time
-    fig, axes = _figure(g.N_ROBOTS, 1, size=(9.0, 7.0))
-    for i in range(g.N_ROBOTS):
+    t, n = trace.time, trace.n_robots
+    fig, axes = _figure(n, 1, size=(9.0, 7.0 * n / 3))
+    for i in range(n):
         ax = axes[i, 0]
         for name, values, style in series(i):
             ax.plot(t, values, label=name, lw=1.0, **style)
         ax.set_ylabel(ylabel)
-        ax.set_title(robot_label(i), fontsize=9, color=robot_color(i))
+        ax.set_title(robot_label(i, trace.kinds), fontsize=9, color=robot_color(i))
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7)
     axes[-1, 0].set_xlabel("simulated time (s)")
     fig.suptitle(title)
@@ -82,33 +82,44 @@ def replay_plots(trace: TrialTrace, out_dir: str | Path) -> list[Path]:
         )
     )
 
-    fig, axes = _figure(len(g.IR_ROBOTS), 1, size=(9.0, 5.5))
-    for row, i in enumerate(g.IR_ROBOTS):
+    kinds, lay = trace.kinds, trace.layout
+    ir_robots = lay.ir or (None,)  # a team without R_IR: one empty panel that says so
+    fig, axes = _figure(len(ir_robots), 1, size=(9.0, 5.5 * max(2, len(ir_robots)) / 2))
+    for row, i in enumerate(ir_robots):
         ax = axes[row, 0]
+        if i is None:
+            ax.set_title("no R_IR in this team", fontsize=9)
+            continue
         for n in range(4):
             ax.plot(t, trace.inputs[:, i, n], lw=1.0, label=IR_INPUT_NAMES[n])
-        ax.set_title(robot_label(i), fontsize=9, color=robot_color(i))
+        ax.set_title(robot_label(i, kinds), fontsize=9, color=robot_color(i))
         ax.set_ylabel("IR input (0-1)")
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7)
     axes[-1, 0].set_xlabel("simulated time (s)")
     fig.suptitle("IR inputs (means of the IR groups)")
     paths.append(save_png(fig, out_dir / "ir.png"))
 
-    fig, axes = _figure(1, 1, size=(9.0, 3.5))
-    ax = axes[0, 0]
-    ax.plot(t, trace.light[:, 0], lw=1.0, label="AL1 (left)")
-    ax.plot(t, trace.light[:, 1], lw=1.0, label="AL2 (right)")
-    ax.set_title(robot_label(g.AL_ROBOT), fontsize=9, color=robot_color(g.AL_ROBOT))
-    ax.set_ylabel("light reading (0-1)")
-    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7)
-    ax.set_xlabel("simulated time (s)")
+    al_robots = lay.al_sensing or (None,)
+    fig, axes = _figure(len(al_robots), 1, size=(9.0, 3.5 * len(al_robots)))
+    for row, i in enumerate(al_robots):
+        ax = axes[row, 0]
+        if i is None:
+            ax.set_title("no R_AL in this team", fontsize=9)
+            continue
+        light = trace.light_of(i)
+        ax.plot(t, light[:, 0], lw=1.0, label="AL1 (left)")
+        ax.plot(t, light[:, 1], lw=1.0, label="AL2 (right)")
+        ax.set_title(robot_label(i, kinds), fontsize=9, color=robot_color(i))
+        ax.set_ylabel("light reading (0-1)")
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7)
+    axes[-1, 0].set_xlabel("simulated time (s)")
     fig.suptitle("ambient light readings")
     paths.append(save_png(fig, out_dir / "light.png"))
 
     fig, axes = _figure(1, 1, size=(9.0, 3.5))
     ax = axes[0, 0]
-    for i in range(g.N_ROBOTS):
-        ax.plot(t, trace.eta_heard[:, i], lw=1.0, **robot_style(i))
+    for i in range(trace.n_robots):
+        ax.plot(t, trace.eta_heard[:, i], lw=1.0, **robot_style(i, kinds))
     ax.set_ylim(-0.02, 1.02)
     ax.set_ylabel("eta heard (0-1)")
     ax.set_xlabel("simulated time (s)")

@@ -10,6 +10,10 @@ recording back into one. Row k is cycle t = k + 1:
 - `eta_emitted`: the intensities the network outputs in cycle t (heard in cycle t + 1), so
   `eta_heard[k + 1] == eta_emitted[k]`;
 - `neurons` after the network update, `wheels` commanded, `collisions` C counted before cycle t.
+
+A trace of a team of N robots (`config.layout`) has N rows per robot axis; the IR readings are
+those of the robots carrying IR (`Layout.ir_sensing`) and the light readings those of the robots
+carrying light sensors (`Layout.al_sensing`): `ir_of` and `light_of` pick one robot's.
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ import numpy as np
 from swarmjoco import engine as en
 from swarmjoco import geometry as g
 from swarmjoco import task as tk
+from swarmjoco import team as tm
 
 # the observer's keys kept per cycle (engine.Engine.run documents them); "eta" is the emitted one
 _OBSERVED = {
@@ -48,17 +53,18 @@ class TrialTrace:
     config: tk.TaskConfig
     genes: np.ndarray  # (84,)
     cycle: np.ndarray  # (T,) 1..T
-    pose: np.ndarray  # (T, 3, 3) x, y (m), heading (rad, the yaw joint: continuous, not wrapped)
-    eta_heard: np.ndarray  # (T, 3) eta the sound readings used (emitted in the previous cycle)
-    eta_emitted: np.ndarray  # (T, 3) eta emitted in this cycle (NaN where unknown)
-    ir: np.ndarray  # (T, 2, 12) readings of the two R_IR (after noise if noise is on)
-    light: np.ndarray  # (T, 2) AL1, AL2 of R_AL
-    sound: np.ndarray  # (T, 3, 2) S1, S2 (after noise if on)
-    sound_self: np.ndarray  # (T, 3, 2) noise-free components
-    sound_nonself: np.ndarray  # (T, 3, 2)
-    inputs: np.ndarray  # (T, 3, 6)
-    neurons: np.ndarray  # (T, 3, 14) after the update
-    wheels: np.ndarray  # (T, 3, 2) commanded m/s
+    # N = 3 robots for the paper's team
+    pose: np.ndarray  # (T, N, 3) x, y (m), heading (rad, the yaw joint: continuous, not wrapped)
+    eta_heard: np.ndarray  # (T, N) eta the sound readings used (emitted in the previous cycle)
+    eta_emitted: np.ndarray  # (T, N) eta emitted in this cycle (NaN where unknown)
+    ir: np.ndarray  # (T, N_IR, 12) readings of the IR-carrying robots (after noise if on)
+    light: np.ndarray  # (T, 2) AL1, AL2 of R_AL; another team: (T, N_AL, 2), light_of
+    sound: np.ndarray  # (T, N, 2) S1, S2 (after noise if on)
+    sound_self: np.ndarray  # (T, N, 2) noise-free components
+    sound_nonself: np.ndarray  # (T, N, 2)
+    inputs: np.ndarray  # (T, N, 6)
+    neurons: np.ndarray  # (T, N, 14) after the update
+    wheels: np.ndarray  # (T, N, 2) commanded m/s
     collisions: np.ndarray  # (T,) C counted before cycle t (at these poses)
     result: dict = field(default_factory=dict)  # engine.Results.record(i) plus "success"
 
@@ -70,6 +76,32 @@ class TrialTrace:
     def time(self) -> np.ndarray:
         """(T,) simulated time (s) of each row's poses: (t - 1) * 0.1."""
         return (self.cycle - 1) * g.CONTROL_DT
+
+    @property
+    def layout(self) -> tm.Layout:
+        """The team and hardware of the trial."""
+        return self.config.layout
+
+    @property
+    def n_robots(self) -> int:
+        return int(self.pose.shape[1])
+
+    @property
+    def kinds(self) -> tuple[str, ...]:
+        """The robots' types at the start of the trial."""
+        return self.layout.kinds
+
+    def ir_of(self, robot: int) -> np.ndarray | None:
+        """(T, 12) IR readings of `robot`, None if it carries no IR rangefinders."""
+        lay = self.layout
+        return self.ir[:, lay.ir_sensing.index(robot)] if robot in lay.ir_sensing else None
+
+    def light_of(self, robot: int) -> np.ndarray | None:
+        """(T, 2) AL1, AL2 of `robot`, None if it carries no light sensors."""
+        lay = self.layout
+        if robot not in lay.al_sensing:
+            return None
+        return self.light if self.light.ndim == 2 else self.light[:, lay.al_sensing.index(robot)]
 
     @property
     def light_xy(self) -> np.ndarray:

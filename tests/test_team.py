@@ -248,3 +248,124 @@ def test_analyze_reassign_writes_both_conditions(tmp_path, capsys):
     # a change at a cycle after the trial's end is refused with one line
     rc = cli.main(f"analyze reassign {GENOTYPE} --out {out} --at 50 --cycles 40".split())
     assert rc != 0 and len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+# ----------------------------------------------------------------------------------------------
+# record, render and analyze sound/trajectory/disrupt with a team of four
+FOUR = "IR,IR,IR,AL"
+NAMES4 = ["robot0", "robot1", "robot2", "robot3"]
+
+
+def test_record_of_four_holds_the_engines_poses(tmp_path, capsys):
+    """The MCAP of a 4-robot trial holds four robots' poses, equal to what the engine's own
+    observer reports for the same seed (not through trace_trial or the recorder)."""
+    from swarmjoco.recording import read_mcap
+
+    path = tmp_path / "four.mcap"
+    argv = f"record {GENOTYPE} --env L --out {path} --seed 3 --cycles 300 --team {FOUR}"
+    assert cli.main([*argv.split(), "--mics", "60,-60"]) == 0
+    assert "team IR,IR,IR,AL" in capsys.readouterr().out
+    rec = read_mcap(path)
+    assert [r["name"] for r in rec.states[0]["robots"]] == NAMES4
+    assert [r["kind"] for r in rec.states[0]["robots"]] == ["IR", "IR", "IR", "AL"]
+    t = len(rec.states)
+    assert rec.topics["/tf"] == 4 * t and rec.topics["/scene/robots"] == t
+    robots = rec.states[0]["robots"]
+    assert [r["ir"] is None for r in robots] == [False, False, False, True]
+    assert [r["light"] is None for r in robots] == [True, True, True, False]
+
+    config = tk.preset("evolution", cycles=300, team=FOUR, mic_angles=(60, -60))
+    poses, light = [], []
+
+    def observer(cycle, info):
+        poses.append(info["pose"][0].copy())
+        light.append(info["light"][0, 0].copy())
+
+    en.Engine().run(GENES[None], [en.Trial(0, "L", 3)], config, observer=observer)
+    np.testing.assert_array_equal(rec.pose, np.stack(poses))
+    trace = rec.trace()
+    assert trace.config == config and trace.pose.shape == (t, 4, 3)
+    np.testing.assert_array_equal(trace.light_of(3), np.stack(light))
+    assert trace.ir.shape == (t, 3, 12) and trace.light_of(0) is None
+
+
+def test_render_of_four_names_four_robots(tmp_path, capsys):
+    from swarmjoco import rendering as rd
+
+    if rd.gl_backend() is None:
+        pytest.skip("no OpenGL backend for offscreen rendering (egl, osmesa) on this machine")
+    import imageio_ffmpeg
+
+    from swarmjoco.trace import trace_trial
+
+    out = tmp_path / "four.mp4"
+    argv = f"render {GENOTYPE} --env L --out {out} --cycles 20 --width 160 --height 120 "
+    assert cli.main([*argv.split(), "--team", FOUR]) == 0
+    frames = imageio_ffmpeg.read_frames(str(out))
+    assert next(frames)["size"] == (160, 120) and len(list(frames)) == 20
+    log = trace_trial(GENES, en.Trial(0, "L", 0), tk.preset(cycles=20, team=FOUR))
+    text = "".join(
+        seg for line in rd.frame_lines(log, 5, 640, 4) if not isinstance(line, str)
+        for seg, _ in line
+    )  # fmt: skip
+    assert all(f"{n} R_{k}" in text for n, k in zip(NAMES4, FOUR.split(","), strict=True))
+
+
+def test_analyses_of_four_write_four_robots(tmp_path, capsys):
+    out = tmp_path / "a"
+    common = f"{GENOTYPE} --env L --out {out} --team {FOUR} --allow-failure --attempts 1"
+    assert cli.main(f"analyze sound {common} --cycles 200".split()) == 0
+    sound = json.loads((out / "sound_L.json").read_text())
+    assert list(sound["robots"]) == NAMES4 and sound["team"]["team"] == FOUR
+    assert list(sound["self_share"]["per_robot"]) == NAMES4
+    header = (out / "sound_L_timeseries.csv").read_text().splitlines()[0]
+    assert "robot3_S2_reading" in header and "robot4" not in header
+    assert cli.main(f"analyze trajectory {common} --cycles 200".split()) == 0
+    traj = json.loads((out / "trajectory_L.json").read_text())
+    assert [r["name"] for r in traj["robots"]] == NAMES4
+    rows = (out / "trajectory_L.csv").read_text().splitlines()[1:]
+    assert {r.split(",")[2] for r in rows} == set(NAMES4)
+    argv = f"analyze disrupt {GENOTYPE} --test A --env L --levels 90 --repeats 1 --cycles 60 "
+    argv += f"--out {out} --team {FOUR} --workers 1 --quiet"
+    assert cli.main(argv.split()) == 0
+    report = json.loads((out / "disrupt_A.json").read_text())
+    assert report["settings"]["team"]["team"] == FOUR and report["settings"]["starts"] == 16
+    assert all(r["trials"] == 16 for r in report["conditions"] + report["baseline"])
+
+
+@pytest.mark.parametrize(
+    "words",
+    [
+        "record {g} --env L --out {o}/x.mcap --cycles 5",
+        "render {g} --env L --out {o}/x.mp4 --cycles 5",
+        "analyze sound {g} --env L --out {o}/a --cycles 5",
+        "analyze trajectory {g} --env L --out {o}/a --cycles 5",
+        "analyze disrupt {g} --test A --out {o}/a --cycles 5",
+    ],
+)
+@pytest.mark.parametrize("bad", ["--team IR", "--team IR,XY", "--mics 90", "--ir-range -1"])
+def test_bad_teams_in_record_render_analyze_are_one_line(words, bad, tmp_path, capsys):
+    argv = words.format(g=GENOTYPE, o=tmp_path).split() + bad.split()
+    rc = cli.main(argv)
+    err = capsys.readouterr().err.strip()
+    assert rc != 0 and len(err.splitlines()) == 1 and bad.split()[0] in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_evolve_maps_the_hardware_flags_into_the_task_and_its_command_line(tmp_path, capsys):
+    from swarmjoco.commands import evolve as ev
+    from swarmjoco.commands import options as op
+    from swarmjoco.evolution import build_settings
+
+    argv = f"evolve --out {tmp_path}/r --team {FOUR} --mics 90,-90 --light-angles 60,-60 "
+    argv += "--ir-range 0.2 --generations 1"
+    args = cli.parse_args(cli.build_parser(), argv.split())
+    line = ev.command_line(args)
+    assert "--mics 90,-90 --light-angles 60,-60 --ir-range 0.2" in line
+    task = build_settings(None, op.team_changes(args)).params.task
+    assert task.team == tuple(FOUR.split(","))
+    assert (task.mic_angles, task.light_angles, task.ir_range) == ((90, -90), (60, -60), 0.2)
+    rc = cli.main(f"evolve --out {tmp_path}/r --generations 1 --mics 90".split())
+    err = capsys.readouterr().err.strip()
+    assert rc != 0 and len(err.splitlines()) == 1 and "--mics" in err
+    assert not (tmp_path / "r").exists()

@@ -74,11 +74,18 @@ def disruption_sweep(
     workers: int = 1,
     scheduler: str | None = None,
     progress: bool = False,
+    task: dict | None = None,
 ) -> dict:
-    """Failure % by cause in every condition of a test; JSON-ready."""
+    """Failure % by cause in every condition of a test; JSON-ready.
+
+    `task`: TaskConfig fields of the team and hardware (default the paper's): test A then
+    displaces every R_IR that every R_AL hears, test B every R_AL that every R_IR hears."""
     conds = disruption_conditions(test, envs, levels)
-    config = tk.postevaluation_config(cycles)
-    per_env = {e: tuple(pe.postevaluation_trials(1, [e], repeats, seed)[0]) for e in envs}
+    config = tk.postevaluation_config(cycles, **(task or {}))
+    lay = config.layout
+    per_env = {
+        e: tuple(pe.postevaluation_trials(1, [e], repeats, seed, lay.n_starts)[0]) for e in envs
+    }
     # the undisrupted trials (the postevaluation of these seeds) are the baseline of the figure
     jobs = [TrialJob(per_env[c.env], c.disruption) for c in conds]
     jobs += [TrialJob(per_env[e], None) for e in envs]
@@ -92,13 +99,15 @@ def disruption_sweep(
         {"env": e, **pe.failure_summary(r)}
         for e, r in zip(envs, results[len(conds) :], strict=True)
     ]
+    team = {} if lay.is_paper else {"team": lay.describe()}
     return {
         "kind": "swarmjoco disruption test",
         "test": test,
         "settings": {
+            **team,
             "envs": list(envs),
             "repeats": repeats,
-            "starts": tk.N_POSTEVALUATION_STARTS,
+            "starts": lay.n_starts,
             "cycles": cycles,
             "seed": seed,
             "from_cycle": en.Disruption(test).from_cycle,
@@ -149,6 +158,7 @@ def disruption_figure(report: dict):
     base = {b["env"]: b for b in report.get("baseline", [])}
     s = report["settings"]
     n = s["repeats"] * s["starts"]
+    team = f", team {s['team']['team']}" if "team" in s else ""
     per_bar = f"{n} trials per bar ({s['starts']} starts x {s['repeats']}), {s['cycles']} cycles"
     if report["test"] in ("A", "B"):
         fig = Figure(figsize=(4.8 * len(envs), 4.0))
@@ -159,7 +169,7 @@ def disruption_figure(report: dict):
             _with_baseline(ax, x, sel, base.get(e), width=12.0)
             ax.set_xlabel("angular displacement alpha (deg)")
             ax.set_ylabel("failed trials (%)")
-            ax.set_title(f"Test {report['test']}, Env. {e}", fontsize="medium")
+            ax.set_title(f"Test {report['test']}, Env. {e}{team}", fontsize="medium")
         what = {
             "A": "R_AL hears each R_IR rotated by alpha about itself",
             "B": "each R_IR hears R_AL rotated by alpha about itself",
@@ -177,7 +187,9 @@ def disruption_figure(report: dict):
                 x = np.array([r["reduction_pct"] for r in sel])
                 ax = axes[i, j]
                 _with_baseline(ax, x, sel, base.get(e), width=6.5)
-                ax.set_title(f"R_{rt} microphone {mic} disrupted, Env. {e}", fontsize="medium")
+                ax.set_title(
+                    f"R_{rt} microphone {mic} disrupted, Env. {e}{team}", fontsize="medium"
+                )
                 ax.set_ylabel("failed trials (%)")
         for ax in axes[-1]:
             ax.set_xlabel("IID reduction (%)")

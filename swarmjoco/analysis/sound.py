@@ -13,7 +13,7 @@ from scipy import signal
 from swarmjoco import geometry as g
 from swarmjoco import task as tk
 from swarmjoco.analysis.trials import ATTEMPTS, find_trial, traced, trial_info
-from swarmjoco.figures import png_bytes, robot_style, trial_note
+from swarmjoco.figures import png_bytes, robot_color, robot_style, trial_note
 from swarmjoco.io import atomic_write_bytes, write_json
 from swarmjoco.trace import TrialTrace
 
@@ -22,21 +22,23 @@ MIC_NAMES = ("S1", "S2")
 
 # ----------------------------------------------------------------------------------------------
 # Sound (sec. 8.3)
-def self_share(sound_self: np.ndarray, sound_nonself: np.ndarray) -> dict:
+def self_share(sound_self: np.ndarray, sound_nonself: np.ndarray, kinds=g.ROBOT_KINDS) -> dict:
     """mean(self) / (mean(self) + mean(non-self)): per robot and microphone, per robot, overall.
 
     Args:
-      sound_self, sound_nonself: (T, 3, 2) noise-free components.
+      sound_self, sound_nonself: (T, N, 2) noise-free components.
+      kinds: the robots' types (default the paper's team).
     """
-    ms, mn = sound_self.mean(axis=0), sound_nonself.mean(axis=0)  # (3, 2)
+    ms, mn = sound_self.mean(axis=0), sound_nonself.mean(axis=0)  # (N, 2)
 
     def share(a, b) -> float | None:
         tot = float(a + b)
         return float(a) / tot if tot > 0 else None
 
     per_robot = {}
-    for r, name in enumerate(g.ROBOT_NAMES):
-        entry = {"kind": g.ROBOT_KINDS[r]}
+    for r, kind in enumerate(kinds):
+        name = f"robot{r}"
+        entry = {"kind": kind}
         for m, mic in enumerate(MIC_NAMES):
             entry[mic] = share(ms[r, m], mn[r, m])
         entry["both"] = share(ms[r].sum(), mn[r].sum())
@@ -100,8 +102,9 @@ def sound_summary(rec: TrialTrace, skip_cycles: int = 0) -> tuple[dict, dict]:
     _, p_eta = power_spectrum(rec.eta_emitted[sl])
     fh, p_head = heading_spectrum(heading)
     rate = rotation_rate(heading)
+    kinds = rec.kinds
     robots = {}
-    for r, name in enumerate(g.ROBOT_NAMES):
+    for r, name in enumerate(rec.layout.names):
         mics = {}
         for m, mic in enumerate(MIC_NAMES):
             mics[mic] = {
@@ -114,7 +117,7 @@ def sound_summary(rec: TrialTrace, skip_cycles: int = 0) -> tuple[dict, dict]:
                 "reading_peak_hz": _peak(f1, p_read[:, r, m]),
             }
         robots[name] = {
-            "kind": g.ROBOT_KINDS[r],
+            "kind": kinds[r],
             "rotation_rate_rad_s": float(rate[r]),
             "turns_per_s": float(rate[r] / (2 * np.pi)),
             "heading_peak_hz": _peak(fh, p_head[:, r], positive_only=False),
@@ -126,7 +129,7 @@ def sound_summary(rec: TrialTrace, skip_cycles: int = 0) -> tuple[dict, dict]:
     summary = {
         "cycles_analysed": int(heading.shape[0]),
         "skip_cycles": int(sl.start or 0),
-        "self_share": self_share(s_self, s_non),
+        "self_share": self_share(s_self, s_non, kinds),
         "robots": robots,
         "conventions": {
             "self_share": "mean(self) / (mean(self) + mean(non-self)), noise-free components",
@@ -155,19 +158,30 @@ def sound_analysis(
     skip_cycles: int = 0,
     require_success: bool = True,
     workers: int = 1,
+    task: dict | None = None,
 ) -> tuple[dict, TrialTrace, dict]:
-    """Sec. 8.3 on one (successful) trial: summary, recording and spectra."""
-    config = tk.postevaluation_config(cycles)
+    """Sec. 8.3 on one (successful) trial: summary, recording and spectra.
+
+    `task`: TaskConfig fields of the team and hardware (default the paper's)."""
+    config = tk.postevaluation_config(cycles, **(task or {}))
     found = find_trial(genes, env, config, seed, attempts, require_success, workers)
     rec = traced(genes, found, config)
     summary, spectra = sound_summary(rec, skip_cycles)
     summary = {
         "kind": "swarmjoco sound analysis",
         "env": env,
+        **_team(config),
         "trial": trial_info(found),
         **summary,
     }
     return summary, rec, spectra
+
+
+def _team(config: tk.TaskConfig) -> dict:
+    """The team and hardware of an analysis's JSON: nothing for the paper's (its files as
+    before), else Layout.describe()."""
+    lay = config.layout
+    return {} if lay.is_paper else {"team": lay.describe()}
 
 
 def _csv(header: list[str], rows: np.ndarray) -> str:
@@ -181,7 +195,7 @@ def _csv(header: list[str], rows: np.ndarray) -> str:
 
 def sound_timeseries_csv(rec: TrialTrace) -> str:
     cols, header = [rec.cycle, rec.time], ["cycle", "time_s"]
-    for r, name in enumerate(g.ROBOT_NAMES):
+    for r, name in enumerate(rec.layout.names):
         cols += [rec.pose[:, r, 2], rec.eta_emitted[:, r]]
         header += [f"{name}_heading", f"{name}_eta_emitted"]
         for m, mic in enumerate(MIC_NAMES):
@@ -193,7 +207,8 @@ def sound_timeseries_csv(rec: TrialTrace) -> str:
 def sound_spectra_csv(spectra: dict) -> str:
     f, fh, ph = spectra["f"], spectra["fh"], spectra["heading"]
     cols, header = [f], ["frequency_hz"]
-    for r, name in enumerate(g.ROBOT_NAMES):
+    for r in range(ph.shape[1]):
+        name = f"robot{r}"
         # the two-sided heading spectrum, folded: counter-clockwise power at +f, clockwise at -f
         ccw = np.interp(f, fh, ph[:, r])
         cw = np.interp(-f, fh, ph[:, r])
@@ -220,9 +235,11 @@ def sound_figures(rec: TrialTrace, spectra: dict, env: str, trial: dict | None =
 
     note = trial_note(trial)
     t = rec.time
-    fig = Figure(figsize=(10, 9.5))
-    axes = fig.subplots(4, 2, sharex=True)
-    for r, name in enumerate(g.ROBOT_NAMES):
+    n, kinds = rec.n_robots, rec.kinds
+    mic_deg = rec.layout.mic_deg
+    fig = Figure(figsize=(10, 9.5 * (n + 1) / 4))
+    axes = fig.subplots(n + 1, 2, sharex=True)
+    for r, name in enumerate(rec.layout.names):
         for m, mic in enumerate(MIC_NAMES):
             ax = axes[r, m]
             ax.plot(t, rec.sound_self[:, r, m], color="black", lw=0.8, label="self (own eta)")
@@ -230,22 +247,22 @@ def sound_figures(rec: TrialTrace, spectra: dict, env: str, trial: dict | None =
             ax.plot(
                 t, rec.sound[:, r, m], color="tab:red", lw=0.4, alpha=0.6, label="reading (noisy)"
             )
-            side = "left, +45 deg" if mic == "S1" else "right, -45 deg"
-            ax.set_title(f"{name} (R_{g.ROBOT_KINDS[r]}) microphone {mic} ({side})",
-                         fontsize="small", color=robot_style(r)["color"])  # fmt: skip
+            side = f"{'left' if mic == 'S1' else 'right'}, {mic_deg[m]:+g} deg"
+            ax.set_title(f"{name} (R_{kinds[r]}) microphone {mic} ({side})",
+                         fontsize="small", color=robot_color(r))  # fmt: skip
             ax.set_ylim(-0.02, 1.05)
             ax.set_ylabel("sound (0-1)", fontsize="small")
     axes[0, 1].legend(fontsize="x-small", loc="upper left", bbox_to_anchor=(1.01, 1.0))
-    for r in range(3):
-        axes[3, 0].plot(t, np.unwrap(rec.pose[:, r, 2]), lw=1.0, **robot_style(r))
-        axes[3, 1].plot(t, rec.eta_emitted[:, r], lw=1.0, **robot_style(r))
-    axes[3, 0].set_title("heading, unwrapped (counter-clockwise > 0)", fontsize="small")
-    axes[3, 0].set_ylabel("heading (rad)", fontsize="small")
-    axes[3, 1].set_title("emitted sound intensity eta_emitted", fontsize="small")
-    axes[3, 1].set_ylabel("eta_emitted (0-1)", fontsize="small")
-    axes[3, 1].set_ylim(-0.02, 1.05)
-    axes[3, 1].legend(fontsize="x-small", loc="upper left", bbox_to_anchor=(1.01, 1.0))
-    for ax in axes[3]:
+    for r in range(n):
+        axes[n, 0].plot(t, np.unwrap(rec.pose[:, r, 2]), lw=1.0, **robot_style(r, kinds))
+        axes[n, 1].plot(t, rec.eta_emitted[:, r], lw=1.0, **robot_style(r, kinds))
+    axes[n, 0].set_title("heading, unwrapped (counter-clockwise > 0)", fontsize="small")
+    axes[n, 0].set_ylabel("heading (rad)", fontsize="small")
+    axes[n, 1].set_title("emitted sound intensity eta_emitted", fontsize="small")
+    axes[n, 1].set_ylabel("eta_emitted (0-1)", fontsize="small")
+    axes[n, 1].set_ylim(-0.02, 1.05)
+    axes[n, 1].legend(fontsize="x-small", loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    for ax in axes[n]:
         ax.set_xlabel("time (s)")
     fig.suptitle(
         f"Sound components and heading, Env. {env}" + (f"\n{note}" if note else ""),
@@ -253,11 +270,11 @@ def sound_figures(rec: TrialTrace, spectra: dict, env: str, trial: dict | None =
     )
     fig.tight_layout()
 
-    fig2 = Figure(figsize=(11, 7.5))
-    ax2 = fig2.subplots(3, 3)
+    fig2 = Figure(figsize=(11, 7.5 * n / 3))
+    ax2 = fig2.subplots(n, 3)
     f = spectra["f"]
-    for r, name in enumerate(g.ROBOT_NAMES):
-        colour = robot_style(r)["color"]
+    for r, name in enumerate(rec.layout.names):
+        colour = robot_color(r)
         for m, mic in enumerate(MIC_NAMES):
             ax = ax2[r, m]
             p = spectra["nonself"][:, r, m]

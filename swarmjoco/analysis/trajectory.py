@@ -27,23 +27,28 @@ def trajectory_analysis(
     cycles: int = tk.POSTEVALUATION_CYCLES,
     require_success: bool = True,
     workers: int = 1,
+    task: dict | None = None,
 ) -> tuple[dict, TrialTrace]:
-    config = tk.postevaluation_config(cycles)
+    """Fig. 7 on one (successful) trial: the JSON summary and the trace.
+
+    `task`: TaskConfig fields of the team and hardware (default the paper's)."""
+    config = tk.postevaluation_config(cycles, **(task or {}))
     found = find_trial(genes, env, config, seed, attempts, require_success, workers)
     rec = traced(genes, found, config)
     robots = [
         {
             "name": name,
-            "kind": g.ROBOT_KINDS[r],
+            "kind": rec.kinds[r],
             "x": rec.pose[:, r, 0].tolist(),
             "y": rec.pose[:, r, 1].tolist(),
             "heading": rec.pose[:, r, 2].tolist(),
         }
-        for r, name in enumerate(g.ROBOT_NAMES)
+        for r, name in enumerate(rec.layout.names)
     ]
     summary = {
         "kind": "swarmjoco trajectory",
         "env": env,
+        **({} if rec.layout.is_paper else {"team": rec.layout.describe()}),
         "light": list(g.LIGHT_POSITIONS[env]),
         "trial": trial_info(found),
         "dt_s": g.CONTROL_DT,
@@ -59,9 +64,9 @@ def trajectory_csv(rec: TrialTrace) -> str:
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(["cycle", "time_s", "robot", "kind", "x", "y", "heading"])
     for i in range(len(rec.cycle)):
-        for r, name in enumerate(g.ROBOT_NAMES):
+        for r, name in enumerate(rec.layout.names):
             x, y, h = rec.pose[i, r]
-            w.writerow([int(rec.cycle[i]), f"{rec.time[i]:.1f}", name, g.ROBOT_KINDS[r],
+            w.writerow([int(rec.cycle[i]), f"{rec.time[i]:.1f}", name, rec.kinds[r],
                         f"{x:.6f}", f"{y:.6f}", f"{h:.6f}"])  # fmt: skip
     return buf.getvalue()
 
@@ -73,7 +78,7 @@ def trajectory_figure(rec: TrialTrace, env: str, title: str = "", note: str = ""
     fig = Figure(figsize=(9.0, 4.4))
     draw_trajectories(
         fig.add_subplot(), rec.pose, g.LIGHT_POSITIONS[env], title or f"Trajectories, Env. {env}",
-        note,
+        note, rec.kinds,
     )  # fmt: skip
     fig.tight_layout()
     return fig

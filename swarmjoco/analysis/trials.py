@@ -35,7 +35,8 @@ def find_trial(
     require_success: bool = True,
     workers: int = 1,
 ) -> FoundTrial:
-    """The first successful trial among P1..P12 of repetition 0, then repetition 1, ...
+    """The first successful trial among P1..P12 (P1..P{4N} for a team of N, the config's) of
+    repetition 0, then repetition 1, ...
 
     Args:
       genes: one genotype (84,).
@@ -52,7 +53,7 @@ def find_trial(
     if attempts < 1:
         raise ValueError(f"attempts must be >= 1, not {attempts}")
     genes = np.atleast_2d(genes)
-    starts = tk.N_POSTEVALUATION_STARTS
+    starts = config.layout.n_starts
     keys = [pe.TrialKey(0, env, a % starts, a // starts) for a in range(attempts)]
     if not require_success:
         keys = keys[:1]
@@ -68,7 +69,7 @@ def find_trial(
             i = int(ok[0])
             return FoundTrial(trials[i], batch[i], first + i, res.record(i))
     raise ValueError(
-        f"no successful trial in Env. {env} within {attempts} attempts (P1..P12 x "
+        f"no successful trial in Env. {env} within {attempts} attempts (P1..P{starts} x "
         f"{-(-attempts // starts)} repetitions, seed {seed}, {config.cycles} cycles); "
         "try more --attempts, another --seed, or --allow-failure to analyse the first trial"
     )

@@ -120,8 +120,8 @@ def _single_trial_options(p: argparse.ArgumentParser, files: str) -> None:
         "--attempts",
         default=str(an.ATTEMPTS),
         metavar="N",
-        help=f"trials tried for a success: P1..P12, then the next repetition (default "
-        f"{an.ATTEMPTS})",
+        help="trials tried for a success: P1..P12 (P1..P{4N} for a team of N), then the next "
+        f"repetition (default {an.ATTEMPTS})",
     )
     p.add_argument(
         "--allow-failure",
@@ -131,21 +131,12 @@ def _single_trial_options(p: argparse.ArgumentParser, files: str) -> None:
     )
 
 
-def _paper_team_only(args: argparse.Namespace) -> None:
-    """sound, disrupt and trajectory analyse the paper's team (their figures name its robots)."""
-    if op.team_changes(args):
-        raise CliError(
-            f"analyze {args.analysis} runs the paper's team and hardware: drop --team, --mics, "
-            "--light-angles, --ir-range (analyze reassign and postevaluate take them)"
-        )
-
-
 def _genes(path: str):
     return pe.load_genotypes([path])[0].genes
 
 
 def run_sound(args: argparse.Namespace) -> int:
-    _paper_team_only(args)
+    team = op.team_changes(args)
     env = op.env(args.env)
     cycles = op.option(args, "cycles", op.positive)
     seed = op.option(args, "seed")
@@ -154,7 +145,7 @@ def run_sound(args: argparse.Namespace) -> int:
     genes = _genes(args.genotype)
     out = pe.prepare_out_dir(args.out, an.sound_files(env).values(), force=args.force)
     summary, rec, spectra = an.sound_analysis(
-        genes, env, seed, attempts, cycles, skip, require_success=not args.allow_failure
+        genes, env, seed, attempts, cycles, skip, require_success=not args.allow_failure, task=team
     )
     files = an.write_sound_analysis(out, summary, rec, spectra)
     t = summary["trial"]
@@ -181,7 +172,7 @@ def _levels(text: str | None) -> tuple[float, ...] | None:
 
 
 def run_disrupt(args: argparse.Namespace) -> int:
-    _paper_team_only(args)
+    team = op.team_changes(args)
     test = args.test if args.test in ("A", "B") else args.test.lower()
     if test not in ("A", "B", "iid"):
         raise CliError(f"--test must be A, B or iid, not {args.test!r}")
@@ -208,6 +199,7 @@ def run_disrupt(args: argparse.Namespace) -> int:
         workers=workers,
         scheduler=args.scheduler,
         progress=not args.quiet,
+        task=team,
     )
     files = an.write_disruption(out, report)
     for r in report["conditions"]:
@@ -227,7 +219,7 @@ def run_disrupt(args: argparse.Namespace) -> int:
 
 
 def run_trajectory(args: argparse.Namespace) -> int:
-    _paper_team_only(args)
+    team = op.team_changes(args)
     env = op.env(args.env)
     cycles = op.option(args, "cycles", op.positive)
     seed = op.option(args, "seed")
@@ -235,7 +227,7 @@ def run_trajectory(args: argparse.Namespace) -> int:
     genes = _genes(args.genotype)
     out = pe.prepare_out_dir(args.out, an.trajectory_files(env).values(), force=args.force)
     summary, rec = an.trajectory_analysis(
-        genes, env, seed, attempts, cycles, require_success=not args.allow_failure
+        genes, env, seed, attempts, cycles, require_success=not args.allow_failure, task=team
     )
     files = an.write_trajectory(out, summary, rec)
     t = summary["trial"]

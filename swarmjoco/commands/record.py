@@ -43,8 +43,8 @@ def add_trial_arguments(p: argparse.ArgumentParser, suffix: str, what: str) -> N
         "--start",
         default="random",
         metavar="P1..P12|random",
-        help="start positions: one of the postevaluation starts P1..P12 (docs/model.md, "
-        "Task) or a random start as in evolution (default random)",
+        help="start positions: one of the postevaluation starts P1..P12 (P1..P{4N} for a team "
+        "of N; docs/model.md, Task) or a random start as in evolution (default random)",
     )
     p.add_argument(
         "--cycles",
@@ -65,6 +65,7 @@ def add_trial_arguments(p: argparse.ArgumentParser, suffix: str, what: str) -> N
         metavar="evolution|postevaluation",
         help="end rules: evolution's (default) or postevaluation's (the first collision ends it)",
     )
+    op.add_team_options(p)
 
 
 def trial_from_args(args: argparse.Namespace, suffix: str) -> dict:
@@ -73,7 +74,8 @@ def trial_from_args(args: argparse.Namespace, suffix: str) -> dict:
     The output (`args.out`, which must end in `suffix`) is checked last, so that a wrong
     argument is reported as such even when the output exists.
 
-    Returns the trial's genes, the trial and its task rules (evolution's end rules by default:
+    Returns the trial's genes, the trial and its task rules with the team and hardware of
+    --team, --mics, --light-angles, --ir-range (evolution's end rules by default:
     the trial stops when the group reaches the light, is lost or has collided more than four
     times, so a video shows the collisions it pays for; --mode postevaluation stops it at the
     first collision).
@@ -82,14 +84,15 @@ def trial_from_args(args: argparse.Namespace, suffix: str) -> dict:
 
     env = op.env(args.env)
     seed = op.option(args, "seed")
-    start = op.start(args.start)
+    team = op.team_changes(args)
+    start = op.start(args.start, n_starts=tk.TaskConfig(**team).layout.n_starts)
     cycles = op.option(args, "cycles", op.positive)
     noise = op.on_off(args.noise)
     if args.mode not in ("evolution", "postevaluation"):
         raise CliError(f"--mode must be evolution or postevaluation, not {args.mode!r}")
     genes, _ = load_genotype(args.genotype)
     check_output_file(Path(args.out), suffix, force=args.force)
-    config = tk.preset(args.mode, cycles=cycles, noise=noise)
+    config = tk.preset(args.mode, cycles=cycles, noise=noise, **team)
     return {"genes": genes, "trial": Trial(0, env, seed, start), "config": config}
 
 
@@ -116,8 +119,9 @@ def run(args: argparse.Namespace) -> int:
     log = trace_trial(**trial)
     path = write_mcap(log, args.out)
     r = log.result
+    team = "" if log.layout.is_paper else f" (team {','.join(log.kinds)})"
     print(
-        f"wrote {path}: {log.n_cycles} cycles ({log.n_cycles * 0.1:.1f} s), end {r['end']}, "
+        f"wrote {path}{team}: {log.n_cycles} cycles ({log.n_cycles * 0.1:.1f} s), end {r['end']}, "
         f"fitness {r['fitness']:.2f} cm, final distance {r['final_distance']:.3f} m, "
         f"success {str(r['success']).lower()}"
     )

@@ -78,9 +78,10 @@ def run(args: argparse.Namespace) -> int:
         if bar is not None:
             bar.close()
     r = log.result
+    team = "" if log.layout.is_paper else f" (team {','.join(log.kinds)})"
     print(
-        f"wrote {args.out}: {n} frames {options.width}x{options.height} at {options.fps:g} fps "
-        f"({options.speed:g}x real time); trial: {log.n_cycles} cycles, end {r['end']}, "
-        f"fitness {r['fitness']:.2f} cm"
+        f"wrote {args.out}{team}: {n} frames {options.width}x{options.height} at "
+        f"{options.fps:g} fps ({options.speed:g}x real time); trial: {log.n_cycles} cycles, "
+        f"end {r['end']}, fitness {r['fitness']:.2f} cm"
     )
     return 0
