@@ -117,3 +117,45 @@ def test_plan_command_line_refuses_bad_input_with_one_line(tmp_path, capsys):
     with pytest.raises(SystemExit) as exc:
         pl.main(["--hours", "0"], "x", "d")
     assert exc.value.code == 2
+
+
+def test_a_background_runner_stops_its_runs_on_sigterm(tmp_path):
+    """`nohup python scripts/study.py ... &` ignores SIGINT; the runner and its runs must still
+    stop cleanly (SIGTERM to the runner; the runs get SIGINT at their default action)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    path = write_plan(tmp_path, "[[run]]\nname = 'a'\ncpu_hours = 1\n")
+    script = Path(__file__).parents[1] / "scripts" / "study.py"
+
+    def ignore_sigint():  # what a shell does to a background job
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    runner = subprocess.Popen(
+        [sys.executable, str(script), "--plan", str(path), "--hours", "1", "--jobs", "1"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        preexec_fn=ignore_sigint,
+    )
+    ckpt = tmp_path / "a" / "run-00" / evo.CHECKPOINT
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not (ckpt.exists() and pl.read_plan(path)[0].spent()):
+        time.sleep(0.2)
+    assert ckpt.exists()
+    t0 = time.monotonic()
+    runner.send_signal(signal.SIGTERM)
+    _, err = runner.communicate(timeout=60)
+    assert runner.returncode == 130 and "resume" in err.decode()
+    assert time.monotonic() - t0 < 30  # the run stopped on SIGINT, not after the grace period
+    log = (tmp_path / "a" / "evolve.log").read_text()
+    assert "interrupted" in log  # evolve saw its SIGINT (KeyboardInterrupt), not a kill
+    assert pl.read_plan(path)[0].spent() > 0  # the checkpoint survived and resumes
+    assert not any(
+        f"--out {tmp_path / 'a'}" in open(f"/proc/{p}/cmdline").read().replace("\0", " ")
+        for p in os.listdir("/proc")
+        if p.isdigit() and os.path.exists(f"/proc/{p}/cmdline")
+    )

@@ -191,7 +191,19 @@ def _start(run: PlannedRun) -> subprocess.Popen:
     log = open(run.directory / "evolve.log", "ab")  # noqa: SIM115 - the child owns it
     log.write(f"\n# {time.strftime('%Y-%m-%d %H:%M:%S')} start\n".encode())
     log.flush()
-    return subprocess.Popen(evolve_command(run), stdout=log, stderr=log, start_new_session=True)
+    return _popen(evolve_command(run), log)
+
+
+def _default_sigint() -> None:  # in the child, before exec
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
+def _popen(cmd: list[str], log) -> subprocess.Popen:
+    """A child in its own session with SIGINT at its default: a runner started in the background
+    (`nohup ... &`) ignores SIGINT, and a child would inherit that and never stop cleanly."""
+    return subprocess.Popen(
+        cmd, stdout=log, stderr=log, start_new_session=True, preexec_fn=_default_sigint
+    )
 
 
 def postevaluate_champion(run: PlannedRun, champion: dict, workers: int, deadline: float) -> bool:
@@ -221,13 +233,15 @@ def postevaluate_champion(run: PlannedRun, champion: dict, workers: int, deadlin
             f"# postevaluation of the champion of generation {champion['generation']}\n".encode()
         )
         log.flush()
-        proc = subprocess.Popen(cmd, stdout=log, stderr=log, start_new_session=True)
-        while proc.poll() is None:
-            if time.monotonic() > deadline:
-                os.killpg(proc.pid, signal.SIGINT)
-                proc.wait()
-                return False
-            time.sleep(POLL)
+        proc = _popen(cmd, log)
+        try:
+            while proc.poll() is None:
+                if time.monotonic() > deadline:
+                    _stop(proc)
+                    return False
+                time.sleep(POLL)
+        finally:
+            _stop(proc)  # also when this runner is interrupted
     if proc.returncode != 0:
         raise EvolutionError(f"{run.name}: postevaluation failed; see {run.directory}/evolve.log")
     return judge(run, champion)
@@ -257,11 +271,14 @@ def judge(run: PlannedRun, champion: dict) -> bool:
     return reached
 
 
+STOP_GRACE = 120.0  # s a child has to finish after SIGINT before it is killed (checkpoints survive)
+
+
 def _stop(proc: subprocess.Popen) -> None:
     if proc.poll() is None:
         os.killpg(proc.pid, signal.SIGINT)
     try:
-        proc.wait(timeout=600)
+        proc.wait(timeout=STOP_GRACE)
     except subprocess.TimeoutExpired:
         os.killpg(proc.pid, signal.SIGKILL)
         proc.wait()
@@ -311,6 +328,10 @@ def run_plan(path: str | Path, hours: float, jobs: int = 1, echo=print) -> list[
     return runs
 
 
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None, default_plan: str, description: str) -> int:
     """The command line of a plan script (scripts/study.py, scripts/campaign.py)."""
     import argparse
@@ -326,9 +347,16 @@ def main(argv: list[str] | None, default_plan: str, description: str) -> int:
     args = parser.parse_args(argv)
     if args.hours <= 0 or args.jobs < 1:
         parser.error("--hours must be > 0 and --jobs >= 1")
+    # stop cleanly on SIGINT or SIGTERM, also when started in the background (which ignores
+    # SIGINT): the runs are stopped, their checkpoints kept, and the next call resumes them
+    signal.signal(signal.SIGINT, _interrupt)
+    signal.signal(signal.SIGTERM, _interrupt)
     try:
         run_plan(args.plan, args.hours, args.jobs, echo=lambda m: print(m, flush=True))
     except EvolutionError as exc:
         print(f"{parser.prog}: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"{parser.prog}: stopped; run the same command to resume", file=sys.stderr)
+        return 130
     return 0
