@@ -188,10 +188,10 @@ def _start(run: PlannedRun) -> subprocess.Popen:
     text = config_toml(run.config)
     if not cfg.exists() or cfg.read_text() != text:
         cfg.write_text(text)
-    log = open(run.directory / "evolve.log", "ab")  # noqa: SIM115 - the child owns it
-    log.write(f"\n# {time.strftime('%Y-%m-%d %H:%M:%S')} start\n".encode())
-    log.flush()
-    return _popen(evolve_command(run), log)
+    with open(run.directory / "evolve.log", "ab") as log:  # the child keeps its own descriptor
+        log.write(f"\n# {time.strftime('%Y-%m-%d %H:%M:%S')} start\n".encode())
+        log.flush()
+        return _popen(evolve_command(run), log)
 
 
 def _default_sigint() -> None:  # in the child, before exec
