@@ -1,0 +1,429 @@
+"""The reproduction of one evolved group: the paper's sec. 8 analyses of one genotype, resumable.
+
+`python scripts/reproduce.py GENOTYPE.json --out DIR` runs these `swarmjoco` commands, each in
+a child process, and appends each command line to DIR/commands.sh (so every figure has the
+command that made it) and its output to DIR/logs/STEP.log:
+
+    postevaluation/         postevaluate, seed 0: Fig. 6, Table 1 (paper sec. 8.1)
+    postevaluation-seed1/   the same with seed 1: a second, independent sample of 2 x 1,200
+    trajectory/             analyze trajectory, Env. L and R: Fig. 7 (sec. 8.2)
+    sound/                  analyze sound, Env. L and R: self share, heading, spectra (sec. 8.3)
+    disrupt/                analyze disrupt A and B (Fig. 9, sec. 8.4) and iid (Fig. 10, sec. 8.5)
+    video/                  render (MP4) and record (MCAP) the trajectory's trial, L and R
+
+The trial of trajectory, sound and video in each environment is the first success of the seed-0
+postevaluation in the order P1..P12 of repetition 0, then of repetition 1, and so on (the trial
+`swarmjoco analyze` looks for, found here from postevaluation/trials.csv). Where none of that
+environment's postevaluation trials succeeds, it is P1 of repetition 0, analysed with
+--allow-failure (the figures then say the trial failed).
+
+A step whose outputs all exist is skipped, so a stopped reproduction resumes where it was;
+`--force` runs every chosen step again. The genotype's world (its team and hardware) comes from
+its file's `config.task` (a run's best.json or champion.json); a genotype evolved with other
+noise or dispersal rules than the paper's is refused, since the analyses use the paper's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import shlex
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from swarmjoco import task as tk
+from swarmjoco.geometry import ENVS
+
+STEPS = ("postevaluate", "reseed", "trajectory", "sound", "disrupt", "video", "mcap")
+TESTS = ("A", "B", "iid")
+SUCCESS = tk.END_NAMES[tk.SUCCESS]
+VIDEO_EVERY = 2  # one frame per 2 control cycles ...
+VIDEO_FPS = 20  # ... at 20 frames/s: 4x real time
+
+
+class ReproductionError(ValueError):
+    """A user error: one line, exit status 2."""
+
+
+@dataclass(frozen=True)
+class Settings:
+    genotype: Path
+    out: Path
+    label: str
+    workers: int
+    repeats: int
+    cycles: int
+    alphas: str | None  # --levels of tests A and B (None: the command's default)
+    iid_levels: str | None
+    world: tuple[str, ...]  # --team/--mics/--light-angles/--ir-range of the genotype's world
+    n_starts: int = tk.N_POSTEVALUATION_STARTS  # P1..P12 (P1..P4N for a team of N)
+
+
+@dataclass(frozen=True)
+class Command:
+    argv: list[str]  # a swarmjoco command line, without "swarmjoco"
+    outputs: tuple[Path, ...]  # the files it writes: it is done when they all exist
+
+
+@dataclass(frozen=True)
+class Step:
+    name: str
+    commands: Callable[[], list[Command]]  # built when the step runs (may read earlier steps)
+    needs: str | None = None  # the step whose outputs it reads
+
+
+# ----------------------------------------------------------------------------------------------
+# The genotype's world
+def world_flags(genotype: dict) -> tuple[str, ...]:
+    """The command-line flags of the team and hardware the genotype was evolved with.
+
+    Raises ReproductionError if it was evolved with noise or dispersal rules other than the
+    paper's (the analyses reproduce the paper's world)."""
+    task = dict((genotype.get("config") or {}).get("task") or {})
+    for key, paper in (("noise", True), ("noise_mode", "multiplicative"), ("dispersal", "inverse")):
+        if key in task and task[key] != paper:
+            raise ReproductionError(
+                f"the genotype was evolved with {key} = {task[key]!r}, not the paper's {paper!r}; "
+                "its analyses would not be the paper's (docs/model.md, Task)"
+            )
+    for key in ("start_radius", "reassign_cycle", "reassign_team"):
+        if task.get(key) is not None:
+            raise ReproductionError(
+                f"the genotype was evolved with {key} = {task[key]!r}, which the analysis "
+                "commands have no option for"
+            )
+    flags: list[str] = []
+    if "team" in task:
+        flags += ["--team", str(task["team"])]
+    for key, flag in (("mic_angles", "--mics"), ("light_angles", "--light-angles")):
+        if key in task:
+            flags += [flag, ",".join(f"{float(a):g}" for a in task[key])]
+    if "ir_range" in task:
+        flags += ["--ir-range", f"{float(task['ir_range']):g}"]
+    return tuple(flags)
+
+
+def world_task(genotype: dict) -> tk.TaskConfig:
+    """The genotype's team and hardware as a postevaluation TaskConfig."""
+    task = (genotype.get("config") or {}).get("task") or {}
+    keys = ("team", "mic_angles", "light_angles", "ir_range")
+    try:
+        return tk.TaskConfig(mode="postevaluation", **{k: task[k] for k in keys if k in task})
+    except (TypeError, ValueError) as exc:
+        raise ReproductionError(f"the genotype's config.task is not valid: {exc}") from None
+
+
+def read_genotype(path: Path) -> dict:
+    try:
+        genotype = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ReproductionError(f"{path}: no such genotype file") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ReproductionError(f"{path}: not a genotype JSON file ({exc})") from None
+    if not isinstance(genotype, dict) or "genes" not in genotype:
+        raise ReproductionError(f'{path}: not a genotype file (no "genes")')
+    return genotype
+
+
+# ----------------------------------------------------------------------------------------------
+# The analysed trial
+def first_success(trials_csv: Path, env: str, n_starts: int) -> int | None:
+    """1-based attempt number (repeat * n_starts + start index + 1) of genotype 0's first
+    successful postevaluation trial in `env`, in `analyze`'s order; None if none succeeded."""
+    best = None
+    with open(trials_csv, newline="") as f:
+        for row in csv.DictReader(f):
+            if row["genotype"] != "0" or row["env"] != env or row["end"] != SUCCESS:
+                continue
+            attempt = int(row["repeat"]) * n_starts + int(row["start"].lstrip("P"))
+            best = attempt if best is None else min(best, attempt)
+    return best
+
+
+def trial_flags(s: Settings, env: str) -> list[str]:
+    """--attempts N (the first success) or --allow-failure for an analysis of one trial."""
+    attempt = first_success(s.out / "postevaluation" / "trials.csv", env, s.n_starts)
+    return ["--allow-failure"] if attempt is None else ["--attempts", str(attempt)]
+
+
+def analysed_trial(s: Settings, env: str) -> list[str]:
+    """--seed, --start of the trajectory analysis's trial, for render and record."""
+    info = json.loads((s.out / "trajectory" / f"trajectory_{env}.json").read_text())["trial"]
+    return ["--seed", str(info["seed"]), "--start", info["start"]]
+
+
+# ----------------------------------------------------------------------------------------------
+# The steps
+POSTEVALUATION_FILES = ("postevaluation.json", "table1.md", "success.png", "trials.csv")
+
+
+def steps(s: Settings) -> list[Step]:
+    g, o, w = str(s.genotype), s.out, list(s.world)
+    run = ["--workers", str(s.workers), "--repeats", str(s.repeats), "--cycles", str(s.cycles)]
+    one = ["--cycles", str(s.cycles), *w]
+
+    def postevaluate(folder: str, seed: int) -> Callable[[], list[Command]]:
+        argv = [
+            "postevaluate",
+            g,
+            "--out",
+            str(o / folder),
+            "--label",
+            s.label,
+            "--seed",
+            str(seed),
+            "--quiet",
+            *run,
+            *w,
+        ]
+        return lambda: [Command(argv, tuple(o / folder / n for n in POSTEVALUATION_FILES))]
+
+    def single(analysis: str, names: tuple[str, ...]) -> Callable[[], list[Command]]:
+        return lambda: [
+            Command(
+                [
+                    "analyze",
+                    analysis,
+                    g,
+                    "--env",
+                    env,
+                    "--out",
+                    str(o / analysis),
+                    *one,
+                    *trial_flags(s, env),
+                ],
+                tuple(o / analysis / n.format(env) for n in names),
+            )
+            for env in ENVS
+        ]
+
+    def disrupt() -> list[Command]:
+        cmds = []
+        for test in TESTS:
+            levels = s.iid_levels if test == "iid" else s.alphas
+            argv = [
+                "analyze",
+                "disrupt",
+                g,
+                "--test",
+                test,
+                "--out",
+                str(o / "disrupt"),
+                "--quiet",
+                *run,
+                *w,
+                *(["--levels", levels] if levels else []),
+            ]
+            cmds.append(
+                Command(argv, tuple(o / "disrupt" / f"disrupt_{test}.{x}" for x in ("json", "png")))
+            )
+        return cmds
+
+    def film(command: str, suffix: str, extra: list[str]) -> Callable[[], list[Command]]:
+        def commands() -> list[Command]:
+            cmds = []
+            for env in ENVS:
+                out = o / "video" / f"trial_{env}.{suffix}"
+                argv = [
+                    command,
+                    g,
+                    "--env",
+                    env,
+                    "--out",
+                    str(out),
+                    "--mode",
+                    "postevaluation",
+                    *one,
+                    *analysed_trial(s, env),
+                    *extra,
+                ]
+                cmds.append(Command(argv, (out,)))
+            return cmds
+
+        return commands
+
+    return [
+        Step("postevaluate", postevaluate("postevaluation", 0)),
+        Step("reseed", postevaluate("postevaluation-seed1", 1)),
+        Step(
+            "trajectory",
+            single("trajectory", ("trajectory_{}.csv", "trajectory_{}.png", "trajectory_{}.json")),
+            "postevaluate",
+        ),
+        Step(
+            "sound",
+            single(
+                "sound",
+                (
+                    "sound_{}_timeseries.csv",
+                    "sound_{}_spectra.csv",
+                    "sound_{}.png",
+                    "sound_{}_spectra.png",
+                    "sound_{}.json",
+                ),
+            ),
+            "postevaluate",
+        ),
+        Step("disrupt", disrupt),
+        Step(
+            "video",
+            film("render", "mp4", ["--every", str(VIDEO_EVERY), "--fps", str(VIDEO_FPS)]),
+            "trajectory",
+        ),
+        Step("mcap", film("record", "mcap", []), "trajectory"),
+    ]
+
+
+def step_done(step: Step) -> bool:
+    """Whether every output of a step exists (a step that needs another is not done while
+    that one is not)."""
+    try:
+        return all(p.exists() for c in step.commands() for p in c.outputs)
+    except FileNotFoundError:  # it reads an earlier step's output that is not there yet
+        return False
+
+
+# ----------------------------------------------------------------------------------------------
+# Running
+def run_steps(s: Settings, chosen: Sequence[str], force: bool = False, echo=print) -> dict:
+    """Run the chosen steps in order; a command whose outputs all exist is skipped unless
+    `force`. Returns {step: "done" | "skipped"}. Raises ReproductionError if a step's command
+    fails or a step needs one whose outputs are missing."""
+    by_name = {st.name: st for st in steps(s)}
+    status: dict[str, str] = {}
+    (s.out / "logs").mkdir(parents=True, exist_ok=True)
+    for name in (n for n in STEPS if n in chosen):
+        st = by_name[name]
+        if st.needs and not step_done(by_name[st.needs]):
+            raise ReproductionError(f"step {name} needs step {st.needs}'s outputs; run it first")
+        t0 = time.time()
+        ran = 0
+        log = s.out / "logs" / f"{name}.log"
+        for cmd in st.commands():
+            present = [p.exists() for p in cmd.outputs]
+            if all(present) and not force:
+                continue
+            # outputs left by an interrupted command (each file is written atomically) are
+            # replaced: the command is deterministic, so they come back the same
+            argv = [*cmd.argv, "--force"] if any(present) else cmd.argv
+            line = shlex.join(["swarmjoco", *argv])
+            with open(s.out / "commands.sh", "a") as sh:
+                sh.write(line + "\n")
+            with open(log, "a") as f:
+                f.write(f"$ {line}\n")
+                f.flush()
+                rc = subprocess.call(
+                    [sys.executable, "-m", "swarmjoco", *argv], stdout=f, stderr=subprocess.STDOUT
+                )
+            if rc != 0:
+                raise ReproductionError(f"step {name} failed (exit {rc}): see {log}")
+            ran += 1
+        if ran:
+            echo(f"{name}: {ran} command(s) in {time.time() - t0:.0f} s")
+            status[name] = "done"
+        else:
+            echo(f"{name}: done before, skipped")
+            status[name] = "skipped"
+    return status
+
+
+def default_label(path: Path) -> str:
+    """A genotype's name: its run's folder (results/search/cmaes-s0 for .../run-00/champion.json,
+    with the run number when it is not run 0)."""
+    parent = path.resolve().parent
+    if parent.name.startswith("run-"):
+        return parent.parent.name + ("" if parent.name == "run-00" else f"/{parent.name}")
+    return parent.name
+
+
+def parse_steps(text: str) -> tuple[str, ...]:
+    chosen = tuple(x.strip() for x in text.split(",") if x.strip())
+    unknown = [x for x in chosen if x not in STEPS]
+    if unknown or not chosen:
+        raise ReproductionError(
+            f"--steps takes a comma-separated list of {', '.join(STEPS)}, not {text!r}"
+        )
+    return chosen
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(
+        prog="reproduce.py",
+        description=__doc__.split("\n\n")[0] + " Outputs and order: see swarmjoco/reproduction.py "
+        "and docs/results.md.",
+        allow_abbrev=False,
+    )
+    p.add_argument("genotype", metavar="GENOTYPE.json", help="the group's genotype file")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder (made if missing)")
+    p.add_argument(
+        "--label",
+        default=None,
+        help="the group's name in tables (default: its run's folder name)",
+    )
+    p.add_argument(
+        "--steps",
+        default=",".join(STEPS),
+        help=f"steps to run, in this order (default all: {','.join(STEPS)})",
+    )
+    p.add_argument("--workers", type=int, default=2, help="local processes (default 2)")
+    p.add_argument(
+        "--repeats",
+        type=int,
+        default=100,
+        help="repetitions of each start in postevaluations and disruptions (default "
+        "100: the paper's 12 x 100 trials per environment)",
+    )
+    p.add_argument("--cycles", type=int, default=10_000, help="cycles per trial (default 10000)")
+    p.add_argument(
+        "--alphas",
+        default=None,
+        metavar="X,Y,...",
+        help="alphas of tests A and B in deg (default the command's: 18,36,...,180)",
+    )
+    p.add_argument(
+        "--iid-levels",
+        default=None,
+        metavar="X,Y,...",
+        help="IID reductions in %% (default the command's: 10,20,...,100)",
+    )
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="run the chosen steps again, replacing "
+        "their outputs (default: skip a step whose outputs exist)",
+    )
+    args = p.parse_args(argv)
+    try:
+        if args.workers < 1 or args.repeats < 1 or args.cycles < 1:
+            raise ReproductionError("--workers, --repeats and --cycles must be >= 1")
+        chosen = parse_steps(args.steps)
+        path = Path(args.genotype)
+        genotype = read_genotype(path)
+        out = Path(args.out)
+        if out.exists() and not out.is_dir():
+            raise ReproductionError(f"--out {out}: exists and is not a folder")
+        s = Settings(
+            genotype=path,
+            out=out,
+            label=args.label or default_label(path),
+            workers=args.workers,
+            repeats=args.repeats,
+            cycles=args.cycles,
+            alphas=args.alphas,
+            iid_levels=args.iid_levels,
+            world=world_flags(genotype),
+            n_starts=world_task(genotype).layout.n_starts,
+        )
+        run_steps(s, chosen, force=args.force, echo=lambda m: print(m, flush=True))
+    except ReproductionError as exc:
+        print(f"{p.prog}: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"{p.prog}: stopped; run the same command to resume", file=sys.stderr)
+        return 130
+    return 0
