@@ -25,11 +25,11 @@ def _validation(success_l: float, success_r: float) -> dict:
     return {"candidates": [cand], "cpu_seconds": 1.0, "trial_cycles": 1, "champion": champ}
 
 
-def fake_run(folder, algorithm: str, hours: list[float], validations: dict[int, tuple]):
+def fake_run(folder, algorithm: str, hours: list[float], validations: dict[int, tuple], **identity):
     """A run folder whose generation g ended at hours[g] CPU-hours, validated as given."""
     run = folder / "run-00"
     run.mkdir(parents=True)
-    st = evo.RunState(identity={"algorithm": algorithm}, generation=len(hours))
+    st = evo.RunState(identity={"algorithm": algorithm, **identity}, generation=len(hours))
     st.py_random = random.Random(0).getstate()
     st.rng = np.random.default_rng(0).bit_generator.state
     st.history_best = [float(g) for g in range(len(hours))]
@@ -55,7 +55,7 @@ def test_hours_to_thresholds_and_table(tmp_path):
     assert b.hours_to(0.5) is None  # 10% in Env. R: not both environments
     md = cp.compare_markdown(runs)
     assert "| cmaes | 2 | 1.00, 1.50 | 1.00, not reached; not reached |" in md
-    assert "| a | cmaes | 4 | 1.00 | 3.0 | 85.0% / 95.0% | 0 |" in md
+    assert "| a | cmaes | 4 | 1.00 | 3.0 | 85.0% / 95.0% | 0 |" in md  # run | setting | ...
 
 
 def test_median_success_is_the_middle_run_at_every_time(tmp_path):
@@ -64,7 +64,7 @@ def test_median_success_is_the_middle_run_at_every_time(tmp_path):
     fake_run(tmp_path / "b", "ga", [0.5, 2.0], {0: (0.6, 0.6)})
     fake_run(tmp_path / "c", "ga", [0.5, 1.0, 2.0], {1: (1.0, 1.0)})
     runs = [cp.load_run(tmp_path / n / "run-00") for n in "abc"]
-    grid, med = cp.median_by_algorithm(runs, "success")["ga"]
+    grid, med = cp.median_by_setting(runs, "success")["ga"]
     at = lambda h: med[np.argmin(np.abs(grid - h))]  # noqa: E731
     assert at(0.25) == 0.0  # nobody validated yet
     assert at(0.75) == pytest.approx(0.2)  # 0.2, 0.6 and 0 (c not validated yet)
@@ -83,3 +83,25 @@ def test_compare_command_writes_and_refuses_to_overwrite(tmp_path, capsys):
     assert cli.main(["compare", str(tmp_path / "a"), "--out", str(out)]) == 2
     assert "--force" in capsys.readouterr().err and (out / "compare.md").read_bytes() == before
     assert cli.main(["compare", str(tmp_path / "nothing"), "--out", str(out), "--force"]) == 2
+
+
+def test_settings_keep_diagnostic_arms_out_of_the_default_median(tmp_path):
+    default = evo.EvolutionParams(algorithm="cmaes").identity(seed=3)
+    assert cp.setting_of(default) == "cmaes"  # seed and pycma's version are no setting
+    noise_off = {**default, "task": {**default["task"], "noise": False}}
+    assert cp.setting_of(noise_off) == "cmaes (noise=false)"
+    big = {**default, "population": 68, "cmaes_sigma": 0.1}
+    assert cp.setting_of(big) == "cmaes (population=68, cmaes_sigma=0.1)"
+    short = evo.EvolutionParams(algorithm="ga").identity(seed=0)
+    short["task"]["cycles"] = 1500
+    assert cp.setting_of(short) == "ga (cycles=1500)"
+    # two default seeds share a median; the noise-off arm has its own row
+    fake_run(tmp_path / "a", "cmaes", [0.5, 1.0], {1: (0.6, 0.6)})
+    fake_run(tmp_path / "b", "cmaes", [0.5, 1.0], {1: (0.8, 0.8)})
+    fake_run(tmp_path / "c", "cmaes", [0.5, 1.0], {1: (0.0, 0.0)}, task={"noise": False})
+    runs = [cp.load_run(tmp_path / n / "run-00") for n in "abc"]
+    assert [r.setting for r in runs] == ["cmaes", "cmaes", "cmaes (noise=false)"]
+    md = cp.compare_markdown(runs)
+    assert "| cmaes | 2 | 1.00, 1.00 | 1.00, 1.00; 1.00 |" in md
+    assert "| cmaes (noise=false) | 1 | 1.00 | not reached; not reached |" in md
+    assert "| c | cmaes (noise=false) | 2 |" in md

@@ -9,10 +9,11 @@ DESCRIPTION = """\
 Compare evolution runs (docs/search.md). Each RUN_DIR is a run folder (holding evolution.jsonl
 and checkpoint.npz) or an evolve --out folder whose run-XX folders are all taken. Writes
 OUT/compare.png (the champion's validated success in its worse environment and the best fitness
-against evaluation CPU-hours: a thin line per run, a thick median per algorithm), OUT/fig4.png
+against evaluation CPU-hours: a thin line per run, a thick median per setting), OUT/fig4.png
 (the best fitness per generation of every run, like the paper's Fig. 4), OUT/compare.md
-(per algorithm the CPU-hours to a validated 50%, 80% and 90% in both environments, and the final
-champions) and OUT/compare.json."""
+(per setting, i.e. the algorithm and what differs from its defaults and the paper's task, the
+CPU-hours to a validated 50%, 80% and 90% in both environments, and the final champions) and
+OUT/compare.json."""
 
 
 def register(subparsers) -> argparse.ArgumentParser:
@@ -45,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
             else (f"champion L {c['success']['L']:.1%} R {c['success']['R']:.1%}")
         )
         print(
-            f"{r['label']} ({r['algorithm']}): {r['generations']} generations, "
+            f"{r['label']} ({r['setting']}): {r['generations']} generations, "
             f"{r['cpu_hours']:.2f} CPU-h, {champ}"
         )
     print(f"wrote {args.out / 'compare.png'}, fig4.png, compare.md, compare.json")

@@ -2,10 +2,14 @@
 
 For every run folder (or every run-XX of an evolve --out folder) it reads evolution.jsonl and the
 checkpoint's identity, then draws validated success and best fitness against the run's
-cumulative evaluation CPU-hours (a line per run, the median per algorithm), the best fitness per
+cumulative evaluation CPU-hours (a line per run, the median per setting), the best fitness per
 generation of every run like the paper's Fig. 4 (fig4.png), and writes compare.md: per
-algorithm, the CPU-hours at which a run's champion first reached a validated 50%, 80% and 90% in
+setting, the CPU-hours at which a run's champion first reached a validated 50%, 80% and 90% in
 both environments, and every run's final champion.
+
+A run's setting is its algorithm and whatever differs from that algorithm's defaults and the
+paper's evolution task, e.g. "cmaes (noise=false)": runs of one setting (seeds) share a median;
+a diagnostic arm never joins the median of the default setting.
 """
 
 from __future__ import annotations
@@ -16,8 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
+from swarmjoco import task as tk
 from swarmjoco.evolution.checkpoint import read_meta
-from swarmjoco.evolution.params import EvolutionError
+from swarmjoco.evolution.params import EvolutionError, EvolutionParams
 from swarmjoco.evolution.plots import plot_runs
 from swarmjoco.evolution.run import CHECKPOINT, LOG, read_log, validation_points
 from swarmjoco.figures import save_png
@@ -33,6 +38,7 @@ class RunSeries:
     label: str
     algorithm: str
     directory: Path
+    setting: str  # setting_of(identity): the algorithm and what differs from its defaults
     cpu_hours: np.ndarray  # cumulative evaluation CPU-hours after each generation
     best: np.ndarray  # best-of-generation fitness (cm)
     points: list = field(default_factory=list)  # validations (run.validation_points)
@@ -88,10 +94,51 @@ def load_run(directory: Path) -> RunSeries:
         label=label,
         algorithm=str(identity["algorithm"]),
         directory=directory,
+        setting=setting_of(identity),
         cpu_hours=np.array([d["cpu_seconds"] for d in log]) / 3600.0,
         best=np.array([d["best"] for d in log]),
         points=validation_points(log),
     )
+
+
+# a run's identity keys that do not make another setting: its seed and bookkeeping
+NOT_SETTING = ("checkpoint_version", "seed", "pycma", "task")
+LINESTYLES = ("-", "--", ":", "-.")
+
+
+def _value(v) -> str:
+    return str(v).lower() if isinstance(v, bool) else str(v)
+
+
+def setting_of(identity: dict) -> str:
+    """The run's algorithm and, in brackets, what differs from that algorithm's defaults and
+    from the paper's evolution task: "cmaes", "cmaes (noise=false)", "ga (cycles=1500)"."""
+    algo = str(identity["algorithm"])
+    default = EvolutionParams(algorithm=algo).identity(0)
+    diffs = [
+        f"{k}={_value(v)}"
+        for k, v in identity.items()
+        if k not in NOT_SETTING and k in default and v != default[k]
+    ]
+    paper = tk.EVOLUTION.to_dict()
+    diffs += [f"{k}={_value(v)}" for k, v in identity.get("task", {}).items() if paper.get(k) != v]
+    return f"{algo} ({', '.join(diffs)})" if diffs else algo
+
+
+def settings(runs: list[RunSeries]) -> list[str]:
+    """The runs' settings, each algorithm's default first."""
+    return sorted({r.setting for r in runs}, key=lambda s: (s.split(" ")[0], " " in s, s))
+
+
+def setting_styles(runs: list[RunSeries]) -> dict[str, tuple[str, str]]:
+    """(colour, line style) per setting: the algorithm's colour, a style per setting of it."""
+    out, seen = {}, {}
+    for s in settings(runs):
+        algo = s.split(" ")[0]
+        k = seen.get(algo, 0)
+        seen[algo] = k + 1
+        out[s] = (ALGORITHM_COLOURS.get(algo, "C7"), LINESTYLES[k % len(LINESTYLES)])
+    return out
 
 
 def _running_mean(x: np.ndarray, k: int) -> np.ndarray:
@@ -114,11 +161,11 @@ def _step_on(grid: np.ndarray, h: np.ndarray, y: np.ndarray, end: float, before=
     return out
 
 
-def median_by_algorithm(runs: list[RunSeries], series: str) -> dict[str, tuple]:
-    """Per algorithm: (grid of CPU-hours, the median across its runs) of `series`."""
+def median_by_setting(runs: list[RunSeries], series: str) -> dict[str, tuple]:
+    """Per setting: (grid of CPU-hours, the median across its runs) of `series`."""
     out = {}
-    for algo in sorted({r.algorithm for r in runs}):
-        mine = [r for r in runs if r.algorithm == algo]
+    for algo in settings(runs):
+        mine = [r for r in runs if r.setting == algo]
         top = max(float(r.cpu_hours[-1]) if r.generations else 0.0 for r in mine)
         grid = np.linspace(0.0, top, 200)
         rows = []
@@ -143,27 +190,32 @@ def plot_compare(runs: list[RunSeries], path: Path) -> None:
 
     fig = Figure(figsize=(8.0, 7.0), layout="constrained")
     av, af = fig.subplots(2, 1, sharex=True)
+    style = setting_styles(runs)
     for r in runs:
-        c = ALGORITHM_COLOURS.get(r.algorithm, "C7")
+        c, ls = style[r.setting]
         h, w = r.champion_worse()
         if len(h):
-            av.step(h, 100 * w, where="post", color=c, lw=0.8, alpha=0.5)
-        af.plot(r.cpu_hours, _running_mean(r.best, SMOOTH), color=c, lw=0.7, alpha=0.45)
-    for algo, (grid, med) in median_by_algorithm(runs, "success").items():
+            av.step(h, 100 * w, where="post", color=c, ls=ls, lw=0.8, alpha=0.5)
+        af.plot(r.cpu_hours, _running_mean(r.best, SMOOTH), color=c, ls=ls, lw=0.7, alpha=0.45)
+    for algo, (grid, med) in median_by_setting(runs, "success").items():
+        n = sum(r.setting == algo for r in runs)
+        c, ls = style[algo]
         av.plot(
             grid,
             100 * med,
-            color=ALGORITHM_COLOURS.get(algo, "C7"),
+            color=c,
+            ls=ls,
             lw=2.2,
-            label=f"{algo}: median of {sum(r.algorithm == algo for r in runs)} runs",
+            label=f"{algo}: median of {n} run{'s' if n > 1 else ''}",
         )
-    for algo, (grid, med) in median_by_algorithm(runs, "fitness").items():
-        af.plot(grid, med, color=ALGORITHM_COLOURS.get(algo, "C7"), lw=2.2, label=f"{algo}: median")
+    for algo, (grid, med) in median_by_setting(runs, "fitness").items():
+        c, ls = style[algo]
+        af.plot(grid, med, color=c, ls=ls, lw=2.2, label=f"{algo}: median")
     for t in THRESHOLDS:
         av.axhline(100 * t, color="black", lw=0.5, ls=":")
     av.set_ylabel("champion's validated success,\nworse environment (%)")
     av.set_ylim(-3, 103)
-    av.set_title("thin: one run; thick: median per algorithm", fontsize=9)
+    av.set_title("thin: one run; thick: median per setting", fontsize=9)
     av.legend(fontsize=8, loc="upper left")
     af.set_ylabel(f"best-of-generation fitness (cm),\nrunning mean of {SMOOTH} generations")
     af.set_xlabel("evaluation CPU-hours")
@@ -186,13 +238,13 @@ def compare_markdown(runs: list[RunSeries]) -> str:
         "",
     ]
     head = (
-        "| algorithm | runs | CPU-h each | "
+        "| setting | runs | CPU-h each | "
         + " | ".join(f"CPU-h to {int(100 * t)}% (per run; median)" for t in THRESHOLDS)
         + " | final champions L / R |"
     )
     lines += [head, "|" + " --- |" * (4 + len(THRESHOLDS))]
-    for algo in sorted({r.algorithm for r in runs}):
-        mine = [r for r in runs if r.algorithm == algo]
+    for algo in settings(runs):
+        mine = [r for r in runs if r.setting == algo]
         spent = ", ".join(f"{r.cpu_hours[-1]:.2f}" if r.generations else "0" for r in mine)
         cells = []
         for t in THRESHOLDS:
@@ -212,7 +264,7 @@ def compare_markdown(runs: list[RunSeries]) -> str:
         )
     lines += [
         "",
-        "| run | algorithm | generations | CPU-h | best fitness (cm) | champion L / R "
+        "| run | setting | generations | CPU-h | best fitness (cm) | champion L / R "
         "| champion generation |",
         "|" + " --- |" * 7,
     ]
@@ -223,7 +275,7 @@ def compare_markdown(runs: list[RunSeries]) -> str:
         best = f"{r.best.max():.1f}" if r.generations else "-"
         hours = f"{r.cpu_hours[-1]:.2f}" if r.generations else "0"
         lines.append(
-            f"| {r.label} | {r.algorithm} | {r.generations} | {hours} | {best} | {ch} | {gen} |"
+            f"| {r.label} | {r.setting} | {r.generations} | {hours} | {best} | {ch} | {gen} |"
         )
     return "\n".join(lines) + "\n"
 
@@ -238,13 +290,14 @@ def compare(paths: list[str | Path], out: str | Path, force: bool = False) -> di
         raise EvolutionError(f"{out} already holds {', '.join(existing)}; use --force to replace")
     out.mkdir(parents=True, exist_ok=True)
     plot_compare(runs, files[0])
-    plot_runs(files[3], {f"{r.label} ({r.algorithm})": list(r.best) for r in runs})
+    plot_runs(files[3], {f"{r.label} ({r.setting})": list(r.best) for r in runs})
     atomic_write_text(files[1], compare_markdown(runs))
     summary = {
         "runs": [
             {
                 "label": r.label,
                 "algorithm": r.algorithm,
+                "setting": r.setting,
                 "directory": str(r.directory),
                 "generations": r.generations,
                 "cpu_hours": float(r.cpu_hours[-1]) if r.generations else 0.0,
