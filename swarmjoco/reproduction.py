@@ -37,6 +37,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from swarmjoco import task as tk
+from swarmjoco.controller import GenotypeError, load_genotype
 from swarmjoco.geometry import ENVS
 
 STEPS = ("postevaluate", "reseed", "trajectory", "sound", "disrupt", "video", "mcap")
@@ -79,55 +80,56 @@ class Step:
 
 # ----------------------------------------------------------------------------------------------
 # The genotype's world
-def world_flags(genotype: dict) -> tuple[str, ...]:
-    """The command-line flags of the team and hardware the genotype was evolved with.
+def world_task(genotype: dict) -> tk.TaskConfig:
+    """The genotype's world (its file's `config.task`) under the postevaluation's rules.
 
-    Raises ReproductionError if it was evolved with noise or dispersal rules other than the
-    paper's (the analyses reproduce the paper's world)."""
+    Raises ReproductionError if the task is not valid, or differs from the paper's in anything
+    the analysis commands cannot be told: noise, dispersal, start circle, role change."""
     task = dict((genotype.get("config") or {}).get("task") or {})
-    for key, paper in (("noise", True), ("noise_mode", "multiplicative"), ("dispersal", "inverse")):
-        if key in task and task[key] != paper:
+    try:
+        config = tk.TaskConfig(**{**task, "mode": "postevaluation"})
+    except (TypeError, ValueError) as exc:
+        raise ReproductionError(f"the genotype's config.task is not valid: {exc}") from None
+    paper = tk.TaskConfig()
+    for key in ("noise", "noise_mode", "dispersal"):
+        if getattr(config, key) != getattr(paper, key):
             raise ReproductionError(
-                f"the genotype was evolved with {key} = {task[key]!r}, not the paper's {paper!r}; "
-                "its analyses would not be the paper's (docs/model.md, Task)"
+                f"the genotype was evolved with {key} = {task[key]!r}, not the paper's "
+                f"{getattr(paper, key)!r}; its analyses would not be the paper's "
+                "(docs/model.md, Task)"
             )
     for key in ("start_radius", "reassign_cycle", "reassign_team"):
-        if task.get(key) is not None:
+        if getattr(config, key) is not None:
             raise ReproductionError(
                 f"the genotype was evolved with {key} = {task[key]!r}, which the analysis "
                 "commands have no option for"
             )
+    return config
+
+
+def world_flags(genotype: dict) -> tuple[str, ...]:
+    """The command-line flags of the team and hardware the genotype was evolved with (none for
+    the paper's). Raises ReproductionError as world_task does."""
+    d = world_task(genotype).to_dict()  # team and hardware only where they are not the paper's
     flags: list[str] = []
-    if "team" in task:
-        flags += ["--team", str(task["team"])]
+    if "team" in d:
+        flags += ["--team", d["team"]]
     for key, flag in (("mic_angles", "--mics"), ("light_angles", "--light-angles")):
-        if key in task:
-            flags += [flag, ",".join(f"{float(a):g}" for a in task[key])]
-    if "ir_range" in task:
-        flags += ["--ir-range", f"{float(task['ir_range']):g}"]
+        if key in d:
+            flags += [flag, ",".join(f"{a:g}" for a in d[key])]
+    if "ir_range" in d:
+        flags += ["--ir-range", f"{d['ir_range']:g}"]
     return tuple(flags)
 
 
-def world_task(genotype: dict) -> tk.TaskConfig:
-    """The genotype's team and hardware as a postevaluation TaskConfig."""
-    task = (genotype.get("config") or {}).get("task") or {}
-    keys = ("team", "mic_angles", "light_angles", "ir_range")
-    try:
-        return tk.TaskConfig(mode="postevaluation", **{k: task[k] for k in keys if k in task})
-    except (TypeError, ValueError) as exc:
-        raise ReproductionError(f"the genotype's config.task is not valid: {exc}") from None
-
-
 def read_genotype(path: Path) -> dict:
+    """The genotype file's metadata, after controller.load_genotype has checked its genes."""
+    if not path.exists():
+        raise ReproductionError(f"{path}: no such genotype file")
     try:
-        genotype = json.loads(path.read_text())
-    except FileNotFoundError:
-        raise ReproductionError(f"{path}: no such genotype file") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise ReproductionError(f"{path}: not a genotype JSON file ({exc})") from None
-    if not isinstance(genotype, dict) or "genes" not in genotype:
-        raise ReproductionError(f'{path}: not a genotype file (no "genes")')
-    return genotype
+        return load_genotype(path)[1]
+    except GenotypeError as exc:
+        raise ReproductionError(str(exc)) from None
 
 
 # ----------------------------------------------------------------------------------------------

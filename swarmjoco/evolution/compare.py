@@ -126,18 +126,20 @@ def setting_of(identity: dict) -> str:
 
 
 def settings(runs: list[RunSeries]) -> list[str]:
-    """The runs' settings, each algorithm's default first."""
-    return sorted({r.setting for r in runs}, key=lambda s: (s.split(" ")[0], " " in s, s))
+    """The runs' settings, by algorithm, each algorithm's default first."""
+    keys = {(r.algorithm, r.setting != r.algorithm, r.setting) for r in runs}
+    return [setting for _, _, setting in sorted(keys)]
 
 
 def setting_styles(runs: list[RunSeries]) -> dict[str, tuple[str, str]]:
     """(colour, line style) per setting: the algorithm's colour, a style per setting of it."""
+    algorithm = {r.setting: r.algorithm for r in runs}
     out, seen = {}, {}
-    for s in settings(runs):
-        algo = s.split(" ")[0]
+    for setting in settings(runs):
+        algo = algorithm[setting]
         k = seen.get(algo, 0)
         seen[algo] = k + 1
-        out[s] = (ALGORITHM_COLOURS.get(algo, "C7"), LINESTYLES[k % len(LINESTYLES)])
+        out[setting] = (ALGORITHM_COLOURS.get(algo, "C7"), LINESTYLES[k % len(LINESTYLES)])
     return out
 
 
@@ -164,8 +166,8 @@ def _step_on(grid: np.ndarray, h: np.ndarray, y: np.ndarray, end: float, before=
 def median_by_setting(runs: list[RunSeries], series: str) -> dict[str, tuple]:
     """Per setting: (grid of CPU-hours, the median across its runs) of `series`."""
     out = {}
-    for algo in settings(runs):
-        mine = [r for r in runs if r.setting == algo]
+    for setting in settings(runs):
+        mine = [r for r in runs if r.setting == setting]
         top = max(float(r.cpu_hours[-1]) if r.generations else 0.0 for r in mine)
         grid = np.linspace(0.0, top, 200)
         rows = []
@@ -181,7 +183,7 @@ def median_by_setting(runs: list[RunSeries], series: str) -> dict[str, tuple]:
         med = np.full_like(grid, np.nan)
         if ok.any():
             med[ok] = np.median(stack[:, ok], axis=0)
-        out[algo] = (grid, med)
+        out[setting] = (grid, med)
     return out
 
 
@@ -197,20 +199,20 @@ def plot_compare(runs: list[RunSeries], path: Path) -> None:
         if len(h):
             av.step(h, 100 * w, where="post", color=c, ls=ls, lw=0.8, alpha=0.5)
         af.plot(r.cpu_hours, _running_mean(r.best, SMOOTH), color=c, ls=ls, lw=0.7, alpha=0.45)
-    for algo, (grid, med) in median_by_setting(runs, "success").items():
-        n = sum(r.setting == algo for r in runs)
-        c, ls = style[algo]
+    for setting, (grid, med) in median_by_setting(runs, "success").items():
+        n = sum(r.setting == setting for r in runs)
+        c, ls = style[setting]
         av.plot(
             grid,
             100 * med,
             color=c,
             ls=ls,
             lw=2.2,
-            label=f"{algo}: median of {n} run{'s' if n > 1 else ''}",
+            label=f"{setting}: median of {n} run{'s' if n > 1 else ''}",
         )
-    for algo, (grid, med) in median_by_setting(runs, "fitness").items():
-        c, ls = style[algo]
-        af.plot(grid, med, color=c, ls=ls, lw=2.2, label=f"{algo}: median")
+    for setting, (grid, med) in median_by_setting(runs, "fitness").items():
+        c, ls = style[setting]
+        af.plot(grid, med, color=c, ls=ls, lw=2.2, label=f"{setting}: median")
     for t in THRESHOLDS:
         av.axhline(100 * t, color="black", lw=0.5, ls=":")
     av.set_ylabel("champion's validated success,\nworse environment (%)")
@@ -243,8 +245,8 @@ def compare_markdown(runs: list[RunSeries]) -> str:
         + " | final champions L / R |"
     )
     lines += [head, "|" + " --- |" * (4 + len(THRESHOLDS))]
-    for algo in settings(runs):
-        mine = [r for r in runs if r.setting == algo]
+    for setting in settings(runs):
+        mine = [r for r in runs if r.setting == setting]
         spent = ", ".join(f"{r.cpu_hours[-1]:.2f}" if r.generations else "0" for r in mine)
         cells = []
         for t in THRESHOLDS:
@@ -260,7 +262,9 @@ def compare_markdown(runs: list[RunSeries]) -> str:
                 "none" if c is None else f"{_pct(c['success']['L'])} / {_pct(c['success']['R'])}"
             )
         lines.append(
-            f"| {algo} | {len(mine)} | {spent} | " + " | ".join(cells) + f" | {'; '.join(finals)} |"
+            f"| {setting} | {len(mine)} | {spent} | "
+            + " | ".join(cells)
+            + f" | {'; '.join(finals)} |"
         )
     lines += [
         "",
