@@ -238,3 +238,26 @@ def test_help_pages_render(argv, capsys):
         main([*argv, "--help"])
     assert exc.value.code == 0
     assert "usage: swarmjoco" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(("test", "envs"), [("A", ("L",)), ("B", ("L", "R")), ("iid", ("R",))])
+def test_disruption_figure_heading_and_legend_fit_above_the_panels(test, envs):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    levels = (1.0,) if test == "iid" else (18.0,)
+    report = an.disruption_sweep(
+        random_genes(), test, repeats=1, cycles=20, envs=envs, levels=levels
+    )
+    fig = an.disruption_figure(report)
+    renderer = FigureCanvasAgg(fig).get_renderer()
+    page = fig.bbox
+    (legend,) = fig.legends
+    texts = [fig._suptitle, legend]
+    boxes = [t.get_window_extent(renderer) for t in texts]
+    panels_top = max(ax.get_tightbbox(renderer).y1 for ax in fig.axes)
+    for box in boxes:  # inside the page: nothing cropped
+        assert page.x0 - 1 <= box.x0 and box.x1 <= page.x1 + 1
+        assert page.y0 - 1 <= box.y0 and box.y1 <= page.y1 + 1
+    head, leg = boxes
+    assert head.y0 >= leg.y1 - 1  # the heading above the legend
+    assert leg.y0 >= panels_top - 1  # the legend above every panel and its title

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import textwrap
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -145,6 +146,10 @@ def _with_baseline(ax, x, sel, base, width) -> None:
     ax.set_xticks(ticks, names, fontsize="small")
 
 
+HEAD_CHARS_PER_INCH = 15  # characters of the "small" heading font per inch of figure width
+LINE_INCHES = 0.19  # one line of that font, with its spacing
+
+
 def disruption_figure(report: dict):
     """Fig. 9 (tests A, B: one panel per env) or Fig. 10 (IID: type x mic rows, env columns).
 
@@ -200,11 +205,19 @@ def disruption_figure(report: dict):
     handles, labels = axes.flat[0].get_legend_handles_labels()
     handles, labels = handles[:3], labels[:3]
     handles.append(Line2D([], [], color="tab:red", ls=":", lw=1.2))
-    labels.append('undisrupted baseline (bar "none"; dotted: its failure %)')
-    fig.suptitle(head, fontsize="small")
-    fig.legend(handles, labels, loc="upper center", ncol=4, fontsize="small", frameon=False,
-               bbox_to_anchor=(0.5, 1 - 0.35 / fig.get_figheight()))  # fmt: skip
-    fig.tight_layout(rect=(0, 0, 1, 1 - 0.6 / fig.get_figheight()))
+    sep = " " if len(envs) > 1 else "\n"  # a narrow figure: the long label on two lines
+    labels.append(f'undisrupted baseline (bar "none";{sep}dotted: its failure %)')
+    # the heading and the legend wrap to the figure's width (one environment: a narrow figure)
+    width, height = fig.get_figwidth(), fig.get_figheight()
+    head_lines = textwrap.wrap(head, width=int(HEAD_CHARS_PER_INCH * width))
+    ncol = 4 if len(envs) > 1 else 2
+    legend_rows = -(-len(labels) // ncol) + (ncol == 2)  # the two-line label
+    head_in = LINE_INCHES * len(head_lines) + 0.1
+    fig.suptitle("\n".join(head_lines), fontsize="small", y=1 - 0.05 / height, va="top")
+    fig.legend(handles, labels, loc="upper center", ncol=ncol, fontsize="small", frameon=False,
+               bbox_to_anchor=(0.5, 1 - head_in / height))  # fmt: skip
+    top_in = LINE_INCHES * legend_rows + 0.15  # tight_layout itself leaves room for suptitle
+    fig.tight_layout(rect=(0, 0, 1, 1 - top_in / height))
     return fig
 
 

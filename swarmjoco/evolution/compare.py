@@ -26,6 +26,7 @@ from swarmjoco.evolution.params import EvolutionError, EvolutionParams
 from swarmjoco.evolution.plots import plot_runs
 from swarmjoco.evolution.run import CHECKPOINT, LOG, read_log, validation_points
 from swarmjoco.figures import save_png
+from swarmjoco.geometry import ENVS
 from swarmjoco.io import atomic_write_text
 
 THRESHOLDS = (0.5, 0.8, 0.9)
@@ -188,41 +189,53 @@ def median_by_setting(runs: list[RunSeries], series: str) -> dict[str, tuple]:
 
 
 def plot_compare(runs: list[RunSeries], path: Path) -> None:
+    """Validated success (the worse environment, then Env. L and Env. R apart, which shows a group
+    that solves one turn only) and best fitness against evaluation CPU-hours."""
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(8.0, 7.0), layout="constrained")
-    av, af = fig.subplots(2, 1, sharex=True)
+    fig = Figure(figsize=(8.0, 9.5), layout="constrained")
+    grid = fig.add_gridspec(3, 2, height_ratios=(1.0, 0.8, 1.0))
+    av = fig.add_subplot(grid[0, :])
+    per_env = {env: fig.add_subplot(grid[1, i], sharex=av) for i, env in enumerate(ENVS)}
+    af = fig.add_subplot(grid[2, :], sharex=av)
     style = setting_styles(runs)
     for r in runs:
         c, ls = style[r.setting]
         h, w = r.champion_worse()
         if len(h):
             av.step(h, 100 * w, where="post", color=c, ls=ls, lw=0.8, alpha=0.5)
+            for env, ax in per_env.items():
+                s = [p["champion"]["success"][env] for p in r.points]
+                ax.step(h, 100 * np.array(s), where="post", color=c, ls=ls, lw=1.0, alpha=0.8)
         af.plot(r.cpu_hours, _running_mean(r.best, SMOOTH), color=c, ls=ls, lw=0.7, alpha=0.45)
-    for setting, (grid, med) in median_by_setting(runs, "success").items():
+    for setting, (hours, med) in median_by_setting(runs, "success").items():
         n = sum(r.setting == setting for r in runs)
         c, ls = style[setting]
         av.plot(
-            grid,
+            hours,
             100 * med,
             color=c,
             ls=ls,
             lw=2.2,
             label=f"{setting}: median of {n} run{'s' if n > 1 else ''}",
         )
-    for setting, (grid, med) in median_by_setting(runs, "fitness").items():
+    for setting, (hours, med) in median_by_setting(runs, "fitness").items():
         c, ls = style[setting]
-        af.plot(grid, med, color=c, ls=ls, lw=2.2, label=f"{setting}: median")
-    for t in THRESHOLDS:
-        av.axhline(100 * t, color="black", lw=0.5, ls=":")
+        af.plot(hours, med, color=c, ls=ls, lw=2.2, label=f"{setting}: median")
+    for ax in (av, *per_env.values()):
+        for t in THRESHOLDS:
+            ax.axhline(100 * t, color="black", lw=0.5, ls=":")
+        ax.set_ylim(-3, 103)
     av.set_ylabel("champion's validated success,\nworse environment (%)")
-    av.set_ylim(-3, 103)
     av.set_title("thin: one run; thick: median per setting", fontsize=9)
     av.legend(fontsize=8, loc="upper left")
+    for env, ax in per_env.items():
+        ax.set_title(f"champion's validated success, Env. {env}", fontsize=8)
+    per_env[ENVS[0]].set_ylabel("success (%)")
     af.set_ylabel(f"best-of-generation fitness (cm),\nrunning mean of {SMOOTH} generations")
     af.set_xlabel("evaluation CPU-hours")
     af.legend(fontsize=8, loc="upper left")
-    for ax in (av, af):
+    for ax in (av, af, *per_env.values()):
         ax.grid(alpha=0.3)
     save_png(fig, path)
 
