@@ -19,7 +19,6 @@ P, K, collisions, end cause, ...). `validate` and `postevaluate` run the champio
 from __future__ import annotations
 
 import contextlib
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
@@ -29,6 +28,8 @@ from swarmjoco import engine as en
 from swarmjoco import seeds
 from swarmjoco import task as tk
 from swarmjoco.controller import N_GENES
+from swarmjoco.evolution.evaluation import genotype_fitness
+from swarmjoco.evolution.params import FITNESS_OVER_ENVS
 from swarmjoco.parallel import TrialJob, evaluation_map, run_trial_jobs
 
 TRIALS_PER_GENERATION = 12  # the paper's: 6 in Env. L, 6 in Env. R (sec. 4)
@@ -38,10 +39,10 @@ TRIALS_PER_GENERATION = 12  # the paper's: 6 in Env. L, 6 in Env. R (sec. 4)
 class Scores:
     """A population's fitness and its parts: arrays (n genotypes, k trials) unless said.
 
-    fitness (n,) is the mean over the k trials (cm); per trial: `trial_fitness` = K * P *
-    gain_sum, `gain_sum` (cm, with the dispersal factor), `P` (collision penalty), `K` (light
-    bonus), `collisions` (C), `end` (task.END_NAMES codes), `cycles`, `final_distance` (m),
-    `eta_emitted_mean` (n, k, 3). `seeds` and `envs` say which trials they were.
+    fitness (n,) is the mean over the k trials (cm; Evaluator's `fitness_over_envs`); per trial:
+    `trial_fitness` = K * P * gain_sum, `gain_sum` (cm, with the dispersal factor), `P` (collision
+    penalty), `K` (light bonus), `collisions` (C), `end` (task.END_NAMES codes), `cycles`,
+    `final_distance` (m), `eta_emitted_mean` (n, k, 3). `seeds` and `envs`: which trials.
     """
 
     fitness: np.ndarray
@@ -91,6 +92,8 @@ class Evaluator:
       workers: local processes (1: this process); ignored with `scheduler`.
       scheduler: a Dask scheduler address ("tcp://host:8786") or "local" (a LocalCluster).
       chunk_size: trials per engine batch (default: spread over the workers, at most 200).
+      fitness_over_envs: "mean" (the paper's: a genotype's fitness is the mean of its trials) or
+        "worse" (the lower of its Env. L and Env. R means; docs/search.md).
 
     Use it as a context manager (or call `close()`): the worker pool or Dask client is opened
     once, at the first evaluation, and kept for the next ones.
@@ -104,6 +107,7 @@ class Evaluator:
         workers: int = 1,
         scheduler: str | None = None,
         chunk_size: int | None = None,
+        fitness_over_envs: str = "mean",
     ):
         if isinstance(config, dict):
             config = replace(tk.EVOLUTION, **config)
@@ -113,6 +117,12 @@ class Evaluator:
         if int(workers) < 1:
             raise ValueError(f"workers must be >= 1, not {workers}")
         self.seed, self.trials = int(seed), int(trials)
+        if fitness_over_envs not in FITNESS_OVER_ENVS:
+            raise ValueError(
+                f"fitness_over_envs must be one of {', '.join(FITNESS_OVER_ENVS)}, "
+                f"not {fitness_over_envs!r}"
+            )
+        self.fitness_over_envs = fitness_over_envs
         self.workers, self.scheduler, self.chunk_size = int(workers), scheduler, chunk_size
         self._stack: contextlib.ExitStack | None = None
         self._map = None
@@ -168,8 +178,10 @@ class Evaluator:
         def grid(a: np.ndarray) -> np.ndarray:
             return a.reshape(n, k, *a.shape[1:])
 
-        # fsum: the same mean `swarmjoco evolve` computes, whatever the chunks
-        fitness = np.array([math.fsum(row) / k for row in grid(res.fitness)])
+        # the same number `swarmjoco evolve` computes, whatever the chunks
+        fitness = np.array(
+            [genotype_fitness(row, self.fitness_over_envs) for row in grid(res.fitness)]
+        )
         return Scores(
             fitness=fitness,
             trial_fitness=grid(res.fitness),

@@ -507,7 +507,7 @@ def genotype_trials(n_genotypes: int, trial_seeds: Sequence[int]) -> list[Trial]
     """Evolution's trials: every genotype meets the same seeds; the first half in Env. L.
 
     With the paper's 12 seeds per generation this is 6 trials in Env. L and 6 in Env. R per
-    genotype, shared by the whole population (SPEC sec. 4).
+    genotype, shared by the whole population (docs/model.md section 11).
     """
     k = len(trial_seeds)
     envs = ["L" if j < k // 2 else "R" for j in range(k)]

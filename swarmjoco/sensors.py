@@ -1,4 +1,4 @@
-"""The sensor and drive equations (paper sec. 5; SPEC sec. 2) as pure functions of poses.
+"""The sensor and drive equations (paper sec. 5; docs/model.md sec. 3, 6), pure functions of poses.
 
 Every function is vectorised over any leading batch axes: a pose array has shape (..., 3, 3) for
 (robot, [x, y, heading]) in metres and radians, world frame. The batched engine calls these

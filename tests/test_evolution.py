@@ -702,6 +702,7 @@ def test_run_logs_costs_markers_and_champion(tmp_path):
         ("algorithm = 'openai-es'\npopulation = 7\n", "even"),
         ("cmaes_restarts = 'often'\n", "cmaes_restarts"),
         ("cmaes_diagonal = 1\n", "cmaes_diagonal"),
+        ("fitness_over_envs = 'min'\n", "fitness_over_envs"),
         ("cmaes_sigma = 0\n", "cmaes_sigma"),
         ("es_sigma = -0.1\n", "es_sigma"),
         ("es_learning_rate = 'fast'\n", "es_learning_rate"),
@@ -745,3 +746,39 @@ def test_a_four_robot_run_validates_on_its_own_team(tmp_path):
     _genes, meta = ctl.load_genotype(tmp_path / "run-00" / evo.CHAMPION)
     assert meta["validation_set"]["starts"] == "P1..P16"
     assert all(0 <= d["best_eta_emitted"]["AL"] <= 1 for d in lines)
+
+
+def test_genotype_fitness_over_environments_by_hand():
+    from swarmjoco.evolution.evaluation import genotype_fitness
+
+    trials = [1.0, 2.0, 3.0, 10.0, 20.0, 30.0]  # Env. L first: means 2 and 20
+    assert genotype_fitness(trials) == 11.0  # the paper's: (6 + 60) / 6
+    assert genotype_fitness(trials, "worse") == 2.0
+    assert genotype_fitness(trials[3:] + trials[:3], "worse") == 2.0  # whichever env is worse
+    assert genotype_fitness([0.0, 0.0, 5.0, 7.0], "worse") == 0.0  # one turn only: nothing
+
+
+def test_worse_environment_fitness_steers_the_run_and_is_its_own_setting(tmp_path):
+    from swarmjoco import Evaluator
+    from swarmjoco.evolution.compare import setting_of
+
+    s = tiny(algorithm="cmaes", fitness_over_envs="worse", generations=2, validation_interval=0)
+    evo.evolve(tmp_path, s, progress=False)
+    lines = evo.read_log(tmp_path / "run-00" / evo.LOG)
+    ev = Evaluator(seed=7, config={"cycles": 30})
+    gaps = []
+    for d in lines:  # the logged best is the lower of its two environments' means
+        scores = ev.evaluate([d["genes"]], trial_seeds=d["seeds"])
+        left, right = scores.trial_fitness[0, :6].mean(), scores.trial_fitness[0, 6:].mean()
+        gaps.append(abs(left - right))
+        assert d["best"] == pytest.approx(min(left, right), rel=1e-12)
+        assert scores.fitness[0] == pytest.approx((left + right) / 2, rel=1e-12)
+    assert min(gaps) > 0  # so the mean would not have passed
+    identity = evo.load_checkpoint(tmp_path / "run-00" / evo.CHECKPOINT).identity
+    assert identity["fitness_over_envs"] == "worse"
+    assert setting_of(identity) == "cmaes (population=6, fitness_over_envs=worse, cycles=30)"
+    # the paper's setting leaves the key out, so runs made before it existed still resume
+    assert "fitness_over_envs" not in evo.EvolutionParams().identity(0)
+    worse = Evaluator(seed=7, config={"cycles": 30}, fitness_over_envs="worse")
+    d = lines[-1]
+    assert worse.evaluate([d["genes"]], trial_seeds=d["seeds"]).fitness[0] == d["best"]

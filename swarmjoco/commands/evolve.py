@@ -25,7 +25,9 @@ checkpoints (a larger --generations extends the runs). With no stopping flag a r
 3 generations: a short demonstration."""
 
 EPILOG = """\
---config FILE.toml may set every parameter: top-level keys algorithm, population, trials;
+--config FILE.toml may set every parameter: top-level keys algorithm, population, trials,
+fitness_over_envs (mean, the paper's: a genotype's fitness is the mean of its trials; worse: the
+lower of its Env. L and Env. R means, a search setting, docs/search.md);
 elitism, crossover, mutation_sigma, mutation_indpb (ga); cmaes_sigma, cmaes_diagonal,
 cmaes_restarts (none|ipop|bipop), cmaes_stagnation, cmaes_max_restarts (cmaes); es_sigma,
 es_learning_rate, es_weight_decay (openai-es); validation_interval, validation_repeats,

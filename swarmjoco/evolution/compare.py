@@ -119,7 +119,7 @@ def setting_of(identity: dict) -> str:
     diffs = [
         f"{k}={_value(v)}"
         for k, v in identity.items()
-        if k not in NOT_SETTING and k in default and v != default[k]
+        if k not in NOT_SETTING and v != default.get(k)  # keys absent by default too
     ]
     paper = tk.EVOLUTION.to_dict()
     diffs += [f"{k}={_value(v)}" for k, v in identity.get("task", {}).items() if paper.get(k) != v]

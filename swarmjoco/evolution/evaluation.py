@@ -1,8 +1,9 @@
 """A generation's evaluation: a population on the generation's trials, its fitness and costs.
 
 `evaluate_chunk` is the module-level task a map (this process, a process pool, a Dask cluster)
-runs on a slice of the population; a genotype's fitness is the mean of its trials computed with
-`math.fsum`, so it is the same number whatever the slice it was evaluated in.
+runs on a slice of the population; a genotype's fitness is the mean of its trials (or, with
+`over_envs="worse"`, the lower of its Env. L and Env. R means) computed with `math.fsum`, so it
+is the same number whatever the slice it was evaluated in.
 """
 
 from __future__ import annotations
@@ -21,8 +22,24 @@ from swarmjoco.evolution.params import EvolutionError
 END_KEYS = {tk.LIGHT: "light", tk.LOST: "lost", tk.COLLISIONS: "collisions", tk.TIME: "time"}
 
 
-def evaluate_chunk(genes: np.ndarray, seeds: Sequence[int], config: tk.TaskConfig) -> dict:
-    """Fitness (mean over the trials of `seeds`) of each row of `genes`, with its cost.
+def genotype_fitness(trial_fitness: Sequence[float], over_envs: str = "mean") -> float:
+    """A genotype's fitness from its trials' (the first half in Env. L, engine.genotype_trials):
+    "mean", the paper's, over all of them; "worse", the lower of the two environments' means."""
+    k = len(trial_fitness)
+    if over_envs == "mean":
+        return math.fsum(trial_fitness) / k
+    if over_envs == "worse":
+        half = k // 2
+        left = math.fsum(trial_fitness[:half]) / half
+        right = math.fsum(trial_fitness[half:]) / (k - half)
+        return min(left, right)
+    raise EvolutionError(f"fitness over environments must be mean or worse, not {over_envs!r}")
+
+
+def evaluate_chunk(
+    genes: np.ndarray, seeds: Sequence[int], config: tk.TaskConfig, over_envs: str = "mean"
+) -> dict:
+    """Fitness (genotype_fitness over the trials of `seeds`) of each row of `genes`, with its cost.
 
     Returns {"fitness": (n,), "end": (n, k) end codes, "eta": (n, k, 3) mean emitted eta,
     "trial_cycles": cycles simulated, "cpu": CPU seconds of this thread, "wall": seconds}.
@@ -32,7 +49,7 @@ def evaluate_chunk(genes: np.ndarray, seeds: Sequence[int], config: tk.TaskConfi
     k = len(seeds)
     res = engine.run_trials(genes, engine.genotype_trials(len(genes), seeds), config)
     # fsum: the mean of a genotype is the same number whatever the chunk it was evaluated in
-    fit = np.array([math.fsum(row) / k for row in res.fitness.reshape(len(genes), k)])
+    fit = np.array([genotype_fitness(row, over_envs) for row in res.fitness.reshape(len(genes), k)])
     return {
         "fitness": fit,
         "end": res.end.reshape(len(genes), k),
@@ -55,13 +72,18 @@ class Evaluation:
 
 
 def evaluate(
-    genes: np.ndarray, seeds: Sequence[int], config: tk.TaskConfig, map_fn=map, chunks=1
+    genes: np.ndarray,
+    seeds: Sequence[int],
+    config: tk.TaskConfig,
+    map_fn=map,
+    chunks=1,
+    over_envs: str = "mean",
 ) -> Evaluation:
     """Evaluate a population in `chunks` pieces with `map_fn(evaluate_chunk, ...)`."""
     parts = np.array_split(np.asarray(genes, dtype=float), max(1, min(int(chunks), len(genes))))
     n = len(parts)
     t0 = time.perf_counter()
-    out = list(map_fn(evaluate_chunk, parts, [list(seeds)] * n, [config] * n))
+    out = list(map_fn(evaluate_chunk, parts, [list(seeds)] * n, [config] * n, [over_envs] * n))
     wall = time.perf_counter() - t0
     fitness = np.concatenate([o["fitness"] for o in out])
     if fitness.shape != (len(genes),) or not np.all(np.isfinite(fitness)):

@@ -16,6 +16,10 @@ from swarmjoco import task as tk
 
 ALGORITHMS = ("ga", "cmaes", "openai-es")
 RESTARTS = ("none", "ipop", "bipop")
+# a genotype's fitness from its trials: the paper's mean over all of them, or the lower of its
+# Env. L mean and its Env. R mean (a search setting: a group that makes one turn only scores
+# what it scores in the other environment; docs/search.md)
+FITNESS_OVER_ENVS = ("mean", "worse")
 # genotypes per generation when `population` is not given: the paper's 80 for the GA, pycma's
 # 4 + floor(3 ln 84) = 17 for CMA-ES, evorobotpy2's 20 antithetic pairs for OpenAI-ES
 DEFAULT_POPULATION = {"ga": 80, "cmaes": 4 + int(3 * math.log(84)), "openai-es": 40}
@@ -73,6 +77,7 @@ class EvolutionParams:
     algorithm: str = "ga"
     population: int | None = None  # genotypes per generation; None: DEFAULT_POPULATION
     trials: int = 12  # per genotype and generation; the first half in Env. L
+    fitness_over_envs: str = "mean"  # FITNESS_OVER_ENVS; "mean" is the paper's
     # ga: the paper's (sec. 7)
     elitism: int = 3
     crossover: float = 0.3  # probability per pair (tools.cxOnePoint)
@@ -107,6 +112,11 @@ class EvolutionParams:
             raise EvolutionError(
                 f"trials must be even (half in Env. L, half in Env. R), not {self.trials}"
             )
+        if self.fitness_over_envs not in FITNESS_OVER_ENVS:
+            raise EvolutionError(
+                f"fitness_over_envs must be one of {', '.join(FITNESS_OVER_ENVS)}, "
+                f"not {self.fitness_over_envs!r}"
+            )
         check_int("elitism", self.elitism, 0, self.population - 1)
         check_float("crossover", self.crossover, 0.0, 1.0)
         check_float("mutation_sigma", self.mutation_sigma, 0.0)
@@ -137,6 +147,8 @@ class EvolutionParams:
             "population": self.population,
             "trials": self.trials,
         }
+        if self.fitness_over_envs != "mean":  # absent in the paper's setting: earlier runs resume
+            d["fitness_over_envs"] = self.fitness_over_envs
         if self.algorithm == "ga":
             d.update(elitism=self.elitism, crossover=self.crossover)
             d.update(mutation_sigma=self.mutation_sigma, mutation_indpb=self.mutation_indpb)

@@ -326,7 +326,7 @@ class RunFolder:
         trials = trial_seeds(self.seed, g, p.trials)
         genes = algo.ask(st)
         chunks = int(getattr(map_fn, "parallelism", 1))
-        ev = evaluate(genes, trials, p.task, map_fn, chunks)
+        ev = evaluate(genes, trials, p.task, map_fn, chunks, p.fitness_over_envs)
         extra = algo.tell(st, genes, ev.fitness)
         f = ev.fitness
         ib = int(np.argmax(f))
