@@ -29,7 +29,7 @@ from swarmjoco import seeds
 from swarmjoco import task as tk
 from swarmjoco.controller import N_GENES
 from swarmjoco.evolution.evaluation import genotype_fitness
-from swarmjoco.evolution.params import FITNESS_OVER_ENVS
+from swarmjoco.evolution.params import FITNESS_OVER_ENVS, check_choice
 from swarmjoco.parallel import TrialJob, evaluation_map, run_trial_jobs
 
 TRIALS_PER_GENERATION = 12  # the paper's: 6 in Env. L, 6 in Env. R (sec. 4)
@@ -117,12 +117,9 @@ class Evaluator:
         if int(workers) < 1:
             raise ValueError(f"workers must be >= 1, not {workers}")
         self.seed, self.trials = int(seed), int(trials)
-        if fitness_over_envs not in FITNESS_OVER_ENVS:
-            raise ValueError(
-                f"fitness_over_envs must be one of {', '.join(FITNESS_OVER_ENVS)}, "
-                f"not {fitness_over_envs!r}"
-            )
-        self.fitness_over_envs = fitness_over_envs
+        self.fitness_over_envs = check_choice(
+            "fitness_over_envs", fitness_over_envs, FITNESS_OVER_ENVS
+        )
         self.workers, self.scheduler, self.chunk_size = int(workers), scheduler, chunk_size
         self._stack: contextlib.ExitStack | None = None
         self._map = None

@@ -205,13 +205,15 @@ def disruption_figure(report: dict):
     handles, labels = axes.flat[0].get_legend_handles_labels()
     handles, labels = handles[:3], labels[:3]
     handles.append(Line2D([], [], color="tab:red", ls=":", lw=1.2))
-    sep = " " if len(envs) > 1 else "\n"  # a narrow figure: the long label on two lines
+    # the heading and the legend wrap to the figure's width: one environment makes a narrow
+    # figure, whose legend takes two columns and puts the long label on two lines
+    narrow = len(envs) == 1
+    sep = "\n" if narrow else " "
     labels.append(f'undisrupted baseline (bar "none";{sep}dotted: its failure %)')
-    # the heading and the legend wrap to the figure's width (one environment: a narrow figure)
     width, height = fig.get_figwidth(), fig.get_figheight()
     head_lines = textwrap.wrap(head, width=int(HEAD_CHARS_PER_INCH * width))
-    ncol = 4 if len(envs) > 1 else 2
-    legend_rows = -(-len(labels) // ncol) + (ncol == 2)  # the two-line label
+    ncol = 2 if narrow else 4
+    legend_rows = -(-len(labels) // ncol) + narrow
     head_in = LINE_INCHES * len(head_lines) + 0.1
     fig.suptitle("\n".join(head_lines), fontsize="small", y=1 - 0.05 / height, va="top")
     fig.legend(handles, labels, loc="upper center", ncol=ncol, fontsize="small", frameon=False,

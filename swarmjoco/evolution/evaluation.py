@@ -17,7 +17,7 @@ import numpy as np
 
 from swarmjoco import engine
 from swarmjoco import task as tk
-from swarmjoco.evolution.params import EvolutionError
+from swarmjoco.evolution.params import FITNESS_OVER_ENVS, EvolutionError, check_choice
 
 END_KEYS = {tk.LIGHT: "light", tk.LOST: "lost", tk.COLLISIONS: "collisions", tk.TIME: "time"}
 
@@ -26,14 +26,12 @@ def genotype_fitness(trial_fitness: Sequence[float], over_envs: str = "mean") ->
     """A genotype's fitness from its trials' (the first half in Env. L, engine.genotype_trials):
     "mean", the paper's, over all of them; "worse", the lower of the two environments' means."""
     k = len(trial_fitness)
-    if over_envs == "mean":
+    if check_choice("fitness_over_envs", over_envs, FITNESS_OVER_ENVS) == "mean":
         return math.fsum(trial_fitness) / k
-    if over_envs == "worse":
-        half = k // 2
-        left = math.fsum(trial_fitness[:half]) / half
-        right = math.fsum(trial_fitness[half:]) / (k - half)
-        return min(left, right)
-    raise EvolutionError(f"fitness over environments must be mean or worse, not {over_envs!r}")
+    half = k // 2
+    left = math.fsum(trial_fitness[:half]) / half
+    right = math.fsum(trial_fitness[half:]) / (k - half)
+    return min(left, right)
 
 
 def evaluate_chunk(
@@ -48,7 +46,6 @@ def evaluate_chunk(
     genes = np.asarray(genes, dtype=float)
     k = len(seeds)
     res = engine.run_trials(genes, engine.genotype_trials(len(genes), seeds), config)
-    # fsum: the mean of a genotype is the same number whatever the chunk it was evaluated in
     fit = np.array([genotype_fitness(row, over_envs) for row in res.fitness.reshape(len(genes), k)])
     return {
         "fitness": fit,

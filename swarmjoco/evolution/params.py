@@ -61,6 +61,12 @@ def check_float(
     return v
 
 
+def check_choice(name: str, value: Any, choices: tuple[str, ...]) -> str:
+    if value not in choices:
+        raise EvolutionError(f"{name} must be one of {', '.join(choices)}, not {value!r}")
+    return value
+
+
 def check_bool(name: str, value: Any) -> bool:
     if not isinstance(value, bool):
         raise EvolutionError(f"{name} must be true or false, not {value!r}")
@@ -96,10 +102,7 @@ class EvolutionParams:
     task: tk.TaskConfig = tk.EVOLUTION
 
     def __post_init__(self) -> None:
-        if self.algorithm not in ALGORITHMS:
-            raise EvolutionError(
-                f"algorithm must be one of {', '.join(ALGORITHMS)}, not {self.algorithm!r}"
-            )
+        check_choice("algorithm", self.algorithm, ALGORITHMS)
         if self.population is None:
             object.__setattr__(self, "population", DEFAULT_POPULATION[self.algorithm])
         check_int("population", self.population, 2)
@@ -112,21 +115,14 @@ class EvolutionParams:
             raise EvolutionError(
                 f"trials must be even (half in Env. L, half in Env. R), not {self.trials}"
             )
-        if self.fitness_over_envs not in FITNESS_OVER_ENVS:
-            raise EvolutionError(
-                f"fitness_over_envs must be one of {', '.join(FITNESS_OVER_ENVS)}, "
-                f"not {self.fitness_over_envs!r}"
-            )
+        check_choice("fitness_over_envs", self.fitness_over_envs, FITNESS_OVER_ENVS)
         check_int("elitism", self.elitism, 0, self.population - 1)
         check_float("crossover", self.crossover, 0.0, 1.0)
         check_float("mutation_sigma", self.mutation_sigma, 0.0)
         check_float("mutation_indpb", self.mutation_indpb, 0.0, 1.0)
         check_float("cmaes_sigma", self.cmaes_sigma, 0.0, 1.0, open_low=True)
         check_bool("cmaes_diagonal", self.cmaes_diagonal)
-        if self.cmaes_restarts not in RESTARTS:
-            raise EvolutionError(
-                f"cmaes_restarts must be one of {', '.join(RESTARTS)}, not {self.cmaes_restarts!r}"
-            )
+        check_choice("cmaes_restarts", self.cmaes_restarts, RESTARTS)
         if self.cmaes_stagnation is not None:
             check_int("cmaes_stagnation", self.cmaes_stagnation, 1)
         check_int("cmaes_max_restarts", self.cmaes_max_restarts, 0)
