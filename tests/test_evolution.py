@@ -3,6 +3,7 @@ SIGKILL + resume, validation and its seeds, refusals."""
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import random
@@ -782,3 +783,100 @@ def test_worse_environment_fitness_steers_the_run_and_is_its_own_setting(tmp_pat
     worse = Evaluator(seed=7, config={"cycles": 30}, fitness_over_envs="worse")
     d = lines[-1]
     assert worse.evaluate([d["genes"]], trial_seeds=d["seeds"]).fitness[0] == d["best"]
+
+
+def _genotype_file(path: Path, value: float | None = None) -> np.ndarray:
+    genes = np.linspace(0.0, 1.0, ctl.N_GENES) if value is None else np.full(ctl.N_GENES, value)
+    ctl.save_genotype(path, genes)
+    return genes
+
+
+def test_initial_genotype_is_where_each_optimiser_starts(tmp_path):
+    from swarmjoco.evolution.algorithms import CMAES, GeneticAlgorithm, OpenAIES, mutants_of
+
+    genes = _genotype_file(tmp_path / "g.json")
+    start = tuple(genes)
+    # the GA: the genotype first, then mutants of it; no mutation leaves 80 copies
+    ga = GeneticAlgorithm(evo.EvolutionParams(initial_genotype=start))
+    st = evo.RunState(identity={})
+    ga.start(st, seed=3)
+    pop = st.population
+    assert pop.shape == (80, ctl.N_GENES) and np.array_equal(pop[0], genes)
+    moved = pop[1:] != genes
+    assert 0.12 < moved.mean() < 0.18  # mutation_indpb 0.15 of 79 x 84 genes
+    assert pop.min() >= 0.0 and pop.max() <= 1.0
+    assert np.all(pop[1:][:, 0][moved[:, 0]] > 0.0)  # gene 0 is 0: a move is clipped up or stays
+    still = mutants_of(genes, evo.EvolutionParams(mutation_indpb=0.0), np.random.default_rng(0))
+    assert np.array_equal(still, np.tile(genes, (80, 1)))
+    # CMA-ES: its first mean is the genotype exactly (pycma maps it through its bound transform)
+    cm = CMAES(evo.EvolutionParams(algorithm="cmaes", cmaes_sigma=0.01, initial_genotype=start))
+    st = evo.RunState(identity={})
+    cm.start(st, seed=3)
+    es = cm._load(st)
+    assert np.abs(np.asarray(es.result.xfavorite) - genes).max() < 1e-15
+    inner = (genes > 0.1) & (genes < 0.9)
+    assert np.abs(cm.ask(st)[:, inner] - genes[inner]).max() < 0.06  # sigma 0.01, 6 sd
+    # OpenAI-ES: its centre
+    es = OpenAIES(evo.EvolutionParams(algorithm="openai-es", initial_genotype=start))
+    st = evo.RunState(identity={})
+    es.start(st, seed=3)
+    assert np.array_equal(st.algo_arrays["centre"], genes)
+    pairs = es.ask(st)
+    assert np.allclose((pairs[0::2, inner] + pairs[1::2, inner]) / 2, genes[inner])
+
+
+def test_initial_genotype_from_config_flag_and_plan_is_part_of_the_run(tmp_path, capsys):
+    from swarmjoco.evolution.compare import setting_of
+    from swarmjoco.evolution.plan import read_plan
+
+    (tmp_path / "seeds").mkdir()
+    genes = _genotype_file(tmp_path / "seeds" / "g.json")
+    _genotype_file(tmp_path / "other.json", 0.5)
+    # a config names the file relative to its own folder
+    (tmp_path / "seeds" / "c.toml").write_text('algorithm = "cmaes"\ninitial_genotype = "g.json"\n')
+    s = evo.build_settings(tmp_path / "seeds" / "c.toml")
+    assert s.params.initial_genotype == tuple(genes)
+    identity = s.params.identity(0)
+    assert identity["initial_genotype"] == genes.tolist()
+    assert "initial_genotype" not in evo.EvolutionParams().identity(0)  # earlier runs resume
+    digest = hashlib.sha256(json.dumps(genes.tolist()).encode()).hexdigest()[:8]
+    assert setting_of(identity) == f"cmaes (initial_genotype={digest})"
+    # a plan names it relative to the plan's folder; the run's config.toml relative to its own
+    plan = tmp_path / "plan.toml"
+    plan.write_text(
+        '[[run]]\nname = "a"\ncpu_hours = 1\nalgorithm = "cmaes"\n'
+        'initial_genotype = "seeds/g.json"\n'
+    )
+    (run,) = read_plan(plan)
+    assert run.config["initial_genotype"] == os.path.join("..", "seeds", "g.json")
+    # the flag: relative to the working folder; a resume from another genotype is refused
+    out = tmp_path / "out"
+    base = ["--out", out, "--algorithm", "cmaes", "--population", "4", "--cycles", "20",
+            "--generations", "1"]
+    rc, _ = _main(capsys, *base, "--initial-genotype", tmp_path / "seeds" / "g.json")
+    assert rc == 0
+    st = evo.load_checkpoint(out / "run-00" / evo.CHECKPOINT)
+    assert st.identity["initial_genotype"] == genes.tolist()
+    before = _snapshot(out / "run-00")
+    rc, err = _main(capsys, *base, "--initial-genotype", tmp_path / "other.json")
+    assert rc == 2 and "initial_genotype" in err and _snapshot(out / "run-00") == before
+
+
+@pytest.mark.parametrize(
+    "content, message",
+    [
+        (None, "no such file"),
+        ('{"genes": [0.5]}', "expected 84 genes"),
+        ('{"genes": [' + ", ".join(["1.5"] * 84) + "]}", "outside [0, 1]"),
+    ],
+)
+def test_a_bad_initial_genotype_is_refused_with_one_line(tmp_path, capsys, content, message):
+    if content is not None:
+        (tmp_path / "g.json").write_text(content)
+    out = tmp_path / "out"
+    rc, err = _main(capsys, "--out", out, "--initial-genotype", tmp_path / "g.json")
+    assert rc == 2 and message in err and "initial_genotype" in err and "\n" not in err
+    assert not out.exists()
+    (tmp_path / "c.toml").write_text("initial_genotype = 3\n")
+    rc, err = _main(capsys, "--out", out, "--config", tmp_path / "c.toml")
+    assert rc == 2 and "initial_genotype must be a genotype file's path" in err

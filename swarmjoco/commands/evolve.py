@@ -27,7 +27,8 @@ checkpoints (a larger --generations extends the runs). With no stopping flag a r
 EPILOG = """\
 --config FILE.toml may set every parameter: top-level keys algorithm, population, trials,
 fitness_over_envs (mean, the paper's: a genotype's fitness is the mean of its trials; worse: the
-lower of its Env. L and Env. R means, a search setting, docs/search.md);
+lower of its Env. L and Env. R means, a search setting, docs/search.md), initial_genotype (a
+genotype file, relative to the config file's folder: where the search starts);
 elitism, crossover, mutation_sigma, mutation_indpb (ga); cmaes_sigma, cmaes_diagonal,
 cmaes_restarts (none|ipop|bipop), cmaes_stagnation, cmaes_max_restarts (cmaes); es_sigma,
 es_learning_rate, es_weight_decay (openai-es); validation_interval, validation_repeats,
@@ -118,6 +119,13 @@ def register(subparsers) -> argparse.ArgumentParser:
         help="the robots' types, any N >= 2 of IR and AL (default IR,IR,AL, the paper's; "
         "[task] team in the config); the genotype is the same 84 genes for any team",
     )
+    p.add_argument(
+        "--initial-genotype",
+        type=Path,
+        metavar="FILE.json",
+        help="start the search from this genotype (e.g. a champion.json): the GA's first "
+        "individual and its mutants, CMA-ES's first mean, OpenAI-ES's centre (default: at random)",
+    )
     op.add_hardware_options(p)  # [task] mic_angles, light_angles, ir_range in the config
     p.add_argument("--quiet", action="store_true", help="no progress bar (default: shown)")
     p.set_defaults(func=run)
@@ -137,6 +145,7 @@ _SETTING_FLAGS = (
     "validation_interval",
     "validation_repeats",
     "validation_cycles",
+    "initial_genotype",
     "team",
     "mics",
     "light_angles",

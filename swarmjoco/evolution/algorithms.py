@@ -164,6 +164,17 @@ def breed(
     return np.array(elite + offspring, dtype=float).reshape(len(pop), ctl.N_GENES)
 
 
+def mutants_of(genes: np.ndarray, params: EvolutionParams, rng: np.random.Generator) -> np.ndarray:
+    """A GA population started from one genotype: it first, then population - 1 copies of it,
+    each gene moved by N(0, mutation_sigma) with probability mutation_indpb and clipped to
+    [0, 1] (the GA's mutation, drawn from the run's numpy generator)."""
+    n = params.population - 1
+    moved = rng.uniform(size=(n, ctl.N_GENES)) < params.mutation_indpb
+    step = rng.normal(0.0, params.mutation_sigma, size=(n, ctl.N_GENES))
+    mutants = np.clip(genes + np.where(moved, step, 0.0), 0.0, 1.0)
+    return np.vstack([genes[None, :], mutants])
+
+
 class GeneticAlgorithm:
     """The paper's GA; validation candidates: the generation's 3 best."""
 
@@ -172,9 +183,12 @@ class GeneticAlgorithm:
         self.toolbox = make_toolbox(params)
 
     def start(self, st: RunState, seed: int) -> None:
+        p = self.params
         rng = init_rng(seed)
         st.py_random = _python_random_state(seed)
-        st.population = rng.uniform(0.0, 1.0, size=(self.params.population, ctl.N_GENES))
+        st.population = rng.uniform(0.0, 1.0, size=(p.population, ctl.N_GENES))
+        if p.initial_genotype is not None:
+            st.population = mutants_of(np.array(p.initial_genotype), p, rng)
         st.rng = rng.bit_generator.state
 
     def ask(self, st: RunState) -> np.ndarray:
@@ -198,7 +212,8 @@ class CMAES:
     sample smoothly into [0, 1]^84 and updates the distribution with the untransformed sample,
     so the update keeps its assumptions and no penalty is needed.
 
-    Restarts begin from a fresh U[0, 1]^84 mean when pycma's own termination criteria fire
+    The first mean is `initial_genotype` when given. Restarts begin from a fresh U[0, 1]^84 mean
+    when pycma's own termination criteria fire
     (tolfun, tolx, tolstagnation, flat fitness, ...): IPOP doubles the population each time;
     BIPOP (Hansen 2009) alternates that large-population regime with small-population runs
     (lambda_s = floor(lambda_0 (lambda_large / (2 lambda_0))^(U^2)), sigma_s = sigma_0 10^(-2U)),
@@ -228,11 +243,13 @@ class CMAES:
             opts["tolstagnation"] = int(p.cmaes_stagnation)
         return opts
 
-    def _new_strategy(self, st: RunState, popsize: int, sigma: float):
+    def _new_strategy(self, st: RunState, popsize: int, sigma: float, first: bool = False):
         import cma
 
         with run_generator(st) as rng:
             x0 = rng.uniform(0.0, 1.0, size=ctl.N_GENES)
+        if first and self.params.initial_genotype is not None:  # restarts begin at random
+            x0 = np.array(self.params.initial_genotype)
         with numpy_legacy_random(st):
             return cma.CMAEvolutionStrategy(x0, float(sigma), self._options(popsize))
 
@@ -260,7 +277,7 @@ class CMAES:
             "evaluations": {"large": 0, "small": 0},
             "stops": [],
         }
-        self._store(st, self._new_strategy(st, lam, self.params.cmaes_sigma))
+        self._store(st, self._new_strategy(st, lam, self.params.cmaes_sigma, first=True))
 
     def ask(self, st: RunState) -> np.ndarray:
         es = self._load(st)
@@ -341,6 +358,8 @@ class OpenAIES:
         rng = init_rng(seed)
         st.py_random = _python_random_state(seed)
         centre = rng.uniform(0.0, 1.0, size=ctl.N_GENES)
+        if self.params.initial_genotype is not None:
+            centre = np.array(self.params.initial_genotype)
         st.rng = rng.bit_generator.state
         zeros = np.zeros(ctl.N_GENES)
         st.algo_arrays = {"centre": centre, "m": zeros.copy(), "v": zeros.copy()}

@@ -22,7 +22,7 @@ import numpy as np
 
 from swarmjoco import task as tk
 from swarmjoco.evolution.checkpoint import read_meta
-from swarmjoco.evolution.params import EvolutionError, EvolutionParams
+from swarmjoco.evolution.params import EvolutionError, EvolutionParams, genotype_digest
 from swarmjoco.evolution.plots import plot_runs
 from swarmjoco.evolution.run import CHECKPOINT, LOG, read_log, validation_points
 from swarmjoco.figures import save_png
@@ -117,7 +117,7 @@ def setting_of(identity: dict) -> str:
     algo = str(identity["algorithm"])
     default = EvolutionParams(algorithm=algo).identity(0)
     diffs = [
-        f"{k}={_value(v)}"
+        f"{k}={genotype_digest(v) if k == 'initial_genotype' else _value(v)}"
         for k, v in identity.items()
         if k not in NOT_SETTING and v != default.get(k)  # keys absent by default too
     ]

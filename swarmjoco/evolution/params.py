@@ -5,6 +5,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
 import tomllib
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
@@ -12,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from swarmjoco import controller as ctl
 from swarmjoco import task as tk
 
 ALGORITHMS = ("ga", "cmaes", "openai-es")
@@ -84,6 +86,9 @@ class EvolutionParams:
     population: int | None = None  # genotypes per generation; None: DEFAULT_POPULATION
     trials: int = 12  # per genotype and generation; the first half in Env. L
     fitness_over_envs: str = "mean"  # FITNESS_OVER_ENVS; "mean" is the paper's
+    # where the search starts (84 genes in [0, 1]); None: at random, the paper's. The GA's first
+    # individual (the others are it mutated), CMA-ES's first mean, OpenAI-ES's centre.
+    initial_genotype: tuple[float, ...] | None = None
     # ga: the paper's (sec. 7)
     elitism: int = 3
     crossover: float = 0.3  # probability per pair (tools.cxOnePoint)
@@ -116,6 +121,12 @@ class EvolutionParams:
                 f"trials must be even (half in Env. L, half in Env. R), not {self.trials}"
             )
         check_choice("fitness_over_envs", self.fitness_over_envs, FITNESS_OVER_ENVS)
+        if self.initial_genotype is not None:
+            try:
+                genes = ctl.validate_genes(self.initial_genotype, source="initial_genotype")
+            except ctl.GenotypeError as exc:
+                raise EvolutionError(str(exc)) from None
+            object.__setattr__(self, "initial_genotype", tuple(float(x) for x in genes))
         check_int("elitism", self.elitism, 0, self.population - 1)
         check_float("crossover", self.crossover, 0.0, 1.0)
         check_float("mutation_sigma", self.mutation_sigma, 0.0)
@@ -145,6 +156,8 @@ class EvolutionParams:
         }
         if self.fitness_over_envs != "mean":  # absent in the paper's setting: earlier runs resume
             d["fitness_over_envs"] = self.fitness_over_envs
+        if self.initial_genotype is not None:  # absent when the search starts at random
+            d["initial_genotype"] = list(self.initial_genotype)
         if self.algorithm == "ga":
             d.update(elitism=self.elitism, crossover=self.crossover)
             d.update(mutation_sigma=self.mutation_sigma, mutation_indpb=self.mutation_indpb)
@@ -167,6 +180,11 @@ class EvolutionParams:
             )
         d["task"] = self.task.to_dict()
         return d
+
+
+def genotype_digest(genes: list[float]) -> str:
+    """A short name for an identity's initial_genotype (its 84 genes are too long to print)."""
+    return hashlib.sha256(json.dumps(list(genes)).encode()).hexdigest()[:8]
 
 
 def fingerprint(identity: dict) -> str:
@@ -285,6 +303,20 @@ def read_config(path: str | Path) -> dict:
     return raw
 
 
+def read_initial_genotype(value: Any, base: Path | None) -> tuple[float, ...]:
+    """The genes of the genotype file `value` (relative to `base` unless absolute)."""
+    if not isinstance(value, str | Path) or not str(value):
+        raise EvolutionError(f"initial_genotype must be a genotype file's path, not {value!r}")
+    path = Path(value)
+    if base is not None and not path.is_absolute():
+        path = Path(os.path.normpath(base / path))  # "run/../x.json" though run/ is not made yet
+    try:
+        genes, _ = ctl.load_genotype(path)
+    except ctl.GenotypeError as exc:
+        raise EvolutionError(f"initial_genotype: {exc}") from None
+    return tuple(float(x) for x in genes)
+
+
 def build_settings(config: str | Path | None = None, overrides: dict | None = None) -> Settings:
     """Settings from defaults, then a TOML file, then `overrides` (None values are ignored).
 
@@ -293,12 +325,17 @@ def build_settings(config: str | Path | None = None, overrides: dict | None = No
     checked here, before any work starts; errors are EvolutionError (a ValueError).
     """
     raw = read_config(config) if config is not None else {}
+    if "initial_genotype" in raw:  # a file named relative to the config file's folder
+        start = raw["initial_genotype"]
+        raw["initial_genotype"] = read_initial_genotype(start, Path(config).parent)
     task = dict(raw.pop("task", {}))
     for key, value in (overrides or {}).items():
         if value is None:
             continue
         if key in ("cycles", "team", "mic_angles", "light_angles", "ir_range"):  # [task]
             task[key] = value
+        elif key == "initial_genotype":  # a file named relative to the working folder
+            raw[key] = read_initial_genotype(value, None)
         elif key in PARAM_KEYS or key in SETTING_KEYS or key in VALIDATION_KEYS:
             raw[key] = value
         else:

@@ -49,7 +49,7 @@ from swarmjoco.evolution import validation as vl
 from swarmjoco.evolution.algorithms import make_algorithm
 from swarmjoco.evolution.checkpoint import RunState, load_checkpoint, save_checkpoint
 from swarmjoco.evolution.evaluation import behaviour, evaluate
-from swarmjoco.evolution.params import EvolutionError, Settings, fingerprint
+from swarmjoco.evolution.params import EvolutionError, Settings, fingerprint, genotype_digest
 from swarmjoco.evolution.plots import plot_fitness, plot_runs
 from swarmjoco.io import atomic_write_bytes
 from swarmjoco.parallel import SerialMap
@@ -391,6 +391,8 @@ def _differences(old: dict, new: dict, prefix: str = "") -> list[str]:
         if isinstance(a, dict) and isinstance(b, dict):
             out += _differences(a, b, f"{prefix}{key}.")
         elif a != b:
+            if key == "initial_genotype":  # 84 genes each: their digests
+                a, b = (None if v is None else f"genes {genotype_digest(v)}" for v in (a, b))
             out.append(f"{prefix}{key}: {a!r} there, {b!r} here")
     return out
 
