@@ -104,7 +104,9 @@ def load_run(directory: Path) -> RunSeries:
 
 # a run's identity keys that do not make another setting: its seed and bookkeeping
 NOT_SETTING = ("checkpoint_version", "seed", "pycma", "task")
-LINESTYLES = ("-", "--", ":", "-.")
+# one per setting of an algorithm (dash patterns: on, off lengths in points)
+LINESTYLES = ("-", "--", ":", "-.", (0, (8, 2, 1, 2, 1, 2)), (0, (1, 1)), (0, (12, 3)),
+              (0, (3, 1, 1, 1, 1, 1, 1, 1)))  # fmt: skip
 
 
 def _value(v) -> str:
@@ -234,7 +236,7 @@ def plot_compare(runs: list[RunSeries], path: Path) -> None:
     per_env[ENVS[0]].set_ylabel("success (%)")
     af.set_ylabel(f"best-of-generation fitness (cm),\nrunning mean of {SMOOTH} generations")
     af.set_xlabel("evaluation CPU-hours")
-    af.legend(fontsize=8, loc="upper left")
+    af.set_title("lines as in the legend at the top (thick: median per setting)", fontsize=8)
     for ax in (av, af, *per_env.values()):
         ax.grid(alpha=0.3)
     save_png(fig, path)
