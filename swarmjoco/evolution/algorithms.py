@@ -186,6 +186,7 @@ class GeneticAlgorithm:
         p = self.params
         rng = init_rng(seed)
         st.py_random = _python_random_state(seed)
+        # drawn in any case, so that the generator's later draws do not depend on the start
         st.population = rng.uniform(0.0, 1.0, size=(p.population, ctl.N_GENES))
         if p.initial_genotype is not None:
             st.population = mutants_of(np.array(p.initial_genotype), p, rng)
@@ -248,7 +249,8 @@ class CMAES:
 
         with run_generator(st) as rng:
             x0 = rng.uniform(0.0, 1.0, size=ctl.N_GENES)
-        if first and self.params.initial_genotype is not None:  # restarts begin at random
+        # drawn in any case (the restarts' draws do not depend on the start); restarts are random
+        if first and self.params.initial_genotype is not None:
             x0 = np.array(self.params.initial_genotype)
         with numpy_legacy_random(st):
             return cma.CMAEvolutionStrategy(x0, float(sigma), self._options(popsize))

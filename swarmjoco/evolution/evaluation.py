@@ -24,7 +24,8 @@ END_KEYS = {tk.LIGHT: "light", tk.LOST: "lost", tk.COLLISIONS: "collisions", tk.
 
 def genotype_fitness(trial_fitness: Sequence[float], over_envs: str = "mean") -> float:
     """A genotype's fitness from its trials' (the first half in Env. L, engine.genotype_trials):
-    "mean", the paper's, over all of them; "worse", the lower of the two environments' means."""
+    "mean", the paper's, over all of them; "worse", the lower of the two environments' means.
+    fsum: a genotype's fitness is the same number whatever chunk it was evaluated in."""
     k = len(trial_fitness)
     if check_choice("fitness_over_envs", over_envs, FITNESS_OVER_ENVS) == "mean":
         return math.fsum(trial_fitness) / k

@@ -145,12 +145,14 @@ def read_plan(path: str | Path) -> list[PlannedRun]:
             raise EvolutionError(f"{path}: run {name!r} needs cpu_hours > 0, not {hours!r}")
         config = {**entry, "cpu_seconds": float(hours) * 3600.0, "runs": 1}
         config.pop("generations", None)
+        checked = config
         start = config.get("initial_genotype")
         if isinstance(start, str) and start and not Path(start).is_absolute():
             # named relative to the plan's folder; the run's config.toml sits in its own folder
             config["initial_genotype"] = os.path.relpath(path.parent / start, path.parent / out)
+            checked = {**config, "initial_genotype": os.path.abspath(path.parent / start)}
         try:
-            _check(config, path.parent / out)
+            _check(checked)
         except EvolutionError as exc:
             raise EvolutionError(f"{path}: run {name!r}: {exc}") from None
         goal = None if goal is None else float(goal)
@@ -163,14 +165,9 @@ def read_plan(path: str | Path) -> list[PlannedRun]:
     return runs
 
 
-def _check(config: dict, directory: Path) -> None:
-    """Check a run's config as `evolve` will read it from `directory`/config.toml."""
+def _check(config: dict) -> None:
     import tempfile
 
-    config = dict(config)
-    start = config.get("initial_genotype")
-    if isinstance(start, str) and start and not Path(start).is_absolute():
-        config["initial_genotype"] = os.path.normpath((directory / start).absolute())
     with tempfile.TemporaryDirectory() as tmp:
         f = Path(tmp) / "config.toml"
         f.write_text(config_toml(config))
