@@ -28,7 +28,8 @@ EPILOG = """\
 --config FILE.toml may set every parameter: top-level keys algorithm, population, trials,
 fitness_over_envs (mean, the paper's: a genotype's fitness is the mean of its trials; worse: the
 lower of its Env. L and Env. R means, a search setting, docs/search.md), initial_genotype (a
-genotype file, relative to the config file's folder: where the search starts);
+genotype file, relative to the config file's folder: where the search starts), symmetry (none,
+the paper's, or mirror: only mirror-symmetric genotypes, 46 free genes, docs/search.md);
 elitism, crossover, mutation_sigma, mutation_indpb (ga); cmaes_sigma, cmaes_diagonal,
 cmaes_restarts (none|ipop|bipop), cmaes_stagnation, cmaes_max_restarts (cmaes); es_sigma,
 es_learning_rate, es_weight_decay (openai-es); validation_interval, validation_repeats,
@@ -89,7 +90,8 @@ def register(subparsers) -> argparse.ArgumentParser:
         "--population",
         type=int,
         metavar="N",
-        help="genotypes per generation (default: ga 80, cmaes 17, openai-es 40)",
+        help="genotypes per generation (default: ga 80, cmaes 17 (15 with --symmetry mirror), "
+        "openai-es 40)",
     )
     p.add_argument(
         "--cycles", type=int, metavar="N", help="control cycles per trial (default 4000 = 400 s)"
@@ -126,6 +128,13 @@ def register(subparsers) -> argparse.ArgumentParser:
         help="start the search from this genotype (e.g. a champion.json): the GA's first "
         "individual and its mutants, CMA-ES's first mean, OpenAI-ES's centre (default: at random)",
     )
+    p.add_argument(
+        "--symmetry",
+        choices=("none", "mirror"),
+        help="the genotypes searched: none (all 84 genes, the paper's; default) or mirror "
+        "(only mirror-symmetric genotypes, whose Env. L and Env. R success are equal: 46 free "
+        "genes; docs/search.md)",
+    )
     op.add_hardware_options(p)  # [task] mic_angles, light_angles, ir_range in the config
     p.add_argument("--quiet", action="store_true", help="no progress bar (default: shown)")
     p.set_defaults(func=run)
@@ -146,6 +155,7 @@ _SETTING_FLAGS = (
     "validation_repeats",
     "validation_cycles",
     "initial_genotype",
+    "symmetry",
     "team",
     "mics",
     "light_angles",

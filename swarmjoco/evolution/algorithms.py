@@ -24,8 +24,8 @@ import numpy as np
 from deap import algorithms, base, creator, tools
 from scipy.stats import rankdata
 
-from swarmjoco import controller as ctl
 from swarmjoco import seeds
+from swarmjoco import symmetry as sym
 from swarmjoco.evolution.checkpoint import RunState, digest, pickled, unpickled
 from swarmjoco.evolution.params import EvolutionError, EvolutionParams
 
@@ -161,16 +161,16 @@ def breed(
     # varAnd clones, crosses consecutive pairs with probability cxpb, and mutates every
     # individual (mutpb = 1: mutGaussian itself draws each gene with probability indpb)
     offspring = algorithms.varAnd(chosen, toolbox, cxpb=params.crossover, mutpb=1.0)
-    return np.array(elite + offspring, dtype=float).reshape(len(pop), ctl.N_GENES)
+    return np.array(elite + offspring, dtype=float).reshape(len(pop), -1)
 
 
 def mutants_of(genes: np.ndarray, params: EvolutionParams, rng: np.random.Generator) -> np.ndarray:
     """A GA population started from one genotype: it first, then population - 1 copies of it,
     each gene moved by N(0, mutation_sigma) with probability mutation_indpb and clipped to
     [0, 1] (the GA's mutation, drawn from the run's numpy generator)."""
-    n = params.population - 1
-    moved = rng.uniform(size=(n, ctl.N_GENES)) < params.mutation_indpb
-    step = rng.normal(0.0, params.mutation_sigma, size=(n, ctl.N_GENES))
+    n, dim = params.population - 1, len(genes)
+    moved = rng.uniform(size=(n, dim)) < params.mutation_indpb
+    step = rng.normal(0.0, params.mutation_sigma, size=(n, dim))
     mutants = np.clip(genes + np.where(moved, step, 0.0), 0.0, 1.0)
     return np.vstack([genes[None, :], mutants])
 
@@ -180,6 +180,7 @@ class GeneticAlgorithm:
 
     def __init__(self, params: EvolutionParams):
         self.params = params
+        self.dim, self.initial = search_space(params)
         self.toolbox = make_toolbox(params)
 
     def start(self, st: RunState, seed: int) -> None:
@@ -187,9 +188,9 @@ class GeneticAlgorithm:
         rng = init_rng(seed)
         st.py_random = _python_random_state(seed)
         # drawn in any case, so that the generator's later draws do not depend on the start
-        st.population = rng.uniform(0.0, 1.0, size=(p.population, ctl.N_GENES))
-        if p.initial_genotype is not None:
-            st.population = mutants_of(np.array(p.initial_genotype), p, rng)
+        st.population = rng.uniform(0.0, 1.0, size=(p.population, self.dim))
+        if self.initial is not None:
+            st.population = mutants_of(self.initial, p, rng)
         st.rng = rng.bit_generator.state
 
     def ask(self, st: RunState) -> np.ndarray:
@@ -223,6 +224,7 @@ class CMAES:
 
     def __init__(self, params: EvolutionParams):
         self.params = params
+        self.dim, self.initial = search_space(params)
 
     # pycma's options for one (re)start
     def _options(self, popsize: int) -> dict:
@@ -248,10 +250,10 @@ class CMAES:
         import cma
 
         with run_generator(st) as rng:
-            x0 = rng.uniform(0.0, 1.0, size=ctl.N_GENES)
+            x0 = rng.uniform(0.0, 1.0, size=self.dim)
         # drawn in any case (the restarts' draws do not depend on the start); restarts are random
-        if first and self.params.initial_genotype is not None:
-            x0 = np.array(self.params.initial_genotype)
+        if first and self.initial is not None:
+            x0 = self.initial
         with numpy_legacy_random(st):
             return cma.CMAEvolutionStrategy(x0, float(sigma), self._options(popsize))
 
@@ -354,26 +356,27 @@ class OpenAIES:
 
     def __init__(self, params: EvolutionParams):
         self.params = params
+        self.dim, self.initial = search_space(params)
         self._eps: np.ndarray | None = None
 
     def start(self, st: RunState, seed: int) -> None:
         rng = init_rng(seed)
         st.py_random = _python_random_state(seed)
-        centre = rng.uniform(0.0, 1.0, size=ctl.N_GENES)
-        if self.params.initial_genotype is not None:
-            centre = np.array(self.params.initial_genotype)
+        centre = rng.uniform(0.0, 1.0, size=self.dim)
+        if self.initial is not None:
+            centre = self.initial
         st.rng = rng.bit_generator.state
-        zeros = np.zeros(ctl.N_GENES)
+        zeros = np.zeros(self.dim)
         st.algo_arrays = {"centre": centre, "m": zeros.copy(), "v": zeros.copy()}
         st.algo_meta = {"adam_steps": 0}
 
     def ask(self, st: RunState) -> np.ndarray:
         pairs = self.params.population // 2
         with run_generator(st) as rng:
-            self._eps = rng.standard_normal((pairs, ctl.N_GENES))
+            self._eps = rng.standard_normal((pairs, self.dim))
         centre = st.algo_arrays["centre"]
         step = self.params.es_sigma * self._eps
-        samples = np.empty((2 * pairs, ctl.N_GENES))
+        samples = np.empty((2 * pairs, self.dim))
         samples[0::2] = centre + step
         samples[1::2] = centre - step
         return np.clip(samples, 0.0, 1.0)
@@ -401,8 +404,52 @@ class OpenAIES:
         return [("centre", np.array(st.algo_arrays["centre"], dtype=float))]
 
 
+# ----------------------------------------------------------------------------------------------
+# The search space: all 84 genes, or the 46 free genes of mirror-symmetric genotypes
+def search_space(params: EvolutionParams) -> tuple[int, np.ndarray | None]:
+    """The dimension an optimiser searches and its start in that space (None: at random).
+
+    With `symmetry = "mirror"` an optimiser searches the 46 free genes of mirror-symmetric
+    genotypes (swarmjoco.symmetry) and its start is the symmetric genotype nearest to
+    `initial_genotype` (each tied pair at its mean).
+    """
+    dim = sym.search_dimension(params.symmetry)
+    start = params.initial_genotype
+    if start is None:
+        return dim, None
+    start = np.array(start, dtype=float)
+    return dim, (sym.contract(start) if params.symmetry == "mirror" else start)
+
+
+class MirrorSymmetric:
+    """An optimiser over the 46 free genes, seen by the run as one over 84-gene genotypes.
+
+    `ask` and `candidates` give full genotypes (each tied pair equal), `tell` passes the free
+    genes of the evaluated genotypes back to the optimiser: the run's log, best.json and
+    champion.json hold ordinary genotypes, which every command reads as it reads any other.
+    """
+
+    def __init__(self, inner):
+        self.inner = inner
+        self.params = inner.params
+
+    def start(self, st: RunState, seed: int) -> None:
+        self.inner.start(st, seed)
+
+    def ask(self, st: RunState) -> np.ndarray:
+        return sym.expand(self.inner.ask(st))
+
+    def tell(self, st: RunState, genes: np.ndarray, fitness: np.ndarray) -> dict:
+        return self.inner.tell(st, sym.contract(genes), fitness)
+
+    def candidates(self, st: RunState, genes: np.ndarray, fitness: np.ndarray) -> list:
+        found = self.inner.candidates(st, sym.contract(genes), fitness)
+        return [(label, sym.expand(free)) for label, free in found]
+
+
 ALGORITHM_CLASSES = {"ga": GeneticAlgorithm, "cmaes": CMAES, "openai-es": OpenAIES}
 
 
 def make_algorithm(params: EvolutionParams):
-    return ALGORITHM_CLASSES[params.algorithm](params)
+    algo = ALGORITHM_CLASSES[params.algorithm](params)
+    return MirrorSymmetric(algo) if params.symmetry == "mirror" else algo

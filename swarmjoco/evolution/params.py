@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from swarmjoco import controller as ctl
+from swarmjoco import symmetry as sym
 from swarmjoco import task as tk
 
 ALGORITHMS = ("ga", "cmaes", "openai-es")
@@ -89,6 +90,9 @@ class EvolutionParams:
     # where the search starts (84 genes in [0, 1]); None: at random, the paper's. The GA's first
     # individual (the others are it mutated), CMA-ES's first mean, OpenAI-ES's centre.
     initial_genotype: tuple[float, ...] | None = None
+    # the genotypes searched: "none" (the paper's: all 84 genes free) or "mirror" (only
+    # mirror-symmetric genotypes, 46 free genes: swarmjoco.symmetry, docs/search.md)
+    symmetry: str = "none"
     # ga: the paper's (sec. 7)
     elitism: int = 3
     crossover: float = 0.3  # probability per pair (tools.cxOnePoint)
@@ -108,8 +112,12 @@ class EvolutionParams:
 
     def __post_init__(self) -> None:
         check_choice("algorithm", self.algorithm, ALGORITHMS)
+        check_choice("symmetry", self.symmetry, sym.SYMMETRIES)
         if self.population is None:
-            object.__setattr__(self, "population", DEFAULT_POPULATION[self.algorithm])
+            default = DEFAULT_POPULATION[self.algorithm]
+            if self.algorithm == "cmaes":  # pycma's 4 + floor(3 ln n) for the searched n
+                default = 4 + int(3 * math.log(sym.search_dimension(self.symmetry)))
+            object.__setattr__(self, "population", default)
         check_int("population", self.population, 2)
         if self.algorithm == "openai-es" and self.population % 2:
             raise EvolutionError(
@@ -158,6 +166,8 @@ class EvolutionParams:
             d["fitness_over_envs"] = self.fitness_over_envs
         if self.initial_genotype is not None:  # absent when the search starts at random
             d["initial_genotype"] = list(self.initial_genotype)
+        if self.symmetry != "none":  # absent in the paper's setting: earlier runs resume
+            d["symmetry"] = self.symmetry
         if self.algorithm == "ga":
             d.update(elitism=self.elitism, crossover=self.crossover)
             d.update(mutation_sigma=self.mutation_sigma, mutation_indpb=self.mutation_indpb)

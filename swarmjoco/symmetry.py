@@ -1,0 +1,104 @@
+"""Bilateral (mirror) symmetry of the genotype: the controllers that act alike on both sides.
+
+The world is mirror-symmetric about the arena's north-south axis (x -> -x, docs/model.md,
+Arena): Env. R is Env. L mirrored, the starts and the noise are drawn from mirror-symmetric
+distributions, and every robot is left-right symmetric (IR_i mirrors IR_(14-i), AL1 at +67.5
+degrees mirrors AL2 at -67.5, microphone S1 at +45 mirrors S2 at -45). A mirror image swaps the
+network's inputs N1 <-> N4, N2 <-> N3 (IR: front-left/front-right, rear-left/rear-right; light:
+AL1/AL2) and N5 <-> N6 (S2/S1), and its motors N12 <-> N13 (left/right wheel); N14 (eta) maps
+to itself.
+
+A genotype is *mirror-symmetric* when its network is unchanged by that swap together with a
+fixed pairing of the interneurons (N7 <-> N8, N9 <-> N10, N11 on its own): every weight equals
+the weight between the mirrored neurons, and every decay constant and bias its mirrored
+neuron's. Such a controller does in a mirrored world exactly the mirror image of what it does in
+the original one (up to the noise's draws), so its success in Env. R equals its success in
+Env. L: it cannot make one turn only. It is still a genotype of the paper's model (84 genes,
+the same network), one whose genes are tied in pairs. Of its 84 genes 46 are free (docs/model.md,
+Mirror-symmetric genotypes). Bilaterally symmetric CTRNNs are common in evolutionary robotics
+for this reason (e.g. Beer's chemotaxis and categorical-perception agents).
+
+Everything here is index bookkeeping on the gene layout of `swarmjoco.controller`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from swarmjoco import controller as ctl
+
+# The mirror image of each neuron, 0-based within its layer (docs/model.md, Controller).
+MIRROR_SENSORY = (3, 2, 1, 0, 5, 4)  # N1 <-> N4, N2 <-> N3, N5 <-> N6
+MIRROR_INTER = (1, 0, 3, 2, 4)  # N7 <-> N8, N9 <-> N10, N11
+MIRROR_OUTPUT = (1, 0, 2)  # N12 <-> N13 (left/right wheel), N14 (eta)
+
+SYMMETRIES = ("none", "mirror")
+
+
+def _gene_mirror() -> np.ndarray:
+    """perm[k]: the gene that gene k becomes in the mirror image of the network."""
+    perm = np.arange(ctl.N_GENES)
+    si, ii, io = MIRROR_SENSORY, MIRROR_INTER, MIRROR_OUTPUT
+    for s in range(ctl.N_SENSORY):
+        for i in range(ctl.N_INTER):
+            perm[5 * s + i] = 5 * si[s] + ii[i]
+    for j in range(ctl.N_INTER):
+        for i in range(ctl.N_INTER):
+            perm[30 + 5 * j + i] = 30 + 5 * ii[j] + ii[i]
+    for j in range(ctl.N_INTER):
+        for k in range(ctl.N_OUTPUT):
+            perm[55 + 3 * j + k] = 55 + 3 * ii[j] + io[k]
+    for i in range(ctl.N_INTER):
+        perm[70 + i] = 70 + ii[i]  # decay constants of N7..N11; gene 75 (N14) is its own
+        perm[77 + i] = 77 + ii[i]  # biases of N7..N11; 76 (sensory), 82 (N14), 83 (gain) own
+    return perm
+
+
+GENE_MIRROR = _gene_mirror()
+# a gene's pair is {k, GENE_MIRROR[k]}; the smaller index stands for it in the free parameters
+FREE_GENES = np.flatnonzero(np.arange(ctl.N_GENES) <= GENE_MIRROR)
+N_FREE = len(FREE_GENES)  # 46
+_POSITION = np.full(ctl.N_GENES, -1)
+_POSITION[FREE_GENES] = np.arange(N_FREE)
+# EXPAND[k]: the free parameter that gene k takes its value from
+EXPAND = _POSITION[np.minimum(np.arange(ctl.N_GENES), GENE_MIRROR)]
+
+
+def mirror(genes: np.ndarray) -> np.ndarray:
+    """The mirror image of genotypes (..., 84): the controller that does the other side's turn."""
+    genes = np.asarray(genes, dtype=float)
+    out = np.empty_like(genes)
+    out[..., GENE_MIRROR] = genes
+    return out
+
+
+def expand(free: np.ndarray) -> np.ndarray:
+    """The mirror-symmetric genotypes (..., 84) of free parameters (..., 46)."""
+    free = np.asarray(free, dtype=float)
+    if free.shape[-1] != N_FREE:
+        n = free.shape[-1]
+        raise ValueError(f"a mirror-symmetric genotype has {N_FREE} free genes, got {n}")
+    return free[..., EXPAND]
+
+
+def contract(genes: np.ndarray) -> np.ndarray:
+    """The free parameters (..., 46) of the symmetric genotype nearest to `genes` (..., 84).
+
+    Each pair of tied genes becomes its mean (the least-squares projection onto the symmetric
+    genotypes); for a symmetric genotype this gives back exactly its own genes.
+    """
+    genes = np.asarray(genes, dtype=float)
+    paired = genes[..., GENE_MIRROR[FREE_GENES]]
+    own = genes[..., FREE_GENES]
+    return np.where(paired == own, own, 0.5 * (own + paired))
+
+
+def is_symmetric(genes: np.ndarray) -> bool:
+    """Whether a genotype (84,) equals its mirror image exactly."""
+    genes = np.asarray(genes, dtype=float)
+    return bool(np.array_equal(genes, genes[GENE_MIRROR]))
+
+
+def search_dimension(symmetry: str) -> int:
+    """Genes an optimiser searches over: 84, or 46 for mirror-symmetric genotypes."""
+    return N_FREE if symmetry == "mirror" else ctl.N_GENES
