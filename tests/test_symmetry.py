@@ -96,3 +96,116 @@ def test_an_asymmetric_controller_does_not():
     pl, _, _ = _trajectory(genes, "L", pose, 300)
     pr, _, _ = _trajectory(genes, "R", _mirrored(pose), 300)
     assert np.abs(pr[..., 0] + pl[..., 0]).max() > 1e-3
+
+
+def test_the_postevaluation_starts_map_onto_themselves():
+    """Mirrored (x -> -x), each start P_k is a start P_k' with R_AL (robot 2) at the mirrored
+    place and the two R_IRs (interchangeable) on the other two: P1..P12 as a set is symmetric."""
+    from swarmjoco import task as tk
+
+    def places(k):
+        a = np.deg2rad(tk.start_angles(k))
+        return np.round(0.12 * np.stack([np.cos(a), np.sin(a)], axis=-1), 12)
+
+    images = []
+    for k in range(12):
+        p = places(k) * np.array([-1.0, 1.0])
+        match = [
+            j
+            for j in range(12)
+            if np.allclose(places(j)[2], p[2])
+            and {tuple(r) for r in places(j)[:2]} == {tuple(r) for r in np.round(p[:2], 12)}
+        ]
+        assert len(match) == 1, k
+        images.append(match[0])
+    assert sorted(images) == list(range(12))
+    # an N-pointing triangle with R_AL on its north vertex (P1) is its own mirror image
+    assert images[0] == 0
+
+
+# ----------------------------------------------------------------------------------------------
+# Searching mirror-symmetric genotypes (symmetry = "mirror")
+def _tiny(**kw):
+    from swarmjoco import evolution as evo
+
+    base = dict(population=6, cycles=30, generations=3, seed=7, validation_interval=0.07,
+                validation_repeats=1, validation_cycles=40, symmetry="mirror")  # fmt: skip
+    return evo.build_settings(None, {**base, **kw})
+
+
+@pytest.mark.parametrize("algorithm", ["ga", "cmaes", "openai-es"])
+def test_every_optimiser_evaluates_and_writes_only_symmetric_genotypes(tmp_path, algorithm):
+    from swarmjoco import evolution as evo
+
+    evo.evolve(tmp_path, _tiny(algorithm=algorithm), progress=False)
+    run = tmp_path / "run-00"
+    st = evo.load_checkpoint(run / evo.CHECKPOINT)
+    assert st.evaluated.shape == (6, 84)
+    assert all(sym.is_symmetric(row) for row in st.evaluated)
+    assert st.evaluated.min() >= 0.0 and st.evaluated.max() <= 1.0
+    for name in (evo.BEST, evo.CHAMPION):
+        genes, meta = ctl.load_genotype(run / name)
+        assert sym.is_symmetric(genes)
+    assert meta["config"]["symmetry"] == "mirror"
+    assert all(sym.is_symmetric(np.array(d["genes"])) for d in evo.read_log(run / evo.LOG))
+    assert st.identity["symmetry"] == "mirror"
+
+
+def test_the_optimisers_search_the_46_free_genes():
+    from swarmjoco import evolution as evo
+    from swarmjoco.evolution.algorithms import make_algorithm
+
+    p = evo.EvolutionParams(algorithm="cmaes", symmetry="mirror")
+    assert p.population == 4 + int(3 * np.log(46)) == 15  # pycma's default for 46 dimensions
+    algo = make_algorithm(p)
+    st = evo.RunState(identity={})
+    algo.start(st, seed=1)
+    assert algo.inner._load(st).N == 46
+    ga = make_algorithm(evo.EvolutionParams(symmetry="mirror"))
+    st = evo.RunState(identity={})
+    ga.start(st, seed=1)
+    assert st.population.shape == (80, 46)
+    # the paper's setting leaves the key out of the identity, so earlier runs resume
+    assert "symmetry" not in evo.EvolutionParams().identity(0)
+    assert evo.EvolutionParams().population == 80
+    assert evo.EvolutionParams(algorithm="cmaes").population == 17
+
+
+def test_an_initial_genotype_starts_from_its_symmetric_projection(tmp_path):
+    from swarmjoco import evolution as evo
+    from swarmjoco.evolution.algorithms import make_algorithm
+
+    genes = np.linspace(0.0, 1.0, 84)
+    p = evo.EvolutionParams(algorithm="openai-es", symmetry="mirror", initial_genotype=tuple(genes))
+    algo = make_algorithm(p)
+    st = evo.RunState(identity={})
+    algo.start(st, seed=2)
+    centre = st.algo_arrays["centre"]
+    assert centre.shape == (46,)
+    # gene 0 (N1 -> N7) is tied to gene 16 (N4 -> N8): the centre starts at their mean
+    assert centre[0] == pytest.approx((genes[0] + genes[16]) / 2)
+
+
+def test_symmetric_runs_resume_and_shard_identically(tmp_path):
+    from swarmjoco import evolution as evo
+
+    evo.evolve(tmp_path / "a", _tiny(algorithm="cmaes", generations=2), progress=False)
+    evo.evolve(tmp_path / "a", _tiny(algorithm="cmaes", generations=4), progress=False)
+    with evo.evaluation_map(workers=2) as m:
+        evo.evolve(tmp_path / "b", _tiny(algorithm="cmaes", generations=4), map=m, progress=False)
+    la = [{k: v for k, v in d.items() if k not in evo.TIMING_KEYS and k != "validation"}
+          for d in evo.read_log(tmp_path / "a" / "run-00" / evo.LOG)]  # fmt: skip
+    lb = [{k: v for k, v in d.items() if k not in evo.TIMING_KEYS and k != "validation"}
+          for d in evo.read_log(tmp_path / "b" / "run-00" / evo.LOG)]  # fmt: skip
+    assert la == lb and len(la) == 4
+
+
+def test_a_bad_symmetry_is_refused_with_one_line(tmp_path, capsys):
+    from swarmjoco import cli
+
+    cfg = tmp_path / "c.toml"
+    cfg.write_text('symmetry = "left"\n')
+    assert cli.main(["evolve", "--out", str(tmp_path / "o"), "--config", str(cfg)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "symmetry must be one of none, mirror, not 'left'" in err[0]
+    assert not (tmp_path / "o").exists()

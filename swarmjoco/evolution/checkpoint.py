@@ -25,6 +25,7 @@ import numpy as np
 
 import swarmjoco
 from swarmjoco import controller as ctl
+from swarmjoco import symmetry as sym
 from swarmjoco.evolution.params import EvolutionError, fingerprint
 from swarmjoco.io import atomic_write_bytes
 
@@ -207,7 +208,8 @@ def load_checkpoint(path: Path) -> RunState:
         ) from None
     n = st.identity.get("population")
     problems = []
-    if st.identity.get("algorithm") == "ga" and st.population.shape != (n, ctl.N_GENES):
+    dim = sym.search_dimension(st.identity.get("symmetry", "none"))  # the GA's searched genes
+    if st.identity.get("algorithm") == "ga" and st.population.shape != (n, dim):
         problems.append(f"population shape {st.population.shape}")
     if len(st.history_best) != st.generation or len(st.history_mean) != st.generation:
         problems.append("history length")
