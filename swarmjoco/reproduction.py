@@ -18,8 +18,13 @@ environment's postevaluation trials succeeds, it is P1 of repetition 0, analysed
 --allow-failure (the figures then say the trial failed).
 
 A step whose outputs all exist is skipped, so a stopped reproduction resumes where it was;
-`--force` runs every chosen step again. The genotype's world (its team and hardware) comes from
-its file's `config.task` (a run's best.json or champion.json); a genotype evolved with other
+`--force` runs every chosen step again. DIR/settings.json records the command line each set of
+outputs was made with (less `--workers`, `--quiet` and `--force`, which change nothing in them):
+a rerun with other settings (e.g. `--repeats 2` after `--repeats 1`) is refused before any work,
+naming the first difference, instead of skipping a step whose outputs were made otherwise;
+`--force` then remakes those steps with the new settings.
+
+The genotype's world (its team and hardware) comes from its file's `config.task` (a run's best.json or champion.json); a genotype evolved with other
 noise or dispersal rules than the paper's is refused, since the analyses use the paper's.
 """
 
@@ -281,6 +286,104 @@ def steps(s: Settings) -> list[Step]:
     ]
 
 
+# ----------------------------------------------------------------------------------------------
+# What each command's outputs were made with
+SETTINGS_FILE = "settings.json"
+_NEUTRAL = {"--workers": 1, "--quiet": 0, "--force": 0}  # flags (and their values) ignored
+
+
+def made_with(argv: Sequence[str]) -> list[str]:
+    """A command line without the flags that change nothing in its outputs."""
+    out, skip = [], 0
+    for word in argv:
+        if skip:
+            skip -= 1
+        elif word in _NEUTRAL:
+            skip = _NEUTRAL[word]
+        else:
+            out.append(word)
+    return out
+
+
+def _key(cmd: Command, out: Path) -> str:
+    return cmd.outputs[0].relative_to(out).as_posix()
+
+
+def read_settings(out: Path) -> dict[str, list[str]]:
+    path = out / SETTINGS_FILE
+    if not path.exists():
+        return {}
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise ReproductionError(f"{path}: not readable ({exc}); move it away") from None
+    ok = isinstance(data, dict) and all(
+        isinstance(v, list) and all(isinstance(w, str) for w in v) for v in data.values()
+    )
+    if not ok:
+        raise ReproductionError(f"{path}: not a settings record; move it away")
+    return data
+
+
+def difference(old: Sequence[str], new: Sequence[str]) -> str:
+    """The first difference of two command lines, in words ('--repeats 1 there, 2 here')."""
+
+    def flags(argv: Sequence[str]) -> dict[str, str]:
+        d, i = {"": " ".join(w for w in argv[:3])}, 3
+        while i < len(argv):
+            if argv[i].startswith("--"):
+                has_value = i + 1 < len(argv) and not argv[i + 1].startswith("--")
+                d[argv[i]] = argv[i + 1] if has_value else "(set)"
+                i += 2 if has_value else 1
+            else:
+                d[f"#{i}"] = argv[i]
+                i += 1
+        return d
+
+    a, b = flags(old), flags(new)
+    for k in [*a, *(k for k in b if k not in a)]:
+        if a.get(k) != b.get(k):
+            name = k if k.startswith("--") else "the command"
+            return f"{name} {a.get(k, '(absent)')} there, {b.get(k, '(absent)')} here"
+    return "the same"
+
+
+def refuse_other_settings(
+    name: str, cmds: Sequence[Command], record: dict[str, list[str]], out: Path
+) -> None:
+    """Raise ReproductionError if an output of `cmds` was recorded with another command line."""
+    for cmd in cmds:
+        old = record.get(_key(cmd, out))
+        if old is not None and old != made_with(cmd.argv):
+            raise ReproductionError(
+                f"step {name}: {_key(cmd, out)} was made with other settings "
+                f"({difference(old, made_with(cmd.argv))}); use another --out, the same "
+                "settings, or --force to remake it"
+            )
+
+
+def check_settings(s: Settings, chosen: Sequence[str], force: bool) -> None:
+    """Refuse (before any work) a rerun whose settings differ from those a chosen step's
+    existing outputs were made with, unless `force` (then those steps are remade)."""
+    record = read_settings(s.out)
+    for st in steps(s):
+        if st.name not in chosen or force:
+            continue
+        try:
+            cmds = st.commands()
+        except FileNotFoundError:  # it reads an earlier step's output: checked when it runs
+            continue
+        refuse_other_settings(st.name, cmds, record, s.out)
+
+
+def _record(s: Settings, cmd: Command) -> None:
+    from swarmjoco.io import atomic_write_text
+
+    record = read_settings(s.out)
+    record[_key(cmd, s.out)] = made_with(cmd.argv)
+    atomic_write_text(s.out / SETTINGS_FILE, json.dumps(record, indent=1, sort_keys=True) + "\n")
+
+
 def step_done(step: Step) -> bool:
     """Whether every output of a step exists (a step that needs another is not done while
     that one is not)."""
@@ -298,6 +401,7 @@ def run_steps(s: Settings, chosen: Sequence[str], force: bool = False, echo=prin
     fails or a step needs one whose outputs are missing."""
     by_name = {st.name: st for st in steps(s)}
     status: dict[str, str] = {}
+    check_settings(s, chosen, force)
     (s.out / "logs").mkdir(parents=True, exist_ok=True)
     for name in (n for n in STEPS if n in chosen):
         st = by_name[name]
@@ -306,7 +410,10 @@ def run_steps(s: Settings, chosen: Sequence[str], force: bool = False, echo=prin
         t0 = time.time()
         ran = 0
         log = s.out / "logs" / f"{name}.log"
-        for cmd in st.commands():
+        cmds = st.commands()
+        if not force:  # its inputs exist now: the check that had to wait for them
+            refuse_other_settings(name, cmds, read_settings(s.out), s.out)
+        for cmd in cmds:
             present = [p.exists() for p in cmd.outputs]
             if all(present) and not force:
                 continue
@@ -324,6 +431,7 @@ def run_steps(s: Settings, chosen: Sequence[str], force: bool = False, echo=prin
                 )
             if rc != 0:
                 raise ReproductionError(f"step {name} failed (exit {rc}): see {log}")
+            _record(s, cmd)
             ran += 1
         if ran:
             echo(f"{name}: {ran} command(s) in {time.time() - t0:.0f} s")

@@ -134,3 +134,36 @@ def test_pipeline_runs_resumes_and_logs_its_commands(tmp_path):
     new = (out / "commands.sh").read_text().splitlines()[len(lines) :]
     assert len(new) == 1 and "--env R" in new[0]
     assert (out / "trajectory" / "trajectory_R.json").exists()
+
+
+def test_a_rerun_with_other_settings_is_refused_then_forced(tmp_path, capsys):
+    """--repeats 1, then --repeats 2 into the same folder: refused before any work, naming the
+    difference; the first run's outputs are kept; --force remakes them with the new settings.
+    --workers changes nothing in the outputs, so it is no difference."""
+    out = tmp_path / "repro"
+    base = [str(GENOTYPE), "--out", str(out), "--cycles", "30", "--steps", "postevaluate"]
+    assert rp.main([*base, "--workers", "1", "--repeats", "1"]) == 0
+    record = json.loads((out / rp.SETTINGS_FILE).read_text())
+    made = record["postevaluation/postevaluation.json"]
+    assert made[:2] == ["postevaluate", str(GENOTYPE)] and "--workers" not in made
+    assert made[made.index("--repeats") + 1] == "1"
+    capsys.readouterr()
+    stamps = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()}
+    assert rp.main([*base, "--workers", "2", "--repeats", "1"]) == 0  # the same: skipped
+    assert "postevaluate: done before, skipped" in capsys.readouterr().out
+    assert rp.main([*base, "--workers", "1", "--repeats", "2"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "made with other settings (--repeats 1 there, 2 here)" in err[0]
+    assert {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()} == stamps
+    assert rp.main([*base, "--workers", "1", "--repeats", "2", "--force"]) == 0
+    post = json.loads((out / "postevaluation" / "postevaluation.json").read_text())
+    assert post["genotypes"][0]["envs"]["L"]["trials"] == 24  # P1..P12 x 2
+    made = json.loads((out / rp.SETTINGS_FILE).read_text())["postevaluation/postevaluation.json"]
+    assert made[made.index("--repeats") + 1] == "2"
+
+
+def test_difference_names_the_first_changed_flag():
+    a = ["postevaluate", "g.json", "--out", "o", "--repeats", "1", "--cycles", "30"]
+    assert rp.difference(a, [*a[:5], "2", *a[6:]]) == "--repeats 1 there, 2 here"
+    assert rp.difference(a, [*a, "--team", "IR,AL"]) == "--team (absent) there, IR,AL here"
+    assert rp.made_with([*a, "--workers", "4", "--quiet", "--force"]) == a
