@@ -24,8 +24,9 @@ a rerun with other settings (e.g. `--repeats 2` after `--repeats 1`) is refused 
 naming the first difference, instead of skipping a step whose outputs were made otherwise;
 `--force` then remakes those steps with the new settings.
 
-The genotype's world (its team and hardware) comes from its file's `config.task` (a run's best.json or champion.json); a genotype evolved with other
-noise or dispersal rules than the paper's is refused, since the analyses use the paper's.
+The genotype's world (its team and hardware) comes from its file's `config.task` (a run's
+best.json or champion.json); a genotype evolved with other noise or dispersal rules than the
+paper's is refused, since the analyses use the paper's.
 """
 
 from __future__ import annotations
