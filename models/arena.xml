@@ -54,6 +54,9 @@
       <geom name="bulb" type="sphere" size="0.03" pos="0 0 0.2" rgba="1 0.92 0.3 1" contype="0" conaffinity="0" group="1"/>
       <light name="bulb_light" pos="0 0 0.6" dir="0 0 -1" diffuse="0.5 0.45 0.25" specular="0 0 0" cutoff="35" exponent="2"/>
     </body>
-    <camera name="top" pos="0 -0.275 2.35" xyaxes="1 0 0 0 1 0" fovy="45"/>
+    <!-- The whole arena from straight above, orthographic: a fixed orthographic camera's fovy is
+         its view height in metres (1.45 m fits the 1.86 m wide arena in a 4:3 frame), in every
+         MuJoCo release; swarmjoco's videos resize it to their frame (swarmjoco/rendering.py). -->
+    <camera name="top" pos="0 -0.275 2.35" xyaxes="1 0 0 0 1 0" projection="orthographic" fovy="1.45"/>
   </worldbody>
 </mujoco>

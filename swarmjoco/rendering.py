@@ -225,16 +225,22 @@ class TrialRenderer:
         n_lines = len(frame_lines(None, 0, options.width, layout.n))
         self.band_px = n_lines * self._line_px + 8  # the text band at the top of the frame
         if options.camera == "top":
-            # Orthographic from straight above: the whole arena fills the frame below the
-            # text band, with no parallax (the bulb is drawn right over the light).
-            self.camera.orthographic = 1
-            self.camera.elevation = -90.0
-            self.camera.distance = 3.0
+            # The arena's fixed orthographic camera 'top' (models/arena.xml), straight above:
+            # the whole arena fills the frame below the text band, with no parallax (the bulb
+            # is drawn right over the light). A fixed orthographic camera's fovy is its view
+            # height in metres in every MuJoCo release; a free one's is not (MuJoCo 4.1 derives
+            # it from the distance and global/fovy in degrees, where 4.0 read global/fovy as
+            # metres), so the free camera cannot give the same frame on both.
+            top = m.camera("top").id
             span_x, span_y = ARENA_X[1] - ARENA_X[0] + 0.04, ARENA_Y[1] - ARENA_Y[0] + 0.04
             free = 1.0 - self.band_px / options.height
-            fovy = max(span_y / max(free, 0.3), span_x * options.height / options.width)
-            m.vis.global_.fovy = fovy
-            self.camera.lookat[:] = [np.mean(ARENA_X), ARENA_Y[0] - 0.02 + fovy / 2.0, 0.0]
+            self.view_height = max(span_y / max(free, 0.3), span_x * options.height / options.width)
+            bottom = ARENA_Y[0] - 0.02
+            self.view_centre = np.array([np.mean(ARENA_X), bottom + self.view_height / 2.0])
+            m.cam_fovy[top] = self.view_height
+            m.cam_pos[top, :2] = self.view_centre
+            self.camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
+            self.camera.fixedcamid = top
         else:
             self.camera.orthographic = 0
             self.camera.elevation = FOLLOW_ELEVATION
@@ -254,11 +260,18 @@ class TrialRenderer:
         if self.options.camera != "top":
             raise ValueError("pixel() maps the orthographic 'top' camera only")
         h, w = self.options.height, self.options.width
-        scale = h / self.model.vis.global_.fovy  # pixels per metre
+        scale = self.pixels_per_metre
         xy = np.asarray(xy, dtype=float)
-        col = w / 2.0 + (xy[..., 0] - self.camera.lookat[0]) * scale
-        row = h / 2.0 - (xy[..., 1] - self.camera.lookat[1]) * scale
+        col = w / 2.0 + (xy[..., 0] - self.view_centre[0]) * scale
+        row = h / 2.0 - (xy[..., 1] - self.view_centre[1]) * scale
         return np.stack([col, row], axis=-1)
+
+    @property
+    def pixels_per_metre(self) -> float:
+        """The scale of a 'top' frame."""
+        if self.options.camera != "top":
+            raise ValueError("pixels_per_metre is the orthographic 'top' camera's scale only")
+        return self.options.height / self.view_height
 
     def close(self) -> None:
         self.renderer.close()
@@ -288,7 +301,7 @@ class TrialRenderer:
         self._add_goal_zone()
         pixels = self.renderer.render()
         if self.options.camera == "top":
-            scale = self.options.height / self.model.vis.global_.fovy
+            scale = self.pixels_per_metre
             px = self.pixel(np.asarray(pose)[:, :2])
             tags = [f"robot{i} R_{k}" for i, k in enumerate(self.kinds)]
             _label_robots(pixels, px, self._tag_font, 1.15 * g.ROBOT_RADIUS * scale, tags)

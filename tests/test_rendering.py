@@ -87,8 +87,7 @@ def _disc(renderer, xy, radius_m):
     """Pixels within radius_m of world point xy in a 'top' frame (a boolean mask)."""
     col, row = renderer.pixel(xy)
     rows, cols = np.mgrid[0 : renderer.options.height, 0 : renderer.options.width]
-    scale = renderer.options.height / renderer.model.vis.global_.fovy
-    return (cols - col) ** 2 + (rows - row) ** 2 <= (radius_m * scale) ** 2
+    return (cols - col) ** 2 + (rows - row) ** 2 <= (radius_m * renderer.pixels_per_metre) ** 2
 
 
 def test_robots_eta_heading_and_light_are_visible(top):
@@ -114,6 +113,44 @@ def test_robots_eta_heading_and_light_are_visible(top):
     assert r2.max() < 60, r2  # black
     light = quiet[_disc(top, g.LIGHT_POSITIONS["L"], 0.05)]
     assert (light[:, 0] > 200).mean() > 0.9 and (light[:, 2] < 150).mean() > 0.5, "light"
+
+
+@pytest.mark.parametrize("size", [(W, H), (640, 480)])
+def test_default_camera_shows_the_whole_arena(backend, size):
+    # The default camera films the arena from above, orthographic. Worked by hand: the drawn
+    # walls' outer faces span x in [-0.93, 0.93] and y in [-0.83, 0.28] (models/arena.xml); the
+    # view keeps 0.02 m around them, so the scale is min(w / 1.90, (h - band) / 1.15) px/m and
+    # the arena's bottom edge is 0.02 m above the frame's, centred left to right. (MuJoCo 4.1
+    # reads an orthographic free camera's fovy differently from 4.0: this frame was a close-up
+    # of the floor there.)
+    if backend != rd.current_backend():
+        pytest.skip(f"this process's MuJoCo cannot render; {backend} works only in a child")
+    w, h = size
+    with rd.TrialRenderer("L", rd.VideoOptions(width=w, height=h)) as top:
+        pose = np.array([[-0.3, 0.0, 0.0], [0.0, 0.0, 0.0], [0.3, 0.0, 0.0]])
+        frame = top.frame(pose, np.zeros(3)).astype(float)
+        band = top.band_px
+    scale = min(w / 1.90, (h - band) / 1.15)
+    left, right = w / 2 - 0.93 * scale, w / 2 + 0.93 * scale
+    bottom = h - 0.02 * scale
+    upper = bottom - 1.11 * scale
+    wall = (frame[..., 0] - frame[..., 2] > 25) & (frame[..., 0] < 170)  # brown, 0.42 0.30 0.22
+    assert wall.any(), "no wall in the frame"
+    rows, cols = np.nonzero(wall)
+    assert abs(cols.min() - left) <= 1.5 and abs(cols.max() - right) <= 1.5, (cols.min(), left)
+    assert abs(rows.min() - upper) <= 1.5 and abs(rows.max() - bottom) <= 1.5, (rows.min(), upper)
+    # each of the four walls, 0.03 m thick: brown across the middle of its span
+    t = 0.03 * scale
+    mid_col, mid_row = round(w / 2), round((upper + bottom) / 2)
+    assert wall[round(upper) : round(upper + t), mid_col].all(), "north wall"
+    assert wall[round(bottom - t) : round(bottom), mid_col].all(), "south wall"
+    assert wall[mid_row, round(left) : round(left + t)].all(), "west wall"
+    assert wall[mid_row, round(right - t) : round(right)].all(), "east wall"
+    # the floor inside the east leg is the light checker, not wall
+    leg = frame[mid_row, round(w / 2 + 0.5 * scale) : round(w / 2 + 0.8 * scale)]
+    assert (leg > 150).all(), "east leg floor"
+    # pixel(), which places the robots' tags, maps the arena's corner where the frame shows it
+    np.testing.assert_allclose(top.pixel(np.array([0.93, -0.83])), [right, bottom], atol=1e-9)
 
 
 def test_time_is_printed(top, log):
