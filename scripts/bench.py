@@ -4,4 +4,5 @@ import sys
 
 from swarmjoco.cli import main
 
-sys.exit(main(["bench", *sys.argv[1:]]))
+if __name__ == "__main__":  # worker processes import this script again
+    sys.exit(main(["bench", *sys.argv[1:]]))

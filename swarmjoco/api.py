@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import contextlib
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
@@ -42,7 +42,10 @@ class Scores:
     fitness (n,) is the mean over the k trials (cm; Evaluator's `fitness_over_envs`); per trial:
     `trial_fitness` = K * P * gain_sum, `gain_sum` (cm, with the dispersal factor), `P` (collision
     penalty), `K` (light bonus), `collisions` (C), `end` (task.END_NAMES codes), `cycles`,
-    `final_distance` (m), `eta_emitted_mean` (n, k, 3). `seeds` and `envs`: which trials.
+    `final_distance` (m), `eta_emitted_mean` (n, k, 3), and the behaviour descriptors
+    (docs/model.md, Behaviour descriptors) `first_leg` (task.LEG_NAMES codes), `cohesive_share`
+    and `al_ahead` (m). `seeds` and `envs`: which trials. `descriptors` gives the genotypes'
+    descriptors over their trials, the turn contingency among them.
     """
 
     fitness: np.ndarray
@@ -57,6 +60,24 @@ class Scores:
     eta_emitted_mean: np.ndarray
     seeds: list[int]
     envs: list[str]
+    first_leg: np.ndarray | None = None
+    cohesive_share: np.ndarray | None = None
+    al_ahead: np.ndarray | None = None
+    config: tk.TaskConfig = tk.EVOLUTION
+
+    @property
+    def descriptors(self) -> dict[str, np.ndarray]:
+        """Per genotype (n,): turn_contingency c = P(left | Env. L) - P(left | Env. R),
+        eta_emitted (all robots), eta_IR, eta_AL, cohesive_share, al_ahead (m) and the shares
+        left_in_L, right_in_L, left_in_R, right_in_R of the legs entered first
+        (swarmjoco.evolution.evaluation.descriptors: what cma-mae and nsga2 search on)."""
+        from swarmjoco.evolution import evaluation as ev
+
+        trials = ev.Evaluation(
+            self.fitness, self.end, self.eta_emitted_mean, 0, 0.0, 0.0, [],
+            first_leg=self.first_leg, cohesive_share=self.cohesive_share, al_ahead=self.al_ahead,
+        )  # fmt: skip
+        return ev.descriptors(trials, self.config.layout)
 
     def record(self, i: int) -> dict:
         """Genotype i as JSON: its fitness and, per trial, the seed, env, parts and end cause."""
@@ -74,6 +95,9 @@ class Scores:
                     "end": tk.END_NAMES[int(self.end[i, j])],
                     "cycles": int(self.cycles[i, j]),
                     "final_distance": float(self.final_distance[i, j]),
+                    "first_leg": tk.LEG_NAMES[int(self.first_leg[i, j])],
+                    "cohesive_share": float(self.cohesive_share[i, j]),
+                    "al_ahead": _number(self.al_ahead[i, j]),
                 }
                 for j, (s, e) in enumerate(zip(self.seeds, self.envs, strict=True))
             ],
@@ -110,6 +134,10 @@ class Evaluator:
         fitness_over_envs: str = "mean",
     ):
         if isinstance(config, dict):
+            unknown = sorted(set(config) - {f.name for f in fields(tk.TaskConfig)})
+            if unknown:
+                known = ", ".join(f.name for f in fields(tk.TaskConfig))
+                raise ValueError(f"config: unknown field {unknown[0]!r}; TaskConfig's: {known}")
             config = replace(tk.EVOLUTION, **config)
         self.config: tk.TaskConfig = config or tk.EVOLUTION
         if int(trials) < 1:
@@ -192,6 +220,10 @@ class Evaluator:
             eta_emitted_mean=grid(res.eta_emitted_mean),
             seeds=[int(s) for s in chosen],
             envs=[t.env for t in trials[:k]],
+            first_leg=grid(res.first_leg),
+            cohesive_share=grid(res.cohesive_share),
+            al_ahead=grid(res.al_ahead),
+            config=self.config,
         )
 
     # -- after evolution -----------------------------------------------------------------------
@@ -232,6 +264,11 @@ class Evaluator:
         return pe.postevaluate(
             genotypes, repeats=repeats, workers=self.workers, scheduler=self.scheduler, **options
         )
+
+
+def _number(x: float) -> float | None:
+    """A JSON number, or None (al_ahead of a team without R_AL or without R_IR)."""
+    return float(x) if np.isfinite(x) else None
 
 
 def _labelled(candidates) -> list[tuple[str, np.ndarray]]:

@@ -6,13 +6,19 @@ second (one group-cycle = one control cycle of one trial: three robots).
 
 The machine's speed drifts by tens of percent within minutes, so the pipeline and MuJoCo-only
 legs are interleaved (A B A B ...) and reported as medians with their spread (issue 9): a drift
-then moves both legs alike instead of one of them.
+then moves both legs alike instead of one of them. The engine's compiled kernels
+(`swarmjoco.kernels`) are compiled or loaded from their disk cache in every worker before any
+clock starts, and that first call's time is reported apart, with the time a compilation from
+an empty cache takes.
 """
 
 from __future__ import annotations
 
 import os
 import resource
+import subprocess
+import sys
+import tempfile
 import time
 
 import mujoco
@@ -41,18 +47,42 @@ def _split(n: int, parts: int) -> list[slice]:
     return [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a]
 
 
-def _pipeline_part(genes: np.ndarray, trials: list, cycles: int) -> tuple[float, int, int, int]:
+def _pipeline_part(
+    genes: np.ndarray, trials: list, cycles: int, kernels: bool = True
+) -> tuple[float, int, int, int]:
     cfg = tk.TaskConfig(cycles=cycles, early_end=False)
-    cpu0 = time.process_time()
-    res = en.run_trials(genes, trials, cfg)
-    cpu = time.process_time() - cpu0
+    engine = en.process_engine()
+    saved, engine.kernels = engine.kernels, kernels
+    try:
+        cpu0 = time.process_time()
+        res = engine.run(genes, trials, cfg)
+        cpu = time.process_time() - cpu0
+    finally:
+        engine.kernels = saved
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return cpu, int(res.cycles.sum()), rss, os.getpid()
 
 
-def _warm(_: int) -> int:
+def _warm(_: int) -> tuple[int, float]:
+    """Build this process's scene and compile or load the kernels; (pid, the kernels' seconds)."""
+    from swarmjoco import kernels
+
     en.process_engine()
-    return os.getpid()
+    seconds = kernels.warm_up()
+    time.sleep(0.2)  # let the other workers take the other warm-up tasks
+    return os.getpid(), seconds
+
+
+def cold_compile_seconds() -> float:
+    """Seconds the kernels' first call takes from an empty cache (a fresh process and cache
+    directory; the import of numba and swarmjoco is not counted)."""
+    with tempfile.TemporaryDirectory() as cache:
+        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        code = "from swarmjoco import kernels; print(kernels.warm_up())"
+        out = subprocess.run(
+            [sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True
+        )
+    return float(out.stdout.split()[-1])
 
 
 class _Pool:
@@ -61,21 +91,31 @@ class _Pool:
     def __init__(self, workers: int):
         self.workers = workers
         self.map = ProcessMap(workers)
-        # every worker builds its scene before any clock starts
-        self.map(_warm, range(workers))
+        # every worker builds its scene and loads the kernels before any clock starts; the
+        # first call per worker is kept (compilation, or a load from the disk cache)
+        self.first_call: dict[int, float] = {}
+        for _ in range(5):
+            for pid, seconds in self.map(_warm, range(workers)):
+                self.first_call.setdefault(pid, seconds)
+            if len(self.first_call) >= workers:
+                break
 
     def close(self) -> None:
         self.map.close()
 
 
-def pipeline(genes: np.ndarray, trials: list, cycles: int, workers: int, pool=None) -> dict:
-    """(a) The batched engine, trials split over `workers` processes (one part each)."""
+def pipeline(
+    genes: np.ndarray, trials: list, cycles: int, workers: int, pool=None, kernels: bool = True
+) -> dict:
+    """(a) The batched engine, trials split over `workers` processes (one part each); `kernels`
+    False: the engine's numpy path."""
     own = pool is None
     pool = _Pool(workers) if own else pool
     try:
         chunks = [trials[s] for s in _split(len(trials), workers)]
+        k = len(chunks)
         t0 = time.perf_counter()
-        parts = pool.map(_pipeline_part, [genes] * len(chunks), chunks, [cycles] * len(chunks))
+        parts = pool.map(_pipeline_part, [genes] * k, chunks, [cycles] * k, [kernels] * k)
         wall = time.perf_counter() - t0
     finally:
         if own:
@@ -196,22 +236,33 @@ def run(
     naive_cycles: int = 500,
     seed: int = 0,
     repeats: int = 3,
+    progress=None,
+    kernels: bool = True,
 ) -> dict:
     """The pipeline and MuJoCo-only legs interleaved (A B A B ..., `repeats` of each) on one
-    warmed-up worker pool, then the naive baseline once, on a subset, reported as a rate."""
+    warmed-up worker pool, then the naive baseline once, on a subset, reported as a rate, and
+    the kernels' compile time from an empty cache. `kernels` False: the engine's numpy path.
+
+    `progress(leg)`, if given, is called as each of the 2 * repeats + 1 legs finishes."""
+    done = progress or (lambda leg: None)
     workers = workers or os.cpu_count() or 1
     genes, trials = workload(genotypes, trials_per_genotype, seed)
     legs: list[dict] = []
     pool = _Pool(workers)
+    first_call = sorted(pool.first_call.values())
     try:
         for r in range(repeats):
-            a = pipeline(genes, trials, cycles, workers, pool=pool)
+            a = pipeline(genes, trials, cycles, workers, pool=pool, kernels=kernels)
             legs.append({"leg": "pipeline", "round": r, **a})
+            done("pipeline")
             b = mujoco_only(len(trials), cycles, nthread=workers, seed=seed)
             legs.append({"leg": "mujoco_only", "round": r, **b})
+            done("mujoco_only")
     finally:
         pool.close()
     c = naive(genes, trials[:naive_trials], naive_cycles)
+    done("naive")
+    cold = cold_compile_seconds()
     summary = summarize(legs)
     pipe = [x for x in legs if x["leg"] == "pipeline"]
     median_pipeline = summary["pipeline"]["median_group_cycles_per_s"]
@@ -224,6 +275,11 @@ def run(
             "workers": workers,
             "repeats": repeats,
             "naive_subset": {"trials": naive_trials, "cycles": naive_cycles},
+            "engine": "kernels" if kernels else "numpy",
+        },
+        "kernels": {
+            "compile_seconds_empty_cache": cold,
+            "first_call_seconds_per_worker": first_call,
         },
         "pipeline_group_cycles_per_s": median_pipeline,
         "mujoco_only_group_cycles_per_s": summary["mujoco_only"]["median_group_cycles_per_s"],

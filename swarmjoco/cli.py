@@ -20,6 +20,8 @@ COMMANDS = (
     "replay",
     "bench",
     "compare",
+    "view",
+    "live",
 )
 
 
@@ -67,6 +69,9 @@ def build_parser() -> argparse.ArgumentParser:
         prog="swarmjoco",
         description="Tuci et al. (2008) three-robot phototaxis with sound, in MuJoCo.",
     )
+    from swarmjoco import __version__
+
+    parser.add_argument("--version", action="version", version=f"swarmjoco {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=OneLineParser)
     sub.required = True
     for name in COMMANDS:

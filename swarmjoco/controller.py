@@ -172,6 +172,8 @@ def load_genotype(path: str | Path) -> tuple[np.ndarray, dict]:
         raise GenotypeError(f"{path}: no such file") from None
     except OSError as exc:
         raise GenotypeError(f"{path}: cannot read ({exc.strerror})") from None
+    if not text.strip():
+        raise GenotypeError(f'{path}: empty file (a genotype is {{"genes": [84 numbers]}})')
     try:
         obj = json.loads(text)
     except json.JSONDecodeError as exc:

@@ -8,10 +8,16 @@ all trials in C on its thread pool. A trial that ends leaves the batch and costs
 A trial's result depends only on its genotype, env, start and seed: all its random draws come
 from its own `numpy.random.SeedSequence`, and MuJoCo's batch is bit-identical to stepping each
 simulation alone. The single-trial path is this engine with a batch of one.
+
+For the paper's team without disruptions or observers, the per-cycle work between the MuJoCo
+calls runs in the compiled kernels of `swarmjoco.kernels` (the same operations as the numpy
+functions, fused per trial); `Engine(kernels=False)`, or SWARMJOCO_KERNELS=0 in the environment,
+keeps it on the numpy path, which every other setting takes.
 """
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
@@ -32,6 +38,8 @@ NOISE_CHUNK = 100  # cycles of noise drawn at once per trial (the stream is the 
 _IR, _LIGHT, _SOUND, _WHEEL, _DISP = (tm.PAPER.noise_slices[k] for k, *_ in tm.NOISE_TABLE)
 NOISE_PER_CYCLE = tm.PAPER.noise_per_cycle  # 47
 _POS = mujoco.mjtStage.mjSTAGE_POS.value
+# The compiled kernels are the default; SWARMJOCO_KERNELS=0 makes the numpy path the default
+KERNELS = os.environ.get("SWARMJOCO_KERNELS", "1") != "0"
 
 
 @dataclass(frozen=True)
@@ -96,6 +104,10 @@ class Results:
     cycles: np.ndarray  # T, the last cycle
     final_distance: np.ndarray  # m, centroid to light at the end
     eta_emitted_mean: np.ndarray  # (n, 3): each robot's mean emitted eta over the trial's cycles
+    # behaviour descriptors (docs/model.md, Behaviour descriptors)
+    first_leg: np.ndarray  # the leg the centroid entered first (task.LEG_NAMES codes)
+    cohesive_share: np.ndarray  # share of the trial's cycles with S_t = 0
+    al_ahead: np.ndarray  # m, mean over the cycles of R_AL's lead on the R_IR towards the light
 
     @property
     def success(self) -> np.ndarray:
@@ -145,10 +157,15 @@ Observer = Callable[[int, dict], None]
 
 
 class Engine:
-    """Runs batches of trials on one scene's physics (Env. L and R differ only in the light)."""
+    """Runs batches of trials on one scene's physics (Env. L and R differ only in the light).
 
-    def __init__(self, nthread: int = 1):
+    `kernels`: the paper's team without disruptions or observers runs its per-cycle work in the
+    compiled kernels (None: KERNELS, True unless SWARMJOCO_KERNELS=0); False: on the numpy path.
+    """
+
+    def __init__(self, nthread: int = 1, kernels: bool | None = None):
         self.nthread = int(nthread)
+        self.kernels = KERNELS if kernels is None else bool(kernels)
         self.scene: Scene = cached_scene("L")
         self._light = {env: np.array(g.LIGHT_POSITIONS[env], dtype=float) for env in ("L", "R")}
 
@@ -199,7 +216,8 @@ class Engine:
 
 def _empty_results() -> Results:
     e = np.zeros(0)
-    return Results(e, e, e, e, e, e, e, e.astype(int), e.astype(int), e, np.zeros((0, 3)))
+    i = e.astype(int)
+    return Results(e, e, e, e, e, e, e, i, i, e, np.zeros((0, 3)), i, e, e)
 
 
 class _Run:
@@ -266,6 +284,10 @@ class _Run:
         self.n_wall = np.zeros(n)
         self.n_robot = np.zeros(n)
         self.eta_sum = np.zeros((n, nr))
+        # descriptors: first leg entered, cycles with S_t = 0, sum of R_AL's lead (m)
+        self.first_leg = np.full(n, tk.NO_LEG)
+        self.cohesive = np.zeros(n)
+        self.ahead_sum = np.zeros(n)
         self.tracker = tk.FitnessTracker(pose0[:, :, :2].mean(axis=1), form=config.dispersal)
         # the robots' joints are the whole qpos and qvel, robot by robot (swarmjoco's scene): a
         # trial's (3, 3) poses and velocities are then its rows reshaped, no gather or scatter
@@ -285,7 +307,33 @@ class _Run:
             "cycles": np.zeros(n, dtype=int),
             "final_distance": np.zeros(n),
             "eta_emitted_mean": np.zeros((n, nr)),
+            "first_leg": np.full(n, tk.NO_LEG),
+            "cohesive_share": np.zeros(n),
+            "al_ahead": np.full(n, np.nan),
         }
+        # the compiled kernels (swarmjoco.kernels) for the paper's team, when nothing needs the
+        # numpy path's intermediate arrays (observers) or its disrupted sound
+        self.kernels = None
+        if (
+            engine.kernels
+            and self.paper
+            and self.disruption is None
+            and observer is None
+            and self._qpos_plain
+            and self._qvel_plain
+        ):
+            from swarmjoco import kernels
+
+            self.kernels = kernels
+            self.noise_code = kernels.NOISE_MODES[config.noise_mode] if config.noise else 0
+            self.no_noise = np.zeros((1, 1, self.noise_per_cycle))  # never read: noise off
+            post = config.mode == "postevaluation"
+            self.mode_code = kernels.POSTEVALUATION if post else kernels.EVOLUTION
+            self.form_code = kernels.DISPERSAL_FORMS[config.dispersal]
+            # exp(-(y + beta)) at the start of the first cycle, as controller.sigmoid takes it
+            e = np.add(self.y, self.net.bias[:, None, :])
+            np.negative(e, out=e)
+            self.e = np.exp(e, out=e)
 
     # ------------------------------------------------------------------------------------------
     def _draw_noise(self) -> None:
@@ -301,6 +349,8 @@ class _Run:
         buf = self.noise
         for i, r in enumerate(self.noise_rngs):
             r.random(out=buf[i])
+        if self.kernels is not None:
+            return  # the kernels apply low + (high - low) x to each draw they use
         low, high = -sn.NOISE_AMPLITUDE, sn.NOISE_AMPLITUDE
         np.multiply(buf, high - low, out=buf)
         np.add(buf, low, out=buf)
@@ -341,109 +391,175 @@ class _Run:
 
     # ------------------------------------------------------------------------------------------
     def go(self) -> Results:
-        sc, cfg = self.sc, self.config
-        noise_on = cfg.noise
-        mode = cfg.noise_mode
-        nosensor = sc.nosensor_model
-        paper, lay, nr = self.paper, self.layout, self.nr
-        n_ir, n_al = self.n_ir_sensing, self.n_al_sensing
+        cfg = self.config
+        cycle = self._numpy_cycle if self.kernels is None else self._kernel_cycle
         for t in range(1, cfg.cycles + 1):
-            ids = self.ids
-            n = len(ids)
-            if noise_on and (t - 1) % NOISE_CHUNK == 0:
+            if cfg.noise and (t - 1) % NOISE_CHUNK == 0:
                 self._draw_noise()
-            # (1) sensors at the current poses; sound with the eta of cycle t-1
-            pose = self.pose_now
-            sd = self.sensors_now
-            ir = sn.ir_readings(sd[:, sc.ir_adr], self.ir_range)
-            mics, al_points, al_axes = sn.sensor_points(pose, None if paper else lay)
-            light = sn.light_readings_at(al_points, al_axes, self.light_xy)
-            s_self, s_nonself = self._sound(pose, t, mics)
-            sound = sn.sound_readings(s_self, s_nonself)
-            if noise_on:
-                u = self.noise[:, (t - 1) % NOISE_CHUNK]
-                ir = np.clip(
-                    sn.apply_noise(ir, u[:, self.s_ir].reshape(n, n_ir, 12), mode), 0.0, 1.0
-                )
-                light = np.clip(sn.apply_noise(light, u[:, self.s_light], mode), 0.0, 1.0)
-                sound = np.clip(
-                    sn.apply_noise(sound, u[:, self.s_sound].reshape(n, nr, 2), mode), 0.0, 1.0
-                )
-            # the IID test (sec. 8.5) alters what a microphone reports, noise included
-            sound = self._iid(sound, t)
-            if paper:
-                inputs = sn.network_inputs(ir, light, sound)
-            else:
-                # the robots' current types choose their inputs (a role change: from cycle k)
-                light = light.reshape(n, n_al, 2)
-                ir_now, al_now, ir_of, al_of = self.rows[lay.kinds_at(t)]
-                inputs = sn.team_inputs(ir, light, sound, ir_now, al_now, ir_of, al_of)
-            # (2)-(3) every CTRNN once; wheel speeds and eta of cycle t
-            self.y = ctl.ctrnn_step(self.y, inputs, self.net)
-            wheels, eta = ctl.motor_outputs(self.y, self.net)
-            drive = wheels
-            if noise_on:
-                drive = wheels * (1.0 + u[:, self.s_wheel].reshape(n, nr, 2))
-            vel = sn.wheel_velocity(drive, pose[..., 2])
-            if noise_on:
-                vel = vel * (1.0 + u[:, self.s_disp].reshape(n, nr, 3))
-            if self._qvel_plain:
-                qv = vel.reshape(n, sc.model.nv)
-            else:
-                qv = np.zeros((n, sc.model.nv))
-                qv[:, sc.qvel_adr] = vel
-            self.qvel[ids] = qv
-            self.ctrl[ids[:, None], sc.speaker_ctrl] = eta
-            # (4) physics: one MuJoCo step without sensors, then the sensors at the new state
-            self.batch.set_models(nosensor)
-            self.batch.step(ids=ids)
-            self.batch.set_models(None)
-            self.batch.forward(ids=ids, stage=_POS)
-            eta_heard, self.eta_prev = self.eta_prev, eta
-            self.eta_sum += eta
-            # (5) collision onsets, fitness terms, end rules
-            self.sensors_now = self.sensordata[ids]
-            if self._qpos_plain:
-                self.pose_now = self.qpos[ids].reshape(n, nr, 3)
-            else:
-                self.pose_now = self.qpos[ids][:, sc.qpos_adr]
-            contact = self.sensors_now[:, sc.contact_adr] > 0
-            wall_on, robot_on = tk.collision_onsets(contact, self.contact_prev, nr)
-            self.contact_prev = contact
-            self.n_wall += wall_on
-            self.n_robot += robot_on
-            self.C += wall_on + 2 * robot_on
-            xy = self.pose_now[:, :, :2]
-            centroid = self.tracker.update(xy)
-            dist_light = tk._norm2(centroid - self.light_xy)  # = np.linalg.norm(axis=-1)
-            end = tk.end_causes(cfg, t, self.C, dist_light, robot_on)
-            if self.observer is not None:
-                self.observer(
-                    t,
-                    {
-                        "trials": ids.copy(),
-                        "pose": pose,
-                        "eta_heard": eta_heard,
-                        "ir": ir,
-                        "light": light,
-                        "sound": sound,
-                        "sound_self": s_self,
-                        "sound_nonself": s_nonself,
-                        "inputs": inputs,
-                        "neurons": self.y.copy(),
-                        "wheels": wheels,
-                        "eta": eta,
-                        "pose_after": self.pose_now.copy(),
-                        "collisions": self.C.copy(),
-                        "end": end,
-                    },
-                )
+            end, centroid, dist_light = cycle(t)
+            self._describe(t, self.pose_now[:, :, :2], centroid, dist_light)
             done = end >= 0
             if done.any():
                 self._finish(done, end, t, centroid, dist_light)
                 if not self.ids.size:
                     break
         return Results(**self.out)
+
+    def _physics(self, ids: np.ndarray) -> None:
+        """(4) One MuJoCo step without sensors, then the sensors at the new state.
+
+        While no trial has ended, the ids are all the batch's simulations: None says so without
+        the batch's check of 480 ids per call (every simulation steps alone either way).
+        """
+        sims = None if len(ids) == self.batch.nsim else ids
+        self.batch.set_models(self.sc.nosensor_model)
+        self.batch.step(ids=sims)
+        self.batch.set_models(None)
+        self.batch.forward(ids=sims, stage=_POS)
+
+    def _numpy_cycle(self, t: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Cycle t with the numpy functions; the end causes, centroids and light distances."""
+        sc, cfg = self.sc, self.config
+        noise_on = cfg.noise
+        mode = cfg.noise_mode
+        paper, lay, nr = self.paper, self.layout, self.nr
+        n_ir, n_al = self.n_ir_sensing, self.n_al_sensing
+        ids = self.ids
+        n = len(ids)
+        # (1) sensors at the current poses; sound with the eta of cycle t-1
+        pose = self.pose_now
+        sd = self.sensors_now
+        ir = sn.ir_readings(sd[:, sc.ir_adr], self.ir_range)
+        mics, al_points, al_axes = sn.sensor_points(pose, None if paper else lay)
+        light = sn.light_readings_at(al_points, al_axes, self.light_xy)
+        s_self, s_nonself = self._sound(pose, t, mics)
+        sound = sn.sound_readings(s_self, s_nonself)
+        if noise_on:
+            u = self.noise[:, (t - 1) % NOISE_CHUNK]
+            ir = np.clip(sn.apply_noise(ir, u[:, self.s_ir].reshape(n, n_ir, 12), mode), 0.0, 1.0)
+            light = np.clip(sn.apply_noise(light, u[:, self.s_light], mode), 0.0, 1.0)
+            sound = np.clip(
+                sn.apply_noise(sound, u[:, self.s_sound].reshape(n, nr, 2), mode), 0.0, 1.0
+            )
+        # the IID test (sec. 8.5) alters what a microphone reports, noise included
+        sound = self._iid(sound, t)
+        if paper:
+            inputs = sn.network_inputs(ir, light, sound)
+        else:
+            # the robots' current types choose their inputs (a role change: from cycle k)
+            light = light.reshape(n, n_al, 2)
+            ir_now, al_now, ir_of, al_of = self.rows[lay.kinds_at(t)]
+            inputs = sn.team_inputs(ir, light, sound, ir_now, al_now, ir_of, al_of)
+        # (2)-(3) every CTRNN once; wheel speeds and eta of cycle t
+        self.y = ctl.ctrnn_step(self.y, inputs, self.net)
+        wheels, eta = ctl.motor_outputs(self.y, self.net)
+        drive = wheels
+        if noise_on:
+            drive = wheels * (1.0 + u[:, self.s_wheel].reshape(n, nr, 2))
+        vel = sn.wheel_velocity(drive, pose[..., 2])
+        if noise_on:
+            vel = vel * (1.0 + u[:, self.s_disp].reshape(n, nr, 3))
+        if self._qvel_plain:
+            qv = vel.reshape(n, sc.model.nv)
+        else:
+            qv = np.zeros((n, sc.model.nv))
+            qv[:, sc.qvel_adr] = vel
+        self.qvel[ids] = qv
+        self.ctrl[ids[:, None], sc.speaker_ctrl] = eta
+        # (4) physics: one MuJoCo step without sensors, then the sensors at the new state
+        self._physics(ids)
+        eta_heard, self.eta_prev = self.eta_prev, eta
+        self.eta_sum += eta
+        # (5) collision onsets, fitness terms, end rules
+        self.sensors_now = self.sensordata[ids]
+        if self._qpos_plain:
+            self.pose_now = self.qpos[ids].reshape(n, nr, 3)
+        else:
+            self.pose_now = self.qpos[ids][:, sc.qpos_adr]
+        contact = self.sensors_now[:, sc.contact_adr] > 0
+        wall_on, robot_on = tk.collision_onsets(contact, self.contact_prev, nr)
+        self.contact_prev = contact
+        self.n_wall += wall_on
+        self.n_robot += robot_on
+        self.C += wall_on + 2 * robot_on
+        xy = self.pose_now[:, :, :2]
+        centroid = self.tracker.update(xy)
+        dist_light = tk._norm2(centroid - self.light_xy)  # = np.linalg.norm(axis=-1)
+        end = tk.end_causes(cfg, t, self.C, dist_light, robot_on)
+        if self.observer is not None:
+            self.observer(
+                t,
+                {
+                    "trials": ids.copy(),
+                    "pose": pose,
+                    "eta_heard": eta_heard,
+                    "ir": ir,
+                    "light": light,
+                    "sound": sound,
+                    "sound_self": s_self,
+                    "sound_nonself": s_nonself,
+                    "inputs": inputs,
+                    "neurons": self.y.copy(),
+                    "wheels": wheels,
+                    "eta": eta,
+                    "pose_after": self.pose_now.copy(),
+                    "collisions": self.C.copy(),
+                    "end": end,
+                },
+            )
+        return end, centroid, dist_light
+
+    def _kernel_cycle(self, t: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Cycle t in the compiled kernels (the same numbers as `_numpy_cycle`)."""
+        kn, sc, cfg, net, tr = self.kernels, self.sc, self.config, self.net, self.tracker
+        ids = self.ids
+        n = len(ids)
+        noise = self.noise if self.noise_code else self.no_noise
+        row = (t - 1) % NOISE_CHUNK
+        # (1)-(2) sensors at the current poses (sound with the eta of cycle t-1), every CTRNN
+        inputs = np.empty((n, 3, ctl.N_SENSORY))
+        neg = np.empty_like(self.y)
+        kn.sense_and_update(
+            self.pose_now, self.sensordata, ids, sc.ir_adr, self.light_xy, self.eta_prev, noise,
+            row, self.noise_code, self.s_ir.start, self.s_light.start, self.s_sound.start,
+            self.ir_range, self.y, self.e, net.w_sensory_inter, net.w_inter_inter,
+            net.w_inter_output, net.tau, net.bias, net.gain, inputs, neg, kn.CONSTANTS,
+        )  # fmt: skip
+        # (3) wheel speeds and eta of cycle t; numpy's exp is the sigmoids' (controller.sigmoid)
+        self.e = np.exp(neg, out=neg)
+        eta = np.empty((n, 3))
+        kn.act(
+            self.e, self.pose_now, noise, row, self.noise_code != 0, self.s_wheel.start,
+            self.s_disp.start, ids, sc.speaker_ctrl, self.qvel, self.ctrl, eta, self.eta_sum,
+            kn.CONSTANTS,
+        )  # fmt: skip
+        self._physics(ids)
+        self.eta_prev = eta
+        # (5) collision onsets, fitness terms, end rules; the kernels read the batch's qpos and
+        # sensordata in place (self.sensors_now is the numpy path's copy)
+        self.pose_now = np.empty((n, 3, 3))
+        centroid = np.empty((n, 2))
+        dist_light, gain, dispersal, s_rho = (np.empty(n) for _ in range(4))
+        end = np.empty(n, dtype=np.int64)
+        spread = kn.bookkeeping(
+            self.qpos, self.sensordata, ids, sc.contact_adr, self.contact_prev, tr.c0, tr.best,
+            self.light_xy, self.C, self.n_wall, self.n_robot, t, self.mode_code, cfg.early_end,
+            t >= cfg.cycles, cfg.collisions_allowed, centroid, dist_light, gain, dispersal,
+            s_rho, end, self.pose_now, kn.CONSTANTS, kn.END_CODES,
+        )  # fmt: skip
+        if spread:  # tanh(0) = 0: only a dispersed group needs numpy's tanh
+            np.tanh(s_rho, out=s_rho)
+        kn.add_gains(tr.gain_sum, gain, s_rho, self.form_code, spread > 0)
+        tr.dispersal = dispersal
+        return end, centroid, dist_light
+
+    def _describe(self, t, xy, centroid, dist_light) -> None:
+        """This cycle's share of the behaviour descriptors (a few operations per trial)."""
+        np.copyto(self.first_leg, tk.leg_of(centroid), where=self.first_leg == tk.NO_LEG)
+        self.cohesive += self.tracker.dispersal == 0.0
+        ir, al = self.rows[self.layout.kinds_at(t)][:2]
+        if ir and al:
+            self.ahead_sum += tk.al_ahead(xy, centroid, self.light_xy, dist_light, ir, al)
 
     def _finish(self, done, end, t, centroid, dist_light) -> None:
         idx = self.ids[done]
@@ -461,6 +577,10 @@ class _Run:
         o["cycles"][idx] = t
         o["final_distance"][idx] = dist_light[done]
         o["eta_emitted_mean"][idx] = self.eta_sum[done] / t
+        o["first_leg"][idx] = self.first_leg[done]
+        o["cohesive_share"][idx] = self.cohesive[done] / t
+        if self.rows[self.layout.kinds][0] and self.rows[self.layout.kinds][1]:
+            o["al_ahead"][idx] = self.ahead_sum[done] / t
         keep = ~done
         self.ids = self.ids[keep]
         self.net = self.net.take(keep)
@@ -471,10 +591,16 @@ class _Run:
         if self.signs is not None:
             self.signs = self.signs[keep]
         self.y, self.eta_prev = self.y[keep], self.eta_prev[keep]
+        if self.kernels is not None:
+            self.e = self.e[keep]
         self.contact_prev = self.contact_prev[keep]
-        self.pose_now, self.sensors_now = self.pose_now[keep], self.sensors_now[keep]
+        self.pose_now = self.pose_now[keep]
+        if self.kernels is None:  # the kernels read the batch's sensordata in place
+            self.sensors_now = self.sensors_now[keep]
         self.C, self.n_wall, self.n_robot = self.C[keep], self.n_wall[keep], self.n_robot[keep]
         self.eta_sum = self.eta_sum[keep]
+        self.first_leg, self.cohesive = self.first_leg[keep], self.cohesive[keep]
+        self.ahead_sum = self.ahead_sum[keep]
         self.tracker.keep(keep)
         if self.progress is not None:
             self.progress(int(done.sum()))

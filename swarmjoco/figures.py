@@ -81,6 +81,23 @@ def trial_note(trial: dict | None) -> str:
     return text
 
 
+def world_note(described: dict | None) -> str:
+    """What a figure's title says of a team and hardware other than the paper's, "" for the
+    paper's: `described` is `team.Layout.describe()` (as a report's "team" entry holds it), e.g.
+    "team IR,IR,IR,AL, mics +90/-90 deg, light sensors +60/-60 deg, IR range 0.2 m"."""
+    d = described or {}
+    parts = []
+    if d.get("team", ",".join(g.ROBOT_KINDS)) != ",".join(g.ROBOT_KINDS):
+        parts.append(f"team {d['team']}")
+    for key, what in (("mic_angles_deg", "mics"), ("light_angles_deg", "light sensors")):
+        if key in d:
+            a, b = d[key]
+            parts.append(f"{what} {a:+g}/{b:+g} deg")
+    if "ir_range" in d:
+        parts.append(f"IR range {d['ir_range']:g} m")
+    return ", ".join(parts)
+
+
 # ----------------------------------------------------------------------------------------------
 # The scene's colours, shared by the video (swarmjoco.rendering) and the Foxglove scene
 # (swarmjoco.recording)

@@ -13,10 +13,12 @@ postevaluation, the analyses and `swarmjoco.api.Evaluator` go through it.
 
 from __future__ import annotations
 
+import ast
 import logging
 import math
 import os
 import signal
+import sys
 import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -77,17 +79,78 @@ def _die_with_parent(parent: int) -> None:
     threading.Thread(target=watch, daemon=True).start()
 
 
+GUARD_ERROR = (
+    "{where}: local worker processes are spawned and re-run the main script as they start: "
+    'put the code that evaluates under `if __name__ == "__main__":` (docs/api.md)'
+)
+
+
+def _guarded_lines(source: str) -> list[tuple[int, int]]:
+    """(first, last) lines of every top-level `if __name__ == "__main__":` block of a script."""
+    out = []
+    for node in ast.parse(source).body:
+        test = node.test if isinstance(node, ast.If) else None
+        if (
+            isinstance(test, ast.Compare)
+            and isinstance(test.left, ast.Name)
+            and test.left.id == "__name__"
+            and len(test.ops) == 1
+            and isinstance(test.ops[0], ast.Eq)
+            and len(test.comparators) == 1
+            and isinstance(test.comparators[0], ast.Constant)
+            and test.comparators[0].value == "__main__"
+        ):
+            out.append((node.lineno, node.end_lineno or node.lineno))
+    return out
+
+
+def check_main_guard() -> None:
+    """Refuse to start spawned workers from an unguarded main script, with one line that says
+    what to do.
+
+    A spawned worker imports the main script again (as `__mp_main__`) before it takes any
+    task; if the script starts the pool at its top level, outside an `if __name__ ==
+    "__main__":` block, every worker tries to start one in turn while bootstrapping and dies,
+    and the pool breaks with a long traceback. This looks at the main script's frame on the
+    call stack: a line at its top level, outside such a block, is refused.
+    """
+    main = sys.modules.get("__main__")
+    path = getattr(main, "__file__", None)
+    if main is None or not path:
+        return  # an interactive session or `python -c`: spawn re-runs nothing
+    name = getattr(getattr(main, "__spec__", None), "name", None) or ""
+    if name == "__main__" or name.endswith(".__main__"):
+        return  # `python -m package`: spawn does not re-run a package's __main__
+    frame = sys._getframe(1)
+    while frame is not None:
+        if frame.f_globals is main.__dict__ and frame.f_code.co_name == "<module>":
+            break
+        frame = frame.f_back
+    if frame is None:
+        return  # not under the main script's top level (a test runner, a thread): nothing re-runs
+    try:
+        with open(path, encoding="utf-8") as fh:
+            blocks = _guarded_lines(fh.read())
+    except (OSError, SyntaxError, UnicodeDecodeError, ValueError):
+        return  # cannot tell: let the pool start
+    line = frame.f_lineno
+    if not any(a <= line <= b for a, b in blocks):
+        raise WorkerError(GUARD_ERROR.format(where=f"{path}, line {line}"))
+
+
 class ProcessMap:
     """Evaluation in a local pool of worker processes.
 
     Spawned, not forked: a forked child would inherit MuJoCo's state and the parent's threads.
-    Workers exit when the main process dies, so a killed run leaves no orphans.
+    Workers exit when the main process dies, so a killed run leaves no orphans. A main script
+    that would start the pool again in every worker is refused first (`check_main_guard`).
     """
 
     def __init__(self, workers: int):
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
+        check_main_guard()
         self.parallelism = int(workers)
         self.executor = ProcessPoolExecutor(
             max_workers=self.parallelism,
@@ -114,9 +177,19 @@ class ProcessMap:
             raise WorkerError(
                 "a local worker process died; what was saved survives: rerun to resume"
             ) from None
+        except KeyboardInterrupt:
+            self.abort()  # stop now: the running tasks' results would be thrown away anyway
+            raise
+
+    def abort(self) -> None:
+        """Stop the workers at once (Ctrl-C): running tasks are lost, queued ones cancelled."""
+        self._aborted = True
+        for process in list((getattr(self.executor, "_processes", None) or {}).values()):
+            process.terminate()
+        self.executor.shutdown(wait=False, cancel_futures=True)
 
     def close(self) -> None:
-        self.executor.shutdown(wait=True, cancel_futures=True)
+        self.executor.shutdown(wait=not getattr(self, "_aborted", False), cancel_futures=True)
 
 
 class DaskMap:
@@ -184,6 +257,7 @@ def evaluation_map(workers: int | None = None, scheduler: str | None = None) -> 
     cluster = None
     try:
         if scheduler.strip().lower() == "local":
+            check_main_guard()  # a LocalCluster's workers are spawned too
             # worker processes read this when they import distributed (set before they start)
             os.environ.setdefault("DASK_LOGGING__DISTRIBUTED", "warning")
             cluster = _local_cluster(n, LocalCluster)

@@ -13,8 +13,11 @@ here as `trial_seed`).
 from __future__ import annotations
 
 import csv
+import hashlib
 import io
+import json
 import os
+import shutil
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -42,6 +45,8 @@ OUTPUT_FILES = {
     "figure": "success.png",
     "trials": "trials.csv",
 }
+# An unfinished postevaluation's finished chunks, in its output folder (postevaluate(resume=...))
+PARTIAL_DIR = ".postevaluation-partial"
 
 
 # ----------------------------------------------------------------------------------------------
@@ -199,22 +204,40 @@ def postevaluate(
     noise: bool = True,
     progress: bool = False,
     task: dict | None = None,
+    resume: str | os.PathLike | None = None,
+    restart: bool = False,
+    chunk_size: int | None = None,
 ) -> tuple[dict, list[dict]]:
     """Postevaluate genotypes; returns the report (postevaluation.json) and per-trial rows.
 
     `task`: TaskConfig fields of another team or hardware ({"team": "IR,IR,IR,AL"}, ...); the
-    starts are then that team's P1..P{4N} (docs/model.md, Starts)."""
+    starts are then that team's P1..P{4N} (docs/model.md, Starts).
+
+    `resume`: a folder (the command's output folder) in which every finished chunk of trials is
+    kept as it finishes (PARTIAL_DIR), so that an interrupted postevaluation loses at most the
+    chunks that were running, and the same call again runs only the trials not yet done. A
+    trial's result does not depend on its chunk, so the report is the one an uninterrupted run
+    gives. Chunks kept from other genotypes or settings are refused unless `restart` (which
+    discards them). The caller removes them once the outputs are written (`discard_partial`).
+    `chunk_size`: trials per chunk (default: spread over the workers, at most
+    parallel.MAX_CHUNK).
+    """
     check_envs(envs)
     config = tk.postevaluation_config(cycles, collisions_allowed, noise=noise, **(task or {}))
     n_starts = config.layout.n_starts
     genes = np.stack([g.genes for g in genotypes])
     trials, keys = postevaluation_trials(len(genotypes), envs, repeats, seed, n_starts)
     t0 = time.perf_counter()
+    kept = None if resume is None else PartialRun(resume, genes, trials, config, restart)
     with progress_bar(len(trials), "postevaluation", progress) as bar:
-        (res,) = run_trial_jobs(
-            genes, [TrialJob(tuple(trials))], config, workers, scheduler, progress=bar.update
-        )
-    elapsed = time.perf_counter() - t0
+        if kept is None:
+            (res,) = run_trial_jobs(
+                genes, [TrialJob(tuple(trials))], config, workers, scheduler, chunk_size,
+                progress=bar.update,
+            )  # fmt: skip
+        else:
+            res = kept.run(workers, scheduler, bar, chunk_size)
+    elapsed = time.perf_counter() - t0 + (0.0 if kept is None else kept.elapsed_before)
 
     gi = np.array([k.genotype for k in keys])
     env = np.array([k.env for k in keys])
@@ -266,6 +289,132 @@ def postevaluate(
         for i, (k, t) in enumerate(zip(keys, trials, strict=True))
     ]
     return report, rows
+
+
+# ----------------------------------------------------------------------------------------------
+# Resuming: finished chunks kept on disk
+class _KeepingMap:
+    """An evaluation map that hands every finished chunk to `keep(index, results)` as well."""
+
+    def __init__(self, inner, keep):
+        self.inner, self.keep = inner, keep
+        self.parallelism = inner.parallelism
+
+    def __call__(self, fn, *iterables, on_result=None):
+        def done(i, res):
+            self.keep(i, res)
+            if on_result is not None:
+                on_result(i, res)
+
+        return self.inner(fn, *iterables, on_result=done)
+
+
+class PartialRun:
+    """The finished chunks of one postevaluation in `folder`/PARTIAL_DIR: an `identity.json`
+    (what the trials are: genes, task rules, every trial's seed) and one `A-B.npz` of
+    `engine.Results` arrays per finished chunk of trials A..B-1 (numbers only: loaded without
+    pickle)."""
+
+    def __init__(self, folder, genes, trials, config: tk.TaskConfig, restart: bool = False):
+        self.dir = Path(folder) / PARTIAL_DIR
+        self.trials = trials
+        ident = {
+            "genes": np.asarray(genes, dtype=float).tolist(),
+            "config": config.to_dict(),
+            "trials": [[t.genotype, t.env, int(t.seed), t.start] for t in trials],
+        }
+        text = json.dumps(ident, sort_keys=True)
+        self.digest = hashlib.sha256(text.encode()).hexdigest()
+        self.config = config
+        self.genes = np.asarray(genes, dtype=float)
+        self.done: dict[int, en.Results] = {}  # first trial index -> its chunk's results
+        self.elapsed_before = 0.0
+        here = self.dir / "identity.json"
+        if here.exists():
+            try:
+                old = json.loads(here.read_text())
+            except (OSError, ValueError):
+                old = {}
+            if old.get("digest") != self.digest:
+                if not restart:
+                    raise ValueError(
+                        f"{self.dir.parent} holds an unfinished postevaluation of other "
+                        "genotypes or settings: rerun that command to finish it, or pass "
+                        "--force to discard it"
+                    )
+                shutil.rmtree(self.dir)
+            else:
+                self.elapsed_before = float(old.get("elapsed_s", 0.0))
+                self._load()
+
+    def _load(self) -> None:
+        names = tuple(en.Results.__dataclass_fields__)
+        for f in sorted(self.dir.glob("*.npz")):
+            try:
+                a, b = (int(x) for x in f.stem.split("-"))
+                with np.load(f, allow_pickle=False) as z:
+                    res = en.Results(**{k: z[k] for k in names})
+            except (OSError, ValueError, KeyError):
+                continue  # a damaged chunk is simply run again
+            if len(res.end) == b - a and 0 <= a < b <= len(self.trials):
+                self.done[a] = res
+
+    def _save(self, a: int, res: en.Results, elapsed: float) -> None:
+        buf = io.BytesIO()
+        np.savez(buf, **{k: getattr(res, k) for k in en.Results.__dataclass_fields__})
+        atomic_write_bytes(self.dir / f"{a}-{a + len(res.end)}.npz", buf.getvalue())
+        self._identity(elapsed)
+
+    def _identity(self, elapsed: float) -> None:
+        write_json(self.dir / "identity.json", {"digest": self.digest, "elapsed_s": elapsed})
+
+    def missing(self) -> list[tuple[int, int]]:
+        """(first, stop) trial ranges not done yet."""
+        covered = np.zeros(len(self.trials), dtype=bool)
+        for a, res in self.done.items():
+            covered[a : a + len(res.end)] = True
+        out, a = [], None
+        for i, c in enumerate([*covered, True]):
+            if not c and a is None:
+                a = i
+            elif c and a is not None:
+                out.append((a, i))
+                a = None
+        return out
+
+    def run(
+        self, workers: int, scheduler: str | None, bar, chunk_size: int | None = None
+    ) -> en.Results:
+        """Run the missing trials in chunks, keeping each as it finishes; all results in order."""
+        bar.update(sum(len(r.end) for r in self.done.values()))
+        gaps = self.missing()
+        n = sum(b - a for a, b in gaps)
+        if n:
+            t0 = time.perf_counter()
+            size = chunk_size or default_chunk_size(n, workers)
+            spans = [(c, min(c + size, b)) for a, b in gaps for c in range(a, b, size)]
+            jobs = [TrialJob(tuple(self.trials[a:b])) for a, b in spans]
+
+            def keep(i: int, res: en.Results) -> None:
+                a = spans[i][0]
+                self.done[a] = res
+                self._save(a, res, self.elapsed_before + time.perf_counter() - t0)
+
+            from swarmjoco.parallel import evaluation_map
+
+            own = 1 if len(jobs) == 1 and not scheduler else workers
+            with evaluation_map(own, scheduler) as pmap:
+                run_trial_jobs(self.genes, jobs, self.config, chunk_size=size,
+                               progress=bar.update, pmap=_KeepingMap(pmap, keep))  # fmt: skip
+        parts = [self.done[a] for a in sorted(self.done)]
+        if sum(len(r.end) for r in parts) != len(self.trials):
+            raise RuntimeError("postevaluation chunks do not tile the trials")  # a bug, not input
+        return en.Results.concatenate(parts)
+
+
+def discard_partial(folder: str | os.PathLike) -> None:
+    """Remove the finished chunks kept in `folder` (once its outputs are written)."""
+    shutil.rmtree(Path(folder) / PARTIAL_DIR, ignore_errors=True)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -365,9 +514,15 @@ def success_figure(report: dict):
     labels.append("95% interval (Clopper-Pearson)")
     ax.legend(handles, labels, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small")
     s = report["settings"]
+    world = ""
+    if isinstance(s.get("config"), dict):
+        from swarmjoco.figures import world_note
+
+        world = world_note(tk.TaskConfig(**s["config"]).layout.describe())
     ax.set_title(
         f"Postevaluation: {s['repeats'] * s['starts']} trials per environment\n"
-        f"({s['starts']} starts x {s['repeats']}), {s['cycles']} cycles",
+        f"({s['starts']} starts x {s['repeats']}), {s['cycles']} cycles"
+        + (f"\n{world}" if world else ""),
         fontsize="small",
     )
     fig.tight_layout()

@@ -4,7 +4,8 @@
 time; `read_mcap` reads one back with the `mcap` reader alone, as its messages (`McapRecording`),
 and `McapRecording.trace()` turns those back into a `TrialTrace` (what `swarmjoco.replay` plots).
 
-Channels of a recording (every message JSON, every schema a JSON schema):
+Channels of a recording (/state and /trial: JSON messages with JSON schemas; /tf and /scene/*:
+Foxglove's own protobuf schemas, written by the foxglove-sdk, as Foxglove's 3D panel reads them):
   /state  swarmjoco.State, one per control cycle: poses, the eta heard, every reading, network
           input, cell potential and wheel command of each robot (three for the paper's team,
           N for a team of N: robot0 .. robot{N-1}).
@@ -20,6 +21,11 @@ Time: the /state message of cycle t holds the poses at the start of cycle t, i.e
 time (t - 1) * 0.1 s, and that is its log time; every reading in it was taken at those poses,
 the sound with the eta emitted in cycle t - 1 (the field "eta_heard"; recordings made before the
 field was renamed call it "eta"). /trial is logged at the end of the last cycle, T * 0.1 s.
+
+The channels are `TrialChannels`, the same for a file (`write_mcap`) and for a live stream to
+Foxglove (`swarmjoco.live`): the foxglove-sdk logs every message to the sinks of its context, an
+MCAP writer or a WebSocket server. Recordings made before the Foxglove channels used the SDK's
+schemas (JSON there too) are read back alike.
 """
 
 from __future__ import annotations
@@ -287,8 +293,7 @@ def frame_transform(log: TrialTrace, k: int, i: int, ns: int) -> dict:
 
 
 # ----------------------------------------------------------------------------------------------
-# JSON schemas. The swarmjoco ones describe /state and /trial; the Foxglove ones are the subset of
-# Foxglove's well-known schemas (same names and fields) that these recordings use.
+# JSON schemas of /state and /trial (the Foxglove channels use the SDK's own schemas)
 def _obj(props: dict, title: str | None = None, **extra) -> dict:
     out: dict[str, Any] = {"type": "object", "properties": props}
     if title:
@@ -308,79 +313,6 @@ def _array(items: dict, n: int | None = None, nullable: bool = False) -> dict:
     if n is not None:
         a["minItems"] = a["maxItems"] = n
     return a
-
-
-def _fox_schemas() -> dict[str, dict]:
-    time = _obj({"sec": _INT, "nsec": _INT}, "time")
-    vec3 = _obj({"x": _NUM, "y": _NUM, "z": _NUM}, "foxglove.Vector3")
-    quat = _obj({"x": _NUM, "y": _NUM, "z": _NUM, "w": _NUM}, "foxglove.Quaternion")
-    pose = _obj({"position": vec3, "orientation": quat}, "foxglove.Pose")
-    color = _obj({"r": _NUM, "g": _NUM, "b": _NUM, "a": _NUM}, "foxglove.Color")
-    cube = _obj({"pose": pose, "size": vec3, "color": color}, "foxglove.CubePrimitive")
-    sphere = _obj({"pose": pose, "size": vec3, "color": color}, "foxglove.SpherePrimitive")
-    cylinder = _obj(
-        {"pose": pose, "size": vec3, "bottom_scale": _NUM, "top_scale": _NUM, "color": color},
-        "foxglove.CylinderPrimitive",
-    )
-    arrow = _obj(
-        {
-            "pose": pose,
-            "shaft_length": _NUM,
-            "shaft_diameter": _NUM,
-            "head_length": _NUM,
-            "head_diameter": _NUM,
-            "color": color,
-        },
-        "foxglove.ArrowPrimitive",
-    )
-    text = _obj(
-        {
-            "pose": pose,
-            "billboard": _BOOL,
-            "font_size": _NUM,
-            "scale_invariant": _BOOL,
-            "color": color,
-            "text": _STR,
-        },
-        "foxglove.TextPrimitive",
-    )
-    entity = _obj(
-        {
-            "timestamp": time,
-            "frame_id": _STR,
-            "id": _STR,
-            "lifetime": _obj({"sec": _INT, "nsec": _INT}, "duration"),
-            "frame_locked": _BOOL,
-            "metadata": _array(_obj({"key": _STR, "value": _STR}, "foxglove.KeyValuePair")),
-            "arrows": _array(arrow),
-            "cubes": _array(cube),
-            "spheres": _array(sphere),
-            "cylinders": _array(cylinder),
-            "lines": _array({"type": "object"}),
-            "triangles": _array({"type": "object"}),
-            "texts": _array(text),
-            "models": _array({"type": "object"}),
-        },
-        "foxglove.SceneEntity",
-    )
-    deletion = _obj({"timestamp": time, "type": _INT, "id": _STR}, "foxglove.SceneEntityDeletion")
-    scene = _obj(
-        {"deletions": _array(deletion), "entities": _array(entity)},
-        "foxglove.SceneUpdate",
-        description="An update to the entities displayed in a 3D scene (subset used by swarmjoco)",
-    )
-    tf = _obj(
-        {
-            "timestamp": time,
-            "parent_frame_id": _STR,
-            "child_frame_id": _STR,
-            "translation": vec3,
-            "rotation": quat,
-        },
-        "foxglove.FrameTransform",
-        description="A transform between two reference frames in 3D space",
-    )
-    return {"foxglove.SceneUpdate": scene, "foxglove.FrameTransform": tf}
 
 
 def _state_schema(n_robots: int = g.N_ROBOTS) -> dict:
@@ -455,49 +387,127 @@ def _json_bytes(obj: Any) -> bytes:
     return json.dumps(obj, separators=(",", ":"), allow_nan=False).encode()
 
 
+def _sdk():
+    """foxglove-sdk's module and its message classes (imported when a recording is made)."""
+    import warnings
+
+    with warnings.catch_warnings():  # foxglove.schemas' deprecation notice, of a module unused
+        warnings.simplefilter("ignore", DeprecationWarning)
+        import foxglove
+        from foxglove import messages
+
+    return foxglove, messages
+
+
+def _field_types(m) -> dict:
+    """The foxglove.messages class of each message-valued field these recordings use."""
+    return {
+        "entities": m.SceneEntity,
+        "deletions": m.SceneEntityDeletion,
+        "timestamp": m.Timestamp,
+        "lifetime": m.Duration,
+        "metadata": m.KeyValuePair,
+        "arrows": m.ArrowPrimitive,
+        "cubes": m.CubePrimitive,
+        "spheres": m.SpherePrimitive,
+        "cylinders": m.CylinderPrimitive,
+        "lines": m.LinePrimitive,
+        "triangles": m.TriangleListPrimitive,
+        "texts": m.TextPrimitive,
+        "models": m.ModelPrimitive,
+        "pose": m.Pose,
+        "position": m.Vector3,
+        "orientation": m.Quaternion,
+        "rotation": m.Quaternion,
+        "translation": m.Vector3,
+        "size": m.Vector3,
+        "color": m.Color,
+    }
+
+
+def to_sdk(cls, fields: dict, types: dict):
+    """A Foxglove message (foxglove.messages `cls`) from its JSON form (the dicts above)."""
+    kwargs = {}
+    for key, value in fields.items():
+        kind = types.get(key)
+        if kind is None:
+            kwargs[key] = value
+        elif isinstance(value, list):
+            kwargs[key] = [to_sdk(kind, v, types) for v in value]
+        else:
+            kwargs[key] = to_sdk(kind, value, types)
+    return cls(**kwargs)
+
+
+class TrialChannels:
+    """The channels of a recording in a foxglove-sdk context: whatever sinks the context has (an
+    MCAP file, a WebSocket server) receive every message.
+
+    `cycle(log, k, ns)` logs row k at log time `ns` (/tf, /scene/robots, /state, and /scene/arena
+    every ARENA_PERIOD rows); `trial(log, ns)` logs /trial.
+    """
+
+    def __init__(self, n_robots: int, context=None):
+        foxglove, m = _sdk()
+        from foxglove.channels import FrameTransformChannel, SceneUpdateChannel
+
+        self.m, self.types = m, _field_types(m)
+
+        def json_channel(topic: str, name: str, schema: dict):
+            sdk_schema = foxglove.Schema(name=name, encoding="jsonschema", data=_json_bytes(schema))
+            return foxglove.Channel(
+                topic, schema=sdk_schema, message_encoding="json", context=context
+            )
+
+        self.state = json_channel(STATE_TOPIC, "swarmjoco.State", _state_schema(n_robots))
+        self.trial_channel = json_channel(TRIAL_TOPIC, "swarmjoco.Trial", _trial_schema())
+        self.tf = FrameTransformChannel(TF_TOPIC, context=context)
+        self.arena = SceneUpdateChannel(ARENA_TOPIC, context=context)
+        self.robots = SceneUpdateChannel(ROBOTS_TOPIC, context=context)
+        self._arena: tuple[str, dict] | None = None
+
+    def cycle(self, log: TrialTrace, k: int, ns: int, arena: bool | None = None) -> None:
+        """Row k of `log` at log time `ns`; `arena` (default: every ARENA_PERIOD rows) sends the
+        static arena too."""
+        m, types = self.m, self.types
+        if arena is None:
+            arena = k % ARENA_PERIOD == 0
+        if arena:
+            if self._arena is None or self._arena[0] != log.env:
+                self._arena = (log.env, arena_update(log.env, log.light_xy))
+            update = _restamp(self._arena[1], ns)
+            self.arena.log(to_sdk(m.SceneUpdate, update, types), log_time=ns)
+        for i in range(log.n_robots):
+            tf = frame_transform(log, k, i, ns)
+            self.tf.log(to_sdk(m.FrameTransform, tf, types), log_time=ns)
+        self.robots.log(to_sdk(m.SceneUpdate, robots_update(log, k, ns), types), log_time=ns)
+        self.state.log(_json_bytes(state_message(log, k)), log_time=ns)
+
+    def trial(self, log: TrialTrace, ns: int) -> None:
+        self.trial_channel.log(_json_bytes(trial_message(log)), log_time=ns)
+
+    def close(self) -> None:
+        for ch in (self.state, self.trial_channel, self.tf, self.arena, self.robots):
+            ch.close()
+
+
 def write_mcap(log: TrialTrace, path: str | Path) -> Path:
     """Write `log` as an MCAP file at `path`, atomically (a temporary file, then a rename)."""
+    foxglove, _ = _sdk()
     path = Path(path)
-    with atomic_output(path) as tmp, open(tmp, "wb") as fh:
-        _write_stream(log, fh)
-        fh.flush()
-        os.fsync(fh.fileno())
+    with atomic_output(path) as tmp:
+        context = foxglove.Context()  # its own: nothing else logs into this file
+        writer = foxglove.open_mcap(tmp, allow_overwrite=True, context=context)
+        try:
+            channels = TrialChannels(log.n_robots, context)
+            for k in range(log.n_cycles):
+                channels.cycle(log, k, int(log.cycle[k] - 1) * NS_PER_CYCLE)
+            channels.trial(log, int(log.result["cycles"]) * NS_PER_CYCLE)
+        finally:
+            writer.close()
+        with open(tmp, "rb") as fh:
+            os.fsync(fh.fileno())
     return path
-
-
-def _write_stream(log: TrialTrace, fh) -> None:
-    from mcap.writer import Writer
-
-    w = Writer(fh)
-    w.start(profile="", library="swarmjoco")
-    fox = _fox_schemas()
-
-    def channel(topic: str, schema_name: str, schema: dict) -> int:
-        sid = w.register_schema(name=schema_name, encoding="jsonschema", data=_json_bytes(schema))
-        return w.register_channel(topic=topic, message_encoding="json", schema_id=sid)
-
-    ch_state = channel(STATE_TOPIC, "swarmjoco.State", _state_schema(log.n_robots))
-    ch_trial = channel(TRIAL_TOPIC, "swarmjoco.Trial", _trial_schema())
-    ch_tf = channel(TF_TOPIC, "foxglove.FrameTransform", fox["foxglove.FrameTransform"])
-    ch_arena = channel(ARENA_TOPIC, "foxglove.SceneUpdate", fox["foxglove.SceneUpdate"])
-    ch_robots = channel(ROBOTS_TOPIC, "foxglove.SceneUpdate", fox["foxglove.SceneUpdate"])
-    seq = {c: 0 for c in (ch_state, ch_trial, ch_tf, ch_arena, ch_robots)}
-
-    def put(ch: int, ns: int, obj: dict) -> None:
-        w.add_message(ch, log_time=ns, data=_json_bytes(obj), publish_time=ns, sequence=seq[ch])
-        seq[ch] += 1
-
-    arena = arena_update(log.env, log.light_xy)
-    for k in range(log.n_cycles):
-        ns = int(log.cycle[k] - 1) * NS_PER_CYCLE
-        if k % ARENA_PERIOD == 0:
-            put(ch_arena, ns, _restamp(arena, ns))
-        for i in range(log.n_robots):
-            put(ch_tf, ns, frame_transform(log, k, i, ns))
-        put(ch_robots, ns, robots_update(log, k, ns))
-        put(ch_state, ns, state_message(log, k))
-    put(ch_trial, int(log.result["cycles"]) * NS_PER_CYCLE, trial_message(log))
-    w.finish()
 
 
 # ----------------------------------------------------------------------------------------------
@@ -606,7 +616,7 @@ def read_mcap(path: str | Path) -> McapRecording:
                 topics[channel.topic] = topics.get(channel.topic, 0) + 1
                 if channel.topic not in (STATE_TOPIC, TRIAL_TOPIC, ARENA_TOPIC):
                     continue
-                obj = json.loads(message.data)
+                obj = decode_message(_schema, channel, message.data)
                 if channel.topic == STATE_TOPIC:
                     states.append(obj)
                 elif channel.topic == TRIAL_TOPIC:
@@ -634,6 +644,55 @@ def read_mcap(path: str | Path) -> McapRecording:
     except (KeyError, TypeError) as exc:
         raise RecordingError(f"{path}: malformed {STATE_TOPIC} message (field {exc})") from None
     return McapRecording(states=states, trial=trial, arena=arena, topics=topics)
+
+
+def decode_message(schema, channel, data: bytes) -> dict:
+    """A message of a recording as a dict: JSON as it is, protobuf (the Foxglove channels) decoded
+    with the schema the file holds, in the JSON form (times as {"sec", "nsec"})."""
+    if channel.message_encoding == "json":
+        return json.loads(data)
+    if channel.message_encoding == "protobuf" and schema is not None:
+        return proto_dict(_proto_class(schema.name, schema.data).FromString(data))
+    raise RecordingError(f"{channel.topic}: cannot decode {channel.message_encoding!r} messages")
+
+
+_PROTO_CLASSES: dict[tuple[str, bytes], Any] = {}
+
+
+def _proto_class(name: str, descriptor_set: bytes):
+    """The protobuf message class `name` of a schema's FileDescriptorSet (data, not code)."""
+    key = (name, descriptor_set)
+    if key not in _PROTO_CLASSES:
+        from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+
+        files = list(descriptor_pb2.FileDescriptorSet.FromString(descriptor_set).file)
+        pool = descriptor_pool.DescriptorPool()
+        while files:  # dependencies first, whatever order the set lists them in
+            known = {f.name for f in files}
+            ready = [f for f in files if not set(f.dependency) & known]
+            if not ready:
+                raise RecordingError(f"schema {name}: its file descriptors depend on each other")
+            for f in ready:
+                pool.Add(f)
+                files.remove(f)
+        _PROTO_CLASSES[key] = message_factory.GetMessageClass(pool.FindMessageTypeByName(name))
+    return _PROTO_CLASSES[key]
+
+
+def proto_dict(msg) -> dict:
+    """A protobuf message as the JSON form of the Foxglove schemas (every field present)."""
+    full = msg.DESCRIPTOR.full_name
+    if full in ("google.protobuf.Timestamp", "google.protobuf.Duration"):
+        return {"sec": int(msg.seconds), "nsec": int(msg.nanos)}
+    out = {}
+    for f in msg.DESCRIPTOR.fields:
+        value = getattr(msg, f.name)
+        repeated = f.is_repeated if hasattr(f, "is_repeated") else f.label == f.LABEL_REPEATED
+        if f.message_type is not None:
+            out[f.name] = [proto_dict(v) for v in value] if repeated else proto_dict(value)
+        else:
+            out[f.name] = list(value) if repeated else value
+    return out
 
 
 def _reason(exc: BaseException) -> str:

@@ -10,7 +10,14 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
-from swarmjoco.figures import draw_trajectories, robot_color, robot_label, robot_style, save_png
+from swarmjoco.figures import (
+    draw_trajectories,
+    robot_color,
+    robot_label,
+    robot_style,
+    save_png,
+    world_note,
+)
 from swarmjoco.trace import TrialTrace
 
 REPLAY_FILES = ("trajectory.png", "sound.png", "ir.png", "light.png", "eta.png", "wheels.png")
@@ -25,14 +32,21 @@ def _figure(nrows: int, ncols: int = 1, size=(9.0, 6.0)):
     return fig, axes
 
 
+def _world(trace: TrialTrace, title: str) -> str:
+    """`title`, with a second line naming a team or hardware other than the paper's."""
+    world = world_note(trace.layout.describe())
+    return f"{title}\n{world}" if world else title
+
+
 def _title(trace: TrialTrace) -> str:
     r = trace.result
     if not r:
-        return f"Env. {trace.env}: unfinished recording ({trace.n_cycles} cycles)"
+        return _world(trace, f"Env. {trace.env}: unfinished recording ({trace.n_cycles} cycles)")
     start = "random" if trace.start is None else f"P{trace.start + 1}"
-    return (
+    return _world(
+        trace,
         f"Env. {trace.env}, start {start}, seed {trace.seed}: {r['end']}, {r['cycles']} cycles, "
-        f"fitness {r['fitness']:.1f} cm, final distance {r['final_distance']:.3f} m"
+        f"fitness {r['fitness']:.1f} cm, final distance {r['final_distance']:.3f} m",
     )
 
 
@@ -55,7 +69,7 @@ def _per_robot(trace: TrialTrace, path: Path, title: str, series: Callable, ylab
         ax.set_title(robot_label(i, trace.kinds), fontsize=9, color=robot_color(i))
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7)
     axes[-1, 0].set_xlabel("simulated time (s)")
-    fig.suptitle(title)
+    fig.suptitle(_world(trace, title))
     return save_png(fig, path)
 
 
@@ -96,7 +110,7 @@ def replay_plots(trace: TrialTrace, out_dir: str | Path) -> list[Path]:
         ax.set_ylabel("IR input (0-1)")
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7)
     axes[-1, 0].set_xlabel("simulated time (s)")
-    fig.suptitle("IR inputs (means of the IR groups)")
+    fig.suptitle(_world(trace, "IR inputs (means of the IR groups)"))
     paths.append(save_png(fig, out_dir / "ir.png"))
 
     al_robots = lay.al_sensing or (None,)
@@ -113,7 +127,7 @@ def replay_plots(trace: TrialTrace, out_dir: str | Path) -> list[Path]:
         ax.set_ylabel("light reading (0-1)")
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7)
     axes[-1, 0].set_xlabel("simulated time (s)")
-    fig.suptitle("ambient light readings")
+    fig.suptitle(_world(trace, "ambient light readings"))
     paths.append(save_png(fig, out_dir / "light.png"))
 
     fig, axes = _figure(1, 1, size=(9.0, 3.5))
@@ -124,7 +138,7 @@ def replay_plots(trace: TrialTrace, out_dir: str | Path) -> list[Path]:
     ax.set_ylabel("eta heard (0-1)")
     ax.set_xlabel("simulated time (s)")
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=7)
-    fig.suptitle("sound intensity heard (eta_heard: emitted the cycle before)")
+    fig.suptitle(_world(trace, "sound intensity heard (eta_heard: emitted the cycle before)"))
     paths.append(save_png(fig, out_dir / "eta.png"))
 
     def wheel_series(i):

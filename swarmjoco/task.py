@@ -315,6 +315,52 @@ def _median3(v: np.ndarray) -> np.ndarray:
     return np.maximum(np.minimum(a, b), np.minimum(np.maximum(a, b), c))
 
 
+# ----------------------------------------------------------------------------------------------
+# Behaviour descriptors (docs/model.md, Behaviour descriptors): what a group did, beside its score
+NO_LEG, LEFT_LEG, RIGHT_LEG = 0, 1, 2
+LEG_NAMES = {NO_LEG: "none", LEFT_LEG: "left", RIGHT_LEG: "right"}
+
+
+def leg_of(centroid: np.ndarray) -> np.ndarray:
+    """Which leg a group centroid (..., 2) is in: LEFT_LEG (x < -0.40 m, y < -0.25 m), RIGHT_LEG
+    (x > 0.40 m, y < -0.25 m) or NO_LEG (the corridor, or the inner block's border)."""
+    x, y = centroid[..., 0], centroid[..., 1]
+    below = y < -g.CORRIDOR_Y
+    return LEFT_LEG * (below & (x < -g.LEG_INNER_X)) + RIGHT_LEG * (below & (x > g.LEG_INNER_X))
+
+
+def al_ahead(
+    xy: np.ndarray,
+    centroid: np.ndarray,
+    light_xy: np.ndarray,
+    dist_light: np.ndarray,
+    ir: tuple[int, ...],
+    al: tuple[int, ...],
+) -> np.ndarray:
+    """How far the R_AL are ahead of the R_IR towards the light (m; negative: behind).
+
+    The mean R_AL centre minus the mean R_IR centre, projected on the unit vector from the group
+    centroid to the light (a straight line, through walls). (n, N, 2) centres -> (n,).
+    """
+    if len(al) == 1 and len(ir) == 2:  # the paper's team, without fancy indexing
+        rel = xy[:, al[0]] - 0.5 * (xy[:, ir[0]] + xy[:, ir[1]])
+    else:
+        rel = xy[:, list(al)].mean(axis=1) - xy[:, list(ir)].mean(axis=1)
+    lead = np.einsum("ij,ij->i", rel, light_xy - centroid)  # one pass: the engine's hot loop
+    return lead / np.maximum(dist_light, 1e-12)
+
+
+def turn_contingency(first_leg: np.ndarray, envs: np.ndarray) -> np.ndarray:
+    """c = P(left leg first | Env. L) - P(left leg first | Env. R) per genotype, in [-1, 1].
+
+    `first_leg` (n, k) leg codes of a genotype's k trials, `envs` (k,) their "L"/"R": 1 for a group
+    that goes first towards the light in both, 0 for one that turns the same way in both.
+    """
+    left = np.asarray(first_leg) == LEFT_LEG
+    in_l = np.asarray(envs) == "L"
+    return left[:, in_l].mean(axis=1) - left[:, ~in_l].mean(axis=1)
+
+
 @dataclass
 class FitnessTracker:
     """Running fitness terms of a batch of trials; `update` once per cycle t = 1..T."""
@@ -323,11 +369,13 @@ class FitnessTracker:
     form: str = "inverse"
     best: np.ndarray = field(init=False)  # D_{t-1}, m
     gain_sum: np.ndarray = field(init=False)  # sum of max(0, d_t - D_{t-1}) * factor, cm
+    dispersal: np.ndarray = field(init=False)  # S_t of the last update, m
 
     def __post_init__(self) -> None:
         n = self.c0.shape[0]
         self.best = np.zeros(n)
         self.gain_sum = np.zeros(n)
+        self.dispersal = np.zeros(n)
 
     def update(self, xy: np.ndarray) -> np.ndarray:
         """Add cycle t's gain for group centres xy (n, 3, 2); returns the centroids (n, 2)."""
@@ -338,6 +386,7 @@ class FitnessTracker:
             s = np.maximum(0.0, _median3(pairwise_distances(xy)) - g.RHO)  # = dispersal(xy)
         else:
             s = np.maximum(0.0, mst_longest_edge(xy) - g.RHO)
+        self.dispersal = s  # S_t of this cycle (the cohesion descriptor counts S_t = 0)
         self.gain_sum += 100.0 * gain * dispersal_factor(s, self.form)
         np.maximum(self.best, d, out=self.best)
         return c
@@ -411,3 +460,26 @@ def fitness_from_path(
     p = float(collision_penalty(collisions))
     gain = float(tracker.gain_sum[0])
     return {"fitness": k * p * gain, "gain_sum": gain, "P": p, "K": k, "collisions": collisions}
+
+
+def descriptors_from_path(
+    xy_path: np.ndarray,
+    light_xy: np.ndarray,
+    ir: tuple[int, ...] = (0, 1),
+    al: tuple[int, ...] = (2,),
+) -> dict:
+    """The behaviour descriptors of one synthetic centre path (T+1, N, 2), t = 0..T, as the
+    engine accumulates them over cycles 1..T (for tests and analyses)."""
+    xy_path = np.asarray(xy_path, dtype=float)
+    light = np.asarray(light_xy, dtype=float)[None]
+    tracker = FitnessTracker(xy_path[0].mean(axis=0)[None])
+    first, cohesive, ahead = NO_LEG, 0, 0.0
+    for t in range(1, xy_path.shape[0]):
+        xy = xy_path[t][None]
+        c = tracker.update(xy)
+        if first == NO_LEG:
+            first = int(leg_of(c)[0])
+        cohesive += int(tracker.dispersal[0] == 0.0)
+        ahead += float(al_ahead(xy, c, light, _norm2(c - light), ir, al)[0])
+    T = xy_path.shape[0] - 1
+    return {"first_leg": first, "cohesive_share": cohesive / T, "al_ahead": ahead / T}

@@ -111,7 +111,9 @@ def test_find_trial_takes_the_first_success_in_order(monkeypatch):
             end[[3, 8]] = tk.SUCCESS
         z = np.zeros(len(trials))
         ones = np.ones(len(trials), dtype=int)
-        return [en.Results(z, z, z, z, z, z, z, end, ones, z, np.zeros((len(trials), 3)))]
+        eta = np.zeros((len(trials), 3))
+        none = np.full(len(trials), tk.NO_LEG)  # no leg entered
+        return [en.Results(z, z, z, z, z, z, z, end, ones, z, eta, none, z, z)]
 
     monkeypatch.setattr("swarmjoco.analysis.trials.run_trial_jobs", fake_map)
     cfg = tk.postevaluation_config(10)
@@ -261,3 +263,75 @@ def test_disruption_figure_heading_and_legend_fit_above_the_panels(test, envs):
     head, leg = boxes
     assert head.y0 >= leg.y1 - 1  # the heading above the legend
     assert leg.y0 >= panels_top - 1  # the legend above every panel and its title
+
+
+# ----------------------------------------------------------------------------------------------
+# Figure titles name a team or hardware other than the paper's; units agree
+OTHER = {"team": "IR,IR,IR,AL", "mic_angles": (90.0, -90.0), "ir_range": 0.2}
+
+
+def test_world_note_names_only_what_differs_from_the_paper():
+    paper = tk.TaskConfig().layout.describe()
+    assert figures.world_note(paper) == ""
+    other = tk.TaskConfig(**OTHER).layout.describe()
+    assert figures.world_note(other) == "team IR,IR,IR,AL, mics +90/-90 deg, IR range 0.2 m"
+    light = tk.TaskConfig(light_angles=(60.0, -60.0)).layout.describe()
+    assert figures.world_note(light) == "light sensors +60/-60 deg"
+
+
+def _titles(fig) -> str:
+    texts = [ax.get_title() for ax in fig.axes]
+    if fig._suptitle is not None:
+        texts.append(fig._suptitle.get_text())
+    return "\n".join(texts)
+
+
+def test_figures_of_another_team_say_so_and_the_paper_s_do_not():
+    genes = random_genes()
+    for task, named in ((OTHER, True), (None, False)):
+        summary, rec, spectra = an.sound_analysis(
+            genes, "L", cycles=40, require_success=False, task=task
+        )
+        fig, fig2 = an.sound_figures(rec, spectra, "L", summary["trial"])
+        _, rec_t = an.trajectory_analysis(genes, "L", cycles=40, require_success=False, task=task)
+        report, _ = pe.postevaluate(
+            [pe.Genotype(genes, "g")], envs=("L",), repeats=1, cycles=5, task=task
+        )
+        for f in (fig, fig2, an.trajectory_figure(rec_t, "L"), pe.success_figure(report)):
+            assert ("team IR,IR,IR,AL, mics +90/-90 deg, IR range 0.2 m" in _titles(f)) is named
+    disrupt = an.disruption_sweep(genes, "A", repeats=1, cycles=5, envs=("L",), levels=(18.0,),
+                                  task=OTHER)  # fmt: skip
+    assert "team IR,IR,IR,AL, mics +90/-90 deg" in _titles(an.disruption_figure(disrupt))
+
+
+def test_spectra_axis_and_title_give_the_same_unit():
+    summary, rec, spectra = an.sound_analysis(random_genes(), "L", cycles=60, require_success=False)
+    _, fig2 = an.sound_figures(rec, spectra, "L", summary["trial"])
+    unit = "sound units$^2$/Hz"
+    sound_axes = [ax for ax in fig2.axes if "non-self sound" in ax.get_title()]
+    assert sound_axes and all(unit in ax.get_ylabel() for ax in sound_axes)
+    assert unit in fig2._suptitle.get_text() and "1/Hz" not in fig2._suptitle.get_text()
+
+
+def test_reassign_writes_a_figure_of_its_success_rates(tmp_path, capsys):
+    from swarmjoco.analysis.reassign import reassignment_figure
+
+    path = tmp_path / "g.json"
+    ctl.save_genotype(path, random_genes())
+    out = tmp_path / "re"
+    argv = ["analyze", "reassign", str(path), "--out", str(out), "--repeats", "1",
+            "--cycles", "30", "--at", "10", "--workers", "1", "--quiet"]  # fmt: skip
+    assert main(argv) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["reassign.json", "reassign.png"]
+    assert (out / "reassign.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    report = json.loads((out / "reassign.json").read_text())
+    fig = reassignment_figure(report)
+    (ax,) = fig.axes
+    heights = [round(b.get_height(), 9) for b in ax.patches]
+    by_condition = {
+        c: [r["success_pct"] for e in ("L", "R") for r in report["conditions"]
+            if r["condition"] == c and r["env"] == e]
+        for c in ("control", "reassigned")
+    }  # fmt: skip
+    assert heights == [round(v, 9) for v in by_condition["control"] + by_condition["reassigned"]]
+    assert "IR,IR,AL -> AL,IR,IR from cycle 10" in ax.get_title()

@@ -309,3 +309,96 @@ def test_readme_commands_parse():
         cmd = row.split("`")[1].split()[1:]
         args, extra = parser.parse_known_args(cmd)
         assert not extra and callable(args.func), row
+
+
+# ----------------------------------------------------------------------------------------------
+# Errors in the user's words; the small points of a second hour (issue "Watching a group live")
+def test_version(capsys):
+    from swarmjoco import __version__
+
+    with pytest.raises(SystemExit) as exc:
+        main(["--version"])
+    assert exc.value.code == 0 and capsys.readouterr().out.strip() == f"swarmjoco {__version__}"
+
+
+@pytest.mark.parametrize(
+    "flags, said",
+    [
+        (["--workers", "0"], "--workers must be >= 1, not 0"),
+        (["--cpu-seconds", "0"], "--cpu-seconds must be > 0.0"),
+        (["--population", "1"], "--population must be >= 2, not 1"),
+        (["--generations", "0"], "--generations must be >= 1, not 0"),
+        (["--validation-cycles", "0"], "--validation-cycles must be >= 1, not 0"),
+        (["--cycles", "0"], "--cycles must be a positive integer, not 0"),
+        (["--algorithm", "openai-es", "--population", "3"], "--population must be even"),
+    ],
+)
+def test_evolve_errors_name_the_flag_typed(tmp_path, capsys, flags, said):
+    assert main(["evolve", "--out", str(tmp_path / "ev"), *flags]) == 2
+    assert f"evolve: error: {said}" in _one_line_error(capsys, "evolve")
+    assert not (tmp_path / "ev").exists()
+
+
+def test_evolve_config_errors_name_the_file(tmp_path, capsys):
+    config = tmp_path / "bad.toml"
+    config.write_text('population = "ten"\n')
+    assert main(["evolve", "--out", str(tmp_path / "ev"), "--config", str(config)]) == 2
+    err = _one_line_error(capsys, "evolve")
+    assert f"error: {config}: population must be an integer, not 'ten'" in err
+
+
+def test_a_small_population_gets_an_elitism_that_fits():
+    from swarmjoco import evolution as evo
+    from swarmjoco.commands.evolve import build_settings
+
+    # the paper's elitism 3 needs at least 4 genotypes; below, the default keeps population - 1
+    assert build_settings(None, {"population": 2}).params.elitism == 1
+    assert build_settings(None, {"population": 4}).params.elitism == 3
+    assert build_settings(None, {}).params.elitism == 3
+    with pytest.raises(evo.EvolutionError, match=r"elitism must be in \[0, 3\], not 4"):
+        evo.EvolutionParams(population=4, elitism=4)  # one set by hand is still checked
+
+
+def test_the_api_names_an_unknown_config_field():
+    from swarmjoco import Evaluator
+
+    with pytest.raises(ValueError, match="config: unknown field 'cycle'; TaskConfig's: mode, "):
+        Evaluator(config={"cycle": 4000})
+
+
+def test_evolve_lists_champion_json_only_when_validation_made_one(tmp_path, capsys):
+    base = ["evolve", "--population", "2", "--generations", "1", "--cycles", "5",
+            "--workers", "1", "--quiet"]  # fmt: skip
+    assert main([*base, "--out", str(tmp_path / "a"), "--validation-interval", "0"]) == 0
+    line = [x for x in capsys.readouterr().out.splitlines() if x.startswith("outputs:")][0]
+    assert "best.json" in line and "champion.json" not in line
+    assert not (tmp_path / "a" / "run-00" / "champion.json").exists()
+    assert main([*base, "--out", str(tmp_path / "b"), "--validation-cycles", "5",
+                 "--validation-repeats", "1"]) == 0  # fmt: skip
+    line = [x for x in capsys.readouterr().out.splitlines() if x.startswith("outputs:")][0]
+    assert "champion.json" in line and (tmp_path / "b" / "run-00" / "champion.json").exists()
+
+
+def test_compare_and_genotype_errors_say_what_is_wrong(tmp_path, capsys):
+    assert main(["compare", str(tmp_path / "nothere"), "--out", str(tmp_path / "c")]) == 2
+    assert _one_line_error(capsys, "compare").endswith("nothere: no such folder")
+    empty = tmp_path / "empty.json"
+    empty.write_text("\n")
+    assert main(["evaluate", str(empty)]) == 2
+    assert "empty.json: empty file" in _one_line_error(capsys, "evaluate")
+
+
+def test_readme_outputs_go_under_runs_and_analyses_run_on_the_demo():
+    table = (Path(__file__).parents[1] / "README.md").read_text()
+    rows = [r.split("`")[1] for r in table.splitlines() if r.startswith("| `swarmjoco ")]
+    for cmd in rows:
+        words = cmd.split()
+        if "--out" in words:  # nothing lands in the repository's root
+            assert words[words.index("--out") + 1].startswith("runs/"), cmd
+        if words[1] == "replay":
+            assert words[2].startswith("runs/"), cmd
+        if words[1:3] in (["analyze", "sound"], ["analyze", "trajectory"]):
+            # the demo evolution's best.json has no successful trial to analyse
+            assert "--allow-failure" in words, cmd
+    ignored = (Path(__file__).parents[1] / ".gitignore").read_text().split()
+    assert "runs/" in ignored

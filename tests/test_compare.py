@@ -105,3 +105,95 @@ def test_settings_keep_diagnostic_arms_out_of_the_default_median(tmp_path):
     assert "| cmaes | 2 | 1.00, 1.00 | 1.00, 1.00; 1.00 |" in md
     assert "| cmaes (noise=false) | 1 | 1.00 | not reached; not reached |" in md
     assert "| c | cmaes (noise=false) | 2 |" in md
+
+
+# ----------------------------------------------------------------------------------------------
+# Figure layouts: nothing overlaps, nothing is cut off, every run is named
+def assert_readable(fig) -> None:
+    """Tick labels apart, the legend clear of every panel, y labels clear of their plot areas,
+    every text on the page."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    renderer = FigureCanvasAgg(fig).get_renderer()
+    fig.draw(renderer)
+    page = fig.bbox
+    texts = []
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            lo, hi = sorted(axis.get_view_interval())
+            ticks = zip(axis.get_majorticklocs(), axis.get_majorticklabels(), strict=True)
+            # the ticks drawn: those inside the panel's limits
+            labels = [t for x, t in ticks if lo <= x <= hi and t.get_visible() and t.get_text()]
+            boxes = [t.get_window_extent(renderer) for t in labels]
+            for a, b in zip(boxes, boxes[1:], strict=False):
+                assert not a.overlaps(b), f"tick labels {a} and {b} overlap"
+            texts += labels
+        ylabel = ax.yaxis.label.get_window_extent(renderer)
+        assert ylabel.x1 <= ax.bbox.x0 + 1, "a y label runs into its plot"
+        texts += [ax.title, ax.xaxis.label, ax.yaxis.label]
+    for legend in fig.legends:
+        box = legend.get_window_extent(renderer)
+        for ax in fig.axes:
+            assert not box.overlaps(ax.get_tightbbox(renderer)), "the legend covers a panel"
+        texts.append(legend)
+    for t in texts:
+        box = t.get_window_extent(renderer)
+        if box.width == 0:
+            continue
+        assert page.x0 - 1 <= box.x0 and box.x1 <= page.x1 + 1, f"{t} is cut off"
+        assert page.y0 - 1 <= box.y0 and box.y1 <= page.y1 + 1, f"{t} is cut off"
+
+
+def many_runs(tmp_path) -> list:
+    """Eleven runs with long settings: two of one folder, one validated once at 0%, two never."""
+    hours = [0.5 * (g + 1) for g in range(30)]  # 15 CPU-hours: two-digit tick labels
+    long = {"fitness_over_envs": "worse", "cmaes_sigma": 0.05, "cmaes_max_restarts": 4}
+    runs_of = [("multi", "cmaes", {5: (0.2, 0.4)}, {}), ("zero", "cmaes", {3: (0.0, 0.0)}, long)]
+    for i in range(7):
+        arm = (f"arm-{i}-with-a-long-name", "ga", {10: (0.5, 0.1 * i)}, {"trials": 2 * i + 2})
+        runs_of.append(arm)
+    runs_of += [("never", "openai-es", {}, {}), ("never-either", "cmaes", {}, {"cmaes_sigma": 0.1})]
+    for name, algo, val, ident in runs_of:
+        fake_run(tmp_path / name, algo, hours, val, **ident)
+    second = tmp_path / "multi" / "run-01"  # a second run in the same folder
+    second.mkdir()
+    for f in (evo.CHECKPOINT, evo.LOG):
+        (second / f).write_bytes((tmp_path / "multi" / "run-00" / f).read_bytes())
+    folders = cp.run_folders([tmp_path / n for n, *_ in runs_of])
+    return [cp.load_run(d) for d in folders]
+
+
+def test_compare_figure_reads_well_with_many_runs(tmp_path):
+    runs = many_runs(tmp_path)
+    assert len(runs) == 12
+    labels = [r.label for r in runs]
+    assert labels[:2] == ["multi/run-00", "multi/run-01"]  # alike, not "multi" and "multi/run-01"
+    assert "zero" in labels and "never" in labels  # a single run-00 keeps its folder's name
+    fig = cp.compare_figure(runs)
+    assert_readable(fig)
+    av, env_l, env_r, af = fig.axes
+    validated = [r for r in runs if r.points]
+    assert len(validated) == 10
+    for ax in (env_l, env_r):
+        # a step line and its validation markers per validated run; none for the two others
+        assert len(ax.get_lines()) == 2 * len(validated) + 3  # + the three threshold lines
+        # the champion validated once at 0% is a level line at 0 from its validation on
+        lines = ax.get_lines()
+        zero = [ln for ln in lines if len(ln.get_xdata()) == 2 and max(ln.get_ydata()) == 0]
+        assert zero and zero[0].get_xdata()[0] == pytest.approx(2.0)  # validated at 4 x 0.5 h
+    (legend,) = fig.legends
+    names = [t.get_text() for t in legend.get_texts()]
+    assert len(names) == len(cp.settings(runs))
+    assert sum("never validated" in n for n in names) == 2
+
+
+def test_fig4_names_every_run_below_the_plot(tmp_path):
+    from swarmjoco.evolution.plots import runs_figure
+
+    runs = many_runs(tmp_path)
+    fig = runs_figure({f"{r.label} ({r.setting})": list(r.best) for r in runs})
+    assert_readable(fig)
+    (legend,) = fig.legends
+    assert len(legend.get_texts()) == len(runs)  # every curve named, none cut off
+    styles = {(ln.get_color(), ln.get_linestyle()) for ln in fig.axes[0].get_lines()}
+    assert len(styles) == len(runs)  # past ten runs the colours repeat with another style

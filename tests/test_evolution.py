@@ -439,7 +439,7 @@ def _main(capsys, *argv) -> tuple[int, str]:
     [
         (["--population", "1"], None, "population"),
         (["--generations", "0"], None, "generations"),
-        (["--cpu-seconds", "-5"], None, "cpu_seconds"),
+        (["--cpu-seconds", "-5"], None, "--cpu-seconds"),  # the flag typed, not the field
         (["--workers", "0"], None, "workers"),
         (["--cycles", "0"], None, "cycles"),
         (["--seed", "-1"], None, "seed"),

@@ -237,6 +237,9 @@ def test_failure_summary_adds_up():
         cycles=np.ones(6, dtype=int),
         final_distance=np.arange(6.0),
         eta_emitted_mean=np.zeros((6, 3)),
+        first_leg=np.full(6, tk.NO_LEG),
+        cohesive_share=np.zeros(6),
+        al_ahead=np.zeros(6),
     )
     s = pe.failure_summary(res)
     assert s["failures"] == {"robot_robot": 1, "robot_wall": 2, "timeout": 1}
@@ -393,3 +396,73 @@ def test_postevaluate_labels(tmp_path, genotype_files, capsys):
     assert [g["label"] for g in report["genotypes"]] == ["spinner", "random"]
     assert main([*argv, "--label", "one", "--force"]) == 2
     assert "--label given 1 times for 2 genotype files" in capsys.readouterr().err
+
+
+# ----------------------------------------------------------------------------------------------
+# Resuming an interrupted postevaluation in chunks
+class _Interrupt:
+    """engine.run_trials that counts its calls and raises KeyboardInterrupt (Ctrl-C) at call
+    number `at` (never if None)."""
+
+    def __init__(self, at: int | None):
+        self.at, self.calls, self.trials = at, 0, 0
+        self.real = en.run_trials
+
+    def __call__(self, genes, trials, config, disruption=None):
+        self.calls += 1
+        if self.at is not None and self.calls == self.at:
+            raise KeyboardInterrupt
+        self.trials += len(trials)
+        return self.real(genes, trials, config, disruption)
+
+
+def test_an_interrupted_postevaluation_continues_where_it_stopped(tmp_path, monkeypatch):
+    genotypes = [pe.Genotype(random_genes(), "r"), pe.Genotype(spinner_genes(), "s")]
+    kw = {"envs": ("L",), "repeats": 1, "cycles": 40, "workers": 1, "chunk_size": 5}
+    report, rows = pe.postevaluate(genotypes, **kw)  # uninterrupted, nothing kept
+    out = tmp_path / "pe"
+    # 24 trials in chunks of 5: Ctrl-C in the third chunk keeps the first two (10 trials)
+    cut = _Interrupt(at=3)
+    monkeypatch.setattr(en, "run_trials", cut)
+    with pytest.raises(KeyboardInterrupt):
+        pe.postevaluate(genotypes, resume=out, **kw)
+    kept = sorted(p.name for p in (out / pe.PARTIAL_DIR).glob("*.npz"))
+    assert kept == ["0-5.npz", "5-10.npz"]
+    again = _Interrupt(at=None)
+    monkeypatch.setattr(en, "run_trials", again)
+    report2, rows2 = pe.postevaluate(genotypes, resume=out, **kw)
+    assert again.trials == 24 - 10  # only what was not done: 14 trials, in chunks of 5, 5, 4
+    assert again.calls == 3
+    assert rows2 == rows  # trial by trial, as the uninterrupted run
+    for key in ("genotypes", "trial_cycles", "settings"):
+        assert report2[key] == report[key]
+    pe.discard_partial(out)
+    assert not (out / pe.PARTIAL_DIR).exists()
+
+
+def test_kept_chunks_of_other_settings_are_refused_unless_restarted(tmp_path, monkeypatch):
+    genotypes = [pe.Genotype(random_genes(), "r")]
+    kw = {"envs": ("L",), "repeats": 1, "cycles": 20, "workers": 1, "chunk_size": 4}
+    out = tmp_path / "pe"
+    monkeypatch.setattr(en, "run_trials", _Interrupt(at=2))
+    with pytest.raises(KeyboardInterrupt):
+        pe.postevaluate(genotypes, resume=out, seed=0, **kw)
+    monkeypatch.setattr(en, "run_trials", _Interrupt(at=None))
+    with pytest.raises(ValueError, match="other genotypes or settings.*--force"):
+        pe.postevaluate(genotypes, resume=out, seed=1, **kw)
+    assert len(list((out / pe.PARTIAL_DIR).glob("*.npz"))) == 1  # destroyed nothing
+    fresh = _Interrupt(at=None)
+    monkeypatch.setattr(en, "run_trials", fresh)
+    _, rows = pe.postevaluate(genotypes, resume=out, seed=1, restart=True, **kw)
+    assert fresh.trials == 12 and {r["seed"] for r in rows} == {
+        pe.trial_seed(1, 0, "L", s, 0) for s in range(12)
+    }
+
+
+def test_postevaluate_ctrl_c_says_what_is_kept(tmp_path, monkeypatch, capsys, genotype_files):
+    monkeypatch.setattr(en, "run_trials", _Interrupt(at=1))
+    argv = ["postevaluate", str(genotype_files[0]), "--out", str(tmp_path / "pe"), "--repeats",
+            "1", "--cycles", "5", "--env", "L", "--workers", "1", "--quiet"]  # fmt: skip
+    assert main(argv) == 130
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "interrupted" in err and "nothing to continue from" in err

@@ -140,9 +140,12 @@ def test_collisions_are_the_engines_count_before_each_cycle():
 
 def _messages(path):
     with open(path, "rb") as fh:
-        reader = make_reader(fh)
+        reader = make_reader(fh, validate_crcs=True)
         summary = reader.get_summary()
-        msgs = [(ch.topic, m.log_time, json.loads(m.data)) for _, ch, m in reader.iter_messages()]
+        msgs = [
+            (ch.topic, m.log_time, rc.decode_message(sc, ch, m.data))
+            for sc, ch, m in reader.iter_messages()
+        ]
     return summary, msgs
 
 
@@ -159,10 +162,17 @@ def test_channels_schemas_and_log_time(recorded):
         "/scene/robots": "foxglove.SceneUpdate",
     }
     assert {t: s.name for t, s in schemas.items()} == expected
+    from foxglove import messages as fm
+
     for topic, schema in schemas.items():
-        assert schema.encoding == "jsonschema"
-        assert channels[topic].message_encoding == "json"
-        assert json.loads(schema.data)["title"] == expected[topic]
+        if topic in ("/state", "/trial"):
+            assert schema.encoding == "jsonschema"
+            assert channels[topic].message_encoding == "json"
+            assert json.loads(schema.data)["title"] == expected[topic]
+        else:  # Foxglove's own schemas, as the SDK has them
+            assert schema.encoding == "protobuf" and channels[topic].message_encoding == "protobuf"
+            sdk = getattr(fm, expected[topic].removeprefix("foxglove.")).get_schema()
+            assert (schema.name, schema.data) == (sdk.name, bytes(sdk.data))
     n = log.n_cycles
     assert rec.topics == {
         "/state": n,

@@ -13,7 +13,7 @@ from swarmjoco import engine as en
 from swarmjoco import postevaluation as pe
 from swarmjoco import task as tk
 from swarmjoco.analysis.sound import MIC_NAMES
-from swarmjoco.figures import png_bytes
+from swarmjoco.figures import png_bytes, world_note
 from swarmjoco.geometry import ENVS
 from swarmjoco.io import atomic_write_bytes, write_json
 from swarmjoco.parallel import TrialJob, progress_bar, run_trial_jobs
@@ -163,7 +163,8 @@ def disruption_figure(report: dict):
     base = {b["env"]: b for b in report.get("baseline", [])}
     s = report["settings"]
     n = s["repeats"] * s["starts"]
-    team = f", team {s['team']['team']}" if "team" in s else ""
+    team = world_note(s.get("team"))
+    team = f", {team}" if team else ""
     per_bar = f"{n} trials per bar ({s['starts']} starts x {s['repeats']}), {s['cycles']} cycles"
     if report["test"] in ("A", "B"):
         fig = Figure(figsize=(4.8 * len(envs), 4.0))

@@ -16,8 +16,9 @@ import numpy as np
 from swarmjoco import postevaluation as pe
 from swarmjoco import task as tk
 from swarmjoco import team as tm
+from swarmjoco.figures import png_bytes, world_note
 from swarmjoco.geometry import ENVS
-from swarmjoco.io import write_json
+from swarmjoco.io import atomic_write_bytes, write_json
 from swarmjoco.parallel import TrialJob, progress_bar, run_trial_jobs
 
 REASSIGN_CYCLE = 1000
@@ -113,11 +114,64 @@ def reassignment_test(
     }
 
 
+CONDITION_FACE = {"control": "white", "reassigned": "0.35"}
+CONDITION_LABEL = {"control": "control: no change", "reassigned": "types changed at cycle K"}
+
+
+def reassignment_figure(report: dict):
+    """Success with and without the role change, per environment, with 95% intervals; every bar
+    carries its value (a 0% bar has no height)."""
+    from matplotlib.figure import Figure
+
+    s = report["settings"]
+    envs = s["envs"]
+    fig = Figure(figsize=(2.2 * len(envs) + 4.4, 4.0))
+    ax = fig.add_subplot()
+    width = 0.38
+    for k, cond in enumerate(("control", "reassigned")):
+        rows = {r["env"]: r for r in report["conditions"] if r["condition"] == cond}
+        x = np.arange(len(envs)) + (k - 0.5) * width
+        rate = np.array([rows[e]["success_pct"] for e in envs])
+        ci = np.array([rows[e]["ci95_pct"] for e in envs])
+        ax.bar(x, rate, width, color=CONDITION_FACE[cond], edgecolor="black", lw=1.0,
+               label=CONDITION_LABEL[cond].replace("K", str(s["cycle"])))  # fmt: skip
+        ax.plot(x, rate, ls="none", marker="_", ms=width * 40, mew=1.5, color="black")
+        ax.errorbar(x, rate, yerr=np.stack([rate - ci[:, 0], ci[:, 1] - rate]), fmt="none",
+                    ecolor="black", elinewidth=1.0, capsize=3)  # fmt: skip
+        for xi, r, hi in zip(x, rate, ci[:, 1], strict=True):
+            ax.text(xi, hi + 1.5, f"{r:.0f}", ha="center", va="bottom", fontsize="x-small")
+    ax.set_xticks(np.arange(len(envs)), [f"Env. {e}" for e in envs])
+    ax.set_ylabel("successful trials (%)")
+    ax.set_ylim(-2, 112)
+    ax.axhline(0, color="black", lw=0.6)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small",
+              title="95% intervals:\nClopper-Pearson", title_fontsize="x-small")  # fmt: skip
+    world = world_note(_hardware(s))  # the teams are in the first line
+    ax.set_title(
+        f"Role change: {s['team_before']} -> {s['team_after']} from cycle {s['cycle']}\n"
+        f"{s['starts'] * s['repeats']} trials per bar ({s['starts']} starts x {s['repeats']}), "
+        f"{s['cycles']} cycles" + (f"\n{world}" if world else ""),
+        fontsize="small",
+    )
+    fig.tight_layout()
+    return fig
+
+
+def _hardware(settings: dict) -> dict:
+    """The hardware entries of `team.Layout.describe()` from a report's task config."""
+    c = tk.TaskConfig(**{**settings["config"], "reassign_cycle": None, "reassign_team": None})
+    d = c.layout.describe()
+    d.pop("team", None)
+    return d
+
+
 def reassignment_files() -> dict[str, str]:
-    return {"json": "reassign.json"}
+    return {"json": "reassign.json", "figure": "reassign.png"}
 
 
 def write_reassignment(out: str | os.PathLike, report: dict) -> dict[str, str]:
-    path = os.path.join(out, reassignment_files()["json"])
-    write_json(path, report)
-    return {"json": path}
+    files = {k: os.path.join(out, name) for k, name in reassignment_files().items()}
+    png = png_bytes(reassignment_figure(report))  # drawn before anything is written
+    write_json(files["json"], report)
+    atomic_write_bytes(files["figure"], png)
+    return files

@@ -13,7 +13,7 @@ from scipy import signal
 from swarmjoco import geometry as g
 from swarmjoco import task as tk
 from swarmjoco.analysis.trials import ATTEMPTS, find_trial, traced, trial_info
-from swarmjoco.figures import png_bytes, robot_color, robot_style, trial_note
+from swarmjoco.figures import png_bytes, robot_color, robot_style, trial_note, world_note
 from swarmjoco.io import atomic_write_bytes, write_json
 from swarmjoco.trace import TrialTrace
 
@@ -264,8 +264,10 @@ def sound_figures(rec: TrialTrace, spectra: dict, env: str, trial: dict | None =
     axes[n, 1].legend(fontsize="x-small", loc="upper left", bbox_to_anchor=(1.01, 1.0))
     for ax in axes[n]:
         ax.set_xlabel("time (s)")
+    world = world_note(rec.layout.describe())
+    world = f" ({world})" if world else ""
     fig.suptitle(
-        f"Sound components and heading, Env. {env}" + (f"\n{note}" if note else ""),
+        f"Sound components and heading, Env. {env}{world}" + (f"\n{note}" if note else ""),
         fontsize="medium",
     )
     fig.tight_layout()
@@ -286,7 +288,7 @@ def sound_figures(rec: TrialTrace, spectra: dict, env: str, trial: dict | None =
                         fontsize="x-small", va="top")  # fmt: skip
             ax.set_xlim(*_zoom(f, p))
             ax.set_title(f"{name} {mic}: non-self sound", fontsize="small", color=colour)
-            ax.set_ylabel("power (1/Hz)", fontsize="small")
+            ax.set_ylabel("power (sound units$^2$/Hz)", fontsize="small")
             ax.set_xlabel("frequency (Hz)", fontsize="small")
         ax = ax2[r, 2]
         ph = spectra["heading"][:, r]
@@ -300,8 +302,8 @@ def sound_figures(rec: TrialTrace, spectra: dict, env: str, trial: dict | None =
         ax.set_ylabel("power (1 = steady turn)", fontsize="small")
         ax.set_xlabel("frequency (Hz)", fontsize="small")
     fig2.suptitle(
-        f"Spectra, Env. {env}. Sound: periodogram (Hann window, mean removed) of the noise-free "
-        "non-self component\n(sound units^2 per Hz); heading: |FFT(exp(i heading))/n|^2, "
+        f"Spectra, Env. {env}{world}. Sound: periodogram (Hann window, mean removed) of the "
+        "noise-free non-self component\n(sound units$^2$/Hz); heading: |FFT(exp(i heading))/n|^2, "
         "signed frequency = turns per second" + (f"\n{note}" if note else ""),
         fontsize="small",
     )

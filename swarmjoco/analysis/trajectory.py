@@ -12,7 +12,7 @@ import numpy as np
 from swarmjoco import geometry as g
 from swarmjoco import task as tk
 from swarmjoco.analysis.trials import ATTEMPTS, find_trial, traced, trial_info
-from swarmjoco.figures import draw_trajectories, png_bytes
+from swarmjoco.figures import draw_trajectories, png_bytes, world_note
 from swarmjoco.io import atomic_write_bytes, atomic_write_text, write_json
 from swarmjoco.trace import TrialTrace
 
@@ -76,9 +76,11 @@ def trajectory_figure(rec: TrialTrace, env: str, title: str = "", note: str = ""
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(9.0, 4.4))
+    world = world_note(rec.layout.describe())
+    title = title or f"Trajectories, Env. {env}"
     draw_trajectories(
-        fig.add_subplot(), rec.pose, g.LIGHT_POSITIONS[env], title or f"Trajectories, Env. {env}",
-        note, rec.kinds,
+        fig.add_subplot(), rec.pose, g.LIGHT_POSITIONS[env],
+        f"{title}\n{world}" if world else title, note, rec.kinds,
     )  # fmt: skip
     fig.tight_layout()
     return fig

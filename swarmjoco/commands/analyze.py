@@ -64,7 +64,7 @@ def register(subparsers) -> argparse.ArgumentParser:
         help="role change (sec. 9): from cycle K robots change type; success with and without",
     )
     _genotype_argument(r)
-    _out_argument(r, "reassign.json")
+    _out_argument(r, "reassign.json and reassign.png")
     r.add_argument("--env", default="both", metavar="L|R|both", help="environments (default both)")
     r.add_argument(
         "--at",

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 
 from swarmjoco import benchmark
 
@@ -40,6 +41,16 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         default=3,
         help="legs of (a) and of (b) each, interleaved a b a b ... (default: 3)",
     )
+    p.add_argument(
+        "--quiet", action="store_true", help="no progress bar on stderr (default: shown)"
+    )
+    p.add_argument(
+        "--engine",
+        choices=("kernels", "numpy"),
+        default="kernels",
+        help="the engine's per-cycle work in (a): its compiled kernels, whose first call per "
+        "worker is timed apart (JSON 'kernels'), or its numpy path (default: kernels)",
+    )
     p.set_defaults(func=run)
     return p
 
@@ -50,15 +61,28 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError(f"--{name.replace('_', '-')} must be at least 1")
     if args.workers is not None and args.workers < 1:
         raise ValueError("--workers must be at least 1")
-    result = benchmark.run(
-        genotypes=args.genotypes,
-        trials_per_genotype=args.trials,
-        cycles=args.cycles,
-        workers=args.workers,
-        naive_trials=args.naive_trials,
-        naive_cycles=args.naive_cycles,
-        seed=args.seed,
-        repeats=args.repeats,
-    )
+    from tqdm import tqdm
+
+    from swarmjoco.commands.progress import ticking
+
+    legs = 2 * args.repeats + 1
+    bar = tqdm(total=legs, desc="bench legs", unit="leg", file=sys.stderr, disable=args.quiet,
+               dynamic_ncols=True)  # fmt: skip
+    try:
+        with ticking(bar):
+            result = benchmark.run(
+                genotypes=args.genotypes,
+                trials_per_genotype=args.trials,
+                cycles=args.cycles,
+                workers=args.workers,
+                naive_trials=args.naive_trials,
+                naive_cycles=args.naive_cycles,
+                seed=args.seed,
+                repeats=args.repeats,
+                kernels=args.engine == "kernels",
+                progress=lambda leg: (bar.set_postfix_str(f"{leg} done"), bar.update(1)),
+            )
+    finally:
+        bar.close()
     print(json.dumps(result, indent=1))
     return 0

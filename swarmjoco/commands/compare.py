@@ -10,8 +10,9 @@ Compare evolution runs (docs/search.md). Each RUN_DIR is a run folder (holding e
 and checkpoint.npz) or an evolve --out folder whose run-XX folders are all taken. Writes
 OUT/compare.png (the champion's validated success in its worse environment, then in Env. L and
 Env. R apart, and the best fitness against evaluation CPU-hours: a thin line per run, a thick
-median per setting), OUT/fig4.png
-(the best fitness per generation of every run, like the paper's Fig. 4), OUT/compare.md
+median per setting; a run never validated has no success line; the legend, one entry per
+setting, below the panels), OUT/fig4.png (the best fitness per generation of every run, like
+the paper's Fig. 4, every run named below the plot), OUT/compare.md
 (per setting, i.e. the algorithm and what differs from its defaults and the paper's task, the
 CPU-hours to a validated 50%, 80% and 90% in both environments, and the final champions) and
 OUT/compare.json."""

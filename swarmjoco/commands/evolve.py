@@ -1,4 +1,5 @@
-"""`swarmjoco evolve`: run or resume an evolution (the paper's GA, CMA-ES or OpenAI-ES)."""
+"""`swarmjoco evolve`: run or resume an evolution (the paper's GA, CMA-ES, OpenAI-ES, CMA-MAE or
+NSGA-II)."""
 
 from __future__ import annotations
 
@@ -7,22 +8,29 @@ import shlex
 import sys
 from pathlib import Path
 
+from swarmjoco.cli import CliError
 from swarmjoco.commands import options as op
+from swarmjoco.commands.progress import ProgressMap
 
-ALGORITHMS = ("ga", "cmaes", "openai-es")  # swarmjoco.evolution.ALGORITHMS, without importing it
+# swarmjoco.evolution.ALGORITHMS, without importing it
+ALGORITHMS = ("ga", "cmaes", "openai-es", "cma-mae", "nsga2")
 
 DESCRIPTION = """\
 Evolve the shared CTRNN. --algorithm ga is the paper's (sec. 7): population 80, elitism 3,
 roulette selection, one-point crossover p 0.3, Gaussian mutation sigma 0.1 per gene p 0.15;
 cmaes is pycma's CMA-ES (population 17, genes bounded to [0, 1], IPOP restarts); openai-es is
-OpenAI-ES (20 antithetic pairs, centred ranks, Adam) - docs/search.md. Every genotype meets 12
-trials per generation (6 in Env. L, 6 in Env. R). Every 900 evaluation CPU-seconds (nominal) and
-at the end, the run's candidates are validated on P1-P12 x 4 per environment (10,000 cycles,
-strict rule) and the best is kept as champion.json. Run k (seed SEED+k) is written to
-OUT/run-XX/: evolution.jsonl, best.json, champion.json, fitness.png and checkpoint.npz; with
---runs > 1, OUT/fitness.png shows every run. Running the same command again resumes from the
-checkpoints (a larger --generations extends the runs). With no stopping flag a run stops after
-3 generations: a short demonstration."""
+OpenAI-ES (20 antithetic pairs, centred ranks, Adam); cma-mae is CMA-MAE on pyribs (5 CMA-ES
+emitters of 16 on a grid archive of turn contingency x mean emitted eta, 16 re-evaluations of
+elites and challengers per generation); nsga2 is NSGA-II (DEAP's selNSGA2, 40 parents + 40
+offspring by the GA's operators) on Env. L fitness, Env. R fitness and behavioural diversity -
+docs/search.md. Every genotype meets 12 trials per generation (6 in Env. L, 6 in Env. R).
+Every 900 evaluation CPU-seconds (nominal) and at the end, the run's candidates are validated
+on P1-P12 x 4 per environment (10,000 cycles, strict rule) and the best is kept as
+champion.json. Run k (seed SEED+k) is written to OUT/run-XX/: evolution.jsonl, best.json,
+champion.json, fitness.png (and archive.png for cma-mae) and checkpoint.npz; with --runs > 1,
+OUT/fitness.png shows every run. Running the same command again resumes from the checkpoints (a
+larger --generations extends the runs). With no stopping flag a run stops after 3 generations:
+a short demonstration."""
 
 EPILOG = """\
 --config FILE.toml may set every parameter: top-level keys algorithm, population, trials,
@@ -32,10 +40,13 @@ genotype file, relative to the config file's folder: where the search starts), s
 the paper's, or mirror: only mirror-symmetric genotypes, 46 free genes, docs/search.md);
 elitism, crossover, mutation_sigma, mutation_indpb (ga); cmaes_sigma, cmaes_diagonal,
 cmaes_restarts (none|ipop|bipop), cmaes_stagnation, cmaes_max_restarts (cmaes); es_sigma,
-es_learning_rate, es_weight_decay (openai-es); validation_interval, validation_repeats,
-validation_cycles; seed, runs, generations, cpu_seconds, workers, scheduler; and a [task] table
-(cycles, noise, noise_mode, dispersal, early_end; team, mic_angles, light_angles, ir_range).
-Flags override the file."""
+es_learning_rate, es_weight_decay (openai-es); mae_measures (two of turn_contingency,
+eta_emitted, eta_IR, eta_AL, cohesive_share, al_ahead), mae_bins, mae_emitters, mae_sigma,
+mae_learning_rate, mae_resamples, mae_max_evaluations (cma-mae); crossover, mutation_sigma,
+mutation_indpb, nsga2_k, nsga2_archive_add, nsga2_archive_size (nsga2); validation_interval,
+validation_repeats, validation_cycles; seed, runs, generations, cpu_seconds, workers, scheduler;
+and a [task] table (cycles, noise, noise_mode, dispersal, early_end; team, mic_angles,
+light_angles, ir_range). Flags override the file."""
 
 
 def register(subparsers) -> argparse.ArgumentParser:
@@ -84,14 +95,17 @@ def register(subparsers) -> argparse.ArgumentParser:
     p.add_argument(
         "--algorithm",
         choices=ALGORITHMS,
-        help="ga (the paper's, default), cmaes (pycma) or openai-es",
+        help="ga (the paper's, default), cmaes (pycma), openai-es, cma-mae (pyribs: quality "
+        "diversity over behaviour descriptors) or nsga2 (DEAP: Env. L, Env. R fitness and "
+        "behavioural diversity)",
     )
     p.add_argument(
         "--population",
         type=int,
         metavar="N",
         help="genotypes per generation (default: ga 80, cmaes 17 (15 with --symmetry mirror), "
-        "openai-es 40)",
+        "openai-es 40, cma-mae 80 from its emitters (plus mae_resamples), nsga2 80: 40 parents "
+        "and 40 offspring)",
     )
     p.add_argument(
         "--cycles", type=int, metavar="N", help="control cycles per trial (default 4000 = 400 s)"
@@ -126,7 +140,8 @@ def register(subparsers) -> argparse.ArgumentParser:
         type=Path,
         metavar="FILE.json",
         help="start the search from this genotype (e.g. a champion.json): the GA's first "
-        "individual and its mutants, CMA-ES's first mean, OpenAI-ES's centre (default: at random)",
+        "individual and its mutants, CMA-ES's first mean, OpenAI-ES's centre, every CMA-MAE "
+        "emitter's first mean, NSGA-II's first parents (default: at random)",
     )
     p.add_argument(
         "--symmetry",
@@ -137,6 +152,15 @@ def register(subparsers) -> argparse.ArgumentParser:
     )
     op.add_hardware_options(p)  # [task] mic_angles, light_angles, ir_range in the config
     p.add_argument("--quiet", action="store_true", help="no progress bar (default: shown)")
+    p.add_argument(
+        "--live",
+        action="store_true",
+        help="stream the latest generation's best live to Foxglove (a WebSocket server; its "
+        "first trial, Env. L, played over and over in real time; default: off)",
+    )
+    from swarmjoco.commands.live import add_server_options
+
+    add_server_options(p, prefix="live-")
     p.set_defaults(func=run)
     return p
 
@@ -178,22 +202,43 @@ def command_line(args: argparse.Namespace) -> str:
     return shlex.join(words)
 
 
+def build_settings(config: Path | None, overrides: dict):
+    """The run's settings; an error names the flag the user typed, or the config file."""
+    from swarmjoco import evolution as evo
+
+    try:
+        return evo.build_settings(config, overrides)
+    except evo.EvolutionError as exc:
+        message = str(exc)
+    if config is not None:  # the file alone: is it the file's fault?
+        try:
+            evo.build_settings(config, None)
+        except evo.EvolutionError as exc:
+            if str(exc) == message:
+                prefix = "" if message.startswith(str(config)) else f"{config}: "
+                raise CliError(prefix + message) from None
+    given = [k for k, v in overrides.items() if v is not None]
+    raise CliError(op.flag_message(message, given)) from None
+
+
 def run(args: argparse.Namespace) -> int:
     from swarmjoco import evolution as evo
 
     overrides = {k: getattr(args, k) for k in _SETTING_FLAGS if k not in _TASK_FLAGS}
     overrides.update(op.team_changes(args))  # checked: a bad value is one line naming its flag
-    settings = evo.build_settings(args.config, overrides)
+    settings = build_settings(args.config, overrides)
     command = command_line(args)
     folders = evo.prepare(args.out, settings, command)  # refuses a bad folder before any work
+    stream = _live_stream(args, settings) if args.live else None
     try:
         with evo.evaluation_map(settings.workers, settings.scheduler) as map_fn:
             results = evo.evolve(
                 args.out,
                 settings,
-                map=map_fn,
+                map=ProgressMap(map_fn, enabled=not args.quiet),  # each generation's chunks
                 command=command,
                 progress=not args.quiet,
+                observer=None if stream is None else stream.observe,
                 folders=folders,
             )
     except KeyboardInterrupt:
@@ -203,6 +248,9 @@ def run(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 130
+    finally:
+        if stream is not None:
+            stream.close()
     for r in results:
         best = (
             f"best {r.best_fitness:.2f} at generation {r.best_generation}"
@@ -218,7 +266,43 @@ def run(args: argparse.Namespace) -> int:
             c = r.champion["success"]
             champ = f"; champion validated L {c['L']:.1%} R {c['R']:.1%}"
         print(f"{r.directory}: {r.generations} generations ({why}), {best}{champ}")
-    print(f"outputs: {', '.join(evo.OUR_FILES)} in each of the folders above")
+    # champion.json only where a validation made one (none with --validation-interval 0)
+    written = [f for f in evo.OUR_FILES if any((Path(r.directory) / f).exists() for r in results)]
+    print(f"outputs: {', '.join(written)} in each of the folders above")
     if settings.runs > 1:
         print(f"all runs: {Path(args.out) / evo.PLOT}")
     return 0
+
+
+class _BestLive:
+    """evolve --live: after each generation, its best genotype's first trial (Env. L, random
+    start, the run's task rules) is simulated here and streamed (swarmjoco.live)."""
+
+    def __init__(self, server, task):
+        from swarmjoco.live import EvolutionStream
+
+        self.server, self.task = server, task
+        self.stream = EvolutionStream(server)
+
+    def observe(self, rep) -> None:
+        import numpy as np
+
+        from swarmjoco.engine import Trial
+        from swarmjoco.trace import trace_trial
+
+        record = rep.record
+        genes = np.array(record["genes"], dtype=float)
+        self.stream.show(trace_trial(genes, Trial(0, "L", int(record["seeds"][0])), self.task))
+
+    def close(self) -> None:
+        self.stream.close()
+        self.server.close()
+
+
+def _live_stream(args: argparse.Namespace, settings) -> _BestLive:
+    from swarmjoco.commands.live import open_server
+
+    task = settings.params.task
+    server = open_server(args.live_host, args.live_port, "--live-port", task.layout.n)
+    print(f"streaming each generation's best to Foxglove at {server.url}", file=sys.stderr)
+    return _BestLive(server, task)

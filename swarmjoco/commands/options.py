@@ -141,3 +141,24 @@ def team_changes(args: argparse.Namespace) -> dict:
     except ValueError as exc:
         raise CliError(str(exc)) from None
     return changes
+
+
+# ----------------------------------------------------------------------------------------------
+# Library errors in the user's words
+def flag_name(key: str) -> str:
+    """A library field's flag: "cpu_seconds" -> "--cpu-seconds"."""
+    return "--" + key.replace("_", "-")
+
+
+def flag_message(message: str, keys) -> str:
+    """A library error about one of `keys` (fields the user set by flag) said with its flag.
+
+    "workers must be >= 1, not 0" -> "--workers must be >= 1, not 0"; "task: cycles must be ..."
+    -> "--cycles must be ..."; a message about any other field is returned as it is.
+    """
+    text = message.removeprefix("task: ")
+    for key in sorted(keys, key=len, reverse=True):  # validation_cycles before cycles
+        for sep in (" ", ": "):
+            if text.startswith(key + sep):
+                return flag_name(key) + text[len(key) :]
+    return message

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 from swarmjoco import postevaluation as pe
 from swarmjoco.cli import add_force
@@ -16,7 +17,11 @@ def register(subparsers) -> argparse.ArgumentParser:
         description=(
             "Postevaluate genotypes: in each environment the starts P1..P12 x --repeats, "
             "--cycles cycles, strict success rule (docs/model.md, Task). Writes "
-            "DIR/postevaluation.json, table1.md, success.png (Fig. 6) and trials.csv."
+            "DIR/postevaluation.json, table1.md, success.png (Fig. 6) and trials.csv. "
+            "Resumable: every finished chunk of trials is kept in DIR/"
+            f"{pe.PARTIAL_DIR} until the outputs are written, so after an interruption "
+            "(Ctrl-C) the same command runs only the trials not done yet, with the same "
+            "results as an uninterrupted run."
         ),
     )
     p.add_argument(
@@ -100,19 +105,32 @@ def run(args: argparse.Namespace) -> int:
     team = op.team_changes(args)
     genotypes = pe.load_genotypes(args.genotypes, labels=args.label)
     out = pe.prepare_out_dir(args.out, pe.OUTPUT_FILES.values(), force=args.force)
-    report, rows = pe.postevaluate(
-        genotypes,
-        envs=envs,
-        repeats=repeats,
-        cycles=cycles,
-        collisions_allowed=allowed,
-        seed=seed,
-        workers=workers,
-        scheduler=args.scheduler,
-        progress=not args.quiet,
-        task=team,
-    )
+    try:
+        report, rows = pe.postevaluate(
+            genotypes,
+            envs=envs,
+            repeats=repeats,
+            cycles=cycles,
+            collisions_allowed=allowed,
+            seed=seed,
+            workers=workers,
+            scheduler=args.scheduler,
+            progress=not args.quiet,
+            task=team,
+            resume=out,
+            restart=args.force,
+        )
+    except KeyboardInterrupt:
+        kept = out / pe.PARTIAL_DIR
+        if any(kept.glob("*.npz")):
+            said = f"the finished chunks of trials are kept in {kept}: run the same command "
+            said += "again to continue"
+        else:
+            said = "no chunk of trials had finished yet: nothing to continue from"
+        print(f"swarmjoco postevaluate: interrupted; {said}", file=sys.stderr)
+        return 130
     files = pe.write_postevaluation(report, rows, out)
+    pe.discard_partial(out)
     for g in report["genotypes"]:
         for env, e in g["envs"].items():
             lo, hi = e["ci95"]

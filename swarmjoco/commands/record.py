@@ -13,10 +13,23 @@ from swarmjoco.io import check_output_file
 
 
 def add_trial_arguments(p: argparse.ArgumentParser, suffix: str, what: str) -> None:
-    """The arguments that pick one trial (shared by `record` and `render`).
+    """The arguments that pick one trial and its output file (shared by `record` and `render`).
 
     Values are checked in `trial_from_args`, so that a bad one is a one-line error.
     """
+    add_genotype_and_env(p)
+    p.add_argument(
+        "--out",
+        required=True,
+        metavar=f"FILE{suffix}",
+        help=f"the {what} to write; its name must end in {suffix}; an existing file is "
+        "refused unless --force (required)",
+    )
+    add_force(p)
+    add_trial_options(p)
+
+
+def add_genotype_and_env(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "genotype",
         metavar="GENOTYPE.json",
@@ -28,14 +41,10 @@ def add_trial_arguments(p: argparse.ArgumentParser, suffix: str, what: str) -> N
         metavar="L|R",
         help="where the light is: L (-0.65, -0.60) m or R (+0.65, -0.60) m (required)",
     )
-    p.add_argument(
-        "--out",
-        required=True,
-        metavar=f"FILE{suffix}",
-        help=f"the {what} to write; its name must end in {suffix}; an existing file is "
-        "refused unless --force (required)",
-    )
-    add_force(p)
+
+
+def add_trial_options(p: argparse.ArgumentParser) -> None:
+    """--seed, --start, --cycles, --noise, --mode and the team options of one trial."""
     p.add_argument(
         "--seed", default="0", metavar="N", help="trial seed: start and noise (default 0)"
     )
@@ -72,7 +81,8 @@ def trial_from_args(args: argparse.Namespace, suffix: str) -> dict:
     """Check the trial arguments, the output and the genotype before anything is simulated.
 
     The output (`args.out`, which must end in `suffix`) is checked last, so that a wrong
-    argument is reported as such even when the output exists.
+    argument is reported as such even when the output exists; `suffix` "": no output file
+    (`view`, `live`).
 
     Returns the trial's genes, the trial and its task rules with the team and hardware of
     --team, --mics, --light-angles, --ir-range (evolution's end rules by default:
@@ -91,7 +101,8 @@ def trial_from_args(args: argparse.Namespace, suffix: str) -> dict:
     if args.mode not in ("evolution", "postevaluation"):
         raise CliError(f"--mode must be evolution or postevaluation, not {args.mode!r}")
     genes, _ = load_genotype(args.genotype)
-    check_output_file(Path(args.out), suffix, force=args.force)
+    if suffix:
+        check_output_file(Path(args.out), suffix, force=args.force)
     config = tk.preset(args.mode, cycles=cycles, noise=noise, **team)
     return {"genes": genes, "trial": Trial(0, env, seed, start), "config": config}
 
@@ -100,11 +111,12 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p = sub.add_parser(
         "record",
         help="record one trial as an MCAP file",
-        description="Simulate one trial of GENOTYPE.json and write it as an MCAP file with "
-        "JSON-schema channels, log time = simulated time: /state (one message per control "
-        "cycle: poses, eta heard, every reading, input, neuron and wheel command), /trial (at the "
-        "end: fitness, parts, end cause, ...), and Foxglove's foxglove.FrameTransform (/tf) "
-        "and foxglove.SceneUpdate (/scene/arena, /scene/robots) for the 3D panel.",
+        description="Simulate one trial of GENOTYPE.json and write it as an MCAP file, log time "
+        "= simulated time: /state (JSON, one message per control cycle: poses, eta heard, every "
+        "reading, input, neuron and wheel command), /trial (JSON, at the end: fitness, parts, "
+        "end cause, ...), and, in Foxglove's own schemas as the foxglove-sdk writes them, "
+        "foxglove.FrameTransform (/tf) and foxglove.SceneUpdate (/scene/arena, /scene/robots) "
+        "for the 3D panel. `swarmjoco live` streams the same channels.",
     )
     add_trial_arguments(p, ".mcap", "MCAP recording")
     p.set_defaults(func=run)

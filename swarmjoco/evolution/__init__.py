@@ -1,4 +1,5 @@
-"""Evolution of the shared CTRNN: the paper's GA, CMA-ES and OpenAI-ES, resumable and parallel.
+"""Evolution of the shared CTRNN: the paper's GA, CMA-ES, OpenAI-ES, CMA-MAE and NSGA-II,
+resumable and parallel.
 
 One job per module: `params` (what decides a run, the TOML config), `algorithms` (the
 optimisers behind ask/tell), `checkpoint` (a run's state on disk), `evaluation` (a
@@ -36,6 +37,7 @@ from swarmjoco.evolution.params import (
     read_config,
 )
 from swarmjoco.evolution.run import (
+    ARCHIVE_PLOT,
     BEST,
     CHAMPION,
     CHECKPOINT,
@@ -58,6 +60,7 @@ from swarmjoco.parallel import DaskMap, ProcessMap, SerialMap, WorkerError, eval
 __all__ = [
     "ALGORITHMS",
     "ALGORITHM_CLASSES",
+    "ARCHIVE_PLOT",
     "BEST",
     "CHAMPION",
     "CHECKPOINT",

@@ -1,19 +1,24 @@
-"""The optimisers behind one ask/tell interface: the paper's GA, CMA-ES (pycma), OpenAI-ES.
+"""The optimisers behind one ask/tell interface: the paper's GA, CMA-ES (pycma), OpenAI-ES,
+CMA-MAE (pyribs) and NSGA-II (DEAP) with a behavioural-diversity objective.
 
 Each optimiser keeps its whole state in the run's RunState (so the checkpoint holds it):
 `start(st, seed)` sets it up, `ask(st)` returns the genotypes to evaluate (rows in [0, 1]^84),
-`tell(st, genes, fitness)` updates it from their fitness and returns the fields it adds to the
+`tell(st, genes, fitness, ev)` updates it from their fitness (and the Evaluation `ev`, whose
+behaviour descriptors CMA-MAE and NSGA-II use) and returns the fields it adds to the
 generation's log line, `candidates(st, genes, fitness)` names the genotypes worth validating.
 docs/search.md says what each one does and why.
 
 Randomness. The GA's operators draw from Python's `random` (DEAP's), pycma from numpy's legacy
 global generator, OpenAI-ES from a numpy Generator: each is the run's own state, switched in
 around every call and saved in the checkpoint, so other users of those generators neither
-disturb nor see them and a resumed run draws what the uninterrupted one would have.
+disturb nor see them and a resumed run draws what the uninterrupted one would have. CMA-MAE's
+ribs objects own numpy Generators seeded from the run's generator at its start; their states are
+part of the ribs state the checkpoint holds as arrays and JSON.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 import random
@@ -27,7 +32,7 @@ from scipy.stats import rankdata
 from swarmjoco import seeds
 from swarmjoco import symmetry as sym
 from swarmjoco.evolution.checkpoint import RunState, digest, pickled, unpickled
-from swarmjoco.evolution.params import EvolutionError, EvolutionParams
+from swarmjoco.evolution.params import MAE_MEASURES, EvolutionError, EvolutionParams
 
 # DEAP's types, created once at import (also in every worker that unpickles a task of this module).
 if not hasattr(creator, "SwarmjocoFitness"):
@@ -196,7 +201,7 @@ class GeneticAlgorithm:
     def ask(self, st: RunState) -> np.ndarray:
         return st.population
 
-    def tell(self, st: RunState, genes: np.ndarray, fitness: np.ndarray) -> dict:
+    def tell(self, st: RunState, genes: np.ndarray, fitness: np.ndarray, ev=None) -> dict:
         with python_random(st):
             st.population = breed(self.toolbox, genes, fitness, self.params)
         return {}
@@ -293,7 +298,7 @@ class CMAES:
             raise EvolutionError("pycma returned a sample outside [0, 1]")
         return genes
 
-    def tell(self, st: RunState, genes: np.ndarray, fitness: np.ndarray) -> dict:
+    def tell(self, st: RunState, genes: np.ndarray, fitness: np.ndarray, ev=None) -> dict:
         es = self._es
         with numpy_legacy_random(st):
             es.tell(self._samples, [-float(f) for f in fitness])
@@ -381,7 +386,7 @@ class OpenAIES:
         samples[1::2] = centre - step
         return np.clip(samples, 0.0, 1.0)
 
-    def tell(self, st: RunState, genes: np.ndarray, fitness: np.ndarray) -> dict:
+    def tell(self, st: RunState, genes: np.ndarray, fitness: np.ndarray, ev=None) -> dict:
         p = self.params
         n = len(fitness)
         utility = (rankdata(fitness, method="average") - 1.0) / (n - 1) - 0.5
@@ -402,6 +407,537 @@ class OpenAIES:
 
     def candidates(self, st: RunState, genes: np.ndarray, fitness: np.ndarray) -> list:
         return [("centre", np.array(st.algo_arrays["centre"], dtype=float))]
+
+
+# ----------------------------------------------------------------------------------------------
+# Behaviour descriptors of an evaluated population (docs/model.md, Behaviour descriptors)
+def genotype_descriptors(ev, params: EvolutionParams) -> dict[str, np.ndarray]:
+    """The per-genotype descriptors of an Evaluation (evaluation.descriptors)."""
+    from swarmjoco.evolution.evaluation import descriptors
+
+    return descriptors(ev, params.task.layout)
+
+
+def reflect_to_unit(x: np.ndarray) -> np.ndarray:
+    """Reflective boundary handling: R -> [0, 1], the identity on [0, 1], mirrored at each bound
+    (a triangle wave of period 2). The emitters adapt on the unreflected samples."""
+    y = np.mod(np.asarray(x, dtype=float), 2.0)
+    return np.where(y > 1.0, 2.0 - y, y)
+
+
+# ----------------------------------------------------------------------------------------------
+# CMA-MAE (Fontaine & Nikolaidis 2023) on pyribs, with an elite archive robust to noisy scores
+def mae_grid(params: EvolutionParams) -> tuple[tuple[int, int], list[tuple[float, float]]]:
+    """Bins per axis and their ranges. The turn contingency takes the values j/h, h = trials/2
+    (j = -h..h): 2h + 1 bins of width 1/h centred on them; another descriptor has mae_bins bins
+    over its range (params.MAE_MEASURES)."""
+    dims, ranges = [], []
+    for name in params.mae_measures:
+        low, high = MAE_MEASURES[name]
+        if name == "turn_contingency":
+            h = params.trials // 2
+            dims.append(2 * h + 1)
+            ranges.append((low - 0.5 / h, high + 0.5 / h))
+        else:
+            dims.append(params.mae_bins)
+            ranges.append((low, high))
+    return (dims[0], dims[1]), ranges
+
+
+@functools.cache
+def _numpy_cma():
+    """ribs's CMA-ES with its two numba kernels written in numpy: the same update, without
+    numba's compilation (seconds per process) at a run's first generation."""
+    from ribs.emitters.opt import CMAEvolutionStrategy
+
+    class NumpyCMAEvolutionStrategy(CMAEvolutionStrategy):
+        @staticmethod
+        def _transform_and_check_sol(unscaled_params, transform_mat, mean, lower, upper):
+            solutions = (transform_mat @ unscaled_params.T).T + mean[None, :]
+            return solutions, (solutions < lower[None, :]) | (solutions > upper[None, :])
+
+        @staticmethod
+        def _calc_cov_update(cov, c1a, cmu, c1, pc, sigma, rank_mu_update, weights):
+            rank_one_update = c1 * np.outer(pc, pc)
+            return (
+                cov * (1 - c1a - cmu * np.sum(weights))
+                + rank_one_update * c1
+                + rank_mu_update * cmu / (sigma**2)
+            )
+
+    return NumpyCMAEvolutionStrategy
+
+
+# The state of ribs objects, as arrays and JSON: every attribute of an archive, emitter, ES or
+# ranker that is an array, a number, a string, a numpy Generator, or a dict/list of those, found
+# by walking the objects; what is not (dtypes, modules, the archive an emitter refers to) is
+# rebuilt by the constructors. Restoring writes the values into freshly built objects: nothing
+# from the file is ever executed or unpickled.
+def _ribs_state(obj, path: str, arrays: dict, meta: dict, skip: tuple) -> None:
+    for name, value in vars(obj).items():
+        key = f"{path}.{name}"
+        if any(value is s for s in skip):
+            continue
+        tag = _value_state(value, key, arrays, meta, skip)
+        if tag is not None:
+            meta[key] = tag
+
+
+def _value_state(value, key: str, arrays: dict, meta: dict, skip: tuple):
+    if isinstance(value, np.ndarray):
+        arrays[key] = np.array(value)
+        return {"array": True}
+    if isinstance(value, np.random.Generator):
+        return {"rng": value.bit_generator.state}
+    if isinstance(value, np.generic):
+        return {"numpy": value.dtype.str, "value": _json_number(value.item())}
+    if value is None or isinstance(value, bool | int | float | str):
+        return {"value": _json_number(value)}
+    if isinstance(value, dict):
+        keys = []
+        for k, v in value.items():
+            tag = _value_state(v, f"{key}[{k}]", arrays, meta, skip)
+            if tag is not None:
+                meta[f"{key}[{k}]"] = tag
+                keys.append(k)
+        return {"dict": keys}
+    if isinstance(value, list | tuple) and all(
+        isinstance(v, bool | int | float | str | np.generic) for v in value
+    ):
+        items = [v.item() if isinstance(v, np.generic) else v for v in value]
+        return {"tuple" if isinstance(value, tuple) else "list": items}
+    if type(value).__module__.startswith("ribs."):
+        _ribs_state(value, key, arrays, meta, skip)
+        return {"object": type(value).__name__}
+    return None  # rebuilt by the constructor (dtypes, modules, functions)
+
+
+def _json_number(v):
+    """A value for JSON without NaN or infinities (those become the strings "nan", "inf")."""
+    return str(v) if isinstance(v, float) and not math.isfinite(v) else v
+
+
+def _number(tag):
+    v = tag["value"]
+    return float(v) if v in ("nan", "inf", "-inf") else v
+
+
+def _restore_value(current, key: str, arrays: dict, meta: dict):
+    tag = meta[key]
+    if "array" in tag:
+        return np.array(arrays[key])
+    if "rng" in tag:
+        rng = np.random.Generator(getattr(np.random, tag["rng"]["bit_generator"])())
+        rng.bit_generator.state = tag["rng"]
+        return rng
+    if "numpy" in tag:
+        return np.dtype(tag["numpy"]).type(_number(tag))
+    if "value" in tag:
+        return _number(tag)
+    if "dict" in tag:  # the constructor's dict, with the saved entries written over it
+        old = dict(current) if isinstance(current, dict) else {}
+        old.update(
+            {k: _restore_value(old.get(k), f"{key}[{k}]", arrays, meta) for k in tag["dict"]}
+        )
+        return old
+    if "list" in tag:
+        return list(tag["list"])
+    if "tuple" in tag:
+        return tuple(tag["tuple"])
+    if type(current).__name__ != tag["object"]:
+        raise EvolutionError(f"checkpoint: {key} is a {tag['object']}, not {type(current)}")
+    _restore_ribs(current, key, arrays, meta)
+    return current
+
+
+def _restore_ribs(obj, path: str, arrays: dict, meta: dict) -> None:
+    prefix = f"{path}."
+    names = {k[len(prefix) :].split(".")[0].split("[")[0] for k in meta if k.startswith(prefix)}
+    for name in names:
+        key = f"{path}.{name}"
+        if key in meta:  # object.__setattr__: some of ribs's records are frozen dataclasses
+            value = _restore_value(getattr(obj, name, None), key, arrays, meta)
+            object.__setattr__(obj, name, value)
+
+
+ELITE_FIELDS = ("genes", "n", "fsum", "msum", "csum", "esum")
+THRESHOLD_MIN = -1.0  # cm: CMA-MAE's initial cell threshold
+
+
+class CMAMAE:
+    """CMA-MAE on pyribs: CMA-ES emitters improving a grid archive of behaviour descriptors.
+
+    The main archive (ribs GridArchive with CMA-MAE's threshold learning rate) steers the
+    emitters; each emitter's samples are reflected into [0, 1] (reflect_to_unit). Beside it an
+    elite archive keeps, per cell, one genotype with the mean of its evaluations (fitness and
+    descriptors, up to mae_max_evaluations of them): each generation mae_resamples evaluations go
+    first to challengers (a genotype whose first score beat a cell's mean, which replaces the
+    elite only once its own mean over as many evaluations still does), then to the elites with
+    the fewest evaluations; an elite whose mean descriptors leave its cell moves to the cell they
+    name. Validation candidates: the two best confident elites (at least 3 evaluations, or all if
+    none) and the two best with a mean turn contingency >= 0.5. docs/search.md, cma-mae.
+    """
+
+    def __init__(self, params: EvolutionParams):
+        self.params = params
+        self.dim, self.initial = search_space(params)
+        self.dims, self.ranges = mae_grid(params)
+        self.cells = self.dims[0] * self.dims[1]
+        self.batch = params.population // params.mae_emitters
+        self.queue_size = max(1, 4 * params.mae_resamples)
+        self._plan: list | None = None
+
+    # -- ribs objects, rebuilt from the state ------------------------------------------------
+    def _build(self, st: RunState):
+        from ribs.archives import GridArchive
+        from ribs.emitters import EvolutionStrategyEmitter
+        from ribs.schedulers import Scheduler
+
+        p, m = self.params, st.algo_meta
+        archive = GridArchive(
+            solution_dim=self.dim,
+            dims=self.dims,
+            ranges=self.ranges,
+            learning_rate=p.mae_learning_rate,
+            # below every fitness (>= 0 cm): any genotype fills an empty cell, so the archive
+            # has an elite for an emitter's restart even when a whole batch scores 0
+            threshold_min=THRESHOLD_MIN,
+            seed=int(m["ribs_seeds"][0]),
+        )
+        emitters = [
+            EvolutionStrategyEmitter(
+                archive,
+                x0=st.algo_arrays["x0"][i],
+                sigma0=p.mae_sigma,
+                ranker="imp",
+                es=_numpy_cma(),
+                selection_rule="mu",
+                restart_rule="basic",
+                batch_size=self.batch,
+                seed=int(m["ribs_seeds"][1 + i]),
+            )
+            for i in range(p.mae_emitters)
+        ]
+        ribs_meta = m.get("ribs_state")
+        if ribs_meta is not None:
+            arrays = {k[5:]: v for k, v in st.algo_arrays.items() if k.startswith("ribs:")}
+            _restore_ribs(archive, "archive", arrays, ribs_meta)
+            for i, em in enumerate(emitters):
+                _restore_ribs(em, f"emitter{i}", arrays, ribs_meta)
+        return archive, emitters, Scheduler(archive, emitters, add_mode="batch")
+
+    def _store(self, st: RunState, archive, emitters) -> None:
+        arrays: dict = {}
+        meta: dict = {}
+        _ribs_state(archive, "archive", arrays, meta, ())
+        # ribs leaves an empty cell's entries, and the tail of its list of occupied cells,
+        # uninitialised (np.empty) and never reads them: zeros there, so that a checkpoint is
+        # a function of the run alone
+        props = archive._store._props
+        empty = ~np.asarray(props["occupied"], dtype=bool)
+        for key, value in arrays.items():
+            if key.startswith("archive._store._fields[") and value.shape[:1] == empty.shape:
+                value[empty] = 0
+        arrays["archive._store._props[occupied_list]"][int(props["n_occupied"]) :] = 0
+        for i, em in enumerate(emitters):
+            _ribs_state(em, f"emitter{i}", arrays, meta, (archive,))
+        kept = {k: v for k, v in st.algo_arrays.items() if not k.startswith("ribs:")}
+        st.algo_arrays = {**kept, **{f"ribs:{k}": v for k, v in arrays.items()}}
+        st.algo_meta["ribs_state"] = meta
+
+    def start(self, st: RunState, seed: int) -> None:
+        p = self.params
+        rng = init_rng(seed)
+        st.py_random = _python_random_state(seed)
+        x0 = rng.uniform(0.0, 1.0, size=(p.mae_emitters, self.dim))
+        if self.initial is not None:
+            x0[:] = self.initial
+        ribs_seeds = [int(x) for x in rng.integers(0, 2**63 - 1, size=1 + p.mae_emitters)]
+        st.rng = rng.bit_generator.state
+        st.algo_meta = {"ribs_seeds": ribs_seeds, "restarts": 0}
+        st.algo_arrays = {"x0": x0, **self._empty_elites(0, "challenger_")}
+        st.algo_arrays.update(self._empty_elites(self.cells, "elite_"))
+        archive, emitters, _ = self._build(st)
+        self._store(st, archive, emitters)
+
+    def _empty_elites(self, n: int, prefix: str) -> dict:
+        return {
+            f"{prefix}genes": np.zeros((n, self.dim)),
+            f"{prefix}n": np.zeros(n, dtype=np.int64),
+            f"{prefix}fsum": np.zeros(n),
+            f"{prefix}msum": np.zeros((n, 2)),
+            f"{prefix}csum": np.zeros(n),
+            f"{prefix}esum": np.zeros(n),
+        }
+
+    # -- ask / tell ------------------------------------------------------------------------------
+    def ask(self, st: RunState) -> np.ndarray:
+        archive, emitters, scheduler = self._build(st)
+        x = np.array(scheduler.ask(), dtype=float)
+        self._ribs = (archive, emitters, scheduler, x)
+        self._plan = self._resample_plan(st)
+        a = st.algo_arrays
+        again = [a[f"{kind}_genes"][i] for kind, i in self._plan]
+        return reflect_to_unit(np.vstack([x, *again]) if again else x)
+
+    def _resample_plan(self, st: RunState) -> list[tuple[str, int]]:
+        """Which entries are re-evaluated this generation: challengers (best mean first), then
+        elites with fewer than mae_max_evaluations (fewest evaluations, then best mean, first)."""
+        a, slots = st.algo_arrays, self.params.mae_resamples
+        qn = a["challenger_n"]
+        order = np.argsort(-a["challenger_fsum"] / np.maximum(qn, 1), kind="stable")
+        plan = [("challenger", int(i)) for i in order[:slots]]
+        n = a["elite_n"]
+        open_ = np.flatnonzero((n > 0) & (n < self.params.mae_max_evaluations))
+        mean = a["elite_fsum"][open_] / n[open_]
+        order = open_[np.lexsort((-mean, n[open_]))]
+        plan += [("elite", int(i)) for i in order[: slots - len(plan)]]
+        return plan
+
+    def _cell(self, archive, measures: np.ndarray) -> np.ndarray:
+        return np.asarray(archive.index_of(np.atleast_2d(measures)), dtype=int)
+
+    def tell(self, st: RunState, genes: np.ndarray, fitness: np.ndarray, ev=None) -> dict:
+        if ev is None:
+            raise EvolutionError("cma-mae needs the behaviour descriptors of its evaluation")
+        p = self.params
+        archive, emitters, scheduler, x = self._ribs
+        d = genotype_descriptors(ev, p)
+        measures = np.column_stack([d[name] for name in p.mae_measures])
+        measures = np.nan_to_num(measures, nan=0.0)
+        c, eta = d["turn_contingency"], d["eta_emitted"]
+        k = len(x)
+        scheduler.tell(np.asarray(fitness[:k], dtype=float), measures[:k])
+        a = st.algo_arrays
+        # the re-evaluated entries leave their place and come back as contenders
+        contenders = []
+        for j, (kind, i) in enumerate(self._plan):
+            row = {f: np.array(a[f"{kind}_{f}"][i]) for f in ELITE_FIELDS}
+            r = k + j
+            row["n"] += 1
+            row["fsum"] += fitness[r]
+            row["msum"] += measures[r]
+            row["csum"] += c[r]
+            row["esum"] += eta[r]
+            contenders.append(row)
+        elites = {f: np.array(a[f"elite_{f}"]) for f in ELITE_FIELDS}
+        for kind, i in self._plan:
+            if kind == "elite":
+                elites["n"][i] = 0
+        taken = {i for kind, i in self._plan if kind == "challenger"}
+        keep = np.array([i not in taken for i in range(len(a["challenger_n"]))], dtype=bool)
+        queue = [
+            {f: np.array(a[f"challenger_{f}"][i]) for f in ELITE_FIELDS}
+            for i in np.flatnonzero(keep)
+        ]
+        contenders.sort(key=lambda r: -r["fsum"] / r["n"])  # stable: the plan's order in ties
+        for i in range(k):
+            contenders.append(
+                {
+                    "genes": np.array(x[i]),
+                    "n": np.array(1),
+                    "fsum": np.array(float(fitness[i])),
+                    "msum": np.array(measures[i]),
+                    "csum": np.array(float(c[i])),
+                    "esum": np.array(float(eta[i])),
+                }
+            )
+        for row in contenders:
+            self._place(archive, elites, queue, row)
+        queue.sort(key=lambda r: -r["fsum"] / r["n"])
+        queue = queue[: self.queue_size]
+        a.update({f"elite_{f}": elites[f] for f in ELITE_FIELDS})
+        for f in ELITE_FIELDS:
+            empty = self._empty_elites(0, "")[f]
+            a[f"challenger_{f}"] = np.array([r[f] for r in queue]) if queue else empty
+        self._store(st, archive, emitters)
+        restarts = int(sum(em.restarts for em in emitters))
+        st.algo_meta["restarts"] = restarts
+        self._ribs = None
+        filled = elites["n"] > 0
+        means = elites["fsum"][filled] / elites["n"][filled]
+        return {
+            "archive_elites": int(filled.sum()),
+            "archive_best": float(means.max()) if filled.any() else 0.0,
+            "archive_qd_score": float(np.sum(means)),
+            "mae_archive_cells": int(archive.stats.num_elites),
+            "challengers": len(queue),
+            "resampled": len(self._plan),
+            "emitter_restarts": restarts,
+        }
+
+    def _place(self, archive, elites: dict, queue: list, row: dict) -> None:
+        """A contender (one genotype, the sums of its n evaluations) meets the cell its mean
+        descriptors name: it takes an empty cell; it replaces a worse elite once it has as many
+        evaluations (or mae_max_evaluations); with fewer it waits in the challenger queue."""
+        n = int(row["n"])
+        cell = int(self._cell(archive, row["msum"] / n)[0])
+        mean = float(row["fsum"]) / n
+        n0 = int(elites["n"][cell])
+        if n0 == 0 or (
+            mean > elites["fsum"][cell] / n0 and n >= min(n0, self.params.mae_max_evaluations)
+        ):
+            for f in ELITE_FIELDS:
+                elites[f][cell] = row[f]
+        elif mean > elites["fsum"][cell] / n0:
+            queue.append(row)
+
+    # -- validation candidates ---------------------------------------------------------------
+    def elites(self, st: RunState) -> dict[str, np.ndarray]:
+        """The elite archive: cell, genes, evaluations and means of the filled cells."""
+        a = st.algo_arrays
+        cells = np.flatnonzero(a["elite_n"] > 0)
+        n = a["elite_n"][cells]
+        return {
+            "cell": cells,
+            "genes": a["elite_genes"][cells],
+            "n": n,
+            "fitness": a["elite_fsum"][cells] / n,
+            "measures": a["elite_msum"][cells] / n[:, None],
+            "turn_contingency": a["elite_csum"][cells] / n,
+            "eta_emitted": a["elite_esum"][cells] / n,
+        }
+
+    def candidates(self, st: RunState, genes: np.ndarray, fitness: np.ndarray) -> list:
+        e = self.elites(st)
+        out = []
+        confident = np.flatnonzero(e["n"] >= min(3, self.params.mae_max_evaluations))
+        pool = confident if len(confident) else np.arange(len(e["n"]))
+        order = pool[np.argsort(-e["fitness"][pool], kind="stable")]
+        out += [(f"top{r + 1}", reflect_to_unit(e["genes"][i])) for r, i in enumerate(order[:2])]
+        turners = np.flatnonzero(e["turn_contingency"] >= 0.5)
+        order = turners[np.argsort(-e["fitness"][turners], kind="stable")]
+        out += [(f"turner{r + 1}", reflect_to_unit(e["genes"][i])) for r, i in enumerate(order[:2])]
+        return out
+
+
+# ----------------------------------------------------------------------------------------------
+# NSGA-II with a behavioural-diversity objective (Mouret & Doncieux 2012), the GA's operators
+if not hasattr(creator, "SwarmjocoFitness3"):
+    creator.create("SwarmjocoFitness3", base.Fitness, weights=(1.0, 1.0, 1.0))
+if not hasattr(creator, "SwarmjocoGenotype3"):
+    creator.create("SwarmjocoGenotype3", list, fitness=creator.SwarmjocoFitness3)
+
+# the behaviour vector of the diversity objective: each in [0, 1]
+NSGA2_BEHAVIOUR = (
+    "left_in_L",
+    "right_in_L",
+    "left_in_R",
+    "right_in_R",
+    "eta_IR",
+    "eta_AL",
+    "cohesive_share",
+)
+
+
+def knn_diversity(b: np.ndarray, archive: np.ndarray, k: int) -> np.ndarray:
+    """Each row of b: its mean Euclidean distance to its k nearest neighbours among the other
+    rows of b and the rows of archive (all of them if fewer than k)."""
+    ref = np.vstack([b, archive]) if len(archive) else b
+    dist = np.sqrt(np.sum((b[:, None, :] - ref[None, :, :]) ** 2, axis=-1))
+    dist[np.arange(len(b)), np.arange(len(b))] = np.inf  # not its own neighbour
+    k = min(k, ref.shape[0] - 1)
+    if k < 1:
+        return np.zeros(len(b))
+    return np.mean(np.sort(dist, axis=1)[:, :k], axis=1)
+
+
+class NSGA2:
+    """NSGA-II (DEAP's selNSGA2) on Env. L fitness, Env. R fitness and behavioural diversity.
+
+    Each generation evaluates mu = population/2 parents and mu offspring on the same trials (the
+    parents are re-evaluated, as the paper's elite is); selNSGA2 keeps mu of the 2 mu, DEAP's
+    selTournamentDCD picks mu parents from them, and the paper's operators (one-point crossover
+    per pair with `crossover`, Gaussian mutation sigma `mutation_sigma` per gene with
+    `mutation_indpb`, genes clipped to [0, 1]) make the mu offspring. The third objective is
+    the mean distance to the nsga2_k nearest neighbours in behaviour space (NSGA2_BEHAVIOUR) among
+    the generation's genotypes and an archive, to which the nsga2_archive_add most diverse
+    offspring of every generation are added (the newest nsga2_archive_size kept). Validation
+    candidates: the first front's 3 best by the worse environment's mean.
+    """
+
+    def __init__(self, params: EvolutionParams):
+        self.params = params
+        self.dim, self.initial = search_space(params)
+        self.mu = params.population // 2
+        self.toolbox = make_toolbox(params)
+        self._front: list = []
+
+    def _offspring(self, parents: list) -> np.ndarray:
+        chosen = tools.selTournamentDCD(parents, len(parents))
+        kids = algorithms.varAnd(chosen, self.toolbox, cxpb=self.params.crossover, mutpb=1.0)
+        return np.array(kids, dtype=float).reshape(len(parents), self.dim)
+
+    def start(self, st: RunState, seed: int) -> None:
+        p = self.params
+        rng = init_rng(seed)
+        st.py_random = _python_random_state(seed)
+        parents = rng.uniform(0.0, 1.0, size=(self.mu, self.dim))
+        if self.initial is not None:
+            parents = mutants_of(self.initial, replace_population(p, self.mu), rng)
+        st.rng = rng.bit_generator.state
+        with python_random(st):  # no fitness yet: the first parents pair up in random order
+            pop = individuals(parents)
+            random.shuffle(pop)
+            kids = algorithms.varAnd(pop, self.toolbox, cxpb=p.crossover, mutpb=1.0)
+        st.population = np.vstack([parents, np.array(kids, dtype=float)])
+        st.algo_arrays = {"behaviour_archive": np.zeros((0, len(NSGA2_BEHAVIOUR)))}
+        st.algo_meta = {}
+
+    def ask(self, st: RunState) -> np.ndarray:
+        return st.population
+
+    def tell(self, st: RunState, genes: np.ndarray, fitness: np.ndarray, ev=None) -> dict:
+        if ev is None:
+            raise EvolutionError("nsga2 needs the behaviour descriptors of its evaluation")
+        p = self.params
+        d = genotype_descriptors(ev, p)
+        b = np.nan_to_num(np.column_stack([d[name] for name in NSGA2_BEHAVIOUR]), nan=0.0)
+        archive = st.algo_arrays["behaviour_archive"]
+        diversity = knn_diversity(b, archive, p.nsga2_k)
+        objectives = np.column_stack([ev.env_fitness, diversity])
+        pop = individuals3(genes, objectives)
+        for i, ind in enumerate(pop):
+            ind.index = i
+        with python_random(st):
+            survivors = tools.selNSGA2(pop, self.mu)
+            kids = self._offspring(survivors)
+        parents = np.array(survivors, dtype=float).reshape(self.mu, self.dim)
+        st.population = np.vstack([parents, kids])
+        # the archive: the most diverse offspring of this generation (its second half)
+        young = np.arange(self.mu, len(genes))
+        add = young[np.argsort(-diversity[young], kind="stable")[: p.nsga2_archive_add]]
+        archive = np.vstack([archive, b[add]])
+        if p.nsga2_archive_size < len(archive):
+            archive = archive[len(archive) - p.nsga2_archive_size :]
+        st.algo_arrays = {"behaviour_archive": archive}
+        front = tools.sortNondominated(pop, len(pop), first_front_only=True)[0]
+        worse = objectives[:, :2].min(axis=1)
+        idx = sorted((ind.index for ind in front), key=lambda i: (-worse[i], i))
+        self._front = [
+            (f"front{r + 1}", np.array(genes[i], dtype=float)) for r, i in enumerate(idx)
+        ]
+        return {
+            "front_size": len(front),
+            "front_best_worse_env": float(worse[idx[0]]),
+            "diversity_mean": float(np.mean(diversity)),
+            "behaviour_archive": len(archive),
+        }
+
+    def candidates(self, st: RunState, genes: np.ndarray, fitness: np.ndarray) -> list:
+        return self._front[:3]
+
+
+def individuals3(genes: np.ndarray, objectives: np.ndarray) -> list:
+    pop = [creator.SwarmjocoGenotype3(row) for row in np.asarray(genes, dtype=float).tolist()]
+    for ind, f in zip(pop, np.asarray(objectives, dtype=float), strict=True):
+        ind.fitness.values = tuple(float(v) for v in f)
+    return pop
+
+
+def replace_population(params: EvolutionParams, n: int) -> EvolutionParams:
+    """The GA's params with population n, for mutants_of (which draws population - 1 mutants)."""
+    return dataclasses.replace(params, algorithm="ga", population=n, elitism=0)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -439,15 +975,21 @@ class MirrorSymmetric:
     def ask(self, st: RunState) -> np.ndarray:
         return sym.expand(self.inner.ask(st))
 
-    def tell(self, st: RunState, genes: np.ndarray, fitness: np.ndarray) -> dict:
-        return self.inner.tell(st, sym.contract(genes), fitness)
+    def tell(self, st: RunState, genes: np.ndarray, fitness: np.ndarray, ev=None) -> dict:
+        return self.inner.tell(st, sym.contract(genes), fitness, ev)
 
     def candidates(self, st: RunState, genes: np.ndarray, fitness: np.ndarray) -> list:
         found = self.inner.candidates(st, sym.contract(genes), fitness)
         return [(label, sym.expand(free)) for label, free in found]
 
 
-ALGORITHM_CLASSES = {"ga": GeneticAlgorithm, "cmaes": CMAES, "openai-es": OpenAIES}
+ALGORITHM_CLASSES = {
+    "ga": GeneticAlgorithm,
+    "cmaes": CMAES,
+    "openai-es": OpenAIES,
+    "cma-mae": CMAMAE,
+    "nsga2": NSGA2,
+}
 
 
 def make_algorithm(params: EvolutionParams):

@@ -3,7 +3,8 @@
 The checkpoint is an .npz written atomically after every generation (and once before the first).
 Arrays hold the genotypes and the optimiser's vectors; one JSON string ("meta") holds the rest:
 the run's identity and fingerprint, completed generations, every random state, the best so far,
-the per-generation history, costs and the champion. The CMA-ES state is pycma's own object,
+the per-generation history, costs, the champion and the machines the run ran on (not part of
+its identity: swarmjoco.machine). The CMA-ES state is pycma's own object,
 pickled into a byte array whose SHA-256 is checked before it is unpickled (npz is read with
 allow_pickle=False: no other pickled object is ever loaded). Format version 1 (the GA before
 champion validation and cost accounting) is still read; it resumes with those counters at 0.
@@ -66,6 +67,9 @@ class RunState:
     validation_trial_cycles: int = 0
     next_validation: int = 0  # trial-cycles of evaluation at which the next validation is due
     champion: dict | None = None  # {"genes": [...], "validation": {...}, ...}
+    # the machines the run ran on, each from the generation it started there:
+    # {"generation": g, "machine": swarmjoco.machine.machine()}
+    machines: list = field(default_factory=list)
 
 
 def save_checkpoint(path: Path, st: RunState) -> None:
@@ -94,6 +98,7 @@ def save_checkpoint(path: Path, st: RunState) -> None:
         "validation_trial_cycles": st.validation_trial_cycles,
         "next_validation": st.next_validation,
         "champion": st.champion,
+        "machines": st.machines,
         "algo": st.algo_meta,
         "algo_arrays": sorted(st.algo_arrays),
     }
@@ -200,6 +205,7 @@ def load_checkpoint(path: Path) -> RunState:
         st.validation_trial_cycles = int(meta.get("validation_trial_cycles", 0))
         st.next_validation = int(meta.get("next_validation", 0))
         st.champion = meta.get("champion")
+        st.machines = list(meta.get("machines", []))  # none before machines were recorded
     except EvolutionError:
         raise
     except Exception as exc:  # zip, JSON, key, shape or state errors: all mean "unusable"

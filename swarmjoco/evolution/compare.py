@@ -30,7 +30,14 @@ from swarmjoco.geometry import ENVS
 from swarmjoco.io import atomic_write_text
 
 THRESHOLDS = (0.5, 0.8, 0.9)
-ALGORITHM_COLOURS = {"ga": "#555555", "cmaes": "#1f77b4", "openai-es": "#d62728"}
+ALGORITHM_COLOURS = {
+    "ga": "#555555",
+    "cmaes": "#1f77b4",
+    "openai-es": "#d62728",
+    "cma-mae": "#2ca02c",
+    "nsga2": "#9467bd",
+}
+RECENT = 20  # generations over which compare.md averages the best groups' descriptors
 SMOOTH = 10  # generations in the running mean of the best-fitness panel
 
 
@@ -43,6 +50,7 @@ class RunSeries:
     cpu_hours: np.ndarray  # cumulative evaluation CPU-hours after each generation
     best: np.ndarray  # best-of-generation fitness (cm)
     points: list = field(default_factory=list)  # validations (run.validation_points)
+    behaviour: dict = field(default_factory=dict)  # recent_behaviour(log)
 
     @property
     def generations(self) -> int:
@@ -69,6 +77,10 @@ def run_folders(paths: list[str | Path]) -> list[Path]:
     """Each path is a run folder (with evolution.jsonl) or a folder of run-XX run folders."""
     out = []
     for p in map(Path, paths):
+        if not p.exists():
+            raise EvolutionError(f"{p}: no such folder")
+        if not p.is_dir():
+            raise EvolutionError(f"{p}: not a folder (give a run folder or an evolve --out folder)")
         if (p / LOG).exists():
             out.append(p)
             continue
@@ -88,9 +100,14 @@ def load_run(directory: Path) -> RunSeries:
         log = read_log(directory / LOG)
     except (OSError, ValueError) as exc:
         raise EvolutionError(f"{directory / LOG}: unreadable ({exc})") from None
-    label = directory.parent.name if directory.name.startswith("run-") else directory.name
-    if directory.name.startswith("run-") and directory.name != "run-00":
-        label += f"/{directory.name}"
+    # an evolve --out folder of one run is named after the folder; of several, every run is
+    # folder/run-XX (run-00 too), so that the labels of one folder read alike
+    label = directory.name
+    if directory.name.startswith("run-"):
+        runs_there = [d for d in directory.parent.glob("run-*") if (d / LOG).exists()]
+        label = directory.parent.name
+        if len(runs_there) > 1:
+            label += f"/{directory.name}"
     return RunSeries(
         label=label,
         algorithm=str(identity["algorithm"]),
@@ -99,11 +116,33 @@ def load_run(directory: Path) -> RunSeries:
         cpu_hours=np.array([d["cpu_seconds"] for d in log]) / 3600.0,
         best=np.array([d["best"] for d in log]),
         points=validation_points(log),
+        behaviour=recent_behaviour(log),
     )
 
 
 # a run's identity keys that do not make another setting: its seed and bookkeeping
-NOT_SETTING = ("checkpoint_version", "seed", "pycma", "task")
+NOT_SETTING = ("checkpoint_version", "seed", "pycma", "ribs", "task")
+
+
+def recent_behaviour(log: list[dict], n: int = RECENT) -> dict:
+    """The best groups' descriptors averaged over the last n generations that logged them, and
+    the archive (cma-mae) or front (nsga2) fields of the last generation."""
+    recent = [d["best_descriptors"] for d in log[-n:] if "best_descriptors" in d]
+    out: dict = {"generations": len(recent)}
+    if recent:
+        out["turn_contingency"] = float(np.mean([b["turn_contingency"] for b in recent]))
+        out["cohesive_share"] = float(np.mean([b["cohesive_share"] for b in recent]))
+        eta = [d["best_eta_emitted"] for d in log[-n:] if "best_descriptors" in d]
+        for kind in ("IR", "AL"):
+            values = [e[kind] for e in eta if e.get(kind) is not None]
+            out[f"eta_{kind}"] = float(np.mean(values)) if values else None
+    last = log[-1] if log else {}
+    for key in ("archive_elites", "archive_best", "front_size", "front_best_worse_env"):
+        if key in last:
+            out[key] = last[key]
+    return out
+
+
 # one per setting of an algorithm (dash patterns: on, off lengths in points)
 LINESTYLES = ("-", "--", ":", "-.", (0, (8, 2, 1, 2, 1, 2)), (0, (1, 1)), (0, (12, 3)),
               (0, (3, 1, 1, 1, 1, 1, 1, 1)))  # fmt: skip
@@ -190,56 +229,91 @@ def median_by_setting(runs: list[RunSeries], series: str) -> dict[str, tuple]:
     return out
 
 
-def plot_compare(runs: list[RunSeries], path: Path) -> None:
-    """Validated success (the worse environment, then Env. L and Env. R apart, which shows a group
-    that solves one turn only) and best fitness against evaluation CPU-hours."""
-    from matplotlib.figure import Figure
+def _champion_steps(r: RunSeries, env: str | None) -> tuple[np.ndarray, np.ndarray]:
+    """The champion's validated success (%) of a validated run as a step line drawn on to what
+    the run has spent (one validation is a level line, not an invisible single step); `env`
+    None: the worse environment."""
+    h = np.array([p["cpu_seconds"] / 3600.0 for p in r.points])
+    if env is None:
+        y = np.array([min(p["champion"]["success"].values()) for p in r.points])
+    else:
+        y = np.array([p["champion"]["success"][env] for p in r.points])
+    end = max(float(r.cpu_hours[-1]) if r.generations else 0.0, float(h[-1]))
+    return np.append(h, end), 100.0 * np.append(y, y[-1])
 
-    fig = Figure(figsize=(8.0, 9.5), layout="constrained")
+
+def plot_compare(runs: list[RunSeries], path: Path) -> None:
+    """compare.png: `compare_figure` written to `path`."""
+    save_png(compare_figure(runs), path)
+
+
+def compare_figure(runs: list[RunSeries]):
+    """Validated success (the worse environment, then Env. L and Env. R apart, which shows a group
+    that solves one turn only) and best fitness against evaluation CPU-hours.
+
+    A run never validated has no success line (it is not a 0% line) and joins no success median;
+    the legend, one entry per setting, sits below the panels, clear of the curves.
+    """
+    from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
+    from matplotlib.ticker import MaxNLocator
+
+    kinds = settings(runs)
+    fig = Figure(figsize=(8.0, 9.5 + 0.19 * len(kinds)), layout="constrained")
     grid = fig.add_gridspec(3, 2, height_ratios=(1.0, 0.8, 1.0))
     av = fig.add_subplot(grid[0, :])
-    per_env = {env: fig.add_subplot(grid[1, i], sharex=av) for i, env in enumerate(ENVS)}
+    # the half-width panels get their own (fewer) x ticks, so their labels never overlap
+    per_env = {env: fig.add_subplot(grid[1, i]) for i, env in enumerate(ENVS)}
     af = fig.add_subplot(grid[2, :], sharex=av)
     style = setting_styles(runs)
+    validated = [r for r in runs if r.points]
     for r in runs:
         c, ls = style[r.setting]
-        h, w = r.champion_worse()
-        if len(h):
-            av.step(h, 100 * w, where="post", color=c, ls=ls, lw=0.8, alpha=0.5)
+        if r.points:
+            av.step(*_champion_steps(r, None), where="post", color=c, ls=ls, lw=0.8, alpha=0.5)
             for env, ax in per_env.items():
-                s = [p["champion"]["success"][env] for p in r.points]
-                ax.step(h, 100 * np.array(s), where="post", color=c, ls=ls, lw=1.0, alpha=0.8)
+                h, y = _champion_steps(r, env)
+                ax.step(h, y, where="post", color=c, ls=ls, lw=1.0, alpha=0.8)
+                ax.plot(h[:-1], y[:-1], ls="none", marker="o", ms=3, color=c, alpha=0.8)
         af.plot(r.cpu_hours, _running_mean(r.best, SMOOTH), color=c, ls=ls, lw=0.7, alpha=0.45)
-    for setting, (hours, med) in median_by_setting(runs, "success").items():
-        n = sum(r.setting == setting for r in runs)
+    for setting, (hours, med) in median_by_setting(validated, "success").items():
         c, ls = style[setting]
-        av.plot(
-            hours,
-            100 * med,
-            color=c,
-            ls=ls,
-            lw=2.2,
-            label=f"{setting}: median of {n} run{'s' if n > 1 else ''}",
-        )
+        av.plot(hours, 100 * med, color=c, ls=ls, lw=2.2)
     for setting, (hours, med) in median_by_setting(runs, "fitness").items():
         c, ls = style[setting]
-        af.plot(hours, med, color=c, ls=ls, lw=2.2, label=f"{setting}: median")
+        af.plot(hours, med, color=c, ls=ls, lw=2.2)
+    right = max([float(r.cpu_hours[-1]) for r in runs if r.generations] + [1e-6]) * 1.02
     for ax in (av, *per_env.values()):
         for t in THRESHOLDS:
             ax.axhline(100 * t, color="black", lw=0.5, ls=":")
         ax.set_ylim(-3, 103)
+        ax.set_xlim(-0.02 * right, right)
+    for ax in per_env.values():
+        ax.xaxis.set_major_locator(MaxNLocator(nbins=4))
+        ax.set_xlabel("evaluation CPU-hours", fontsize=8)
     av.set_ylabel("champion's validated success,\nworse environment (%)")
-    av.set_title("thin: one run; thick: median per setting", fontsize=9)
-    av.legend(fontsize=8, loc="upper left")
+    av.set_title("thin: one run; thick: median per setting (validated runs)", fontsize=9)
+    if not validated:
+        av.text(0.5, 0.5, "no run validated yet", transform=av.transAxes, ha="center",
+                va="center", color="grey")  # fmt: skip
     for env, ax in per_env.items():
         ax.set_title(f"champion's validated success, Env. {env}", fontsize=8)
     per_env[ENVS[0]].set_ylabel("success (%)")
     af.set_ylabel(f"best-of-generation fitness (cm),\nrunning mean of {SMOOTH} generations")
     af.set_xlabel("evaluation CPU-hours")
-    af.set_title("lines as in the legend at the top (thick: median per setting)", fontsize=8)
+    af.set_title("thin: one run; thick: median per setting", fontsize=8)
     for ax in (av, af, *per_env.values()):
         ax.grid(alpha=0.3)
-    save_png(fig, path)
+    handles, labels = [], []
+    for setting in kinds:
+        mine = [r for r in runs if r.setting == setting]
+        n, v = len(mine), sum(bool(r.points) for r in mine)
+        c, ls = style[setting]
+        handles.append(Line2D([], [], color=c, ls=ls, lw=2.2))
+        note = "never validated" if v == 0 else ("" if v == n else f"{v} validated")
+        labels.append(f"{setting}: {n} run{'s' if n > 1 else ''}" + (f", {note}" if note else ""))
+    fig.legend(handles, labels, loc="outside lower center", fontsize=8, ncols=1, frameon=False)
+    return fig
 
 
 def _pct(x: float) -> str:
@@ -296,7 +370,39 @@ def compare_markdown(runs: list[RunSeries]) -> str:
         lines.append(
             f"| {r.label} | {r.setting} | {r.generations} | {hours} | {best} | {ch} | {gen} |"
         )
+    lines += behaviour_markdown(runs)
     return "\n".join(lines) + "\n"
+
+
+def behaviour_markdown(runs: list[RunSeries]) -> list[str]:
+    """What each run's best groups do lately (descriptors, docs/model.md), and its archive."""
+    rows = [r for r in runs if r.behaviour.get("generations")]
+    if not rows:
+        return []
+    out = [
+        "",
+        f"Best group of each generation, mean over the last {RECENT} generations: turn "
+        "contingency c (1: towards the light in both environments, 0: one turn), share of "
+        "cohesive cycles, mean emitted eta; cma-mae's elite archive and nsga2's first front at "
+        "the last generation.",
+        "",
+        "| run | c | cohesive | eta R_IR / R_AL | archive elites (best, cm) | front (best worse "
+        "env., cm) |",
+        "|" + " --- |" * 6,
+    ]
+
+    def num(x, f="{:.2f}"):
+        return "-" if x is None else f.format(x)
+
+    for r in rows:
+        b = r.behaviour
+        arch = f"{b['archive_elites']} ({b['archive_best']:.1f})" if "archive_elites" in b else "-"
+        front = f"{b['front_size']} ({b['front_best_worse_env']:.1f})" if "front_size" in b else "-"
+        out.append(
+            f"| {r.label} | {b['turn_contingency']:.2f} | {b['cohesive_share']:.2f} | "
+            f"{num(b.get('eta_IR'))} / {num(b.get('eta_AL'))} | {arch} | {front} |"
+        )
+    return out
 
 
 def compare(paths: list[str | Path], out: str | Path, force: bool = False) -> dict:
@@ -323,6 +429,7 @@ def compare(paths: list[str | Path], out: str | Path, force: bool = False) -> di
                 "best_fitness": float(r.best.max()) if r.generations else None,
                 "hours_to": {str(t): r.hours_to(t) for t in THRESHOLDS},
                 "final_champion": r.final_champion,
+                "behaviour": r.behaviour,
             }
             for r in runs
         ]

@@ -17,15 +17,34 @@ from swarmjoco import controller as ctl
 from swarmjoco import symmetry as sym
 from swarmjoco import task as tk
 
-ALGORITHMS = ("ga", "cmaes", "openai-es")
+ALGORITHMS = ("ga", "cmaes", "openai-es", "cma-mae", "nsga2")
 RESTARTS = ("none", "ipop", "bipop")
 # a genotype's fitness from its trials: the paper's mean over all of them, or the lower of its
 # Env. L mean and its Env. R mean (a search setting: a group that makes one turn only scores
 # what it scores in the other environment; docs/search.md)
 FITNESS_OVER_ENVS = ("mean", "worse")
 # genotypes per generation when `population` is not given: the paper's 80 for the GA, pycma's
-# 4 + floor(3 ln 84) = 17 for CMA-ES, evorobotpy2's 20 antithetic pairs for OpenAI-ES
-DEFAULT_POPULATION = {"ga": 80, "cmaes": 4 + int(3 * math.log(84)), "openai-es": 40}
+# 4 + floor(3 ln 84) = 17 for CMA-ES, evorobotpy2's 20 antithetic pairs for OpenAI-ES; CMA-MAE's
+# emitters sample 80 (plus mae_resamples re-evaluations), NSGA-II 40 parents + 40 offspring
+DEFAULT_POPULATION = {
+    "ga": 80,
+    "cmaes": 4 + int(3 * math.log(84)),
+    "openai-es": 40,
+    "cma-mae": 80,
+    "nsga2": 80,
+}
+# CMA-MAE's archive axes (docs/search.md, cma-mae): a genotype descriptor and its range; the
+# turn contingency's bins follow the trials (one per multiple of 1/(trials/2)), the others have
+# mae_bins bins
+MAE_MEASURES = {
+    "turn_contingency": (-1.0, 1.0),
+    "eta_emitted": (0.0, 1.0),
+    "eta_IR": (0.0, 1.0),
+    "eta_AL": (0.0, 1.0),
+    "cohesive_share": (0.0, 1.0),
+    "al_ahead": (-0.3, 0.3),
+}
+DEFAULT_ELITISM = 3  # the paper's (sec. 7)
 DEFAULT_GENERATIONS = 3  # when neither generations nor cpu_seconds is given: a short visible run
 # The "checkpoint_version" of a run's identity: the version of the rules its results follow
 # (bumping it would refuse every earlier run). The file format has its own version (checkpoint.py).
@@ -93,8 +112,8 @@ class EvolutionParams:
     # the genotypes searched: "none" (the paper's: all 84 genes free) or "mirror" (only
     # mirror-symmetric genotypes, 46 free genes: swarmjoco.symmetry, docs/search.md)
     symmetry: str = "none"
-    # ga: the paper's (sec. 7)
-    elitism: int = 3
+    # ga: the paper's (sec. 7); None: DEFAULT_ELITISM, or population - 1 if that is fewer
+    elitism: int | None = None
     crossover: float = 0.3  # probability per pair (tools.cxOnePoint)
     mutation_sigma: float = 0.1  # tools.mutGaussian
     mutation_indpb: float = 0.15  # probability per gene
@@ -108,6 +127,18 @@ class EvolutionParams:
     es_sigma: float = 0.02  # sample noise, in gene units
     es_learning_rate: float = 0.01  # Adam step size
     es_weight_decay: float = 0.005  # L2 pull of the centre towards the middle of each gene range
+    # cma-mae: pyribs (ribs), a grid archive over two descriptors, CMA-ES emitters
+    mae_measures: tuple[str, ...] = ("turn_contingency", "eta_emitted")  # MAE_MEASURES keys
+    mae_bins: int = 10  # bins of an archive axis other than the turn contingency
+    mae_emitters: int = 5  # CMA-ES emitters; population is split evenly among them
+    mae_sigma: float = 0.25  # the emitters' initial step size, in gene units
+    mae_learning_rate: float = 0.01  # CMA-MAE's archive learning rate alpha (1: CMA-ME)
+    mae_resamples: int = 16  # elites and challengers re-evaluated per generation
+    mae_max_evaluations: int = 8  # evaluations an elite's mean is taken over, at most
+    # nsga2: DEAP's selNSGA2 with the GA's operators (crossover, mutation_sigma, mutation_indpb)
+    nsga2_k: int = 15  # nearest neighbours of the behavioural-diversity objective
+    nsga2_archive_add: int = 2  # offspring added to the behaviour archive per generation
+    nsga2_archive_size: int = 1000  # the archive keeps its newest entries
     task: tk.TaskConfig = tk.EVOLUTION
 
     def __post_init__(self) -> None:
@@ -135,6 +166,8 @@ class EvolutionParams:
             except ctl.GenotypeError as exc:
                 raise EvolutionError(str(exc)) from None
             object.__setattr__(self, "initial_genotype", tuple(float(x) for x in genes))
+        if self.elitism is None:  # the default never refuses a small population
+            object.__setattr__(self, "elitism", min(DEFAULT_ELITISM, self.population - 1))
         check_int("elitism", self.elitism, 0, self.population - 1)
         check_float("crossover", self.crossover, 0.0, 1.0)
         check_float("mutation_sigma", self.mutation_sigma, 0.0)
@@ -148,10 +181,47 @@ class EvolutionParams:
         check_float("es_sigma", self.es_sigma, 0.0, 1.0, open_low=True)
         check_float("es_learning_rate", self.es_learning_rate, 0.0, open_low=True)
         check_float("es_weight_decay", self.es_weight_decay, 0.0)
+        self._check_cma_mae()
+        self._check_nsga2()
         if not isinstance(self.task, tk.TaskConfig):
             raise EvolutionError("task must be a swarmjoco.task.TaskConfig")
         if self.task.mode != "evolution":
             raise EvolutionError(f"task.mode must be 'evolution' to evolve, not {self.task.mode!r}")
+
+    def _check_cma_mae(self) -> None:
+        m = self.mae_measures
+        if isinstance(m, str) or not isinstance(m, list | tuple) or len(m) != 2:
+            raise EvolutionError(
+                f"mae_measures must be two of {', '.join(MAE_MEASURES)}, not {m!r}"
+            )
+        for name in m:
+            check_choice("mae_measures", name, tuple(MAE_MEASURES))
+        if m[0] == m[1]:
+            raise EvolutionError(f"mae_measures must be two different descriptors, not {m!r}")
+        object.__setattr__(self, "mae_measures", tuple(m))
+        check_int("mae_bins", self.mae_bins, 2, 1000)
+        check_int("mae_emitters", self.mae_emitters, 1)
+        check_float("mae_sigma", self.mae_sigma, 0.0, 1.0, open_low=True)
+        check_float("mae_learning_rate", self.mae_learning_rate, 0.0, 1.0, open_low=True)
+        check_int("mae_resamples", self.mae_resamples, 0)
+        check_int("mae_max_evaluations", self.mae_max_evaluations, 1)
+        if self.algorithm == "cma-mae" and (
+            self.population % self.mae_emitters or self.population // self.mae_emitters < 2
+        ):
+            raise EvolutionError(
+                f"population ({self.population}) must be a multiple of mae_emitters "
+                f"({self.mae_emitters}) with at least 2 samples per emitter"
+            )
+
+    def _check_nsga2(self) -> None:
+        check_int("nsga2_k", self.nsga2_k, 1)
+        check_int("nsga2_archive_add", self.nsga2_archive_add, 0)
+        check_int("nsga2_archive_size", self.nsga2_archive_size, 0)
+        if self.algorithm == "nsga2" and self.population % 8:
+            raise EvolutionError(
+                "population must be a multiple of 8 for nsga2 (half parents, half offspring; "
+                f"DEAP's selTournamentDCD takes the parents in fours), not {self.population}"
+            )
 
     def identity(self, seed: int) -> dict:
         """The parameters a run's results depend on (the other algorithms' left out)."""
@@ -182,6 +252,24 @@ class EvolutionParams:
                 cmaes_max_restarts=self.cmaes_max_restarts,
                 pycma=cma.__version__,  # its sampling and update are part of the results
             )
+        elif self.algorithm == "cma-mae":
+            import ribs
+
+            d.update(
+                mae_measures=list(self.mae_measures),
+                mae_bins=self.mae_bins,
+                mae_emitters=self.mae_emitters,
+                mae_sigma=self.mae_sigma,
+                mae_learning_rate=self.mae_learning_rate,
+                mae_resamples=self.mae_resamples,
+                mae_max_evaluations=self.mae_max_evaluations,
+                ribs=ribs.__version__,  # its sampling and archive are part of the results
+            )
+        elif self.algorithm == "nsga2":
+            d.update(crossover=self.crossover, mutation_sigma=self.mutation_sigma)
+            d.update(mutation_indpb=self.mutation_indpb, nsga2_k=self.nsga2_k)
+            d.update(nsga2_archive_add=self.nsga2_archive_add)
+            d.update(nsga2_archive_size=self.nsga2_archive_size)
         else:
             d.update(
                 es_sigma=self.es_sigma,

@@ -1,4 +1,5 @@
-"""Evolution's figures: a run's fitness and validated success, several runs' best (Fig. 4)."""
+"""Evolution's figures: a run's fitness and validated success, several runs' best (Fig. 4),
+and cma-mae's elite archive as a heat map."""
 
 from __future__ import annotations
 
@@ -91,18 +92,112 @@ def plot_fitness(
 
 
 def plot_runs(path: Path, curves: dict) -> None:
-    """The best fitness per generation of several runs, like the paper's Fig. 4."""
+    """fig4.png: `runs_figure` written to `path`."""
+    _save(runs_figure(curves), path)
+
+
+def runs_figure(curves: dict):
+    """The best fitness per generation of several runs, like the paper's Fig. 4.
+
+    Every run is named in a legend below the plot (the figure grows with it, so the plot keeps
+    its size whatever the number of runs); past ten runs the colours repeat with another line
+    style.
+    """
+    import textwrap
+
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(7.0, 4.0), layout="constrained")
+    labels = ["\n".join(textwrap.wrap(str(k), 95)) for k in curves]
+    lines = sum(label.count("\n") + 1 for label in labels)
+    fig = Figure(figsize=(7.0, 4.0 + 0.2 * lines), layout="constrained")
     ax = fig.subplots()
-    for i, (label, best) in enumerate(curves.items()):
-        ax.plot(np.arange(len(best)), best, color=f"C{i % 10}", lw=1.0, label=label)
+    styles = ("-", "--", ":", "-.")
+    for i, (label, best) in enumerate(zip(labels, curves.values(), strict=True)):
+        ax.plot(np.arange(len(best)), best, color=f"C{i % 10}", ls=styles[(i // 10) % 4], lw=1.0,
+                label=label)  # fmt: skip
     ax.xaxis.get_major_locator().set_params(integer=True)
     ax.set_xlabel("generation")
     ax.set_ylabel("fitness (cm, mean of the trials)")
     ax.set_title("best group per generation")
     ax.grid(alpha=0.3)
     if curves:
-        ax.legend(fontsize=7, ncols=2 if len(curves) > 5 else 1)
+        fig.legend(loc="outside lower center", fontsize=7, ncols=1, frameon=False)
+    return fig
+
+
+MEASURE_LABELS = {
+    "turn_contingency": "turn contingency c = P(left | Env. L) - P(left | Env. R)",
+    "eta_emitted": "mean emitted eta (all robots)",
+    "eta_IR": "mean emitted eta of the R_IR",
+    "eta_AL": "mean emitted eta of R_AL",
+    "cohesive_share": "share of cohesive cycles (S_t = 0)",
+    "al_ahead": "R_AL's lead on the R_IR towards the light (m)",
+}
+
+
+def plot_archive(path: Path, label: str, params, st) -> None:
+    """cma-mae's elite archive: each cell's elite's mean fitness (colour) and its number of
+    evaluations (the figure in the cell), over the two archive descriptors."""
+    from fractions import Fraction
+
+    from matplotlib.figure import Figure
+    from matplotlib.ticker import FixedLocator
+
+    from swarmjoco.evolution.algorithms import mae_grid
+
+    dims, ranges = mae_grid(params)
+    a = st.algo_arrays
+    n = np.asarray(a["elite_n"]).reshape(dims)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = np.where(n > 0, np.asarray(a["elite_fsum"]).reshape(dims) / n, np.nan)
+    fig = Figure(figsize=(7.5, 5.2), layout="constrained")
+    ax = fig.subplots()
+    (x0, x1), (y0, y1) = ranges
+    im = ax.imshow(
+        mean.T,
+        origin="lower",
+        extent=(x0, x1, y0, y1),
+        aspect="auto",
+        cmap="viridis",
+        vmin=0.0,
+        vmax=max(1.0, float(np.nanmax(mean))) if np.any(n > 0) else 1.0,
+        interpolation="nearest",
+    )
+    ax.set_facecolor("#eeeeee")
+    bx = np.linspace(x0, x1, dims[0] + 1)
+    by = np.linspace(y0, y1, dims[1] + 1)
+    small = dims[0] * dims[1] <= 400
+    for i, j in zip(*np.nonzero(n), strict=True):
+        if small:
+            ax.text(
+                0.5 * (bx[i] + bx[i + 1]),
+                0.5 * (by[j] + by[j + 1]),
+                str(int(n[i, j])),
+                ha="center",
+                va="center",
+                fontsize=7,
+                color="white" if mean[i, j] < 0.6 * np.nanmax(mean) else "black",
+            )
+    names = params.mae_measures
+    for axis, name, edges, ticks in ((ax.xaxis, names[0], bx, ax.set_xticks),
+                                     (ax.yaxis, names[1], by, ax.set_yticks)):  # fmt: skip
+        axis.set_minor_locator(FixedLocator(edges))
+        if name == "turn_contingency":  # the values c takes: j / h, h = trials / 2
+            h = params.trials // 2
+            ticks(
+                np.arange(-h, h + 1) / h,
+                [str(Fraction(j, h)) for j in range(-h, h + 1)],
+                fontsize=7,
+            )
+    ax.grid(which="minor", color="white", lw=0.6)
+    ax.tick_params(which="minor", length=0)
+    ax.set_xlabel(MEASURE_LABELS.get(names[0], names[0]))
+    ax.set_ylabel(MEASURE_LABELS.get(names[1], names[1]))
+    filled = int(np.sum(n > 0))
+    ax.set_title(
+        f"{label}\nelite archive: {filled} of {n.size} cells; colour: mean fitness over the "
+        "elite's evaluations, figure: their number",
+        fontsize=9,
+    )
+    fig.colorbar(im, ax=ax, label="elite's mean fitness (cm)")
     _save(fig, path)

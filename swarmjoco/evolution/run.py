@@ -3,16 +3,18 @@
 Outputs. `evolve(out, settings)` writes run k (seed `seed + k`) to `out/run-XX/`:
 `evolution.jsonl` (one object per generation), `best.json` (the highest best-of-generation
 fitness, with its trial seeds), `champion.json` (the best validated candidate, validation.py),
-`fitness.png` (rewritten every generation) and `checkpoint.npz`; with several runs
-`out/fitness.png` shows the best of every run, like the paper's Fig. 4.
+`fitness.png` (rewritten every generation; cma-mae also `archive.png`) and `checkpoint.npz`;
+with several runs `out/fitness.png` shows the best of every run, like the paper's Fig. 4.
 
 A log line holds: generation, best, mean, std, min (cm, over the generation's genotypes), the
 optimiser's fields (CMA-ES: sigma, popsize, restart), elapsed_seconds and cpu_seconds (both
 cumulative; evaluation only), evaluation_cpu_seconds (this generation), trial_cycles (cumulative,
 simulated by evaluation), validation_cpu_seconds (cumulative), best_eta_emitted (the best
 genotype's mean emitted eta per robot type over its trials), best_ends (how its trials ended:
-light, lost, collisions, time), `validation` when one ran (every candidate's summary and the
-champion), then the generation's trial seeds and the best genes.
+light, lost, collisions, time), best_descriptors (its turn contingency, first legs, cohesion,
+R_AL's lead and per-environment fitness: docs/model.md, Behaviour descriptors), `validation`
+when one ran (every candidate's summary and the champion), then the generation's trial seeds
+and the best genes.
 
 Resume. Each generation appends its line to evolution.jsonl (fsync), updates best.json and
 champion.json, then replaces the checkpoint, so after a kill at any instant the log holds at least
@@ -50,8 +52,9 @@ from swarmjoco.evolution.algorithms import make_algorithm
 from swarmjoco.evolution.checkpoint import RunState, load_checkpoint, save_checkpoint
 from swarmjoco.evolution.evaluation import behaviour, evaluate
 from swarmjoco.evolution.params import EvolutionError, Settings, fingerprint, genotype_digest
-from swarmjoco.evolution.plots import plot_fitness, plot_runs
+from swarmjoco.evolution.plots import plot_archive, plot_fitness, plot_runs
 from swarmjoco.io import atomic_write_bytes
+from swarmjoco.machine import differences, machine
 from swarmjoco.parallel import SerialMap
 
 CHECKPOINT = "checkpoint.npz"
@@ -59,8 +62,12 @@ LOG = "evolution.jsonl"
 BEST = "best.json"
 CHAMPION = "champion.json"
 PLOT = "fitness.png"
-OUR_FILES = (CHECKPOINT, LOG, BEST, CHAMPION, PLOT)
-TIMING_KEYS = ("elapsed_seconds", "cpu_seconds", "evaluation_cpu_seconds", "validation_cpu_seconds")
+ARCHIVE_PLOT = "archive.png"  # cma-mae's elite archive (plots.plot_archive)
+OUR_FILES = (CHECKPOINT, LOG, BEST, CHAMPION, PLOT, ARCHIVE_PLOT)
+# the log fields that depend on when and where a session ran, not on the run's numbers
+TIMING_KEYS = (
+    "elapsed_seconds", "cpu_seconds", "evaluation_cpu_seconds", "validation_cpu_seconds", "session"
+)  # fmt: skip
 
 
 trial_seeds = seeds.generation_seeds  # the n trial seeds of a generation (swarmjoco.seeds)
@@ -147,6 +154,7 @@ class RunFolder:
         self.session_first_generation = 0
         self.points: list[dict] = []  # validations so far (for the plot)
         self.interval = vl.interval_trial_cycles(settings.validation)
+        self.session: dict | None = None  # for the log line of this session's first generation
 
     # -- checks, no writes ---------------------------------------------------------------------
     def prepare(self) -> None:
@@ -327,7 +335,7 @@ class RunFolder:
         genes = algo.ask(st)
         chunks = int(getattr(map_fn, "parallelism", 1))
         ev = evaluate(genes, trials, p.task, map_fn, chunks, p.fitness_over_envs)
-        extra = algo.tell(st, genes, ev.fitness)
+        extra = algo.tell(st, genes, ev.fitness, ev)
         f = ev.fitness
         ib = int(np.argmax(f))
         st.cpu += ev.cpu
@@ -354,6 +362,8 @@ class RunFolder:
         due = self.interval > 0 and (st.trial_cycles >= st.next_validation or self.done())
         if due:
             self._validate(algo, genes, f, map_fn, chunks, record)
+        if self.session is not None:  # this session's first generation: where it runs
+            record["session"], self.session = self.session, None
         record["seeds"] = trials
         record["genes"] = [float(x) for x in genes[ib]]
         with open(self.dir / LOG, "ab") as fh:
@@ -372,6 +382,30 @@ class RunFolder:
             self.index, record, time.perf_counter() - t0, ev.wall, ev.task_wall, ev.cpu, chunks
         )
 
+    def note_machine(self) -> None:
+        """Record the machine this session runs on; a resume on another machine or stack goes
+        on (its results stay valid, equal within the goldens' tolerance, only not bit-identical
+        to a run on one machine) and says so on stderr and in the log."""
+        st, here = self.state, machine()
+        self.session = {"machine": here}
+        last = st.machines[-1]["machine"] if st.machines else None
+        if last == here:
+            return
+        st.machines.append({"generation": st.generation, "machine": here})
+        if last is None:
+            if st.generation:
+                self.session["earlier"] = "not recorded (before machines were recorded)"
+            return
+        changed = differences(last, here)
+        self.session["changed"] = changed
+        more = f"; and {len(changed) - 3} more" if len(changed) > 3 else ""
+        print(
+            f"note: {self.dir} ran on another machine or stack until generation {st.generation} "
+            f"({'; '.join(changed[:3])}{more}); it goes on here, no longer bit-identical to a "
+            "run on one machine (README, Reproducibility)",
+            file=sys.stderr,
+        )
+
     def plot(self) -> None:
         st = self.state
         plot_fitness(
@@ -382,6 +416,13 @@ class RunFolder:
             self.points,
             st.cpu / 3600.0,
         )
+        if self.params.algorithm == "cma-mae":
+            plot_archive(
+                self.dir / ARCHIVE_PLOT,
+                f"run {self.index} (seed {self.seed}, cma-mae), generation {st.generation}",
+                self.params,
+                st,
+            )
 
 
 def _differences(old: dict, new: dict, prefix: str = "") -> list[str]:
@@ -477,6 +518,7 @@ def _evolve_run(folder: RunFolder, algo, map_fn, progress: bool, observer) -> Ru
     if stopped is not None:
         folder.plot()
         return _result(folder, "already complete")
+    folder.note_machine()
     bar = tqdm(
         total=s.generations,
         initial=st.generation,

@@ -1,0 +1,80 @@
+"""`swarmjoco view`: one trial in MuJoCo's interactive viewer, played in real time or faster."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+from swarmjoco.cli import CliError
+from swarmjoco.commands import options as op
+from swarmjoco.commands.record import add_genotype_and_env, add_trial_options, trial_from_args
+
+DESCRIPTION = """\
+Simulate one trial of GENOTYPE.json and play it in MuJoCo's interactive viewer (mujoco.viewer):
+0.1 s of simulated time per control cycle, at --speed times real time. Written over the view:
+time, cycle, collisions, each robot's type and the eta it emits (and hears), the light readings
+of the robots that carry light sensors, the group's centroid (also drawn on the floor as a
+small white sphere) and its distance to the light. Keys: space pauses and resumes, the right
+arrow steps one cycle (pausing first), the left arrow steps back, + and - double or halve the
+speed; the mouse moves the camera. Needs a display (e.g. Xvfb on a machine without one)."""
+
+
+def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    p = sub.add_parser(
+        "view",
+        help="watch one trial in MuJoCo's interactive viewer",
+        description=DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    add_genotype_and_env(p)
+    add_trial_options(p)
+    p.add_argument(
+        "--speed",
+        default="1",
+        metavar="X",
+        help="playback speed, in multiples of real time (default 1; at most 1000)",
+    )
+    p.add_argument(
+        "--close-at-end",
+        action="store_true",
+        help="close the viewer after the last cycle (default: it stays open, paused at the end)",
+    )
+    p.set_defaults(func=run)
+    return p
+
+
+def speed(text: str, flag: str = "--speed") -> float:
+    value = op.number(text, flag)
+    if not 0.0 < value <= 1000.0:
+        raise CliError(f"{flag} must be in (0, 1000], not {text!r}")
+    return value
+
+
+def run(args: argparse.Namespace) -> int:
+    x = speed(args.speed)
+    trial = trial_from_args(args, "")
+    from swarmjoco.trace import trace_trial
+    from swarmjoco.viewer import check_display, watch
+
+    try:
+        check_display()  # before the trial is simulated
+    except RuntimeError as exc:
+        raise CliError(f"cannot open MuJoCo's viewer: {exc}") from None
+
+    log = trace_trial(**trial)
+    r = log.result
+    print(
+        f"Env. {log.env}: {log.n_cycles} cycles ({log.n_cycles * 0.1:.1f} s), end {r['end']}, "
+        f"fitness {r['fitness']:.2f} cm; playing at {x:g}x real time"
+    )
+    try:
+        watch(log, speed=x, close_at_end=args.close_at_end)
+    except RuntimeError as exc:  # no display, or GLFW cannot start
+        raise CliError(f"cannot open MuJoCo's viewer: {exc}") from None
+    # The viewer's window is closed and nothing is left to write; MuJoCo's passive viewer (4.1,
+    # under Xvfb) now and then hangs or crashes while the interpreter shuts its thread down, so
+    # this process ends here.
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0)

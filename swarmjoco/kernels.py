@@ -1,0 +1,502 @@
+"""The engine's per-cycle work for the paper's team, as compiled kernels (docs/performance.md).
+
+The vectorised numpy functions of `swarmjoco.sensors`, `controller` and `task` are the model's
+reference; these kernels do the same operations, element by element and in the same order, in one
+pass per trial instead of one numpy pass per operation, for the paper's team (R_IR, R_AL and
+sensors as in docs/model.md, Robots). What numpy computes with code of its own stays in numpy,
+between the kernels: the exponentials of the sigmoids and the tanh of the dispersal factor (its
+SIMD exp and tanh differ from libm's in the last bit). The weighted sums of the CTRNN are the
+fused multiply-adds in source order that OpenBLAS's small matrix products do on this machine's
+CPU; on another the two may differ in the last bits (tests/test_kernels.py checks them against
+each other to a tight tolerance).
+
+One control cycle (docs/model.md, Drive) is, for the active trials of a batch:
+
+  `sense_and_update`  readings, noise, network inputs, the CTRNN step; writes -(y + beta)
+  numpy exp           the sigmoids' exponentials
+  `act`               wheel speeds and eta, wheel noise, joint velocities, displacement noise
+  MuJoCo              step and sensor pass
+  `bookkeeping`       collision onsets, centroid, distance gained, S_t / rho, end causes
+  numpy tanh          the dispersal factor's tanh (only when some S_t > 0)
+  `add_gains`         the fitness terms of the cycle
+
+Every kernel is compiled once per machine and cached on disk (`cache=True`), so that worker
+processes load it instead of compiling it again; `warm_up` compiles or loads all of them.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from numba import njit
+from numba.core import types
+from numba.extending import intrinsic
+
+from swarmjoco import controller as ctl
+from swarmjoco import geometry as g
+from swarmjoco import sensors as sn
+from swarmjoco import task as tk
+
+NOISE_OFF, NOISE_MULTIPLICATIVE, NOISE_ADDITIVE = 0, 1, 2
+NOISE_MODES = {"multiplicative": NOISE_MULTIPLICATIVE, "additive": NOISE_ADDITIVE}
+EVOLUTION, POSTEVALUATION = 0, 1
+INVERSE, LINEAR = 0, 1
+DISPERSAL_FORMS = {"inverse": INVERSE, "linear": LINEAR}
+
+# The kernels are written for the paper's team and network layout; they fail loudly if either
+# changes rather than index the wrong robot or neuron.
+if (g.N_ROBOTS, tuple(g.IR_ROBOTS), g.AL_ROBOT, len(g.IR_USED)) != (3, (0, 1), 2, 12) or (
+    ctl.N_NEURONS,
+    ctl.SENSORY,
+    ctl.INTER,
+    ctl.OUTPUT,
+) != (14, slice(0, 6), slice(6, 11), slice(11, 14)):
+    raise ImportError("swarmjoco.kernels is written for the paper's team and 14-neuron CTRNN")
+
+# The model's numbers reach the kernels as arguments, never as compiled-in globals: numba's disk
+# cache would not notice a change in another module. Each is the Python float the reference
+# functions compute with (the same roundings).
+_CONSTANTS = (
+    ("R", g.ROBOT_RADIUS),
+    ("R2", g.ROBOT_RADIUS**2),
+    ("shadow_slope", (1.0 - g.SHADOW_MIN) / 2.0),  # psi = 1 - 0.45 delta_sh / R
+    ("inset", g.IR_SITE_INSET),
+    ("light_range", g.LIGHT_RANGE),
+    ("wheel_max", g.MAX_WHEEL_SPEED),
+    ("wheel_span", 2.0 * g.MAX_WHEEL_SPEED),
+    ("wheel_separation", g.WHEEL_SEPARATION),
+    ("dt", g.CONTROL_DT),
+    ("sinc_eps", float(np.finfo(float).eps)),  # np.sinc's stand-in for pi x = 0
+    ("rho", g.RHO),
+    ("mic_s1", float(g.MIC_ANGLES[0])),
+    ("mic_s2", float(g.MIC_ANGLES[1])),
+    ("al_1", float(g.AL_ANGLES[0])),
+    ("al_2", float(g.AL_ANGLES[1])),
+    ("light_reached", tk.LIGHT_REACHED),
+    ("light_lost", tk.LIGHT_LOST),
+    ("max_collisions", float(tk.MAX_COLLISIONS)),
+    ("noise_span", sn.NOISE_AMPLITUDE - -sn.NOISE_AMPLITUDE),  # high - low of U(low, high)
+    ("noise_low", -sn.NOISE_AMPLITUDE),
+)
+(_R, _R2, _SHADOW, _INSET, _LRANGE, _WMAX, _WSPAN, _WSEP, _DT, _EPS, _RHO, _MIC1, _MIC2, _AL1,
+ _AL2, _REACHED, _LOST, _CMAX, _NSPAN, _NLOW) = range(len(_CONSTANTS))  # fmt: skip
+CONSTANTS = np.array([v for _, v in _CONSTANTS])
+_PI = math.pi
+# end causes, in task.END_NAMES codes
+END_CODES = np.array(
+    [tk.LIGHT, tk.LOST, tk.COLLISIONS, tk.TIME, tk.SUCCESS, tk.ROBOT_ROBOT, tk.ROBOT_WALL,
+     tk.TIMEOUT], dtype=np.int64,
+)  # fmt: skip
+_E_LIGHT, _E_LOST, _E_COLL, _E_TIME, _E_SUCCESS, _E_RR, _E_RW, _E_TIMEOUT = range(8)
+
+
+@intrinsic
+def _fma(typingctx, a, b, c):
+    """a * b + c rounded once (LLVM's fma): how OpenBLAS accumulates a small matrix product."""
+    sig = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context, builder, signature, args):
+        return builder.fma(*args)
+
+    return sig, codegen
+
+
+@njit(cache=True, inline="always")
+def _maximum(a, b):
+    """np.maximum of two floats: NaN if either is NaN, else the larger (a when equal)."""
+    return a if (a >= b or a != a) else b
+
+
+@njit(cache=True, inline="always")
+def _minimum(a, b):
+    """np.minimum of two floats: NaN if either is NaN, else the smaller (a when equal)."""
+    return a if (a <= b or a != a) else b
+
+
+@njit(cache=True, inline="always")
+def _clip01(x):
+    """np.clip(x, 0, 1)."""
+    return _minimum(_maximum(x, 0.0), 1.0)
+
+
+@njit(cache=True, inline="always")
+def _u(noise, b, k, j, cst):
+    """Draw j of trial b's cycle row k as U(-0.1, 0.1): low + (high - low) x of a draw x in
+    [0, 1), which is Generator.uniform's formula (the engine draws with Generator.random)."""
+    return noise[b, k, j] * cst[_NSPAN] + cst[_NLOW]
+
+
+@njit(cache=True, inline="always")
+def _noisy(x, noise, b, k, j, mode, cst):
+    """sensors.apply_noise with draw j, then the clip to [0, 1] the engine applies to every
+    reading; x itself when the noise is off (no draw is read)."""
+    if mode == NOISE_MULTIPLICATIVE:
+        return _clip01(x * (1.0 + _u(noise, b, k, j, cst)))
+    if mode == NOISE_ADDITIVE:
+        return _clip01(x + _u(noise, b, k, j, cst))
+    return x
+
+
+@njit(cache=True)
+def sense_and_update(
+    pose,
+    sd,
+    ids,
+    ir_adr,
+    light_xy,
+    eta_prev,
+    noise,
+    k,
+    noise_mode,
+    o_ir,
+    o_light,
+    o_sound,
+    ir_range,
+    y,
+    e,
+    w_si,
+    w_ii,
+    w_io,
+    tau,
+    bias,
+    gain,
+    inputs,
+    neg,
+    cst,
+):
+    """Steps (1)-(2) of a cycle for every trial: readings at `pose`, noise, inputs, CTRNN step.
+
+    Args:
+      pose: (n, 3, 3) poses at the start of the cycle; sd: the batch's sensordata (nsim, S)
+        at that state, trial b's in row ids[b]; ir_adr: (2, 12) sensordata addresses of the
+        R_IR rangefinders (Scene.ir_adr).
+      light_xy: (n, 2); eta_prev: (n, 3) the eta of cycle t-1.
+      noise: (n, K, D) the trials' draws in [0, 1) (Generator.random), row k this cycle's,
+        used as U(-0.1, 0.1); noise_mode NOISE_* (NOISE_OFF: noise is never read);
+        o_ir, o_light, o_sound: where those readings' draws start in a row (Layout.noise_slices).
+      ir_range: m.
+      y: (n, 3, 14) potentials, replaced by the updated ones; e: (n, 3, 14) exp(-(y + beta))
+        of the potentials at the start of the cycle (the firing rates are 1 / (1 + e)).
+      w_si, w_ii, w_io, tau, bias, gain: the trials' networks (controller.Network).
+      inputs: (n, 3, 6) out: the sensory inputs. neg: (n, 3, 14) out: -(y + beta) of the
+        updated potentials, whose exp is the next `e`.
+      cst: CONSTANTS.
+    """
+    n = pose.shape[0]
+    dt = cst[_DT]
+    ir = np.empty(12)
+    sound = np.empty((3, 2))
+    mic = np.empty((3, 2, 2))
+    rate = np.empty(11)
+    drive = np.empty(14)
+    step = np.empty(14)
+    delta = np.empty((3, 3))
+    for b in range(n):
+        # -- IR (sensors.ir_readings), noise and clip, N1..N4 (sensors.ir_inputs)
+        for r in range(2):
+            for s in range(12):
+                ray = sd[ids[b], ir_adr[r, s]]
+                dist = _maximum(ray - cst[_INSET], 0.0)
+                x = 1.0 - dist / ir_range if (ray >= 0.0 and dist < ir_range) else 0.0
+                ir[s] = _noisy(x, noise, b, k, o_ir + 12 * r + s, noise_mode, cst)
+            for q in range(4):
+                inputs[b, r, q] = ((ir[3 * q] + ir[3 * q + 1]) + ir[3 * q + 2]) / 3.0
+        # -- sensor points (sensors.sensor_points): microphones of every robot, R_AL's light
+        for r in range(3):
+            for s in range(2):
+                phi = pose[b, r, 2] + (cst[_MIC1] if s == 0 else cst[_MIC2])
+                mic[r, s, 0] = pose[b, r, 0] + cst[_R] * math.cos(phi)
+                mic[r, s, 1] = pose[b, r, 1] + cst[_R] * math.sin(phi)
+        # -- light (sensors.light_readings_at), noise and clip; N1 = N2 = AL1, N3 = N4 = AL2
+        for s in range(2):
+            phi = pose[b, 2, 2] + (cst[_AL1] if s == 0 else cst[_AL2])
+            ax = math.cos(phi)
+            ay = math.sin(phi)
+            px = pose[b, 2, 0] + cst[_R] * ax
+            py = pose[b, 2, 1] + cst[_R] * ay
+            tx = light_xy[b, 0] - px
+            ty = light_xy[b, 1] - py
+            dist = math.sqrt(tx * tx + ty * ty)
+            cos_phi = (ax * tx + ay * ty) / _maximum(dist, 1e-12)
+            x = _clip01((1.0 - dist / cst[_LRANGE]) * _maximum(cos_phi, 0.0))
+            x = _noisy(x, noise, b, k, o_light + s, noise_mode, cst)
+            inputs[b, 2, 2 * s] = x
+            inputs[b, 2, 2 * s + 1] = x
+        # -- sound (Eq. 1-2, sensors.sound_components and sound_readings), noise and clip
+        for i in range(3):
+            for j in range(3):
+                rx = pose[b, j, 0] - pose[b, i, 0]
+                ry = pose[b, j, 1] - pose[b, i, 1]
+                delta[i, j] = math.sqrt(rx * rx + ry * ry)
+        for i in range(3):
+            for s in range(2):
+                nonself = 0.0
+                first = True
+                for j in range(3):
+                    if j == i:
+                        continue
+                    mx = pose[b, j, 0] - mic[i, s, 0]
+                    my = pose[b, j, 1] - mic[i, s, 1]
+                    delta_sen = math.sqrt(mx * mx + my * my)
+                    a = (delta[i, j] * delta[i, j] - cst[_R2]) / (delta_sen * delta_sen)
+                    delta_sh = 0.0 if a >= 1.0 else delta_sen * (1.0 - a)
+                    psi = 1.0 - cst[_SHADOW] * delta_sh / cst[_R]
+                    q = cst[_R] / delta_sen
+                    heard = (q * q * psi) * eta_prev[b, j]
+                    if first:
+                        nonself = heard
+                        first = False
+                    else:
+                        nonself = nonself + heard
+                x = _clip01(eta_prev[b, i] + nonself)
+                sound[i, s] = _noisy(x, noise, b, k, o_sound + 2 * i + s, noise_mode, cst)
+            inputs[b, i, 4] = sound[i, 1]  # N5 = S2
+            inputs[b, i, 5] = sound[i, 0]  # N6 = S1
+        # -- the CTRNN of every robot (controller.ctrnn_step), forward Euler
+        gb = gain[b]
+        for m in range(14):
+            step[m] = dt / tau[b, m]
+        for i in range(3):
+            for m in range(11):  # the outputs' rates feed nothing
+                rate[m] = 1.0 / (1.0 + e[b, i, m])
+            for m in range(6):
+                drive[m] = gb * inputs[b, i, m]
+            for c in range(5):
+                acc = 0.0
+                for m in range(6):
+                    acc = _fma(rate[m], w_si[b, m, c], acc)
+                acc2 = 0.0
+                for m in range(5):
+                    acc2 = _fma(rate[6 + m], w_ii[b, m, c], acc2)
+                drive[6 + c] = acc + acc2
+            for c in range(3):
+                acc = 0.0
+                for m in range(5):
+                    acc = _fma(rate[6 + m], w_io[b, m, c], acc)
+                drive[11 + c] = acc
+            for m in range(14):
+                ym = y[b, i, m]
+                ym = ym + step[m] * (drive[m] - ym)
+                y[b, i, m] = ym
+                neg[b, i, m] = -(ym + bias[b, m])
+
+
+@njit(cache=True)
+def act(e, pose, noise, k, noise_on, o_wheel, o_disp, ids, speaker, qvel, ctrl, eta, eta_sum, cst):
+    """Step (3) of a cycle: wheel speeds and eta of the updated networks, into MuJoCo's inputs.
+
+    Args:
+      e: (n, 3, 14) exp(-(y + beta)) of the updated potentials (beta = 0 for N12, N13).
+      pose: (n, 3, 3) poses at the start of the cycle (their headings turn the drive).
+      noise, k, noise_on: the draws in [0, 1) and this cycle's row (read only if noise_on);
+        o_wheel, o_disp: where the wheel and displacement draws start in a row.
+      ids: (n,) batch simulations of the trials; speaker: (3,) ctrl index of each loudspeaker.
+      qvel, ctrl: the batch's joint velocities (nsim, 9) and controls, written at rows `ids`
+        (the robots' joints are the whole qvel, robot by robot).
+      eta: (n, 3) out: this cycle's emitted intensities; eta_sum: (n, 3) += eta.
+      cst: CONSTANTS.
+    """
+    n = e.shape[0]
+    for b in range(n):
+        row = ids[b]
+        for i in range(3):
+            # controller.motor_outputs
+            left = -cst[_WMAX] + cst[_WSPAN] * (1.0 / (1.0 + e[b, i, 11]))
+            right = -cst[_WMAX] + cst[_WSPAN] * (1.0 / (1.0 + e[b, i, 12]))
+            et = 1.0 / (1.0 + e[b, i, 13])
+            eta[b, i] = et
+            eta_sum[b, i] = eta_sum[b, i] + et
+            ctrl[row, speaker[i]] = et
+            if noise_on:
+                left = left * (1.0 + _u(noise, b, k, o_wheel + 2 * i, cst))
+                right = right * (1.0 + _u(noise, b, k, o_wheel + 2 * i + 1, cst))
+            # sensors.wheel_velocity (np.sinc(x) = sin(pi x) / (pi x), pi x = eps at x = 0)
+            v = 0.5 * (left + right)
+            w = (right - left) / cst[_WSEP]
+            half = 0.5 * w * cst[_DT]
+            x = _PI * (half / _PI)
+            if x == 0.0:
+                x = cst[_EPS]
+            chord = v * (math.sin(x) / x)
+            direction = pose[b, i, 2] + half
+            vx = chord * math.cos(direction)
+            vy = chord * math.sin(direction)
+            if noise_on:
+                vx = vx * (1.0 + _u(noise, b, k, o_disp + 3 * i, cst))
+                vy = vy * (1.0 + _u(noise, b, k, o_disp + 3 * i + 1, cst))
+                w = w * (1.0 + _u(noise, b, k, o_disp + 3 * i + 2, cst))
+            qvel[row, 3 * i] = vx
+            qvel[row, 3 * i + 1] = vy
+            qvel[row, 3 * i + 2] = w
+
+
+@njit(cache=True)
+def bookkeeping(
+    qpos,
+    sd,
+    ids,
+    contact_adr,
+    contact_prev,
+    c0,
+    best,
+    light_xy,
+    collisions,
+    n_wall,
+    n_robot,
+    t,
+    mode,
+    early_end,
+    last,
+    collisions_allowed,
+    centroid,
+    dist_light,
+    gain,
+    dispersal,
+    s_rho,
+    end,
+    pose,
+    cst,
+    codes,
+):
+    """Step (5) of a cycle: collision onsets, the tracker's terms, the end rules.
+
+    task.collision_onsets, FitnessTracker.update (all but the dispersal factor, whose tanh is
+    numpy's) and task.end_causes, for the paper's three robots.
+
+    Args:
+      qpos, sd: the batch's joint positions (nsim, 9) and sensordata after the physics step,
+        trial b's in row ids[b] (the robots' joints are the whole qpos, robot by robot);
+        contact_adr: (6,) addresses of the collision pairs' contact sensors.
+      contact_prev: (n, 6) contacts of the previous cycle, replaced by this cycle's.
+      c0: (n, 2) initial centroids; best: (n,) D_{t-1}, replaced by D_t.
+      light_xy: (n, 2); collisions, n_wall, n_robot: (n,) C and the onsets so far, updated.
+      t: the cycle; mode: EVOLUTION or POSTEVALUATION; early_end; last: t is the last cycle;
+        collisions_allowed: the postevaluation's.
+      centroid (n, 2), dist_light (n,), gain (n,) max(0, d_t - D_{t-1}), dispersal (n,) S_t,
+        s_rho (n,) S_t / rho, end (n,) end cause or -1, pose (n, 3, 3) the poses: out.
+      cst: CONSTANTS; codes: END_CODES.
+
+    Returns:
+      how many trials have S_t > 0 (their dispersal factor needs tanh).
+    """
+    n = ids.shape[0]
+    spread = 0
+    for b in range(n):
+        row = ids[b]
+        for r in range(3):
+            for c in range(3):
+                pose[b, r, c] = qpos[row, 3 * r + c]
+        wall_on = 0
+        robot_on = 0
+        for p in range(6):
+            now = sd[row, contact_adr[p]] > 0
+            if now and not contact_prev[b, p]:
+                if p < 3:
+                    wall_on += 1
+                else:
+                    robot_on += 1
+            contact_prev[b, p] = now
+        n_wall[b] = n_wall[b] + wall_on
+        n_robot[b] = n_robot[b] + robot_on
+        c = collisions[b] + (wall_on + 2 * robot_on)
+        collisions[b] = c
+        # FitnessTracker.update
+        cx = ((pose[b, 0, 0] + pose[b, 1, 0]) + pose[b, 2, 0]) / 3.0
+        cy = ((pose[b, 0, 1] + pose[b, 1, 1]) + pose[b, 2, 1]) / 3.0
+        centroid[b, 0] = cx
+        centroid[b, 1] = cy
+        dx = cx - c0[b, 0]
+        dy = cy - c0[b, 1]
+        d = math.sqrt(dx * dx + dy * dy)
+        gain[b] = _maximum(0.0, d - best[b])
+        # pairwise distances (0, 1), (0, 2), (1, 2); their median; S_t
+        ax = pose[b, 0, 0] - pose[b, 1, 0]
+        ay = pose[b, 0, 1] - pose[b, 1, 1]
+        d01 = math.sqrt(ax * ax + ay * ay)
+        ax = pose[b, 0, 0] - pose[b, 2, 0]
+        ay = pose[b, 0, 1] - pose[b, 2, 1]
+        d02 = math.sqrt(ax * ax + ay * ay)
+        ax = pose[b, 1, 0] - pose[b, 2, 0]
+        ay = pose[b, 1, 1] - pose[b, 2, 1]
+        d12 = math.sqrt(ax * ax + ay * ay)
+        med = _maximum(_minimum(d01, d02), _minimum(_maximum(d01, d02), d12))
+        s = _maximum(0.0, med - cst[_RHO])
+        dispersal[b] = s
+        s_rho[b] = s / cst[_RHO]
+        if s > 0.0:
+            spread += 1
+        best[b] = _maximum(best[b], d)
+        lx = cx - light_xy[b, 0]
+        ly = cy - light_xy[b, 1]
+        dl = math.sqrt(lx * lx + ly * ly)
+        dist_light[b] = dl
+        # task.end_causes
+        code = -1
+        if mode == POSTEVALUATION:
+            if early_end:
+                if c > collisions_allowed:
+                    code = codes[_E_RR] if robot_on > 0 else codes[_E_RW]
+                elif dl < cst[_REACHED]:
+                    code = codes[_E_SUCCESS]
+            if last and code < 0:
+                code = codes[_E_TIMEOUT]
+        else:
+            if early_end:
+                if c > cst[_CMAX]:
+                    code = codes[_E_COLL]
+                elif dl < cst[_REACHED]:
+                    code = codes[_E_LIGHT]
+                elif dl > cst[_LOST]:
+                    code = codes[_E_LOST]
+            if last and code < 0:
+                code = codes[_E_TIME]
+        end[b] = code
+    return spread
+
+
+@njit(cache=True)
+def add_gains(gain_sum, gain, tanh_s, form, spread):
+    """gain_sum += 100 gain * dispersal_factor (task.dispersal_factor from tanh(S_t / rho)).
+
+    `spread` false: every S_t is 0, tanh(0) = 0 and the factor is 1 in both forms (tanh_s unread).
+    """
+    for b in range(gain_sum.shape[0]):
+        x = tanh_s[b] if spread else 0.0
+        factor = 1.0 / (1.0 + x) if form == INVERSE else 1.0 - x
+        gain_sum[b] = gain_sum[b] + 100.0 * gain[b] * factor
+
+
+def warm_up() -> float:
+    """Compile (or load from the on-disk cache) every kernel for the array layouts the engine
+    passes (the batch's bindings are strided views, or contiguous in a batch of one) on a tiny
+    batch; the seconds taken."""
+    t0 = time.perf_counter()
+    for n, rows in ((2, 2), (1, 1)):
+        pose = np.zeros((n, 3, 3))
+        pose[:, :, 0] = [0.1, -0.1, 0.0]
+        sd = np.zeros((n, 50))
+        ids = np.arange(n)
+        f = np.zeros(n)
+        eta = np.zeros((n, 3))
+        noise = np.zeros((n, 2, 47))
+        y = np.zeros((n, 3, 14))
+        e = np.ones((n, 3, 14))
+        net = ctl.decode(np.full((n, ctl.N_GENES), 0.5))
+        sense_and_update(
+            pose, sd, ids, np.arange(24).reshape(2, 12), np.full((n, 2), 0.5), eta, noise, 0,
+            NOISE_MULTIPLICATIVE, 0, 24, 26, g.IR_RANGE, y, e, net.w_sensory_inter,
+            net.w_inter_inter, net.w_inter_output, net.tau, net.bias, net.gain,
+            np.empty((n, 3, 6)), np.empty((n, 3, 14)), CONSTANTS,
+        )  # fmt: skip
+        # mujoco.batch's bindings: (nsim, k) views with the simulations' own strides
+        qpos, qvel, ctrl = (np.zeros((n, rows, k))[:, 0] for k in (9, 9, 3))
+        act(e, pose, noise, 0, True, 32, 38, ids, np.arange(3), qvel, ctrl, eta, eta, CONSTANTS)
+        spread = bookkeeping(
+            qpos, sd, ids, np.arange(24, 30), np.zeros((n, 6), dtype=bool), np.zeros((n, 2)), f,
+            np.full((n, 2), 0.5), f, f, f, 1, EVOLUTION, True, False, 0, np.empty((n, 2)), f, f,
+            f, f, np.empty(n, dtype=np.int64), pose, CONSTANTS, END_CODES,
+        )  # fmt: skip
+        add_gains(f, f, f, INVERSE, spread > 0)
+    return time.perf_counter() - t0

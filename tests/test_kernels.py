@@ -1,0 +1,351 @@
+"""The compiled per-cycle kernels against the numpy reference functions they replace.
+
+swarmjoco.kernels does, for the paper's team, the operations of swarmjoco.sensors, controller and
+task in one pass per trial. On random states that include robots pressed together, IR rays that
+start inside an obstacle (d = 0) or meet nothing, saturated microphones and every noise mode, each
+kernel must give the reference's numbers to within TOL (on the machine the project runs on they
+are the same bits; a CPU whose BLAS sums the CTRNN's products in another order may differ in the
+last bits). The engine must give the same trials on both paths.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from swarmjoco import benchmark
+from swarmjoco import controller as ctl
+from swarmjoco import engine as en
+from swarmjoco import geometry as g
+from swarmjoco import kernels as kn
+from swarmjoco import sensors as sn
+from swarmjoco import task as tk
+from swarmjoco.team import PAPER
+
+TOL = dict(rtol=1e-12, atol=1e-14)
+SL = PAPER.noise_slices
+IR_ADR = np.arange(6, 30).reshape(2, 12)  # where the rays sit in the synthetic sensordata
+CONTACT_ADR = np.arange(6)
+
+
+def batch_rows(values: np.ndarray, ids: np.ndarray) -> np.ndarray:
+    """A mujoco.batch-like binding (nsim, k): a strided view with trial b's values in row ids[b]
+    and NaN in the rows of no trial."""
+    rows = np.full((ids.max() + 2, 2, values.shape[1]), np.nan)[:, 0]
+    rows[ids] = values
+    return rows
+
+
+def trial_ids(n: int) -> np.ndarray:
+    """Batch rows of n active trials: out of order and with gaps, as after some trials ended."""
+    return np.random.default_rng(n).permutation(2 * n)[:n]
+
+
+def random_state(rng: np.random.Generator, n: int) -> dict:
+    """Poses, rays, contacts and speaker levels of n trials, with the edge cases in them."""
+    pose = np.empty((n, 3, 3))
+    pose[:, :, :2] = rng.uniform(-0.3, 0.3, (n, 3, 2))
+    pressed = rng.random(n) < 0.4  # robots 0 and 1 closer than 2R: one inside the other's body
+    pose[pressed, 1, :2] = pose[pressed, 0, :2] + rng.uniform(-0.06, 0.06, (pressed.sum(), 2))
+    pose[:, :, 2] = rng.uniform(-10.0, 10.0, (n, 3))
+    sd = np.zeros((n, 50))
+    sd[:, CONTACT_ADR] = rng.random((n, 6)) < 0.3
+    rays = rng.uniform(-0.02, 0.2, (n, 24))
+    rays[rng.random((n, 24)) < 0.2] = -1.0  # nothing hit
+    rays[rng.random((n, 24)) < 0.2] = 0.0  # the surface is behind the perimeter: d = 0
+    sd[:, IR_ADR.ravel()] = rays
+    eta = rng.uniform(0.0, 1.0, (n, 3))
+    eta[rng.random((n, 3)) < 0.3] = 1.0
+    return {
+        "pose": pose,
+        "sd": sd,
+        "eta": eta,
+        "light_xy": rng.uniform(-1.0, 1.0, (n, 2)),
+        # the engine's draws in [0, 1) (Generator.random); U(-0.1, 0.1) is -0.1 + 0.2 x
+        "draws": rng.random((n, 4, PAPER.noise_per_cycle)),
+        "genes": rng.uniform(size=(n, ctl.N_GENES)),
+        "y": rng.normal(scale=3.0, size=(n, 3, ctl.N_NEURONS)),
+    }
+
+
+def reference_cycle(st: dict, k: int, noise_on: bool, mode: str) -> dict:
+    """Steps (1)-(3) of a cycle with the numpy functions, as the engine's numpy path does them."""
+    n = len(st["pose"])
+    u = -0.1 + 0.2 * st["draws"][:, k]
+    net = ctl.decode(st["genes"])
+    ir = sn.ir_readings(st["sd"][:, IR_ADR])
+    mics, al_points, al_axes = sn.sensor_points(st["pose"])
+    light = sn.light_readings_at(al_points, al_axes, st["light_xy"])
+    s_self, s_nonself = sn.sound_components(st["pose"], st["eta"], mics=mics)
+    sound = sn.sound_readings(s_self, s_nonself)
+    if noise_on:
+        ir = np.clip(sn.apply_noise(ir, u[:, SL["ir"]].reshape(n, 2, 12), mode), 0.0, 1.0)
+        light = np.clip(sn.apply_noise(light, u[:, SL["light"]], mode), 0.0, 1.0)
+        sound = np.clip(sn.apply_noise(sound, u[:, SL["sound"]].reshape(n, 3, 2), mode), 0, 1)
+    inputs = sn.network_inputs(ir, light, sound)
+    y = ctl.ctrnn_step(st["y"], inputs, net)
+    wheels, eta = ctl.motor_outputs(y, net)
+    if noise_on:
+        wheels = wheels * (1.0 + u[:, SL["wheel"]].reshape(n, 3, 2))
+    vel = sn.wheel_velocity(wheels, st["pose"][..., 2])
+    if noise_on:
+        vel = vel * (1.0 + u[:, SL["displacement"]].reshape(n, 3, 3))
+    edge = {
+        "saturated": sn.sound_readings(s_self, s_nonself) == 1.0,
+        "ir_at_zero": sn.ir_readings(st["sd"][:, IR_ADR]) == 1.0,
+        "ir_nothing": sn.ir_readings(st["sd"][:, IR_ADR]) == 0.0,
+    }
+    return {"inputs": inputs, "y": y, "eta": eta, "qvel": vel.reshape(n, 9), **edge}
+
+
+def kernel_cycle(st: dict, k: int, noise_on: bool, mode: str) -> dict:
+    n = len(st["pose"])
+    net = ctl.decode(st["genes"])
+    y = st["y"].copy()
+    e = np.exp(-(y + net.bias[:, None, :]))
+    inputs = np.empty((n, 3, 6))
+    neg = np.empty((n, 3, 14))
+    # with the noise off, a (1, 1, D) array that must not be read
+    draws = st["draws"] if noise_on else np.full((1, 1, PAPER.noise_per_cycle), np.nan)
+    ids = trial_ids(n)
+    sd = np.ascontiguousarray(batch_rows(st["sd"], ids))  # the batch's sensordata is contiguous
+    kn.sense_and_update(
+        st["pose"], sd, ids, IR_ADR, st["light_xy"], st["eta"], draws, k,
+        kn.NOISE_MODES[mode] if noise_on else kn.NOISE_OFF, SL["ir"].start, SL["light"].start,
+        SL["sound"].start, g.IR_RANGE, y, e, net.w_sensory_inter, net.w_inter_inter,
+        net.w_inter_output, net.tau, net.bias, net.gain, inputs, neg, kn.CONSTANTS,
+    )  # fmt: skip
+    np.exp(neg, out=neg)
+    # the batch's qvel and ctrl, written at rows ids
+    qvel = batch_rows(np.full((n, 9), np.nan), ids)
+    ctrl = batch_rows(np.full((n, 3), np.nan), ids)
+    eta = np.empty((n, 3))
+    eta_sum = np.full((n, 3), 0.25)
+    kn.act(
+        neg, st["pose"], draws, k, noise_on, SL["wheel"].start, SL["displacement"].start,
+        ids, np.array([2, 0, 1]), qvel, ctrl, eta, eta_sum, kn.CONSTANTS,
+    )  # fmt: skip
+    return {
+        "inputs": inputs,
+        "y": y,
+        "eta": eta,
+        "qvel": qvel[ids],
+        "ctrl": ctrl[ids][:, [2, 0, 1]],
+        "eta_sum": eta_sum,
+    }
+
+
+@pytest.mark.parametrize("n", [1, 5, 200])
+@pytest.mark.parametrize(
+    "noise_on, mode", [(True, "multiplicative"), (True, "additive"), (False, "multiplicative")]
+)
+def test_sensing_network_and_drive_match_the_reference(n, noise_on, mode):
+    st = random_state(np.random.default_rng(n), n)
+    ref = reference_cycle(st, 2, noise_on, mode)
+    got = kernel_cycle(st, 2, noise_on, mode)
+    for key in ("inputs", "y", "eta", "qvel"):
+        np.testing.assert_allclose(got[key], ref[key], **TOL, err_msg=key)
+    np.testing.assert_allclose(got["ctrl"], ref["eta"], **TOL)
+    np.testing.assert_allclose(got["eta_sum"], 0.25 + ref["eta"], **TOL)
+    if n == 200:  # the edge cases are in the sample
+        assert ref["saturated"].any() and ref["ir_at_zero"].any() and ref["ir_nothing"].any()
+
+
+def test_ir_at_zero_distance_and_a_saturated_microphone_by_hand():
+    # R_IR 0's first three rays start inside an obstacle (d = 0): each reads 1, N1 = 1; its
+    # next three meet nothing (N2 = 0); the next three see a surface 0.065 m away: 1 - 0.5 each.
+    st = random_state(np.random.default_rng(0), 1)
+    st["sd"][0, IR_ADR[0]] = [0.0, 0.005, g.IR_SITE_INSET, -1, -1, -1] + [0.075] * 6
+    st["eta"][0] = [1.0, 0.0, 0.0]  # robot 0 hears itself at 1: saturated whatever it hears
+    got = kernel_cycle(st, 0, False, "multiplicative")
+    assert got["inputs"][0, 0, :2].tolist() == [1.0, 0.0]
+    assert got["inputs"][0, 0, 2] == pytest.approx(0.5, abs=1e-12)
+    assert got["inputs"][0, 0, 4:].tolist() == [1.0, 1.0]
+
+
+def reference_bookkeeping(st: dict, cfg: tk.TaskConfig, t: int) -> dict:
+    tracker = tk.FitnessTracker(st["c0"].copy(), form=cfg.dispersal)
+    tracker.best, tracker.gain_sum = st["best"].copy(), st["gain_sum"].copy()
+    contact = st["sd"][:, CONTACT_ADR] > 0
+    wall_on, robot_on = tk.collision_onsets(contact, st["prev"], 3)
+    collisions = st["C"] + wall_on + 2 * robot_on
+    centroid = tracker.update(st["pose"][:, :, :2])
+    dist_light = tk._norm2(centroid - st["light_xy"])
+    return {
+        "contact": contact,
+        "C": collisions,
+        "n_wall": st["n_wall"] + wall_on,
+        "n_robot": st["n_robot"] + robot_on,
+        "centroid": centroid,
+        "dist_light": dist_light,
+        "best": tracker.best,
+        "gain_sum": tracker.gain_sum,
+        "dispersal": tracker.dispersal,
+        "end": tk.end_causes(cfg, t, collisions, dist_light, robot_on),
+    }
+
+
+def kernel_bookkeeping(st: dict, cfg: tk.TaskConfig, t: int) -> dict:
+    n = len(st["pose"])
+    out = {k: st[k].copy() for k in ("prev", "best", "C", "n_wall", "n_robot", "gain_sum")}
+    centroid, f = np.empty((n, 2)), [np.empty(n) for _ in range(4)]
+    end = np.empty(n, dtype=np.int64)
+    ids = trial_ids(n)
+    qpos = batch_rows(st["pose"].reshape(n, 9), ids)
+    sd = np.ascontiguousarray(batch_rows(st["sd"], ids))
+    pose = np.empty((n, 3, 3))
+    spread = kn.bookkeeping(
+        qpos, sd, ids, CONTACT_ADR, out["prev"], st["c0"], out["best"], st["light_xy"],
+        out["C"], out["n_wall"], out["n_robot"], t, int(cfg.mode == "postevaluation"),
+        cfg.early_end, t >= cfg.cycles, cfg.collisions_allowed, centroid, *f, end, pose,
+        kn.CONSTANTS, kn.END_CODES,
+    )  # fmt: skip
+    assert np.array_equal(pose, st["pose"])
+    dist_light, gain, dispersal, s_rho = f
+    assert spread == np.count_nonzero(dispersal > 0)
+    kn.add_gains(out["gain_sum"], gain, np.tanh(s_rho), kn.DISPERSAL_FORMS[cfg.dispersal], spread)
+    out.update(centroid=centroid, dist_light=dist_light, dispersal=dispersal, end=end)
+    out["contact"] = out.pop("prev")
+    return out
+
+
+CONFIGS = {
+    "evolution": tk.TaskConfig(cycles=100),
+    "linear": tk.TaskConfig(cycles=100, dispersal="linear"),
+    "no-early-end": tk.TaskConfig(cycles=100, early_end=False),
+    "postevaluation": tk.postevaluation_config(cycles=100),
+    "post-2-allowed": tk.postevaluation_config(cycles=100, collisions_allowed=2),
+}
+
+
+@pytest.mark.parametrize("name", list(CONFIGS))
+@pytest.mark.parametrize("t", [50, 100])
+def test_onsets_fitness_terms_and_end_rules_match_the_reference(name, t):
+    cfg = CONFIGS[name]
+    rng = np.random.default_rng(t)
+    n = 300
+    st = random_state(rng, n)
+    st["pose"][:, :, :2] *= rng.uniform(0.2, 5.0, (n, 1, 1))  # cohesive and dispersed groups
+    st["light_xy"][: n // 4] = st["pose"][: n // 4, :, :2].mean(axis=1) + 0.05  # at the light
+    st.update(
+        prev=rng.random((n, 6)) < 0.5,
+        c0=rng.uniform(-0.1, 0.1, (n, 2)),
+        best=rng.uniform(0.0, 0.5, n),
+        gain_sum=rng.uniform(0.0, 10.0, n),
+        C=rng.integers(0, 6, n).astype(float),
+    )
+    st["n_wall"], st["n_robot"] = st["C"].copy(), np.zeros(n)
+    ref = reference_bookkeeping(st, cfg, t)
+    got = kernel_bookkeeping(st, cfg, t)
+    for key in ("contact", "C", "n_wall", "n_robot", "end"):
+        np.testing.assert_array_equal(got[key], ref[key], err_msg=key)
+    for key in ("centroid", "dist_light", "best", "gain_sum", "dispersal"):
+        np.testing.assert_allclose(got[key], ref[key], **TOL, err_msg=key)
+    assert (ref["dispersal"] > 0).any() and (ref["dispersal"] == 0).any()
+    if cfg.early_end:  # trials that go on and trials that end, for more than one cause
+        assert len(set(ref["end"].tolist())) >= 3
+
+
+def test_end_rules_by_hand():
+    # three trials after cycle 10 of 100: C = 5 (too many), at 0.05 m from the light, and
+    # 1.6 m from it; evolution ends them as collisions, light and lost
+    n = 3
+    pose = np.zeros((n, 3, 3))
+    pose[:, :, 0] = [-0.2, 0.2, 0.0]  # centroid (0, 0), robots 0.2 m apart: S_t = 0
+    light = np.array([[0.5, 0.0], [0.05, 0.0], [0.0, 1.6]])
+    end = np.empty(n, dtype=np.int64)
+    gain, gain_sum = np.empty(n), np.zeros(n)
+    ids = np.arange(n)
+    spread = kn.bookkeeping(
+        batch_rows(pose.reshape(n, 9), ids), np.zeros((n + 1, 6)), ids, CONTACT_ADR,
+        np.zeros((n, 6), dtype=bool), np.full((n, 2), -0.3), np.full(n, 0.1), light,
+        np.array([5.0, 0.0, 0.0]), np.zeros(n), np.zeros(n), 10, kn.EVOLUTION, True, False, 0,
+        np.empty((n, 2)), np.empty(n), gain, np.empty(n), np.empty(n), end, np.empty((n, 3, 3)),
+        kn.CONSTANTS, kn.END_CODES,
+    )  # fmt: skip
+    assert end.tolist() == [tk.COLLISIONS, tk.LIGHT, tk.LOST]
+    # d_t = |(0, 0) - (-0.3, -0.3)| = 0.3 sqrt 2 beyond D = 0.1: 100 (0.3 sqrt 2 - 0.1) cm each
+    kn.add_gains(gain_sum, gain, np.zeros(n), kn.INVERSE, spread)
+    np.testing.assert_allclose(gain_sum, 100.0 * (0.3 * np.sqrt(2.0) - 0.1), rtol=1e-14)
+
+
+# ----------------------------------------------------------------------------------------------
+# The engine on both paths
+def _results_close(a: en.Results, b: en.Results) -> None:
+    """Counts, codes, P and K equal; fitness and the other real numbers within rtol 1e-9."""
+    exact = {"end", "cycles", "collisions", "robot_wall", "robot_robot", "P", "K"}
+    for k in en.Results.__dataclass_fields__:
+        x, y = np.asarray(getattr(a, k)), np.asarray(getattr(b, k))
+        if k in exact or x.dtype.kind in "iub":
+            np.testing.assert_array_equal(x, y, err_msg=k)
+        else:
+            np.testing.assert_allclose(x, y, rtol=1e-9, atol=1e-12, equal_nan=True, err_msg=k)
+
+
+@pytest.fixture()
+def counted_kernel(monkeypatch):
+    calls = []
+    inner = kn.sense_and_update
+
+    def counting(*args):
+        calls.append(len(args[0]))
+        return inner(*args)
+
+    monkeypatch.setattr(kn, "sense_and_update", counting)
+    return calls
+
+
+@pytest.mark.parametrize(
+    "cfg",
+    [
+        tk.TaskConfig(cycles=300),
+        tk.TaskConfig(cycles=150, noise_mode="additive", dispersal="linear"),
+        tk.postevaluation_config(cycles=300, collisions_allowed=1),
+        tk.TaskConfig(cycles=200, noise=False, early_end=False),
+    ],
+    ids=["evolution", "additive-linear", "postevaluation", "noise-off"],
+)
+def test_the_engine_gives_the_same_trials_on_both_paths(cfg, counted_kernel):
+    genes = np.random.default_rng(5).uniform(size=(6, ctl.N_GENES))
+    trials = en.genotype_trials(6, [21, 22, 23, 24])
+    trials += [en.Trial(g_, "LR"[g_ % 2], 40 + g_, start=g_) for g_ in range(6)]
+    numpy_path = en.Engine(kernels=False).run(genes, trials, cfg)
+    assert not counted_kernel
+    kernel_path = en.Engine(kernels=True).run(genes, trials, cfg)
+    assert counted_kernel and counted_kernel[0] == len(trials)
+    _results_close(kernel_path, numpy_path)
+
+
+def test_kernel_trials_do_not_depend_on_the_batch(counted_kernel):
+    genes = np.random.default_rng(8).uniform(size=(4, ctl.N_GENES))
+    target = en.Trial(2, "R", 777)
+    others = [en.Trial(i % 4, "LR"[i % 2], 1000 + i) for i in range(30)]
+    engine = en.Engine(kernels=True)
+    cfg = tk.TaskConfig(cycles=250)
+    alone = engine.run(genes, [target], cfg)
+    together = engine.run(genes, others[:11] + [target] + others[11:], cfg)
+    for k in en.Results.__dataclass_fields__:
+        assert (
+            np.asarray(getattr(alone, k)[0]).tobytes()
+            == np.asarray(getattr(together, k)[11]).tobytes()
+        ), k
+
+
+def test_other_teams_disruptions_and_observers_take_the_numpy_path(counted_kernel):
+    genes = np.random.default_rng(2).uniform(size=(1, ctl.N_GENES))
+    trials = [en.Trial(0, "L", 3)]
+    engine = en.Engine(kernels=True)
+    engine.run(genes, trials, tk.TaskConfig(cycles=20, team=("IR", "IR", "IR", "AL")))
+    disruption = en.Disruption("A", alpha_deg=36.0, from_cycle=1)
+    engine.run(genes, trials, tk.TaskConfig(cycles=20), disruption=disruption)
+    engine.run(genes, trials, tk.TaskConfig(cycles=20), observer=lambda t, info: None)
+    assert not counted_kernel
+
+
+def test_bench_reports_the_kernels_compile_time_apart_and_runs_the_numpy_path():
+    tiny = dict(genotypes=1, trials_per_genotype=2, cycles=5, workers=1, naive_trials=1,
+                naive_cycles=2, repeats=1)  # fmt: skip
+    out = benchmark.run(**tiny, kernels=False)
+    assert out["workload"]["engine"] == "numpy"
+    assert out["kernels"]["compile_seconds_empty_cache"] > 0
+    assert len(out["kernels"]["first_call_seconds_per_worker"]) == 1
