@@ -351,7 +351,7 @@ def test_dask_local_cluster_gives_the_same_log(tmp_path, dask_client):
 
 
 def test_dask_worker_killed_mid_generation_changes_nothing(tmp_path, dask_client):
-    s = tiny(cycles=400)  # tasks of ~0.5 s, so that one is running when the worker dies
+    s = tiny(cycles=1500)  # tasks of ~1 s (kernels), so that one is running when the worker dies
     evo.evolve(tmp_path / "serial", s, progress=False)
     m = KillingDaskMap(dask_client, kill_at=2)
     res = evo.evolve(tmp_path / "dask", s, map=m, progress=False)
