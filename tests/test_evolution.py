@@ -323,11 +323,15 @@ class KillingDaskMap(evo.DaskMap):
     def __call__(self, fn, *iterables):
         self.calls += 1
         futures = self.client.map(fn, *iterables, pure=False)
-        if self.calls == self.kill_at:
+        # from the kill_at-th call on, until a kill: a call whose tasks all end before one is
+        # seen computing (e.g. a short validation) passes the kill on to the next call
+        if self.calls >= self.kill_at and self.killed is None:
             deadline = time.monotonic() + 30
             time.sleep(0.05)  # let the tasks start computing
             busy = []
             while not busy and time.monotonic() < deadline:
+                if all(f.done() for f in futures):
+                    break
                 pending = {f.key for f in futures if f.status == "pending"}
                 busy = [w for w, keys in self.client.processing().items() if pending & set(keys)]
                 time.sleep(0.01)
@@ -351,7 +355,7 @@ def test_dask_local_cluster_gives_the_same_log(tmp_path, dask_client):
 
 
 def test_dask_worker_killed_mid_generation_changes_nothing(tmp_path, dask_client):
-    s = tiny(cycles=1500)  # tasks of ~1 s (kernels), so that one is running when the worker dies
+    s = tiny(cycles=1500)  # tasks of ~1 s, so that one is running when the worker dies
     evo.evolve(tmp_path / "serial", s, progress=False)
     m = KillingDaskMap(dask_client, kill_at=2)
     res = evo.evolve(tmp_path / "dask", s, map=m, progress=False)
