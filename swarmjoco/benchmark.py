@@ -63,6 +63,30 @@ def _pipeline_part(
     return cpu, int(res.cycles.sum()), rss, os.getpid()
 
 
+def _record_part(genes: np.ndarray, trials: list, cycles: int, kernels: bool = True) -> tuple:
+    """One worker's chunk run once with the batch recording what MuJoCo is handed: the start
+    state, the joint velocities of every step (cycles, n, nv) and the final joint positions."""
+    cfg = tk.TaskConfig(cycles=cycles, early_end=False)
+    engine = en.process_engine()
+    saved, engine.kernels = engine.kernels, kernels
+    try:
+        _, rec = _engine_with_timed_batch(genes, trials, cfg, record=True)
+    finally:
+        engine.kernels = saved
+    return rec.qpos0, np.stack(rec.qvel_log), np.array(rec._batch.bind("qpos"))
+
+
+def record(genes: np.ndarray, trials: list, cycles: int, pool: _Pool, kernels: bool = True):
+    """The pipeline's own physics, for the replay leg: every worker runs its chunk once (as a
+    pipeline leg splits it) and records it; the chunks are joined in trial order."""
+    chunks = [trials[s] for s in _split(len(trials), pool.workers)]
+    k = len(chunks)
+    parts = pool.map(_record_part, [genes] * k, chunks, [cycles] * k, [kernels] * k)
+    qpos0 = np.concatenate([p[0] for p in parts])
+    qvel = np.concatenate([p[1] for p in parts], axis=1)
+    return qpos0, qvel, np.concatenate([p[2] for p in parts])
+
+
 def _warm(_: int) -> tuple[int, float]:
     """Build this process's scene and compile or load the kernels; (pid, the kernels' seconds)."""
     from swarmjoco import kernels
@@ -191,21 +215,25 @@ def naive(genes: np.ndarray, trials: list, cycles: int) -> dict:
     return {"seconds": wall, "group_cycles_per_s": len(trials) * cycles / wall}
 
 
-LEGS = ("pipeline", "mujoco_only")
+LEGS = ("pipeline", "mujoco_only", "replay")
+REFERENCES = ("mujoco_only", "replay")  # the limits the pipeline is measured against
 
 
 def summarize(legs: list[dict]) -> dict:
-    """Medians and spreads of the interleaved legs, and the pipeline / MuJoCo-only ratios.
+    """Medians and spreads of the interleaved legs, and the pipeline's ratio to each limit.
 
-    `legs` is the list of recorded legs, each {"leg": "pipeline" or "mujoco_only", "round": r,
-    "group_cycles_per_s": ...}. The spread of a leg is its (min, max) rate and
-    (max - min) / median. The headline ratio is the median pipeline rate over the median
-    MuJoCo-only rate; the ratio of each round (its pipeline leg over the MuJoCo-only leg that ran
-    right after it) shows how far drift moves a ratio measured in one go.
+    `legs` is the list of recorded legs, each {"leg": "pipeline", "mujoco_only" or "replay",
+    "round": r, "group_cycles_per_s": ...}; a kind of leg that is absent is left out. The spread
+    of a leg is its (min, max) rate and (max - min) / median. The headline ratio to a limit is
+    the median pipeline rate over the limit's median rate; the ratio of each round (its pipeline
+    leg over the limit's leg of the same round) shows how far drift moves a ratio measured in
+    one go.
     """
     out: dict = {}
     for name in LEGS:
         rates = [x["group_cycles_per_s"] for x in legs if x["leg"] == name]
+        if not rates:
+            continue
         med = float(np.median(rates))
         out[name] = {
             "legs": len(rates),
@@ -216,14 +244,17 @@ def summarize(legs: list[dict]) -> dict:
         }
     rounds = sorted({x["round"] for x in legs})
     rate = {(x["leg"], x["round"]): x["group_cycles_per_s"] for x in legs}
-    per_round = [rate["pipeline", r] / rate["mujoco_only", r] for r in rounds]
-    out["ratio_pipeline_to_mujoco_only"] = (
-        out["pipeline"]["median_group_cycles_per_s"]
-        / out["mujoco_only"]["median_group_cycles_per_s"]
-    )
-    out["ratio_per_round"] = per_round
-    out["ratio_per_round_min"] = float(min(per_round))
-    out["ratio_per_round_max"] = float(max(per_round))
+    for ref in REFERENCES:
+        if ref not in out:
+            continue
+        per_round = [rate["pipeline", r] / rate[ref, r] for r in rounds]
+        key = "" if ref == "mujoco_only" else "_replay"
+        out[f"ratio_pipeline_to_{ref}"] = (
+            out["pipeline"]["median_group_cycles_per_s"] / out[ref]["median_group_cycles_per_s"]
+        )
+        out[f"ratio_per_round{key}"] = per_round
+        out[f"ratio_per_round{key}_min"] = float(min(per_round))
+        out[f"ratio_per_round{key}_max"] = float(max(per_round))
     return out
 
 
@@ -239,11 +270,19 @@ def run(
     progress=None,
     kernels: bool = True,
 ) -> dict:
-    """The pipeline and MuJoCo-only legs interleaved (A B A B ..., `repeats` of each) on one
-    warmed-up worker pool, then the naive baseline once, on a subset, reported as a rate, and
-    the kernels' compile time from an empty cache. `kernels` False: the engine's numpy path.
+    """The pipeline, MuJoCo-only and replay legs interleaved (A B C A B C ..., `repeats` of
+    each) on one warmed-up worker pool, then the naive baseline once, on a subset, reported as a
+    rate, and the kernels' compile time from an empty cache. `kernels` False: the engine's numpy
+    path.
 
-    `progress(leg)`, if given, is called as each of the 2 * repeats + 1 legs finishes."""
+    The MuJoCo-only leg steps the same number of trials and cycles from random wheel commands;
+    the replay leg steps exactly the pipeline's own physics (its start states and, cycle by
+    cycle, the joint velocities it handed to MuJoCo, recorded once before the legs), so that
+    pipeline / replay is the share of the pipeline's time that MuJoCo needs for that work.
+    Both run in one process on `workers` threads.
+
+    `progress(leg)`, if given, is called after the recording and as each of the 3 * repeats + 1
+    legs finishes."""
     done = progress or (lambda leg: None)
     workers = workers or os.cpu_count() or 1
     genes, trials = workload(genotypes, trials_per_genotype, seed)
@@ -251,6 +290,9 @@ def run(
     pool = _Pool(workers)
     first_call = sorted(pool.first_call.values())
     try:
+        qpos0, qvel, qpos_end = record(genes, trials, cycles, pool, kernels=kernels)
+        done("record")
+        same_physics = True
         for r in range(repeats):
             a = pipeline(genes, trials, cycles, workers, pool=pool, kernels=kernels)
             legs.append({"leg": "pipeline", "round": r, **a})
@@ -258,8 +300,14 @@ def run(
             b = mujoco_only(len(trials), cycles, nthread=workers, seed=seed)
             legs.append({"leg": "mujoco_only", "round": r, **b})
             done("mujoco_only")
+            rp = replay(qpos0, qvel, nthread=workers)
+            same_physics = same_physics and bool(np.array_equal(rp.pop("qpos"), qpos_end))
+            rp["group_cycles_per_s"] = rp["group_cycles"] / rp["seconds"]
+            legs.append({"leg": "replay", "round": r, **rp})
+            done("replay")
     finally:
         pool.close()
+    del qvel
     c = naive(genes, trials[:naive_trials], naive_cycles)
     done("naive")
     cold = cold_compile_seconds()
@@ -283,8 +331,11 @@ def run(
         },
         "pipeline_group_cycles_per_s": median_pipeline,
         "mujoco_only_group_cycles_per_s": summary["mujoco_only"]["median_group_cycles_per_s"],
+        "replay_group_cycles_per_s": summary["replay"]["median_group_cycles_per_s"],
         "naive_group_cycles_per_s": c["group_cycles_per_s"],
         "ratio_pipeline_to_mujoco_only": summary["ratio_pipeline_to_mujoco_only"],
+        "ratio_pipeline_to_replay": summary["ratio_pipeline_to_replay"],
+        "replay_ends_where_the_pipeline_did": same_physics,
         "ratio_pipeline_to_naive": median_pipeline / c["group_cycles_per_s"],
         "generation_seconds": float(np.median([x["seconds"] for x in pipe])),
         "pipeline_cpu_seconds": float(np.median([x["cpu_seconds"] for x in pipe])),
@@ -346,14 +397,15 @@ def _engine_with_timed_batch(genes, trials, cfg, record: bool) -> tuple[float, _
     return wall, made[-1]
 
 
-def replay(qpos0: np.ndarray, qvel_log: list[np.ndarray]) -> dict:
+def replay(qpos0: np.ndarray, qvel_log, nthread: int = 1) -> dict:
     """MuJoCo alone on the pipeline's own physics: the same start state and, cycle by cycle, the
     same joint velocities the engine handed to MuJoCo (step without sensors, then the sensor
-    pass), one thread, nothing else between the calls. Engine trials that run all their cycles
-    (early ends off) go through exactly these states."""
+    pass), on `nthread` threads, nothing else between the calls. Engine trials that run all
+    their cycles (early ends off) go through exactly these states. `qvel_log`: a list of (n, nv)
+    arrays or one (cycles, n, nv) array."""
     sc = cached_scene("L")
     n = qpos0.shape[0]
-    b = mjbatch.Batch(sc.model, nsim=n, nthread=1)
+    b = mjbatch.Batch(sc.model, nsim=n, nthread=nthread)
     b.qpos[:] = qpos0
     qvel = b.bind("qvel")
     pos = mujoco.mjtStage.mjSTAGE_POS.value

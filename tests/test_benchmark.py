@@ -23,15 +23,20 @@ def test_bench_command_prints_its_figures():
     )
     assert out["workload"]["group_cycles"] == 2 * 2 * 20
     assert out["workload"]["repeats"] == 2
-    for key in ("pipeline", "mujoco_only", "naive"):
+    for key in ("pipeline", "mujoco_only", "replay", "naive"):
         assert out[f"{key}_group_cycles_per_s"] > 0
     a, b, c = (out[f"{k}_group_cycles_per_s"] for k in ("pipeline", "mujoco_only", "naive"))
+    rp = out["replay_group_cycles_per_s"]
     assert abs(out["ratio_pipeline_to_mujoco_only"] - a / b) < 1e-9
+    assert abs(out["ratio_pipeline_to_replay"] - a / rp) < 1e-9
     assert abs(out["ratio_pipeline_to_naive"] - a / c) < 1e-9
+    # the replay, stepped on 2 threads from the joined recordings of 2 workers, ends where the
+    # pipeline's trials did: it is the same physics
+    assert out["replay_ends_where_the_pipeline_did"] is True
     assert out["generation_seconds"] > 0 and out["peak_rss_mb_total"] > 0
     # the headline rates are the medians of the listed legs
     legs = out["legs"]
-    assert [x["leg"] for x in legs] == ["pipeline", "mujoco_only"] * 2
+    assert [x["leg"] for x in legs] == ["pipeline", "mujoco_only", "replay"] * 2
     assert a == np.median([x["group_cycles_per_s"] for x in legs if x["leg"] == "pipeline"])
     assert b == np.median([x["group_cycles_per_s"] for x in legs if x["leg"] == "mujoco_only"])
     # both workers got a part of the trials
@@ -56,13 +61,14 @@ def test_legs_alternate_and_simulate_the_same_trial_cycles():
     )
     legs = out["legs"]
     assert [(x["leg"], x["round"]) for x in legs] == [
-        (leg, r) for r in range(3) for leg in ("pipeline", "mujoco_only")
+        (leg, r) for r in range(3) for leg in ("pipeline", "mujoco_only", "replay")
     ]
     # every leg, whichever kind, steps all 4 trials through all 7 cycles
     assert {x["group_cycles"] for x in legs} == {2 * 2 * 7}
     for x in legs:
         assert x["group_cycles_per_s"] == pytest.approx(x["group_cycles"] / x["seconds"])
     assert out["summary"]["pipeline"]["legs"] == out["summary"]["mujoco_only"]["legs"] == 3
+    assert out["summary"]["replay"]["legs"] == 3
 
 
 def test_summary_is_computed_from_the_recorded_legs():
@@ -81,6 +87,28 @@ def test_summary_is_computed_from_the_recorded_legs():
     assert s["ratio_pipeline_to_mujoco_only"] == pytest.approx(2.5 / 7.0)
     assert s["ratio_per_round"] == pytest.approx([3 / 4, 1 / 8, 2 / 6, 5 / 10])
     assert (s["ratio_per_round_min"], s["ratio_per_round_max"]) == (1 / 8, 3 / 4)
+
+
+def test_summary_ratios_to_the_replay_leg_too():
+    rates = {
+        "pipeline": [6.0, 4.0, 5.0],
+        "mujoco_only": [8.0, 8.0, 9.0],
+        "replay": [6.0, 5.0, 10.0],
+    }
+    legs = [
+        {"leg": leg, "round": r, "group_cycles_per_s": rates[leg][r]}
+        for r in range(3)
+        for leg in ("pipeline", "mujoco_only", "replay")
+    ]
+    s = benchmark.summarize(legs)
+    assert s["replay"]["median_group_cycles_per_s"] == 6.0
+    assert s["replay"]["spread"] == pytest.approx(5.0 / 6.0)
+    assert s["ratio_pipeline_to_replay"] == pytest.approx(5.0 / 6.0)
+    assert s["ratio_per_round_replay"] == pytest.approx([1.0, 0.8, 0.5])
+    assert (s["ratio_per_round_replay_min"], s["ratio_per_round_replay_max"]) == (0.5, 1.0)
+    # the MuJoCo-only ratios are unchanged by the third kind of leg
+    assert s["ratio_pipeline_to_mujoco_only"] == pytest.approx(5.0 / 8.0)
+    assert s["ratio_per_round"] == pytest.approx([6 / 8, 4 / 8, 5 / 9])
 
 
 def test_replay_is_the_engines_own_physics():

@@ -44,8 +44,10 @@ def test_bench_shows_a_bar_of_its_legs(monkeypatch, capsys):
     legs = []
 
     def fake_run(repeats, progress, **kw):  # the legs of benchmark.run, instantly
+        legs.append("record")
+        progress("record")
         for _ in range(repeats):
-            for leg in ("pipeline", "mujoco_only"):
+            for leg in ("pipeline", "mujoco_only", "replay"):
                 legs.append(leg)
                 progress(leg)
         legs.append("naive")
@@ -55,7 +57,8 @@ def test_bench_shows_a_bar_of_its_legs(monkeypatch, capsys):
     monkeypatch.setattr(benchmark, "run", fake_run)
     assert main(["bench", "--repeats", "2"]) == 0
     captured = capsys.readouterr()
-    assert '"legs": 5' in captured.out  # 2 x (pipeline, MuJoCo-only) + the naive loop
-    assert "bench legs" in captured.err and "5/5" in captured.err
+    # the recording, 2 x (pipeline, MuJoCo-only, replay), the naive loop
+    assert '"legs": 8' in captured.out
+    assert "bench legs" in captured.err and "8/8" in captured.err
     assert main(["bench", "--repeats", "1", "--quiet"]) == 0
     assert "bench legs" not in capsys.readouterr().err

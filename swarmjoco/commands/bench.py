@@ -1,4 +1,5 @@
-"""`swarmjoco bench`: the engine benchmark (pipeline, MuJoCo-only limit, naive loop) as JSON."""
+"""`swarmjoco bench`: the engine benchmark (pipeline, MuJoCo-only limit, replay, naive loop) as
+JSON."""
 
 from __future__ import annotations
 
@@ -13,11 +14,12 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p = sub.add_parser(
         "bench",
         help="measure the engine on one paper generation's workload",
-        description="Measure (a) the batched engine on all cores, (b) the MuJoCo-only limit and "
-        "(c) a naive one-trial-at-a-time loop, on 80 genotypes x 12 trials x 4,000 cycles "
-        "with early ends disabled. (a) and (b) run interleaved, a b a b ..., --repeats times "
-        "each, and are reported as medians with their spread; every leg is listed. Prints one "
-        "JSON object.",
+        description="Measure (a) the batched engine on all cores, (b) the MuJoCo-only limit "
+        "(random wheel commands), (r) a replay of (a)'s own physics (its start states and joint "
+        "velocities, recorded once first) and (c) a naive one-trial-at-a-time loop, on 80 "
+        "genotypes x 12 trials x 4,000 cycles with early ends disabled. (a), (b) and (r) run "
+        "interleaved, a b r a b r ..., --repeats times each, and are reported as medians with "
+        "their spread; every leg is listed. Prints one JSON object.",
     )
     p.add_argument("--genotypes", type=int, default=80, help="genotypes (default: 80)")
     p.add_argument("--trials", type=int, default=12, help="trials per genotype (default: 12)")
@@ -39,7 +41,7 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "--repeats",
         type=int,
         default=3,
-        help="legs of (a) and of (b) each, interleaved a b a b ... (default: 3)",
+        help="legs of (a), (b) and (r) each, interleaved a b r a b r ... (default: 3)",
     )
     p.add_argument(
         "--quiet", action="store_true", help="no progress bar on stderr (default: shown)"
@@ -65,7 +67,7 @@ def run(args: argparse.Namespace) -> int:
 
     from swarmjoco.commands.progress import ticking
 
-    legs = 2 * args.repeats + 1
+    legs = 3 * args.repeats + 2  # the recording, the interleaved legs, the naive loop
     bar = tqdm(total=legs, desc="bench legs", unit="leg", file=sys.stderr, disable=args.quiet,
                dynamic_ncols=True)  # fmt: skip
     try:

@@ -144,7 +144,7 @@ def recent_behaviour(log: list[dict], n: int = RECENT) -> dict:
 
 
 # one per setting of an algorithm (dash patterns: on, off lengths in points)
-LINESTYLES = ("-", "--", ":", "-.", (0, (8, 2, 1, 2, 1, 2)), (0, (1, 1)), (0, (12, 3)),
+LINESTYLES = ("-", "--", ":", "-.", (0, (8, 2, 1, 2, 1, 2)), (0, (1, 4)), (0, (12, 3)),
               (0, (3, 1, 1, 1, 1, 1, 1, 1)))  # fmt: skip
 
 
@@ -312,7 +312,9 @@ def compare_figure(runs: list[RunSeries]):
         handles.append(Line2D([], [], color=c, ls=ls, lw=2.2))
         note = "never validated" if v == 0 else ("" if v == n else f"{v} validated")
         labels.append(f"{setting}: {n} run{'s' if n > 1 else ''}" + (f", {note}" if note else ""))
-    fig.legend(handles, labels, loc="outside lower center", fontsize=8, ncols=1, frameon=False)
+    # long handles: the dash patterns are scaled by the line width and need room to show
+    fig.legend(handles, labels, loc="outside lower center", fontsize=8, ncols=1, frameon=False,
+               handlelength=7)  # fmt: skip
     return fig
 
 
