@@ -11,6 +11,7 @@ import pytest
 from swarmjoco import cli
 from swarmjoco import evolution as evo
 from swarmjoco.evolution import compare as cp
+from swarmjoco.evolution.checkpoint import OptimiserState
 
 
 def _validation(success_l: float, success_r: float) -> dict:
@@ -29,9 +30,11 @@ def fake_run(folder, algorithm: str, hours: list[float], validations: dict[int, 
     """A run folder whose generation g ended at hours[g] CPU-hours, validated as given."""
     run = folder / "run-00"
     run.mkdir(parents=True)
-    st = evo.RunState(identity={"algorithm": algorithm, **identity}, generation=len(hours))
-    st.py_random = random.Random(0).getstate()
-    st.rng = np.random.default_rng(0).bit_generator.state
+    opt = OptimiserState(
+        rng=np.random.default_rng(0).bit_generator.state, py_random=random.Random(0).getstate()
+    )
+    identity = {"algorithm": algorithm, **identity}
+    st = evo.RunState(identity=identity, generation=len(hours), optimiser=opt)
     st.history_best = [float(g) for g in range(len(hours))]
     st.history_mean = st.history_best
     evo.save_checkpoint(run / evo.CHECKPOINT, st)

@@ -43,29 +43,29 @@ def log_without_timing(run_dir: Path) -> list[dict]:
     return out
 
 
-def _cma_distribution(st) -> list | None:
-    if "cma" not in st.algo_arrays:
+def _cma_distribution(opt) -> list | None:
+    es = getattr(opt, "strategy", None)
+    if es is None:
         return None
-    from swarmjoco.evolution.checkpoint import unpickled
-
-    es = unpickled(st.algo_arrays["cma"], st.algo_meta["cma_sha256"])
     return [es.mean.tolist(), float(es.sigma), np.asarray(es.C).tolist(), es.countiter]
 
 
 def checkpoint_arrays(run_dir: Path) -> dict:
     st = evo.load_checkpoint(Path(run_dir) / evo.CHECKPOINT)
-    legacy = None if st.np_legacy is None else st.np_legacy["state"]["key"].tolist()
+    opt = st.optimiser
+    population, np_legacy, algo_meta, algo_arrays = opt.record()
+    legacy = None if np_legacy is None else np_legacy["state"]["key"].tolist()
     return {
         "generation": st.generation,
-        "population": st.population,
-        "py": st.py_random,
-        "rng": st.rng,
+        "population": population,
+        "py": opt.py_random,
+        "rng": opt.rng,
         "legacy": legacy,
         "best": st.best_fitness,
         # pycma's pickle carries its timers: compare its distribution instead of its bytes
-        "algo_meta": {k: v for k, v in st.algo_meta.items() if k != "cma_sha256"},
-        "algo_arrays": {k: v.tolist() for k, v in st.algo_arrays.items() if k != "cma"},
-        "cma": _cma_distribution(st),
+        "algo_meta": {k: v for k, v in algo_meta.items() if k != "cma_sha256"},
+        "algo_arrays": {k: v.tolist() for k, v in algo_arrays.items() if k != "cma"},
+        "cma": _cma_distribution(opt),
         "trial_cycles": st.trial_cycles,
         "champion": st.champion and {k: v for k, v in st.champion.items() if k != "cpu_seconds"},
     }
@@ -286,8 +286,8 @@ def test_optimiser_genes_in_bounds_and_resume_identical(tmp_path, algorithm):
     if algorithm == "cmaes":
         assert all(d["sigma"] > 0 and d["popsize"] == 6 for d in lines)
     else:
-        c = st.algo_arrays["centre"]
-        assert c.min() >= 0 and c.max() <= 1 and st.algo_meta["adam_steps"] == 4
+        c = st.optimiser.centre
+        assert c.min() >= 0 and c.max() <= 1 and st.optimiser.adam_steps == 4
 
 
 @pytest.mark.parametrize("algorithm", ["cmaes", "openai-es"])
@@ -548,46 +548,45 @@ def test_folder_without_checkpoint_is_refused_and_no_run_starts(tmp_path, capsys
 
 # ----------------------------------------------------------------------------------------------
 # The optimisers' updates, by hand
-def _es_state(centre: float):
-    st = evo.RunState(identity={})
+def _es_state(centre: float, eps=None):
+    from swarmjoco.evolution.checkpoint import OpenAIESState
+
     z = np.zeros(ctl.N_GENES)
-    st.algo_arrays = {"centre": np.full(ctl.N_GENES, centre), "m": z.copy(), "v": z.copy()}
-    st.algo_meta = {"adam_steps": 0}
-    return st
+    rng = np.random.default_rng(3).bit_generator.state
+    c = np.full(ctl.N_GENES, centre)
+    return OpenAIESState(rng=rng, py_random=(), centre=c, m=z.copy(), v=z.copy(), eps=eps)
 
 
 def test_openai_es_first_adam_step_follows_the_centred_rank_gradient():
     from swarmjoco.evolution.algorithms import OpenAIES
 
     algo = OpenAIES(evo.EvolutionParams(algorithm="openai-es", population=4, es_weight_decay=0))
-    st = _es_state(0.5)
     eps = np.random.default_rng(1).standard_normal((2, ctl.N_GENES))
-    algo._eps = eps
+    st = _es_state(0.5, eps)
     # fitness of +e0, -e0, +e1, -e1: ranks 3, 0, 1, 2 -> utilities 1/2, -1/2, -1/6, 1/6,
     # pair weights 1 and -1/3, gradient (e0 - e1 / 3) / 4; Adam's first step (m = 0.1 g,
     # v = 0.001 g^2, bias correction sqrt(0.001) / 0.1) is lr * sign(gradient) up to its epsilon
-    algo.tell(st, np.zeros((4, ctl.N_GENES)), np.array([4.0, 1.0, 2.0, 3.0]))
+    st, _ = algo.tell(st, np.zeros((4, ctl.N_GENES)), np.array([4.0, 1.0, 2.0, 3.0]))
     grad = (eps[0] - eps[1] / 3.0) / 4.0
     step = 0.01 * np.sqrt(0.001) / 0.1 * (0.1 * grad) / (np.sqrt(0.001) * np.abs(grad) + 1e-8)
-    np.testing.assert_allclose(st.algo_arrays["centre"], 0.5 + step, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(st.centre, 0.5 + step, rtol=0, atol=1e-15)
     np.testing.assert_allclose(np.abs(step), 0.01, rtol=1e-3)
-    assert st.algo_meta["adam_steps"] == 1
+    assert st.adam_steps == 1 and st.eps is None and st.generation == 1
 
 
 def test_openai_es_ties_give_no_gradient_and_weight_decay_pulls_to_the_middle():
     from swarmjoco.evolution.algorithms import OpenAIES
 
     algo = OpenAIES(evo.EvolutionParams(algorithm="openai-es", population=4))
-    st = _es_state(0.5)
-    algo._eps = np.ones((2, ctl.N_GENES))
-    algo.tell(st, np.zeros((4, ctl.N_GENES)), np.zeros(4))  # all tied: every weight 0
-    np.testing.assert_array_equal(st.algo_arrays["centre"], np.full(ctl.N_GENES, 0.5))
-    st = _es_state(0.7)  # g = 0.005 * (0.7 - 0.5): Adam's first step is about -lr
-    algo._eps = np.ones((2, ctl.N_GENES))
-    algo.tell(st, np.zeros((4, ctl.N_GENES)), np.zeros(4))
+    st = _es_state(0.5, np.ones((2, ctl.N_GENES)))
+    st, _ = algo.tell(st, np.zeros((4, ctl.N_GENES)), np.zeros(4))  # all tied: every weight 0
+    np.testing.assert_array_equal(st.centre, np.full(ctl.N_GENES, 0.5))
+    # g = 0.005 * (0.7 - 0.5): Adam's first step is about -lr
+    st = _es_state(0.7, np.ones((2, ctl.N_GENES)))
+    st, _ = algo.tell(st, np.zeros((4, ctl.N_GENES)), np.zeros(4))
     g = 0.005 * 0.2
     step = 0.01 * np.sqrt(0.001) / 0.1 * (0.1 * g) / (np.sqrt(0.001) * g + 1e-8)
-    np.testing.assert_allclose(st.algo_arrays["centre"], 0.7 - step, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(st.centre, 0.7 - step, rtol=0, atol=1e-15)
     assert abs(step - 0.01) < 1e-5
 
 
@@ -595,11 +594,9 @@ def test_openai_es_pairs_are_antithetic_about_the_centre():
     from swarmjoco.evolution.algorithms import OpenAIES
 
     algo = OpenAIES(evo.EvolutionParams(algorithm="openai-es", population=6, es_sigma=0.02))
-    st = _es_state(0.5)
-    st.rng = np.random.default_rng(3).bit_generator.state
-    genes = algo.ask(st)
+    genes, st = algo.ask(_es_state(0.5))
     np.testing.assert_allclose(genes[0::2] + genes[1::2], 1.0, atol=1e-15)
-    np.testing.assert_allclose(genes[0::2] - 0.5, 0.02 * algo._eps, atol=1e-15)
+    np.testing.assert_allclose(genes[0::2] - 0.5, 0.02 * st.eps, atol=1e-15)
 
 
 def test_cmaes_ipop_doubles_and_bipop_alternates_regimes():
@@ -607,21 +604,21 @@ def test_cmaes_ipop_doubles_and_bipop_alternates_regimes():
 
     for mode, expected in (("ipop", [12, 24, 48]), ("bipop", [12, None, None])):
         algo = CMAES(evo.EvolutionParams(algorithm="cmaes", population=6, cmaes_restarts=mode))
-        st = evo.RunState(identity={})
-        algo.start(st, seed=4)
+        st = algo.init(seed=4)
+        m = st.restarts
         sizes = []
         for _ in range(3):
             es = algo._restart(st)
             sizes.append(es.popsize)
-            regime = "small" if st.algo_meta["regime"] == "small" else "large"
-            st.algo_meta["evaluations"][regime] += 100 * es.popsize  # as if it ran 100 gens
+            regime = "small" if m["regime"] == "small" else "large"
+            m["evaluations"][regime] += 100 * es.popsize  # as if it ran 100 gens
         if mode == "ipop":
-            assert sizes == expected and st.algo_meta["sigma0"] == 0.25
+            assert sizes == expected and m["sigma0"] == 0.25
         else:
             # large (12), then small while it has used fewer evaluations than the large regime:
             # lambda_s = floor(6 * (12 / 12)^(u^2)) = 6, sigma_s = 0.25 * 10^(-2u) <= 0.25
-            assert sizes[0] == 12 and sizes[1] == 6 and st.algo_meta["regime"] in ("small", "large")
-            assert 0.0025 <= st.algo_meta["sigma0"] <= 0.25
+            assert sizes[0] == 12 and sizes[1] == 6 and m["regime"] in ("small", "large")
+            assert 0.0025 <= m["sigma0"] <= 0.25
 
 
 def test_cmaes_default_population_is_pycmas():
@@ -802,9 +799,7 @@ def test_initial_genotype_is_where_each_optimiser_starts(tmp_path):
     start = tuple(genes)
     # the GA: the genotype first, then mutants of it; no mutation leaves 80 copies
     ga = GeneticAlgorithm(evo.EvolutionParams(initial_genotype=start))
-    st = evo.RunState(identity={})
-    ga.start(st, seed=3)
-    pop = st.population
+    pop = ga.init(seed=3).population
     assert pop.shape == (80, ctl.N_GENES) and np.array_equal(pop[0], genes)
     moved = pop[1:] != genes
     assert 0.12 < moved.mean() < 0.18  # mutation_indpb 0.15 of 79 x 84 genes
@@ -814,18 +809,15 @@ def test_initial_genotype_is_where_each_optimiser_starts(tmp_path):
     assert np.array_equal(still, np.tile(genes, (80, 1)))
     # CMA-ES: its first mean is the genotype exactly (pycma maps it through its bound transform)
     cm = CMAES(evo.EvolutionParams(algorithm="cmaes", cmaes_sigma=0.01, initial_genotype=start))
-    st = evo.RunState(identity={})
-    cm.start(st, seed=3)
-    es = cm._load(st)
-    assert np.abs(np.asarray(es.result.xfavorite) - genes).max() < 1e-15
+    st = cm.init(seed=3)
+    assert np.abs(np.asarray(st.strategy.result.xfavorite) - genes).max() < 1e-15
     inner = (genes > 0.1) & (genes < 0.9)
-    assert np.abs(cm.ask(st)[:, inner] - genes[inner]).max() < 0.06  # sigma 0.01, 6 sd
+    assert np.abs(cm.ask(st)[0][:, inner] - genes[inner]).max() < 0.06  # sigma 0.01, 6 sd
     # OpenAI-ES: its centre
     es = OpenAIES(evo.EvolutionParams(algorithm="openai-es", initial_genotype=start))
-    st = evo.RunState(identity={})
-    es.start(st, seed=3)
-    assert np.array_equal(st.algo_arrays["centre"], genes)
-    pairs = es.ask(st)
+    st = es.init(seed=3)
+    assert np.array_equal(st.centre, genes)
+    pairs, _ = es.ask(st)
     assert np.allclose((pairs[0::2, inner] + pairs[1::2, inner]) / 2, genes[inner])
 
 

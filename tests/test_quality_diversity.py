@@ -50,14 +50,15 @@ def test_same_run_with_1_and_2_workers(tmp_path, algorithm):
     if algorithm == "cma-mae":
         assert (tmp_path / "one" / "run-00" / evo.ARCHIVE_PLOT).read_bytes()[:4] == b"\x89PNG"
         # the whole ribs state is arrays and JSON: nothing in the checkpoint is a pickle
-        assert all(v.dtype != object for v in st.algo_arrays.values())
-        assert "ribs_state" in st.algo_meta and not any("pickle" in k for k in st.algo_arrays)
+        arrays = st.optimiser.arrays
+        assert all(v.dtype != object for v in arrays.values())
+        assert "ribs_state" in st.optimiser.meta and not any("pickle" in k for k in arrays)
         labels = {
             c["label"] for d in lines if "validation" in d for c in d["validation"]["candidates"]
         }
         assert {"top1"} <= labels
     else:
-        assert st.population.shape == (8, 84)
+        assert st.optimiser.population.shape == (8, 84)
         assert all(d["front_size"] >= 1 for d in lines)
 
 
@@ -109,9 +110,7 @@ def test_reflection_keeps_genes_in_the_unit_interval():
 def _mae(**kw):
     p = evo.EvolutionParams(algorithm="cma-mae", population=8, mae_emitters=2, **kw)
     algo = al.CMAMAE(p)
-    st = evo.RunState(identity={})
-    algo.start(st, 0)
-    return algo, st
+    return algo, algo.init(0)
 
 
 def _row(genes, n, mean_f, c, eta):
@@ -128,7 +127,7 @@ def _row(genes, n, mean_f, c, eta):
 def test_a_lucky_challenger_waits_for_as_many_evaluations():
     algo, st = _mae(mae_max_evaluations=8)
     archive, _, _ = algo._build(st)
-    elites = {f: np.array(st.algo_arrays[f"elite_{f}"]) for f in al.ELITE_FIELDS}
+    elites = {f: np.array(st.arrays[f"elite_{f}"]) for f in al.ELITE_FIELDS}
     queue: list = []
     algo._place(archive, elites, queue, _row(0.1, 3, 80.0, 0.0, 0.55))
     cell = int(archive.index_of(np.array([[0.0, 0.55]]))[0])
@@ -148,7 +147,7 @@ def test_a_lucky_challenger_waits_for_as_many_evaluations():
 def test_candidates_are_the_best_confident_elites_and_the_best_turners():
     algo, st = _mae()
     archive, _, _ = algo._build(st)
-    a = st.algo_arrays
+    a = st.arrays
     # (genes, evaluations, mean fitness, c, eta)
     for g, n, f, c, eta in [(0.1, 1, 150.0, 0.0, 0.05), (0.2, 3, 100.0, 0.0, 0.15),
                             (0.3, 4, 90.0, 0.0, 0.25), (0.4, 3, 80.0, 0.0, 0.35),
@@ -213,7 +212,7 @@ def test_a_generation_that_scores_zero_everywhere_goes_on():
 
     algo, st = _mae(mae_resamples=2)
     for _ in range(3):
-        genes = algo.ask(st)
+        genes, st = algo.ask(st)
         n = len(genes)
         z = np.zeros((n, 12))
         ev = Evaluation(
@@ -221,6 +220,6 @@ def test_a_generation_that_scores_zero_everywhere_goes_on():
             env_fitness=np.zeros((n, 2)), first_leg=z.astype(int), cohesive_share=z,
             al_ahead=z,
         )  # fmt: skip
-        extra = algo.tell(st, genes, np.zeros(n), ev)
+        st, extra = algo.tell(st, genes, np.zeros(n), ev)
         assert 0.0 <= genes.min() and genes.max() <= 1.0
     assert extra["emitter_restarts"] >= 1 and extra["archive_elites"] == 1

@@ -158,13 +158,9 @@ def test_the_optimisers_search_the_46_free_genes():
     p = evo.EvolutionParams(algorithm="cmaes", symmetry="mirror")
     assert p.population == 4 + int(3 * np.log(46)) == 15  # pycma's default for 46 dimensions
     algo = make_algorithm(p)
-    st = evo.RunState(identity={})
-    algo.start(st, seed=1)
-    assert algo.inner._load(st).N == 46
+    assert algo.init(seed=1).strategy.N == 46
     ga = make_algorithm(evo.EvolutionParams(symmetry="mirror"))
-    st = evo.RunState(identity={})
-    ga.start(st, seed=1)
-    assert st.population.shape == (80, 46)
+    assert ga.init(seed=1).population.shape == (80, 46)
     # the paper's setting leaves the key out of the identity, so earlier runs resume
     assert "symmetry" not in evo.EvolutionParams().identity(0)
     assert evo.EvolutionParams().population == 80
@@ -178,9 +174,7 @@ def test_an_initial_genotype_starts_from_its_symmetric_projection(tmp_path):
     genes = np.linspace(0.0, 1.0, 84)
     p = evo.EvolutionParams(algorithm="openai-es", symmetry="mirror", initial_genotype=tuple(genes))
     algo = make_algorithm(p)
-    st = evo.RunState(identity={})
-    algo.start(st, seed=2)
-    centre = st.algo_arrays["centre"]
+    centre = algo.init(seed=2).centre
     assert centre.shape == (46,)
     # gene 0 (N1 -> N7) is tied to gene 16 (N4 -> N8): the centre starts at their mean
     assert centre[0] == pytest.approx((genes[0] + genes[16]) / 2)

@@ -1,12 +1,17 @@
 """The optimisers behind one ask/tell interface: the paper's GA, CMA-ES (pycma), OpenAI-ES,
 CMA-MAE (pyribs) and NSGA-II (DEAP) with a behavioural-diversity objective.
 
-Each optimiser keeps its whole state in the run's RunState (so the checkpoint holds it):
-`start(st, seed)` sets it up, `ask(st)` returns the genotypes to evaluate (rows in [0, 1]^84),
-`tell(st, genes, fitness, ev)` updates it from their fitness (and the Evaluation `ev`, whose
-behaviour descriptors CMA-MAE and NSGA-II use) and returns the fields it adds to the
-generation's log line, `candidates(st, genes, fitness)` names the genotypes worth validating.
-docs/search.md says what each one does and why.
+The protocol, in the manner of evosax: an optimiser object holds only its parameters and what
+follows from them; everything that changes lives in its state object (checkpoint.py: GAState,
+CMAESState, OpenAIESState, CMAMAEState, NSGA2State), which the checkpoint saves and which the
+calls take and return, with no member kept between them:
+`init(seed) -> state`; `ask(state) -> (genes, state)`, the genotypes to evaluate (rows in
+[0, 1]^84); `tell(state, genes, fitness, ev) -> (state, fields)`, the state updated from their
+fitness (and from the Evaluation `ev`, whose behaviour descriptors CMA-MAE and NSGA-II use) and
+the fields it adds to the generation's log line; `candidates(state, genes, fitness)`, the
+genotypes worth validating. A state passed to `ask` or `tell` is spent: the one returned
+replaces it (pycma's and ribs's objects inside are updated in place). docs/search.md says what
+each optimiser does and why.
 
 Randomness. The GA's operators draw from Python's `random` (DEAP's), pycma from numpy's legacy
 global generator, OpenAI-ES from a numpy Generator: each is the run's own state, switched in
@@ -18,6 +23,7 @@ part of the ribs state the checkpoint holds as arrays and JSON.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import functools
 import math
@@ -31,7 +37,14 @@ from scipy.stats import rankdata
 
 from swarmjoco import seeds
 from swarmjoco import symmetry as sym
-from swarmjoco.evolution.checkpoint import RunState, digest, pickled, unpickled
+from swarmjoco.evolution.checkpoint import (
+    CMAESState,
+    CMAMAEState,
+    GAState,
+    NSGA2State,
+    OpenAIESState,
+    OptimiserState,
+)
 from swarmjoco.evolution.params import MAE_MEASURES, EvolutionError, EvolutionParams
 
 # DEAP's types, created once at import (also in every worker that unpickles a task of this module).
@@ -47,7 +60,7 @@ def init_rng(seed: int) -> np.random.Generator:
 
 
 @contextmanager
-def run_generator(st: RunState) -> Iterator[np.random.Generator]:
+def run_generator(st: OptimiserState) -> Iterator[np.random.Generator]:
     """The run's numpy Generator, its state written back to `st` afterwards."""
     rng = np.random.Generator(np.random.PCG64())
     rng.bit_generator.state = st.rng
@@ -188,25 +201,29 @@ class GeneticAlgorithm:
         self.dim, self.initial = search_space(params)
         self.toolbox = make_toolbox(params)
 
-    def start(self, st: RunState, seed: int) -> None:
+    def init(self, seed: int) -> GAState:
         p = self.params
         rng = init_rng(seed)
-        st.py_random = _python_random_state(seed)
         # drawn in any case, so that the generator's later draws do not depend on the start
-        st.population = rng.uniform(0.0, 1.0, size=(p.population, self.dim))
+        population = rng.uniform(0.0, 1.0, size=(p.population, self.dim))
         if self.initial is not None:
-            st.population = mutants_of(self.initial, p, rng)
-        st.rng = rng.bit_generator.state
+            population = mutants_of(self.initial, p, rng)
+        return GAState(
+            rng=rng.bit_generator.state,
+            py_random=_python_random_state(seed),
+            population=population,
+        )
 
-    def ask(self, st: RunState) -> np.ndarray:
-        return st.population
+    def ask(self, st: GAState) -> tuple[np.ndarray, GAState]:
+        return st.population, st
 
-    def tell(self, st: RunState, genes: np.ndarray, fitness: np.ndarray, ev=None) -> dict:
+    def tell(self, st: GAState, genes: np.ndarray, fitness: np.ndarray, ev=None):
+        st = dataclasses.replace(st, generation=st.generation + 1)
         with python_random(st):
             st.population = breed(self.toolbox, genes, fitness, self.params)
-        return {}
+        return st, {}
 
-    def candidates(self, st: RunState, genes: np.ndarray, fitness: np.ndarray) -> list:
+    def candidates(self, st: GAState, genes: np.ndarray, fitness: np.ndarray) -> list:
         return _top(genes, fitness, 3)
 
 
@@ -251,7 +268,7 @@ class CMAES:
             opts["tolstagnation"] = int(p.cmaes_stagnation)
         return opts
 
-    def _new_strategy(self, st: RunState, popsize: int, sigma: float, first: bool = False):
+    def _new_strategy(self, st: CMAESState, popsize: int, sigma: float, first: bool = False):
         import cma
 
         with run_generator(st) as rng:
@@ -262,21 +279,15 @@ class CMAES:
         with numpy_legacy_random(st):
             return cma.CMAEvolutionStrategy(x0, float(sigma), self._options(popsize))
 
-    def _store(self, st: RunState, es) -> None:
-        data = pickled(es)
-        st.algo_arrays = {"cma": data}
-        st.algo_meta["cma_sha256"] = digest(data)
-
-    def _load(self, st: RunState):
-        return unpickled(st.algo_arrays["cma"], st.algo_meta["cma_sha256"])
-
-    def start(self, st: RunState, seed: int) -> None:
-        st.rng = init_rng(seed).bit_generator.state
-        st.py_random = _python_random_state(seed)
+    def init(self, seed: int) -> CMAESState:
         legacy = seeds.run_stream(seed, seeds.NUMPY_LEGACY).generate_state(1)[0]
-        st.np_legacy = np.random.RandomState(int(legacy)).get_state(legacy=False)
+        st = CMAESState(
+            rng=init_rng(seed).bit_generator.state,
+            py_random=_python_random_state(seed),  # unused: kept as every run's file has it
+            np_legacy=np.random.RandomState(int(legacy)).get_state(legacy=False),
+        )
         lam = self.params.population
-        st.algo_meta = {
+        st.restarts = {
             "restart": 0,
             "regime": "first",
             "popsize": lam,
@@ -286,24 +297,25 @@ class CMAES:
             "evaluations": {"large": 0, "small": 0},
             "stops": [],
         }
-        self._store(st, self._new_strategy(st, lam, self.params.cmaes_sigma, first=True))
+        st.strategy = self._new_strategy(st, lam, self.params.cmaes_sigma, first=True)
+        return st
 
-    def ask(self, st: RunState) -> np.ndarray:
-        es = self._load(st)
+    def ask(self, st: CMAESState) -> tuple[np.ndarray, CMAESState]:
+        st = dataclasses.replace(st)
         with numpy_legacy_random(st):
-            samples = es.ask()
-        self._es, self._samples = es, samples
-        genes = np.array(samples, dtype=float)
+            st.samples = st.strategy.ask()
+        genes = np.array(st.samples, dtype=float)
         if genes.min() < 0.0 or genes.max() > 1.0:  # BoundTransform guarantees this
             raise EvolutionError("pycma returned a sample outside [0, 1]")
-        return genes
+        return genes, st
 
-    def tell(self, st: RunState, genes: np.ndarray, fitness: np.ndarray, ev=None) -> dict:
-        es = self._es
+    def tell(self, st: CMAESState, genes: np.ndarray, fitness: np.ndarray, ev=None):
+        st = dataclasses.replace(st, restarts=copy.deepcopy(st.restarts))
+        es = st.strategy
         with numpy_legacy_random(st):
-            es.tell(self._samples, [-float(f) for f in fitness])
+            es.tell(st.samples, [-float(f) for f in fitness])
             stop = {str(k): v for k, v in es.stop().items()}
-        m = st.algo_meta
+        m = st.restarts
         regime = "small" if m["regime"] == "small" else "large"
         m["evaluations"][regime] += len(genes)
         extra = {
@@ -311,18 +323,18 @@ class CMAES:
             "popsize": int(m["popsize"]),
             "restart": int(m["restart"]),
         }
-        self._mean = np.array(es.result.xfavorite, dtype=float)
+        st.mean = np.array(es.result.xfavorite, dtype=float)
         if stop and self.params.cmaes_restarts != "none":
             if m["restart"] < self.params.cmaes_max_restarts:
                 m["stops"].append({"generation": st.generation, "why": sorted(stop)})
                 es = self._restart(st)
                 extra["restarted"] = sorted(stop)
-        self._store(st, es)
-        self._es = self._samples = None
-        return extra
+        st.strategy, st.samples, st.generation = es, None, st.generation + 1
+        return st, extra
 
-    def _restart(self, st: RunState):
-        p, m = self.params, st.algo_meta
+    def _restart(self, st: CMAESState):
+        """A new strategy for the next restart (IPOP or BIPOP); `st.restarts` records it."""
+        p, m = self.params, st.restarts
         lam0, sigma0 = p.population, p.cmaes_sigma
         m["restart"] += 1
         ev = m["evaluations"]
@@ -339,9 +351,9 @@ class CMAES:
         m["popsize"], m["sigma0"] = lam, sigma
         return self._new_strategy(st, lam, sigma)
 
-    def candidates(self, st: RunState, genes: np.ndarray, fitness: np.ndarray) -> list:
+    def candidates(self, st: CMAESState, genes: np.ndarray, fitness: np.ndarray) -> list:
         best = _top(genes, fitness, 1)[0][1]
-        return [("mean", np.clip(self._mean, 0.0, 1.0)), ("best", best)]
+        return [("mean", np.clip(st.mean, 0.0, 1.0)), ("best", best)]
 
 
 # ----------------------------------------------------------------------------------------------
@@ -362,51 +374,52 @@ class OpenAIES:
     def __init__(self, params: EvolutionParams):
         self.params = params
         self.dim, self.initial = search_space(params)
-        self._eps: np.ndarray | None = None
 
-    def start(self, st: RunState, seed: int) -> None:
+    def init(self, seed: int) -> OpenAIESState:
         rng = init_rng(seed)
-        st.py_random = _python_random_state(seed)
         centre = rng.uniform(0.0, 1.0, size=self.dim)
         if self.initial is not None:
             centre = self.initial
-        st.rng = rng.bit_generator.state
         zeros = np.zeros(self.dim)
-        st.algo_arrays = {"centre": centre, "m": zeros.copy(), "v": zeros.copy()}
-        st.algo_meta = {"adam_steps": 0}
+        return OpenAIESState(
+            rng=rng.bit_generator.state,
+            py_random=_python_random_state(seed),  # unused: kept as every run's file has it
+            centre=centre,
+            m=zeros.copy(),
+            v=zeros.copy(),
+        )
 
-    def ask(self, st: RunState) -> np.ndarray:
+    def ask(self, st: OpenAIESState) -> tuple[np.ndarray, OpenAIESState]:
+        st = dataclasses.replace(st)
         pairs = self.params.population // 2
         with run_generator(st) as rng:
-            self._eps = rng.standard_normal((pairs, self.dim))
-        centre = st.algo_arrays["centre"]
-        step = self.params.es_sigma * self._eps
+            st.eps = rng.standard_normal((pairs, self.dim))
+        step = self.params.es_sigma * st.eps
         samples = np.empty((2 * pairs, self.dim))
-        samples[0::2] = centre + step
-        samples[1::2] = centre - step
-        return np.clip(samples, 0.0, 1.0)
+        samples[0::2] = st.centre + step
+        samples[1::2] = st.centre - step
+        return np.clip(samples, 0.0, 1.0), st
 
-    def tell(self, st: RunState, genes: np.ndarray, fitness: np.ndarray, ev=None) -> dict:
+    def tell(self, st: OpenAIESState, genes: np.ndarray, fitness: np.ndarray, ev=None):
         p = self.params
         n = len(fitness)
         utility = (rankdata(fitness, method="average") - 1.0) / (n - 1) - 0.5
         weights = utility[0::2] - utility[1::2]
-        grad = weights @ self._eps / n
-        a = st.algo_arrays
-        centre = a["centre"]
+        grad = weights @ st.eps / n
+        centre = st.centre
         g = -grad + p.es_weight_decay * (centre - 0.5)
-        t = st.algo_meta["adam_steps"] + 1
+        t = st.adam_steps + 1
         step = p.es_learning_rate * math.sqrt(1.0 - self.BETA2**t) / (1.0 - self.BETA1**t)
-        m = self.BETA1 * a["m"] + (1.0 - self.BETA1) * g
-        v = self.BETA2 * a["v"] + (1.0 - self.BETA2) * g * g
+        m = self.BETA1 * st.m + (1.0 - self.BETA1) * g
+        v = self.BETA2 * st.v + (1.0 - self.BETA2) * g * g
         new_centre = np.clip(centre - step * m / (np.sqrt(v) + self.EPSILON), 0.0, 1.0)
-        st.algo_arrays = {"centre": new_centre, "m": m, "v": v}
-        st.algo_meta["adam_steps"] = t
-        self._eps = None
-        return {"centre_step": float(np.linalg.norm(new_centre - centre))}
+        st = dataclasses.replace(
+            st, centre=new_centre, m=m, v=v, adam_steps=t, eps=None, generation=st.generation + 1
+        )
+        return st, {"centre_step": float(np.linalg.norm(new_centre - centre))}
 
-    def candidates(self, st: RunState, genes: np.ndarray, fitness: np.ndarray) -> list:
-        return [("centre", np.array(st.algo_arrays["centre"], dtype=float))]
+    def candidates(self, st: OpenAIESState, genes: np.ndarray, fitness: np.ndarray) -> list:
+        return [("centre", np.array(st.centre, dtype=float))]
 
 
 # ----------------------------------------------------------------------------------------------
@@ -512,6 +525,9 @@ def _value_state(value, key: str, arrays: dict, meta: dict, skip: tuple):
     return None  # rebuilt by the constructor (dtypes, modules, functions)
 
 
+_BIT_GENERATORS = ("PCG64", "PCG64DXSM", "Philox", "SFC64", "MT19937")
+
+
 def _json_number(v):
     """A value for JSON without NaN or infinities (those become the strings "nan", "inf")."""
     return str(v) if isinstance(v, float) and not math.isfinite(v) else v
@@ -527,7 +543,10 @@ def _restore_value(current, key: str, arrays: dict, meta: dict):
     if "array" in tag:
         return np.array(arrays[key])
     if "rng" in tag:
-        rng = np.random.Generator(getattr(np.random, tag["rng"]["bit_generator"])())
+        name = tag["rng"]["bit_generator"]
+        if name not in _BIT_GENERATORS:  # the file names data, never what is called
+            raise EvolutionError(f"checkpoint: {key} is not a numpy bit generator's state")
+        rng = np.random.Generator(getattr(np.random, name)())
         rng.bit_generator.state = tag["rng"]
         return rng
     if "numpy" in tag:
@@ -554,6 +573,8 @@ def _restore_ribs(obj, path: str, arrays: dict, meta: dict) -> None:
     prefix = f"{path}."
     names = {k[len(prefix) :].split(".")[0].split("[")[0] for k in meta if k.startswith(prefix)}
     for name in names:
+        if name.startswith("__"):  # only the objects' own attributes, never Python's
+            raise EvolutionError(f"checkpoint: {path}.{name} is not a ribs attribute")
         key = f"{path}.{name}"
         if key in meta:  # object.__setattr__: some of ribs's records are frozen dataclasses
             value = _restore_value(getattr(obj, name, None), key, arrays, meta)
@@ -585,15 +606,14 @@ class CMAMAE:
         self.cells = self.dims[0] * self.dims[1]
         self.batch = params.population // params.mae_emitters
         self.queue_size = max(1, 4 * params.mae_resamples)
-        self._plan: list | None = None
 
     # -- ribs objects, rebuilt from the state ------------------------------------------------
-    def _build(self, st: RunState):
+    def _build(self, st: CMAMAEState):
         from ribs.archives import GridArchive
         from ribs.emitters import EvolutionStrategyEmitter
         from ribs.schedulers import Scheduler
 
-        p, m = self.params, st.algo_meta
+        p, m = self.params, st.meta
         archive = GridArchive(
             solution_dim=self.dim,
             dims=self.dims,
@@ -607,7 +627,7 @@ class CMAMAE:
         emitters = [
             EvolutionStrategyEmitter(
                 archive,
-                x0=st.algo_arrays["x0"][i],
+                x0=st.arrays["x0"][i],
                 sigma0=p.mae_sigma,
                 ranker="imp",
                 es=_numpy_cma(),
@@ -620,13 +640,14 @@ class CMAMAE:
         ]
         ribs_meta = m.get("ribs_state")
         if ribs_meta is not None:
-            arrays = {k[5:]: v for k, v in st.algo_arrays.items() if k.startswith("ribs:")}
+            arrays = {k[5:]: v for k, v in st.arrays.items() if k.startswith("ribs:")}
             _restore_ribs(archive, "archive", arrays, ribs_meta)
             for i, em in enumerate(emitters):
                 _restore_ribs(em, f"emitter{i}", arrays, ribs_meta)
         return archive, emitters, Scheduler(archive, emitters, add_mode="batch")
 
-    def _store(self, st: RunState, archive, emitters) -> None:
+    def _store(self, st: CMAMAEState, archive, emitters) -> None:
+        """Write the ribs objects' state into `st` (arrays and JSON)."""
         arrays: dict = {}
         meta: dict = {}
         _ribs_state(archive, "archive", arrays, meta, ())
@@ -641,24 +662,27 @@ class CMAMAE:
         arrays["archive._store._props[occupied_list]"][int(props["n_occupied"]) :] = 0
         for i, em in enumerate(emitters):
             _ribs_state(em, f"emitter{i}", arrays, meta, (archive,))
-        kept = {k: v for k, v in st.algo_arrays.items() if not k.startswith("ribs:")}
-        st.algo_arrays = {**kept, **{f"ribs:{k}": v for k, v in arrays.items()}}
-        st.algo_meta["ribs_state"] = meta
+        kept = {k: v for k, v in st.arrays.items() if not k.startswith("ribs:")}
+        st.arrays = {**kept, **{f"ribs:{k}": v for k, v in arrays.items()}}
+        st.meta = {**st.meta, "ribs_state": meta}
 
-    def start(self, st: RunState, seed: int) -> None:
+    def init(self, seed: int) -> CMAMAEState:
         p = self.params
         rng = init_rng(seed)
-        st.py_random = _python_random_state(seed)
         x0 = rng.uniform(0.0, 1.0, size=(p.mae_emitters, self.dim))
         if self.initial is not None:
             x0[:] = self.initial
         ribs_seeds = [int(x) for x in rng.integers(0, 2**63 - 1, size=1 + p.mae_emitters)]
-        st.rng = rng.bit_generator.state
-        st.algo_meta = {"ribs_seeds": ribs_seeds, "restarts": 0}
-        st.algo_arrays = {"x0": x0, **self._empty_elites(0, "challenger_")}
-        st.algo_arrays.update(self._empty_elites(self.cells, "elite_"))
+        st = CMAMAEState(
+            rng=rng.bit_generator.state,
+            py_random=_python_random_state(seed),  # unused: kept as every run's file has it
+            meta={"ribs_seeds": ribs_seeds, "restarts": 0},
+            arrays={"x0": x0, **self._empty_elites(0, "challenger_")},
+        )
+        st.arrays.update(self._empty_elites(self.cells, "elite_"))
         archive, emitters, _ = self._build(st)
         self._store(st, archive, emitters)
+        return st
 
     def _empty_elites(self, n: int, prefix: str) -> dict:
         return {
@@ -671,19 +695,19 @@ class CMAMAE:
         }
 
     # -- ask / tell ------------------------------------------------------------------------------
-    def ask(self, st: RunState) -> np.ndarray:
+    def ask(self, st: CMAMAEState) -> tuple[np.ndarray, CMAMAEState]:
         archive, emitters, scheduler = self._build(st)
         x = np.array(scheduler.ask(), dtype=float)
-        self._ribs = (archive, emitters, scheduler, x)
-        self._plan = self._resample_plan(st)
-        a = st.algo_arrays
-        again = [a[f"{kind}_genes"][i] for kind, i in self._plan]
-        return reflect_to_unit(np.vstack([x, *again]) if again else x)
+        plan = self._resample_plan(st)
+        a = st.arrays
+        again = [a[f"{kind}_genes"][i] for kind, i in plan]
+        st = dataclasses.replace(st, pending=(archive, emitters, scheduler, x, plan))
+        return reflect_to_unit(np.vstack([x, *again]) if again else x), st
 
-    def _resample_plan(self, st: RunState) -> list[tuple[str, int]]:
+    def _resample_plan(self, st: CMAMAEState) -> list[tuple[str, int]]:
         """Which entries are re-evaluated this generation: challengers (best mean first), then
         elites with fewer than mae_max_evaluations (fewest evaluations, then best mean, first)."""
-        a, slots = st.algo_arrays, self.params.mae_resamples
+        a, slots = st.arrays, self.params.mae_resamples
         qn = a["challenger_n"]
         order = np.argsort(-a["challenger_fsum"] / np.maximum(qn, 1), kind="stable")
         plan = [("challenger", int(i)) for i in order[:slots]]
@@ -697,21 +721,22 @@ class CMAMAE:
     def _cell(self, archive, measures: np.ndarray) -> np.ndarray:
         return np.asarray(archive.index_of(np.atleast_2d(measures)), dtype=int)
 
-    def tell(self, st: RunState, genes: np.ndarray, fitness: np.ndarray, ev=None) -> dict:
+    def tell(self, st: CMAMAEState, genes: np.ndarray, fitness: np.ndarray, ev=None):
         if ev is None:
             raise EvolutionError("cma-mae needs the behaviour descriptors of its evaluation")
         p = self.params
-        archive, emitters, scheduler, x = self._ribs
+        archive, emitters, scheduler, x, plan = st.pending
+        st = dataclasses.replace(st, meta=dict(st.meta), arrays=dict(st.arrays), pending=None)
         d = genotype_descriptors(ev, p)
         measures = np.column_stack([d[name] for name in p.mae_measures])
         measures = np.nan_to_num(measures, nan=0.0)
         c, eta = d["turn_contingency"], d["eta_emitted"]
         k = len(x)
         scheduler.tell(np.asarray(fitness[:k], dtype=float), measures[:k])
-        a = st.algo_arrays
+        a = st.arrays
         # the re-evaluated entries leave their place and come back as contenders
         contenders = []
-        for j, (kind, i) in enumerate(self._plan):
+        for j, (kind, i) in enumerate(plan):
             row = {f: np.array(a[f"{kind}_{f}"][i]) for f in ELITE_FIELDS}
             r = k + j
             row["n"] += 1
@@ -721,10 +746,10 @@ class CMAMAE:
             row["esum"] += eta[r]
             contenders.append(row)
         elites = {f: np.array(a[f"elite_{f}"]) for f in ELITE_FIELDS}
-        for kind, i in self._plan:
+        for kind, i in plan:
             if kind == "elite":
                 elites["n"][i] = 0
-        taken = {i for kind, i in self._plan if kind == "challenger"}
+        taken = {i for kind, i in plan if kind == "challenger"}
         keep = np.array([i not in taken for i in range(len(a["challenger_n"]))], dtype=bool)
         queue = [
             {f: np.array(a[f"challenger_{f}"][i]) for f in ELITE_FIELDS}
@@ -752,17 +777,17 @@ class CMAMAE:
             a[f"challenger_{f}"] = np.array([r[f] for r in queue]) if queue else empty
         self._store(st, archive, emitters)
         restarts = int(sum(em.restarts for em in emitters))
-        st.algo_meta["restarts"] = restarts
-        self._ribs = None
+        st.meta["restarts"] = restarts
+        st.generation += 1
         filled = elites["n"] > 0
         means = elites["fsum"][filled] / elites["n"][filled]
-        return {
+        return st, {
             "archive_elites": int(filled.sum()),
             "archive_best": float(means.max()) if filled.any() else 0.0,
             "archive_qd_score": float(np.sum(means)),
             "mae_archive_cells": int(archive.stats.num_elites),
             "challengers": len(queue),
-            "resampled": len(self._plan),
+            "resampled": len(plan),
             "emitter_restarts": restarts,
         }
 
@@ -783,9 +808,9 @@ class CMAMAE:
             queue.append(row)
 
     # -- validation candidates ---------------------------------------------------------------
-    def elites(self, st: RunState) -> dict[str, np.ndarray]:
+    def elites(self, st: CMAMAEState) -> dict[str, np.ndarray]:
         """The elite archive: cell, genes, evaluations and means of the filled cells."""
-        a = st.algo_arrays
+        a = st.arrays
         cells = np.flatnonzero(a["elite_n"] > 0)
         n = a["elite_n"][cells]
         return {
@@ -798,7 +823,7 @@ class CMAMAE:
             "eta_emitted": a["elite_esum"][cells] / n,
         }
 
-    def candidates(self, st: RunState, genes: np.ndarray, fitness: np.ndarray) -> list:
+    def candidates(self, st: CMAMAEState, genes: np.ndarray, fitness: np.ndarray) -> list:
         e = self.elites(st)
         out = []
         confident = np.flatnonzero(e["n"] >= min(3, self.params.mae_max_evaluations))
@@ -861,39 +886,38 @@ class NSGA2:
         self.dim, self.initial = search_space(params)
         self.mu = params.population // 2
         self.toolbox = make_toolbox(params)
-        self._front: list = []
 
     def _offspring(self, parents: list) -> np.ndarray:
         chosen = tools.selTournamentDCD(parents, len(parents))
         kids = algorithms.varAnd(chosen, self.toolbox, cxpb=self.params.crossover, mutpb=1.0)
         return np.array(kids, dtype=float).reshape(len(parents), self.dim)
 
-    def start(self, st: RunState, seed: int) -> None:
+    def init(self, seed: int) -> NSGA2State:
         p = self.params
         rng = init_rng(seed)
-        st.py_random = _python_random_state(seed)
         parents = rng.uniform(0.0, 1.0, size=(self.mu, self.dim))
         if self.initial is not None:
             parents = mutants_of(self.initial, replace_population(p, self.mu), rng)
-        st.rng = rng.bit_generator.state
+        st = NSGA2State(rng=rng.bit_generator.state, py_random=_python_random_state(seed))
         with python_random(st):  # no fitness yet: the first parents pair up in random order
             pop = individuals(parents)
             random.shuffle(pop)
             kids = algorithms.varAnd(pop, self.toolbox, cxpb=p.crossover, mutpb=1.0)
         st.population = np.vstack([parents, np.array(kids, dtype=float)])
-        st.algo_arrays = {"behaviour_archive": np.zeros((0, len(NSGA2_BEHAVIOUR)))}
-        st.algo_meta = {}
+        st.behaviour_archive = np.zeros((0, len(NSGA2_BEHAVIOUR)))
+        return st
 
-    def ask(self, st: RunState) -> np.ndarray:
-        return st.population
+    def ask(self, st: NSGA2State) -> tuple[np.ndarray, NSGA2State]:
+        return st.population, st
 
-    def tell(self, st: RunState, genes: np.ndarray, fitness: np.ndarray, ev=None) -> dict:
+    def tell(self, st: NSGA2State, genes: np.ndarray, fitness: np.ndarray, ev=None):
         if ev is None:
             raise EvolutionError("nsga2 needs the behaviour descriptors of its evaluation")
         p = self.params
+        st = dataclasses.replace(st, generation=st.generation + 1)
         d = genotype_descriptors(ev, p)
         b = np.nan_to_num(np.column_stack([d[name] for name in NSGA2_BEHAVIOUR]), nan=0.0)
-        archive = st.algo_arrays["behaviour_archive"]
+        archive = st.behaviour_archive
         diversity = knn_diversity(b, archive, p.nsga2_k)
         objectives = np.column_stack([ev.env_fitness, diversity])
         pop = individuals3(genes, objectives)
@@ -910,22 +934,20 @@ class NSGA2:
         archive = np.vstack([archive, b[add]])
         if p.nsga2_archive_size < len(archive):
             archive = archive[len(archive) - p.nsga2_archive_size :]
-        st.algo_arrays = {"behaviour_archive": archive}
+        st.behaviour_archive = archive
         front = tools.sortNondominated(pop, len(pop), first_front_only=True)[0]
         worse = objectives[:, :2].min(axis=1)
         idx = sorted((ind.index for ind in front), key=lambda i: (-worse[i], i))
-        self._front = [
-            (f"front{r + 1}", np.array(genes[i], dtype=float)) for r, i in enumerate(idx)
-        ]
-        return {
+        st.front = [(f"front{r + 1}", np.array(genes[i], dtype=float)) for r, i in enumerate(idx)]
+        return st, {
             "front_size": len(front),
             "front_best_worse_env": float(worse[idx[0]]),
             "diversity_mean": float(np.mean(diversity)),
             "behaviour_archive": len(archive),
         }
 
-    def candidates(self, st: RunState, genes: np.ndarray, fitness: np.ndarray) -> list:
-        return self._front[:3]
+    def candidates(self, st: NSGA2State, genes: np.ndarray, fitness: np.ndarray) -> list:
+        return st.front[:3]
 
 
 def individuals3(genes: np.ndarray, objectives: np.ndarray) -> list:
@@ -969,16 +991,17 @@ class MirrorSymmetric:
         self.inner = inner
         self.params = inner.params
 
-    def start(self, st: RunState, seed: int) -> None:
-        self.inner.start(st, seed)
+    def init(self, seed: int) -> OptimiserState:
+        return self.inner.init(seed)
 
-    def ask(self, st: RunState) -> np.ndarray:
-        return sym.expand(self.inner.ask(st))
+    def ask(self, st: OptimiserState) -> tuple[np.ndarray, OptimiserState]:
+        free, st = self.inner.ask(st)
+        return sym.expand(free), st
 
-    def tell(self, st: RunState, genes: np.ndarray, fitness: np.ndarray, ev=None) -> dict:
+    def tell(self, st: OptimiserState, genes: np.ndarray, fitness: np.ndarray, ev=None):
         return self.inner.tell(st, sym.contract(genes), fitness, ev)
 
-    def candidates(self, st: RunState, genes: np.ndarray, fitness: np.ndarray) -> list:
+    def candidates(self, st: OptimiserState, genes: np.ndarray, fitness: np.ndarray) -> list:
         found = self.inner.candidates(st, sym.contract(genes), fitness)
         return [(label, sym.expand(free)) for label, free in found]
 

@@ -1,13 +1,23 @@
 """A run's state and its checkpoint file: everything needed to go on as if never stopped.
 
+`RunState` is the run's: identity, history, best, costs, champion; its `optimiser` field is the
+optimiser's state, one class per algorithm (GAState, CMAESState, OpenAIESState, CMAMAEState,
+NSGA2State), which the optimisers of algorithms.py take and return at every call.
+
 The checkpoint is an .npz written atomically after every generation (and once before the first).
 Arrays hold the genotypes and the optimiser's vectors; one JSON string ("meta") holds the rest:
 the run's identity and fingerprint, completed generations, every random state, the best so far,
 the per-generation history, costs, the champion and the machines the run ran on (not part of
-its identity: swarmjoco.machine). The CMA-ES state is pycma's own object,
-pickled into a byte array whose SHA-256 is checked before it is unpickled (npz is read with
-allow_pickle=False: no other pickled object is ever loaded). Format version 1 (the GA before
-champion validation and cost accounting) is still read; it resumes with those counters at 0.
+its identity: swarmjoco.machine). The CMA-ES state is pycma's own object, pickled into a byte
+array with its SHA-256 beside it (which catches a damaged file, not a crafted one). A checkpoint
+is data: loading one never runs code from it. The npz is read with allow_pickle=False, and
+pycma's bytes only by `restricted_loads`, which builds nothing but the exact pycma and numpy
+classes such a state holds (the Python docs' pickle "Restricting Globals", and more: no pycma
+class is called, its instances are created bare and their saved attributes written in; the only
+calls are numpy's rebuilders of arrays, scalars and dtypes, and `range`) and refuses anything
+else in one line.
+Format version 1 (the GA before champion validation and cost accounting) is still read; it
+resumes with those counters at 0.
 """
 
 from __future__ import annotations
@@ -38,21 +48,126 @@ _HINT = (
 )
 
 
+# ----------------------------------------------------------------------------------------------
+# The optimisers' states (algorithms.py): each is the whole of an optimiser between two calls,
+# and the checkpoint saves it. On file they share one layout (format 2): the genotypes to
+# evaluate next ("population", the GA's and NSGA-II's), the run's numpy Generator ("rng"),
+# Python `random` ("py_random"), numpy's legacy generator ("np_legacy", pycma's), a JSON object
+# ("algo") and named arrays ("algo_arrays"), so that every earlier checkpoint still resumes.
+@dataclass
+class OptimiserState:
+    """What every optimiser's state holds: the run's random states and its count of tells."""
+
+    rng: dict  # the run's numpy Generator (bit_generator.state)
+    py_random: tuple  # Python `random` (DEAP's operators; the GA's and NSGA-II's draws)
+    generation: int = 0  # tells so far: the run's completed generations (not saved: RunState's)
+
+    def record(self) -> tuple[np.ndarray, dict | None, dict, dict]:
+        """The file's optimiser part: population, np_legacy, algo (JSON), algo_arrays."""
+        return np.zeros((0, ctl.N_GENES)), None, {}, {}
+
+    @classmethod
+    def from_record(cls, base: dict, population, np_legacy, meta: dict, arrays: dict):
+        return cls(**base)
+
+
+@dataclass
+class GAState(OptimiserState):
+    population: np.ndarray = field(default_factory=lambda: np.zeros((0, ctl.N_GENES)))
+
+    def record(self):
+        return self.population, None, {}, {}
+
+    @classmethod
+    def from_record(cls, base, population, np_legacy, meta, arrays):
+        return cls(**base, population=population)
+
+
+@dataclass
+class CMAESState(OptimiserState):
+    strategy: Any = None  # pycma's CMAEvolutionStrategy (pickled on file, read restricted)
+    np_legacy: dict | None = None  # numpy's legacy generator, which pycma samples from
+    restarts: dict = field(default_factory=dict)  # the restart schedule's bookkeeping (JSON)
+    samples: list | None = None  # asked, not yet told
+    mean: np.ndarray | None = None  # the distribution's mean at the last tell (a candidate)
+
+    def record(self):
+        data = pickled(self.strategy)
+        meta = {**self.restarts, "cma_sha256": digest(data)}
+        return np.zeros((0, ctl.N_GENES)), self.np_legacy, meta, {"cma": data}
+
+    @classmethod
+    def from_record(cls, base, population, np_legacy, meta, arrays):
+        meta = dict(meta)
+        strategy = unpickled(arrays["cma"], str(meta.pop("cma_sha256", None)))
+        return cls(**base, strategy=strategy, np_legacy=np_legacy, restarts=meta)
+
+
+@dataclass
+class OpenAIESState(OptimiserState):
+    centre: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    m: np.ndarray = field(default_factory=lambda: np.zeros(0))  # Adam's first moment
+    v: np.ndarray = field(default_factory=lambda: np.zeros(0))  # Adam's second moment
+    adam_steps: int = 0
+    eps: np.ndarray | None = None  # the directions asked, not yet told
+
+    def record(self):
+        arrays = {"centre": self.centre, "m": self.m, "v": self.v}
+        return np.zeros((0, ctl.N_GENES)), None, {"adam_steps": self.adam_steps}, arrays
+
+    @classmethod
+    def from_record(cls, base, population, np_legacy, meta, arrays):
+        a = {k: np.asarray(arrays[k], dtype=float) for k in ("centre", "m", "v")}
+        return cls(**base, **a, adam_steps=int(meta["adam_steps"]))
+
+
+@dataclass
+class CMAMAEState(OptimiserState):
+    meta: dict = field(default_factory=dict)  # ribs seeds, restarts, ribs's JSON state
+    arrays: dict = field(default_factory=dict)  # starts, elite archive, challengers, ribs's
+    pending: tuple | None = None  # (ribs archive, emitters, scheduler, samples, plan) asked
+
+    def record(self):
+        return np.zeros((0, ctl.N_GENES)), None, self.meta, self.arrays
+
+    @classmethod
+    def from_record(cls, base, population, np_legacy, meta, arrays):
+        return cls(**base, meta=dict(meta), arrays=dict(arrays))
+
+
+@dataclass
+class NSGA2State(OptimiserState):
+    population: np.ndarray = field(default_factory=lambda: np.zeros((0, ctl.N_GENES)))
+    behaviour_archive: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
+    front: list = field(default_factory=list)  # the last tell's first front (candidates)
+
+    def record(self):
+        return self.population, None, {}, {"behaviour_archive": self.behaviour_archive}
+
+    @classmethod
+    def from_record(cls, base, population, np_legacy, meta, arrays):
+        archive = np.asarray(arrays["behaviour_archive"], dtype=float)
+        return cls(**base, population=population, behaviour_archive=archive)
+
+
+STATE_CLASSES: dict[str, type[OptimiserState]] = {
+    "ga": GAState,
+    "cmaes": CMAESState,
+    "openai-es": OpenAIESState,
+    "cma-mae": CMAMAEState,
+    "nsga2": NSGA2State,
+}
+
+
 @dataclass
 class RunState:
     """Everything a run needs to go on; what the checkpoint holds."""
 
     identity: dict
     generation: int = 0  # completed generations
-    # GA: the genotypes to evaluate next (the other optimisers sample theirs in `ask`)
-    population: np.ndarray = field(default_factory=lambda: np.zeros((0, ctl.N_GENES)))
+    optimiser: OptimiserState | None = None  # the optimiser's state (algorithms.py)
     evaluated: np.ndarray = field(default_factory=lambda: np.zeros((0, ctl.N_GENES)))
     evaluated_fitness: np.ndarray = field(default_factory=lambda: np.zeros(0))
-    py_random: tuple = ()  # Python `random` state (DEAP's operators)
-    rng: dict = field(default_factory=dict)  # numpy Generator state (bit_generator.state)
-    np_legacy: dict | None = None  # numpy RandomState state (pycma samples from it)
-    algo_meta: dict = field(default_factory=dict)  # the optimiser's JSON-able state
-    algo_arrays: dict = field(default_factory=dict)  # the optimiser's vectors (and pycma's bytes)
     best_fitness: float = -math.inf
     best_genes: np.ndarray = field(default_factory=lambda: np.zeros(0))
     best_generation: int = -1
@@ -73,8 +188,10 @@ class RunState:
 
 
 def save_checkpoint(path: Path, st: RunState) -> None:
-    """Write the run state atomically (.npz; only pycma's state is a pickle, hash-checked)."""
-    version, key, gauss_next = st.py_random
+    """Write the run state atomically (.npz; only pycma's state is a pickle, read restricted)."""
+    opt = st.optimiser
+    population, np_legacy, algo_meta, algo_arrays = opt.record()
+    version, key, gauss_next = opt.py_random
     meta = {
         "format": CHECKPOINT_FORMAT,
         "format_version": FORMAT_VERSION,
@@ -84,7 +201,7 @@ def save_checkpoint(path: Path, st: RunState) -> None:
         "generation": st.generation,
         "py_random_version": version,
         "py_gauss_next": gauss_next,
-        "rng": st.rng,
+        "rng": opt.rng,
         "best_fitness": st.best_fitness if math.isfinite(st.best_fitness) else None,
         "best_generation": st.best_generation,
         "best_seeds": st.best_seeds,
@@ -99,22 +216,22 @@ def save_checkpoint(path: Path, st: RunState) -> None:
         "next_validation": st.next_validation,
         "champion": st.champion,
         "machines": st.machines,
-        "algo": st.algo_meta,
-        "algo_arrays": sorted(st.algo_arrays),
+        "algo": algo_meta,
+        "algo_arrays": sorted(algo_arrays),
     }
     arrays = {
-        "population": st.population,
+        "population": population,
         "evaluated": st.evaluated,
         "evaluated_fitness": st.evaluated_fitness,
         "best_genes": st.best_genes,
         "py_random_key": np.array(key, dtype=np.int64),
     }
-    if st.np_legacy is not None:
-        legacy = dict(st.np_legacy)
+    if np_legacy is not None:
+        legacy = dict(np_legacy)
         inner = legacy.pop("state")
         arrays["np_legacy_key"] = np.asarray(inner["key"], dtype=np.uint32)
         meta["np_legacy"] = {**legacy, "pos": int(inner["pos"])}
-    for name, value in st.algo_arrays.items():
+    for name, value in algo_arrays.items():
         arrays[f"algo_{name}"] = np.asarray(value)
     buf = io.BytesIO()
     np.savez(buf, meta=np.array(json.dumps(meta, allow_nan=False)), **arrays)
@@ -127,11 +244,136 @@ def pickled(obj: Any) -> np.ndarray:
 
 
 def unpickled(data: np.ndarray, sha256: str) -> Any:
-    """The object of `pickled`, after checking the bytes against the digest saved beside them."""
+    """The object of `pickled`, after checking the bytes against the digest saved beside them;
+    read by `restricted_loads` (EvolutionError if they hold anything else than pycma's state)."""
     raw = np.asarray(data, dtype=np.uint8).tobytes()
     if hashlib.sha256(raw).hexdigest() != sha256:
         raise EvolutionError("optimiser state does not match its digest")
-    return pickle.loads(raw)  # noqa: S301 - our own bytes, digest-checked
+    return restricted_loads(raw)
+
+
+# What the pickle of a pycma CMAEvolutionStrategy (full or diagonal, BoundTransform, our options)
+# holds, and nothing more: the classes it instantiates, ...
+_PICKLE_CLASSES = frozenset(
+    {
+        ("cma.boundary_handler", "BoundTransform"),
+        ("cma.evolution_strategy", "CMAEvolutionStrategy"),
+        ("cma.evolution_strategy", "_CMASolutionDict_empty"),  # its archive from popsize 33
+        ("cma.evolution_strategy", "_CMASolutionDict_functional"),
+        ("cma.evolution_strategy", "_CMAStopDict"),
+        ("cma.evolution_strategy", "_StopTolXStagnation"),
+        ("cma.logger", "CMADataLogger"),
+        ("cma.optimization_tools", "BestSolution"),
+        ("cma.options_parameters", "CMAOptions"),
+        ("cma.options_parameters", "CMAParameters"),
+        ("cma.recombination_weights", "RecombinationWeights"),
+        ("cma.sampler", "GaussFullSampler"),
+        ("cma.sampler", "GaussStandardConstant"),
+        ("cma.sigma_adaptation", "CMAAdaptSigmaCSA"),
+        ("cma.transformations", "BoxConstraintsLinQuadTransformation"),
+        ("cma.transformations", "DiagonalDecoding"),
+        ("cma.transformations", "GenoPheno"),
+        ("cma.transformations", "RoundIntegerVariables"),
+        ("cma.utilities.utils", "BlancClass"),
+        ("cma.utilities.utils", "DictFromTagsInString"),
+        ("cma.utilities.utils", "ElapsedWCTime"),
+        ("cma.utilities.utils", "MoreToWrite"),
+        ("cma.utilities.utils", "SolutionDict"),
+    }
+)
+# ... the functions its options and records refer to (as values: the pickle never calls them),
+_PICKLE_FUNCTIONS = frozenset(
+    {
+        ("cma.evolution_strategy", "_cc_from_c1"),
+        ("cma.evolution_strategy", "_pass"),
+        ("cma.options_parameters", "is_feasible"),
+        ("numpy.linalg", "eigh"),
+        ("swarmjoco.evolution.algorithms", "legacy_randn"),  # its sampler (algorithms.py)
+        ("numpy", "ndarray"),  # the class an array is rebuilt as, passed to _reconstruct
+    }
+)
+# ... and the only callables it calls: numpy's reconstructors of arrays, scalars and dtypes
+# (numpy 2 names, and numpy 1's for a file written under it), and `range` (pycma keeps index
+# ranges, e.g. with a small population)
+_PICKLE_CALLS = frozenset(
+    {
+        ("builtins", "range"),
+        ("numpy._core.multiarray", "_reconstruct"),
+        ("numpy._core.multiarray", "scalar"),
+        ("numpy.core.multiarray", "_reconstruct"),
+        ("numpy.core.multiarray", "scalar"),
+        ("numpy", "dtype"),
+    }
+)
+
+
+class _RestrictedUnpickler(pickle._Unpickler):
+    """Python's own unpickler (the pure-Python one, whose opcodes can be overridden) that finds
+    only the names above, calls only numpy's reconstructors (REDUCE), creates instances only of
+    the classes above and only by `cls.__new__(cls)` (NEWOBJ: no __init__ runs), and refuses the
+    opcodes that would call a class (INST, OBJ) or look up a persistent id."""
+
+    dispatch = dict(pickle._Unpickler.dispatch)
+
+    def find_class(self, module: str, name: str) -> Any:
+        key = (module, name)
+        if key not in _PICKLE_CLASSES | _PICKLE_FUNCTIONS | _PICKLE_CALLS:
+            raise EvolutionError(
+                f"the optimiser state names {module}.{name}, which no CMA-ES state holds: "
+                "refused, nothing from it was run"
+            )
+        obj = super().find_class(module, name)
+        self._names[id(obj)] = key
+        return obj
+
+    def _name(self, obj: Any) -> tuple:
+        return self._names.get(id(obj), ("", type(obj).__name__))
+
+    def load_reduce(self) -> None:
+        func = self.stack[-2]
+        if self._name(func) not in _PICKLE_CALLS:
+            raise EvolutionError(
+                f"the optimiser state calls {'.'.join(self._name(func))}, which no CMA-ES state "
+                "does: refused, nothing from it was run"
+            )
+        super().load_reduce()
+
+    def load_newobj(self) -> None:
+        args, cls = self.stack[-1], self.stack[-2]
+        if self._name(cls) not in _PICKLE_CLASSES or args != ():
+            raise EvolutionError(
+                f"the optimiser state creates {'.'.join(self._name(cls))}"
+                f"{'' if args == () else ' with arguments'}, which no CMA-ES state does: "
+                "refused, nothing from it was run"
+            )
+        super().load_newobj()
+
+    def _refuse(self) -> None:
+        raise EvolutionError(
+            "the optimiser state uses a pickle opcode that no CMA-ES state uses: refused, "
+            "nothing from it was run"
+        )
+
+    dispatch[pickle.REDUCE[0]] = load_reduce
+    dispatch[pickle.NEWOBJ[0]] = load_newobj
+    for _op in (pickle.NEWOBJ_EX, pickle.INST, pickle.OBJ, pickle.PERSID, pickle.BINPERSID):
+        dispatch[_op[0]] = _refuse
+    del _op
+
+
+def restricted_loads(raw: bytes) -> Any:
+    """Unpickle pycma's state without running anything that a crafted file could choose:
+    EvolutionError (one line) for any other name, call or object creation in the bytes."""
+    up = _RestrictedUnpickler(io.BytesIO(raw))
+    up._names = {}
+    try:
+        return up.load()
+    except EvolutionError:
+        raise
+    except Exception as exc:  # a truncated or malformed pickle
+        raise EvolutionError(
+            f"the optimiser state is not a readable pickle ({type(exc).__name__}: {exc})"
+        ) from None
 
 
 def digest(data: np.ndarray) -> str:
@@ -177,22 +419,34 @@ def load_checkpoint(path: Path) -> RunState:
                 f"{path}: checkpoint parameters do not match its fingerprint; {_HINT}"
             )
         st.generation = int(meta["generation"])
-        st.population = np.asarray(data["population"], dtype=float)
+        population = np.asarray(data["population"], dtype=float)
         st.evaluated = np.asarray(data["evaluated"], dtype=float)
         st.evaluated_fitness = np.asarray(data["evaluated_fitness"], dtype=float)
         st.best_genes = np.asarray(data["best_genes"], dtype=float)
         key = tuple(int(x) for x in data["py_random_key"])
-        st.py_random = (int(meta["py_random_version"]), key, meta["py_gauss_next"])
-        random.Random().setstate(st.py_random)  # validates
-        st.rng = meta["rng"]
-        np.random.Generator(np.random.PCG64()).bit_generator.state = st.rng  # validates
+        py_random = (int(meta["py_random_version"]), key, meta["py_gauss_next"])
+        random.Random().setstate(py_random)  # validates
+        rng = meta["rng"]
+        np.random.Generator(np.random.PCG64()).bit_generator.state = rng  # validates
+        np_legacy = None
         if "np_legacy" in meta:
             legacy = dict(meta["np_legacy"])
             pos = legacy.pop("pos")
-            st.np_legacy = {**legacy, "state": {"key": data.pop("np_legacy_key"), "pos": pos}}
-            np.random.RandomState().set_state(st.np_legacy)  # validates
-        st.algo_meta = dict(meta.get("algo", {}))
-        st.algo_arrays = {name: data[f"algo_{name}"] for name in meta.get("algo_arrays", [])}
+            np_legacy = {**legacy, "state": {"key": data.pop("np_legacy_key"), "pos": pos}}
+            np.random.RandomState().set_state(np_legacy)  # validates
+        algo_meta = dict(meta.get("algo", {}))
+        algo_arrays = {name: data[f"algo_{name}"] for name in meta.get("algo_arrays", [])}
+        kind = STATE_CLASSES.get(st.identity.get("algorithm"))
+        if kind is None:
+            raise EvolutionError(
+                f"{path}: a run of algorithm {st.identity.get('algorithm')!r}, which this "
+                f"version does not know; {_HINT}"
+            )
+        base = {"rng": rng, "py_random": py_random, "generation": st.generation}
+        try:  # pycma's state is read now: a crafted one is refused before any write
+            st.optimiser = kind.from_record(base, population, np_legacy, algo_meta, algo_arrays)
+        except EvolutionError as exc:
+            raise EvolutionError(f"{path}: {exc}; {_HINT}") from None
         st.best_fitness = -math.inf if meta["best_fitness"] is None else float(meta["best_fitness"])
         st.best_generation = int(meta["best_generation"])
         st.best_seeds = list(meta["best_seeds"])
@@ -215,11 +469,11 @@ def load_checkpoint(path: Path) -> RunState:
     n = st.identity.get("population")
     problems = []
     dim = sym.search_dimension(st.identity.get("symmetry", "none"))  # the GA's searched genes
-    if st.identity.get("algorithm") == "ga" and st.population.shape != (n, dim):
-        problems.append(f"population shape {st.population.shape}")
+    if isinstance(st.optimiser, GAState) and population.shape != (n, dim):
+        problems.append(f"population shape {population.shape}")
     if len(st.history_best) != st.generation or len(st.history_mean) != st.generation:
         problems.append("history length")
-    if st.population.size and not np.all((st.population >= 0) & (st.population <= 1)):
+    if population.size and not np.all((population >= 0) & (population <= 1)):
         problems.append("genes outside [0, 1]")
     if problems:
         raise EvolutionError(f"{path}: inconsistent checkpoint ({', '.join(problems)}); {_HINT}")

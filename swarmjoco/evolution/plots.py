@@ -146,7 +146,7 @@ def plot_archive(path: Path, label: str, params, st) -> None:
     from swarmjoco.evolution.algorithms import mae_grid
 
     dims, ranges = mae_grid(params)
-    a = st.algo_arrays
+    a = st.optimiser.arrays
     n = np.asarray(a["elite_n"]).reshape(dims)
     with np.errstate(invalid="ignore", divide="ignore"):
         mean = np.where(n > 0, np.asarray(a["elite_fsum"]).reshape(dims) / n, np.nan)

@@ -229,8 +229,7 @@ class RunFolder:
             if _is_stale_tmp(p.name):
                 p.unlink(missing_ok=True)
         if self.state is None:
-            self.state = RunState(identity=self.identity)
-            algo.start(self.state, self.seed)
+            self.state = RunState(identity=self.identity, optimiser=algo.init(self.seed))
             self.state.next_validation = self.interval
             save_checkpoint(self.dir / CHECKPOINT, self.state)
             (self.dir / LOG).unlink(missing_ok=True)
@@ -287,7 +286,7 @@ class RunFolder:
 
     def _validate(self, algo, genes, fitness, map_fn, chunks, record: dict) -> None:
         st = self.state
-        cands = algo.candidates(st, genes, fitness)
+        cands = algo.candidates(st.optimiser, genes, fitness)
         summaries, cpu, cycles = vl.validate(
             cands, self.settings.validation, map_fn, chunks, self.params.task
         )
@@ -332,10 +331,10 @@ class RunFolder:
         st, p = self.state, self.params
         g = st.generation
         trials = trial_seeds(self.seed, g, p.trials)
-        genes = algo.ask(st)
+        genes, st.optimiser = algo.ask(st.optimiser)
         chunks = int(getattr(map_fn, "parallelism", 1))
         ev = evaluate(genes, trials, p.task, map_fn, chunks, p.fitness_over_envs)
-        extra = algo.tell(st, genes, ev.fitness, ev)
+        st.optimiser, extra = algo.tell(st.optimiser, genes, ev.fitness, ev)
         f = ev.fitness
         ib = int(np.argmax(f))
         st.cpu += ev.cpu
