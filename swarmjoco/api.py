@@ -14,6 +14,10 @@ trials exactly as evolution computes it (`math.fsum` / k), with every trial's pa
 P, K, collisions, end cause, ...). `validate` and `postevaluate` run the champion validation
 (P1..P12) and the paper's postevaluation. docs/api.md shows it with two complete scripts
 (scripts/deap_ga.py, scripts/cma_es.py).
+
+Another controller (docs/model.md, Controllers): `Evaluator(config={"controller": "heuristic"})`
+scores rows of the heuristic's parameters instead of genes (`heuristic_params()` gives its
+defaults), and `postevaluate` runs them likewise.
 """
 
 from __future__ import annotations
@@ -24,10 +28,10 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
+from swarmjoco import controllers as cs
 from swarmjoco import engine as en
 from swarmjoco import seeds
 from swarmjoco import task as tk
-from swarmjoco.controller import N_GENES
 from swarmjoco.evolution.evaluation import genotype_fitness
 from swarmjoco.evolution.params import FITNESS_OVER_ENVS, check_choice
 from swarmjoco.parallel import TrialJob, evaluation_map, run_trial_jobs
@@ -190,11 +194,7 @@ class Evaluator:
           generation: whose trial seeds to use (`generation_seeds(generation)`).
           trial_seeds: these seeds instead (e.g. a best.json's "trial_seeds").
         """
-        genes = np.atleast_2d(np.asarray(population, dtype=float))
-        if genes.shape[1] != N_GENES:
-            raise ValueError(f"a genotype has {N_GENES} genes, not {genes.shape[1]}")
-        if np.any(~np.isfinite(genes)) or genes.min() < 0.0 or genes.max() > 1.0:
-            raise ValueError("genes must be finite numbers in [0, 1]")
+        genes = _population(population, self.config.controller)
         chosen = list(self.generation_seeds(generation) if trial_seeds is None else trial_seeds)
         k, n = len(chosen), len(genes)
         trials = en.genotype_trials(n, chosen)
@@ -261,9 +261,34 @@ class Evaluator:
         genotypes = [
             pe.Genotype(np.asarray(g, dtype=float), lab) for lab, g in _labelled(candidates)
         ]
+        for g in genotypes:
+            _population(g.genes, self.config.controller)
+        if self.config.controller != "ctrnn":
+            task = {"controller": self.config.controller, **options.pop("task", {})}
+            options["task"] = task
         return pe.postevaluate(
             genotypes, repeats=repeats, workers=self.workers, scheduler=self.scheduler, **options
         )
+
+
+def heuristic_params() -> np.ndarray:
+    """The heuristic controller's default parameters (1, P): a population of one for
+    `Evaluator(config={"controller": "heuristic"})` (swarmjoco.controllers.HEURISTIC_PARAMS)."""
+    return cs.HEURISTIC_DEFAULTS[None].copy()
+
+
+def _population(population, controller: str) -> np.ndarray:
+    """(n, P) rows of the controller's parameters, checked: 84 genes in [0, 1] for the CTRNN."""
+    rows = np.atleast_2d(np.asarray(population, dtype=float))
+    n_params = cs.get(controller).n_params
+    if controller == "ctrnn":
+        if rows.shape[1] != n_params:
+            raise ValueError(f"a genotype has {n_params} genes, not {rows.shape[1]}")
+        if np.any(~np.isfinite(rows)) or rows.min() < 0.0 or rows.max() > 1.0:
+            raise ValueError("genes must be finite numbers in [0, 1]")
+        return rows
+    cs.get(controller).decode(rows)  # raises ValueError saying what is wrong
+    return rows
 
 
 def _number(x: float) -> float | None:

@@ -26,6 +26,7 @@ import numpy as np
 from mujoco import batch as mjbatch
 
 from swarmjoco import controller as ctl
+from swarmjoco import controllers as cs
 from swarmjoco import geometry as g
 from swarmjoco import sensors as sn
 from swarmjoco import task as tk
@@ -185,7 +186,8 @@ class Engine:
         """Run `trials` to their end and return their results.
 
         Args:
-          genotypes: (G, 84) genes; each trial names one by index.
+          genotypes: (G, 84) genes; each trial names one by index. With another controller
+            (`config.controller`, swarmjoco.controllers) its parameters, (G, n_params).
           trials: the trials.
           config: task rules (evolution or postevaluation, noise, length, ...).
           disruption: optional sound disruption (sec. 8.4-8.5).
@@ -193,7 +195,8 @@ class Engine:
             trials' state (for recordings; None costs nothing): "trials" (their indices),
             "pose" (n, 3, 3) at the start of the cycle, "eta_heard" (the eta its sound readings
             used), "ir", "light", "sound" (after noise), "sound_self", "sound_nonself"
-            (noise-free), "inputs", "neurons" (after the update), "wheels" (commanded, m/s),
+            (noise-free), "inputs", "neurons" (the controller's state after the update: the
+            CTRNN's cell potentials), "wheels" (commanded, m/s),
             "eta" (emitted this cycle), "pose_after" (after the physics step), "collisions" (C
             after the cycle) and "end" (the end code of trials that end now, else -1).
           progress: called with the number of trials that just ended.
@@ -202,6 +205,12 @@ class Engine:
         n = len(trials)
         if n == 0:
             return _empty_results()
+        controller = cs.get(config.controller)
+        if genotypes.shape[1] != controller.n_params:
+            raise ValueError(
+                f"the {controller.name} controller takes {controller.n_params} parameters per "
+                f"genotype, got {genotypes.shape[1]}"
+            )
         n_starts = config.layout.n_starts
         for t in trials:
             if not 0 <= t.genotype < genotypes.shape[0]:
@@ -254,7 +263,10 @@ class _Run:
         self.ctrl = self.batch.bind("ctrl")
         self.sensordata = self.batch.bind("sensordata")
 
-        nets = ctl.decode(genotypes)
+        # the controller (swarmjoco.controllers); self.net: its decoded parameters per trial
+        self.controller = cs.get(config.controller)
+        self.ctrnn = self.controller.name == "ctrnn"
+        nets = self.controller.decode(genotypes)
         self.net = nets.take(np.array([t.genotype for t in trials]))
         self.ids = np.arange(n)  # batch simulation of each active trial == its trial index
         self.light_xy = np.stack([engine._light[t.env] for t in trials])
@@ -277,7 +289,7 @@ class _Run:
         self.pose_now = self.qpos[:, sc.qpos_adr]
         self.sensors_now = self.sensordata.copy()
 
-        self.y = np.zeros((n, nr, ctl.N_NEURONS))
+        self.y = self.controller.initial_state(n, nr)  # the CTRNN's: (n, nr, 14) zeros
         self.eta_prev = np.zeros((n, nr))  # the speakers are silent before the first cycle
         self.contact_prev = self.sensordata[:, sc.contact_adr] > 0
         self.C = np.zeros(n)
@@ -311,11 +323,12 @@ class _Run:
             "cohesive_share": np.zeros(n),
             "al_ahead": np.full(n, np.nan),
         }
-        # the compiled kernels (swarmjoco.kernels) for the paper's team, when nothing needs the
-        # numpy path's intermediate arrays (observers) or its disrupted sound
+        # the compiled kernels (swarmjoco.kernels) for the paper's team and its CTRNN, when
+        # nothing needs the numpy path's intermediate arrays (observers) or its disrupted sound
         self.kernels = None
         if (
             engine.kernels
+            and self.ctrnn
             and self.paper
             and self.disruption is None
             and observer is None
@@ -397,7 +410,8 @@ class _Run:
             if cfg.noise and (t - 1) % NOISE_CHUNK == 0:
                 self._draw_noise()
             end, centroid, dist_light = cycle(t)
-            self._describe(t, self.pose_now[:, :, :2], centroid, dist_light)
+            if self.kernels is None:  # the kernels' bookkeeping adds the descriptors' terms
+                self._describe(t, self.pose_now[:, :, :2], centroid, dist_light)
             done = end >= 0
             if done.any():
                 self._finish(done, end, t, centroid, dist_light)
@@ -443,16 +457,17 @@ class _Run:
             )
         # the IID test (sec. 8.5) alters what a microphone reports, noise included
         sound = self._iid(sound, t)
+        kinds = lay.kinds_at(t)
         if paper:
             inputs = sn.network_inputs(ir, light, sound)
         else:
             # the robots' current types choose their inputs (a role change: from cycle k)
             light = light.reshape(n, n_al, 2)
-            ir_now, al_now, ir_of, al_of = self.rows[lay.kinds_at(t)]
+            ir_now, al_now, ir_of, al_of = self.rows[kinds]
             inputs = sn.team_inputs(ir, light, sound, ir_now, al_now, ir_of, al_of)
-        # (2)-(3) every CTRNN once; wheel speeds and eta of cycle t
-        self.y = ctl.ctrnn_step(self.y, inputs, self.net)
-        wheels, eta = ctl.motor_outputs(self.y, self.net)
+        # (2)-(3) every controller once (the CTRNN: ctrnn_step, motor_outputs); wheel speeds
+        # and eta of cycle t
+        self.y, wheels, eta = self.controller.step(self.y, inputs, self.net, kinds)
         drive = wheels
         if noise_on:
             drive = wheels * (1.0 + u[:, self.s_wheel].reshape(n, nr, 2))
@@ -535,8 +550,9 @@ class _Run:
         )  # fmt: skip
         self._physics(ids)
         self.eta_prev = eta
-        # (5) collision onsets, fitness terms, end rules; the kernels read the batch's qpos and
-        # sensordata in place (self.sensors_now is the numpy path's copy)
+        # (5) collision onsets, fitness terms, end rules, the behaviour descriptors' terms (what
+        # _describe does on the numpy path); the kernels read the batch's qpos and sensordata
+        # in place (self.sensors_now is the numpy path's copy)
         self.pose_now = np.empty((n, 3, 3))
         centroid = np.empty((n, 2))
         dist_light, gain, dispersal, s_rho = (np.empty(n) for _ in range(4))
@@ -545,7 +561,8 @@ class _Run:
             self.qpos, self.sensordata, ids, sc.contact_adr, self.contact_prev, tr.c0, tr.best,
             self.light_xy, self.C, self.n_wall, self.n_robot, t, self.mode_code, cfg.early_end,
             t >= cfg.cycles, cfg.collisions_allowed, centroid, dist_light, gain, dispersal,
-            s_rho, end, self.pose_now, kn.CONSTANTS, kn.END_CODES,
+            s_rho, end, self.pose_now, self.first_leg, self.cohesive, self.ahead_sum, kn.CONSTANTS,
+            kn.END_CODES, kn.LEG_CODES,
         )  # fmt: skip
         if spread:  # tanh(0) = 0: only a dispersed group needs numpy's tanh
             np.tanh(s_rho, out=s_rho)
@@ -554,7 +571,8 @@ class _Run:
         return end, centroid, dist_light
 
     def _describe(self, t, xy, centroid, dist_light) -> None:
-        """This cycle's share of the behaviour descriptors (a few operations per trial)."""
+        """This cycle's share of the behaviour descriptors on the numpy path (the kernel path's
+        `bookkeeping` does the same operations)."""
         np.copyto(self.first_leg, tk.leg_of(centroid), where=self.first_leg == tk.NO_LEG)
         self.cohesive += self.tracker.dispersal == 0.0
         ir, al = self.rows[self.layout.kinds_at(t)][:2]

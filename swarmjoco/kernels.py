@@ -16,7 +16,8 @@ One control cycle (docs/model.md, Drive) is, for the active trials of a batch:
   numpy exp           the sigmoids' exponentials
   `act`               wheel speeds and eta, wheel noise, joint velocities, displacement noise
   MuJoCo              step and sensor pass
-  `bookkeeping`       collision onsets, centroid, distance gained, S_t / rho, end causes
+  `bookkeeping`       collision onsets, centroid, distance gained, S_t / rho, end causes,
+                      the behaviour descriptors' terms (first leg, S_t = 0, R_AL's lead)
   numpy tanh          the dispersal factor's tanh (only when some S_t > 0)
   `add_gains`         the fitness terms of the cycle
 
@@ -79,9 +80,11 @@ _CONSTANTS = (
     ("max_collisions", float(tk.MAX_COLLISIONS)),
     ("noise_span", sn.NOISE_AMPLITUDE - -sn.NOISE_AMPLITUDE),  # high - low of U(low, high)
     ("noise_low", -sn.NOISE_AMPLITUDE),
+    ("corridor_y", g.CORRIDOR_Y),  # task.leg_of: a leg is below y = -0.25 m ...
+    ("leg_inner_x", g.LEG_INNER_X),  # ... and beyond |x| = 0.40 m
 )
 (_R, _R2, _SHADOW, _INSET, _LRANGE, _WMAX, _WSPAN, _WSEP, _DT, _EPS, _RHO, _MIC1, _MIC2, _AL1,
- _AL2, _REACHED, _LOST, _CMAX, _NSPAN, _NLOW) = range(len(_CONSTANTS))  # fmt: skip
+ _AL2, _REACHED, _LOST, _CMAX, _NSPAN, _NLOW, _CY, _LX) = range(len(_CONSTANTS))  # fmt: skip
 CONSTANTS = np.array([v for _, v in _CONSTANTS])
 _PI = math.pi
 # end causes, in task.END_NAMES codes
@@ -90,6 +93,9 @@ END_CODES = np.array(
      tk.TIMEOUT], dtype=np.int64,
 )  # fmt: skip
 _E_LIGHT, _E_LOST, _E_COLL, _E_TIME, _E_SUCCESS, _E_RR, _E_RW, _E_TIMEOUT = range(8)
+# leg codes, in task.LEG_NAMES codes
+LEG_CODES = np.array([tk.NO_LEG, tk.LEFT_LEG, tk.RIGHT_LEG], dtype=np.int64)
+_L_NONE, _L_LEFT, _L_RIGHT = range(3)
 
 
 @intrinsic
@@ -357,13 +363,19 @@ def bookkeeping(
     s_rho,
     end,
     pose,
+    first_leg,
+    cohesive,
+    ahead_sum,
     cst,
     codes,
+    legs,
 ):
-    """Step (5) of a cycle: collision onsets, the tracker's terms, the end rules.
+    """Step (5) of a cycle: collision onsets, the tracker's terms, the end rules, and this
+    cycle's share of the behaviour descriptors (docs/model.md, Behaviour descriptors).
 
     task.collision_onsets, FitnessTracker.update (all but the dispersal factor, whose tanh is
-    numpy's) and task.end_causes, for the paper's three robots.
+    numpy's), task.end_causes, and the engine's numpy-path descriptors (task.leg_of, the count
+    of S_t = 0, task.al_ahead), for the paper's three robots (R_IR 0 and 1, R_AL 2).
 
     Args:
       qpos, sd: the batch's joint positions (nsim, 9) and sensordata after the physics step,
@@ -376,7 +388,9 @@ def bookkeeping(
         collisions_allowed: the postevaluation's.
       centroid (n, 2), dist_light (n,), gain (n,) max(0, d_t - D_{t-1}), dispersal (n,) S_t,
         s_rho (n,) S_t / rho, end (n,) end cause or -1, pose (n, 3, 3) the poses: out.
-      cst: CONSTANTS; codes: END_CODES.
+      first_leg (n,) the leg entered first (legs codes; set while it is still no leg),
+        cohesive (n,) cycles with S_t = 0, ahead_sum (n,) the sum of R_AL's lead (m): updated.
+      cst: CONSTANTS; codes: END_CODES; legs: LEG_CODES.
 
     Returns:
       how many trials have S_t > 0 (their dispersal factor needs tanh).
@@ -432,6 +446,19 @@ def bookkeeping(
         ly = cy - light_xy[b, 1]
         dl = math.sqrt(lx * lx + ly * ly)
         dist_light[b] = dl
+        # descriptors: task.leg_of (the legs exclude each other), S_t = 0, task.al_ahead with
+        # its einsum's products summed in order (plain multiply and add, as numpy does there)
+        if first_leg[b] == legs[_L_NONE] and cy < -cst[_CY]:
+            if cx < -cst[_LX]:
+                first_leg[b] = legs[_L_LEFT]
+            elif cx > cst[_LX]:
+                first_leg[b] = legs[_L_RIGHT]
+        if s == 0.0:
+            cohesive[b] = cohesive[b] + 1.0
+        rx = pose[b, 2, 0] - 0.5 * (pose[b, 0, 0] + pose[b, 1, 0])
+        ry = pose[b, 2, 1] - 0.5 * (pose[b, 0, 1] + pose[b, 1, 1])
+        lead = rx * (light_xy[b, 0] - cx) + ry * (light_xy[b, 1] - cy)
+        ahead_sum[b] = ahead_sum[b] + lead / _maximum(dl, 1e-12)
         # task.end_causes
         code = -1
         if mode == POSTEVALUATION:
@@ -496,7 +523,8 @@ def warm_up() -> float:
         spread = bookkeeping(
             qpos, sd, ids, np.arange(24, 30), np.zeros((n, 6), dtype=bool), np.zeros((n, 2)), f,
             np.full((n, 2), 0.5), f, f, f, 1, EVOLUTION, True, False, 0, np.empty((n, 2)), f, f,
-            f, f, np.empty(n, dtype=np.int64), pose, CONSTANTS, END_CODES,
+            f, f, np.empty(n, dtype=np.int64), pose, np.zeros(n, dtype=np.int64), f, f, CONSTANTS,
+            END_CODES, LEG_CODES,
         )  # fmt: skip
         add_gains(f, f, f, INVERSE, spread > 0)
     return time.perf_counter() - t0

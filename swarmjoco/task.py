@@ -56,6 +56,7 @@ class TaskConfig:
     start_radius: float | None = None  # m; None: 0.12, grown for large teams
     reassign_cycle: int | None = None  # role change (sec. 9): from this cycle ...
     reassign_team: tuple[str, ...] | None = None  # ... the robots have these types
+    controller: str = "ctrnn"  # swarmjoco.controllers: "ctrnn" (the paper's) or "heuristic"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "team", tm.parse_team(self.team))
@@ -77,6 +78,8 @@ class TaskConfig:
         layout_of(self)  # raises if the team does not fit its start circle
         if self.mode not in ("evolution", "postevaluation"):
             raise ValueError(f"mode must be 'evolution' or 'postevaluation', not {self.mode!r}")
+        if self.controller not in ("ctrnn", "heuristic"):  # swarmjoco.controllers.NAMES
+            raise ValueError(f"controller must be 'ctrnn' or 'heuristic', not {self.controller!r}")
         if not isinstance(self.cycles, int) or self.cycles < 1:
             raise ValueError(f"cycles must be a positive integer, not {self.cycles!r}")
         if self.noise_mode not in ("multiplicative", "additive"):
@@ -118,6 +121,7 @@ _OPTIONAL = (
     "start_radius",
     "reassign_cycle",
     "reassign_team",
+    "controller",
 )
 
 

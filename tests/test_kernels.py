@@ -5,10 +5,13 @@ task in one pass per trial. On random states that include robots pressed togethe
 start inside an obstacle (d = 0) or meet nothing, saturated microphones and every noise mode, each
 kernel must give the reference's numbers to within TOL (on the machine the project runs on they
 are the same bits; a CPU whose BLAS sums the CTRNN's products in another order may differ in the
-last bits). The engine must give the same trials on both paths.
+last bits). The engine must give the same trials on both paths, behaviour descriptors included.
 """
 
 from __future__ import annotations
+
+import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -26,6 +29,7 @@ TOL = dict(rtol=1e-12, atol=1e-14)
 SL = PAPER.noise_slices
 IR_ADR = np.arange(6, 30).reshape(2, 12)  # where the rays sit in the synthetic sensordata
 CONTACT_ADR = np.arange(6)
+GENOTYPE = Path(__file__).parent / "data" / "long_seed1_gen89.json"
 
 
 def batch_rows(values: np.ndarray, ids: np.ndarray) -> np.ndarray:
@@ -169,9 +173,17 @@ def reference_bookkeeping(st: dict, cfg: tk.TaskConfig, t: int) -> dict:
     contact = st["sd"][:, CONTACT_ADR] > 0
     wall_on, robot_on = tk.collision_onsets(contact, st["prev"], 3)
     collisions = st["C"] + wall_on + 2 * robot_on
-    centroid = tracker.update(st["pose"][:, :, :2])
+    xy = st["pose"][:, :, :2]
+    centroid = tracker.update(xy)
     dist_light = tk._norm2(centroid - st["light_xy"])
+    # the behaviour descriptors' terms, as the engine's numpy path (_Run._describe) adds them
+    first_leg = st["first_leg"].copy()
+    np.copyto(first_leg, tk.leg_of(centroid), where=first_leg == tk.NO_LEG)
+    lead = tk.al_ahead(xy, centroid, st["light_xy"], dist_light, (0, 1), (2,))
     return {
+        "first_leg": first_leg,
+        "cohesive": st["cohesive"] + (tracker.dispersal == 0.0),
+        "ahead_sum": st["ahead_sum"] + lead,
         "contact": contact,
         "C": collisions,
         "n_wall": st["n_wall"] + wall_on,
@@ -187,7 +199,9 @@ def reference_bookkeeping(st: dict, cfg: tk.TaskConfig, t: int) -> dict:
 
 def kernel_bookkeeping(st: dict, cfg: tk.TaskConfig, t: int) -> dict:
     n = len(st["pose"])
-    out = {k: st[k].copy() for k in ("prev", "best", "C", "n_wall", "n_robot", "gain_sum")}
+    keys = ("prev", "best", "C", "n_wall", "n_robot", "gain_sum", "first_leg", "cohesive",
+            "ahead_sum")  # fmt: skip
+    out = {k: st[k].copy() for k in keys}
     centroid, f = np.empty((n, 2)), [np.empty(n) for _ in range(4)]
     end = np.empty(n, dtype=np.int64)
     ids = trial_ids(n)
@@ -198,7 +212,8 @@ def kernel_bookkeeping(st: dict, cfg: tk.TaskConfig, t: int) -> dict:
         qpos, sd, ids, CONTACT_ADR, out["prev"], st["c0"], out["best"], st["light_xy"],
         out["C"], out["n_wall"], out["n_robot"], t, int(cfg.mode == "postevaluation"),
         cfg.early_end, t >= cfg.cycles, cfg.collisions_allowed, centroid, *f, end, pose,
-        kn.CONSTANTS, kn.END_CODES,
+        out["first_leg"], out["cohesive"], out["ahead_sum"], kn.CONSTANTS, kn.END_CODES,
+        kn.LEG_CODES,
     )  # fmt: skip
     assert np.array_equal(pose, st["pose"])
     dist_light, gain, dispersal, s_rho = f
@@ -233,13 +248,14 @@ def test_onsets_fitness_terms_and_end_rules_match_the_reference(name, t):
         best=rng.uniform(0.0, 0.5, n),
         gain_sum=rng.uniform(0.0, 10.0, n),
         C=rng.integers(0, 6, n).astype(float),
+        **descriptors_so_far(rng, n),
     )
     st["n_wall"], st["n_robot"] = st["C"].copy(), np.zeros(n)
     ref = reference_bookkeeping(st, cfg, t)
     got = kernel_bookkeeping(st, cfg, t)
-    for key in ("contact", "C", "n_wall", "n_robot", "end"):
+    for key in ("contact", "C", "n_wall", "n_robot", "end", "first_leg", "cohesive"):
         np.testing.assert_array_equal(got[key], ref[key], err_msg=key)
-    for key in ("centroid", "dist_light", "best", "gain_sum", "dispersal"):
+    for key in ("centroid", "dist_light", "best", "gain_sum", "dispersal", "ahead_sum"):
         np.testing.assert_allclose(got[key], ref[key], **TOL, err_msg=key)
     assert (ref["dispersal"] > 0).any() and (ref["dispersal"] == 0).any()
     if cfg.early_end:  # trials that go on and trials that end, for more than one cause
@@ -261,12 +277,160 @@ def test_end_rules_by_hand():
         np.zeros((n, 6), dtype=bool), np.full((n, 2), -0.3), np.full(n, 0.1), light,
         np.array([5.0, 0.0, 0.0]), np.zeros(n), np.zeros(n), 10, kn.EVOLUTION, True, False, 0,
         np.empty((n, 2)), np.empty(n), gain, np.empty(n), np.empty(n), end, np.empty((n, 3, 3)),
-        kn.CONSTANTS, kn.END_CODES,
+        np.zeros(n, dtype=np.int64), np.zeros(n), np.zeros(n), kn.CONSTANTS, kn.END_CODES,
+        kn.LEG_CODES,
     )  # fmt: skip
     assert end.tolist() == [tk.COLLISIONS, tk.LIGHT, tk.LOST]
     # d_t = |(0, 0) - (-0.3, -0.3)| = 0.3 sqrt 2 beyond D = 0.1: 100 (0.3 sqrt 2 - 0.1) cm each
     kn.add_gains(gain_sum, gain, np.zeros(n), kn.INVERSE, spread)
     np.testing.assert_allclose(gain_sum, 100.0 * (0.3 * np.sqrt(2.0) - 0.1), rtol=1e-14)
+
+
+# ----------------------------------------------------------------------------------------------
+# Behaviour descriptors (docs/model.md, Behaviour descriptors) in `bookkeeping`
+def descriptors_so_far(rng: np.random.Generator, n: int) -> dict:
+    """The descriptors' running terms before the cycle: a third of the trials already entered
+    a leg (that first leg must stay), cycles with S_t = 0 and R_AL's summed lead so far."""
+    first = np.where(rng.random(n) < 0.33, rng.choice([tk.LEFT_LEG, tk.RIGHT_LEG], n), tk.NO_LEG)
+    return {
+        "first_leg": first.astype(np.int64),
+        "cohesive": rng.integers(0, 50, n).astype(float),
+        "ahead_sum": rng.uniform(-5.0, 5.0, n),
+    }
+
+
+def ulps(v: float, k: int) -> float:
+    """v moved k floats up (k > 0) or down (k < 0)."""
+    for _ in range(abs(k)):
+        v = float(np.nextafter(v, np.inf if k > 0 else -np.inf))
+    return v
+
+
+# the legs' boundaries: (axis, its value, the other coordinate, the leg past it, -1 if the leg
+# is below the value, +1 above)
+EDGES = [
+    (0, -g.LEG_INNER_X, -0.5, tk.LEFT_LEG, -1),  # x < -0.40
+    (0, g.LEG_INNER_X, -0.5, tk.RIGHT_LEG, 1),  # x > 0.40
+    (1, -g.CORRIDOR_Y, -0.6, tk.LEFT_LEG, -1),  # y < -0.25
+    (1, -g.CORRIDOR_Y, 0.6, tk.RIGHT_LEG, -1),
+]
+
+
+def descriptor_state(rng: np.random.Generator) -> tuple[dict, np.ndarray, np.ndarray]:
+    """Groups whose centroids are in either leg, in the corridor, over the inner block, on the
+    legs' boundaries and one float past them; cohesive and dispersed; R_AL ahead and behind.
+
+    Returns the state (rows shuffled), the rows of the boundary groups and their EDGES index.
+    """
+    regions = [  # (x range, y range) of random centroids, 2 cm inside the region
+        ((-0.88, -0.42), (-0.78, -0.27)),  # left leg
+        ((0.42, 0.88), (-0.78, -0.27)),  # right leg
+        ((-0.88, 0.88), (-0.23, 0.23)),  # corridor
+        ((-0.38, 0.38), (-0.78, -0.27)),  # over the inner block
+    ]
+    xy = []
+    for (x0, x1), (y0, y1) in regions:
+        for _ in range(30):
+            scale = rng.choice([0.04, 0.3])  # S_t = 0 (closer than rho) or > 0
+            off = rng.uniform(-scale, scale, (3, 2))
+            off -= off.mean(axis=0)
+            xy.append([rng.uniform(x0, x1), rng.uniform(y0, y1)] + off)
+    edge_rows, edge_of = [], []
+    for e, (axis, v, other, _, _) in enumerate(EDGES):
+        for k in range(-3, 4):  # all three robots k floats from the boundary
+            for scale in (0.04, 0.3):
+                p = np.empty((3, 2))
+                p[:, axis] = ulps(v, k)
+                free = rng.uniform(-scale, scale, 3)
+                p[:, 1 - axis] = other + free - free.mean()
+                edge_rows.append(len(xy))
+                edge_of.append(e)
+                xy.append(p)
+    n = len(xy)
+    pose = np.zeros((n, 3, 3))
+    pose[:, :, :2] = xy
+    pose[:, :, 2] = rng.uniform(-np.pi, np.pi, (n, 3))
+    # the light in any direction from the centroid (R_AL ahead or behind); one group on it
+    ang = rng.uniform(-np.pi, np.pi, n)
+    light = pose[:, :, :2].mean(axis=1) + rng.uniform(0.05, 1.5, (n, 1)) * np.stack(
+        [np.cos(ang), np.sin(ang)], axis=-1
+    )
+    light[0] = pose[0, :, :2].mean(axis=0)  # distance 0: the lead's 1e-12 floor
+    order = rng.permutation(n)
+    st = {
+        "pose": pose[order],
+        "light_xy": light[order],
+        "sd": np.zeros((n, 50)),
+        "prev": np.zeros((n, 6), dtype=bool),
+        "c0": rng.uniform(-0.1, 0.1, (n, 2)),
+        "best": rng.uniform(0.0, 0.5, n),
+        "gain_sum": np.zeros(n),
+        "C": np.zeros(n),
+        "n_wall": np.zeros(n),
+        "n_robot": np.zeros(n),
+        **descriptors_so_far(rng, n),
+    }
+    where = np.argsort(order)  # the shuffled row of each original row
+    return st, where[edge_rows], np.array(edge_of)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_descriptors_match_leg_of_al_ahead_and_the_cohesive_count(seed):
+    st, edge_rows, edge_of = descriptor_state(np.random.default_rng(seed))
+    ref = reference_bookkeeping(st, CONFIGS["evolution"], 50)
+    got = kernel_bookkeeping(st, CONFIGS["evolution"], 50)
+    np.testing.assert_array_equal(got["first_leg"], ref["first_leg"])
+    np.testing.assert_array_equal(got["cohesive"], ref["cohesive"])
+    np.testing.assert_allclose(got["ahead_sum"], ref["ahead_sum"], **TOL)
+    # the sample has what it claims: every leg code newly set, and kept where already set
+    legs = tk.leg_of(ref["centroid"])
+    fresh = st["first_leg"] == tk.NO_LEG
+    assert {tk.NO_LEG, tk.LEFT_LEG, tk.RIGHT_LEG} <= set(legs[fresh].tolist())
+    assert (legs[~fresh] != st["first_leg"][~fresh]).any()
+    np.testing.assert_array_equal(got["first_leg"][~fresh], st["first_leg"][~fresh])
+    # centroids a few floats either side of each boundary (x = +-0.40 itself is the mean of no
+    # three floats; y = -0.25 is): the leg only strictly past it, no leg on it
+    c, leg, kept = ref["centroid"][edge_rows], got["first_leg"][edge_rows], fresh[edge_rows]
+    for e, (axis, v, _, past, side) in enumerate(EDGES):
+        rows = (edge_of == e) & kept
+        at = c[rows, axis]
+        beyond = side * at > side * v
+        assert np.abs(at - v).max() < 1e-15 and beyond.any() and not beyond.all()
+        np.testing.assert_array_equal(leg[rows], np.where(beyond, past, tk.NO_LEG))
+    on = (c[:, 1] == -g.CORRIDOR_Y) & kept
+    assert on.any() and (leg[on] == tk.NO_LEG).all()
+    # cohesive and dispersed groups; R_AL ahead of and behind the R_IR; a group on the light
+    lead = got["ahead_sum"] - st["ahead_sum"]
+    assert (ref["dispersal"] == 0).any() and (ref["dispersal"] > 0).any()
+    assert (lead > 0).any() and (lead < 0).any()
+    assert ref["dist_light"].min() == 0.0 and np.isfinite(lead).all()
+
+
+def test_descriptors_by_hand():
+    # R_IR at (0, +-0.1): R_AL 0.3 m ahead of them towards a light at (1, 0) (centroid (0.1, 0),
+    # lead 0.3 * 0.9 / 0.9), 0.3 m behind (lead -0.3), 0.15 m ahead with every side under rho
+    # (0.2, 0.18, 0.18 m: S_t = 0, lead 0.15); a fourth group in the left leg, centroid
+    # (-0.55, -0.5), R_AL beside the R_IR, light straight below it (lead 0)
+    n = 4
+    pose = np.zeros((n, 3, 3))
+    pose[:3, :2, :2] = [[0.0, 0.1], [0.0, -0.1]]
+    pose[:3, 2, 0] = [0.3, -0.3, 0.15]
+    pose[3, :, :2] = [[-0.6, -0.4], [-0.6, -0.6], [-0.45, -0.5]]
+    light = np.array([[1.0, 0.0]] * 3 + [[-0.55, -0.9]])
+    first_leg, cohesive, ahead_sum = np.zeros(n, dtype=np.int64), np.zeros(n), np.zeros(n)
+    ids = np.arange(n)
+    kn.bookkeeping(
+        batch_rows(pose.reshape(n, 9), ids), np.zeros((n + 1, 6)), ids, CONTACT_ADR,
+        np.zeros((n, 6), dtype=bool), np.zeros((n, 2)), np.zeros(n), light, np.zeros(n),
+        np.zeros(n), np.zeros(n), 1, kn.EVOLUTION, True, False, 0, np.empty((n, 2)),
+        np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n, dtype=np.int64),
+        np.empty((n, 3, 3)), first_leg, cohesive, ahead_sum, kn.CONSTANTS, kn.END_CODES,
+        kn.LEG_CODES,
+    )  # fmt: skip
+    assert first_leg.tolist() == [tk.NO_LEG, tk.NO_LEG, tk.NO_LEG, tk.LEFT_LEG]
+    # group 4: sides 0.2, 0.18, 0.18 m as well
+    assert cohesive.tolist() == [0.0, 0.0, 1.0, 1.0]
+    np.testing.assert_allclose(ahead_sum, [0.3, -0.3, 0.15, 0.0], rtol=1e-12, atol=1e-15)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -314,6 +478,26 @@ def test_the_engine_gives_the_same_trials_on_both_paths(cfg, counted_kernel):
     kernel_path = en.Engine(kernels=True).run(genes, trials, cfg)
     assert counted_kernel and counted_kernel[0] == len(trials)
     _results_close(kernel_path, numpy_path)
+
+
+def test_the_engines_descriptors_are_the_same_on_both_paths(counted_kernel):
+    # a long-evolved genotype's groups over 600 cycles: some stay cohesive throughout and some
+    # not, R_AL ahead in some and behind in others (a leg is entered only later in a trial: the
+    # kernel's leg rule is checked above)
+    genes = np.array(json.loads(GENOTYPE.read_text())["genes"])[None]
+    trials = [en.Trial(0, env, seed) for env, seed in (("L", 31), ("L", 35), ("R", 36), ("R", 39))]
+    trials.append(en.Trial(0, "R", 37))
+    cfg = tk.TaskConfig(cycles=600)
+    numpy_path = en.Engine(kernels=False).run(genes, trials, cfg)
+    assert not counted_kernel
+    kernel_path = en.Engine(kernels=True).run(genes, trials, cfg)
+    assert counted_kernel
+    np.testing.assert_array_equal(kernel_path.first_leg, numpy_path.first_leg)
+    for k in ("cohesive_share", "al_ahead"):
+        np.testing.assert_allclose(getattr(kernel_path, k), getattr(numpy_path, k), rtol=1e-9)
+    share, ahead = numpy_path.cohesive_share, numpy_path.al_ahead
+    assert ((share > 0) & (share < 1)).any() and (share == 1).any()
+    assert (ahead > 0).any() and (ahead < 0).any()
 
 
 def test_kernel_trials_do_not_depend_on_the_batch(counted_kernel):

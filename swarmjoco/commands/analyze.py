@@ -90,9 +90,12 @@ def register(subparsers) -> argparse.ArgumentParser:
 def _genotype_argument(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "genotype",
+        nargs="?",
         metavar="GENOTYPE.json",
-        help='genotype file: {"genes": [84 numbers in [0, 1]], ...}',
+        help='genotype file: {"genes": [84 numbers in [0, 1]], ...} (none with --controller '
+        "heuristic)",
     )
+    op.add_controller_option(p)
 
 
 def _out_argument(p: argparse.ArgumentParser, files: str) -> None:
@@ -131,8 +134,13 @@ def _single_trial_options(p: argparse.ArgumentParser, files: str) -> None:
     )
 
 
-def _genes(path: str):
-    return pe.load_genotypes([path])[0].genes
+def _genes(args: argparse.Namespace, team: dict):
+    """The genes of GENOTYPE.json, or the heuristic's parameters; sets `team`'s controller."""
+    name = op.controller(args, [args.genotype] if args.genotype else [])
+    team.update(op.controller_changes(name))
+    if name != "ctrnn":
+        return op.heuristic_params()
+    return pe.load_genotypes([args.genotype])[0].genes
 
 
 def run_sound(args: argparse.Namespace) -> int:
@@ -142,7 +150,7 @@ def run_sound(args: argparse.Namespace) -> int:
     seed = op.option(args, "seed")
     attempts = op.option(args, "attempts", op.positive)
     skip = op.option(args, "skip_cycles")
-    genes = _genes(args.genotype)
+    genes = _genes(args, team)
     out = pe.prepare_out_dir(args.out, an.sound_files(env).values(), force=args.force)
     summary, rec, spectra = an.sound_analysis(
         genes, env, seed, attempts, cycles, skip, require_success=not args.allow_failure, task=team
@@ -186,7 +194,7 @@ def run_disrupt(args: argparse.Namespace) -> int:
     cycles = op.option(args, "cycles", op.positive)
     workers = op.workers(args)
     seed = op.option(args, "seed")
-    genes = _genes(args.genotype)
+    genes = _genes(args, team)
     out = pe.prepare_out_dir(args.out, an.disruption_files(test).values(), force=args.force)
     report = an.disruption_sweep(
         genes,
@@ -224,7 +232,7 @@ def run_trajectory(args: argparse.Namespace) -> int:
     cycles = op.option(args, "cycles", op.positive)
     seed = op.option(args, "seed")
     attempts = op.option(args, "attempts", op.positive)
-    genes = _genes(args.genotype)
+    genes = _genes(args, team)
     out = pe.prepare_out_dir(args.out, an.trajectory_files(env).values(), force=args.force)
     summary, rec = an.trajectory_analysis(
         genes, env, seed, attempts, cycles, require_success=not args.allow_failure, task=team
@@ -256,7 +264,7 @@ def run_reassign(args: argparse.Namespace) -> int:
             raise CliError(f"--to: {exc}") from None
     else:
         after = None
-    genes = _genes(args.genotype)
+    genes = _genes(args, team)
     out = pe.prepare_out_dir(args.out, reassignment_files().values(), force=args.force)
     report = reassignment_test(
         genes,

@@ -38,9 +38,12 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     )
     p.add_argument(
         "genotype",
+        nargs="?",
         metavar="GENOTYPE.json",
-        help='genotype file: {"genes": [84 numbers in [0, 1]], ...}',
+        help='genotype file: {"genes": [84 numbers in [0, 1]], ...} (none with --controller '
+        "heuristic)",
     )
+    op.add_controller_option(p)
     p.add_argument(
         "--seeds-from",
         metavar="FILE",
@@ -96,7 +99,15 @@ def run(args: argparse.Namespace) -> int:
     cycles = None if args.cycles is None else op.option(args, "cycles", op.positive)
     noise = None if args.noise is None else op.on_off(args.noise)
     team = op.team_changes(args)
-    genes, meta = load_genotype(args.genotype)
+    name = op.controller(args, [args.genotype] if args.genotype else [])
+    if name == "heuristic" and args.seeds_from is not None:
+        raise CliError("--seeds-from reruns an evolved genotype's trials: not with --controller")
+    team.update(op.controller_changes(name))
+    if name == "ctrnn":
+        genes, meta = load_genotype(args.genotype)
+    else:
+        genes, meta = op.heuristic_params(), {}
+    label = args.genotype or f"the {name} controller"
     if args.seeds_from is not None:
         if team:
             raise CliError("--seeds-from reruns the recorded run's team: drop --team etc.")
@@ -121,9 +132,11 @@ def run(args: argparse.Namespace) -> int:
         )
         recorded = None
     summary["genotype"] = args.genotype
+    if name != "ctrnn":
+        summary["controller"] = name
     print(json.dumps(summary, indent=1))
-    lines = human_summary(summary, args.genotype)
-    lines += _recorded_note(summary, meta, recorded, args.genotype)
+    lines = human_summary(summary, label)
+    lines += _recorded_note(summary, meta, recorded, label)
     print("\n".join(lines), file=sys.stderr)
     return 0
 

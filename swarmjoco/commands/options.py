@@ -162,3 +162,46 @@ def flag_message(message: str, keys) -> str:
             if text.startswith(key + sep):
                 return flag_name(key) + text[len(key) :]
     return message
+
+
+# ----------------------------------------------------------------------------------------------
+# Controllers (docs/model.md, Controllers)
+CONTROLLER_NAMES = ("ctrnn", "heuristic")  # swarmjoco.controllers.NAMES
+
+
+def add_controller_option(p: argparse.ArgumentParser) -> None:
+    """--controller: the evolved CTRNN of a genotype file (default) or the heuristic baseline."""
+    p.add_argument(
+        "--controller",
+        default=None,
+        metavar="ctrnn|heuristic",
+        help="ctrnn: the CTRNN of GENOTYPE.json (default); heuristic: the hand-written baseline "
+        "(docs/model.md, Controllers), given in place of a genotype file",
+    )
+
+
+def controller(args: argparse.Namespace, files: list[str]) -> str:
+    """The controller --controller names, checked against the genotype files given."""
+    name = "ctrnn" if getattr(args, "controller", None) is None else args.controller
+    if name not in CONTROLLER_NAMES:
+        raise CliError(f"--controller must be ctrnn or heuristic, not {name!r}")
+    if name == "heuristic" and files:
+        raise CliError(
+            "--controller heuristic runs its own rules in place of a genotype file: drop "
+            + ", ".join(files)
+        )
+    if name == "ctrnn" and not files:
+        raise CliError("give a GENOTYPE.json file, or --controller heuristic")
+    return name
+
+
+def controller_changes(name: str) -> dict:
+    """The TaskConfig field of a controller (nothing for the paper's CTRNN, the default)."""
+    return {} if name == "ctrnn" else {"controller": name}
+
+
+def heuristic_params():
+    """The heuristic's parameters, (P,) (swarmjoco.controllers.HEURISTIC_DEFAULTS)."""
+    from swarmjoco.controllers import HEURISTIC_DEFAULTS
+
+    return HEURISTIC_DEFAULTS.copy()

@@ -6,7 +6,7 @@ import argparse
 import sys
 
 from swarmjoco import postevaluation as pe
-from swarmjoco.cli import add_force
+from swarmjoco.cli import CliError, add_force
 from swarmjoco.commands import options as op
 
 
@@ -26,10 +26,12 @@ def register(subparsers) -> argparse.ArgumentParser:
     )
     p.add_argument(
         "genotypes",
-        nargs="+",
+        nargs="*",
         metavar="GENOTYPE.json",
-        help="genotype file(s); group n. k in the table and figure is the k-th file",
+        help="genotype file(s); group n. k in the table and figure is the k-th file (none with "
+        "--controller heuristic)",
     )
+    op.add_controller_option(p)
     p.add_argument(
         "--out",
         required=True,
@@ -103,7 +105,15 @@ def run(args: argparse.Namespace) -> int:
     seed = op.option(args, "seed")
     envs = op.envs(args.env)
     team = op.team_changes(args)
-    genotypes = pe.load_genotypes(args.genotypes, labels=args.label)
+    name = op.controller(args, args.genotypes)
+    team.update(op.controller_changes(name))
+    if name == "ctrnn":
+        genotypes = pe.load_genotypes(args.genotypes, labels=args.label)
+    else:
+        labels = args.label or [name]
+        if len(labels) != 1 or not labels[0].strip():
+            raise CliError(f"--controller {name} is one group: give --label once, not empty")
+        genotypes = [pe.Genotype(op.heuristic_params(), labels[0], f"--controller {name}")]
     out = pe.prepare_out_dir(args.out, pe.OUTPUT_FILES.values(), force=args.force)
     try:
         report, rows = pe.postevaluate(

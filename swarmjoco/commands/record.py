@@ -32,9 +32,12 @@ def add_trial_arguments(p: argparse.ArgumentParser, suffix: str, what: str) -> N
 def add_genotype_and_env(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "genotype",
+        nargs="?",
         metavar="GENOTYPE.json",
-        help='genotype file: {"genes": [84 numbers in [0, 1]], ...}',
+        help='genotype file: {"genes": [84 numbers in [0, 1]], ...} (none with --controller '
+        "heuristic)",
     )
+    op.add_controller_option(p)
     p.add_argument(
         "--env",
         required=True,
@@ -95,12 +98,14 @@ def trial_from_args(args: argparse.Namespace, suffix: str) -> dict:
     env = op.env(args.env)
     seed = op.option(args, "seed")
     team = op.team_changes(args)
+    name = op.controller(args, [args.genotype] if args.genotype else [])
+    team.update(op.controller_changes(name))
     start = op.start(args.start, n_starts=tk.TaskConfig(**team).layout.n_starts)
     cycles = op.option(args, "cycles", op.positive)
     noise = op.on_off(args.noise)
     if args.mode not in ("evolution", "postevaluation"):
         raise CliError(f"--mode must be evolution or postevaluation, not {args.mode!r}")
-    genes, _ = load_genotype(args.genotype)
+    genes = load_genotype(args.genotype)[0] if name == "ctrnn" else op.heuristic_params()
     if suffix:
         check_output_file(Path(args.out), suffix, force=args.force)
     config = tk.preset(args.mode, cycles=cycles, noise=noise, **team)

@@ -187,6 +187,10 @@ class EvolutionParams:
             raise EvolutionError("task must be a swarmjoco.task.TaskConfig")
         if self.task.mode != "evolution":
             raise EvolutionError(f"task.mode must be 'evolution' to evolve, not {self.task.mode!r}")
+        if self.task.controller != "ctrnn":  # the heuristic's rules are written, not evolved
+            raise EvolutionError(
+                f"task.controller must be 'ctrnn' to evolve, not {self.task.controller!r}"
+            )
 
     def _check_cma_mae(self) -> None:
         m = self.mae_measures
