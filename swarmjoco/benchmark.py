@@ -14,6 +14,7 @@ an empty cache takes.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import resource
 import subprocess
@@ -47,18 +48,25 @@ def _split(n: int, parts: int) -> list[slice]:
     return [slice(a, b) for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a]
 
 
+@contextlib.contextmanager
+def _engine_path(kernels: bool):
+    """This process's engine, on its kernel path (True) or numpy path for the duration."""
+    engine = en.process_engine()
+    saved, engine.kernels = engine.kernels, kernels
+    try:
+        yield engine
+    finally:
+        engine.kernels = saved
+
+
 def _pipeline_part(
     genes: np.ndarray, trials: list, cycles: int, kernels: bool = True
 ) -> tuple[float, int, int, int]:
     cfg = tk.TaskConfig(cycles=cycles, early_end=False)
-    engine = en.process_engine()
-    saved, engine.kernels = engine.kernels, kernels
-    try:
+    with _engine_path(kernels) as engine:
         cpu0 = time.process_time()
         res = engine.run(genes, trials, cfg)
         cpu = time.process_time() - cpu0
-    finally:
-        engine.kernels = saved
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return cpu, int(res.cycles.sum()), rss, os.getpid()
 
@@ -67,12 +75,8 @@ def _record_part(genes: np.ndarray, trials: list, cycles: int, kernels: bool = T
     """One worker's chunk run once with the batch recording what MuJoCo is handed: the start
     state, the joint velocities of every step (cycles, n, nv) and the final joint positions."""
     cfg = tk.TaskConfig(cycles=cycles, early_end=False)
-    engine = en.process_engine()
-    saved, engine.kernels = engine.kernels, kernels
-    try:
+    with _engine_path(kernels):
         _, rec = _engine_with_timed_batch(genes, trials, cfg, record=True)
-    finally:
-        engine.kernels = saved
     return rec.qpos0, np.stack(rec.qvel_log), np.array(rec._batch.bind("qpos"))
 
 
@@ -302,7 +306,6 @@ def run(
             done("mujoco_only")
             rp = replay(qpos0, qvel, nthread=workers)
             same_physics = same_physics and bool(np.array_equal(rp.pop("qpos"), qpos_end))
-            rp["group_cycles_per_s"] = rp["group_cycles"] / rp["seconds"]
             legs.append({"leg": "replay", "round": r, **rp})
             done("replay")
     finally:
@@ -421,7 +424,12 @@ def replay(qpos0: np.ndarray, qvel_log, nthread: int = 1) -> dict:
             b.forward(stage=pos)
             elapsed += time.perf_counter() - t0
     cycles = len(qvel_log)
-    return {"seconds": elapsed, "group_cycles": n * cycles, "qpos": np.array(b.bind("qpos"))}
+    return {
+        "seconds": elapsed,
+        "group_cycles": n * cycles,
+        "group_cycles_per_s": n * cycles / elapsed,
+        "qpos": np.array(b.bind("qpos")),
+    }
 
 
 def physics_share(n_trials: int = 480, cycles: int = 1000, repeats: int = 3, seed: int = 0) -> dict:
