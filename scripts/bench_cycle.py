@@ -2,7 +2,7 @@
 
 import json
 
-from swarmjoco.benchmark import cycle_cost
+from swarmjoco.benchmarks.engine import cycle_cost
 
 if __name__ == "__main__":
     print(json.dumps(cycle_cost(), indent=1))

@@ -2,7 +2,7 @@
 
     python scripts/bench_evolution.py --population 80 --cycles 4000 --generations 4 --workers 2
 
-The figures (see swarmjoco.evolution.benchmark): seconds per generation, the GA's share of a
+The figures (see swarmjoco.benchmarks.evolution): seconds per generation, the GA's share of a
 generation outside evaluation (ga_overhead) and the pool's or Dask's share (map_overhead).
 """
 
@@ -12,7 +12,7 @@ import argparse
 import json
 import os
 
-from swarmjoco.evolution.benchmark import benchmark
+from swarmjoco.benchmarks.evolution import benchmark
 
 
 def main() -> None:

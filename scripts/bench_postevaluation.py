@@ -1,14 +1,15 @@
 """Time a small postevaluation and extrapolate the full one (2 x 1,200 trials x 10,000 cycles).
 
-Prints JSON (swarmjoco.postevaluation.benchmark). Every trial runs all its cycles, so the figure
-is an upper bound. Example: python scripts/bench_postevaluation.py --trials-per-env 240 --cycles 500
+Prints JSON (swarmjoco.benchmarks.postevaluation.benchmark). Every trial runs all its cycles,
+so the figure is an upper bound. Example:
+python scripts/bench_postevaluation.py --trials-per-env 240 --cycles 500
 """
 
 import argparse
 import json
 
+from swarmjoco.benchmarks.postevaluation import benchmark
 from swarmjoco.controller import load_genotype
-from swarmjoco.postevaluation import benchmark
 
 if __name__ == "__main__":
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])

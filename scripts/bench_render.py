@@ -9,7 +9,7 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-from swarmjoco.rendering import benchmark  # noqa: E402 - after MUJOCO_GL is set
+from swarmjoco.benchmarks.rendering import benchmark  # noqa: E402 - after MUJOCO_GL is set
 
 if __name__ == "__main__":
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])

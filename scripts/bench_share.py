@@ -7,7 +7,7 @@ python scripts/bench_share.py [--trials 480] [--cycles 1000] [--repeats 3]
 import argparse
 import json
 
-from swarmjoco.benchmark import physics_share
+from swarmjoco.benchmarks.engine import physics_share
 
 if __name__ == "__main__":
     p = argparse.ArgumentParser(description=__doc__)

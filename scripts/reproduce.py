@@ -3,13 +3,15 @@
     python scripts/reproduce.py results/campaign/NAME/run-00/champion.json \
         --out results/reproduction/NAME
 
-runs the postevaluation twice (seeds 0 and 1), trajectories, the sound analysis, tests A, B and
-IID, and films and records one successful trial per environment. Steps already done are
-skipped; every command run is appended to DIR/commands.sh. See swarmjoco/reproduction.py.
+is `swarmjoco reproduce` under this script's name: it runs the postevaluation twice (seeds 0
+and 1), trajectories, the sound analysis, tests A, B and IID, and films and records one
+successful trial per environment. Steps already done are skipped; the equivalent command line
+of every job run is appended to DIR/commands.sh. See swarmjoco/reproduction.py.
 """
 
 import sys
 
-from swarmjoco.reproduction import main
+from swarmjoco.commands.reproduce import script
 
-sys.exit(main(sys.argv[1:]))
+if __name__ == "__main__":
+    sys.exit(script(sys.argv[1:], "reproduce.py", __doc__))

@@ -29,12 +29,11 @@ from dataclasses import dataclass, fields, replace
 import numpy as np
 
 from swarmjoco import controllers as cs
-from swarmjoco import engine as en
 from swarmjoco import seeds
 from swarmjoco import task as tk
-from swarmjoco.evolution.evaluation import genotype_fitness
+from swarmjoco.evolution import generation as ev
 from swarmjoco.evolution.params import FITNESS_OVER_ENVS, check_choice
-from swarmjoco.parallel import TrialJob, evaluation_map, run_trial_jobs
+from swarmjoco.parallel import default_chunk_size, evaluation_map
 
 TRIALS_PER_GENERATION = 12  # the paper's: 6 in Env. L, 6 in Env. R (sec. 4)
 
@@ -74,9 +73,7 @@ class Scores:
         """Per genotype (n,): turn_contingency c = P(left | Env. L) - P(left | Env. R),
         eta_emitted (all robots), eta_IR, eta_AL, cohesive_share, al_ahead (m) and the shares
         left_in_L, right_in_L, left_in_R, right_in_R of the legs entered first
-        (swarmjoco.evolution.evaluation.descriptors: what cma-mae and nsga2 search on)."""
-        from swarmjoco.evolution import evaluation as ev
-
+        (swarmjoco.evolution.generation.descriptors: what cma-mae and nsga2 search on)."""
         trials = ev.Evaluation(
             self.fitness, self.end, self.eta_emitted_mean, 0, 0.0, 0.0, [],
             first_leg=self.first_leg, cohesive_share=self.cohesive_share, al_ahead=self.al_ahead,
@@ -175,11 +172,6 @@ class Evaluator:
     def __exit__(self, *exc) -> None:
         self.close()
 
-    def _run(self, genes: np.ndarray, jobs: list[TrialJob], config: tk.TaskConfig):
-        return run_trial_jobs(
-            genes, jobs, config, chunk_size=self.chunk_size, pmap=self._pmap()
-        )  # fmt: skip
-
     # -- evaluation ----------------------------------------------------------------------------
     def generation_seeds(self, generation: int) -> list[int]:
         """The trial seeds every genotype of `generation` meets (seeds.generation_seeds)."""
@@ -197,18 +189,19 @@ class Evaluator:
         genes = _population(population, self.config.controller)
         chosen = list(self.generation_seeds(generation) if trial_seeds is None else trial_seeds)
         k, n = len(chosen), len(genes)
-        trials = en.genotype_trials(n, chosen)
-        (res,) = self._run(genes, [TrialJob(tuple(trials))], self.config)
+        pmap = self._pmap()
+        size = self.chunk_size or default_chunk_size(n * k, pmap.parallelism)
+        # evolution's own evaluation: the same number `swarmjoco evolve` computes
+        scored = ev.evaluate(
+            genes, chosen, self.config, pmap, over_envs=self.fitness_over_envs, chunk_size=size
+        )
+        res = scored.results
 
         def grid(a: np.ndarray) -> np.ndarray:
             return a.reshape(n, k, *a.shape[1:])
 
-        # the same number `swarmjoco evolve` computes, whatever the chunks
-        fitness = np.array(
-            [genotype_fitness(row, self.fitness_over_envs) for row in grid(res.fitness)]
-        )
         return Scores(
-            fitness=fitness,
+            fitness=scored.fitness,
             trial_fitness=grid(res.fitness),
             gain_sum=grid(res.gain_sum),
             P=grid(res.P),
@@ -219,7 +212,7 @@ class Evaluator:
             final_distance=grid(res.final_distance),
             eta_emitted_mean=grid(res.eta_emitted_mean),
             seeds=[int(s) for s in chosen],
-            envs=[t.env for t in trials[:k]],
+            envs=[str(e) for e in ev.trial_envs(k)],
             first_leg=grid(res.first_leg),
             cohesive_share=grid(res.cohesive_share),
             al_ahead=grid(res.al_ahead),

@@ -6,7 +6,13 @@ import argparse
 import importlib
 import sys
 
-from swarmjoco.io import os_error_line
+from swarmjoco.commands.options import (  # noqa: F401 - CliError, add_force: kept for scripts
+    CliError,
+    OneLineParser,
+    add_force,
+    error_line,
+    parse_args,
+)
 
 # Each module swarmjoco.commands.<name> defines register(subparsers) -> parser with
 # parser.set_defaults(func=run), and run(args) -> int.
@@ -22,46 +28,9 @@ COMMANDS = (
     "compare",
     "view",
     "live",
+    "reproduce",
+    "study",
 )
-
-
-class CliError(Exception):
-    """A user error: printed as one line, exit status 2."""
-
-
-class OneLineParser(argparse.ArgumentParser):
-    """Usage errors as one line ("swarmjoco evolve: error: ..."), exit status 2.
-
-    Abbreviated options are refused (`--generation 5` is an error, not `--generations 5`), and
-    the innermost (sub)command's parser records itself in the parsed namespace, so that an error
-    found after parsing names the subcommand it belongs to.
-    """
-
-    def __init__(self, *args, **kwargs) -> None:
-        kwargs.setdefault("allow_abbrev", False)
-        super().__init__(*args, **kwargs)
-        self.set_defaults(_parser=self)
-
-    def error(self, message: str) -> None:  # type: ignore[override]
-        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
-
-
-def add_force(p: argparse.ArgumentParser) -> None:
-    """The --force flag of every command that writes files."""
-    p.add_argument(
-        "--force",
-        action="store_true",
-        help="replace outputs that already exist (default: refuse, naming them); the "
-        "replacement is atomic",
-    )
-
-
-def parse_args(parser: argparse.ArgumentParser, argv: list[str] | None) -> argparse.Namespace:
-    """Parse; unknown arguments are reported by the subcommand they were given to."""
-    args, extra = parser.parse_known_args(argv)
-    if extra:
-        getattr(args, "_parser", parser).error(f"unrecognized arguments: {' '.join(extra)}")
-    return args
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -88,13 +57,10 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"{prog}: interrupted", file=sys.stderr)
         return 130
-    except (CliError, ValueError) as exc:
-        # ValueError covers swarmjoco's input errors (GenotypeError, OutputError, config errors).
-        print(f"{prog}: error: {exc}", file=sys.stderr)
-        return 2
-    except OSError as exc:
-        # "[Errno 30] Read-only file system: 'x'" -> "x: read-only file system"
-        print(f"{prog}: error: {os_error_line(exc)}", file=sys.stderr)
+    except (ValueError, OSError) as exc:
+        # CliError and swarmjoco's input errors (GenotypeError, OutputError, config errors) are
+        # ValueErrors; an OSError is said in words (options.error_line)
+        print(f"{prog}: error: {error_line(exc)}", file=sys.stderr)
         return 2
 
 

@@ -9,7 +9,13 @@ A trial's result depends only on its genotype, env, start and seed: all its rand
 from its own `numpy.random.SeedSequence`, and MuJoCo's batch is bit-identical to stepping each
 simulation alone. The single-trial path is this engine with a batch of one.
 
-For the paper's team without disruptions or observers, the per-cycle work between the MuJoCo
+The engine steps physics and sensors; the rules of a trial (its start, end, fitness and
+success) are those of a `swarmjoco.task.Task` made from its config. What an analysis changes in
+what the robots sense (the sound disruptions of sec. 8.4-8.5) comes in as a `Perturbation`: a
+hook the engine calls where the sound is computed, in the manner of Brax's environment wrappers.
+The paper's path calls no hook.
+
+For the paper's team without perturbations or observers, the per-cycle work between the MuJoCo
 calls runs in the compiled kernels of `swarmjoco.kernels` (the same operations as the numpy
 functions, fused per trial); `Engine(kernels=False)`, or SWARMJOCO_KERNELS=0 in the environment,
 keeps it on the numpy path, which every other setting takes.
@@ -20,6 +26,7 @@ from __future__ import annotations
 import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any, Protocol
 
 import mujoco
 import numpy as np
@@ -34,9 +41,8 @@ from swarmjoco import team as tm
 from swarmjoco.scene import Scene, cached_scene, check_env
 
 NOISE_CHUNK = 100  # cycles of noise drawn at once per trial (the stream is the same for any chunk)
-# Noise draws per cycle, laid out by swarmjoco.team.NOISE_TABLE; for the paper's team: 24 IR,
-# 2 light, 6 sound, 6 wheel speeds, 9 displacement.
-_IR, _LIGHT, _SOUND, _WHEEL, _DISP = (tm.PAPER.noise_slices[k] for k, *_ in tm.NOISE_TABLE)
+# Noise draws per cycle, laid out by swarmjoco.team.NOISE_TABLE (team.Layout.noise_slices); for
+# the paper's team: 24 IR, 2 light, 6 sound, 6 wheel speeds, 9 displacement.
 NOISE_PER_CYCLE = tm.PAPER.noise_per_cycle  # 47
 _POS = mujoco.mjtStage.mjSTAGE_POS.value
 # The compiled kernels are the default; SWARMJOCO_KERNELS=0 makes the numpy path the default
@@ -58,36 +64,40 @@ class Trial:
             raise ValueError(f"start index must be >= 0 (0..11: P1..P12) or None, not {self.start}")
 
 
-@dataclass(frozen=True)
-class Disruption:
-    """Sound disruptions of the paper's sec. 8.4-8.5, applied from cycle `from_cycle` on.
+class PerturbationRun:
+    """What one `Engine.run` calls of a perturbation, over its active trials (arrays of n).
 
-    test 'A': R_AL hears each R_IR rotated about R_AL's centre by +-alpha; 'B': each R_IR hears
-    R_AL rotated about its own centre by +-alpha (sign drawn per trial and emitter). 'iid': the
-    microphone `mic` (0 = S1, 1 = S2) of robots of `robot_type` reads
-    S_dis + reduction * (S_other - S_dis).
+    Each method is a hook at the point where the engine computes what it changes; this base
+    class changes nothing, so a perturbation overrides only the hooks it needs.
     """
 
-    test: str
-    alpha_deg: float = 0.0
-    robot_type: str = "AL"
-    mic: int = 0
-    reduction: float = 0.0
-    from_cycle: int = 101
+    def sound_sources(self, t: int, centres: np.ndarray) -> np.ndarray | None:
+        """Where each robot hears each other robot in cycle t: (n, N receivers, N emitters, 2)
+        positions (sensors.sound_components' `source_xy`), from the centres (n, N, 2); None:
+        at their centres."""
+        return None
 
-    def __post_init__(self) -> None:
-        if self.test not in ("A", "B", "iid"):
-            raise ValueError(f"disruption test must be 'A', 'B' or 'iid', not {self.test!r}")
-        if self.robot_type not in ("AL", "IR"):
-            raise ValueError(f"robot_type must be 'AL' or 'IR', not {self.robot_type!r}")
-        if self.mic not in (0, 1):
-            raise ValueError(f"mic must be 0 (S1) or 1 (S2), not {self.mic!r}")
-        if not 0.0 <= self.reduction <= 1.0:
-            raise ValueError(f"reduction must be in [0, 1], not {self.reduction!r}")
+    def sound(self, t: int, sound: np.ndarray) -> np.ndarray:
+        """The sound readings (n, N, 2: S1, S2) the robots' networks take in cycle t, given the
+        readings after noise."""
+        return sound
 
-    @property
-    def active(self) -> bool:
-        return self.alpha_deg != 0.0 if self.test in ("A", "B") else self.reduction != 0.0
+    def keep(self, mask: np.ndarray) -> None:
+        """Trials end: keep the state of the trials where `mask` (n,) is True, in order."""
+
+
+class Perturbation(Protocol):
+    """A change of what the robots sense, supplied by an analysis (swarmjoco.analysis.disruption).
+
+    It is data (frozen, picklable: it goes to worker processes with its trials); `start` makes
+    the state of one run from each trial's perturbation stream (`trial_streams`), or returns
+    None if it changes nothing (the engine then runs the trials as undisturbed, on the kernels
+    where it can).
+    """
+
+    def start(
+        self, rngs: Sequence[np.random.Generator], layout: tm.Layout
+    ) -> PerturbationRun | None: ...
 
 
 @dataclass
@@ -112,7 +122,15 @@ class Results:
 
     @property
     def success(self) -> np.ndarray:
-        return self.end == tk.SUCCESS
+        """Whether each trial succeeded (task.success, the one success rule)."""
+        return tk.success(self.end, self.collisions)
+
+    @staticmethod
+    def empty(n_robots: int = 3) -> Results:
+        """The results of no trials."""
+        e = np.zeros(0)
+        i = e.astype(int)
+        return Results(e, e, e, e, e, e, e, i, i, e, np.zeros((0, n_robots)), i, e, e)
 
     def record(self, i: int) -> dict:
         return {
@@ -130,6 +148,10 @@ class Results:
             "final_distance": float(self.final_distance[i]),
         }
 
+    def select(self, index) -> Results:
+        """The results of the trials `index` (a slice, indices or a mask) picks."""
+        return Results(**{k: getattr(self, k)[index] for k in Results.__dataclass_fields__})
+
     @staticmethod
     def concatenate(parts: Sequence[Results]) -> Results:
         names = Results.__dataclass_fields__
@@ -139,7 +161,7 @@ class Results:
 def trial_streams(
     seed: int,
 ) -> tuple[np.random.Generator, np.random.Generator, np.random.Generator]:
-    """The start, noise and disruption generators of a trial seed."""
+    """The start, noise and perturbation generators of a trial seed."""
     s_start, s_noise, s_disrupt = np.random.SeedSequence(int(seed)).spawn(3)
     return (
         np.random.default_rng(s_start),
@@ -149,9 +171,8 @@ def trial_streams(
 
 
 def start_pose(trial: Trial, rng: np.random.Generator, layout: tm.Layout = tm.PAPER) -> np.ndarray:
-    if trial.start is None:
-        return tk.random_start(rng, layout)
-    return tk.postevaluation_start(trial.start, rng, layout)
+    """A trial's (N, 3) start pose (task.start_pose)."""
+    return tk.start_pose(trial.start, rng, layout)
 
 
 Observer = Callable[[int, dict], None]
@@ -160,13 +181,21 @@ Observer = Callable[[int, dict], None]
 class Engine:
     """Runs batches of trials on one scene's physics (Env. L and R differ only in the light).
 
-    `kernels`: the paper's team without disruptions or observers runs its per-cycle work in the
-    compiled kernels (None: KERNELS, True unless SWARMJOCO_KERNELS=0); False: on the numpy path.
+    `kernels`: the paper's team without perturbations or observers runs its per-cycle work in
+    the compiled kernels (None: KERNELS, True unless SWARMJOCO_KERNELS=0); False: on the numpy
+    path. `batch_factory`: makes the batch of simulations, called as mujoco.batch.Batch(model,
+    nsim=..., nthread=...) is (default that class; the benchmark passes a timed one).
     """
 
-    def __init__(self, nthread: int = 1, kernels: bool | None = None):
+    def __init__(
+        self,
+        nthread: int = 1,
+        kernels: bool | None = None,
+        batch_factory: Callable[..., Any] | None = None,
+    ):
         self.nthread = int(nthread)
         self.kernels = KERNELS if kernels is None else bool(kernels)
+        self.batch_factory = mjbatch.Batch if batch_factory is None else batch_factory
         self.scene: Scene = cached_scene("L")
         self._light = {env: np.array(g.LIGHT_POSITIONS[env], dtype=float) for env in ("L", "R")}
 
@@ -179,7 +208,7 @@ class Engine:
         genotypes: np.ndarray,
         trials: Sequence[Trial],
         config: tk.TaskConfig = tk.EVOLUTION,
-        disruption: Disruption | None = None,
+        perturbation: Perturbation | None = None,
         observer: Observer | None = None,
         progress: Callable[[int], None] | None = None,
     ) -> Results:
@@ -190,7 +219,8 @@ class Engine:
             (`config.controller`, swarmjoco.controllers) its parameters, (G, n_params).
           trials: the trials.
           config: task rules (evolution or postevaluation, noise, length, ...).
-          disruption: optional sound disruption (sec. 8.4-8.5).
+          perturbation: optional hooks that change what the robots sense (the sound
+            disruptions of sec. 8.4-8.5: swarmjoco.analysis.disruption.Disruption).
           observer: called as observer(cycle, info) at the end of every cycle with the active
             trials' state (for recordings; None costs nothing): "trials" (their indices),
             "pose" (n, 3, 3) at the start of the cycle, "eta_heard" (the eta its sound readings
@@ -204,7 +234,7 @@ class Engine:
         genotypes = np.atleast_2d(np.asarray(genotypes, dtype=float))
         n = len(trials)
         if n == 0:
-            return _empty_results()
+            return Results.empty(config.layout.n)
         controller = cs.get(config.controller)
         if genotypes.shape[1] != controller.n_params:
             raise ValueError(
@@ -220,19 +250,15 @@ class Engine:
                     f"start index {t.start} (P{t.start + 1}): this team has P1..P{n_starts}"
                 )
         with sn.sensor_callback_suspended():
-            return _Run(self, genotypes, list(trials), config, disruption, observer, progress).go()
-
-
-def _empty_results() -> Results:
-    e = np.zeros(0)
-    i = e.astype(int)
-    return Results(e, e, e, e, e, e, e, i, i, e, np.zeros((0, 3)), i, e, e)
+            run = _Run(self, genotypes, list(trials), config, perturbation, observer, progress)
+            return run.go()
 
 
 class _Run:
     """The state of one `Engine.run`: arrays over the active trials, compacted as trials end."""
 
-    def __init__(self, engine, genotypes, trials, config, disruption, observer, progress):
+    def __init__(self, engine, genotypes, trials, config, perturbation, observer, progress):
+        self.task = tk.Task(config)
         lay = self.layout = config.layout
         sc = engine.scene_for(lay)
         self.paper = lay == tm.PAPER
@@ -246,8 +272,8 @@ class _Run:
         # the rows of the network inputs: (R_IR, R_AL, their rows in the IR and light arrays)
         self.rows = {}
         for kinds in {lay.kinds, lay.kinds_at(config.cycles + 1)}:
-            ir_now = lay._of(kinds, "IR")
-            al_now = lay._of(kinds, "AL")
+            ir_now = lay.robots_of(kinds, "IR")
+            al_now = lay.robots_of(kinds, "AL")
             self.rows[kinds] = (
                 ir_now,
                 al_now,
@@ -255,9 +281,8 @@ class _Run:
                 [lay.al_sensing.index(i) for i in al_now],
             )
         self.sc, self.config, self.observer, self.progress = sc, config, observer, progress
-        self.disruption = disruption if disruption is not None and disruption.active else None
         n = len(trials)
-        self.batch = mjbatch.Batch(sc.model, nsim=n, nthread=engine.nthread)
+        self.batch = engine.batch_factory(sc.model, nsim=n, nthread=engine.nthread)
         self.qpos = self.batch.bind("qpos")
         self.qvel = self.batch.bind("qvel")
         self.ctrl = self.batch.bind("ctrl")
@@ -272,11 +297,12 @@ class _Run:
         self.light_xy = np.stack([engine._light[t.env] for t in trials])
         streams = [trial_streams(t.seed) for t in trials]
         self.noise_rngs = [s[1] for s in streams]
-        pose0 = np.stack([start_pose(t, s[0], lay) for t, s in zip(trials, streams, strict=True)])
-        self.signs = None
-        if self.disruption is not None:
-            # +-1 per (receiver, emitter) pair; drawn for every trial whatever the test
-            self.signs = np.stack([s[2].choice([-1.0, 1.0], size=(nr, nr)) for s in streams])
+        task = self.task
+        pose0 = np.stack([task.start(t.start, s[0]) for t, s in zip(trials, streams, strict=True)])
+        # the perturbation's hooks (None: the paper's path, which calls none)
+        self.hook = None
+        if perturbation is not None:
+            self.hook = perturbation.start([s[2] for s in streams], lay)
 
         q = np.zeros((n, sc.model.nq))
         q[:, sc.qpos_adr] = pose0
@@ -300,7 +326,7 @@ class _Run:
         self.first_leg = np.full(n, tk.NO_LEG)
         self.cohesive = np.zeros(n)
         self.ahead_sum = np.zeros(n)
-        self.tracker = tk.FitnessTracker(pose0[:, :, :2].mean(axis=1), form=config.dispersal)
+        self.tracker = task.tracker(pose0[:, :, :2].mean(axis=1))
         # the robots' joints are the whole qpos and qvel, robot by robot (swarmjoco's scene): a
         # trial's (3, 3) poses and velocities are then its rows reshaped, no gather or scatter
         plain = np.arange(nr * 3).reshape(nr, 3)
@@ -324,13 +350,13 @@ class _Run:
             "al_ahead": np.full(n, np.nan),
         }
         # the compiled kernels (swarmjoco.kernels) for the paper's team and its CTRNN, when
-        # nothing needs the numpy path's intermediate arrays (observers) or its disrupted sound
+        # nothing needs the numpy path's intermediate arrays (observers) or calls hooks in it
         self.kernels = None
         if (
             engine.kernels
             and self.ctrnn
             and self.paper
-            and self.disruption is None
+            and self.hook is None
             and observer is None
             and self._qpos_plain
             and self._qvel_plain
@@ -369,38 +395,11 @@ class _Run:
         np.add(buf, low, out=buf)
 
     def _sound(self, pose: np.ndarray, t: int, mics: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        d = self.disruption
+        """The self and non-self sound components, where the perturbation says the robots hear
+        each other (the sound_sources hook), else at their centres."""
+        src = None if self.hook is None else self.hook.sound_sources(t, pose[:, :, :2])
         lay = None if self.paper else self.layout
-        if d is None or t < d.from_cycle or d.test == "iid":
-            return sn.sound_components(pose, self.eta_prev, mics=mics, layout=lay)
-        centres = pose[:, :, :2]
-        nr = self.nr
-        src = np.broadcast_to(centres[:, None, :, :], (len(pose), nr, nr, 2)).copy()
-        al, ir = list(self.layout.al), list(self.layout.ir)
-        receivers = al if d.test == "A" else ir
-        emitters = ir if d.test == "A" else al
-        alpha = np.deg2rad(d.alpha_deg)
-        for i in receivers:
-            for j in emitters:
-                ang = alpha * self.signs[:, i, j]
-                rel = centres[:, j] - centres[:, i]
-                c, s = np.cos(ang), np.sin(ang)
-                rot = np.stack([c * rel[:, 0] - s * rel[:, 1], s * rel[:, 0] + c * rel[:, 1]], -1)
-                src[:, i, j] = centres[:, i] + rot
         return sn.sound_components(pose, self.eta_prev, source_xy=src, mics=mics, layout=lay)
-
-    def _iid(self, sound: np.ndarray, t: int) -> np.ndarray:
-        d = self.disruption
-        if d is None or d.test != "iid" or t < d.from_cycle:
-            return sound
-        robots = list(self.layout.al) if d.robot_type == "AL" else list(self.layout.ir)
-        sound = sound.copy()
-        dis, other = d.mic, 1 - d.mic
-        p = d.reduction
-        for r in robots:
-            # (1 - p) S_dis + p S_other: at p = 1 both ears read the same, exactly
-            sound[:, r, dis] = (1.0 - p) * sound[:, r, dis] + p * sound[:, r, other]
-        return sound
 
     # ------------------------------------------------------------------------------------------
     def go(self) -> Results:
@@ -455,8 +454,10 @@ class _Run:
             sound = np.clip(
                 sn.apply_noise(sound, u[:, self.s_sound].reshape(n, nr, 2), mode), 0.0, 1.0
             )
-        # the IID test (sec. 8.5) alters what a microphone reports, noise included
-        sound = self._iid(sound, t)
+        # the perturbation's readings hook (the IID test, sec. 8.5: what a microphone reports,
+        # noise included)
+        if self.hook is not None:
+            sound = self.hook.sound(t, sound)
         kinds = lay.kinds_at(t)
         if paper:
             inputs = sn.network_inputs(ir, light, sound)
@@ -499,8 +500,8 @@ class _Run:
         self.C += wall_on + 2 * robot_on
         xy = self.pose_now[:, :, :2]
         centroid = self.tracker.update(xy)
-        dist_light = tk._norm2(centroid - self.light_xy)  # = np.linalg.norm(axis=-1)
-        end = tk.end_causes(cfg, t, self.C, dist_light, robot_on)
+        dist_light = tk.norm2(centroid - self.light_xy)  # = np.linalg.norm(axis=-1)
+        end = self.task.end(t, self.C, dist_light, robot_on)
         if self.observer is not None:
             self.observer(
                 t,
@@ -581,13 +582,15 @@ class _Run:
 
     def _finish(self, done, end, t, centroid, dist_light) -> None:
         idx = self.ids[done]
-        k = tk.light_bonus(self.tracker.c0[done], centroid[done], self.light_xy[done])
-        p = tk.collision_penalty(self.C[done])
+        tr = self.tracker
+        f, k, p = self.task.fitness(
+            tr.c0[done], centroid[done], self.light_xy[done], self.C[done], tr.gain_sum[done]
+        )
         o = self.out
-        o["gain_sum"][idx] = self.tracker.gain_sum[done]
+        o["gain_sum"][idx] = tr.gain_sum[done]
         o["K"][idx] = k
         o["P"][idx] = p
-        o["fitness"][idx] = k * p * self.tracker.gain_sum[done]
+        o["fitness"][idx] = f
         o["collisions"][idx] = self.C[done]
         o["robot_wall"][idx] = self.n_wall[done]
         o["robot_robot"][idx] = self.n_robot[done]
@@ -606,8 +609,8 @@ class _Run:
         self.noise_rngs = [r for r, kk in zip(self.noise_rngs, keep, strict=True) if kk]
         if self.noise is not None:
             self.noise = self.noise[keep]
-        if self.signs is not None:
-            self.signs = self.signs[keep]
+        if self.hook is not None:
+            self.hook.keep(keep)
         self.y, self.eta_prev = self.y[keep], self.eta_prev[keep]
         if self.kernels is not None:
             self.e = self.e[keep]
@@ -641,10 +644,10 @@ def run_trials(
     genotypes: np.ndarray,
     trials: Sequence[Trial],
     config: tk.TaskConfig = tk.EVOLUTION,
-    disruption: Disruption | None = None,
+    perturbation: Perturbation | None = None,
 ) -> Results:
-    """Evaluate `trials` in this process; the function a worker pool maps over chunks."""
-    return process_engine().run(genotypes, trials, config, disruption=disruption)
+    """Run `trials` on this process's engine (parallel.run_chunk, the worker task, calls it)."""
+    return process_engine().run(genotypes, trials, config, perturbation=perturbation)
 
 
 def genotype_trials(n_genotypes: int, trial_seeds: Sequence[int]) -> list[Trial]:

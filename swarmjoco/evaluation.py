@@ -18,6 +18,7 @@ import numpy as np
 from swarmjoco import __version__
 from swarmjoco import engine as en
 from swarmjoco import task as tk
+from swarmjoco.parallel import TrialJob, run_trial_jobs
 from swarmjoco.seeds import evaluation_seeds
 
 
@@ -134,7 +135,7 @@ def evaluate_genotype(
     given = trials is not None
     if not given:
         trials = evaluation_trials(n_trials, seed, env, start)
-    results = en.Engine().run(np.asarray(genes)[None], trials, config)
+    (results,) = run_trial_jobs(np.asarray(genes)[None], [TrialJob(tuple(trials))], config)
     records = []
     for i, trial in enumerate(trials):
         rec = {"trial": i, "env": trial.env, "seed": trial.seed}

@@ -17,7 +17,7 @@ import threading
 import time
 
 from swarmjoco import geometry as g
-from swarmjoco.recording import ARENA_PERIOD, TrialChannels, _sdk
+from swarmjoco.recording import ARENA_PERIOD, TrialChannels, foxglove_sdk
 from swarmjoco.trace import TrialTrace
 
 LOOPBACK = "127.0.0.1"
@@ -54,7 +54,7 @@ class LiveServer:
     """
 
     def __init__(self, host: str = LOOPBACK, port: int = DEFAULT_PORT, n_robots: int = 3):
-        foxglove, _ = _sdk()
+        foxglove, _ = foxglove_sdk()
         self.context = foxglove.Context()
         self.server = foxglove.start_server(
             name="swarmjoco", host=host, port=port, context=self.context

@@ -6,9 +6,11 @@ module-level functions go to workers (no lambdas or closures). A trial's result 
 the chunk it runs in (swarmjoco.engine), so the backend and the number of workers never change a
 result.
 
-`run_trial_jobs` is the public trial-job API: lists of engine trials (`TrialJob`, each under one
-disruption) cut into chunks and run with `engine.run_trials` on one of these maps; the
-postevaluation, the analyses and `swarmjoco.api.Evaluator` go through it.
+`run_jobs` is the one path by which trials run: lists of engine trials (`TrialJob`, each under
+one perturbation) cut into chunks, each chunk run by the worker task `run_chunk` on one of these
+maps; out come every trial's `engine.Results`, job by job, and the CPU and wall seconds they
+took. Evolution's evaluation and validation, the postevaluation, the analyses and
+`swarmjoco.api.Evaluator` all go through it (`run_trial_jobs`: the same, opening the map).
 """
 
 from __future__ import annotations
@@ -23,11 +25,11 @@ import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # the engine (MuJoCo) is imported only where trials run
-    from swarmjoco.engine import Disruption, Results, Trial
+    from swarmjoco.engine import Perturbation, Results, Trial
     from swarmjoco.task import TaskConfig
 
 OnResult = Callable[[int, Any], None] | None
@@ -304,16 +306,51 @@ def _local_cluster(n: int, cluster_class):
 
 
 # ----------------------------------------------------------------------------------------------
-# Trial jobs: lists of engine trials, each under one disruption, run in chunks on any map
+# Trial jobs: lists of engine trials, each under one perturbation, run in chunks on any map
 MAX_CHUNK = 200  # trials per engine batch: big enough to amortise Python per cycle, small in memory
 
 
 @dataclass(frozen=True)
 class TrialJob:
-    """A list of trials run under one disruption (None: undisturbed)."""
+    """A list of trials run under one perturbation (engine.Perturbation; None: undisturbed)."""
 
     trials: tuple[Trial, ...]
-    disruption: Disruption | None = None
+    perturbation: Perturbation | None = None
+
+
+@dataclass
+class ChunkResult:
+    """What the worker task returns: a chunk's results and what it cost."""
+
+    results: Results
+    cpu: float  # CPU seconds of the thread that ran it
+    wall: float  # seconds
+
+
+def run_chunk(genotypes, trials, config: TaskConfig, perturbation=None) -> ChunkResult:
+    """The worker task of every trial job: `trials` on this process's engine
+    (engine.run_trials), with the thread's CPU seconds and the wall seconds they took."""
+    from swarmjoco import engine as en
+
+    cpu0, wall0 = time.thread_time(), time.perf_counter()
+    res = en.run_trials(genotypes, trials, config, perturbation)
+    return ChunkResult(res, time.thread_time() - cpu0, time.perf_counter() - wall0)
+
+
+@dataclass
+class JobResults:
+    """The outcome of `run_jobs`: one `engine.Results` per job, in its trials' order, and the
+    cost: CPU seconds summed over the chunks, wall seconds of the map call and of each chunk."""
+
+    results: list[Results]
+    cpu: float
+    wall: float
+    task_wall: list[float]
+
+    @property
+    def trial_cycles(self) -> int:
+        """Cycles simulated, over every trial of every job."""
+        return int(sum(int(r.cycles.sum()) for r in self.results))
 
 
 def _chunks(jobs: Sequence[TrialJob], chunk_size: int) -> list[tuple[int, int, int]]:
@@ -330,6 +367,89 @@ def default_chunk_size(n_trials: int, workers: int) -> int:
     return max(1, min(MAX_CHUNK, math.ceil(n_trials / max(1, workers))))
 
 
+def _chunk_genotypes(genotypes, trials: Sequence[Trial]):
+    """The genotypes a chunk's trials name, and the trials renumbered into them: a worker gets
+    only the rows it runs (a trial's result depends on its genes, not on their index)."""
+    import numpy as np
+
+    used = sorted({t.genotype for t in trials})
+    if len(used) == len(genotypes):
+        return genotypes, list(trials)
+    row = {g: i for i, g in enumerate(used)}
+    renumbered = [replace(t, genotype=row[t.genotype]) for t in trials]
+    return genotypes[np.array(used, dtype=int)], renumbered
+
+
+def run_jobs(
+    genotypes,
+    jobs: Sequence[TrialJob],
+    config: TaskConfig,
+    pmap: Callable,
+    chunk_size: int | None = None,
+    progress: Callable[[int], None] | None = None,
+    task: Callable[..., ChunkResult] = run_chunk,
+) -> JobResults:
+    """Run every job's trials on the map `pmap` (from `evaluation_map`): the one path for trials.
+
+    Args:
+      genotypes: (G, P) the controller's parameters (84 genes for the CTRNN) the trials index.
+      jobs: the trial lists, each with its perturbation.
+      config: task rules shared by all jobs.
+      pmap: the map the chunks go to (`pmap.parallelism` spreads them by default).
+      chunk_size: trials per engine batch (default: up to MAX_CHUNK, spread over the map).
+      progress: called with the number of trials just finished.
+      task: the worker task: `run_chunk`, or a module-level function that returns what it
+        returns (evolution's are named for its progress bar).
+    """
+    import numpy as np
+
+    from swarmjoco import engine as en
+
+    genotypes = np.atleast_2d(np.asarray(genotypes, dtype=float))
+    n = sum(len(j.trials) for j in jobs)
+    size = chunk_size or default_chunk_size(n, getattr(pmap, "parallelism", 1))
+    chunks = _chunks(jobs, size)
+    columns: list[list] = [[], [], [], []]
+    for j, a, b in chunks:
+        genes, trials = _chunk_genotypes(genotypes, jobs[j].trials[a:b])
+        for col, value in zip(columns, (genes, trials, config, jobs[j].perturbation), strict=True):
+            col.append(value)
+
+    def done(c: int, out: ChunkResult) -> None:
+        if progress is not None:
+            progress(len(out.results.end))
+
+    t0 = time.perf_counter()
+    if _takes_on_result(pmap):
+        parts = list(pmap(task, *columns, on_result=done))
+    else:  # a plain map(func, *iterables), e.g. Python's: results in order, all at once
+        parts = list(pmap(task, *columns))
+        for c, out in enumerate(parts):
+            done(c, out)
+    wall = time.perf_counter() - t0
+    results = []
+    for j in range(len(jobs)):
+        mine = [parts[c].results for c in range(len(chunks)) if chunks[c][0] == j]
+        results.append(en.Results.concatenate(mine) if mine else en.Results.empty(config.layout.n))
+    return JobResults(
+        results,
+        float(sum(parts[c].cpu for c in range(len(chunks)))),
+        wall,
+        [parts[c].wall for c in range(len(chunks))],
+    )
+
+
+def _takes_on_result(pmap: Callable) -> bool:
+    """Whether a map takes `on_result` (this module's maps and their wrappers do)."""
+    import inspect
+
+    try:
+        params = inspect.signature(pmap).parameters.values()
+    except (TypeError, ValueError):  # a builtin such as map
+        return False
+    return any(p.name == "on_result" or p.kind is p.VAR_KEYWORD for p in params)
+
+
 def run_trial_jobs(
     genotypes,
     jobs: Sequence[TrialJob],
@@ -340,11 +460,11 @@ def run_trial_jobs(
     progress: Callable[[int], None] | None = None,
     pmap: Callable | None = None,
 ) -> list[Results]:
-    """Run every job's trials; one `engine.Results` per job, in the trials' order.
+    """`run_jobs` on a map it opens (or on `pmap`); one `engine.Results` per job.
 
     Args:
       genotypes: (G, 84) genes the trials index.
-      jobs: the trial lists, each with its disruption.
+      jobs: the trial lists, each with its perturbation.
       config: task rules shared by all jobs.
       workers: local processes (1: this process, no pool). Ignored with `scheduler` or `pmap`.
       scheduler: a Dask scheduler address ("tcp://host:8786") or "local"; chunks go to its
@@ -353,40 +473,15 @@ def run_trial_jobs(
       progress: called with the number of trials just finished.
       pmap: a map already open (from `evaluation_map`) to use instead of opening one.
     """
-    import numpy as np
-
-    from swarmjoco import engine as en
-
-    genotypes = np.atleast_2d(np.asarray(genotypes, dtype=float))
     if workers < 1:
         raise ValueError(f"workers must be >= 1, not {workers}")
-    n = sum(len(j.trials) for j in jobs)
-    spread = workers if pmap is None else pmap.parallelism
-    chunks = _chunks(jobs, chunk_size or default_chunk_size(n, spread))
-    parts: dict[int, Results] = {}
-    columns = [[], [], [], []]
-    for j, a, b in chunks:
-        for col, value in zip(
-            columns, (genotypes, list(jobs[j].trials[a:b]), config, jobs[j].disruption), strict=True
-        ):
-            col.append(value)
-
-    def done(c: int, res: Results) -> None:
-        parts[c] = res
-        if progress is not None:
-            progress(len(res.end))
-
     if pmap is not None:
-        pmap(en.run_trials, *columns, on_result=done)
-    else:
-        own = 1 if len(chunks) == 1 and not scheduler else workers
-        with evaluation_map(own, scheduler) as opened:
-            opened(en.run_trials, *columns, on_result=done)
-    out = []
-    for j in range(len(jobs)):
-        mine = [parts[c] for c in range(len(chunks)) if chunks[c][0] == j]
-        out.append(en.Results.concatenate(mine) if mine else en._empty_results())
-    return out
+        return run_jobs(genotypes, jobs, config, pmap, chunk_size, progress).results
+    n = sum(len(j.trials) for j in jobs)
+    size = chunk_size or default_chunk_size(n, workers)
+    own = 1 if len(_chunks(jobs, size)) == 1 and not scheduler else workers
+    with evaluation_map(own, scheduler) as opened:
+        return run_jobs(genotypes, jobs, config, opened, size, progress).results
 
 
 def progress_bar(total: int, desc: str, enabled: bool = True):

@@ -22,20 +22,18 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 from scipy.stats import binomtest
 
 from swarmjoco import engine as en
 from swarmjoco import task as tk
-from swarmjoco.controller import N_GENES, load_genotype
+from swarmjoco.controller import load_genotype
 from swarmjoco.io import atomic_write_bytes, atomic_write_text, check_output_folder, write_json
 from swarmjoco.parallel import TrialJob, default_chunk_size, progress_bar, run_trial_jobs
 from swarmjoco.scene import ENVS
 from swarmjoco.seeds import postevaluation_seed as trial_seed
 
-CAUSE_CODES = {"robot_robot": tk.ROBOT_ROBOT, "robot_wall": tk.ROBOT_WALL, "timeout": tk.TIMEOUT}
 DEFAULT_REPEATS = 100
 DEFAULT_CYCLES = tk.POSTEVALUATION_CYCLES
 CONFIDENCE = 0.95
@@ -106,14 +104,13 @@ def _std(x: np.ndarray) -> float:
 
 
 def outcome_summary(results: en.Results, index: np.ndarray | None = None) -> dict:
-    """Counts, rates, interval, failure causes and final distance of a set of trials."""
+    """Counts, rates, interval, failure causes and final distance of a set of trials (the
+    counts: task.outcomes)."""
     idx = np.arange(len(results.end)) if index is None else np.asarray(index)
-    end = results.end[idx]
-    n = int(end.size)
-    k = int(np.sum(end == tk.SUCCESS))
+    counts = tk.outcomes(results.end[idx], results.collisions[idx])
+    n, k, failures = counts["trials"], counts["successes"], counts["failures"]
     dist = results.final_distance[idx]
-    fail_dist = dist[end != tk.SUCCESS]
-    failures = {c: int(np.sum(end == code)) for c, code in CAUSE_CODES.items()}
+    fail_dist = dist[~results.success[idx]]
     collided = failures["robot_robot"] + failures["robot_wall"]
     return {
         "trials": n,
@@ -134,16 +131,10 @@ def outcome_summary(results: en.Results, index: np.ndarray | None = None) -> dic
 
 def failure_summary(results: en.Results) -> dict:
     """Failure percentages by cause (Fig. 9-10): timeout, robot-robot, robot-wall, total."""
-    n = len(results.end)
-    counts = {c: int(np.sum(results.end == code)) for c, code in CAUSE_CODES.items()}
-    pct = {c: 100.0 * v / n for c, v in counts.items()}
+    out = tk.outcomes(results.end, results.collisions)
+    pct = {c: 100.0 * v / out["trials"] for c, v in out["failures"].items()}
     pct["total"] = sum(pct.values())
-    return {
-        "trials": n,
-        "successes": int(results.success.sum()),
-        "failures": counts,
-        "failure_pct": pct,
-    }
+    return {**out, "failure_pct": pct}
 
 
 # ----------------------------------------------------------------------------------------------
@@ -395,10 +386,10 @@ class PartialRun:
             spans = [(c, min(c + size, b)) for a, b in gaps for c in range(a, b, size)]
             jobs = [TrialJob(tuple(self.trials[a:b])) for a, b in spans]
 
-            def keep(i: int, res: en.Results) -> None:
+            def keep(i: int, out) -> None:  # out: the worker task's parallel.ChunkResult
                 a = spans[i][0]
-                self.done[a] = res
-                self._save(a, res, self.elapsed_before + time.perf_counter() - t0)
+                self.done[a] = out.results
+                self._save(a, out.results, self.elapsed_before + time.perf_counter() - t0)
 
             from swarmjoco.parallel import evaluation_map
 
@@ -559,65 +550,3 @@ def prepare_out_dir(out: str | os.PathLike, names: Sequence[str] = (), force: bo
     once there is something to put in it.
     """
     return check_output_folder(out, list(names), force=force)
-
-
-# ----------------------------------------------------------------------------------------------
-# Benchmark
-def benchmark(
-    genes: np.ndarray | None = None,
-    trials_per_env: int = 48,
-    cycles: int = 200,
-    workers: int = 1,
-    seed: int = 0,
-    full_trials_per_env: int = 1200,
-    full_cycles: int = DEFAULT_CYCLES,
-) -> dict[str, Any]:
-    """Time a small postevaluation in which every trial runs all its cycles; extrapolate.
-
-    Early ends are switched off, so the figure is the worst case (no trial ends before the
-    last cycle); a real postevaluation with successes and collisions is faster.
-    """
-    if genes is None:
-        genes = np.random.default_rng(seed).uniform(size=N_GENES)
-    genes = np.atleast_2d(np.asarray(genes, dtype=float))
-    config = tk.TaskConfig(mode="postevaluation", cycles=cycles, early_end=False)
-    starts = tk.N_POSTEVALUATION_STARTS
-    trials = [
-        en.Trial(0, env, trial_seed(seed, 0, env, i % starts, i // starts), i % starts)
-        for env in ENVS
-        for i in range(trials_per_env)
-    ]
-    en.process_engine()  # build the scene outside the timing
-    startup = 0.0
-    if workers > 1:
-        # a pool's start-up (spawning, importing MuJoCo, building the scene) costs seconds once
-        # per run, not per trial-cycle: time it with 1-cycle trials and take it off
-        one = tk.TaskConfig(mode="postevaluation", cycles=1, early_end=False)
-        t0 = time.perf_counter()
-        run_trial_jobs(genes, [TrialJob(tuple(trials))], one, workers=workers)
-        startup = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    run_trial_jobs(genes, [TrialJob(tuple(trials))], config, workers=workers)
-    elapsed = time.perf_counter() - t0
-    trial_cycles = len(trials) * cycles
-    per = max(elapsed - startup, 1e-9) / trial_cycles
-    full = 2 * full_trials_per_env * full_cycles
-    return {
-        "trials": len(trials),
-        "cycles": cycles,
-        "workers": workers,
-        "chunk_size": default_chunk_size(len(trials), workers),
-        "elapsed_s": elapsed,
-        "pool_startup_s": startup,
-        "us_per_trial_cycle": per * 1e6,
-        "full_postevaluation": {"trials": 2 * full_trials_per_env, "cycles": full_cycles},
-        "extrapolated_full_s": per * full,
-        "extrapolated_full_min": per * full / 60.0,
-        "cpu_count": os.cpu_count(),
-        "ideal_full_min_on_all_cores": per * full / 60.0 * workers / (os.cpu_count() or 1),
-        "note": (
-            "all trials run every cycle (early_end off), so an upper bound; us_per_trial_cycle "
-            "is wall time over trial-cycles (with workers > 1, after the pool start-up); the "
-            "all-cores figure assumes linear scaling"
-        ),
-    }

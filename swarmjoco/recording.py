@@ -387,7 +387,7 @@ def _json_bytes(obj: Any) -> bytes:
     return json.dumps(obj, separators=(",", ":"), allow_nan=False).encode()
 
 
-def _sdk():
+def foxglove_sdk():
     """foxglove-sdk's module and its message classes (imported when a recording is made)."""
     import warnings
 
@@ -448,7 +448,7 @@ class TrialChannels:
     """
 
     def __init__(self, n_robots: int, context=None):
-        foxglove, m = _sdk()
+        foxglove, m = foxglove_sdk()
         from foxglove.channels import FrameTransformChannel, SceneUpdateChannel
 
         self.m, self.types = m, _field_types(m)
@@ -493,7 +493,7 @@ class TrialChannels:
 
 def write_mcap(log: TrialTrace, path: str | Path) -> Path:
     """Write `log` as an MCAP file at `path`, atomically (a temporary file, then a rename)."""
-    foxglove, _ = _sdk()
+    foxglove, _ = foxglove_sdk()
     path = Path(path)
     with atomic_output(path) as tmp:
         context = foxglove.Context()  # its own: nothing else logs into this file

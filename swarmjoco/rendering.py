@@ -27,7 +27,6 @@ import os
 import pickle
 import subprocess
 import sys
-import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,11 +37,10 @@ import numpy as np
 from swarmjoco import geometry as g
 from swarmjoco import task as tk
 from swarmjoco import team as tm
-from swarmjoco.engine import Trial
 from swarmjoco.figures import HEADING_RGBA, eta_rgba, robot_rgba, speaker_radius
 from swarmjoco.io import atomic_output
 from swarmjoco.scene import make_scene
-from swarmjoco.trace import TrialTrace, trace_trial
+from swarmjoco.trace import TrialTrace
 
 CAMERAS = ("top", "follow")
 BACKENDS = ("egl", "osmesa")
@@ -430,7 +428,7 @@ def frame_lines(log: TrialTrace | None, k: int, width: int, n_robots: int = 3) -
 
 # ----------------------------------------------------------------------------------------------
 # Videos
-def _encode(
+def encode_frames(
     log: TrialTrace,
     out: Path,
     options: VideoOptions,
@@ -497,7 +495,7 @@ def render_video(
             errors[backend] = err
         raise RenderingUnavailable(unavailable_message(errors)) from None
     with renderer:
-        return _encode(log, out, options, renderer, progress)
+        return encode_frames(log, out, options, renderer, progress)
 
 
 def _render_in_child(log: TrialTrace, out: Path, options: VideoOptions, backend: str) -> int:
@@ -519,63 +517,5 @@ def _render_in_child(log: TrialTrace, out: Path, options: VideoOptions, backend:
 def _child_main() -> None:
     job = pickle.loads(sys.stdin.buffer.read())
     with TrialRenderer(job["log"].env, job["options"], job["log"].layout) as renderer:
-        n = _encode(job["log"], Path(job["out"]), job["options"], renderer)
+        n = encode_frames(job["log"], Path(job["out"]), job["options"], renderer)
     print(n)
-
-
-# ----------------------------------------------------------------------------------------------
-# Benchmark
-def benchmark(
-    frames: int = 100,
-    width: int = 640,
-    height: int = 480,
-    camera: str = "top",
-    samples: int = 0,
-    trial_seconds: float = 400.0,
-) -> dict:
-    """Measure rendering on a short trial and extrapolate to a `trial_seconds` trial.
-
-    Simulates `frames` cycles (early ends off), then times (a) drawing the frames alone and
-    (b) drawing, printing the text and encoding them into an MP4 (a temporary file), and
-    extrapolates the whole job (simulation + rendering + encoding) at one frame per cycle.
-    """
-    import time
-
-    options = VideoOptions(width=width, height=height, camera=camera, samples=samples)
-    genes = np.random.default_rng(9).uniform(size=84)
-    config = tk.TaskConfig(cycles=int(frames), noise=True, early_end=False)
-    t0 = time.perf_counter()
-    log = trace_trial(genes, Trial(0, "L", 1), config)
-    sim_s = time.perf_counter() - t0
-    with tempfile.TemporaryDirectory() as tmp:
-        t0 = time.perf_counter()
-        renderer = TrialRenderer("L", options)
-        setup_s = time.perf_counter() - t0
-        with renderer:
-            renderer.frame(log.pose[0], log.eta_heard[0])  # warm-up: first-frame shader compilation
-            t0 = time.perf_counter()
-            for k in range(log.n_cycles):
-                renderer.frame(log.pose[k], log.eta_heard[k])
-            draw_s = time.perf_counter() - t0
-            t0 = time.perf_counter()
-            n = _encode(log, Path(tmp) / "bench.mp4", options, renderer)
-            video_s = time.perf_counter() - t0
-    cycles = round(trial_seconds / g.CONTROL_DT)
-    per_frame = video_s / n
-    return {
-        "backend": current_backend(),
-        "width": width,
-        "height": height,
-        "camera": camera,
-        "samples": samples,
-        "frames_measured": n,
-        "draw_frames_per_s": n / draw_s,
-        "video_frames_per_s": n / video_s,  # draw + text + H.264 encoding
-        "simulation_s_per_cycle": sim_s / log.n_cycles,
-        "renderer_setup_s": setup_s,
-        "trial_seconds": trial_seconds,
-        "trial_frames": cycles,
-        "trial_render_s_estimate": setup_s + cycles * (per_frame + sim_s / log.n_cycles),
-        "cpu_count": os.cpu_count(),
-        "load_average_1min": os.getloadavg()[0],
-    }

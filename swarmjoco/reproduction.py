@@ -1,8 +1,9 @@
 """The reproduction of one evolved group: the paper's sec. 8 analyses of one genotype, resumable.
 
-`python scripts/reproduce.py GENOTYPE.json --out DIR` runs these `swarmjoco` commands, each in
-a child process, and appends each command line to DIR/commands.sh (so every figure has the
-command that made it) and its output to DIR/logs/STEP.log:
+`swarmjoco reproduce GENOTYPE.json --out DIR` (or `python scripts/reproduce.py`) runs these
+steps in its own process, each a library call (swarmjoco.jobs), appends the equivalent
+`swarmjoco` command line of each to DIR/commands.sh (so every figure has the command that
+remakes it) and its command line and report to DIR/logs/STEP.log:
 
     postevaluation/         postevaluate, seed 0: Fig. 6, Table 1 (paper sec. 8.1)
     postevaluation-seed1/   the same with seed 1: a second, independent sample of 2 x 1,200
@@ -17,7 +18,7 @@ postevaluation in the order P1..P12 of repetition 0, then of repetition 1, and s
 environment's postevaluation trials succeeds, it is P1 of repetition 0, analysed with
 --allow-failure (the figures then say the trial failed).
 
-A step whose outputs all exist is skipped, so a stopped reproduction resumes where it was;
+A job whose outputs all exist is skipped, so a stopped reproduction resumes where it was;
 `--force` runs every chosen step again. DIR/settings.json records the command line each set of
 outputs was made with (less `--workers`, `--quiet` and `--force`, which change nothing in them):
 a rerun with other settings (e.g. `--repeats 2` after `--repeats 1`) is refused before any work,
@@ -31,17 +32,16 @@ paper's is refused, since the analyses use the paper's.
 
 from __future__ import annotations
 
-import argparse
+import contextlib
 import csv
 import json
 import shlex
-import subprocess
-import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from swarmjoco import jobs
 from swarmjoco import task as tk
 from swarmjoco.controller import GenotypeError, load_genotype
 from swarmjoco.geometry import ENVS
@@ -54,11 +54,13 @@ VIDEO_FPS = 20  # ... at 20 frames/s: 4x real time
 
 
 class ReproductionError(ValueError):
-    """A user error: one line, exit status 2."""
+    """A reproduction that cannot go on (bad input, a failed step): one line."""
 
 
 @dataclass(frozen=True)
-class Settings:
+class Reproduction:
+    """One reproduction: its genotype, its folder and the settings its steps are made with."""
+
     genotype: Path
     out: Path
     label: str
@@ -72,15 +74,9 @@ class Settings:
 
 
 @dataclass(frozen=True)
-class Command:
-    argv: list[str]  # a swarmjoco command line, without "swarmjoco"
-    outputs: tuple[Path, ...]  # the files it writes: it is done when they all exist
-
-
-@dataclass(frozen=True)
 class Step:
     name: str
-    commands: Callable[[], list[Command]]  # built when the step runs (may read earlier steps)
+    commands: Callable[[], list[jobs.Job]]  # built when the step runs (may read earlier steps)
     needs: str | None = None  # the step whose outputs it reads
 
 
@@ -116,16 +112,10 @@ def world_task(genotype: dict) -> tk.TaskConfig:
 def world_flags(genotype: dict) -> tuple[str, ...]:
     """The command-line flags of the team and hardware the genotype was evolved with (none for
     the paper's). Raises ReproductionError as world_task does."""
-    d = world_task(genotype).to_dict()  # team and hardware only where they are not the paper's
-    flags: list[str] = []
-    if "team" in d:
-        flags += ["--team", d["team"]]
-    for key, flag in (("mic_angles", "--mics"), ("light_angles", "--light-angles")):
-        if key in d:
-            flags += [flag, ",".join(f"{a:g}" for a in d[key])]
-    if "ir_range" in d:
-        flags += ["--ir-range", f"{d['ir_range']:g}"]
-    return tuple(flags)
+    from swarmjoco.commands.options import world_flags
+
+    # to_dict holds the team and hardware only where they are not the paper's
+    return world_flags(world_task(genotype).to_dict())
 
 
 def read_genotype(path: Path) -> dict:
@@ -153,137 +143,69 @@ def first_success(trials_csv: Path, env: str, n_starts: int) -> int | None:
     return best
 
 
-def trial_flags(s: Settings, env: str) -> list[str]:
-    """--attempts N (the first success) or --allow-failure for an analysis of one trial."""
-    attempt = first_success(s.out / "postevaluation" / "trials.csv", env, s.n_starts)
-    return ["--allow-failure"] if attempt is None else ["--attempts", str(attempt)]
+def trial_attempts(s: Reproduction, env: str) -> int | None:
+    """The attempts an analysis of one trial makes: up to the first success of the seed-0
+    postevaluation, or None where it had none (the first trial, analysed as failed)."""
+    return first_success(s.out / "postevaluation" / "trials.csv", env, s.n_starts)
 
 
-def analysed_trial(s: Settings, env: str) -> list[str]:
-    """--seed, --start of the trajectory analysis's trial, for render and record."""
+def analysed_trial(s: Reproduction, env: str) -> tuple[int, str]:
+    """The seed and start (P1..) of the trajectory analysis's trial, for render and record."""
     info = json.loads((s.out / "trajectory" / f"trajectory_{env}.json").read_text())["trial"]
-    return ["--seed", str(info["seed"]), "--start", info["start"]]
+    return int(info["seed"]), str(info["start"])
 
 
 # ----------------------------------------------------------------------------------------------
 # The steps
-POSTEVALUATION_FILES = ("postevaluation.json", "table1.md", "success.png", "trials.csv")
+def steps(s: Reproduction) -> list[Step]:
+    g, o, w = str(s.genotype), s.out, s.world
+    sizes = {"repeats": s.repeats, "cycles": s.cycles, "workers": s.workers, "world": w}
 
+    def postevaluate(folder: str, seed: int) -> Callable[[], list[jobs.Job]]:
+        job = jobs.Postevaluate(g, str(o / folder), s.label, seed, **sizes)
+        return lambda: [job]
 
-def steps(s: Settings) -> list[Step]:
-    g, o, w = str(s.genotype), s.out, list(s.world)
-    run = ["--workers", str(s.workers), "--repeats", str(s.repeats), "--cycles", str(s.cycles)]
-    one = ["--cycles", str(s.cycles), *w]
-
-    def postevaluate(folder: str, seed: int) -> Callable[[], list[Command]]:
-        argv = [
-            "postevaluate",
-            g,
-            "--out",
-            str(o / folder),
-            "--label",
-            s.label,
-            "--seed",
-            str(seed),
-            "--quiet",
-            *run,
-            *w,
-        ]
-        return lambda: [Command(argv, tuple(o / folder / n for n in POSTEVALUATION_FILES))]
-
-    def single(analysis: str, names: tuple[str, ...]) -> Callable[[], list[Command]]:
+    def single(analysis: str) -> Callable[[], list[jobs.Job]]:
         return lambda: [
-            Command(
-                [
-                    "analyze",
-                    analysis,
-                    g,
-                    "--env",
-                    env,
-                    "--out",
-                    str(o / analysis),
-                    *one,
-                    *trial_flags(s, env),
-                ],
-                tuple(o / analysis / n.format(env) for n in names),
+            jobs.Analyze(analysis, g, env, str(o / analysis), s.cycles, w, trial_attempts(s, env))
+            for env in ENVS
+        ]
+
+    def disrupt() -> list[jobs.Job]:
+        return [
+            jobs.Disrupt(
+                g,
+                test,
+                str(o / "disrupt"),
+                **sizes,
+                levels=s.iid_levels if test == "iid" else s.alphas,
+            )
+            for test in TESTS
+        ]
+
+    def film(command: str, suffix: str, **video) -> Callable[[], list[jobs.Job]]:
+        return lambda: [
+            jobs.Film(
+                command,
+                g,
+                env,
+                str(o / "video" / f"trial_{env}.{suffix}"),
+                *analysed_trial(s, env),
+                s.cycles,
+                w,
+                **video,
             )
             for env in ENVS
         ]
 
-    def disrupt() -> list[Command]:
-        cmds = []
-        for test in TESTS:
-            levels = s.iid_levels if test == "iid" else s.alphas
-            argv = [
-                "analyze",
-                "disrupt",
-                g,
-                "--test",
-                test,
-                "--out",
-                str(o / "disrupt"),
-                "--quiet",
-                *run,
-                *w,
-                *(["--levels", levels] if levels else []),
-            ]
-            cmds.append(
-                Command(argv, tuple(o / "disrupt" / f"disrupt_{test}.{x}" for x in ("json", "png")))
-            )
-        return cmds
-
-    def film(command: str, suffix: str, extra: list[str]) -> Callable[[], list[Command]]:
-        def commands() -> list[Command]:
-            cmds = []
-            for env in ENVS:
-                out = o / "video" / f"trial_{env}.{suffix}"
-                argv = [
-                    command,
-                    g,
-                    "--env",
-                    env,
-                    "--out",
-                    str(out),
-                    "--mode",
-                    "postevaluation",
-                    *one,
-                    *analysed_trial(s, env),
-                    *extra,
-                ]
-                cmds.append(Command(argv, (out,)))
-            return cmds
-
-        return commands
-
     return [
         Step("postevaluate", postevaluate("postevaluation", 0)),
         Step("reseed", postevaluate("postevaluation-seed1", 1)),
-        Step(
-            "trajectory",
-            single("trajectory", ("trajectory_{}.csv", "trajectory_{}.png", "trajectory_{}.json")),
-            "postevaluate",
-        ),
-        Step(
-            "sound",
-            single(
-                "sound",
-                (
-                    "sound_{}_timeseries.csv",
-                    "sound_{}_spectra.csv",
-                    "sound_{}.png",
-                    "sound_{}_spectra.png",
-                    "sound_{}.json",
-                ),
-            ),
-            "postevaluate",
-        ),
+        Step("trajectory", single("trajectory"), "postevaluate"),
+        Step("sound", single("sound"), "postevaluate"),
         Step("disrupt", disrupt),
-        Step(
-            "video",
-            film("render", "mp4", ["--every", str(VIDEO_EVERY), "--fps", str(VIDEO_FPS)]),
-            "trajectory",
-        ),
-        Step("mcap", film("record", "mcap", []), "trajectory"),
+        Step("video", film("render", "mp4", every=VIDEO_EVERY, fps=VIDEO_FPS), "trajectory"),
+        Step("mcap", film("record", "mcap"), "trajectory"),
     ]
 
 
@@ -306,7 +228,7 @@ def made_with(argv: Sequence[str]) -> list[str]:
     return out
 
 
-def _key(cmd: Command, out: Path) -> str:
+def _key(cmd: jobs.Job, out: Path) -> str:
     return cmd.outputs[0].relative_to(out).as_posix()
 
 
@@ -350,7 +272,7 @@ def difference(old: Sequence[str], new: Sequence[str]) -> str:
 
 
 def refuse_other_settings(
-    name: str, cmds: Sequence[Command], record: dict[str, list[str]], out: Path
+    name: str, cmds: Sequence[jobs.Job], record: dict[str, list[str]], out: Path
 ) -> None:
     """Raise ReproductionError if an output of `cmds` was recorded with another command line."""
     for cmd in cmds:
@@ -363,7 +285,7 @@ def refuse_other_settings(
             )
 
 
-def check_settings(s: Settings, chosen: Sequence[str], force: bool) -> None:
+def check_settings(s: Reproduction, chosen: Sequence[str], force: bool) -> None:
     """Refuse (before any work) a rerun whose settings differ from those a chosen step's
     existing outputs were made with, unless `force` (then those steps are remade)."""
     record = read_settings(s.out)
@@ -377,7 +299,7 @@ def check_settings(s: Settings, chosen: Sequence[str], force: bool) -> None:
         refuse_other_settings(st.name, cmds, record, s.out)
 
 
-def _record(s: Settings, cmd: Command) -> None:
+def _record(s: Reproduction, cmd: jobs.Job) -> None:
     from swarmjoco.io import atomic_write_text
 
     record = read_settings(s.out)
@@ -396,13 +318,19 @@ def step_done(step: Step) -> bool:
 
 # ----------------------------------------------------------------------------------------------
 # Running
-def run_steps(s: Settings, chosen: Sequence[str], force: bool = False, echo=print) -> dict:
-    """Run the chosen steps in order; a command whose outputs all exist is skipped unless
-    `force`. Returns {step: "done" | "skipped"}. Raises ReproductionError if a step's command
-    fails or a step needs one whose outputs are missing."""
+def run_steps(s: Reproduction, chosen: Sequence[str], force: bool = False, echo=print) -> dict:
+    """Run the chosen steps in order, each job in this process; a job whose outputs all exist
+    is skipped unless `force`. Returns {step: "done" | "skipped"}. Raises ReproductionError if
+    a job fails (its error, also in its step's log) or a step needs one whose outputs are
+    missing; KeyboardInterrupt stops it, and the same call resumes (a postevaluation or a
+    disruption test from its finished chunks)."""
     by_name = {st.name: st for st in steps(s)}
     status: dict[str, str] = {}
     check_settings(s, chosen, force)
+    for name in chosen:  # refused before anything is written
+        need = by_name[name].needs
+        if need and need not in chosen and not step_done(by_name[need]):
+            raise ReproductionError(f"step {name} needs step {need}'s outputs; run it first")
     (s.out / "logs").mkdir(parents=True, exist_ok=True)
     for name in (n for n in STEPS if n in chosen):
         st = by_name[name]
@@ -418,20 +346,22 @@ def run_steps(s: Settings, chosen: Sequence[str], force: bool = False, echo=prin
             present = [p.exists() for p in cmd.outputs]
             if all(present) and not force:
                 continue
-            # outputs left by an interrupted command (each file is written atomically) are
-            # replaced: the command is deterministic, so they come back the same
-            argv = [*cmd.argv, "--force"] if any(present) else cmd.argv
-            line = shlex.join(["swarmjoco", *argv])
+            # outputs left by an interrupted job (each file is written atomically) are
+            # replaced: the job is deterministic, so they come back the same
+            replace = any(present)
+            line = shlex.join(["swarmjoco", *cmd.argv, *(["--force"] if replace else [])])
             with open(s.out / "commands.sh", "a") as sh:
                 sh.write(line + "\n")
             with open(log, "a") as f:
                 f.write(f"$ {line}\n")
                 f.flush()
-                rc = subprocess.call(
-                    [sys.executable, "-m", "swarmjoco", *argv], stdout=f, stderr=subprocess.STDOUT
-                )
-            if rc != 0:
-                raise ReproductionError(f"step {name} failed (exit {rc}): see {log}")
+                try:
+                    with contextlib.redirect_stdout(f), contextlib.redirect_stderr(f):
+                        said = cmd.run(force=replace)
+                except (ValueError, OSError) as exc:  # the library's errors: one line each
+                    f.write(f"error: {exc}\n")
+                    raise ReproductionError(f"step {name}: {exc} (see {log})") from None
+                f.write("".join(x + "\n" for x in said))
             _record(s, cmd)
             ran += 1
         if ran:
@@ -460,81 +390,3 @@ def parse_steps(text: str) -> tuple[str, ...]:
             f"--steps takes a comma-separated list of {', '.join(STEPS)}, not {text!r}"
         )
     return chosen
-
-
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(
-        prog="reproduce.py",
-        description=__doc__.split("\n\n")[0] + " Outputs and order: see swarmjoco/reproduction.py "
-        "and docs/results.md.",
-        allow_abbrev=False,
-    )
-    p.add_argument("genotype", metavar="GENOTYPE.json", help="the group's genotype file")
-    p.add_argument("--out", required=True, metavar="DIR", help="output folder (made if missing)")
-    p.add_argument(
-        "--label",
-        default=None,
-        help="the group's name in tables (default: its run's folder name)",
-    )
-    p.add_argument(
-        "--steps",
-        default=",".join(STEPS),
-        help=f"steps to run, in this order (default all: {','.join(STEPS)})",
-    )
-    p.add_argument("--workers", type=int, default=2, help="local processes (default 2)")
-    p.add_argument(
-        "--repeats",
-        type=int,
-        default=100,
-        help="repetitions of each start in postevaluations and disruptions (default "
-        "100: the paper's 12 x 100 trials per environment)",
-    )
-    p.add_argument("--cycles", type=int, default=10_000, help="cycles per trial (default 10000)")
-    p.add_argument(
-        "--alphas",
-        default=None,
-        metavar="X,Y,...",
-        help="alphas of tests A and B in deg (default the command's: 18,36,...,180)",
-    )
-    p.add_argument(
-        "--iid-levels",
-        default=None,
-        metavar="X,Y,...",
-        help="IID reductions in %% (default the command's: 10,20,...,100)",
-    )
-    p.add_argument(
-        "--force",
-        action="store_true",
-        help="run the chosen steps again, replacing "
-        "their outputs (default: skip a step whose outputs exist)",
-    )
-    args = p.parse_args(argv)
-    try:
-        if args.workers < 1 or args.repeats < 1 or args.cycles < 1:
-            raise ReproductionError("--workers, --repeats and --cycles must be >= 1")
-        chosen = parse_steps(args.steps)
-        path = Path(args.genotype)
-        genotype = read_genotype(path)
-        out = Path(args.out)
-        if out.exists() and not out.is_dir():
-            raise ReproductionError(f"--out {out}: exists and is not a folder")
-        s = Settings(
-            genotype=path,
-            out=out,
-            label=args.label or default_label(path),
-            workers=args.workers,
-            repeats=args.repeats,
-            cycles=args.cycles,
-            alphas=args.alphas,
-            iid_levels=args.iid_levels,
-            world=world_flags(genotype),
-            n_starts=world_task(genotype).layout.n_starts,
-        )
-        run_steps(s, chosen, force=args.force, echo=lambda m: print(m, flush=True))
-    except ReproductionError as exc:
-        print(f"{p.prog}: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"{p.prog}: stopped; run the same command to resume", file=sys.stderr)
-        return 130
-    return 0

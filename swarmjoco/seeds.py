@@ -22,7 +22,7 @@ import hashlib
 
 import numpy as np
 
-from swarmjoco.scene import ENVS
+from swarmjoco.geometry import ENVS
 
 # Spawn keys of a run's independent streams (a run seed's SeedSequence children).
 GENERATION_TRIALS, INITIAL_GENES, PYTHON_RANDOM, NUMPY_LEGACY = 0, 1, 2, 3

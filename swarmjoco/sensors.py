@@ -344,7 +344,7 @@ def pairwise_distances(xy: np.ndarray) -> np.ndarray:
 
 # ----------------------------------------------------------------------------------------------
 # The MuJoCo sensor callback: fills the `user` sensors light, sound, sound_self, sound_nonself.
-_LAYOUTS: dict[int, dict | None] = {}
+_SENSOR_ADDRESSES: dict[int, dict | None] = {}
 _TEAMS: dict[int, object] = {}  # model address -> swarmjoco.team.Layout (scene.make_scene)
 
 
@@ -352,17 +352,17 @@ def register_team(m: mujoco.MjModel, layout) -> None:
     """Tell the callback the team and hardware of a model built by swarmjoco.scene (the paper's
     microphone and light angles are used for models it was not told about)."""
     _TEAMS[m._address] = layout
-    _LAYOUTS.pop(m._address, None)
+    _SENSOR_ADDRESSES.pop(m._address, None)
 
 
-def _layout(m: mujoco.MjModel) -> dict | None:
+def _sensor_addresses(m: mujoco.MjModel) -> dict | None:
     key = m._address
-    if key not in _LAYOUTS:
-        _LAYOUTS[key] = _find_layout(m)
-    return _LAYOUTS[key]
+    if key not in _SENSOR_ADDRESSES:
+        _SENSOR_ADDRESSES[key] = _find_sensor_addresses(m)
+    return _SENSOR_ADDRESSES[key]
 
 
-def _find_layout(m: mujoco.MjModel) -> dict | None:
+def _find_sensor_addresses(m: mujoco.MjModel) -> dict | None:
     """Addresses of swarmjoco's user sensors in model m, or None if m is not a swarm scene."""
 
     def sensor(name: str) -> int | None:
@@ -429,7 +429,7 @@ def sensor_callback(m: mujoco.MjModel, d: mujoco.MjData, stage: int) -> None:
     """
     if stage != mujoco.mjtStage.mjSTAGE_POS:
         return
-    lay = _layout(m)
+    lay = _sensor_addresses(m)
     if lay is None:
         return
     pose = world_pose(d, lay)

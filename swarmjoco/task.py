@@ -31,6 +31,12 @@ END_NAMES = {
     TIMEOUT: "timeout",
 }
 
+# Which end codes each mode's trials can end with, and the postevaluation's failures, in the
+# order the reports list them (codes ascending): with END_NAMES, the one map of end causes.
+EVOLUTION_ENDS = (LIGHT, LOST, COLLISIONS, TIME)
+POSTEVALUATION_ENDS = (SUCCESS, ROBOT_ROBOT, ROBOT_WALL, TIMEOUT)
+FAILURES = (ROBOT_ROBOT, ROBOT_WALL, TIMEOUT)
+
 LIGHT_REACHED = 0.10  # m: centroid this close to the light ends a trial (reached)
 LIGHT_LOST = 1.50  # m: centroid this far from the light ends a trial (lost)
 MAX_COLLISIONS = 4  # c_max
@@ -126,13 +132,13 @@ _OPTIONAL = (
 
 
 @lru_cache(maxsize=64)
-def _layout(team, mic, light, ir_range, radius, after, cycle) -> tm.Layout:
+def _cached_layout(team, mic, light, ir_range, radius, after, cycle) -> tm.Layout:
     return tm.Layout(team, mic, light, ir_range, radius, after, cycle)
 
 
 def layout_of(config: TaskConfig) -> tm.Layout:
     """The team, hardware and sensing of a config (PAPER for the paper's)."""
-    return _layout(
+    return _cached_layout(
         config.team,
         config.mic_angles,
         config.light_angles,
@@ -236,6 +242,15 @@ def postevaluation_start(
     return np.column_stack([xy, _headings(xy, rng)])
 
 
+def start_pose(
+    index: int | None, rng: np.random.Generator, layout: tm.Layout = tm.PAPER
+) -> np.ndarray:
+    """The (N, 3) start pose of a trial: random (index None, sec. 3) or P{index + 1}."""
+    if index is None:
+        return random_start(rng, layout)
+    return postevaluation_start(index, rng, layout)
+
+
 def parse_start(text: str, n_starts: int = N_POSTEVALUATION_STARTS) -> int | None:
     """'P1'..'P12' (P{4N} for N robots) -> 0..11; 'random' -> None."""
     t = text.strip().upper()
@@ -306,7 +321,7 @@ def light_bonus(c0: np.ndarray, c_final: np.ndarray, light_xy: np.ndarray) -> np
     return np.where(d1 < d0, 3.0, 1.0)
 
 
-def _norm2(v: np.ndarray) -> np.ndarray:
+def norm2(v: np.ndarray) -> np.ndarray:
     """np.linalg.norm(v, axis=-1) of 2-vectors without its overhead: sqrt(x*x + y*y), which is
     what norm computes (its sum of two non-negative squares has only one order)."""
     x, y = v[..., 0], v[..., 1]
@@ -384,7 +399,7 @@ class FitnessTracker:
     def update(self, xy: np.ndarray) -> np.ndarray:
         """Add cycle t's gain for group centres xy (n, 3, 2); returns the centroids (n, 2)."""
         c = xy.mean(axis=-2)
-        d = _norm2(c - self.c0)
+        d = norm2(c - self.c0)
         gain = np.maximum(0.0, d - self.best)
         if xy.shape[-2] == 3:
             s = np.maximum(0.0, _median3(pairwise_distances(xy)) - g.RHO)  # = dispersal(xy)
@@ -452,6 +467,93 @@ def end_causes(
     return end
 
 
+def success(end: np.ndarray, collisions: np.ndarray) -> np.ndarray:
+    """Whether each trial succeeded: the one success rule (sec. 8.1; docs/model.md, Task).
+
+    A postevaluation trial succeeds when it ends at the light (SUCCESS: centroid within 0.10 m
+    with C <= collisions_allowed, which its end rule checks first); an evolution trial, which
+    has no success rule of its own, when it reached the light (LIGHT) without any collision.
+    """
+    end = np.asarray(end)
+    return (end == SUCCESS) | ((end == LIGHT) & (np.asarray(collisions) == 0))
+
+
+def end_counts(end: np.ndarray, codes: tuple[int, ...]) -> dict[str, int]:
+    """How many of the trials ended with each of `codes`, by END_NAMES name, in that order."""
+    end = np.asarray(end)
+    return {END_NAMES[c]: int(np.sum(end == c)) for c in codes}
+
+
+def outcomes(end: np.ndarray, collisions: np.ndarray) -> dict:
+    """The outcome of a set of trials: trials, successes (`success`) and the postevaluation's
+    failures by cause (FAILURES: robot_robot, robot_wall, timeout)."""
+    end = np.asarray(end)
+    return {
+        "trials": int(end.size),
+        "successes": int(np.sum(success(end, collisions))),
+        "failures": end_counts(end, FAILURES),
+    }
+
+
+def outcomes_by_env(end: np.ndarray, collisions: np.ndarray, envs: np.ndarray) -> dict:
+    """`outcomes` of the trials of each environment ("L", "R") that `envs` (n,) names."""
+    envs = np.asarray(envs)
+    end, collisions = np.asarray(end), np.asarray(collisions)
+    return {e: outcomes(end[envs == e], collisions[envs == e]) for e in g.ENVS}
+
+
+@dataclass(frozen=True)
+class Task:
+    """The rules of a trial (dm_control's task, beside the engine's physics and sensors): its
+    start, its end, its fitness and its success, from a `TaskConfig`.
+
+    The engine asks it for each trial's start pose, for the end cause of every trial after each
+    cycle, and for the fitness parts of the trials that end; the compiled kernels
+    (swarmjoco.kernels) apply the same end rules, from the same config, on the paper's path.
+    """
+
+    config: TaskConfig = field(default_factory=TaskConfig)
+
+    @property
+    def layout(self) -> tm.Layout:
+        return self.config.layout
+
+    def start(self, index: int | None, rng: np.random.Generator) -> np.ndarray:
+        """The (N, 3) start pose: random (index None, sec. 3) or P{index + 1} (sec. 8.1)."""
+        return start_pose(index, rng, self.layout)
+
+    def tracker(self, c0: np.ndarray) -> FitnessTracker:
+        """The running fitness terms of trials whose initial centroids are c0 (n, 2)."""
+        return FitnessTracker(c0, form=self.config.dispersal)
+
+    def end(
+        self, t: int, collisions: np.ndarray, dist_light: np.ndarray, robot_onsets: np.ndarray
+    ) -> np.ndarray:
+        """End cause of every trial after cycle t, -1 where it goes on (`end_causes`)."""
+        return end_causes(self.config, t, collisions, dist_light, robot_onsets)
+
+    @staticmethod
+    def fitness(
+        c0: np.ndarray,
+        c_final: np.ndarray,
+        light_xy: np.ndarray,
+        collisions: np.ndarray,
+        gain_sum: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """f_e = K * P * gain_sum (sec. 4) of ended trials; returns (f_e, K, P), cm.
+
+        K: `light_bonus` of the initial and final centroids, P: `collision_penalty` of C.
+        """
+        k = light_bonus(c0, c_final, light_xy)
+        p = collision_penalty(collisions)
+        return k * p * gain_sum, k, p
+
+    @staticmethod
+    def success(end: np.ndarray, collisions: np.ndarray) -> np.ndarray:
+        """The success rule (`success`)."""
+        return success(end, collisions)
+
+
 def fitness_from_path(
     xy_path: np.ndarray, light_xy: np.ndarray, collisions: float = 0.0, form: str = "inverse"
 ) -> dict:
@@ -484,6 +586,6 @@ def descriptors_from_path(
         if first == NO_LEG:
             first = int(leg_of(c)[0])
         cohesive += int(tracker.dispersal[0] == 0.0)
-        ahead += float(al_ahead(xy, c, light, _norm2(c - light), ir, al)[0])
+        ahead += float(al_ahead(xy, c, light, norm2(c - light), ir, al)[0])
     T = xy_path.shape[0] - 1
     return {"first_leg": first, "cohesive_share": cohesive / T, "al_ahead": ahead / T}

@@ -143,18 +143,19 @@ class Layout:
         return self.kinds
 
     @staticmethod
-    def _of(kinds, kind) -> tuple[int, ...]:
+    def robots_of(kinds: tuple[str, ...], kind: str) -> tuple[int, ...]:
+        """The robots of type `kind` ("IR" or "AL") in `kinds` (e.g. `kinds_at(t)`)."""
         return tuple(i for i, k in enumerate(kinds) if k == kind)
 
     @property
     def ir(self) -> tuple[int, ...]:
         """The R_IR at the start."""
-        return self._of(self.kinds, "IR")
+        return self.robots_of(self.kinds, "IR")
 
     @property
     def al(self) -> tuple[int, ...]:
         """The R_AL at the start."""
-        return self._of(self.kinds, "AL")
+        return self.robots_of(self.kinds, "AL")
 
     @cached_property
     def ir_sensing(self) -> tuple[int, ...]:

@@ -137,16 +137,11 @@ class TraceRecorder:
         return out
 
 
-def success(record: dict) -> bool:
-    """Whether a trial reached the light (centroid < 0.10 m) without any collision."""
-    return bool(record["final_distance"] < tk.LIGHT_REACHED and record["parts"]["collisions"] == 0)
-
-
 def trace_trial(
     genes: np.ndarray,
     trial: en.Trial,
     config: tk.TaskConfig = tk.EVOLUTION,
-    disruption: en.Disruption | None = None,
+    perturbation: en.Perturbation | None = None,
     engine: en.Engine | None = None,
 ) -> TrialTrace:
     """Run one trial alone on the engine and keep everything its observer reports, every cycle.
@@ -155,16 +150,17 @@ def trace_trial(
       genes: (84,) genotype.
       trial: env, seed and start of the trial (its genotype index is ignored: 0).
       config: task rules (evolution's, 4,000 cycles, noise on, by default).
-      disruption: optional sound disruption (sec. 8.4-8.5).
+      perturbation: optional hooks on what the robots sense (engine.Perturbation: the sound
+        disruptions of sec. 8.4-8.5).
       engine: the engine to run it on (default: this process's).
     """
     genes = np.asarray(genes, dtype=float).reshape(-1)
     trial = en.Trial(0, trial.env, int(trial.seed), trial.start)
     recorder = TraceRecorder(0)
     engine = engine or en.process_engine()
-    results = engine.run(genes[None], [trial], config, disruption=disruption, observer=recorder)
+    results = engine.run(genes[None], [trial], config, perturbation, observer=recorder)
     record = results.record(0)
-    record["success"] = success(record)
+    record["success"] = bool(results.success[0])  # task.success, the one rule
     return TrialTrace(
         env=trial.env,
         seed=trial.seed,

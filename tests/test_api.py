@@ -47,10 +47,10 @@ def test_fitness_is_the_mean_of_the_parts_on_evolutions_trials():
 
 
 def test_same_numbers_as_evolution():
-    from swarmjoco.evolution import evaluation, run
+    from swarmjoco.evolution import generation, run
 
     ev = Evaluator(seed=7, config={"cycles": 50}, chunk_size=5)
-    ref = evaluation.evaluate(population(), run.trial_seeds(7, 1, 12), tk.preset(cycles=50))
+    ref = generation.evaluate(population(), run.trial_seeds(7, 1, 12), tk.preset(cycles=50))
     np.testing.assert_array_equal(ev.evaluate(population(), generation=1).fitness, ref.fitness)
 
 

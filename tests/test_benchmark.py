@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from swarmjoco import benchmark
+from swarmjoco.benchmarks import engine as benchmark
 
 
 def _bench(*args: str) -> dict:
@@ -127,3 +127,13 @@ def test_cycle_cost_parts_add_up():
     assert cost["single_cycle_total_us"] > cost["single_step_c_us"] > 0
     total = cost["batch_step_us_per_trial"] + cost["batch_sensor_pass_us_per_trial"]
     assert abs(cost["batch_cycle_us_per_trial"] - total) < 1e-9
+
+
+def test_postevaluation_benchmark_reports_an_extrapolation():
+    from swarmjoco.benchmarks.postevaluation import benchmark as postevaluation_benchmark
+
+    b = postevaluation_benchmark(trials_per_env=6, cycles=10)
+    assert b["trials"] == 12 and b["us_per_trial_cycle"] > 0
+    # 2 environments x 1,200 trials x 10,000 cycles at the measured cost per trial-cycle
+    expected = b["us_per_trial_cycle"] * 1e-6 * 2 * 1200 * 10_000
+    assert b["extrapolated_full_s"] == pytest.approx(expected)

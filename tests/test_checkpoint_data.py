@@ -18,7 +18,7 @@ from swarmjoco import cli
 from swarmjoco import evolution as evo
 from swarmjoco.evolution import algorithms as al
 from swarmjoco.evolution.checkpoint import restricted_loads
-from swarmjoco.evolution.evaluation import Evaluation
+from swarmjoco.evolution.generation import Evaluation
 
 FLAGS = ["--algorithm", "cmaes", "--population", "4", "--cycles", "20", "--generations", "1",
          "--seed", "7", "--validation-interval", "0", "--workers", "1", "--quiet"]  # fmt: skip

@@ -13,7 +13,7 @@ import pytest
 from swarmjoco import controller as ctl
 from swarmjoco import engine as en
 from swarmjoco import task as tk
-from swarmjoco.evolution import evaluation as ev
+from swarmjoco.evolution import generation as ev
 
 GENOTYPE = Path(__file__).parent / "data" / "long_seed1_gen89.json"
 LIGHT_L = (-0.65, -0.60)

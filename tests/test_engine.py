@@ -27,8 +27,12 @@ def test_a_trial_alone_and_in_a_batch_of_64_is_bit_identical(genotypes):
     target = en.Trial(genotype=3, env="R", seed=12345)
     rng = np.random.default_rng(0)
     others = [
-        en.Trial(int(rng.integers(8)), "LR"[int(rng.integers(2))], int(rng.integers(1 << 30)),
-                 None if k % 3 else int(rng.integers(12)))
+        en.Trial(
+            int(rng.integers(8)),
+            "LR"[int(rng.integers(2))],
+            int(rng.integers(1 << 30)),
+            None if k % 3 else int(rng.integers(12)),
+        )
         for k in range(64)
     ]
     alone = en.Engine().run(genotypes, [target], CFG)
@@ -80,8 +84,19 @@ def test_genotype_trials_layout():
 def test_evaluate_command_prints_the_same_json_twice(tmp_path, genotypes):
     path = tmp_path / "g.json"
     save_genotype(path, genotypes[2])
-    cmd = [sys.executable, "-m", "swarmjoco", "evaluate", str(path), "--trials", "4",
-           "--cycles", "80", "--seed", "5"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "swarmjoco",
+        "evaluate",
+        str(path),
+        "--trials",
+        "4",
+        "--cycles",
+        "80",
+        "--seed",
+        "5",
+    ]
     out1 = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
     out2 = subprocess.run(cmd, capture_output=True, text=True, check=True).stdout
     assert out1 == out2
@@ -98,12 +113,16 @@ def test_evaluate_command_prints_the_same_json_twice(tmp_path, genotypes):
 def test_evaluate_command_rejects_bad_input(tmp_path):
     bad = tmp_path / "bad.json"
     bad.write_text('{"genes": [0.1, 0.2]}')
-    r = subprocess.run([sys.executable, "-m", "swarmjoco", "evaluate", str(bad)],
-                       capture_output=True, text=True)
+    r = subprocess.run(
+        [sys.executable, "-m", "swarmjoco", "evaluate", str(bad)], capture_output=True, text=True
+    )
     assert r.returncode == 2 and r.stderr.strip().count("\n") == 0
     assert "expected 84 genes" in r.stderr
-    r = subprocess.run([sys.executable, "-m", "swarmjoco", "evaluate", str(bad), "--env", "X"],
-                       capture_output=True, text=True)
+    r = subprocess.run(
+        [sys.executable, "-m", "swarmjoco", "evaluate", str(bad), "--env", "X"],
+        capture_output=True,
+        text=True,
+    )
     assert r.returncode == 2 and "invalid choice" in r.stderr
 
 
@@ -115,3 +134,106 @@ def test_mean_emitted_eta_of_a_constant_speaker():
     res = en.Engine().run(genes, [en.Trial(0, "L", 7), en.Trial(0, "R", 8)], CFG)
     np.testing.assert_allclose(res.eta_emitted_mean, 1.0 / (1.0 + np.exp(-2.0)), rtol=1e-12)
     assert res.eta_emitted_mean.shape == (2, 3)
+
+
+# ----------------------------------------------------------------------------------------------
+# Perturbations: hooks the engine calls where it computes the sound (engine.Perturbation)
+def _observed(genes, trials, cfg, perturbation=None):
+    seen = []
+    en.Engine().run(genes, trials, cfg, perturbation, observer=lambda t, info: seen.append(info))
+    return seen
+
+
+def _nonself_by_hand(pose, eta, sources):
+    """Eq. 1-2 written out: the non-self sound at each microphone (N, 2) of robots at `pose`
+    (N, 3), emitters of intensities eta (N,) heard by receiver i at sources[i][j] (m)."""
+    r = 0.058
+    out = np.zeros((3, 2))
+    for i in range(3):
+        for s, mic_deg in enumerate((45.0, -45.0)):  # S1 left, S2 right
+            a = pose[i, 2] + np.deg2rad(mic_deg)
+            mic = pose[i, :2] + r * np.array([np.cos(a), np.sin(a)])
+            for j in range(3):
+                if j == i:
+                    continue
+                delta = np.linalg.norm(sources[i][j] - pose[i, :2])
+                delta_sen = np.linalg.norm(sources[i][j] - mic)
+                big_a = (delta**2 - r**2) / delta_sen**2
+                shadow = 0.0 if big_a >= 1 else delta_sen * (1 - big_a)
+                out[i, s] += eta[j] * (r / delta_sen) ** 2 * (1 - 0.45 * shadow / r)
+    return out
+
+
+def test_test_a_rotation_hook_moves_the_sound_as_computed_by_hand(genotypes):
+    from swarmjoco.analysis.disruption import Disruption
+
+    cfg = tk.TaskConfig(mode="postevaluation", cycles=3, noise=False, early_end=False)
+    trials = [en.Trial(0, "L", 11, start=4)]
+    # test A at 180 deg from cycle 1: R_AL (robot 2) hears each R_IR at its own centre minus
+    # the R_IR's offset (either sign of the rotation); the R_IR hear everyone where they are
+    seen = _observed(genotypes, trials, cfg, Disruption("A", alpha_deg=180.0, from_cycle=1))
+    plain = _observed(genotypes, trials, cfg)
+    for info, ref in zip(seen[1:], plain[1:], strict=True):  # cycle 1's eta heard is 0
+        pose, eta = info["pose"][0], info["eta_heard"][0]
+        c = pose[:, :2]
+        sources = [[c[j] for j in range(3)] for _ in range(3)]
+        sources[2][0], sources[2][1] = 2 * c[2] - c[0], 2 * c[2] - c[1]
+        want = _nonself_by_hand(pose, eta, sources)
+        np.testing.assert_allclose(info["sound_nonself"][0], want, rtol=1e-9, atol=1e-15)
+        # ... which is not what R_AL hears undisturbed (at these same poses: cycle 2 is the
+        # first disturbed reading, before the disruption has moved anyone)
+        if info is seen[1]:
+            assert not np.allclose(ref["sound_nonself"][0][2], want[2])
+            np.testing.assert_array_equal(ref["sound_nonself"][0][:2], info["sound_nonself"][0][:2])
+
+
+class _Fixed(en.PerturbationRun):
+    """Every microphone reads `level` from cycle 2 on; counts the compactions."""
+
+    def __init__(self, level):
+        self.level, self.kept = level, []
+
+    def sound(self, t, sound):
+        return np.full_like(sound, self.level) if t >= 2 else sound
+
+    def keep(self, mask):
+        self.kept.append(int(mask.sum()))
+
+
+class FixedSound:
+    def __init__(self, level):
+        self.level, self.runs = level, []
+
+    def start(self, rngs, layout):
+        self.runs.append(_Fixed(self.level))
+        return self.runs[-1]
+
+
+def test_a_readings_hook_sets_what_the_networks_hear(genotypes):
+    cfg = tk.TaskConfig(mode="postevaluation", cycles=4, early_end=False)
+    trials = [en.Trial(0, "L", 3), en.Trial(1, "R", 4)]
+    hook = FixedSound(0.25)
+    seen = _observed(genotypes, trials, cfg, hook)
+    plain = _observed(genotypes, trials, cfg)
+    # cycle 1 as undisturbed; from cycle 2 the inputs N5 = S2 and N6 = S1 are the hook's 0.25
+    np.testing.assert_array_equal(seen[0]["inputs"], plain[0]["inputs"])
+    for info in seen[1:]:
+        assert np.all(info["inputs"][..., 4:6] == 0.25)
+    # both trials end at cycle 4: the hook is told to keep none of them
+    assert hook.runs[0].kept == [0]
+
+
+def test_the_engine_makes_its_batch_with_the_factory_it_is_given(genotypes):
+    made = []
+
+    def factory(model, nsim, nthread):
+        from mujoco import batch
+
+        made.append((nsim, nthread))
+        return batch.Batch(model, nsim=nsim, nthread=nthread)
+
+    trials = [en.Trial(0, "L", 7), en.Trial(1, "R", 8), en.Trial(2, "L", 9)]
+    res = en.Engine(batch_factory=factory).run(genotypes, trials, CFG)
+    assert made == [(3, 1)]
+    ref = en.Engine().run(genotypes, trials, CFG)
+    assert [fields(res, i) for i in range(3)] == [fields(ref, i) for i in range(3)]

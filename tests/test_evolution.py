@@ -24,8 +24,14 @@ from swarmjoco import evolution as evo
 # validation every ~4,100 trial-cycles (about every other generation), 24 trials of 40 cycles
 TINY_VALIDATION = dict(validation_interval=0.07, validation_repeats=1, validation_cycles=40)
 TINY = dict(population=6, cycles=30, generations=3, seed=7, **TINY_VALIDATION)
-CLI_VALIDATION = ["--validation-interval", "0.07", "--validation-repeats", "1",
-                  "--validation-cycles", "40"]
+CLI_VALIDATION = [
+    "--validation-interval",
+    "0.07",
+    "--validation-repeats",
+    "1",
+    "--validation-cycles",
+    "40",
+]
 
 
 def tiny(**kw) -> evo.Settings:
@@ -691,8 +697,10 @@ def test_run_logs_costs_markers_and_champion(tmp_path):
         assert [c["label"] for c in d["validation"]["candidates"]] == ["top1", "top2", "top3"]
         assert all(c["trials"] == 24 for c in d["validation"]["candidates"])
     genes, meta = ctl.load_genotype(tmp_path / "run-00" / evo.CHAMPION)
-    best = max((c for d in validated for c in d["validation"]["candidates"]), key=lambda c: (
-        c["worse_success"], c["mean_fitness"]))
+    best = max(
+        (c for d in validated for c in d["validation"]["candidates"]),
+        key=lambda c: (c["worse_success"], c["mean_fitness"]),
+    )
     assert meta["validation"] == best and res[0].champion == best
     assert lines[-1]["validation_cpu_seconds"] > 0
 
@@ -751,7 +759,7 @@ def test_a_four_robot_run_validates_on_its_own_team(tmp_path):
 
 
 def test_genotype_fitness_over_environments_by_hand():
-    from swarmjoco.evolution.evaluation import genotype_fitness
+    from swarmjoco.evolution.generation import genotype_fitness
 
     trials = [1.0, 2.0, 3.0, 10.0, 20.0, 30.0]  # Env. L first: means 2 and 20
     assert genotype_fitness(trials) == 11.0  # the paper's: (6 + 60) / 6
@@ -847,8 +855,18 @@ def test_initial_genotype_from_config_flag_and_plan_is_part_of_the_run(tmp_path,
     assert run.config["initial_genotype"] == os.path.join("..", "seeds", "g.json")
     # the flag: relative to the working folder; a resume from another genotype is refused
     out = tmp_path / "out"
-    base = ["--out", out, "--algorithm", "cmaes", "--population", "4", "--cycles", "20",
-            "--generations", "1"]
+    base = [
+        "--out",
+        out,
+        "--algorithm",
+        "cmaes",
+        "--population",
+        "4",
+        "--cycles",
+        "20",
+        "--generations",
+        "1",
+    ]
     rc, _ = _main(capsys, *base, "--initial-genotype", tmp_path / "seeds" / "g.json")
     assert rc == 0
     st = evo.load_checkpoint(out / "run-00" / evo.CHECKPOINT)

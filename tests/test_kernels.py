@@ -16,13 +16,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from swarmjoco import benchmark
 from swarmjoco import controller as ctl
 from swarmjoco import engine as en
 from swarmjoco import geometry as g
 from swarmjoco import kernels as kn
 from swarmjoco import sensors as sn
 from swarmjoco import task as tk
+from swarmjoco.analysis.disruption import Disruption
+from swarmjoco.benchmarks import engine as benchmark
 from swarmjoco.team import PAPER
 
 TOL = dict(rtol=1e-12, atol=1e-14)
@@ -175,7 +176,7 @@ def reference_bookkeeping(st: dict, cfg: tk.TaskConfig, t: int) -> dict:
     collisions = st["C"] + wall_on + 2 * robot_on
     xy = st["pose"][:, :, :2]
     centroid = tracker.update(xy)
-    dist_light = tk._norm2(centroid - st["light_xy"])
+    dist_light = tk.norm2(centroid - st["light_xy"])
     # the behaviour descriptors' terms, as the engine's numpy path (_Run._describe) adds them
     first_leg = st["first_leg"].copy()
     np.copyto(first_leg, tk.leg_of(centroid), where=first_leg == tk.NO_LEG)
@@ -520,8 +521,8 @@ def test_other_teams_disruptions_and_observers_take_the_numpy_path(counted_kerne
     trials = [en.Trial(0, "L", 3)]
     engine = en.Engine(kernels=True)
     engine.run(genes, trials, tk.TaskConfig(cycles=20, team=("IR", "IR", "IR", "AL")))
-    disruption = en.Disruption("A", alpha_deg=36.0, from_cycle=1)
-    engine.run(genes, trials, tk.TaskConfig(cycles=20), disruption=disruption)
+    disruption = Disruption("A", alpha_deg=36.0, from_cycle=1)
+    engine.run(genes, trials, tk.TaskConfig(cycles=20), perturbation=disruption)
     engine.run(genes, trials, tk.TaskConfig(cycles=20), observer=lambda t, info: None)
     assert not counted_kernel
 
@@ -533,3 +534,17 @@ def test_bench_reports_the_kernels_compile_time_apart_and_runs_the_numpy_path():
     assert out["workload"]["engine"] == "numpy"
     assert out["kernels"]["compile_seconds_empty_cache"] > 0
     assert len(out["kernels"]["first_call_seconds_per_worker"]) == 1
+
+
+def test_a_perturbation_that_changes_nothing_keeps_the_kernel_path(counted_kernel):
+    # a zero disruption starts no hooks: the paper's path, on the kernels, with the same bytes
+    genes = np.random.default_rng(2).uniform(size=(1, ctl.N_GENES))
+    trials = [en.Trial(0, "L", 3), en.Trial(0, "R", 4)]
+    cfg = tk.TaskConfig(cycles=150)
+    engine = en.Engine(kernels=True)
+    plain = engine.run(genes, trials, cfg)
+    calls = len(counted_kernel)
+    zero = engine.run(genes, trials, cfg, perturbation=Disruption("B", alpha_deg=0.0))
+    assert len(counted_kernel) == 2 * calls > 0
+    for k in en.Results.__dataclass_fields__:
+        np.testing.assert_array_equal(getattr(zero, k), getattr(plain, k))

@@ -117,3 +117,32 @@ def test_ctrl_c_stops_a_pool_at_once_and_says_what_is_kept(tmp_path):
     assert time.monotonic() - t0 < 5.0
     assert p.returncode == 130
     assert err.strip().splitlines()[-1].startswith("swarmjoco postevaluate: interrupted; ")
+
+
+# ----------------------------------------------------------------------------------------------
+# The one path for trials: jobs in, per-job results and costs out
+def test_run_jobs_gives_each_job_its_trials_results_whatever_the_chunks():
+    import numpy as np
+
+    from swarmjoco import engine as en
+    from swarmjoco import task as tk
+
+    genes = np.random.default_rng(4).uniform(size=(3, 84))
+    cfg = tk.TaskConfig(cycles=40)
+    # a chunk naming genotypes 2 and 0 gets only those rows, renumbered: the same results
+    first = (en.Trial(2, "L", 5), en.Trial(0, "R", 6), en.Trial(2, "R", 7))
+    second = (en.Trial(1, "L", 8),)
+    ref = en.Engine().run(genes, list(first + second), cfg)
+    for size in (1, 2, 3):
+        out = pl.run_jobs(genes, [pl.TrialJob(first), pl.TrialJob(second)], cfg, pl.SerialMap(),
+                          chunk_size=size)  # fmt: skip
+        got = en.Results.concatenate(out.results)
+        for k in en.Results.__dataclass_fields__:
+            np.testing.assert_array_equal(getattr(got, k), getattr(ref, k))
+        assert [len(r.end) for r in out.results] == [3, 1]
+        assert len(out.task_wall) == -(-3 // size) + 1  # chunks never span two jobs
+        assert out.cpu > 0 and out.wall > 0
+        assert out.trial_cycles == int(ref.cycles.sum())
+    # a plain map(func, *iterables), without on_result, serves as well
+    plain = pl.run_jobs(genes, [pl.TrialJob(second)], cfg, map)
+    np.testing.assert_array_equal(plain.results[0].fitness, ref.fitness[3:])

@@ -1,4 +1,5 @@
-"""Plans of evolution runs (scripts/study.py, the campaign): checks, resume, the goal rule."""
+"""Plans of evolution runs (`swarmjoco study`, scripts/study.py, the campaign): checks, resume in
+worker processes, the deadline, the goal rule."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import pytest
 
 from swarmjoco import controller as ctl
 from swarmjoco import evolution as evo
+from swarmjoco.cli import main as cli_main
 from swarmjoco.evolution import plan as pl
 
 TINY = """
@@ -110,19 +112,110 @@ def test_goal_needs_the_goal_in_both_environments(tmp_path, rates, reached):
         assert goal["success_rate"] == {"L": 0.95, "R": 0.92} and goal["generation"] == 7
 
 
-def test_plan_command_line_refuses_bad_input_with_one_line(tmp_path, capsys):
-    assert pl.main(["--plan", str(tmp_path / "none.toml"), "--hours", "1"], "x", "d") == 2
+def files_in(folder) -> dict:
+    return {p: p.stat().st_mtime_ns for p in folder.rglob("*") if p.is_file()}
+
+
+@pytest.mark.parametrize(
+    "flags, message",
+    [
+        (["--hours", "1", "--jobs", "0"], "--jobs must be >= 1, not 0"),
+        (["--hours", "0"], "--hours must be > 0"),
+        (["--hours", "soon"], "--hours must be a number"),
+        ([], "--hours is required"),
+        (["--hours", "1", "--job", "2"], "unrecognized arguments: --job 2"),
+    ],
+)
+def test_study_refuses_a_bad_flag_with_one_line(tmp_path, capsys, flags, message):
+    path = write_plan(tmp_path, "[[run]]\nname = 'a'\ncpu_hours = 1\n")
+    before = files_in(tmp_path)
+    try:
+        code = cli_main(["study", "--plan", str(path), *flags])
+    except SystemExit as exc:  # argparse's own errors
+        code = exc.code
     err = capsys.readouterr().err.strip()
-    assert "no such plan file" in err and "\n" not in err
-    with pytest.raises(SystemExit) as exc:
-        pl.main(["--hours", "0"], "x", "d")
-    assert exc.value.code == 2
+    assert code == 2 and message in err and "\n" not in err
+    assert files_in(tmp_path) == before
+
+
+def test_study_refuses_a_bad_plan_with_one_line_before_any_work(tmp_path, capsys):
+    assert cli_main(["study", "--plan", str(tmp_path / "none.toml"), "--hours", "1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("swarmjoco study: error: ") and "no such plan file" in err
+    assert "\n" not in err
+    # the scripts are the same command under their own name, with their own default plan
+    from swarmjoco.commands.study import script
+
+    assert script(["--hours", "1"], str(tmp_path / "default.toml"), "d", "study.py") == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("study.py: error: ") and "default.toml: no such plan file" in err
+    # a run folder that holds a run with other parameters: refused before anything starts
+    path = write_plan(
+        tmp_path, "[[run]]\nname = 'a'\ncpu_hours = 1\n[[run]]\nname = 'b'\ncpu_hours = 1\n"
+    )
+    other = evo.build_settings(None, {"population": 4, "generations": 1, "workers": 1})
+    evo.evolve(tmp_path / "b", other, progress=False)
+    before = files_in(tmp_path)
+    assert cli_main(["study", "--plan", str(path), "--hours", "1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "run 'b'" in err and "other parameters" in err and "population" in err
+    assert "\n" not in err
+    assert files_in(tmp_path) == before and not (tmp_path / "a").exists()
+
+
+def test_dry_run_lists_the_runs_and_writes_nothing(tmp_path, capsys):
+    path = write_plan(
+        tmp_path, "[[run]]\nname = 'a'\ncpu_hours = 1\n[[run]]\nname = 'b'\ncpu_hours = 0.5\n"
+    )
+    before = files_in(tmp_path)
+    assert cli_main(["study", "--plan", str(path), "--dry-run"]) == 0
+    assert capsys.readouterr().out.splitlines() == [
+        "a: 0.00 of 1.00 CPU-h",
+        "b: 0.00 of 0.50 CPU-h",
+    ]
+    assert files_in(tmp_path) == before
+
+
+def stripped(path) -> list[dict]:
+    """A run's log without the fields that depend on when and where it ran."""
+    return [
+        {k: v for k, v in rec.items() if k not in evo.TIMING_KEYS} for rec in evo.read_log(path)
+    ]
+
+
+@pytest.mark.slow
+def test_a_stopped_and_resumed_plan_evolves_as_an_uninterrupted_one(tmp_path):
+    """The deadline stops a run part-way with its completed generations checkpointed; sittings
+    after it give the same generations, number for number, as one long sitting."""
+    runs = "[[run]]\nname = 'a'\ncpu_hours = 0.0006\nalgorithm = 'cmaes'\nseed = 4\n"
+    whole, parts = tmp_path / "whole", tmp_path / "parts"
+    for d in (whole, parts):
+        d.mkdir()
+    pl.run_plan(write_plan(whole, runs), hours=0.05, jobs=1, echo=lambda m: None)
+    path = write_plan(parts, runs)
+    said = []
+    pl.run_plan(path, hours=0.0025, jobs=1, echo=said.append)  # ~9 s, stopped part-way
+    run = pl.read_plan(path)[0]
+    state = evo.load_checkpoint(run.run_dir / evo.CHECKPOINT)
+    assert 0 < state.generation and not run.complete()
+    assert len(evo.read_log(run.run_dir / evo.LOG)) >= state.generation
+    assert any("stopped at" in m and "resumes next time" in m for m in said)
+    for _ in range(10):
+        if pl.run_plan(path, hours=0.05, jobs=1, echo=lambda m: None)[0].complete():
+            break
+    a, b = stripped(whole / "a" / "run-00" / evo.LOG), stripped(run.run_dir / evo.LOG)
+    n = min(len(a), len(b))
+    assert n >= state.generation + 1 and a[:n] == b[:n]
+    log = (parts / "a" / "evolve.log").read_text()
+    assert "interrupted; every completed generation is saved" in log
+    assert f"swarmjoco evolve --out {parts / 'a'} --config {parts / 'a' / 'config.toml'}" in log
+    best = json.loads((run.run_dir / evo.BEST).read_text())
+    assert best["command"] == pl.evolve_job(run).command
 
 
 def test_a_background_runner_stops_its_runs_on_sigterm(tmp_path):
     """`nohup python scripts/study.py ... &` ignores SIGINT; the runner and its runs must still
     stop cleanly (SIGTERM to the runner; the runs get SIGINT at their default action)."""
-    import os
     import signal
     import subprocess
     import sys
@@ -154,8 +247,42 @@ def test_a_background_runner_stops_its_runs_on_sigterm(tmp_path):
     log = (tmp_path / "a" / "evolve.log").read_text()
     assert "interrupted" in log  # evolve saw its SIGINT (KeyboardInterrupt), not a kill
     assert pl.read_plan(path)[0].spent() > 0  # the checkpoint survived and resumes
-    assert not any(
-        f"--out {tmp_path / 'a'}" in open(f"/proc/{p}/cmdline").read().replace("\0", " ")
-        for p in os.listdir("/proc")
-        if p.isdigit() and os.path.exists(f"/proc/{p}/cmdline")
+    assert not holders(tmp_path / "a" / "evolve.log")  # no worker (nor its pool) is left
+
+
+def holders(path) -> list[str]:
+    """The processes that hold `path` open (a worker writes its output there)."""
+    import os
+
+    found = []
+    for pid in (p for p in os.listdir("/proc") if p.isdigit()):
+        try:
+            fds = os.listdir(f"/proc/{pid}/fd")
+        except OSError:
+            continue
+        for fd in fds:
+            try:
+                if os.readlink(f"/proc/{pid}/fd/{fd}") == str(path):
+                    found.append(pid)
+            except OSError:
+                pass
+    return found
+
+
+def test_a_worker_reports_a_library_error_as_one_line(tmp_path):
+    """A job that fails in its worker process: exit status 2, its error in the run's log and
+    back in the runner, which names the run in one line."""
+    path = write_plan(tmp_path, "[[run]]\nname = 'a'\ncpu_hours = 1\n")
+    run = pl.read_plan(path)[0]
+    run.directory.mkdir()
+    log = run.directory / "evolve.log"
+    missing = tmp_path / "none.json"
+    worker = pl.Worker(pl.Postevaluate(str(missing), str(tmp_path / "pe"), "x"), log)
+    worker.process.join(120)
+    assert worker.poll() == 2
+    err = pl._failed("postevaluation", run, worker)
+    assert str(err) == (
+        f"a: postevaluation failed ({missing}: no such file); see {run.directory}/evolve.log"
     )
+    assert log.read_text() == f"swarmjoco postevaluate: error: {missing}: no such file\n"
+    assert not (tmp_path / "pe").exists()

@@ -14,6 +14,7 @@ from swarmjoco import engine as en
 from swarmjoco import geometry as g
 from swarmjoco import postevaluation as pe
 from swarmjoco import task as tk
+from swarmjoco.analysis.disruption import Disruption
 from swarmjoco.cli import main
 from swarmjoco.parallel import TrialJob, run_trial_jobs
 
@@ -178,7 +179,7 @@ def _run(genes, trials, cfg, disruption=None, observe=False):
         seen.append((info["trials"].copy(), info["inputs"].copy()))
 
     res = en.Engine().run(
-        genes[None], trials, cfg, disruption=disruption, observer=obs if observe else None
+        genes[None], trials, cfg, perturbation=disruption, observer=obs if observe else None
     )
     return res, seen
 
@@ -196,17 +197,17 @@ def test_zero_disruption_is_bit_identical_to_none():
     cfg = tk.postevaluation_config(140)  # past cycle 101, noise on
     ref, ref_in = _run(genes, trials, cfg, observe=True)
     for d in (
-        en.Disruption("A", alpha_deg=0.0),
-        en.Disruption("B", alpha_deg=0.0),
-        en.Disruption("iid", robot_type="AL", mic=0, reduction=0.0),
-        en.Disruption("iid", robot_type="IR", mic=1, reduction=0.0),
+        Disruption("A", alpha_deg=0.0),
+        Disruption("B", alpha_deg=0.0),
+        Disruption("iid", robot_type="AL", mic=0, reduction=0.0),
+        Disruption("iid", robot_type="IR", mic=1, reduction=0.0),
     ):
         res, inputs = _run(genes, trials, cfg, d, observe=True)
         for field in en.Results.__dataclass_fields__:
             np.testing.assert_array_equal(getattr(res, field), getattr(ref, field))
         assert _same(inputs, ref_in)
     # a real disruption does change something (the test above is not vacuous)
-    res, inputs = _run(genes, trials, cfg, en.Disruption("A", alpha_deg=90.0), observe=True)
+    res, inputs = _run(genes, trials, cfg, Disruption("A", alpha_deg=90.0), observe=True)
     assert not _same(inputs, ref_in)
 
 
@@ -218,7 +219,7 @@ def test_full_iid_reduction_makes_the_ears_equal_after_cycle_100(robot_type, mic
     # noise off makes "unchanged" exact; no early end keeps every trial in the observer's rows
     cfg = tk.TaskConfig(mode="postevaluation", cycles=130, noise=False, early_end=False)
     ref = np.stack([x for _, x in _run(genes, trials, cfg, observe=True)[1]])
-    d = en.Disruption("iid", robot_type=robot_type, mic=mic, reduction=1.0)
+    d = Disruption("iid", robot_type=robot_type, mic=mic, reduction=1.0)
     dis = np.stack([x for _, x in _run(genes, trials, cfg, d, observe=True)[1]])
     robots = [g.AL_ROBOT] if robot_type == "AL" else list(g.IR_ROBOTS)
     # inputs N5 = S2, N6 = S1 (row t - 1 is cycle t)
@@ -250,6 +251,30 @@ def test_failure_summary_adds_up():
     assert o["collision_share_of_failures"] == pytest.approx(0.75)
     assert o["final_distance"]["mean"] == pytest.approx(2.5)
     assert o["final_distance"]["std"] == pytest.approx(np.std(np.arange(6.0), ddof=1))
+
+
+def test_validation_and_postevaluation_count_the_same_hand_made_trials_alike():
+    from swarmjoco.evolution import validation as vl
+
+    # four trials in Env. L (success, robot-wall, success, timeout) and two in Env. R
+    # (robot-robot, success): L 2/4 = 0.5, R 1/2 = 0.5
+    end = np.array([tk.SUCCESS, tk.ROBOT_WALL, tk.SUCCESS, tk.TIMEOUT, tk.ROBOT_ROBOT, tk.SUCCESS])
+    res = en.Results(
+        fitness=np.array([3.0, 1.0, 2.0, 0.0, 0.0, 6.0]),
+        gain_sum=np.zeros(6), P=np.ones(6), K=np.ones(6),
+        collisions=np.array([0, 1, 0, 0, 2, 0]), robot_wall=np.zeros(6), robot_robot=np.zeros(6),
+        end=end, cycles=np.full(6, 10), final_distance=np.zeros(6),
+        eta_emitted_mean=np.full((6, 3), 0.5), first_leg=np.full(6, tk.NO_LEG),
+        cohesive_share=np.zeros(6), al_ahead=np.zeros(6),
+    )  # fmt: skip
+    trials = [en.Trial(0, e, 1, 0) for e in "LLLLRR"]
+    s = vl.summarise("c", res, trials)
+    assert s["success"] == {"L": 0.5, "R": 0.5} and s["worse_success"] == 0.5
+    assert s["failures"]["L"] == {"robot_robot": 0, "robot_wall": 1, "timeout": 1}
+    assert s["failures"]["R"] == {"robot_robot": 1, "robot_wall": 0, "timeout": 0}
+    assert s["mean_fitness"] == 2.0 and s["trial_cycles"] == 60
+    in_l = pe.outcome_summary(res, np.arange(4))
+    assert in_l["successes"] == 2 and in_l["failures"] == s["failures"]["L"]
 
 
 # ----------------------------------------------------------------------------------------------
@@ -350,13 +375,6 @@ def test_postevaluate_bad_inputs_fail_cleanly_and_keep_old_outputs(
     assert sorted(p.name for p in out.iterdir()) == ["postevaluation.json"]
 
 
-def test_benchmark_reports_an_extrapolation():
-    b = pe.benchmark(trials_per_env=6, cycles=10)
-    assert b["trials"] == 12 and b["us_per_trial_cycle"] > 0
-    expected = b["us_per_trial_cycle"] * 1e-6 * 2 * 1200 * 10_000
-    assert b["extrapolated_full_s"] == pytest.approx(expected)
-
-
 def test_thin_script_exists():
     text = Path(__file__).parents[1].joinpath("scripts", "postevaluate.py").read_text()
     assert 'main(["postevaluate"' in text
@@ -408,12 +426,12 @@ class _Interrupt:
         self.at, self.calls, self.trials = at, 0, 0
         self.real = en.run_trials
 
-    def __call__(self, genes, trials, config, disruption=None):
+    def __call__(self, genes, trials, config, perturbation=None):
         self.calls += 1
         if self.at is not None and self.calls == self.at:
             raise KeyboardInterrupt
         self.trials += len(trials)
-        return self.real(genes, trials, config, disruption)
+        return self.real(genes, trials, config, perturbation)
 
 
 def test_an_interrupted_postevaluation_continues_where_it_stopped(tmp_path, monkeypatch):

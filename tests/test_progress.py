@@ -38,7 +38,7 @@ def test_a_ticking_bar_redraws_while_nothing_finishes():
 
 
 def test_bench_shows_a_bar_of_its_legs(monkeypatch, capsys):
-    from swarmjoco import benchmark
+    from swarmjoco.benchmarks import engine as benchmark
     from swarmjoco.cli import main
 
     legs = []

@@ -208,7 +208,7 @@ def test_bad_settings_are_refused_with_one_line(tmp_path, capsys, config, messag
 def test_a_generation_that_scores_zero_everywhere_goes_on():
     # flat scores make ribs's CMA-ES restart its emitters from an elite of the archive: there
     # must be one (an archive that admits only positive scores would be empty here)
-    from swarmjoco.evolution.evaluation import Evaluation
+    from swarmjoco.evolution.generation import Evaluation
 
     algo, st = _mae(mae_resamples=2)
     for _ in range(3):

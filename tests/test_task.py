@@ -147,3 +147,58 @@ def test_task_config_rejects_bad_values():
         tk.TaskConfig(cycles=0)
     with pytest.raises(ValueError, match="dispersal"):
         tk.TaskConfig(dispersal="tanh")
+
+
+# ----------------------------------------------------------------------------------------------
+# The Task object: fitness assembly, success rule, the map of end causes and the outcome summary
+def test_the_task_assembles_fitness_as_k_times_p_times_the_gain_sum():
+    light = np.array(g.LIGHT_POSITIONS["L"])  # (-0.65, -0.60)
+    c0 = np.zeros((3, 2))
+    # nearer the light at the end (K = 3) with C = 2 (P = 1 - 2/4 = 0.5) and a gain sum of
+    # 10 cm: 3 * 0.5 * 10 = 15 cm; farther (K = 1), C = 1 (P = 0.75), 8 cm: 6 cm; C = 5: P = 0
+    final = np.array([[-0.3, -0.3], [0.3, 0.1], [-0.3, -0.3]])
+    f, k, p = tk.Task(tk.EVOLUTION).fitness(
+        c0, final, np.tile(light, (3, 1)), np.array([2.0, 1.0, 5.0]), np.array([10.0, 8.0, 7.0])
+    )
+    assert k.tolist() == [3.0, 1.0, 3.0]
+    assert p.tolist() == [0.5, 0.75, 0.0]
+    assert f.tolist() == [15.0, 6.0, 0.0]
+
+
+def test_the_task_starts_random_or_from_p1_to_p12():
+    task = tk.Task(tk.postevaluation_config())
+    rng = np.random.default_rng(3)
+    random = task.start(None, rng)
+    assert np.allclose(np.hypot(random[:, 0], random[:, 1]), 0.12)  # on the 0.12 m circle
+    # P1: the triangle's vertex points north (90 deg) and R_AL (robot 2) sits on it
+    p1 = task.start(0, rng)
+    assert np.allclose(p1[2, :2], [0.0, 0.12])
+    assert np.allclose(np.hypot(p1[:, 0], p1[:, 1]), 0.12)
+
+
+def test_one_success_rule_for_both_modes():
+    end = np.array([tk.SUCCESS, tk.ROBOT_WALL, tk.LIGHT, tk.LIGHT, tk.TIME, tk.TIMEOUT])
+    collisions = np.array([0, 1, 0, 2, 0, 0])
+    # a postevaluation success; an evolution trial at the light with no collision, not with two
+    assert tk.success(end, collisions).tolist() == [True, False, True, False, False, False]
+    assert tk.Task.success(end, collisions).tolist() == tk.success(end, collisions).tolist()
+
+
+def test_the_map_of_end_causes_counts_a_hand_made_set_of_trials():
+    wall, robot = tk.ROBOT_WALL, tk.ROBOT_ROBOT
+    end = np.array([tk.SUCCESS, wall, wall, tk.TIMEOUT, tk.SUCCESS, robot])
+    collisions = np.array([0, 1, 1, 0, 0, 2])
+    assert tk.outcomes(end, collisions) == {
+        "trials": 6,
+        "successes": 2,
+        "failures": {"robot_robot": 1, "robot_wall": 2, "timeout": 1},
+    }
+    evolution = np.array([tk.TIME, tk.LIGHT, tk.TIME, tk.LOST])
+    assert tk.end_counts(evolution, tk.EVOLUTION_ENDS) == {
+        "light": 1, "lost": 1, "collisions": 0, "time": 2,
+    }  # fmt: skip
+    by_env = tk.outcomes_by_env(end, collisions, np.array(["L", "R", "L", "R", "R", "L"]))
+    assert by_env["L"] == {
+        "trials": 3, "successes": 1, "failures": {"robot_robot": 1, "robot_wall": 1, "timeout": 0},
+    }  # fmt: skip
+    assert by_env["R"]["successes"] == 1 and by_env["R"]["failures"]["timeout"] == 1

@@ -1,9 +1,14 @@
-"""Tests A and B (paper sec. 8.4, Fig. 9) and the IID test (sec. 8.5, Fig. 10): failure by cause."""
+"""Tests A and B (paper sec. 8.4, Fig. 9) and the IID test (sec. 8.5, Fig. 10): failure by cause.
+
+The disruptions are `Disruption`s, perturbations in the engine's sense (engine.Perturbation):
+hooks the engine calls where it computes the sound, and nowhere else.
+"""
 
 from __future__ import annotations
 
 import os
 import textwrap
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -12,6 +17,7 @@ import numpy as np
 from swarmjoco import engine as en
 from swarmjoco import postevaluation as pe
 from swarmjoco import task as tk
+from swarmjoco import team as tm
 from swarmjoco.analysis.sound import MIC_NAMES
 from swarmjoco.figures import png_bytes, world_note
 from swarmjoco.geometry import ENVS
@@ -26,13 +32,102 @@ CAUSE_COLOURS = {"timeout": "black", "robot_robot": "0.78", "robot_wall": "0.40"
 
 
 # ----------------------------------------------------------------------------------------------
+# The disruptions, as the engine's perturbation hooks
+@dataclass(frozen=True)
+class Disruption:
+    """Sound disruptions of the paper's sec. 8.4-8.5, applied from cycle `from_cycle` on.
+
+    test 'A': R_AL hears each R_IR rotated about R_AL's centre by +-alpha; 'B': each R_IR hears
+    R_AL rotated about its own centre by +-alpha (sign drawn per trial and emitter). 'iid': the
+    microphone `mic` (0 = S1, 1 = S2) of robots of `robot_type` reads
+    S_dis + reduction * (S_other - S_dis).
+    """
+
+    test: str
+    alpha_deg: float = 0.0
+    robot_type: str = "AL"
+    mic: int = 0
+    reduction: float = 0.0
+    from_cycle: int = 101
+
+    def __post_init__(self) -> None:
+        if self.test not in ("A", "B", "iid"):
+            raise ValueError(f"disruption test must be 'A', 'B' or 'iid', not {self.test!r}")
+        if self.robot_type not in ("AL", "IR"):
+            raise ValueError(f"robot_type must be 'AL' or 'IR', not {self.robot_type!r}")
+        if self.mic not in (0, 1):
+            raise ValueError(f"mic must be 0 (S1) or 1 (S2), not {self.mic!r}")
+        if not 0.0 <= self.reduction <= 1.0:
+            raise ValueError(f"reduction must be in [0, 1], not {self.reduction!r}")
+
+    @property
+    def active(self) -> bool:
+        return self.alpha_deg != 0.0 if self.test in ("A", "B") else self.reduction != 0.0
+
+    def start(
+        self, rngs: Sequence[np.random.Generator], layout: tm.Layout
+    ) -> _DisruptionRun | None:
+        """The hooks of one engine run (engine.Perturbation); None when it changes nothing."""
+        if not self.active:
+            return None
+        return _DisruptionRun(self, rngs, layout)
+
+
+class _DisruptionRun(en.PerturbationRun):
+    """A disruption's state over a run's active trials: the +-1 sign of every (receiver,
+    emitter) pair of each trial, drawn from its perturbation stream."""
+
+    def __init__(self, d: Disruption, rngs: Sequence[np.random.Generator], layout: tm.Layout):
+        self.d = d
+        self.al, self.ir = list(layout.al), list(layout.ir)
+        nr = layout.n
+        self.signs = np.stack([r.choice([-1.0, 1.0], size=(nr, nr)) for r in rngs])
+
+    def sound_sources(self, t: int, centres: np.ndarray) -> np.ndarray | None:
+        """Tests A and B: the displaced emitters, rotated by +-alpha about each receiver."""
+        d = self.d
+        if t < d.from_cycle or d.test == "iid":
+            return None
+        n, nr = centres.shape[:2]
+        src = np.broadcast_to(centres[:, None, :, :], (n, nr, nr, 2)).copy()
+        receivers = self.al if d.test == "A" else self.ir
+        emitters = self.ir if d.test == "A" else self.al
+        alpha = np.deg2rad(d.alpha_deg)
+        for i in receivers:
+            for j in emitters:
+                ang = alpha * self.signs[:, i, j]
+                rel = centres[:, j] - centres[:, i]
+                c, s = np.cos(ang), np.sin(ang)
+                rot = np.stack([c * rel[:, 0] - s * rel[:, 1], s * rel[:, 0] + c * rel[:, 1]], -1)
+                src[:, i, j] = centres[:, i] + rot
+        return src
+
+    def sound(self, t: int, sound: np.ndarray) -> np.ndarray:
+        """The IID test: the disrupted microphone reads (1 - p) S_dis + p S_other."""
+        d = self.d
+        if d.test != "iid" or t < d.from_cycle:
+            return sound
+        robots = self.al if d.robot_type == "AL" else self.ir
+        sound = sound.copy()
+        dis, other = d.mic, 1 - d.mic
+        p = d.reduction
+        for r in robots:
+            # (1 - p) S_dis + p S_other: at p = 1 both ears read the same, exactly
+            sound[:, r, dis] = (1.0 - p) * sound[:, r, dis] + p * sound[:, r, other]
+        return sound
+
+    def keep(self, mask: np.ndarray) -> None:
+        self.signs = self.signs[mask]
+
+
+# ----------------------------------------------------------------------------------------------
 # Tests A, B and IID (sec. 8.4-8.5)
 @dataclass(frozen=True)
 class Condition:
     """One cell of a disruption sweep."""
 
     env: str
-    disruption: en.Disruption
+    disruption: Disruption
 
     def describe(self) -> dict:
         d = self.disruption
@@ -51,11 +146,11 @@ def disruption_conditions(test: str, envs=ENVS, levels=None) -> list[Condition]:
     pe.check_envs(envs)
     if test in ("A", "B"):
         alphas = ALPHAS_DEG if levels is None else tuple(float(a) for a in levels)
-        return [Condition(e, en.Disruption(test, alpha_deg=a)) for e in envs for a in alphas]
+        return [Condition(e, Disruption(test, alpha_deg=a)) for e in envs for a in alphas]
     if test == "iid":
         reds = REDUCTIONS if levels is None else tuple(float(p) for p in levels)
         return [
-            Condition(e, en.Disruption("iid", robot_type=rt, mic=m, reduction=p))
+            Condition(e, Disruption("iid", robot_type=rt, mic=m, reduction=p))
             for rt in ("AL", "IR")
             for m in (0, 1)
             for e in envs
@@ -111,7 +206,7 @@ def disruption_sweep(
             "starts": lay.n_starts,
             "cycles": cycles,
             "seed": seed,
-            "from_cycle": en.Disruption(test).from_cycle,
+            "from_cycle": Disruption(test).from_cycle,
             "seeds": "postevaluation seeds of genotype index 0: the same starts and noise as "
             "`swarmjoco postevaluate` of this genotype alone with the same --seed",
         },

@@ -102,7 +102,8 @@ def write_trajectory(out: str | os.PathLike, summary: dict, rec: TrialTrace) -> 
     title = (
         f"Env. {env}, {t['start']} repetition {t['repeat']}: {t['end']} after {t['cycles']} cycles"
     )
-    note = "" if t["end"] == "success" else "FAILED trial: not a success (--allow-failure)"
+    ok = rec.result["success"]  # task.success, the one rule
+    note = "" if ok else "FAILED trial: not a success (--allow-failure)"
     files = {k: out / name for k, name in trajectory_files(env).items()}
     png = png_bytes(trajectory_figure(rec, env, title, note))
     atomic_write_text(files["csv"], trajectory_csv(rec))

@@ -7,7 +7,7 @@ import argparse
 import json
 import sys
 
-from swarmjoco import benchmark
+from swarmjoco.benchmarks import engine as benchmark
 
 
 def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:

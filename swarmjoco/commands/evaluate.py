@@ -7,8 +7,8 @@ import json
 import sys
 
 from swarmjoco import task as tk
-from swarmjoco.cli import CliError
 from swarmjoco.commands import options as op
+from swarmjoco.commands.options import CliError
 from swarmjoco.controller import load_genotype
 from swarmjoco.evaluation import (
     evaluate_genotype,
@@ -36,14 +36,7 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         description=DESCRIPTION,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument(
-        "genotype",
-        nargs="?",
-        metavar="GENOTYPE.json",
-        help='genotype file: {"genes": [84 numbers in [0, 1]], ...} (none with --controller '
-        "heuristic)",
-    )
-    op.add_controller_option(p)
+    op.add_genotype_argument(p)
     p.add_argument(
         "--seeds-from",
         metavar="FILE",

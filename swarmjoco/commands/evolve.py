@@ -4,13 +4,11 @@ NSGA-II)."""
 from __future__ import annotations
 
 import argparse
-import shlex
 import sys
 from pathlib import Path
 
-from swarmjoco.cli import CliError
+from swarmjoco import jobs
 from swarmjoco.commands import options as op
-from swarmjoco.commands.progress import ProgressMap
 
 # swarmjoco.evolution.ALGORITHMS, without importing it
 ALGORITHMS = ("ga", "cmaes", "openai-es", "cma-mae", "nsga2")
@@ -45,8 +43,8 @@ eta_emitted, eta_IR, eta_AL, cohesive_share, al_ahead), mae_bins, mae_emitters, 
 mae_learning_rate, mae_resamples, mae_max_evaluations (cma-mae); crossover, mutation_sigma,
 mutation_indpb, nsga2_k, nsga2_archive_add, nsga2_archive_size (nsga2); validation_interval,
 validation_repeats, validation_cycles; seed, runs, generations, cpu_seconds, workers, scheduler;
-and a [task] table (cycles, noise, noise_mode, dispersal, early_end; team, mic_angles,
-light_angles, ir_range). Flags override the file."""
+and a [task] table (cycles, noise, noise_mode, dispersal, early_end; and the keys of the
+team and hardware flags: {keys}). Flags override the file.""".format(keys=", ".join(op.TASK_KEYS))
 
 
 def register(subparsers) -> argparse.ArgumentParser:
@@ -130,12 +128,6 @@ def register(subparsers) -> argparse.ArgumentParser:
         help="cycles per validation trial (default 10000 = 1,000 s)",
     )
     p.add_argument(
-        "--team",
-        metavar="IR,IR,AL",
-        help="the robots' types, any N >= 2 of IR and AL (default IR,IR,AL, the paper's; "
-        "[task] team in the config); the genotype is the same 84 genes for any team",
-    )
-    p.add_argument(
         "--initial-genotype",
         type=Path,
         metavar="FILE.json",
@@ -150,7 +142,9 @@ def register(subparsers) -> argparse.ArgumentParser:
         "(only mirror-symmetric genotypes, whose Env. L and Env. R success are equal: 46 free "
         "genes; docs/search.md)",
     )
-    op.add_hardware_options(p)  # [task] mic_angles, light_angles, ir_range in the config
+    op.add_team_options(
+        p, config=True, team_note="; the genotype is the same 84 genes for any team"
+    )
     p.add_argument("--quiet", action="store_true", help="no progress bar (default: shown)")
     p.add_argument(
         "--live",
@@ -158,13 +152,13 @@ def register(subparsers) -> argparse.ArgumentParser:
         help="stream the latest generation's best live to Foxglove (a WebSocket server; its "
         "first trial, Env. L, played over and over in real time; default: off)",
     )
-    from swarmjoco.commands.live import add_server_options
-
-    add_server_options(p, prefix="live-")
+    op.add_server_options(p, prefix="live-")
     p.set_defaults(func=run)
     return p
 
 
+# the settings the flags set, in the order the command line records them (then the team and
+# hardware flags, options.TASK_FLAGS)
 _SETTING_FLAGS = (
     "generations",
     "cpu_seconds",
@@ -180,26 +174,20 @@ _SETTING_FLAGS = (
     "validation_cycles",
     "initial_genotype",
     "symmetry",
-    "team",
-    "mics",
-    "light_angles",
-    "ir_range",
 )
-# the task config's field of each team and hardware flag (options.team_changes checks them)
-_TASK_FLAGS = {"team": "team", "mics": "mic_angles", "light_angles": "light_angles",
-               "ir_range": "ir_range"}  # fmt: skip
+
+
+def job(args: argparse.Namespace) -> jobs.Evolve:
+    """The evolution the flags describe (the team and hardware flags checked: a bad value is
+    one line naming its flag)."""
+    overrides = tuple((k, getattr(args, k)) for k in _SETTING_FLAGS if getattr(args, k) is not None)
+    config = None if args.config is None else str(args.config)
+    return jobs.Evolve(str(args.out), config, overrides, op.world(args), not args.quiet)
 
 
 def command_line(args: argparse.Namespace) -> str:
     """The command, rebuilt from the parsed arguments (recorded in best.json)."""
-    words = ["swarmjoco", "evolve", "--out", str(args.out)]
-    if args.config is not None:
-        words += ["--config", str(args.config)]
-    for name in _SETTING_FLAGS:
-        value = getattr(args, name)
-        if value is not None:
-            words += [f"--{name.replace('_', '-')}", str(value)]
-    return shlex.join(words)
+    return job(args).command
 
 
 def build_settings(config: Path | None, overrides: dict):
@@ -216,62 +204,16 @@ def build_settings(config: Path | None, overrides: dict):
         except evo.EvolutionError as exc:
             if str(exc) == message:
                 prefix = "" if message.startswith(str(config)) else f"{config}: "
-                raise CliError(prefix + message) from None
+                raise op.CliError(prefix + message) from None
     given = [k for k, v in overrides.items() if v is not None]
-    raise CliError(op.flag_message(message, given)) from None
+    raise op.CliError(op.flag_message(message, given)) from None
 
 
 def run(args: argparse.Namespace) -> int:
-    from swarmjoco import evolution as evo
-
-    overrides = {k: getattr(args, k) for k in _SETTING_FLAGS if k not in _TASK_FLAGS}
-    overrides.update(op.team_changes(args))  # checked: a bad value is one line naming its flag
-    settings = build_settings(args.config, overrides)
-    command = command_line(args)
-    folders = evo.prepare(args.out, settings, command)  # refuses a bad folder before any work
-    stream = _live_stream(args, settings) if args.live else None
-    try:
-        with evo.evaluation_map(settings.workers, settings.scheduler) as map_fn:
-            results = evo.evolve(
-                args.out,
-                settings,
-                map=ProgressMap(map_fn, enabled=not args.quiet),  # each generation's chunks
-                command=command,
-                progress=not args.quiet,
-                observer=None if stream is None else stream.observe,
-                folders=folders,
-            )
-    except KeyboardInterrupt:
-        print(
-            f"swarmjoco evolve: interrupted; every completed generation is saved. Resume with:\n"
-            f"  {command}",
-            file=sys.stderr,
-        )
-        return 130
-    finally:
-        if stream is not None:
-            stream.close()
-    for r in results:
-        best = (
-            f"best {r.best_fitness:.2f} at generation {r.best_generation}"
-            if r.generations
-            else "no generation yet"
-        )
-        why = {
-            "generations": "reached --generations",
-            "cpu_seconds": "reached --cpu-seconds",
-        }.get(r.stopped, r.stopped)
-        champ = ""
-        if r.champion is not None:
-            c = r.champion["success"]
-            champ = f"; champion validated L {c['L']:.1%} R {c['R']:.1%}"
-        print(f"{r.directory}: {r.generations} generations ({why}), {best}{champ}")
-    # champion.json only where a validation made one (none with --validation-interval 0)
-    written = [f for f in evo.OUR_FILES if any((Path(r.directory) / f).exists() for r in results)]
-    print(f"outputs: {', '.join(written)} in each of the folders above")
-    if settings.runs > 1:
-        print(f"all runs: {Path(args.out) / evo.PLOT}")
-    return 0
+    evolution = job(args)
+    settings = build_settings(args.config, evolution.setting_overrides())  # errors: the flags
+    live = (lambda s: _live_stream(args, s)) if args.live else None
+    return op.run_job(evolution, False, evolution.interrupted, settings=settings, live=live)
 
 
 class _BestLive:
@@ -300,9 +242,7 @@ class _BestLive:
 
 
 def _live_stream(args: argparse.Namespace, settings) -> _BestLive:
-    from swarmjoco.commands.live import open_server
-
     task = settings.params.task
-    server = open_server(args.live_host, args.live_port, "--live-port", task.layout.n)
+    server = op.open_server(args.live_host, args.live_port, "--live-port", task.layout.n)
     print(f"streaming each generation's best to Foxglove at {server.url}", file=sys.stderr)
     return _BestLive(server, task)

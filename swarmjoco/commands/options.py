@@ -1,19 +1,111 @@
-"""The value types of every command's options: integers, on/off, environments, starts, workers.
+"""What the commands share: their error type and parser, the value types of their options, the
+options several commands take, and the one table of the flags that set task config fields.
 
-Each parser takes the option's text and its flag and returns the value, or raises `CliError`
-with one line naming the flag ("--cycles must be >= 1, not 0"). The commands parse their options
-as strings and convert them here after argparse, so that a bad value is a one-line error with
-exit status 2 (`swarmjoco.cli.main`), reported before any file is read or written.
+Each value parser takes the option's text and its flag and returns the value, or raises
+`CliError` with one line naming the flag ("--cycles must be >= 1, not 0"). The commands parse
+their options as strings and convert them here after argparse, so that a bad value is a one-line
+error with exit status 2 (`swarmjoco.cli.main`), reported before any file is read or written.
+No command module imports another: what two commands share lives here.
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
+from dataclasses import dataclass, fields
 
-from swarmjoco.cli import CliError
 from swarmjoco.geometry import ENVS
 
 
+# ----------------------------------------------------------------------------------------------
+# Errors, parsers and running a command's job
+class CliError(ValueError):
+    """A user error: printed as one line, exit status 2 (a ValueError, as the library's input
+    errors are, so that a caller catching those catches this too)."""
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """Usage errors as one line ("swarmjoco evolve: error: ..."), exit status 2.
+
+    Abbreviated options are refused (`--generation 5` is an error, not `--generations 5`), and
+    the innermost (sub)command's parser records itself in the parsed namespace, so that an error
+    found after parsing names the subcommand it belongs to.
+    """
+
+    def __init__(self, *args, **kwargs) -> None:
+        kwargs.setdefault("allow_abbrev", False)
+        super().__init__(*args, **kwargs)
+        self.set_defaults(_parser=self)
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def parse_args(parser: argparse.ArgumentParser, argv: list[str] | None) -> argparse.Namespace:
+    """Parse; unknown arguments are reported by the subcommand they were given to."""
+    args, extra = parser.parse_known_args(argv)
+    if extra:
+        getattr(args, "_parser", parser).error(f"unrecognized arguments: {' '.join(extra)}")
+    return args
+
+
+def error_line(exc: Exception) -> str:
+    """The one line of an input error: a ValueError's text, an OSError in words."""
+    if isinstance(exc, OSError):
+        from swarmjoco.io import os_error_line
+
+        # "[Errno 30] Read-only file system: 'x'" -> "x: read-only file system"
+        return os_error_line(exc)
+    return str(exc)
+
+
+def script_main(argv: list[str] | None, prog: str, parser: OneLineParser, run) -> int:
+    """A command as a script of its own (scripts/reproduce.py, scripts/study.py): `run(args,
+    prog)` on the arguments `parser` reads; an input error is one line, exit status 2."""
+    args = parse_args(parser, argv)
+    try:
+        return run(args, prog)
+    except (ValueError, OSError) as exc:  # CliError and the library's input errors
+        print(f"{prog}: error: {error_line(exc)}", file=sys.stderr)
+        return 2
+
+
+def add_force(p: argparse.ArgumentParser) -> None:
+    """The --force flag of every command that writes files."""
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="replace outputs that already exist (default: refuse, naming them); the "
+        "replacement is atomic",
+    )
+
+
+def run_job(job, force: bool = False, interrupted=None, **extra) -> int:
+    """Run a job (swarmjoco.jobs) and print the lines it returns; exit status 0. On Ctrl-C,
+    `interrupted()` (if given) says on stderr what is kept, exit status 130 (otherwise
+    `swarmjoco.cli.main` says "interrupted"). `extra`: the job's own run options."""
+    try:
+        lines = job.run(force=force, **extra)
+    except KeyboardInterrupt:
+        if interrupted is None:
+            raise
+        print(interrupted(), file=sys.stderr)
+        return 130
+    print("\n".join(lines))
+    return 0
+
+
+def make(job_type, **values):
+    """The job (swarmjoco.jobs) of a command's checked values; a library error about one of its
+    fields ("levels must be ...") is said with the flag of that name ("--levels must be ...")."""
+    try:
+        return job_type(**values)
+    except ValueError as exc:
+        raise CliError(flag_message(str(exc), values)) from None
+
+
+# ----------------------------------------------------------------------------------------------
+# Values
 def integer(text: str | int, flag: str, minimum: int | None = 0) -> int:
     """An integer >= `minimum` (None: any)."""
     try:
@@ -86,51 +178,88 @@ def workers(args: argparse.Namespace) -> int:
 
 
 # ----------------------------------------------------------------------------------------------
-# Team and hardware (docs/model.md, Teams and hardware)
-def add_team_options(p: argparse.ArgumentParser) -> None:
-    """--team, --mics, --light-angles, --ir-range: the task config's team and hardware."""
-    p.add_argument(
-        "--team",
-        default=None,
-        metavar="IR,IR,AL",
-        help="the robots' types in order, any N >= 2 of IR and AL (default IR,IR,AL, the paper's)",
-    )
-    add_hardware_options(p)
+# Team and hardware (docs/model.md, Teams and hardware): the one table of the flags that set
+# TaskConfig fields. A flag's help states the field's default in swarmjoco.task.TaskConfig, and
+# the field's name is its key in the [task] table of an evolution's config file.
+@dataclass(frozen=True)
+class TaskFlag:
+    """A flag that sets one TaskConfig field (named `field`, also its [task] config key)."""
+
+    flag: str
+    field: str
+    metavar: str
+    help: str  # "{default}": the field's default in TaskConfig
+    number: bool = False  # read as a number; otherwise TaskConfig reads the text
+
+    @property
+    def dest(self) -> str:
+        return self.flag.removeprefix("--").replace("-", "_")
 
 
-def add_hardware_options(p: argparse.ArgumentParser) -> None:
-    """--mics, --light-angles, --ir-range: the robots' hardware (every robot the same)."""
-    p.add_argument(
-        "--mics",
-        default=None,
-        metavar="DEG,DEG",
-        help="microphone angles S1,S2 in degrees from the heading (default 45,-45)",
-    )
-    p.add_argument(
-        "--light-angles",
-        default=None,
-        metavar="DEG,DEG",
-        help="ambient-light sensor angles AL1,AL2 in degrees (default 67.5,-67.5)",
-    )
-    p.add_argument(
-        "--ir-range", default=None, metavar="M", help="IR range in metres (default 0.13)"
-    )
+TASK_FLAGS = (
+    TaskFlag("--team", "team", "IR,IR,AL", "the robots' types in order, any N >= 2 of IR and AL "
+             "(default {default}, the paper's)"),
+    TaskFlag("--mics", "mic_angles", "DEG,DEG",
+             "microphone angles S1,S2 in degrees from the heading (default {default})"),
+    TaskFlag("--light-angles", "light_angles", "DEG,DEG",
+             "ambient-light sensor angles AL1,AL2 in degrees (default {default})"),
+    TaskFlag("--ir-range", "ir_range", "M", "IR range in metres (default {default})", number=True),
+)  # fmt: skip
+TASK_KEYS = tuple(t.field for t in TASK_FLAGS)  # the [task] config keys the flags set
 
 
-def team_changes(args: argparse.Namespace) -> dict:
-    """The TaskConfig fields --team, --mics, --light-angles, --ir-range set (only those given),
-    checked: a bad value is one line naming the flag."""
+def flag_text(value) -> str:
+    """A task field's value as its flag takes it: ("IR", "AL") -> "IR,AL", (45.0, -45.0) ->
+    "45,-45", 0.13 -> "0.13"."""
+    if isinstance(value, tuple | list):
+        return ",".join(v if isinstance(v, str) else f"{v:g}" for v in value)
+    return value if isinstance(value, str) else f"{value:g}"
+
+
+def task_default(name: str) -> str:
+    """The default of TaskConfig field `name`, as its flag takes it."""
+    from swarmjoco.task import TaskConfig
+
+    (f,) = (f for f in fields(TaskConfig) if f.name == name)
+    return flag_text(f.default)
+
+
+def add_team_options(p: argparse.ArgumentParser, config: bool = False, team_note: str = "") -> None:
+    """--team, --mics, --light-angles, --ir-range: the task config's team and hardware;
+    `config`: the help names each one's [task] key in a config file; `team_note` ends --team's."""
+    for t in TASK_FLAGS:
+        text = t.help.format(default=task_default(t.field))
+        if config:
+            text = text.removesuffix(")") + f"; [task] {t.field} in the config)"
+        if t.field == "team":
+            text += team_note
+        p.add_argument(t.flag, default=None, metavar=t.metavar, help=text)
+
+
+def world(args: argparse.Namespace) -> tuple[str, ...]:
+    """The team and hardware flags given, with their text (("--mics", "90,-90", ...)), in the
+    table's order, checked: a bad value is one line naming the flag."""
+    words: list[str] = []
+    for t in TASK_FLAGS:
+        if getattr(args, t.dest, None) is not None:
+            words += [t.flag, getattr(args, t.dest)]
+    task_changes(tuple(words))
+    return tuple(words)
+
+
+def task_changes(world: tuple[str, ...]) -> dict:
+    """The TaskConfig fields of team and hardware flags (("--team", "IR,AL", ...)), checked: a
+    bad value is one line naming its flag."""
     from swarmjoco import task as tk
 
-    changes = {}
-    flags = {}
-    for name, key in (("team", "team"), ("mics", "mic_angles"), ("light_angles", "light_angles")):
-        if getattr(args, name, None) is not None:
-            changes[key] = getattr(args, name)
-            flags[key] = "--" + name.replace("_", "-")
-    if getattr(args, "ir_range", None) is not None:
-        changes["ir_range"] = number(args.ir_range, "--ir-range")
-        flags["ir_range"] = "--ir-range"
+    by_flag = {t.flag: t for t in TASK_FLAGS}
+    changes, flags = {}, {}
+    for flag, text in zip(world[::2], world[1::2], strict=True):
+        if flag not in by_flag:
+            raise CliError(f"not a team or hardware flag: {flag}")
+        t = by_flag[flag]
+        changes[t.field] = number(text, flag) if t.number else text
+        flags[t.field] = flag
     for key, value in changes.items():
         try:
             tk.TaskConfig(**{key: value})
@@ -141,6 +270,20 @@ def team_changes(args: argparse.Namespace) -> dict:
     except ValueError as exc:
         raise CliError(str(exc)) from None
     return changes
+
+
+def team_changes(args: argparse.Namespace) -> dict:
+    """The TaskConfig fields --team, --mics, --light-angles, --ir-range set (only those given),
+    checked: a bad value is one line naming the flag."""
+    return task_changes(world(args))
+
+
+def world_flags(task: dict) -> tuple[str, ...]:
+    """The flags of the team and hardware fields a task config's dict holds (TaskConfig.to_dict:
+    only those that differ from the paper's)."""
+    return tuple(
+        w for t in TASK_FLAGS if t.field in task for w in (t.flag, flag_text(task[t.field]))
+    )
 
 
 # ----------------------------------------------------------------------------------------------
@@ -205,3 +348,194 @@ def heuristic_params():
     from swarmjoco.controllers import HEURISTIC_DEFAULTS
 
     return HEURISTIC_DEFAULTS.copy()
+
+
+# ----------------------------------------------------------------------------------------------
+# Runs of many trials (postevaluate, analyze)
+def add_envs_option(p: argparse.ArgumentParser) -> None:
+    """--env L|R|both (checked by `envs`)."""
+    p.add_argument("--env", default="both", metavar="L|R|both", help="environments (default both)")
+
+
+def add_run_options(p: argparse.ArgumentParser, repeats: int | None = None) -> None:
+    """--cycles, --seed and the team options; with `repeats` (a run of many trials) also
+    --repeats, --workers, --scheduler and --quiet. Values are checked when the command runs."""
+    from swarmjoco.postevaluation import DEFAULT_CYCLES
+
+    if repeats is not None:
+        p.add_argument(
+            "--repeats",
+            default=str(repeats),
+            metavar="N",
+            help=f"repetitions of each start (default {repeats}: 12 x {repeats} trials per env)",
+        )
+        p.add_argument(
+            "--workers",
+            default=None,
+            metavar="N",
+            help="local processes (default: all cores, as evolve); results do not depend on it",
+        )
+        p.add_argument(
+            "--scheduler",
+            default=None,
+            metavar="ADDRESS",
+            help="Dask scheduler address (tcp://host:8786); overrides --workers (default: "
+            "none, local processes)",
+        )
+        p.add_argument(
+            "--quiet", action="store_true", help="no progress bar (default: a bar on stderr)"
+        )
+    p.add_argument(
+        "--cycles",
+        default=str(DEFAULT_CYCLES),
+        metavar="N",
+        help=f"cycles per trial (default {DEFAULT_CYCLES})",
+    )
+    p.add_argument(
+        "--seed", default="0", metavar="N", help="run seed of the trial seeds (default 0)"
+    )
+    add_team_options(p)
+
+
+# ----------------------------------------------------------------------------------------------
+# One trial (record, render, view, live)
+def add_genotype_argument(p: argparse.ArgumentParser) -> None:
+    """GENOTYPE.json (one file, or none with --controller heuristic) and --controller."""
+    p.add_argument(
+        "genotype",
+        nargs="?",
+        metavar="GENOTYPE.json",
+        help='genotype file: {"genes": [84 numbers in [0, 1]], ...} (none with --controller '
+        "heuristic)",
+    )
+    add_controller_option(p)
+
+
+def add_genotype_and_env(p: argparse.ArgumentParser) -> None:
+    add_genotype_argument(p)
+    p.add_argument(
+        "--env",
+        required=True,
+        metavar="L|R",
+        help="where the light is: L (-0.65, -0.60) m or R (+0.65, -0.60) m (required)",
+    )
+
+
+def add_trial_arguments(p: argparse.ArgumentParser, suffix: str, what: str) -> None:
+    """The arguments that pick one trial and its output file (`record`, `render`)."""
+    add_genotype_and_env(p)
+    p.add_argument(
+        "--out",
+        required=True,
+        metavar=f"FILE{suffix}",
+        help=f"the {what} to write; its name must end in {suffix}; an existing file is "
+        "refused unless --force (required)",
+    )
+    add_force(p)
+    add_trial_options(p)
+
+
+def add_trial_options(p: argparse.ArgumentParser) -> None:
+    """--seed, --start, --cycles, --noise, --mode and the team options of one trial."""
+    p.add_argument(
+        "--seed", default="0", metavar="N", help="trial seed: start and noise (default 0)"
+    )
+    p.add_argument(
+        "--start",
+        default="random",
+        metavar="P1..P12|random",
+        help="start positions: one of the postevaluation starts P1..P12 (P1..P{4N} for a team "
+        "of N; docs/model.md, Task) or a random start as in evolution (default random)",
+    )
+    p.add_argument(
+        "--cycles",
+        default="4000",
+        metavar="N",
+        help="most control cycles of 0.1 s (default 4000 = 400 s); the trial stops earlier "
+        "when the group reaches the light, is lost or collides more than 4 times",
+    )
+    p.add_argument(
+        "--noise",
+        default="on",
+        metavar="on|off",
+        help="10%% uniform noise on readings, wheel speeds and displacement (default on)",
+    )
+    p.add_argument(
+        "--mode",
+        default="evolution",
+        metavar="evolution|postevaluation",
+        help="end rules: evolution's (default) or postevaluation's (the first collision ends it)",
+    )
+    add_team_options(p)
+
+
+def trial_values(args: argparse.Namespace) -> dict:
+    """The trial options checked, as the fields of a `swarmjoco.jobs.Film`: genotype,
+    controller, env, seed, start, cycles, noise, mode and world (evolution's end rules by
+    default: the trial stops when the group reaches the light, is lost or has collided more
+    than four times, so a video shows the collisions it pays for; --mode postevaluation stops
+    it at the first collision)."""
+    from swarmjoco.task import TaskConfig
+
+    env_ = env(args.env)
+    seed = option(args, "seed")
+    words = world(args)
+    name = controller(args, [args.genotype] if args.genotype else [])
+    n_starts = TaskConfig(**task_changes(words), **controller_changes(name)).layout.n_starts
+    start(args.start, n_starts=n_starts)
+    cycles = option(args, "cycles", positive)
+    noise = on_off(args.noise)
+    if args.mode not in ("evolution", "postevaluation"):
+        raise CliError(f"--mode must be evolution or postevaluation, not {args.mode!r}")
+    return {"genotype": args.genotype, "controller": name, "env": env_, "seed": seed,
+            "start": args.start, "cycles": cycles, "noise": noise, "mode": args.mode,
+            "world": words}  # fmt: skip
+
+
+def trial_from_args(args: argparse.Namespace) -> dict:
+    """The trial `view` and `live` play: its genes, the trial and its task rules
+    (swarmjoco.jobs.one_trial), every option checked before anything is simulated."""
+    from swarmjoco.jobs import one_trial
+
+    return one_trial(**trial_values(args))
+
+
+def speed(text: str, flag: str = "--speed") -> float:
+    """A playback speed in (0, 1000] times real time."""
+    value = number(text, flag)
+    if not 0.0 < value <= 1000.0:
+        raise CliError(f"{flag} must be in (0, 1000], not {text!r}")
+    return value
+
+
+# ----------------------------------------------------------------------------------------------
+# Foxglove's live server (live; evolve --live)
+def add_server_options(p: argparse.ArgumentParser, prefix: str = "") -> None:
+    """--host and --port (evolve: --live-host, --live-port)."""
+    p.add_argument(
+        f"--{prefix}host",
+        default="127.0.0.1",
+        metavar="ADDRESS",
+        help="address the server listens on (default 127.0.0.1: this machine only; another "
+        "address lets anyone who reaches it watch)",
+    )
+    p.add_argument(
+        f"--{prefix}port", default="8765", metavar="N", help="TCP port (default 8765, Foxglove's)"
+    )
+
+
+def open_server(host: str, port_text: str, flag: str, n_robots: int):
+    """The live server, or a one-line error; the exposure warning on stderr."""
+    from swarmjoco.live import LiveServer, exposure_warning
+
+    port = integer(port_text, flag, 0)
+    if port > 65535:
+        raise CliError(f"{flag} must be <= 65535, not {port}")
+    try:
+        server = LiveServer(host, port, n_robots)
+    except Exception as exc:  # noqa: BLE001 - the SDK raises its own error types on bind
+        raise CliError(f"cannot serve on {host}:{port} ({exc})") from None
+    warning = exposure_warning(host, server.port)
+    if warning:
+        print(f"swarmjoco: {warning}", file=sys.stderr)
+    return server

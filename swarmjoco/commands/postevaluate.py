@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import sys
 
+from swarmjoco import jobs
 from swarmjoco import postevaluation as pe
-from swarmjoco.cli import CliError, add_force
 from swarmjoco.commands import options as op
 
 
@@ -39,7 +38,7 @@ def register(subparsers) -> argparse.ArgumentParser:
         help="output folder (made if missing; required); existing outputs are refused "
         "unless --force",
     )
-    add_force(p)
+    op.add_force(p)
     p.add_argument(
         "--label",
         action="append",
@@ -47,7 +46,7 @@ def register(subparsers) -> argparse.ArgumentParser:
         help="name of a group in the table and figure, once per genotype file in order "
         "(default: each file's stem, e.g. best for run-00/best.json)",
     )
-    add_run_options(p, repeats=pe.DEFAULT_REPEATS)
+    op.add_run_options(p, repeats=pe.DEFAULT_REPEATS)
     p.add_argument(
         "--collisions-allowed",
         default="0",
@@ -55,101 +54,44 @@ def register(subparsers) -> argparse.ArgumentParser:
         help="a trial fails once more than N collisions are counted (default 0; the paper "
         "mentions 4; a robot-robot contact counts 2)",
     )
-    p.add_argument("--env", default="both", metavar="L|R|both", help="environments (default both)")
+    op.add_envs_option(p)
     p.set_defaults(func=run)
     return p
 
 
-def add_run_options(p: argparse.ArgumentParser, repeats: int | None = None) -> None:
-    """Options shared with `swarmjoco analyze`: values are checked in `run` (one-line errors)."""
-    if repeats is not None:
-        p.add_argument(
-            "--repeats",
-            default=str(repeats),
-            metavar="N",
-            help=f"repetitions of each start (default {repeats}: 12 x {repeats} trials per env)",
-        )
-        p.add_argument(
-            "--workers",
-            default=None,
-            metavar="N",
-            help="local processes (default: all cores, as evolve); results do not depend on it",
-        )
-        p.add_argument(
-            "--scheduler",
-            default=None,
-            metavar="ADDRESS",
-            help="Dask scheduler address (tcp://host:8786); overrides --workers (default: "
-            "none, local processes)",
-        )
-        p.add_argument(
-            "--quiet", action="store_true", help="no progress bar (default: a bar on stderr)"
-        )
-    p.add_argument(
-        "--cycles",
-        default=str(pe.DEFAULT_CYCLES),
-        metavar="N",
-        help="cycles per trial (default 10000)",
-    )
-    p.add_argument(
-        "--seed", default="0", metavar="N", help="run seed of the trial seeds (default 0)"
-    )
-    op.add_team_options(p)
-
-
-def run(args: argparse.Namespace) -> int:
+def job(args: argparse.Namespace) -> jobs.Postevaluate:
+    """The postevaluation the flags describe, every value checked (one line naming its flag)."""
     repeats = op.option(args, "repeats", op.positive)
     cycles = op.option(args, "cycles", op.positive)
     allowed = op.option(args, "collisions_allowed")
     workers = op.workers(args)
     seed = op.option(args, "seed")
     envs = op.envs(args.env)
-    team = op.team_changes(args)
+    world = op.world(args)
     name = op.controller(args, args.genotypes)
-    team.update(op.controller_changes(name))
-    if name == "ctrnn":
-        genotypes = pe.load_genotypes(args.genotypes, labels=args.label)
-    else:
+    if name != "ctrnn":
         labels = args.label or [name]
         if len(labels) != 1 or not labels[0].strip():
-            raise CliError(f"--controller {name} is one group: give --label once, not empty")
-        genotypes = [pe.Genotype(op.heuristic_params(), labels[0], f"--controller {name}")]
-    out = pe.prepare_out_dir(args.out, pe.OUTPUT_FILES.values(), force=args.force)
-    try:
-        report, rows = pe.postevaluate(
-            genotypes,
-            envs=envs,
-            repeats=repeats,
-            cycles=cycles,
-            collisions_allowed=allowed,
-            seed=seed,
-            workers=workers,
-            scheduler=args.scheduler,
-            progress=not args.quiet,
-            task=team,
-            resume=out,
-            restart=args.force,
-        )
-    except KeyboardInterrupt:
-        kept = out / pe.PARTIAL_DIR
-        if any(kept.glob("*.npz")):
-            said = f"the finished chunks of trials are kept in {kept}: run the same command "
-            said += "again to continue"
-        else:
-            said = "no chunk of trials had finished yet: nothing to continue from"
-        print(f"swarmjoco postevaluate: interrupted; {said}", file=sys.stderr)
-        return 130
-    files = pe.write_postevaluation(report, rows, out)
-    pe.discard_partial(out)
-    for g in report["genotypes"]:
-        for env, e in g["envs"].items():
-            lo, hi = e["ci95"]
-            f = e["failures"]
-            print(
-                f"n. {g['index'] + 1} {g['label']} Env. {env}: "
-                f"success {100 * e['success_rate']:.1f}% "
-                f"[{100 * lo:.1f}, {100 * hi:.1f}] of {e['trials']}; failures robot-robot "
-                f"{f['robot_robot']}, robot-wall {f['robot_wall']}, timeout {f['timeout']}"
-            )
-    print("wrote " + ", ".join(files.values()))
-    return 0
+            raise op.CliError(f"--controller {name} is one group: give --label once, not empty")
+    return op.make(
+        jobs.Postevaluate,
+        genotype=tuple(args.genotypes),
+        out=args.out,
+        label=None if args.label is None else tuple(args.label),
+        seed=seed,
+        repeats=repeats,
+        cycles=cycles,
+        workers=workers,
+        world=world,
+        envs=envs,
+        collisions_allowed=allowed,
+        controller=name,
+        scheduler=args.scheduler,
+        progress=not args.quiet,
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    postevaluation = job(args)
+    again = "run the same command again to continue"
+    return op.run_job(postevaluation, args.force, lambda: postevaluation.interrupted(again))

@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import sys
 
+from swarmjoco import jobs
 from swarmjoco.commands import options as op
-from swarmjoco.commands.record import add_trial_arguments, trial_from_args
 
 
 def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -18,7 +17,7 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "One frame per control cycle (0.1 s) by default, played at 10 frames/s: real time. "
         "The video plays FPS x EVERY / 10 times faster than real time.",
     )
-    add_trial_arguments(p, ".mp4", "H.264 MP4 video")
+    op.add_trial_arguments(p, ".mp4", "H.264 MP4 video")
     p.add_argument(
         "--width", default="640", metavar="PX", help="frame width in pixels, even (default 640)"
     )
@@ -50,38 +49,21 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     return p
 
 
+def job(args: argparse.Namespace) -> jobs.Film:
+    """The video the flags describe, every value checked (one line naming its flag)."""
+    video = {
+        "width": op.option(args, "width", op.positive),
+        "height": op.option(args, "height", op.positive),
+        "fps": op.option(args, "fps", op.number),
+        "every": op.option(args, "every", op.positive),
+        "camera": args.camera,
+        "samples": op.option(args, "samples"),
+    }
+    film = op.make(jobs.Film, command="render", out=args.out, **op.trial_values(args), **video,
+                   progress=True)  # fmt: skip
+    film.video_options()  # checked before anything is simulated
+    return film
+
+
 def run(args: argparse.Namespace) -> int:
-    from swarmjoco.rendering import VideoOptions, render_video
-
-    options = VideoOptions(
-        width=op.option(args, "width", op.positive),
-        height=op.option(args, "height", op.positive),
-        fps=op.option(args, "fps", op.number),
-        every=op.option(args, "every", op.positive),
-        camera=args.camera,
-        samples=op.option(args, "samples"),
-    )
-    trial = trial_from_args(args, ".mp4")
-    from swarmjoco.trace import trace_trial
-
-    log = trace_trial(**trial)
-    progress = None
-    bar = None
-    if sys.stderr.isatty():
-        from tqdm import tqdm
-
-        bar = tqdm(total=len(options.frame_rows(log.n_cycles)), unit="frame", leave=False)
-        progress = bar.update
-    try:
-        n = render_video(log, args.out, options, progress=progress)
-    finally:
-        if bar is not None:
-            bar.close()
-    r = log.result
-    team = "" if log.layout.is_paper else f" (team {','.join(log.kinds)})"
-    print(
-        f"wrote {args.out}{team}: {n} frames {options.width}x{options.height} at "
-        f"{options.fps:g} fps ({options.speed:g}x real time); trial: {log.n_cycles} cycles, "
-        f"end {r['end']}, fitness {r['fitness']:.2f} cm"
-    )
-    return 0
+    return op.run_job(job(args), args.force)

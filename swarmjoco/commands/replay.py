@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from swarmjoco.cli import add_force
+from swarmjoco.commands.options import add_force
 
 
 def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:

@@ -6,9 +6,8 @@ import argparse
 import os
 import sys
 
-from swarmjoco.cli import CliError
 from swarmjoco.commands import options as op
-from swarmjoco.commands.record import add_genotype_and_env, add_trial_options, trial_from_args
+from swarmjoco.commands.options import CliError
 
 DESCRIPTION = """\
 Simulate one trial of GENOTYPE.json and play it in MuJoCo's interactive viewer (mujoco.viewer):
@@ -27,8 +26,8 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         description=DESCRIPTION,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    add_genotype_and_env(p)
-    add_trial_options(p)
+    op.add_genotype_and_env(p)
+    op.add_trial_options(p)
     p.add_argument(
         "--speed",
         default="1",
@@ -44,16 +43,9 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     return p
 
 
-def speed(text: str, flag: str = "--speed") -> float:
-    value = op.number(text, flag)
-    if not 0.0 < value <= 1000.0:
-        raise CliError(f"{flag} must be in (0, 1000], not {text!r}")
-    return value
-
-
 def run(args: argparse.Namespace) -> int:
-    x = speed(args.speed)
-    trial = trial_from_args(args, "")
+    x = op.speed(args.speed)
+    trial = op.trial_from_args(args)
     from swarmjoco.trace import trace_trial
     from swarmjoco.viewer import check_display, watch
 

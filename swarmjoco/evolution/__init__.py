@@ -2,10 +2,11 @@
 resumable and parallel.
 
 One job per module: `params` (what decides a run, the TOML config), `algorithms` (the
-optimisers behind ask/tell), `checkpoint` (a run's state on disk), `evaluation` (a
+optimisers behind ask/tell), `checkpoint` (a run's state on disk), `generation` (a
 generation's population on its trials), `validation` (champion
 validation on postevaluation starts), `run` (the run folder and the generation loop), `plots`,
-`compare` (several runs against CPU-hours) and `benchmark` (the cost of a generation).
+`compare` (several runs against CPU-hours); the cost of a generation is measured by
+`swarmjoco.benchmarks.evolution`.
 docs/search.md describes the optimisers and the study that compares them.
 
 Randomness: one integer seed per run rules all of it, split with `numpy.random.SeedSequence`
@@ -23,7 +24,7 @@ from swarmjoco.evolution.algorithms import (
     select_roulette,
 )
 from swarmjoco.evolution.checkpoint import RunState, load_checkpoint, read_meta, save_checkpoint
-from swarmjoco.evolution.evaluation import evaluate, evaluate_chunk
+from swarmjoco.evolution.generation import evaluate, evaluate_chunk
 from swarmjoco.evolution.params import (
     ALGORITHMS,
     DEFAULT_GENERATIONS,

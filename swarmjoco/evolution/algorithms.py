@@ -426,7 +426,7 @@ class OpenAIES:
 # Behaviour descriptors of an evaluated population (docs/model.md, Behaviour descriptors)
 def genotype_descriptors(ev, params: EvolutionParams) -> dict[str, np.ndarray]:
     """The per-genotype descriptors of an Evaluation (evaluation.descriptors)."""
-    from swarmjoco.evolution.evaluation import descriptors
+    from swarmjoco.evolution.generation import descriptors
 
     return descriptors(ev, params.task.layout)
 

@@ -11,34 +11,38 @@ A plan is a TOML file beside its runs:
     algorithm = "cmaes"     # then any key of an evolve --config file ([task] included)
     seed = 0
 
-`run_plan` works through the runs whose budget is not spent, `jobs` at a time, each as
-`swarmjoco evolve --out NAME --config NAME/config.toml` in a child process (so a run's folder
-holds the exact command that continues it), and stops them with SIGINT at the sitting's
-deadline: every completed generation is in each run's checkpoint, and the next call resumes
-there. A run's output goes to NAME/evolve.log.
+`run_plan` (`swarmjoco study --plan PLAN.toml`) works through the runs whose budget is not
+spent, `jobs` at a time, each in a worker process of its own that calls the library's evolution
+(swarmjoco.jobs.Evolve: what `swarmjoco evolve --out NAME --config NAME/config.toml` does, so a
+run's folder holds the exact command that also continues it), and stops them with SIGINT at
+the sitting's deadline: every completed generation is in each run's checkpoint, and the next
+call resumes there. A run's output goes to NAME/evolve.log. Every run folder is checked
+against its settings before any work (`check_folders`), and `status` says where each run is.
 
 A run may also have a `goal` (a success rate, e.g. 0.9). Whenever its champion's validated
 success reaches the goal in both environments, the run is paused and the champion gets the
-full postevaluation (`swarmjoco postevaluate`, 2 x 1,200 trials of 10,000 cycles) into
-NAME/postevaluation/gen-GGGGG/; if it succeeds at the goal in both environments the run is done
-(NAME/goal.json says so, with the postevaluation's figures), otherwise evolution resumes.
+full postevaluation (swarmjoco.jobs.Postevaluate, 2 x 1,200 trials of 10,000 cycles, in a
+worker process too) into NAME/postevaluation/gen-GGGGG/; if it succeeds at the goal in both
+environments the run is done (NAME/goal.json says so, with the postevaluation's figures),
+otherwise evolution resumes.
 """
 
 from __future__ import annotations
 
 import json
+import multiprocessing
 import os
 import signal
-import subprocess
 import sys
 import time
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from swarmjoco.evolution.checkpoint import read_meta
-from swarmjoco.evolution.params import EvolutionError, build_settings
-from swarmjoco.evolution.run import CHECKPOINT, run_directory
+from swarmjoco.evolution.params import EvolutionError, Settings, build_settings
+from swarmjoco.evolution.run import CHECKPOINT, prepare, run_directory
+from swarmjoco.jobs import Evolve, Job, Postevaluate
 
 GOAL = "goal.json"
 POLL = 2.0  # s between two looks at the running children
@@ -53,6 +57,7 @@ class PlannedRun:
     goal: float | None = None  # stop once the champion's postevaluation reaches this in both
     postevaluation_repeats: int = 100  # the paper's 1,200 trials per environment
     postevaluation_cycles: int = 10_000
+    settings: Settings | None = field(default=None, compare=False, repr=False)  # as checked
 
     @property
     def run_dir(self) -> Path:
@@ -152,11 +157,21 @@ def read_plan(path: str | Path) -> list[PlannedRun]:
             config["initial_genotype"] = os.path.relpath(path.parent / start, path.parent / out)
             checked = {**config, "initial_genotype": os.path.abspath(path.parent / start)}
         try:
-            _check(checked)
+            settings = _check(checked)
         except EvolutionError as exc:
             raise EvolutionError(f"{path}: run {name!r}: {exc}") from None
         goal = None if goal is None else float(goal)
-        runs.append(PlannedRun(name, float(hours) * 3600.0, config, path.parent / out, goal, **pe))
+        runs.append(
+            PlannedRun(
+                name,
+                float(hours) * 3600.0,
+                config,
+                path.parent / out,
+                goal,
+                **pe,
+                settings=settings,
+            )
+        )
     names = [r.name for r in runs]
     if len(set(names)) != len(names):
         raise EvolutionError(f"{path}: two runs share a name")
@@ -165,91 +180,175 @@ def read_plan(path: str | Path) -> list[PlannedRun]:
     return runs
 
 
-def _check(config: dict) -> None:
+def _check(config: dict) -> Settings:
     import tempfile
 
     with tempfile.TemporaryDirectory() as tmp:
         f = Path(tmp) / "config.toml"
         f.write_text(config_toml(config))
-        build_settings(f)
+        return build_settings(f)
+
+
+def check_folders(runs: list[PlannedRun]) -> None:
+    """Check every unfinished run's folder against its settings (swarmjoco.evolution.prepare:
+    a checkpoint of other parameters, a log that is not the checkpoint's, a folder that is not
+    a run); reads only. Raises EvolutionError naming the run."""
+    for r in runs:
+        if r.settings is None or r.complete():
+            continue
+        try:
+            prepare(r.directory, r.settings)
+        except EvolutionError as exc:
+            raise EvolutionError(f"run {r.name!r}: {exc}") from None
+
+
+def status(runs: list[PlannedRun]) -> list[str]:
+    """One line per run: its CPU-hours against its budget, and what it waits for."""
+    lines = []
+    for r in runs:
+        line = f"{r.name}: {r.spent() / 3600:.2f} of {r.cpu_seconds / 3600:.2f} CPU-h"
+        if (r.directory / GOAL).exists():
+            line += ", goal reached"
+        elif r.complete():
+            line += ", budget spent"
+        else:
+            due = r.champion_due()
+            if due is not None:
+                line += f", the generation-{due['generation']} champion due for postevaluation"
+        lines.append(line)
+    return lines
+
+
+def evolve_job(run: PlannedRun) -> Evolve:
+    return Evolve(str(run.directory), str(run.directory / "config.toml"))
 
 
 def evolve_command(run: PlannedRun) -> list[str]:
-    return [
-        sys.executable,
-        "-m",
-        "swarmjoco",
-        "evolve",
-        "--out",
-        str(run.directory),
-        "--config",
-        str(run.directory / "config.toml"),
-        "--quiet",
-    ]
+    """The command line that continues the run by hand (`swarmjoco evolve`, as in evolve.log)."""
+    return ["swarmjoco", *evolve_job(run).argv]
 
 
-def _start(run: PlannedRun) -> subprocess.Popen:
+# ----------------------------------------------------------------------------------------------
+# Worker processes
+def _work(job: Job, log: str, force: bool, errors) -> None:
+    """A worker process: its own session (so that a Ctrl-C at the runner's terminal reaches
+    only the runner, which stops its workers in order), SIGINT raising KeyboardInterrupt (a
+    runner started in the background ignores SIGINT, and would pass that on), its output
+    appended to `log`. Exit status 0, 130 (interrupted), 2 (a library error, sent to
+    `errors`) or 1 (anything else, its traceback in the log)."""
+    os.setsid()
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    fd = os.open(log, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
+    os.dup2(fd, 1)  # also this worker's own pool processes and C libraries write here
+    os.dup2(fd, 2)
+    os.close(fd)
+    code = 0
+    try:
+        for line in job.run(force=force):
+            print(line, flush=True)
+    except KeyboardInterrupt:
+        print(job.interrupted(), file=sys.stderr, flush=True)
+        code = 130
+    except (ValueError, OSError) as exc:
+        print(f"swarmjoco {job.argv[0]}: error: {exc}", file=sys.stderr, flush=True)
+        errors.send(str(exc))
+        code = 2
+    sys.exit(code)
+
+
+class Worker:
+    """A job in a worker process (multiprocessing, spawned: a fresh interpreter, as a command
+    would be), with the poll/stop interface the runner needs."""
+
+    def __init__(self, job: Job, log: Path, force: bool = False):
+        ctx = multiprocessing.get_context("spawn")
+        self._errors, sender = ctx.Pipe(duplex=False)
+        self.process = ctx.Process(target=_work, args=(job, str(log), force, sender))
+        self.process.start()
+        sender.close()
+
+    @property
+    def pid(self) -> int:
+        return int(self.process.pid)
+
+    def poll(self) -> int | None:
+        """The exit status, or None while it runs."""
+        return self.process.exitcode
+
+    @property
+    def returncode(self) -> int | None:
+        return self.process.exitcode
+
+    def error(self) -> str | None:
+        """The library error it stopped on, if any."""
+        try:
+            return str(self._errors.recv()) if self._errors.poll() else None
+        except (EOFError, OSError):
+            return None
+
+    def signal(self, sig: int) -> None:
+        """`sig` to its session (its own pool processes too), or to it alone before it has one."""
+        try:
+            os.killpg(self.pid, sig)
+        except ProcessLookupError:
+            try:
+                os.kill(self.pid, sig)
+            except ProcessLookupError:
+                pass
+
+    def stop(self) -> None:
+        """SIGINT (it saves what is complete), then SIGKILL after STOP_GRACE seconds."""
+        if self.poll() is None:
+            self.signal(signal.SIGINT)
+        self.process.join(STOP_GRACE)
+        if self.poll() is None:
+            self.signal(signal.SIGKILL)
+            self.process.join()
+
+
+def _failed(what: str, run: PlannedRun, worker: Worker) -> EvolutionError:
+    why = worker.error() or f"exit {worker.returncode}"
+    return EvolutionError(f"{run.name}: {what} failed ({why}); see {run.directory}/evolve.log")
+
+
+def _start(run: PlannedRun) -> Worker:
     run.directory.mkdir(parents=True, exist_ok=True)
     cfg = run.directory / "config.toml"
     text = config_toml(run.config)
     if not cfg.exists() or cfg.read_text() != text:
         cfg.write_text(text)
-    with open(run.directory / "evolve.log", "ab") as log:  # the child keeps its own descriptor
+    with open(run.directory / "evolve.log", "ab") as log:
         log.write(f"\n# {time.strftime('%Y-%m-%d %H:%M:%S')} start\n".encode())
-        log.flush()
-        return _popen(evolve_command(run), log)
-
-
-def _default_sigint() -> None:  # in the child, before exec
-    signal.signal(signal.SIGINT, signal.SIG_DFL)
-
-
-def _popen(cmd: list[str], log) -> subprocess.Popen:
-    """A child in its own session with SIGINT at its default: a runner started in the background
-    (`nohup ... &`) ignores SIGINT, and a child would inherit that and never stop cleanly."""
-    return subprocess.Popen(
-        cmd, stdout=log, stderr=log, start_new_session=True, preexec_fn=_default_sigint
-    )
+    return Worker(evolve_job(run), run.directory / "evolve.log")
 
 
 def postevaluate_champion(run: PlannedRun, champion: dict, workers: int, deadline: float) -> bool:
     """The full postevaluation of the run's champion; True if it reached the goal in both."""
-    out = run.postevaluation_dir(champion)
-    cmd = [
-        sys.executable,
-        "-m",
-        "swarmjoco",
-        "postevaluate",
+    job = Postevaluate(
         str(run.run_dir / "champion.json"),
-        "--out",
-        str(out),
-        "--workers",
-        str(workers),
-        "--label",
+        str(run.postevaluation_dir(champion)),
         f"{run.name} gen {champion['generation']}",
-        "--repeats",
-        str(run.postevaluation_repeats),
-        "--cycles",
-        str(run.postevaluation_cycles),
-        "--quiet",
-        "--force",
-    ]
-    with open(run.directory / "evolve.log", "ab") as log:
-        log.write(
+        repeats=run.postevaluation_repeats,
+        cycles=run.postevaluation_cycles,
+        workers=workers,
+    )
+    log = run.directory / "evolve.log"
+    with open(log, "ab") as f:
+        f.write(
             f"# postevaluation of the champion of generation {champion['generation']}\n".encode()
         )
-        log.flush()
-        proc = _popen(cmd, log)
-        try:
-            while proc.poll() is None:
-                if time.monotonic() > deadline:
-                    _stop(proc)
-                    return False
-                time.sleep(POLL)
-        finally:
-            _stop(proc)  # also when this runner is interrupted
-    if proc.returncode != 0:
-        raise EvolutionError(f"{run.name}: postevaluation failed; see {run.directory}/evolve.log")
+    worker = Worker(job, log, force=True)  # a postevaluation stopped earlier starts afresh
+    try:
+        while worker.poll() is None:
+            if time.monotonic() > deadline:
+                worker.stop()
+                return False
+            time.sleep(POLL)
+    finally:
+        worker.stop()  # also when this runner is interrupted
+    if worker.returncode != 0:
+        raise _failed("postevaluation", run, worker)
     return judge(run, champion)
 
 
@@ -277,25 +376,20 @@ def judge(run: PlannedRun, champion: dict) -> bool:
     return reached
 
 
-STOP_GRACE = 120.0  # s a child has to finish after SIGINT before it is killed (checkpoints survive)
-
-
-def _stop(proc: subprocess.Popen) -> None:
-    if proc.poll() is None:
-        os.killpg(proc.pid, signal.SIGINT)
-    try:
-        proc.wait(timeout=STOP_GRACE)
-    except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.wait()
+STOP_GRACE = 120.0  # s a worker has after SIGINT before it is killed (checkpoints survive)
 
 
 def run_plan(path: str | Path, hours: float, jobs: int = 1, echo=print) -> list[PlannedRun]:
-    """Continue the plan's unfinished runs for at most `hours` of wall time; returns them all."""
+    """Continue the plan's unfinished runs for at most `hours` of wall time; returns them all.
+
+    Raises EvolutionError (one line) for a bad plan or run folder, before any work, or when a
+    run's evolution or postevaluation fails; KeyboardInterrupt (SIGINT, and SIGTERM where the
+    command maps it so) stops every run as the deadline does."""
     runs = read_plan(path)
+    check_folders(runs)
     deadline = time.monotonic() + hours * 3600.0
     todo = [r for r in runs if not r.complete()]
-    active: dict[str, tuple[PlannedRun, subprocess.Popen]] = {}
+    active: dict[str, tuple[PlannedRun, Worker]] = {}
     try:
         while (todo or active) and time.monotonic() < deadline:
             while todo and len(active) < jobs:
@@ -313,7 +407,7 @@ def run_plan(path: str | Path, hours: float, jobs: int = 1, echo=print) -> list[
             time.sleep(POLL)
             for name, (r, proc) in list(active.items()):
                 if proc.poll() is None and r.champion_due() is not None:
-                    _stop(proc)  # paused for its champion's postevaluation, then resumed
+                    proc.stop()  # paused for its champion's postevaluation, then resumed
                     del active[name]
                     todo.insert(0, r)
                     continue
@@ -321,48 +415,14 @@ def run_plan(path: str | Path, hours: float, jobs: int = 1, echo=print) -> list[
                     del active[name]
                     echo(f"{name}: exit {proc.returncode}, {r.spent() / 3600:.2f} CPU-h")
                     if proc.returncode not in (0, 130):
-                        raise EvolutionError(f"{name}: evolve failed; see {r.directory}/evolve.log")
+                        raise _failed("evolve", r, proc)
                     if r.champion_due() is not None:
                         todo.insert(0, r)
     finally:
         for _name, (_r, proc) in active.items():
             if proc.poll() is None:
-                os.killpg(proc.pid, signal.SIGINT)
+                proc.signal(signal.SIGINT)  # all at once, then wait for each
         for name, (r, proc) in active.items():
-            _stop(proc)
+            proc.stop()
             echo(f"{name}: stopped at {r.spent() / 3600:.2f} CPU-h (resumes next time)")
     return runs
-
-
-def _interrupt(signum, frame) -> None:
-    raise KeyboardInterrupt
-
-
-def main(argv: list[str] | None, default_plan: str, description: str) -> int:
-    """The command line of a plan script (scripts/study.py, scripts/campaign.py)."""
-    import argparse
-
-    parser = argparse.ArgumentParser(description=description, allow_abbrev=False)
-    parser.add_argument("--plan", default=default_plan, help="plan file (default %(default)s)")
-    parser.add_argument(
-        "--hours", type=float, required=True, help="wall hours to work this sitting"
-    )
-    parser.add_argument(
-        "--jobs", type=int, default=2, help="runs at a time, one core each (default 2)"
-    )
-    args = parser.parse_args(argv)
-    if args.hours <= 0 or args.jobs < 1:
-        parser.error("--hours must be > 0 and --jobs >= 1")
-    # stop cleanly on SIGINT or SIGTERM, also when started in the background (which ignores
-    # SIGINT): the runs are stopped, their checkpoints kept, and the next call resumes them
-    signal.signal(signal.SIGINT, _interrupt)
-    signal.signal(signal.SIGTERM, _interrupt)
-    try:
-        run_plan(args.plan, args.hours, args.jobs, echo=lambda m: print(m, flush=True))
-    except EvolutionError as exc:
-        print(f"{parser.prog}: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"{parser.prog}: stopped; run the same command to resume", file=sys.stderr)
-        return 130
-    return 0

@@ -50,7 +50,7 @@ from swarmjoco import seeds
 from swarmjoco.evolution import validation as vl
 from swarmjoco.evolution.algorithms import make_algorithm
 from swarmjoco.evolution.checkpoint import RunState, load_checkpoint, save_checkpoint
-from swarmjoco.evolution.evaluation import behaviour, evaluate
+from swarmjoco.evolution.generation import behaviour, evaluate
 from swarmjoco.evolution.params import EvolutionError, Settings, fingerprint, genotype_digest
 from swarmjoco.evolution.plots import plot_archive, plot_fitness, plot_runs
 from swarmjoco.io import atomic_write_bytes

@@ -18,7 +18,6 @@ never meets them, nor does a postevaluation with any seed below 2^64.
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Sequence
 from dataclasses import replace
 
@@ -29,8 +28,7 @@ from swarmjoco import seeds
 from swarmjoco import task as tk
 from swarmjoco.evolution.params import NOMINAL_TRIAL_CYCLE_SECONDS, ValidationParams
 from swarmjoco.geometry import ENVS
-
-FAILURES = {"robot_robot": tk.ROBOT_ROBOT, "robot_wall": tk.ROBOT_WALL, "timeout": tk.TIMEOUT}
+from swarmjoco.parallel import ChunkResult, TrialJob, run_chunk, run_jobs
 
 
 def validation_trials(
@@ -62,11 +60,10 @@ def interval_trial_cycles(params: ValidationParams) -> int:
     return max(1, int(round(params.interval / NOMINAL_TRIAL_CYCLE_SECONDS)))
 
 
-def validate_chunk(genes: np.ndarray, trials: Sequence[en.Trial], config: tk.TaskConfig) -> dict:
-    """Run validation trials in this process (a worker task); their outcome and CPU cost."""
-    cpu0 = time.thread_time()
-    res = en.run_trials(genes, trials, config)
-    return {"results": res, "cpu": time.thread_time() - cpu0}
+def validate_chunk(genotypes, trials, config: tk.TaskConfig, perturbation=None) -> ChunkResult:
+    """The worker task of a validation: parallel.run_chunk under the name that
+    swarmjoco.commands.progress shows as "validating the candidates"."""
+    return run_chunk(genotypes, trials, config, perturbation)
 
 
 def mean_eta_by_kind(eta: np.ndarray, layout) -> dict:
@@ -79,13 +76,11 @@ def mean_eta_by_kind(eta: np.ndarray, layout) -> dict:
 
 def summarise(label: str, res: en.Results, trials: Sequence[en.Trial], layout=None) -> dict:
     """One candidate's validation: success and failure causes per environment, fitness, eta."""
-    envs = np.array([t.env for t in trials])
+    by_env = tk.outcomes_by_env(res.end, res.collisions, [t.env for t in trials])
     out: dict = {"label": label, "trials": len(trials), "success": {}, "failures": {}}
-    for env in ENVS:
-        sel = envs == env
-        ends = res.end[sel]
-        out["success"][env] = float(np.mean(ends == tk.SUCCESS)) if sel.any() else 0.0
-        out["failures"][env] = {k: int(np.sum(ends == code)) for k, code in FAILURES.items()}
+    for env, o in by_env.items():
+        out["success"][env] = o["successes"] / o["trials"] if o["trials"] else 0.0
+        out["failures"][env] = o["failures"]
     out["worse_success"] = min(out["success"].values())
     out["mean_fitness"] = math.fsum(res.fitness) / len(trials)
     out["eta_emitted"] = mean_eta_by_kind(res.eta_emitted_mean, layout or tk.EVOLUTION.layout)
@@ -107,21 +102,15 @@ def validate(
     layout = config.layout
     base = validation_trials(params.repeats, n_starts=layout.n_starts)
     trials = [en.Trial(i, t.env, t.seed, t.start) for i in range(len(candidates)) for t in base]
-    parts = [list(p) for p in np.array_split(np.array(trials, dtype=object), max(1, chunks))]
-    parts = [p for p in parts if p]
-    out = list(map_fn(validate_chunk, [genes] * len(parts), parts, [config] * len(parts)))
-    res = en.Results.concatenate([o["results"] for o in out])
-    cpu = float(sum(o["cpu"] for o in out))
+    size = math.ceil(len(trials) / max(1, chunks))
+    run = run_jobs(genes, [TrialJob(tuple(trials))], config, map_fn, size, task=validate_chunk)
+    (res,) = run.results
     k = len(base)
-    summaries = []
-    for i, (label, _g) in enumerate(candidates):
-        part = en.Results(**{f: getattr(res, f)[i * k : (i + 1) * k] for f in _fields()})
-        summaries.append(summarise(label, part, base, layout))
-    return summaries, cpu, int(np.sum(res.cycles))
-
-
-def _fields() -> tuple[str, ...]:
-    return tuple(en.Results.__dataclass_fields__)
+    summaries = [
+        summarise(label, res.select(slice(i * k, (i + 1) * k)), base, layout)
+        for i, (label, _g) in enumerate(candidates)
+    ]
+    return summaries, run.cpu, run.trial_cycles
 
 
 def champion_key(summary: dict) -> tuple[float, float]:

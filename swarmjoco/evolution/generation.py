@@ -1,15 +1,14 @@
 """A generation's evaluation: a population on the generation's trials, its fitness and costs.
 
-`evaluate_chunk` is the module-level task a map (this process, a process pool, a Dask cluster)
-runs on a slice of the population; a genotype's fitness is the mean of its trials (or, with
-`over_envs="worse"`, the lower of its Env. L and Env. R means) computed with `math.fsum`, so it
-is the same number whatever the slice it was evaluated in.
+The trials run on the one path for trials (swarmjoco.parallel.run_jobs), whose worker task
+is here named `evaluate_chunk` (the name the progress bar shows); a genotype's fitness is the
+mean of its trials (or, with `over_envs="worse"`, the lower of its Env. L and Env. R means)
+computed with `math.fsum`, so it is the same number whatever the chunk its trials ran in.
 """
 
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -18,8 +17,7 @@ import numpy as np
 from swarmjoco import engine
 from swarmjoco import task as tk
 from swarmjoco.evolution.params import FITNESS_OVER_ENVS, EvolutionError, check_choice
-
-END_KEYS = {tk.LIGHT: "light", tk.LOST: "lost", tk.COLLISIONS: "collisions", tk.TIME: "time"}
+from swarmjoco.parallel import ChunkResult, TrialJob, run_chunk, run_jobs
 
 
 def genotype_fitness(trial_fitness: Sequence[float], over_envs: str = "mean") -> float:
@@ -39,34 +37,10 @@ def environment_means(trial_fitness: Sequence[float]) -> tuple[float, float]:
     return math.fsum(trial_fitness[:half]) / half, math.fsum(trial_fitness[half:]) / (k - half)
 
 
-def evaluate_chunk(
-    genes: np.ndarray, seeds: Sequence[int], config: tk.TaskConfig, over_envs: str = "mean"
-) -> dict:
-    """Fitness (genotype_fitness over the trials of `seeds`) of each row of `genes`, with its cost.
-
-    Returns {"fitness": (n,), "env_fitness": (n, 2) the Env. L and Env. R means, "end": (n, k)
-    end codes, "eta": (n, k, 3) mean emitted eta, the per-trial descriptors "first_leg",
-    "cohesive_share", "al_ahead" (n, k), "trial_cycles": cycles simulated, "cpu": CPU seconds of
-    this thread, "wall": seconds}.
-    """
-    cpu0, wall0 = time.thread_time(), time.perf_counter()
-    genes = np.asarray(genes, dtype=float)
-    k = len(seeds)
-    res = engine.run_trials(genes, engine.genotype_trials(len(genes), seeds), config)
-    rows = res.fitness.reshape(len(genes), k)
-    fit = np.array([genotype_fitness(row, over_envs) for row in rows])
-    return {
-        "fitness": fit,
-        "env_fitness": np.array([environment_means(row) for row in rows]).reshape(len(genes), 2),
-        "end": res.end.reshape(len(genes), k),
-        "eta": res.eta_emitted_mean.reshape(len(genes), k, -1),
-        "first_leg": res.first_leg.reshape(len(genes), k),
-        "cohesive_share": res.cohesive_share.reshape(len(genes), k),
-        "al_ahead": res.al_ahead.reshape(len(genes), k),
-        "trial_cycles": int(np.sum(res.cycles)),
-        "cpu": time.thread_time() - cpu0,
-        "wall": time.perf_counter() - wall0,
-    }
+def evaluate_chunk(genotypes, trials, config: tk.TaskConfig, perturbation=None) -> ChunkResult:
+    """The worker task of a generation's evaluation: parallel.run_chunk under the name that
+    swarmjoco.commands.progress shows as "evaluating"."""
+    return run_chunk(genotypes, trials, config, perturbation)
 
 
 @dataclass
@@ -82,6 +56,7 @@ class Evaluation:
     first_leg: np.ndarray | None = None  # (n, k) task.LEG_NAMES codes
     cohesive_share: np.ndarray | None = None  # (n, k)
     al_ahead: np.ndarray | None = None  # (n, k), m
+    results: engine.Results | None = None  # every trial's, genotype by genotype (n * k)
 
 
 def evaluate(
@@ -91,25 +66,36 @@ def evaluate(
     map_fn=map,
     chunks=1,
     over_envs: str = "mean",
+    chunk_size: int | None = None,
 ) -> Evaluation:
-    """Evaluate a population in `chunks` pieces with `map_fn(evaluate_chunk, ...)`."""
-    parts = np.array_split(np.asarray(genes, dtype=float), max(1, min(int(chunks), len(genes))))
-    n = len(parts)
-    t0 = time.perf_counter()
-    out = list(map_fn(evaluate_chunk, parts, [list(seeds)] * n, [config] * n, [over_envs] * n))
-    wall = time.perf_counter() - t0
-    fitness = np.concatenate([o["fitness"] for o in out])
-    if fitness.shape != (len(genes),) or not np.all(np.isfinite(fitness)):
+    """Evaluate a population on the trials of `seeds` (engine.genotype_trials) with `map_fn`.
+
+    The trials go in `chunks` tasks of equal size (or of `chunk_size` trials) through
+    parallel.run_jobs; a genotype's fitness is `genotype_fitness` of its trials.
+    """
+    genes = np.asarray(genes, dtype=float)
+    n, k = len(genes), len(seeds)
+    trials = engine.genotype_trials(n, seeds)
+    size = chunk_size or math.ceil(len(trials) / max(1, min(int(chunks), n)))
+    run = run_jobs(genes, [TrialJob(tuple(trials))], config, map_fn, size, task=evaluate_chunk)
+    (res,) = run.results
+    rows = res.fitness.reshape(n, k)
+    fitness = np.array([genotype_fitness(row, over_envs) for row in rows])
+    if fitness.shape != (n,) or not np.all(np.isfinite(fitness)):
         raise EvolutionError(f"evaluation returned unusable fitness values {fitness!r}")
     return Evaluation(
         fitness,
-        np.concatenate([o["end"] for o in out]),
-        np.concatenate([o["eta"] for o in out]),
-        int(sum(o["trial_cycles"] for o in out)),
-        float(sum(o["cpu"] for o in out)),
-        wall,
-        [o["wall"] for o in out],
-        *(np.concatenate([o[k] for o in out]) for k in PER_TRIAL),
+        res.end.reshape(n, k),
+        res.eta_emitted_mean.reshape(n, k, -1),
+        run.trial_cycles,
+        run.cpu,
+        run.wall,
+        run.task_wall,
+        np.array([environment_means(row) for row in rows]).reshape(n, 2),
+        res.first_leg.reshape(n, k),
+        res.cohesive_share.reshape(n, k),
+        res.al_ahead.reshape(n, k),
+        res,
     )
 
 
@@ -160,7 +146,7 @@ def behaviour(ev: Evaluation, i: int, layout=None) -> dict:
 
     out = {
         "best_eta_emitted": mean_eta_by_kind(ev.eta[i], layout or tk.EVOLUTION.layout),
-        "best_ends": {name: int(np.sum(ev.end[i] == code)) for code, name in END_KEYS.items()},
+        "best_ends": tk.end_counts(ev.end[i], tk.EVOLUTION_ENDS),
     }
     if ev.first_leg is not None:
         envs = trial_envs(ev.first_leg.shape[1])
@@ -183,7 +169,7 @@ def behaviour(ev: Evaluation, i: int, layout=None) -> dict:
 
 def _row(ev: Evaluation, i: int) -> dict:
     """Genotype i's arrays of an Evaluation, as one-row arrays."""
-    names = ("fitness", "end", "eta", *PER_TRIAL)
+    names = ("fitness", "end", "eta", *PER_TRIAL)  # not `results`: (n * k) trials
     return {k: getattr(ev, k)[i : i + 1] for k in names}
 
 

@@ -31,6 +31,7 @@ from swarmjoco import engine as en
 from swarmjoco import geometry as g
 from swarmjoco import sensors as sn
 from swarmjoco import task as tk
+from swarmjoco import team as tm
 from swarmjoco.parallel import ProcessMap
 from swarmjoco.physics import SwarmPhysics
 from swarmjoco.scene import cached_scene
@@ -198,6 +199,7 @@ def mujoco_only(n_trials: int, cycles: int, nthread: int, seed: int = 0) -> dict
 def naive(genes: np.ndarray, trials: list, cycles: int) -> dict:
     """(c) One trial at a time, Python every cycle, light and sound through the sensor callback."""
     net_all = ctl.decode(genes)
+    slots = tm.PAPER.noise_slices  # where each quantity's draws sit in a cycle's row
     t0 = time.perf_counter()
     for trial in trials:
         phys = SwarmPhysics(trial.env)
@@ -207,14 +209,14 @@ def naive(genes: np.ndarray, trials: list, cycles: int) -> dict:
         y = np.zeros((1, 3, ctl.N_NEURONS))
         for _ in range(cycles):
             u = noise_rng.uniform(-0.1, 0.1, size=en.NOISE_PER_CYCLE)
-            ir = np.clip(phys.ir_readings() * (1 + u[en._IR].reshape(2, 12)), 0, 1)
-            light = np.clip(phys.light() * (1 + u[en._LIGHT]), 0, 1)
-            sound = np.clip(phys.sound() * (1 + u[en._SOUND].reshape(3, 2)), 0, 1)
+            ir = np.clip(phys.ir_readings() * (1 + u[slots["ir"]].reshape(2, 12)), 0, 1)
+            light = np.clip(phys.light() * (1 + u[slots["light"]]), 0, 1)
+            sound = np.clip(phys.sound() * (1 + u[slots["sound"]].reshape(3, 2)), 0, 1)
             inputs = sn.network_inputs(ir, light, sound)[None]
             y = ctl.ctrnn_step(y, inputs, net)
             wheels, eta = ctl.motor_outputs(y, net)
-            wheels = wheels[0] * (1 + u[en._WHEEL].reshape(3, 2))
-            phys.step(wheels, eta[0], displacement_noise=u[en._DISP].reshape(3, 3))
+            wheels = wheels[0] * (1 + u[slots["wheel"]].reshape(3, 2))
+            phys.step(wheels, eta[0], displacement_noise=u[slots["displacement"]].reshape(3, 3))
     wall = time.perf_counter() - t0
     return {"seconds": wall, "group_cycles_per_s": len(trials) * cycles / wall}
 
@@ -304,7 +306,7 @@ def run(
             b = mujoco_only(len(trials), cycles, nthread=workers, seed=seed)
             legs.append({"leg": "mujoco_only", "round": r, **b})
             done("mujoco_only")
-            rp = replay(qpos0, qvel, nthread=workers)
+            rp = physics_replay(qpos0, qvel, nthread=workers)
             same_physics = same_physics and bool(np.array_equal(rp.pop("qpos"), qpos_end))
             legs.append({"leg": "replay", "round": r, **rp})
             done("replay")
@@ -349,15 +351,12 @@ def run(
     }
 
 
-_BATCH = mjbatch.Batch  # the class itself: `_engine_with_timed_batch` swaps the module's name
-
-
 class _TimedBatch:
     """A `mujoco.batch.Batch` that adds up the time of its step and forward calls and can
     record the joint velocities every step starts from (for `physics_share`)."""
 
     def __init__(self, *args, **kwargs):
-        self._batch = _BATCH(*args, **kwargs)
+        self._batch = mjbatch.Batch(*args, **kwargs)
         self.seconds = 0.0
         self.qpos0: np.ndarray | None = None
         self.qvel_log: list[np.ndarray] | None = None
@@ -389,18 +388,15 @@ def _engine_with_timed_batch(genes, trials, cfg, record: bool) -> tuple[float, _
             made[-1].qvel_log = []
         return made[-1]
 
-    saved = en.mjbatch.Batch
-    en.mjbatch.Batch = factory
-    try:
-        t0 = time.perf_counter()
-        en.process_engine().run(genes, trials, cfg)
-        wall = time.perf_counter() - t0
-    finally:
-        en.mjbatch.Batch = saved
+    # this process's engine path (kernels or numpy, `_engine_path`), on batches of `factory`
+    engine = en.Engine(kernels=en.process_engine().kernels, batch_factory=factory)
+    t0 = time.perf_counter()
+    engine.run(genes, trials, cfg)
+    wall = time.perf_counter() - t0
     return wall, made[-1]
 
 
-def replay(qpos0: np.ndarray, qvel_log, nthread: int = 1) -> dict:
+def physics_replay(qpos0: np.ndarray, qvel_log, nthread: int = 1) -> dict:
     """MuJoCo alone on the pipeline's own physics: the same start state and, cycle by cycle, the
     same joint velocities the engine handed to MuJoCo (step without sensors, then the sensor
     pass), on `nthread` threads, nothing else between the calls. Engine trials that run all
@@ -463,7 +459,7 @@ def physics_share(n_trials: int = 480, cycles: int = 1000, repeats: int = 3, see
                 "python_us_per_trial_cycle": (wall - tb.seconds) * per,
             }
         )
-        rp = replay(rec.qpos0, rec.qvel_log)
+        rp = physics_replay(rec.qpos0, rec.qvel_log)
         same_physics = same_physics and bool(np.array_equal(rp["qpos"], engine_qpos))
         legs.append({"leg": "replay", "round": r, "us_per_trial_cycle": rp["seconds"] * per})
         mo = mujoco_only(n, cycles, nthread=1, seed=seed)

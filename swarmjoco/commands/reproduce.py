@@ -1,0 +1,134 @@
+"""`swarmjoco reproduce`: the paper's sec. 8 analyses of one evolved group, resumable."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from swarmjoco.commands.options import CliError, OneLineParser, script_main
+
+DESCRIPTION = """\
+Every analysis of the paper's sec. 8 for one group, in this order (--steps): postevaluate
+(postevaluation/, seed 0: Fig. 6, Table 1), reseed (postevaluation-seed1/, seed 1), trajectory
+(trajectory/: Fig. 7, Env. L and R), sound (sound/: sec. 8.3), disrupt (disrupt/: tests A, B
+and IID, Fig. 9-10), video (video/trial_ENV.mp4) and mcap (video/trial_ENV.mcap). The trial of
+trajectory, sound and the films in each environment is the first success of the seed-0
+postevaluation (P1 of repetition 0, analysed as failed, where none succeeded). Resumable: a
+step whose outputs exist is skipped, a stopped postevaluation continues from its finished
+chunks. DIR/commands.sh gets the equivalent swarmjoco command line of every job run,
+DIR/logs/STEP.log its report, DIR/settings.json what each output was made with: a rerun with
+other settings is refused (naming the difference) unless --force. The group's team and
+hardware come from the genotype file's config.task (docs/results.md)."""
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    from swarmjoco.reproduction import STEPS
+
+    p.add_argument("genotype", metavar="GENOTYPE.json", help="the group's genotype file")
+    p.add_argument("--out", required=True, metavar="DIR", help="output folder (made if missing)")
+    p.add_argument(
+        "--label", default=None, help="the group's name in tables (default: its run's folder name)"
+    )
+    p.add_argument(
+        "--steps",
+        default=",".join(STEPS),
+        help=f"steps to run, in this order (default all: {','.join(STEPS)})",
+    )
+    p.add_argument("--workers", default="2", metavar="N", help="local processes (default 2)")
+    p.add_argument(
+        "--repeats",
+        default="100",
+        metavar="N",
+        help="repetitions of each start in postevaluations and disruptions (default "
+        "100: the paper's 12 x 100 trials per environment)",
+    )
+    p.add_argument(
+        "--cycles", default="10000", metavar="N", help="cycles per trial (default 10000)"
+    )
+    p.add_argument(
+        "--alphas",
+        default=None,
+        metavar="X,Y,...",
+        help="alphas of tests A and B in deg (default the command's: 18,36,...,180)",
+    )
+    p.add_argument(
+        "--iid-levels",
+        default=None,
+        metavar="X,Y,...",
+        help="IID reductions in %% (default the command's: 10,20,...,100)",
+    )
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="run the chosen steps again, replacing their outputs (default: skip a step whose "
+        "outputs exist)",
+    )
+
+
+def register(subparsers) -> argparse.ArgumentParser:
+    p = subparsers.add_parser(
+        "reproduce",
+        help="every sec. 8 analysis of one group (resumable)",
+        description=DESCRIPTION,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    add_arguments(p)
+    p.set_defaults(func=run)
+    return p
+
+
+def settings(args: argparse.Namespace):
+    """The reproduction's settings, every value checked (one line naming its flag)."""
+    from pathlib import Path
+
+    from swarmjoco import jobs
+    from swarmjoco import reproduction as rp
+    from swarmjoco.commands import options as op
+
+    sizes = {k: op.option(args, k, op.positive) for k in ("workers", "repeats", "cycles")}
+    chosen = rp.parse_steps(args.steps)
+    for flag, text, test in (("--alphas", args.alphas, "A"), ("--iid-levels", args.iid_levels,
+                                                              "iid")):  # fmt: skip
+        try:
+            jobs.parse_levels(text, test)
+        except ValueError as exc:
+            raise CliError(f"{flag}: {exc}") from None
+    if args.label is not None and not args.label.strip():
+        raise CliError("--label must not be empty")
+    path = Path(args.genotype)
+    genotype = rp.read_genotype(path)
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise CliError(f"--out {out}: exists and is not a folder")
+    s = rp.Reproduction(
+        genotype=path,
+        out=out,
+        label=args.label or rp.default_label(path),
+        alphas=args.alphas,
+        iid_levels=args.iid_levels,
+        world=rp.world_flags(genotype),
+        n_starts=rp.world_task(genotype).layout.n_starts,
+        **sizes,
+    )
+    return s, chosen
+
+
+def run(args: argparse.Namespace, prog: str = "swarmjoco reproduce") -> int:
+    from swarmjoco import reproduction as rp
+
+    s, chosen = settings(args)
+    try:
+        rp.run_steps(s, chosen, force=args.force, echo=lambda m: print(m, flush=True))
+    except KeyboardInterrupt:
+        print(f"{prog}: stopped; run the same command to resume", file=sys.stderr)
+        return 130
+    return 0
+
+
+def script(argv: list[str] | None, prog: str, description: str) -> int:
+    """scripts/reproduce.py: this command under the script's name."""
+    p = OneLineParser(
+        prog=prog, description=description, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    add_arguments(p)
+    return script_main(argv, prog, p, run)
