@@ -18,6 +18,7 @@ import numpy as np
 from swarmjoco import __version__
 from swarmjoco import engine as en
 from swarmjoco import task as tk
+from swarmjoco.errors import Param, ParameterError
 from swarmjoco.parallel import TrialJob, run_trial_jobs
 from swarmjoco.seeds import evaluation_seeds
 
@@ -27,9 +28,9 @@ def evaluation_trials(
 ) -> list:
     """Trials for one genotype: with env 'both' the first half in Env. L, the rest in Env. R."""
     if n_trials < 1:
-        raise ValueError(f"--trials must be at least 1, not {n_trials}")
+        raise ParameterError(Param("n_trials"), f" must be at least 1, not {n_trials}")
     if env not in ("L", "R", "both"):
-        raise ValueError(f"--env must be L, R or both, not {env!r}")
+        raise ParameterError(Param("env"), f" must be L, R or both, not {env!r}")
     seeds = evaluation_seeds(seed, n_trials)
     envs = (
         ["L" if j < n_trials // 2 or n_trials == 1 else "R" for j in range(n_trials)]
@@ -41,8 +42,12 @@ def evaluation_trials(
 
 # ----------------------------------------------------------------------------------------------
 # The trials a genotype met in evolution
-class SeedsFileError(ValueError):
-    """A file whose recorded trial seeds cannot be used."""
+class SeedsFileError(ParameterError):
+    """A file whose recorded trial seeds cannot be used (named as the `seeds_from` it came
+    from)."""
+
+
+_FROM = Param("seeds_from")
 
 
 @dataclass(frozen=True)
@@ -56,38 +61,37 @@ class RecordedSeeds:
     generation: int | None
 
 
-def read_recorded_seeds(path: str | Path) -> RecordedSeeds:
+def read_recorded_seeds(seeds_from: str | Path) -> RecordedSeeds:
     """Read "trial_seeds" (and "fitness", "generation", "config" -> "task") from a JSON file.
 
     best.json files written by `swarmjoco evolve` hold the 12 seeds of the generation in which
     the genotype scored its recorded fitness; the first half of the trials ran in Env. L.
     """
-    path = Path(path)
+    path = Path(seeds_from)
     try:
         obj = json.loads(path.read_text())
     except FileNotFoundError:
-        raise SeedsFileError(f"--seeds-from {path}: no such file") from None
+        raise SeedsFileError(_FROM, f" {path}: no such file") from None
     except OSError as exc:
-        raise SeedsFileError(f"--seeds-from {path}: cannot read ({exc.strerror})") from None
+        raise SeedsFileError(_FROM, f" {path}: cannot read ({exc.strerror})") from None
     except json.JSONDecodeError as exc:
         raise SeedsFileError(
-            f"--seeds-from {path}: not valid JSON ({exc.msg} at line {exc.lineno})"
+            _FROM, f" {path}: not valid JSON ({exc.msg} at line {exc.lineno})"
         ) from None
     seeds = obj.get("trial_seeds") if isinstance(obj, dict) else None
     if not isinstance(seeds, list) or not seeds:
         raise SeedsFileError(
-            f'--seeds-from {path}: no "trial_seeds" list (best.json files written by '
-            "`swarmjoco evolve` have one)"
+            _FROM,
+            f' {path}: no "trial_seeds" list (best.json files written by '
+            "`swarmjoco evolve` have one)",
         )
     for s in seeds:
         if isinstance(s, bool) or not isinstance(s, int) or not 0 <= s < 2**64:
-            raise SeedsFileError(
-                f"--seeds-from {path}: trial seed {s!r} is not an integer in [0, 2^64)"
-            )
+            raise SeedsFileError(_FROM, f" {path}: trial seed {s!r} is not an integer in [0, 2^64)")
     config = obj.get("config")
     task = config.get("task") if isinstance(config, dict) else None
     if task is not None and not isinstance(task, dict):
-        raise SeedsFileError(f'--seeds-from {path}: "config" -> "task" is not an object')
+        raise SeedsFileError(_FROM, f' {path}: "config" -> "task" is not an object')
     fitness = obj.get("fitness")
     generation = obj.get("generation")
     return RecordedSeeds(
@@ -108,7 +112,7 @@ def recorded_config(recorded: RecordedSeeds, **overrides) -> tk.TaskConfig:
     try:
         return tk.TaskConfig(**settings)
     except (TypeError, ValueError) as exc:
-        raise SeedsFileError(f"--seeds-from {recorded.path}: bad task settings ({exc})") from None
+        raise SeedsFileError(_FROM, f" {recorded.path}: bad task settings ({exc})") from None
 
 
 def recorded_trials(recorded: RecordedSeeds) -> list:

@@ -1,9 +1,10 @@
 """Output files: the one atomic writer (`atomic_output`) and the checks made before writing.
 
 Nothing a command wrote earlier is destroyed by accident: an output that exists is refused
-(naming it) unless the command was given `--force`, and a file output must carry the extension
-of what is written into it. Replacements go through a temporary file and a rename, so a crash
-never leaves half a file behind and never destroys the file already there.
+(naming it) unless `force` (a command's --force), and a file output must carry the extension
+of what is written into it; the errors name the parameters (`out`, `force`: swarmjoco.errors).
+Replacements go through a temporary file and a rename, so a crash never leaves half a file
+behind and never destroys the file already there.
 """
 
 from __future__ import annotations
@@ -16,9 +17,11 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
+from swarmjoco.errors import Param, ParameterError
 
-class OutputError(ValueError):
-    """An output that may not be written (exists without --force, wrong extension, ...)."""
+
+class OutputError(ParameterError):
+    """An output that may not be written (exists without `force`, wrong extension, ...)."""
 
 
 def _umask() -> int:
@@ -80,14 +83,15 @@ def _nearest_existing(path: Path) -> Path:
     return path
 
 
-def check_writable_folder(folder: str | os.PathLike, flag: str = "--out") -> Path:
-    """Check, without creating anything, that `folder` is or can be made a writable folder."""
-    folder = Path(folder)
+def check_writable_folder(folder: str | os.PathLike, param: str = "out") -> Path:
+    """Check, without creating anything, that `folder` is or can be made a writable folder;
+    `param`: the parameter that gave it, which an error names."""
+    folder, out = Path(folder), Param(param)
     if folder.exists() and not folder.is_dir():
-        raise OutputError(f"{flag} {folder}: exists and is not a folder")
+        raise OutputError(out, f" {folder}: exists and is not a folder")
     base = _nearest_existing(folder)
     if not base.is_dir():
-        raise OutputError(f"{flag} {folder}: {base} is a file, not a folder")
+        raise OutputError(out, f" {folder}: {base} is a file, not a folder")
     # Probe by creating (and at once removing) a folder: permission bits alone miss a read-only
     # file system, and root passes every access() test.
     try:
@@ -95,13 +99,13 @@ def check_writable_folder(folder: str | os.PathLike, flag: str = "--out") -> Pat
     except OSError as exc:
         where = "" if base == Path(os.path.abspath(folder)) else f" (in {base})"
         raise OutputError(
-            f"{flag} {folder}: cannot write{where}: {os_error_line(exc).split(': ')[-1]}"
+            out, f" {folder}: cannot write{where}: {os_error_line(exc).split(': ')[-1]}"
         ) from None
     return folder
 
 
 def check_output_file(
-    path: str | os.PathLike, suffix: str, force: bool = False, flag: str = "--out"
+    path: str | os.PathLike, suffix: str, force: bool = False, param: str = "out"
 ) -> Path:
     """Check an output file before any work: its extension, that it is not a folder, and that it
     does not exist yet (unless `force`). Creates nothing.
@@ -110,34 +114,36 @@ def check_output_file(
       path: the file to be written.
       suffix: its required extension, e.g. ".mp4" (compared case-insensitively).
       force: allow replacing an existing file (atomically, once the new one is complete).
+      param: the parameter that gave `path`, which an error names.
     """
-    path = Path(path)
+    path, out = Path(path), Param(param)
     if path.is_dir():
-        raise OutputError(f"{flag} {path} is a folder: give a file name ending in {suffix}")
+        raise OutputError(out, f" {path} is a folder: give a file name ending in {suffix}")
     if path.suffix.lower() != suffix:
         raise OutputError(
-            f"{flag} {path}: the file name must end in {suffix} (this command writes {suffix} data)"
+            out,
+            f" {path}: the file name must end in {suffix} (this command writes {suffix} data)",
         )
     if path.exists() and not force:
-        raise OutputError(f"{flag} {path} exists: pass --force to replace it")
-    check_writable_folder(path.parent if str(path.parent) else Path("."), flag)
+        raise OutputError(out, f" {path} exists: pass ", Param("force", True), " to replace it")
+    check_writable_folder(path.parent if str(path.parent) else Path("."), param)
     return path
 
 
 def check_output_folder(
-    folder: str | os.PathLike, names: Iterable[str], force: bool = False, flag: str = "--out"
+    folder: str | os.PathLike, names: Iterable[str], force: bool = False, param: str = "out"
 ) -> Path:
     """Check an output folder before any work: that it is (or can be made) a writable folder and
     that none of the files `names` to be written into it exists (unless `force`). Creates
     nothing: a command that fails before writing leaves no empty folder behind.
     """
-    folder = Path(folder)
-    check_writable_folder(folder, flag)
+    folder, out = Path(folder), Param(param)
+    check_writable_folder(folder, param)
     existing = [n for n in names if (folder / n).exists()]
     if existing and not force:
         listed = ", ".join(existing)
         raise OutputError(
-            f"{flag} {folder} already holds {listed}: pass --force to replace "
-            f"{'it' if len(existing) == 1 else 'them'}, or choose another --out"
-        )
+            out, f" {folder} already holds {listed}: pass ", Param("force", True),
+            f" to replace {'it' if len(existing) == 1 else 'them'}, or choose another ", out,
+        )  # fmt: skip
     return folder

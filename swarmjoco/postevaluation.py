@@ -29,6 +29,7 @@ from scipy.stats import binomtest
 from swarmjoco import engine as en
 from swarmjoco import task as tk
 from swarmjoco.controller import load_genotype
+from swarmjoco.errors import Param, ParameterError
 from swarmjoco.io import atomic_write_bytes, atomic_write_text, check_output_folder, write_json
 from swarmjoco.parallel import TrialJob, default_chunk_size, progress_bar, run_trial_jobs
 from swarmjoco.scene import ENVS
@@ -172,12 +173,12 @@ def load_genotypes(
     if labels is None:
         labels = labels_for(paths)
     elif len(labels) != len(paths):
-        raise ValueError(
-            f"--label given {len(labels)} times for {len(paths)} genotype files: give one "
-            "label per file, in order"
-        )
+        raise ParameterError(
+            Param("labels"), f" given {len(labels)} times for {len(paths)} genotype files: give "
+            "one label per file, in order",
+        )  # fmt: skip
     elif any(not str(lab).strip() for lab in labels):
-        raise ValueError("--label must not be empty")
+        raise ParameterError(Param("labels"), " must not be empty")
     return [
         Genotype(load_genotype(p)[0], lab, str(p)) for p, lab in zip(paths, labels, strict=True)
     ]
@@ -328,11 +329,11 @@ class PartialRun:
                 old = {}
             if old.get("digest") != self.digest:
                 if not restart:
-                    raise ValueError(
+                    raise ParameterError(
                         f"{self.dir.parent} holds an unfinished postevaluation of other "
-                        "genotypes or settings: rerun that command to finish it, or pass "
-                        "--force to discard it"
-                    )
+                        "genotypes or settings: rerun that command to finish it, or pass ",
+                        Param("restart", True), " to discard it",
+                    )  # fmt: skip
                 shutil.rmtree(self.dir)
             else:
                 self.elapsed_before = float(old.get("elapsed_s", 0.0))

@@ -43,7 +43,9 @@ from pathlib import Path
 
 from swarmjoco import jobs
 from swarmjoco import task as tk
+from swarmjoco.commands.options import error_line
 from swarmjoco.controller import GenotypeError, load_genotype
+from swarmjoco.errors import Param, ParameterError, parts
 from swarmjoco.geometry import ENVS
 
 STEPS = ("postevaluate", "reseed", "trajectory", "sound", "disrupt", "video", "mcap")
@@ -53,7 +55,7 @@ VIDEO_EVERY = 2  # one frame per 2 control cycles ...
 VIDEO_FPS = 20  # ... at 20 frames/s: 4x real time
 
 
-class ReproductionError(ValueError):
+class ReproductionError(ParameterError):
     """A reproduction that cannot go on (bad input, a failed step): one line."""
 
 
@@ -280,9 +282,9 @@ def refuse_other_settings(
         if old is not None and old != made_with(cmd.argv):
             raise ReproductionError(
                 f"step {name}: {_key(cmd, out)} was made with other settings "
-                f"({difference(old, made_with(cmd.argv))}); use another --out, the same "
-                "settings, or --force to remake it"
-            )
+                f"({difference(old, made_with(cmd.argv))}); use another ", Param("out"),
+                ", the same settings, or ", Param("force", True), " to remake it",
+            )  # fmt: skip
 
 
 def check_settings(s: Reproduction, chosen: Sequence[str], force: bool) -> None:
@@ -359,8 +361,10 @@ def run_steps(s: Reproduction, chosen: Sequence[str], force: bool = False, echo=
                     with contextlib.redirect_stdout(f), contextlib.redirect_stderr(f):
                         said = cmd.run(force=replace)
                 except (ValueError, OSError) as exc:  # the library's errors: one line each
-                    f.write(f"error: {exc}\n")
-                    raise ReproductionError(f"step {name}: {exc} (see {log})") from None
+                    f.write(f"error: {error_line(exc)}\n")  # the log's lines are commands
+                    raise ReproductionError(
+                        f"step {name}: ", *parts(exc), f" (see {log})"
+                    ) from None
                 f.write("".join(x + "\n" for x in said))
             _record(s, cmd)
             ran += 1

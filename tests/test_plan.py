@@ -286,3 +286,28 @@ def test_a_worker_reports_a_library_error_as_one_line(tmp_path):
     )
     assert log.read_text() == f"swarmjoco postevaluate: error: {missing}: no such file\n"
     assert not (tmp_path / "pe").exists()
+
+
+def test_a_worker_says_the_parameters_of_its_error_as_the_command_flags(tmp_path):
+    """The library's error names `out` and `force`; the worker's log and the runner's line say
+    them as `swarmjoco postevaluate` does (--out, --force)."""
+    path = write_plan(tmp_path, "[[run]]\nname = 'a'\ncpu_hours = 1\n")
+    run = pl.read_plan(path)[0]
+    run.directory.mkdir()
+    log = run.directory / "evolve.log"
+    genotype = tmp_path / "g.json"
+    genotype.write_text(json.dumps({"genes": [0.5] * 84}))
+    out = tmp_path / "pe"
+    out.mkdir()
+    (out / "table1.md").write_text("kept")
+    worker = pl.Worker(pl.Postevaluate(str(genotype), str(out), "g"), log)
+    worker.process.join(120)
+    assert worker.poll() == 2
+    said = (
+        f"--out {out} already holds table1.md: pass --force to replace it, or choose another --out"
+    )
+    assert str(pl._failed("postevaluation", run, worker)) == (
+        f"a: postevaluation failed ({said}); see {run.directory}/evolve.log"
+    )
+    assert log.read_text() == f"swarmjoco postevaluate: error: {said}\n"
+    assert (out / "table1.md").read_text() == "kept"

@@ -16,6 +16,7 @@ from swarmjoco import postevaluation as pe
 from swarmjoco import task as tk
 from swarmjoco.analysis.disruption import Disruption
 from swarmjoco.cli import main
+from swarmjoco.commands.options import error_line
 from swarmjoco.parallel import TrialJob, run_trial_jobs
 
 
@@ -466,8 +467,10 @@ def test_kept_chunks_of_other_settings_are_refused_unless_restarted(tmp_path, mo
     with pytest.raises(KeyboardInterrupt):
         pe.postevaluate(genotypes, resume=out, seed=0, **kw)
     monkeypatch.setattr(en, "run_trials", _Interrupt(at=None))
-    with pytest.raises(ValueError, match="other genotypes or settings.*--force"):
+    with pytest.raises(ValueError, match="other genotypes or settings.*restart=True") as refused:
         pe.postevaluate(genotypes, resume=out, seed=1, **kw)
+    # the library names its parameter; the command (postevaluate --force) its flag
+    assert error_line(refused.value).endswith("or pass --force to discard it")
     assert len(list((out / pe.PARTIAL_DIR).glob("*.npz"))) == 1  # destroyed nothing
     fresh = _Interrupt(at=None)
     monkeypatch.setattr(en, "run_trials", fresh)

@@ -12,6 +12,7 @@ import pytest
 from swarmjoco import jobs
 from swarmjoco import reproduction as rp
 from swarmjoco.cli import main as cli_main
+from swarmjoco.commands.options import error_line
 
 DATA = Path(__file__).parent / "data"
 GENOTYPE = DATA / "long_seed1_gen89.json"
@@ -205,6 +206,7 @@ def test_a_rerun_with_other_settings_is_refused_then_forced(tmp_path, capsys):
     assert main([*base, "--workers", "1", "--repeats", "2"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "made with other settings (--repeats 1 there, 2 here)" in err[0]
+    assert err[0].endswith("; use another --out, the same settings, or --force to remake it")
     assert {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()} == stamps
     assert main([*base, "--workers", "1", "--repeats", "2", "--force"]) == 0
     post = json.loads((out / "postevaluation" / "postevaluation.json").read_text())
@@ -324,3 +326,20 @@ def test_every_step_runs_in_process_and_commands_sh_remakes_its_outputs(tmp_path
         before = (out / name).read_bytes()
         assert cli_main([*shlex.split(line)[1:], "--force"]) == 0
         assert (out / name).read_bytes() == before
+
+
+def test_other_settings_are_refused_naming_the_parameters_in_the_library(tmp_path):
+    """The library names `out` and `force`; `swarmjoco reproduce` says --out and --force."""
+    out = tmp_path / "repro"
+    cmd = jobs.Postevaluate("g.json", str(out / "postevaluation"), None, repeats=2)
+    old = jobs.Postevaluate("g.json", str(out / "postevaluation"), None, repeats=1)
+    record = {"postevaluation/postevaluation.json": rp.made_with(old.argv)}
+    with pytest.raises(rp.ReproductionError) as exc:
+        rp.refuse_other_settings("postevaluate", [cmd], record, out)
+    assert str(exc.value).endswith(
+        "(--repeats 1 there, 2 here); use another out, the same settings, or force=True to "
+        "remake it"
+    )
+    assert error_line(exc.value).endswith(
+        "; use another --out, the same settings, or --force to remake it"
+    )

@@ -19,6 +19,7 @@ from swarmjoco import postevaluation as pe
 from swarmjoco import task as tk
 from swarmjoco import team as tm
 from swarmjoco.analysis.sound import MIC_NAMES
+from swarmjoco.errors import Param, ParameterError
 from swarmjoco.figures import png_bytes, world_note
 from swarmjoco.geometry import ENVS
 from swarmjoco.io import atomic_write_bytes, write_json
@@ -156,7 +157,7 @@ def disruption_conditions(test: str, envs=ENVS, levels=None) -> list[Condition]:
             for e in envs
             for p in reds
         ]
-    raise ValueError(f"--test must be A, B or iid, not {test!r}")
+    raise ParameterError(Param("test"), f" must be A, B or iid, not {test!r}")
 
 
 def disruption_sweep(

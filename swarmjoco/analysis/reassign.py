@@ -16,6 +16,7 @@ import numpy as np
 from swarmjoco import postevaluation as pe
 from swarmjoco import task as tk
 from swarmjoco import team as tm
+from swarmjoco.errors import Param, ParameterError
 from swarmjoco.figures import png_bytes, world_note
 from swarmjoco.geometry import ENVS
 from swarmjoco.io import atomic_write_bytes, write_json
@@ -60,7 +61,9 @@ def reassignment_test(
     if after == before:
         raise ValueError(f"the team after the change ({','.join(after)}) equals the one before")
     if not 1 <= cycle <= cycles:
-        raise ValueError(f"the change cycle must be in 1..{cycles} (--cycles), not {cycle}")
+        raise ParameterError(
+            f"the change cycle must be in 1..{cycles} (", Param("cycles"), f"), not {cycle}"
+        )
     task["team"] = before
     configs = {
         "reassigned": tk.postevaluation_config(

@@ -9,6 +9,7 @@ import numpy as np
 from swarmjoco import engine as en
 from swarmjoco import postevaluation as pe
 from swarmjoco import task as tk
+from swarmjoco.errors import Param, ParameterError
 from swarmjoco.parallel import TrialJob, run_trial_jobs
 from swarmjoco.seeds import postevaluation_seed
 from swarmjoco.trace import TrialTrace, trace_trial
@@ -68,11 +69,12 @@ def find_trial(
         if ok.size:
             i = int(ok[0])
             return FoundTrial(trials[i], batch[i], first + i, res.record(i))
-    raise ValueError(
+    raise ParameterError(
         f"no successful trial in Env. {env} within {attempts} attempts (P1..P{starts} x "
         f"{-(-attempts // starts)} repetitions, seed {seed}, {config.cycles} cycles); "
-        "try more --attempts, another --seed, or --allow-failure to analyse the first trial"
-    )
+        "try more ", Param("attempts"), ", another ", Param("seed"), ", or ",
+        Param("require_success", False), " to analyse the first trial",
+    )  # fmt: skip
 
 
 def traced(genes: np.ndarray, found: FoundTrial, config: tk.TaskConfig) -> TrialTrace:

@@ -197,12 +197,12 @@ def build_settings(config: Path | None, overrides: dict):
     try:
         return evo.build_settings(config, overrides)
     except evo.EvolutionError as exc:
-        message = str(exc)
+        message = op.error_line(exc)
     if config is not None:  # the file alone: is it the file's fault?
         try:
             evo.build_settings(config, None)
         except evo.EvolutionError as exc:
-            if str(exc) == message:
+            if op.error_line(exc) == message:
                 prefix = "" if message.startswith(str(config)) else f"{config}: "
                 raise op.CliError(prefix + message) from None
     given = [k for k, v in overrides.items() if v is not None]

@@ -1,5 +1,7 @@
 """What the commands share: their error type and parser, the value types of their options, the
-options several commands take, and the one table of the flags that set task config fields.
+options several commands take, the one table of the flags that set task config fields, and the
+one table of the flags of the parameters library errors name (`PARAMETER_FLAGS`, `error_line`:
+"out x exists: pass force=True ..." is said "--out x exists: pass --force ...").
 
 Each value parser takes the option's text and its flag and returns the value, or raises
 `CliError` with one line naming the flag ("--cycles must be >= 1, not 0"). The commands parse
@@ -14,6 +16,7 @@ import argparse
 import sys
 from dataclasses import dataclass, fields
 
+from swarmjoco.errors import ParameterError
 from swarmjoco.geometry import ENVS
 
 
@@ -50,12 +53,15 @@ def parse_args(parser: argparse.ArgumentParser, argv: list[str] | None) -> argpa
 
 
 def error_line(exc: Exception) -> str:
-    """The one line of an input error: a ValueError's text, an OSError in words."""
+    """The one line of an input error: a ValueError's text, with the parameters a library
+    error names said as their flags (`parameter_flag`); an OSError in words."""
     if isinstance(exc, OSError):
         from swarmjoco.io import os_error_line
 
         # "[Errno 30] Read-only file system: 'x'" -> "x: read-only file system"
         return os_error_line(exc)
+    if isinstance(exc, ParameterError):  # "out x.mp4 exists" -> "--out x.mp4 exists"
+        return exc.say({name: parameter_flag(name) for name in exc.names})
     return str(exc)
 
 
@@ -101,7 +107,7 @@ def make(job_type, **values):
     try:
         return job_type(**values)
     except ValueError as exc:
-        raise CliError(flag_message(str(exc), values)) from None
+        raise CliError(flag_message(error_line(exc), values)) from None
 
 
 # ----------------------------------------------------------------------------------------------
@@ -291,6 +297,22 @@ def world_flags(task: dict) -> tuple[str, ...]:
 def flag_name(key: str) -> str:
     """A library field's flag: "cpu_seconds" -> "--cpu-seconds"."""
     return "--" + key.replace("_", "-")
+
+
+# The library parameters (swarmjoco.errors.Param) whose flag is not `flag_name` of their name:
+# the one table from a parameter a library error names to the flag that sets it.
+PARAMETER_FLAGS = {
+    "n_trials": "--trials",  # evaluation.evaluation_trials
+    "labels": "--label",  # postevaluation.load_genotypes: one --label per file
+    "restart": "--force",  # postevaluation.postevaluate(restart=True): start afresh
+    "require_success": "--allow-failure",  # analysis.find_trial(require_success=False)
+}
+
+
+def parameter_flag(name: str) -> str:
+    """The flag of a parameter a library error names: "n_trials" -> "--trials", "out" ->
+    "--out"."""
+    return PARAMETER_FLAGS.get(name, flag_name(name))
 
 
 def flag_message(message: str, keys) -> str:

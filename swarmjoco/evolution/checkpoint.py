@@ -37,6 +37,7 @@ import numpy as np
 import swarmjoco
 from swarmjoco import controller as ctl
 from swarmjoco import symmetry as sym
+from swarmjoco.errors import Param, parts
 from swarmjoco.evolution.params import EvolutionError, fingerprint
 from swarmjoco.io import atomic_write_bytes
 
@@ -44,8 +45,9 @@ CHECKPOINT_FORMAT = "swarmjoco-evolution-checkpoint"
 FORMAT_VERSION = 2
 READABLE_VERSIONS = (1, 2)
 _HINT = (
-    "it was left untouched: move it (or its folder) away to start afresh, or choose another --out"
-)
+    "it was left untouched: move it (or its folder) away to start afresh, or choose another ",
+    Param("out"),
+)  # the end of an error's parts (swarmjoco.errors)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -387,10 +389,10 @@ def read_meta(path: Path) -> dict:
             meta = json.loads(str(z["meta"][()]))
     except Exception as exc:
         raise EvolutionError(
-            f"{path}: corrupt or unreadable checkpoint ({type(exc).__name__}: {exc}); {_HINT}"
+            f"{path}: corrupt or unreadable checkpoint ({type(exc).__name__}: {exc}); ", *_HINT
         ) from None
     if not isinstance(meta, dict) or meta.get("format") != CHECKPOINT_FORMAT:
-        raise EvolutionError(f"{path}: not a swarmjoco evolution checkpoint; {_HINT}")
+        raise EvolutionError(f"{path}: not a swarmjoco evolution checkpoint; ", *_HINT)
     return meta
 
 
@@ -401,22 +403,22 @@ def load_checkpoint(path: Path) -> RunState:
             data = {k: z[k] for k in z.files}
         meta = json.loads(str(data.pop("meta")[()]))
         if not isinstance(meta, dict) or meta.get("format") != CHECKPOINT_FORMAT:
-            raise EvolutionError(f"{path}: not a swarmjoco evolution checkpoint; {_HINT}")
+            raise EvolutionError(f"{path}: not a swarmjoco evolution checkpoint; ", *_HINT)
         fv = meta.get("format_version")
         if fv not in READABLE_VERSIONS:
             raise EvolutionError(
                 f"{path}: checkpoint format {fv!r} is not one of the supported "
-                f"{', '.join(map(str, READABLE_VERSIONS))}; {_HINT}"
-            )
+                f"{', '.join(map(str, READABLE_VERSIONS))}; ", *_HINT,
+            )  # fmt: skip
         if fv == 1 and "cma" in meta:
             raise EvolutionError(
                 f"{path}: a DEAP CMA-ES run of an earlier version, which is no longer available "
-                f"(use --algorithm cmaes for pycma's); {_HINT}"
-            )
+                "(use ", Param("algorithm"), " cmaes for pycma's); ", *_HINT,
+            )  # fmt: skip
         st = RunState(identity=meta["identity"])
         if fingerprint(st.identity) != meta["fingerprint"]:
             raise EvolutionError(
-                f"{path}: checkpoint parameters do not match its fingerprint; {_HINT}"
+                f"{path}: checkpoint parameters do not match its fingerprint; ", *_HINT
             )
         st.generation = int(meta["generation"])
         population = np.asarray(data["population"], dtype=float)
@@ -440,13 +442,14 @@ def load_checkpoint(path: Path) -> RunState:
         if kind is None:
             raise EvolutionError(
                 f"{path}: a run of algorithm {st.identity.get('algorithm')!r}, which this "
-                f"version does not know; {_HINT}"
+                f"version does not know; ",
+                *_HINT,
             )
         base = {"rng": rng, "py_random": py_random, "generation": st.generation}
         try:  # pycma's state is read now: a crafted one is refused before any write
             st.optimiser = kind.from_record(base, population, np_legacy, algo_meta, algo_arrays)
         except EvolutionError as exc:
-            raise EvolutionError(f"{path}: {exc}; {_HINT}") from None
+            raise EvolutionError(f"{path}: ", *parts(exc), "; ", *_HINT) from None
         st.best_fitness = -math.inf if meta["best_fitness"] is None else float(meta["best_fitness"])
         st.best_generation = int(meta["best_generation"])
         st.best_seeds = list(meta["best_seeds"])
@@ -464,7 +467,7 @@ def load_checkpoint(path: Path) -> RunState:
         raise
     except Exception as exc:  # zip, JSON, key, shape or state errors: all mean "unusable"
         raise EvolutionError(
-            f"{path}: corrupt or unreadable checkpoint ({type(exc).__name__}: {exc}); {_HINT}"
+            f"{path}: corrupt or unreadable checkpoint ({type(exc).__name__}: {exc}); ", *_HINT
         ) from None
     n = st.identity.get("population")
     problems = []
@@ -476,5 +479,5 @@ def load_checkpoint(path: Path) -> RunState:
     if population.size and not np.all((population >= 0) & (population <= 1)):
         problems.append("genes outside [0, 1]")
     if problems:
-        raise EvolutionError(f"{path}: inconsistent checkpoint ({', '.join(problems)}); {_HINT}")
+        raise EvolutionError(f"{path}: inconsistent checkpoint ({', '.join(problems)}); ", *_HINT)
     return st

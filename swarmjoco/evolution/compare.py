@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from swarmjoco import task as tk
+from swarmjoco.errors import Param
 from swarmjoco.evolution.checkpoint import read_meta
 from swarmjoco.evolution.params import EvolutionError, EvolutionParams, genotype_digest
 from swarmjoco.evolution.plots import plot_runs
@@ -414,7 +415,9 @@ def compare(paths: list[str | Path], out: str | Path, force: bool = False) -> di
     runs = [load_run(d) for d in run_folders(paths)]
     existing = [f.name for f in files if f.exists()]
     if existing and not force:
-        raise EvolutionError(f"{out} already holds {', '.join(existing)}; use --force to replace")
+        raise EvolutionError(
+            f"{out} already holds {', '.join(existing)}; use ", Param("force", True), " to replace"
+        )
     out.mkdir(parents=True, exist_ok=True)
     plot_compare(runs, files[0])
     plot_runs(files[3], {f"{r.label} ({r.setting})": list(r.best) for r in runs})

@@ -16,6 +16,7 @@ import numpy as np
 from swarmjoco import controller as ctl
 from swarmjoco import symmetry as sym
 from swarmjoco import task as tk
+from swarmjoco.errors import ParameterError
 
 ALGORITHMS = ("ga", "cmaes", "openai-es", "cma-mae", "nsga2")
 RESTARTS = ("none", "ipop", "bipop")
@@ -51,8 +52,9 @@ DEFAULT_GENERATIONS = 3  # when neither generations nor cpu_seconds is given: a 
 RESULTS_VERSION = 1
 
 
-class EvolutionError(ValueError):
-    """A user-fixable problem with an evolution: bad parameters, a foreign or damaged run folder."""
+class EvolutionError(ParameterError):
+    """A user-fixable problem with an evolution: bad parameters, a foreign or damaged run folder
+    (its text may name parameters: swarmjoco.errors)."""
 
 
 def check_int(name: str, value: Any, low: int, high: int | None = None) -> int:

@@ -39,6 +39,8 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from swarmjoco.commands.options import error_line
+from swarmjoco.errors import parts
 from swarmjoco.evolution.checkpoint import read_meta
 from swarmjoco.evolution.params import EvolutionError, Settings, build_settings
 from swarmjoco.evolution.run import CHECKPOINT, prepare, run_directory
@@ -159,7 +161,7 @@ def read_plan(path: str | Path) -> list[PlannedRun]:
         try:
             settings = _check(checked)
         except EvolutionError as exc:
-            raise EvolutionError(f"{path}: run {name!r}: {exc}") from None
+            raise EvolutionError(f"{path}: run {name!r}: ", *parts(exc)) from None
         goal = None if goal is None else float(goal)
         runs.append(
             PlannedRun(
@@ -199,7 +201,7 @@ def check_folders(runs: list[PlannedRun]) -> None:
         try:
             prepare(r.directory, r.settings)
         except EvolutionError as exc:
-            raise EvolutionError(f"run {r.name!r}: {exc}") from None
+            raise EvolutionError(f"run {r.name!r}: ", *parts(exc)) from None
 
 
 def status(runs: list[PlannedRun]) -> list[str]:
@@ -251,8 +253,9 @@ def _work(job: Job, log: str, force: bool, errors) -> None:
         print(job.interrupted(), file=sys.stderr, flush=True)
         code = 130
     except (ValueError, OSError) as exc:
-        print(f"swarmjoco {job.argv[0]}: error: {exc}", file=sys.stderr, flush=True)
-        errors.send(str(exc))
+        line = error_line(exc)  # as the command says it: its parameters are flags
+        print(f"swarmjoco {job.argv[0]}: error: {line}", file=sys.stderr, flush=True)
+        errors.send(line)
         code = 2
     sys.exit(code)
 

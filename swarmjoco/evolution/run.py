@@ -47,6 +47,7 @@ import numpy as np
 import swarmjoco
 from swarmjoco import controller as ctl
 from swarmjoco import seeds
+from swarmjoco.errors import Param
 from swarmjoco.evolution import validation as vl
 from swarmjoco.evolution.algorithms import make_algorithm
 from swarmjoco.evolution.checkpoint import RunState, load_checkpoint, save_checkpoint
@@ -170,16 +171,16 @@ class RunFolder:
                 raise EvolutionError(
                     f"{d} holds {', '.join(sorted(others)[:3])} but no {CHECKPOINT}: it is not a "
                     "swarmjoco evolution run (or it was damaged); move it away or choose "
-                    "another --out"
-                )
+                    "another ", Param("out"),
+                )  # fmt: skip
             return
         st = load_checkpoint(ckpt)
         if st.identity != self.identity:
             diff = _differences(st.identity, self.identity)
             raise EvolutionError(
                 f"{d} holds a run with other parameters ({'; '.join(diff)}): use the same "
-                "parameters to resume it, or another --out for a new run"
-            )
+                "parameters to resume it, or another ", Param("out"), " for a new run",
+            )  # fmt: skip
         self._check_log(st)
         self.state = st
 
@@ -199,8 +200,8 @@ class RunFolder:
         if len(complete) < n:
             raise EvolutionError(
                 f"{path} has {len(complete)} generations but the checkpoint {n}: the log "
-                "was edited or truncated; restore it or start afresh in another --out"
-            )
+                "was edited or truncated; restore it or start afresh in another ", Param("out"),
+            )  # fmt: skip
         kept = []
         for i in range(n):
             try:
@@ -447,7 +448,7 @@ def prepare(out: str | Path, settings: Settings, command: str = "") -> list[RunF
     """Check every run folder of `out` against `settings`; raise before any work if one is bad."""
     out = Path(out)
     if out.exists() and not out.is_dir():
-        raise EvolutionError(f"--out {out} exists and is not a folder")
+        raise EvolutionError(Param("out"), f" {out} exists and is not a folder")
     folders = [RunFolder(run_directory(out, k), k, settings, command) for k in range(settings.runs)]
     for f in folders:
         f.prepare()
