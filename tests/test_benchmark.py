@@ -16,6 +16,7 @@ def _bench(*args: str) -> dict:
     return json.loads(subprocess.run(cmd, capture_output=True, text=True, check=True).stdout)
 
 
+@pytest.mark.slow
 def test_bench_command_prints_its_figures():
     out = _bench(
         *"--genotypes 2 --trials 2 --cycles 20 --naive-trials 1 --naive-cycles 10 --workers 2"
@@ -49,6 +50,7 @@ def test_bench_command_rejects_zero_repeats():
     assert proc.returncode != 0 and "--repeats" in proc.stderr
 
 
+@pytest.mark.slow
 def test_legs_alternate_and_simulate_the_same_trial_cycles():
     out = benchmark.run(
         genotypes=2,

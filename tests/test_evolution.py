@@ -360,6 +360,7 @@ def test_dask_local_cluster_gives_the_same_log(tmp_path, dask_client):
     assert_same_run(tmp_path / "serial" / "run-00", tmp_path / "dask" / "run-00")
 
 
+@pytest.mark.slow
 def test_dask_worker_killed_mid_generation_changes_nothing(tmp_path, dask_client):
     s = tiny(cycles=1500)  # tasks of ~1 s, so that one is running when the worker dies
     evo.evolve(tmp_path / "serial", s, progress=False)
@@ -422,6 +423,7 @@ def _kill_when(cmd, run: Path, generation: int) -> int:
     return _generation(run)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("algorithm", ["ga", "cmaes", "openai-es"])
 def test_sigkill_twice_then_resume_equals_uninterrupted(tmp_path, algorithm):
     n = 8

@@ -527,6 +527,7 @@ def test_other_teams_disruptions_and_observers_take_the_numpy_path(counted_kerne
     assert not counted_kernel
 
 
+@pytest.mark.slow
 def test_bench_reports_the_kernels_compile_time_apart_and_runs_the_numpy_path():
     tiny = dict(genotypes=1, trials_per_genotype=2, cycles=5, workers=1, naive_trials=1,
                 naive_cycles=2, repeats=1)  # fmt: skip

@@ -96,6 +96,7 @@ def test_guarded_blocks_are_found_by_their_lines():
     assert pl._guarded_lines(source) == [(2, 4)]
 
 
+@pytest.mark.slow
 def test_ctrl_c_stops_a_pool_at_once_and_says_what_is_kept(tmp_path):
     """SIGINT to the process group, as a terminal's Ctrl-C: the workers are stopped, not waited
     for (their chunks would take seconds more)."""

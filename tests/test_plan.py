@@ -53,6 +53,7 @@ def test_bad_plans_are_refused_before_any_work(tmp_path, runs, message):
     assert not (tmp_path / "a").exists()
 
 
+@pytest.mark.slow
 def test_runs_stop_at_the_deadline_and_resume_until_their_budget(tmp_path):
     path = write_plan(
         tmp_path,
@@ -74,6 +75,7 @@ def test_runs_stop_at_the_deadline_and_resume_until_their_budget(tmp_path):
     assert said == []
 
 
+@pytest.mark.slow
 def test_champion_at_the_goal_is_postevaluated_and_evolution_resumes(tmp_path):
     path = write_plan(
         tmp_path,

@@ -33,6 +33,7 @@ def small(algorithm: str, **kw) -> evo.Settings:
     return evo.build_settings(None, {**base, **SMALL[algorithm], **kw})
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("algorithm", ["cma-mae", "nsga2"])
 def test_same_run_with_1_and_2_workers(tmp_path, algorithm):
     evo.evolve(tmp_path / "one", small(algorithm, generations=4), progress=False)
@@ -71,6 +72,7 @@ def _cli(out: Path, generations: int, algorithm: str, config: Path) -> list[str]
     ]  # fmt: skip
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("algorithm", ["cma-mae", "nsga2"])
 def test_sigkill_then_resume_equals_uninterrupted(tmp_path, algorithm):
     config = tmp_path / "c.toml"

@@ -105,6 +105,7 @@ def _walls_and_text(shot: np.ndarray) -> tuple[int, int]:
     not (shutil.which("Xvfb") and shutil.which("xwd")),
     reason="needs Xvfb and xwd (apt-get install xvfb x11-apps)",
 )
+@pytest.mark.slow
 def test_the_viewer_shows_the_arena_and_the_readings_under_xvfb(tmp_path):
     display = f":{90 + os.getpid() % 100}"
     xvfb = subprocess.Popen(["Xvfb", display, "-screen", "0", "1280x800x24"],
