@@ -250,14 +250,18 @@ class Engine:
                     f"start index {t.start} (P{t.start + 1}): this team has P1..P{n_starts}"
                 )
         with sn.sensor_callback_suspended():
-            run = _Run(self, genotypes, list(trials), config, perturbation, observer, progress)
+            run = _Run(
+                self, genotypes, list(trials), config, controller, perturbation, observer, progress
+            )
             return run.go()
 
 
 class _Run:
     """The state of one `Engine.run`: arrays over the active trials, compacted as trials end."""
 
-    def __init__(self, engine, genotypes, trials, config, perturbation, observer, progress):
+    def __init__(
+        self, engine, genotypes, trials, config, controller, perturbation, observer, progress
+    ):
         self.task = tk.Task(config)
         lay = self.layout = config.layout
         sc = engine.scene_for(lay)
@@ -289,7 +293,7 @@ class _Run:
         self.sensordata = self.batch.bind("sensordata")
 
         # the controller (swarmjoco.controllers); self.net: its decoded parameters per trial
-        self.controller = cs.get(config.controller)
+        self.controller = controller
         self.ctrnn = self.controller.name == "ctrnn"
         nets = self.controller.decode(genotypes)
         self.net = nets.take(np.array([t.genotype for t in trials]))

@@ -37,13 +37,6 @@ from swarmjoco.trace import trace_trial
 # imported by the jobs that need them: the command line imports this module at every start
 
 
-def world_changes(world: tuple[str, ...]) -> dict:
-    """The TaskConfig fields of team and hardware flags (("--team", "IR,AL", ...)), read as the
-    commands read them (swarmjoco.commands.options.TASK_FLAGS: the angles as text, the IR range
-    as a number)."""
-    return op.task_changes(world)
-
-
 def parse_levels(text: str | None, test: str) -> tuple[float, ...] | None:
     """The levels of a disruption test from their text: alphas in degrees (A, B) or IID
     reductions in % (iid, returned as fractions); None: the test's defaults."""
@@ -92,7 +85,7 @@ def _extra_words(job, defaults: dict) -> list[str]:
 
 def _task(world: tuple[str, ...], controller: str) -> dict:
     """The TaskConfig fields of a job's team and hardware flags and its controller."""
-    return {**world_changes(world), **op.controller_changes(controller)}
+    return {**op.task_changes(world), **op.controller_changes(controller)}
 
 
 def _genes(genotype: str | None, controller: str):
@@ -586,7 +579,7 @@ class Evolve:
 
     def setting_overrides(self) -> dict:
         """What the job sets over the config file, as evolution.build_settings takes it."""
-        return {**dict(self.overrides), **world_changes(self.world)}
+        return {**dict(self.overrides), **op.task_changes(self.world)}
 
     def settings(self):
         """The runs' settings (evolution.Settings): the file's, then the overrides; an error

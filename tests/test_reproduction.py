@@ -12,6 +12,7 @@ import pytest
 from swarmjoco import jobs
 from swarmjoco import reproduction as rp
 from swarmjoco.cli import main as cli_main
+from swarmjoco.commands import options as op
 from swarmjoco.commands.options import error_line
 
 DATA = Path(__file__).parent / "data"
@@ -87,12 +88,12 @@ def main(argv: list[str]) -> int:
 
 def test_world_changes_read_the_flags_as_the_commands_do():
     flags = ("--team", "IR,IR,AL,AL", "--mics", "90,-90", "--ir-range", "0.2")
-    assert jobs.world_changes(flags) == {
+    assert op.task_changes(flags) == {
         "team": "IR,IR,AL,AL",
         "mic_angles": "90,-90",
         "ir_range": 0.2,
     }
-    assert jobs.world_changes(()) == {}
+    assert op.task_changes(()) == {}
     assert jobs.parse_levels("18, 36", "A") == (18.0, 36.0)
     assert jobs.parse_levels("50,100", "iid") == (0.5, 1.0)
     assert jobs.parse_levels(None, "B") is None
@@ -268,7 +269,7 @@ def test_every_job_has_the_command_line_and_record_key_of_the_command_it_stands_
     world = ("--team", "IR,IR,IR,AL")
     job = jobs.Postevaluate(g, "o", "g", world=world)
     assert job.argv[-2:] == list(world)
-    assert jobs.world_changes(world) == {"team": "IR,IR,IR,AL"}
+    assert op.task_changes(world) == {"team": "IR,IR,IR,AL"}
 
 
 def test_the_script_is_the_command_under_its_own_name(tmp_path):
