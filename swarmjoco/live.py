@@ -16,6 +16,7 @@ import ipaddress
 import threading
 import time
 
+from swarmjoco import controller as ctl
 from swarmjoco import geometry as g
 from swarmjoco.recording import ARENA_PERIOD, TrialChannels, foxglove_sdk
 from swarmjoco.trace import TrialTrace
@@ -51,16 +52,24 @@ class LiveServer:
       host: the address to bind (default loopback only).
       port: the TCP port (default 8765, Foxglove's; 0: any free port, see `.port`).
       n_robots: the team's size (the /state schema holds it).
+      sizes: the controller's state and parameter sizes (recording.controller_sizes; default
+        the CTRNN's 14 and 84).
     """
 
-    def __init__(self, host: str = LOOPBACK, port: int = DEFAULT_PORT, n_robots: int = 3):
+    def __init__(
+        self,
+        host: str = LOOPBACK,
+        port: int = DEFAULT_PORT,
+        n_robots: int = 3,
+        sizes: tuple[int, int] = (ctl.N_NEURONS, ctl.N_GENES),
+    ):
         foxglove, _ = foxglove_sdk()
         self.context = foxglove.Context()
         self.server = foxglove.start_server(
             name="swarmjoco", host=host, port=port, context=self.context
         )
         self.host = host
-        self.channels = TrialChannels(n_robots, self.context)
+        self.channels = TrialChannels(n_robots, self.context, *sizes)
 
     @property
     def port(self) -> int:

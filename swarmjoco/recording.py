@@ -40,6 +40,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from swarmjoco import controller as ctl
 from swarmjoco import geometry as g
 from swarmjoco import task as tk
 from swarmjoco.figures import (
@@ -315,7 +316,7 @@ def _array(items: dict, n: int | None = None, nullable: bool = False) -> dict:
     return a
 
 
-def _state_schema(n_robots: int = g.N_ROBOTS) -> dict:
+def _state_schema(n_robots: int = g.N_ROBOTS, n_state: int = ctl.N_NEURONS) -> dict:
     pair = _array(_NUM, 2)
     robot = _obj(
         {
@@ -341,7 +342,11 @@ def _state_schema(n_robots: int = g.N_ROBOTS) -> dict:
                 "description": "[AL1, AL2], robots carrying light sensors (R_AL) only",
             },
             "inputs": {**_array(_NUM, 6), "description": "network inputs N1..N6"},
-            "neurons": {**_array(_NUM, 14), "description": "cell potentials after the update"},
+            "neurons": {
+                **_array(_NUM, n_state),
+                "description": "the controller's state after the update (the CTRNN's 14 cell "
+                "potentials; the heuristic's memory)",
+            },
             "wheels": {**_array(_NUM, 2), "description": "[left, right] commanded, m/s"},
         },
         required=["name", "kind", "x", "y", "heading", "eta_heard", "sound", "inputs", "wheels"],
@@ -359,7 +364,7 @@ def _state_schema(n_robots: int = g.N_ROBOTS) -> dict:
     )
 
 
-def _trial_schema() -> dict:
+def _trial_schema(n_params: int = ctl.N_GENES) -> dict:
     return _obj(
         {
             "env": {"type": "string", "enum": ["L", "R"]},
@@ -372,7 +377,10 @@ def _trial_schema() -> dict:
             "end": _STR,
             "final_distance": {"type": "number", "description": "m, centroid to light"},
             "light": _array(_NUM, 2),
-            "genes": _array(_NUM, 84),
+            "genes": {
+                **_array(_NUM, n_params),
+                "description": "the controller's parameters (the CTRNN's 84 genes in [0, 1])",
+            },
             "config": {"type": "object"},
         },
         "swarmjoco.Trial",
@@ -447,7 +455,13 @@ class TrialChannels:
     every ARENA_PERIOD rows); `trial(log, ns)` logs /trial.
     """
 
-    def __init__(self, n_robots: int, context=None):
+    def __init__(
+        self,
+        n_robots: int,
+        context=None,
+        n_state: int = ctl.N_NEURONS,
+        n_params: int = ctl.N_GENES,
+    ):
         foxglove, m = foxglove_sdk()
         from foxglove.channels import FrameTransformChannel, SceneUpdateChannel
 
@@ -459,8 +473,8 @@ class TrialChannels:
                 topic, schema=sdk_schema, message_encoding="json", context=context
             )
 
-        self.state = json_channel(STATE_TOPIC, "swarmjoco.State", _state_schema(n_robots))
-        self.trial_channel = json_channel(TRIAL_TOPIC, "swarmjoco.Trial", _trial_schema())
+        self.state = json_channel(STATE_TOPIC, "swarmjoco.State", _state_schema(n_robots, n_state))
+        self.trial_channel = json_channel(TRIAL_TOPIC, "swarmjoco.Trial", _trial_schema(n_params))
         self.tf = FrameTransformChannel(TF_TOPIC, context=context)
         self.arena = SceneUpdateChannel(ARENA_TOPIC, context=context)
         self.robots = SceneUpdateChannel(ROBOTS_TOPIC, context=context)
@@ -491,6 +505,11 @@ class TrialChannels:
             ch.close()
 
 
+def controller_sizes(log: TrialTrace) -> tuple[int, int]:
+    """The sizes of a trial's controller state and parameters (the CTRNN: 14 and 84)."""
+    return int(log.neurons.shape[-1]), int(np.size(log.genes))
+
+
 def write_mcap(log: TrialTrace, path: str | Path) -> Path:
     """Write `log` as an MCAP file at `path`, atomically (a temporary file, then a rename)."""
     foxglove, _ = foxglove_sdk()
@@ -499,7 +518,7 @@ def write_mcap(log: TrialTrace, path: str | Path) -> Path:
         context = foxglove.Context()  # its own: nothing else logs into this file
         writer = foxglove.open_mcap(tmp, allow_overwrite=True, context=context)
         try:
-            channels = TrialChannels(log.n_robots, context)
+            channels = TrialChannels(log.n_robots, context, *controller_sizes(log))
             for k in range(log.n_cycles):
                 channels.cycle(log, k, int(log.cycle[k] - 1) * NS_PER_CYCLE)
             channels.trial(log, int(log.result["cycles"]) * NS_PER_CYCLE)

@@ -42,27 +42,110 @@ LIGHT_LOST = 1.50  # m: centroid this far from the light ends a trial (lost)
 MAX_COLLISIONS = 4  # c_max
 
 
+# The groups of a TaskConfig's fields (docs/model.md, Task configuration): the world the robots
+# live in (team, hardware, controller, role change), the rules of a trial (its length, ends and
+# fitness) and the noise. Each field's metadata names its group and says what it is; the fields
+# that have a flag on the commands name it too (`flag`, `metavar`; `number`: the flag's text is
+# read as a number). swarmjoco.commands.options builds those flags, and swarmjoco.evolution.params
+# the keys of a config file's [task] table, from this metadata: the one place that lists them.
+TASK_GROUPS = ("world", "rules", "noise")
+
+
+def _field(
+    default,
+    group: str,
+    help: str,
+    flag: str | None = None,
+    metavar: str | None = None,
+    number: bool = False,
+):
+    return field(
+        default=default,
+        metadata={"group": group, "help": help, "flag": flag, "metavar": metavar, "number": number},
+    )
+
+
 @dataclass(frozen=True)
 class TaskConfig:
-    """Everything that defines a trial besides genotype, environment, start and seed."""
+    """Everything that defines a trial besides genotype, environment, start and seed.
 
-    mode: str = "evolution"  # or "postevaluation"
-    cycles: int = 4000  # 400 s in evolution; 10,000 (1,000 s) in postevaluation
-    noise: bool = True
-    noise_mode: str = "multiplicative"  # or "additive" (readings only)
-    dispersal: str = "inverse"  # 1/(1 + tanh(S/rho)); "linear": 1 - tanh(S/rho)
-    early_end: bool = True  # False: every trial runs `cycles` cycles (benchmarks)
-    collisions_allowed: int = 0  # postevaluation: a trial fails once C exceeds this
-    # Team and hardware (docs/model.md, Teams and hardware): left out of to_dict() at their
-    # defaults, so the paper's setting keeps its dict (and the fingerprints of its runs).
-    team: tuple[str, ...] = tm.PAPER_TEAM
-    mic_angles: tuple[float, float] = tm.PAPER_MICS  # deg, S1, S2
-    light_angles: tuple[float, float] = tm.PAPER_LIGHT  # deg, AL1, AL2
-    ir_range: float = g.IR_RANGE  # m
-    start_radius: float | None = None  # m; None: 0.12, grown for large teams
-    reassign_cycle: int | None = None  # role change (sec. 9): from this cycle ...
-    reassign_team: tuple[str, ...] | None = None  # ... the robots have these types
-    controller: str = "ctrnn"  # swarmjoco.controllers: "ctrnn" (the paper's) or "heuristic"
+    Constructed flat (`TaskConfig(cycles=1000, team="IR,AL")`); the fields fall in the groups
+    TASK_GROUPS (`task_fields(group)`, `config.group(name)`). Every default is the paper's
+    evolution setting (sec. 4, 7).
+    """
+
+    # rules (sec. 4, 8.1)
+    mode: str = _field(
+        "evolution",
+        "rules",
+        "end rules: evolution (sec. 4) or postevaluation "
+        "(sec. 8.1: a collision ends the trial and fails it)",
+    )
+    cycles: int = _field(
+        4000,
+        "rules",
+        "control cycles of 0.1 s at most (evolution 4,000 = 400 s; postevaluation 10,000)",
+    )
+    # noise (sec. 5)
+    noise: bool = _field(
+        True, "noise", "10% uniform noise on readings, wheel speeds and displacement"
+    )
+    noise_mode: str = _field(
+        "multiplicative", "noise", "multiplicative: x (1 + u); additive: x + u on the readings"
+    )
+    # rules, continued
+    dispersal: str = _field(
+        "inverse",
+        "rules",
+        "the fitness's dispersal factor: inverse 1/(1 + tanh(S/rho)) or linear 1 - tanh(S/rho)",
+    )
+    early_end: bool = _field(
+        True,
+        "rules",
+        "end a trial when the group reaches the light, is "
+        "lost or collides too often (false: every trial runs `cycles`)",
+    )
+    collisions_allowed: int = _field(
+        0, "rules", "postevaluation: a trial fails once its collisions exceed this"
+    )
+    # world: team and hardware (docs/model.md, Teams and hardware), left out of to_dict() at
+    # their defaults, so the paper's setting keeps its dict (and the fingerprints of its runs)
+    team: tuple[str, ...] = _field(
+        tm.PAPER_TEAM,
+        "world",
+        "the robots' types in order, any N >= 2 of IR and AL",
+        "--team",
+        "IR,IR,AL",
+    )
+    mic_angles: tuple[float, float] = _field(
+        tm.PAPER_MICS,
+        "world",
+        "microphone angles S1,S2 in degrees from the heading",
+        "--mics",
+        "DEG,DEG",
+    )
+    light_angles: tuple[float, float] = _field(
+        tm.PAPER_LIGHT,
+        "world",
+        "ambient-light sensor angles AL1,AL2 in degrees",
+        "--light-angles",
+        "DEG,DEG",
+    )
+    ir_range: float = _field(
+        g.IR_RANGE, "world", "IR range in metres", "--ir-range", "M", number=True
+    )
+    start_radius: float | None = _field(
+        None, "world", "the start circle's radius in metres (none: 0.12, grown for large teams)"
+    )
+    reassign_cycle: int | None = _field(
+        None, "world", "role change (sec. 9): from this cycle on ..."
+    )
+    reassign_team: tuple[str, ...] | None = _field(None, "world", "... the robots have these types")
+    controller: str = _field(
+        "ctrnn",
+        "world",
+        "ctrnn (the paper's) or heuristic, the hand-written baseline (docs/model.md, Controllers)",
+    )
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "team", tm.parse_team(self.team))
@@ -118,17 +201,19 @@ class TaskConfig:
     def layout(self) -> tm.Layout:
         return layout_of(self)
 
+    def group(self, name: str) -> dict:
+        """The fields of group `name` (TASK_GROUPS) and their values."""
+        return {f.name: getattr(self, f.name) for f in task_fields(name)}
 
-_OPTIONAL = (
-    "team",
-    "mic_angles",
-    "light_angles",
-    "ir_range",
-    "start_radius",
-    "reassign_cycle",
-    "reassign_team",
-    "controller",
-)
+
+def task_fields(group: str | None = None) -> tuple:
+    """TaskConfig's fields (dataclasses.Field, each with its metadata), or those of one group."""
+    if group is not None and group not in TASK_GROUPS:
+        raise ValueError(f"group must be one of {', '.join(TASK_GROUPS)}, not {group!r}")
+    return tuple(f for f in fields(TaskConfig) if group in (None, f.metadata["group"]))
+
+
+_OPTIONAL = tuple(f.name for f in task_fields("world"))  # left out of to_dict() at defaults
 
 
 @lru_cache(maxsize=64)

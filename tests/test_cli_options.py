@@ -109,7 +109,7 @@ def test_the_task_flags_state_the_task_configs_defaults():
     parser = cli.build_parser()
     post = parser._subparsers._group_actions[0].choices["postevaluate"]
     helps = {a.option_strings[0]: a.help for a in post._actions if a.option_strings}
-    assert "(default IR,IR,AL, the paper's)" in helps["--team"]
+    assert "(default IR,IR,AL)" in helps["--team"]
     assert "(default 45,-45)" in helps["--mics"]
     assert "(default 67.5,-67.5)" in helps["--light-angles"]
     assert "(default 0.13)" in helps["--ir-range"]

@@ -20,6 +20,7 @@ from deap import tools
 from swarmjoco import cli
 from swarmjoco import controller as ctl
 from swarmjoco import evolution as evo
+from swarmjoco import task as tk
 
 # validation every ~4,100 trial-cycles (about every other generation), 24 trials of 40 cycles
 TINY_VALIDATION = dict(validation_interval=0.07, validation_repeats=1, validation_cycles=40)
@@ -732,7 +733,7 @@ def test_bad_optimiser_configs_are_refused_with_one_line(tmp_path, capsys, confi
 
 def test_ctrl_c_prints_the_command_that_resumes(tmp_path):
     out = tmp_path / "out"
-    cmd = _cli(out, 50)
+    cmd = _cli(out, 100_000)  # never done before the signal, however slow this test's process
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
     while _generation(out / "run-00") < 2 and time.monotonic() < deadline:
@@ -896,3 +897,26 @@ def test_a_bad_initial_genotype_is_refused_with_one_line(tmp_path, capsys, conte
     (tmp_path / "c.toml").write_text("initial_genotype = 3\n")
     rc, err = _main(capsys, "--out", out, "--config", tmp_path / "c.toml")
     assert rc == 2 and "initial_genotype must be a genotype file's path" in err
+
+
+def test_every_task_config_field_is_a_task_key_of_the_config_and_of_the_overrides(tmp_path):
+    from swarmjoco.commands.evolve import EPILOG
+    from swarmjoco.evolution import params as pm
+
+    # one list of [task] keys, TaskConfig's fields, none of them also a top-level key
+    assert pm.TASK_KEYS == tuple(f.name for f in tk.task_fields())
+    top = set(pm.PARAM_KEYS) | set(pm.SETTING_KEYS) | set(pm.VALIDATION_KEYS)
+    assert not top & set(pm.TASK_KEYS)
+    # a rules field and a world field, from the file and from the overrides
+    (tmp_path / "c.toml").write_text("[task]\ndispersal = 'linear'\ncollisions_allowed = 2\n")
+    task = evo.build_settings(tmp_path / "c.toml", {"start_radius": 0.15}).params.task
+    assert (task.dispersal, task.collisions_allowed, task.start_radius) == ("linear", 2, 0.15)
+    # a switch is TOML's true/false, not a number
+    for key in ("noise", "early_end"):
+        with pytest.raises(evo.EvolutionError, match=f"task.{key} must be true or false"):
+            evo.build_settings(None, {key: 1})
+    # `swarmjoco evolve --help` names every key, by group
+    text = " ".join(EPILOG.split())
+    for g_ in tk.TASK_GROUPS:
+        keys = ", ".join(f.name for f in tk.task_fields(g_))
+        assert f"{g_} ({keys})" in text

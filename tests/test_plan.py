@@ -313,3 +313,19 @@ def test_a_worker_says_the_parameters_of_its_error_as_the_command_flags(tmp_path
     )
     assert log.read_text() == f"swarmjoco postevaluate: error: {said}\n"
     assert (out / "table1.md").read_text() == "kept"
+
+
+def test_a_champion_is_postevaluated_in_its_runs_team_and_hardware(tmp_path):
+    path = write_plan(
+        tmp_path,
+        "[[run]]\nname = 'paper'\ncpu_hours = 1\n"
+        "[[run]]\nname = 'four'\ncpu_hours = 1\n[run.task]\nteam = 'IR,IR,IR,AL'\n"
+        "mic_angles = [90, -90]\n",
+    )
+    paper, four = pl.read_plan(path)
+    champion = {"generation": 7}
+    assert pl.champion_postevaluation(paper, champion, 1).world == ()  # the paper's
+    job = pl.champion_postevaluation(four, champion, 2)
+    assert job.world == ("--team", "IR,IR,IR,AL", "--mics", "90,-90")
+    assert (job.repeats, job.cycles, job.workers) == (100, 10_000, 2)
+    assert job.out == str(tmp_path / "four" / "postevaluation" / "gen-00007")

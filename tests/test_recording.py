@@ -322,3 +322,24 @@ def test_record_cli_writes_a_readable_file(genotype_file, tmp_path, capsys):
     assert len(rec.states) == 8
     assert rec.trial["start"] == "P3" and rec.trial["env"] == "R" and rec.trial["seed"] == 5
     assert [p.name for p in out.parent.iterdir()] == ["t.mcap"]  # no temporary file left
+
+
+def test_a_heuristic_trial_declares_its_own_state_and_parameter_sizes(tmp_path):
+    # the heuristic keeps 4 numbers per robot (side, burst, cycles run, memory of S1 + S2) and
+    # has 9 parameters: the schemas say so, where a CTRNN's say 14 neurons and 84 genes
+    from swarmjoco.controllers import HEURISTIC_DEFAULTS
+
+    config = tk.preset(cycles=20, noise=False, controller="heuristic")
+    log = trace_trial(HEURISTIC_DEFAULTS, Trial(0, ENV, SEED), config)
+    path = rc.write_mcap(log, tmp_path / "heuristic.mcap")
+    summary, msgs = _messages(path)
+    schemas = {c.topic: json.loads(summary.schemas[c.schema_id].data)
+               for c in summary.channels.values() if c.topic in ("/state", "/trial")}  # fmt: skip
+    robot = schemas["/state"]["properties"]["robots"]["items"]["properties"]
+    assert robot["neurons"]["minItems"] == robot["neurons"]["maxItems"] == 4
+    genes = schemas["/trial"]["properties"]["genes"]
+    assert genes["minItems"] == genes["maxItems"] == 9
+    states = [obj for topic, _, obj in msgs if topic == "/state"]
+    assert all(len(r["neurons"]) == 4 for s in states for r in s["robots"])
+    (trial,) = [obj for topic, _, obj in msgs if topic == "/trial"]
+    assert trial["genes"] == pytest.approx(list(HEURISTIC_DEFAULTS))

@@ -202,3 +202,37 @@ def test_the_map_of_end_causes_counts_a_hand_made_set_of_trials():
         "trials": 3, "successes": 1, "failures": {"robot_robot": 1, "robot_wall": 1, "timeout": 0},
     }  # fmt: skip
     assert by_env["R"]["successes"] == 1 and by_env["R"]["failures"]["timeout"] == 1
+
+
+def test_task_config_fields_fall_in_three_groups_with_the_papers_defaults():
+    # every field is in exactly one of the groups, and says what it is
+    names = [f.name for f in tk.task_fields()]
+    grouped = [f.name for g_ in tk.TASK_GROUPS for f in tk.task_fields(g_)]
+    assert sorted(grouped) == sorted(names) and len(set(grouped)) == len(names) == 15
+    assert all(f.metadata["help"] for f in tk.task_fields())
+    config = tk.TaskConfig()
+    assert config.group("noise") == {"noise": True, "noise_mode": "multiplicative"}
+    assert config.group("rules") == {"mode": "evolution", "cycles": 4000, "dispersal": "inverse",
+                                     "early_end": True, "collisions_allowed": 0}  # fmt: skip
+    assert config.group("world")["team"] == ("IR", "IR", "AL")
+    assert config.group("world")["ir_range"] == pytest.approx(0.13)
+    # the world's fields stay out of the fingerprint's dict at their defaults
+    assert set(config.to_dict()) == {"mode", "cycles", "noise", "noise_mode", "dispersal",
+                                     "early_end", "collisions_allowed"}  # fmt: skip
+    assert tk.TaskConfig(ir_range=0.2).to_dict()["ir_range"] == 0.2
+    # the four fields with a flag on the commands are the team and hardware
+    flags = {f.name: f.metadata["flag"] for f in tk.task_fields() if f.metadata["flag"]}
+    assert flags == {"team": "--team", "mic_angles": "--mics",
+                     "light_angles": "--light-angles", "ir_range": "--ir-range"}  # fmt: skip
+    with pytest.raises(ValueError, match="group must be one of world, rules, noise"):
+        tk.task_fields("physics")
+
+
+def test_the_model_doc_lists_every_task_config_field_in_its_group():
+    from pathlib import Path
+
+    text = (Path(__file__).parents[1] / "docs" / "model.md").read_text()
+    table = text[text.index("### Task configuration") : text.index("### Behaviour descriptors")]
+    rows = [r.split("|") for r in table.splitlines() if r.startswith("| ") and "`" in r]
+    listed = {name.strip(" `"): row[1].strip() for row in rows for name in row[2].split(",")}
+    assert listed == {f.name: f.metadata["group"] for f in tk.task_fields()}

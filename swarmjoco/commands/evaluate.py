@@ -67,8 +67,8 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "--cycles",
         default=None,
         metavar="N",
-        help="most control cycles of 0.1 s per trial (default 4000 = 400 s, or the recorded "
-        "run's with --seeds-from)",
+        help=f"most control cycles of 0.1 s per trial (default {op.cycles_default()}, or the "
+        "recorded run's with --seeds-from)",
     )
     p.add_argument(
         "--noise",

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import textwrap
 from pathlib import Path
 
 from swarmjoco import jobs
@@ -30,7 +31,7 @@ OUT/fitness.png shows every run. Running the same command again resumes from the
 larger --generations extends the runs). With no stopping flag a run stops after 3 generations:
 a short demonstration."""
 
-EPILOG = """\
+EPILOG = f"""\
 --config FILE.toml may set every parameter: top-level keys algorithm, population, trials,
 fitness_over_envs (mean, the paper's: a genotype's fitness is the mean of its trials; worse: the
 lower of its Env. L and Env. R means, a search setting, docs/search.md), initial_genotype (a
@@ -43,8 +44,9 @@ eta_emitted, eta_IR, eta_AL, cohesive_share, al_ahead), mae_bins, mae_emitters, 
 mae_learning_rate, mae_resamples, mae_max_evaluations (cma-mae); crossover, mutation_sigma,
 mutation_indpb, nsga2_k, nsga2_archive_add, nsga2_archive_size (nsga2); validation_interval,
 validation_repeats, validation_cycles; seed, runs, generations, cpu_seconds, workers, scheduler;
-and a [task] table (cycles, noise, noise_mode, dispersal, early_end; and the keys of the
-team and hardware flags: {keys}). Flags override the file.""".format(keys=", ".join(op.TASK_KEYS))
+and a [task] table of the trial's {op.task_groups_text()} (docs/model.md, Task
+configuration). Flags override the file."""
+EPILOG = textwrap.fill(" ".join(EPILOG.split()), 96)  # one paragraph, the [task] keys included
 
 
 def register(subparsers) -> argparse.ArgumentParser:
@@ -106,7 +108,10 @@ def register(subparsers) -> argparse.ArgumentParser:
         "and 40 offspring)",
     )
     p.add_argument(
-        "--cycles", type=int, metavar="N", help="control cycles per trial (default 4000 = 400 s)"
+        "--cycles",
+        type=int,
+        metavar="N",
+        help=f"control cycles per trial (default {op.cycles_default()})",
     )
     p.add_argument(
         "--validation-interval",

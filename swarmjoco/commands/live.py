@@ -37,7 +37,9 @@ def run(args: argparse.Namespace) -> int:
     from swarmjoco.trace import trace_trial
 
     log = trace_trial(**trial)
-    server = op.open_server(args.host, args.port, "--port", log.n_robots)
+    from swarmjoco.recording import controller_sizes
+
+    server = op.open_server(args.host, args.port, "--port", log.n_robots, controller_sizes(log))
     print(
         f"serving {server.url}: Env. {log.env}, {log.n_cycles} cycles, end {log.result['end']}; "
         f"at {x:g}x real time, over and over; Ctrl-C stops",

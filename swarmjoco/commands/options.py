@@ -184,9 +184,10 @@ def workers(args: argparse.Namespace) -> int:
 
 
 # ----------------------------------------------------------------------------------------------
-# Team and hardware (docs/model.md, Teams and hardware): the one table of the flags that set
-# TaskConfig fields. A flag's help states the field's default in swarmjoco.task.TaskConfig, and
-# the field's name is its key in the [task] table of an evolution's config file.
+# Team and hardware (docs/model.md, Teams and hardware): the flags that set TaskConfig fields,
+# made from the fields' metadata (swarmjoco.task: a field with a `flag`). A flag's help says what
+# the field is and states its default, and the field's name is its key in the [task] table of an
+# evolution's config file.
 @dataclass(frozen=True)
 class TaskFlag:
     """A flag that sets one TaskConfig field (named `field`, also its [task] config key)."""
@@ -194,7 +195,7 @@ class TaskFlag:
     flag: str
     field: str
     metavar: str
-    help: str  # "{default}": the field's default in TaskConfig
+    help: str  # what the field is (its metadata's help)
     number: bool = False  # read as a number; otherwise TaskConfig reads the text
 
     @property
@@ -202,16 +203,27 @@ class TaskFlag:
         return self.flag.removeprefix("--").replace("-", "_")
 
 
-TASK_FLAGS = (
-    TaskFlag("--team", "team", "IR,IR,AL", "the robots' types in order, any N >= 2 of IR and AL "
-             "(default {default}, the paper's)"),
-    TaskFlag("--mics", "mic_angles", "DEG,DEG",
-             "microphone angles S1,S2 in degrees from the heading (default {default})"),
-    TaskFlag("--light-angles", "light_angles", "DEG,DEG",
-             "ambient-light sensor angles AL1,AL2 in degrees (default {default})"),
-    TaskFlag("--ir-range", "ir_range", "M", "IR range in metres (default {default})", number=True),
-)  # fmt: skip
+def _task_flags() -> tuple[TaskFlag, ...]:
+    from swarmjoco.task import task_fields
+
+    return tuple(
+        TaskFlag(m["flag"], f.name, m["metavar"], m["help"], m["number"])
+        for f in task_fields()
+        if (m := f.metadata)["flag"] is not None
+    )
+
+
+TASK_FLAGS = _task_flags()
 TASK_KEYS = tuple(t.field for t in TASK_FLAGS)  # the [task] config keys the flags set
+
+
+def task_groups_text() -> str:
+    """The [task] keys by group, for help text: "rules (mode, cycles, ...), noise (...) and
+    world (...)"."""
+    from swarmjoco.task import TASK_GROUPS, task_fields
+
+    parts = [f"{g} ({', '.join(f.name for f in task_fields(g))})" for g in TASK_GROUPS]
+    return ", ".join(parts[:-1]) + " and " + parts[-1]
 
 
 def flag_text(value) -> str:
@@ -230,11 +242,19 @@ def task_default(name: str) -> str:
     return flag_text(f.default)
 
 
+def cycles_default() -> str:
+    """Evolution's trial length, TaskConfig's default, for help text: "4000 = 400 s"."""
+    from swarmjoco.geometry import CONTROL_DT
+
+    cycles = int(task_default("cycles"))
+    return f"{cycles} = {cycles * CONTROL_DT:g} s"
+
+
 def add_team_options(p: argparse.ArgumentParser, config: bool = False, team_note: str = "") -> None:
     """--team, --mics, --light-angles, --ir-range: the task config's team and hardware;
     `config`: the help names each one's [task] key in a config file; `team_note` ends --team's."""
     for t in TASK_FLAGS:
-        text = t.help.format(default=task_default(t.field))
+        text = f"{t.help} (default {task_default(t.field)})"
         if config:
             text = text.removesuffix(")") + f"; [task] {t.field} in the config)"
         if t.field == "team":
@@ -471,9 +491,9 @@ def add_trial_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--cycles",
-        default="4000",
+        default=task_default("cycles"),
         metavar="N",
-        help="most control cycles of 0.1 s (default 4000 = 400 s); the trial stops earlier "
+        help=f"most control cycles of 0.1 s (default {cycles_default()}); the trial stops earlier "
         "when the group reaches the light, is lost or collides more than 4 times",
     )
     p.add_argument(
@@ -546,15 +566,16 @@ def add_server_options(p: argparse.ArgumentParser, prefix: str = "") -> None:
     )
 
 
-def open_server(host: str, port_text: str, flag: str, n_robots: int):
-    """The live server, or a one-line error; the exposure warning on stderr."""
+def open_server(host: str, port_text: str, flag: str, n_robots: int, sizes=None):
+    """The live server, or a one-line error; the exposure warning on stderr. `sizes`: the
+    controller's state and parameter sizes (default the CTRNN's)."""
     from swarmjoco.live import LiveServer, exposure_warning
 
     port = integer(port_text, flag, 0)
     if port > 65535:
         raise CliError(f"{flag} must be <= 65535, not {port}")
     try:
-        server = LiveServer(host, port, n_robots)
+        server = LiveServer(host, port, n_robots, *([sizes] if sizes else []))
     except Exception as exc:  # noqa: BLE001 - the SDK raises its own error types on bind
         raise CliError(f"cannot serve on {host}:{port} ({exc})") from None
     warning = exposure_warning(host, server.port)

@@ -375,7 +375,7 @@ class Settings:
 PARAM_KEYS = tuple(f.name for f in fields(EvolutionParams) if f.name != "task")
 VALIDATION_KEYS = {f"validation_{f.name}": f.name for f in fields(ValidationParams)}
 SETTING_KEYS = ("seed", "runs", "generations", "cpu_seconds", "workers", "scheduler")
-TASK_KEYS = tuple(f.name for f in fields(tk.TaskConfig))
+TASK_KEYS = tuple(f.name for f in tk.task_fields())  # the keys of a config's [task] table
 
 
 def read_config(path: str | Path) -> dict:
@@ -424,9 +424,8 @@ def read_initial_genotype(value: Any, base: Path | None) -> tuple[float, ...]:
 def build_settings(config: str | Path | None = None, overrides: dict | None = None) -> Settings:
     """Settings from defaults, then a TOML file, then `overrides` (None values are ignored).
 
-    `overrides` may hold any top-level key, and the task's `cycles`, `team`, `mic_angles`,
-    `light_angles` and `ir_range`. Every value is
-    checked here, before any work starts; errors are EvolutionError (a ValueError).
+    `overrides` may hold any top-level key and any TaskConfig field (a [task] key). Every value
+    is checked here, before any work starts; errors are EvolutionError (a ValueError).
     """
     raw = read_config(config) if config is not None else {}
     if "initial_genotype" in raw:  # a file named relative to the config file's folder
@@ -436,7 +435,7 @@ def build_settings(config: str | Path | None = None, overrides: dict | None = No
     for key, value in (overrides or {}).items():
         if value is None:
             continue
-        if key in ("cycles", "team", "mic_angles", "light_angles", "ir_range"):  # [task]
+        if key in TASK_KEYS:
             task[key] = value
         elif key == "initial_genotype":  # a file named relative to the working folder
             raw[key] = read_initial_genotype(value, None)
@@ -444,9 +443,9 @@ def build_settings(config: str | Path | None = None, overrides: dict | None = No
             raw[key] = value
         else:
             raise EvolutionError(f"unknown setting {key!r}")
-    for key in ("noise", "early_end"):
-        if key in task and not isinstance(task[key], bool):
-            raise EvolutionError(f"task.{key} must be true or false, not {task[key]!r}")
+    for f in tk.task_fields():  # TOML's true/false, not 1/0, for the switches
+        if isinstance(f.default, bool) and f.name in task and not isinstance(task[f.name], bool):
+            raise EvolutionError(f"task.{f.name} must be true or false, not {task[f.name]!r}")
     try:
         task_config = replace(tk.EVOLUTION, **task)
     except (TypeError, ValueError) as exc:

@@ -22,9 +22,10 @@ against its settings before any work (`check_folders`), and `status` says where 
 A run may also have a `goal` (a success rate, e.g. 0.9). Whenever its champion's validated
 success reaches the goal in both environments, the run is paused and the champion gets the
 full postevaluation (swarmjoco.jobs.Postevaluate, 2 x 1,200 trials of 10,000 cycles, in a
-worker process too) into NAME/postevaluation/gen-GGGGG/; if it succeeds at the goal in both
-environments the run is done (NAME/goal.json says so, with the postevaluation's figures),
-otherwise evolution resumes.
+worker process too) into NAME/postevaluation/gen-GGGGG/, in the run's own team and hardware
+(as its validation); if it succeeds at the goal in both environments the run is done
+(NAME/goal.json says so, with the postevaluation's figures), otherwise evolution resumes. A
+postevaluation cut off by the deadline resumes from the chunks of trials it kept.
 """
 
 from __future__ import annotations
@@ -39,7 +40,8 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from swarmjoco.commands.options import error_line
+from swarmjoco import task as tk
+from swarmjoco.commands.options import error_line, world_flags
 from swarmjoco.errors import parts
 from swarmjoco.evolution.checkpoint import read_meta
 from swarmjoco.evolution.params import EvolutionError, Settings, build_settings
@@ -326,22 +328,35 @@ def _start(run: PlannedRun) -> Worker:
     return Worker(evolve_job(run), run.directory / "evolve.log")
 
 
-def postevaluate_champion(run: PlannedRun, champion: dict, workers: int, deadline: float) -> bool:
-    """The full postevaluation of the run's champion; True if it reached the goal in both."""
-    job = Postevaluate(
+def champion_postevaluation(run: PlannedRun, champion: dict, workers: int) -> Postevaluate:
+    """The full postevaluation of the run's champion, in the run's own team and hardware (as its
+    validation: swarmjoco.evolution.validation.validation_config)."""
+    if run.settings is not None:
+        task = run.settings.params.task
+    else:
+        task = tk.preset("evolution", **run.config.get("task", {}))
+    return Postevaluate(
         str(run.run_dir / "champion.json"),
         str(run.postevaluation_dir(champion)),
         f"{run.name} gen {champion['generation']}",
         repeats=run.postevaluation_repeats,
         cycles=run.postevaluation_cycles,
         workers=workers,
+        world=world_flags(task.to_dict()),
     )
+
+
+def postevaluate_champion(run: PlannedRun, champion: dict, workers: int, deadline: float) -> bool:
+    """The full postevaluation of the run's champion; True if it reached the goal in both. One
+    cut off (at the deadline, or by a stop) resumes from the chunks of trials it kept."""
+    job = champion_postevaluation(run, champion, workers)
     log = run.directory / "evolve.log"
     with open(log, "ab") as f:
         f.write(
             f"# postevaluation of the champion of generation {champion['generation']}\n".encode()
         )
-    worker = Worker(job, log, force=True)  # a postevaluation stopped earlier starts afresh
+    # outputs written only in part (stopped while writing them) are replaced: it starts afresh
+    worker = Worker(job, log, force=any(Path(f).exists() for f in job.outputs))
     try:
         while worker.poll() is None:
             if time.monotonic() > deadline:
