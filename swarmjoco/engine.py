@@ -373,6 +373,7 @@ class _Run:
             post = config.mode == "postevaluation"
             self.mode_code = kernels.POSTEVALUATION if post else kernels.EVOLUTION
             self.form_code = kernels.DISPERSAL_FORMS[config.dispersal]
+            self.constants = kernels.constants(config.max_collisions)
             # exp(-(y + beta)) at the start of the first cycle, as controller.sigmoid takes it
             e = np.add(self.y, self.net.bias[:, None, :])
             np.negative(e, out=e)
@@ -543,7 +544,7 @@ class _Run:
             self.pose_now, self.sensordata, ids, sc.ir_adr, self.light_xy, self.eta_prev, noise,
             row, self.noise_code, self.s_ir.start, self.s_light.start, self.s_sound.start,
             self.ir_range, self.y, self.e, net.w_sensory_inter, net.w_inter_inter,
-            net.w_inter_output, net.tau, net.bias, net.gain, inputs, neg, kn.CONSTANTS,
+            net.w_inter_output, net.tau, net.bias, net.gain, inputs, neg, self.constants,
         )  # fmt: skip
         # (3) wheel speeds and eta of cycle t; numpy's exp is the sigmoids' (controller.sigmoid)
         self.e = np.exp(neg, out=neg)
@@ -551,7 +552,7 @@ class _Run:
         kn.act(
             self.e, self.pose_now, noise, row, self.noise_code != 0, self.s_wheel.start,
             self.s_disp.start, ids, sc.speaker_ctrl, self.qvel, self.ctrl, eta, self.eta_sum,
-            kn.CONSTANTS,
+            self.constants,
         )  # fmt: skip
         self._physics(ids)
         self.eta_prev = eta
@@ -566,8 +567,8 @@ class _Run:
             self.qpos, self.sensordata, ids, sc.contact_adr, self.contact_prev, tr.c0, tr.best,
             self.light_xy, self.C, self.n_wall, self.n_robot, t, self.mode_code, cfg.early_end,
             t >= cfg.cycles, cfg.collisions_allowed, centroid, dist_light, gain, dispersal,
-            s_rho, end, self.pose_now, self.first_leg, self.cohesive, self.ahead_sum, kn.CONSTANTS,
-            kn.END_CODES, kn.LEG_CODES,
+            s_rho, end, self.pose_now, self.first_leg, self.cohesive, self.ahead_sum,
+            self.constants, kn.END_CODES, kn.LEG_CODES,
         )  # fmt: skip
         if spread:  # tanh(0) = 0: only a dispersed group needs numpy's tanh
             np.tanh(s_rho, out=s_rho)

@@ -86,6 +86,17 @@ _CONSTANTS = (
 (_R, _R2, _SHADOW, _INSET, _LRANGE, _WMAX, _WSPAN, _WSEP, _DT, _EPS, _RHO, _MIC1, _MIC2, _AL1,
  _AL2, _REACHED, _LOST, _CMAX, _NSPAN, _NLOW, _CY, _LX) = range(len(_CONSTANTS))  # fmt: skip
 CONSTANTS = np.array([v for _, v in _CONSTANTS])
+
+
+def constants(max_collisions: int = tk.MAX_COLLISIONS) -> np.ndarray:
+    """CONSTANTS with a task's c_max (TaskConfig.max_collisions); the paper's: CONSTANTS."""
+    if max_collisions == tk.MAX_COLLISIONS:
+        return CONSTANTS
+    c = CONSTANTS.copy()
+    c[_CMAX] = float(max_collisions)
+    return c
+
+
 _PI = math.pi
 # end causes, in task.END_NAMES codes
 END_CODES = np.array(

@@ -48,6 +48,8 @@ MAX_COLLISIONS = 4  # c_max
 # that have a flag on the commands name it too (`flag`, `metavar`; `number`: the flag's text is
 # read as a number). swarmjoco.commands.options builds those flags, and swarmjoco.evolution.params
 # the keys of a config file's [task] table, from this metadata: the one place that lists them.
+# `omit_default` (the world's fields, and fields added after the first runs): to_dict() leaves
+# the field out while it has its default, so the runs made before it keep their fingerprints.
 TASK_GROUPS = ("world", "rules", "noise")
 
 
@@ -58,11 +60,12 @@ def _field(
     flag: str | None = None,
     metavar: str | None = None,
     number: bool = False,
+    omit_default: bool | None = None,  # None: the world's fields
 ):
-    return field(
-        default=default,
-        metadata={"group": group, "help": help, "flag": flag, "metavar": metavar, "number": number},
-    )
+    omit = group == "world" if omit_default is None else omit_default
+    meta = {"group": group, "help": help, "flag": flag, "metavar": metavar, "number": number,
+            "omit_default": omit}  # fmt: skip
+    return field(default=default, metadata=meta)
 
 
 @dataclass(frozen=True)
@@ -146,6 +149,12 @@ class TaskConfig:
         "world",
         "ctrnn (the paper's) or heuristic, the hand-written baseline (docs/model.md, Controllers)",
     )
+    max_collisions: int = _field(
+        MAX_COLLISIONS,
+        "rules",
+        "c_max (sec. 4): evolution's P = max(0, 1 - C/c_max), and C > c_max ends the trial",
+        omit_default=True,
+    )
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "team", tm.parse_team(self.team))
@@ -177,6 +186,8 @@ class TaskConfig:
             )
         if self.dispersal not in ("inverse", "linear"):
             raise ValueError(f"dispersal must be 'inverse' or 'linear', not {self.dispersal!r}")
+        if not isinstance(self.max_collisions, int) or self.max_collisions < 1:
+            raise ValueError(f"max_collisions must be an integer >= 1, not {self.max_collisions!r}")
         if not isinstance(self.collisions_allowed, int) or self.collisions_allowed < 0:
             raise ValueError(
                 f"collisions_allowed must be an integer >= 0, not {self.collisions_allowed!r}"
@@ -213,7 +224,7 @@ def task_fields(group: str | None = None) -> tuple:
     return tuple(f for f in fields(TaskConfig) if group in (None, f.metadata["group"]))
 
 
-_OPTIONAL = tuple(f.name for f in task_fields("world"))  # left out of to_dict() at defaults
+_OPTIONAL = tuple(f.name for f in task_fields() if f.metadata["omit_default"])
 
 
 @lru_cache(maxsize=64)
@@ -394,9 +405,9 @@ def dispersal_factor(s: np.ndarray, form: str = "inverse") -> np.ndarray:
     raise ValueError(f"unknown dispersal form {form!r}")
 
 
-def collision_penalty(c: np.ndarray) -> np.ndarray:
-    """P = max(0, 1 - C/4); 0 once C exceeds c_max = 4."""
-    return np.maximum(0.0, 1.0 - np.asarray(c, dtype=float) / MAX_COLLISIONS)
+def collision_penalty(c: np.ndarray, max_collisions: int = MAX_COLLISIONS) -> np.ndarray:
+    """P = max(0, 1 - C/c_max); 0 from C = c_max (the paper's c_max = 4)."""
+    return np.maximum(0.0, 1.0 - np.asarray(c, dtype=float) / max_collisions)
 
 
 def light_bonus(c0: np.ndarray, c_final: np.ndarray, light_xy: np.ndarray) -> np.ndarray:
@@ -526,10 +537,11 @@ def end_causes(
 ) -> np.ndarray:
     """End cause of every trial after cycle t, or -1 for trials that go on.
 
-    Evolution (sec. 4): C > 4, the centroid within 0.10 m of the light, or farther than 1.50 m
-    from it, end a trial early; at the last cycle it ends on time. Postevaluation (sec. 8.1): once
-    C exceeds `collisions_allowed` the trial fails (robot-robot if such a collision began this
-    cycle, else robot-wall); a centroid within 0.10 m is a success; the last cycle is a timeout.
+    Evolution (sec. 4): C > c_max (`max_collisions`, 4), the centroid within 0.10 m of the light,
+    or farther than 1.50 m from it, end a trial early; at the last cycle it ends on time.
+    Postevaluation (sec. 8.1): once C exceeds `collisions_allowed` the trial fails (robot-robot
+    if such a collision began this cycle, else robot-wall); a centroid within 0.10 m is a
+    success; the last cycle is a timeout.
     With `early_end` off, trials end only at the last cycle (benchmarks).
     """
     n = np.shape(dist_light)[0]
@@ -544,7 +556,7 @@ def end_causes(
             end[end < 0] = TIMEOUT
     else:
         if config.early_end:
-            end[collisions > MAX_COLLISIONS] = COLLISIONS
+            end[collisions > config.max_collisions] = COLLISIONS
             end[(end < 0) & (dist_light < LIGHT_REACHED)] = LIGHT
             end[(end < 0) & (dist_light > LIGHT_LOST)] = LOST
         if last:
@@ -617,8 +629,8 @@ class Task:
         """End cause of every trial after cycle t, -1 where it goes on (`end_causes`)."""
         return end_causes(self.config, t, collisions, dist_light, robot_onsets)
 
-    @staticmethod
     def fitness(
+        self,
         c0: np.ndarray,
         c_final: np.ndarray,
         light_xy: np.ndarray,
@@ -630,7 +642,7 @@ class Task:
         K: `light_bonus` of the initial and final centroids, P: `collision_penalty` of C.
         """
         k = light_bonus(c0, c_final, light_xy)
-        p = collision_penalty(collisions)
+        p = collision_penalty(collisions, self.config.max_collisions)
         return k * p * gain_sum, k, p
 
     @staticmethod

@@ -467,8 +467,9 @@ def counted_kernel(monkeypatch):
         tk.TaskConfig(cycles=150, noise_mode="additive", dispersal="linear"),
         tk.postevaluation_config(cycles=300, collisions_allowed=1),
         tk.TaskConfig(cycles=200, noise=False, early_end=False),
+        tk.TaskConfig(cycles=300, max_collisions=1),
     ],
-    ids=["evolution", "additive-linear", "postevaluation", "noise-off"],
+    ids=["evolution", "additive-linear", "postevaluation", "noise-off", "c_max-1"],
 )
 def test_the_engine_gives_the_same_trials_on_both_paths(cfg, counted_kernel):
     genes = np.random.default_rng(5).uniform(size=(6, ctl.N_GENES))

@@ -208,12 +208,13 @@ def test_task_config_fields_fall_in_three_groups_with_the_papers_defaults():
     # every field is in exactly one of the groups, and says what it is
     names = [f.name for f in tk.task_fields()]
     grouped = [f.name for g_ in tk.TASK_GROUPS for f in tk.task_fields(g_)]
-    assert sorted(grouped) == sorted(names) and len(set(grouped)) == len(names) == 15
+    assert sorted(grouped) == sorted(names) and len(set(grouped)) == len(names) == 16
     assert all(f.metadata["help"] for f in tk.task_fields())
     config = tk.TaskConfig()
     assert config.group("noise") == {"noise": True, "noise_mode": "multiplicative"}
     assert config.group("rules") == {"mode": "evolution", "cycles": 4000, "dispersal": "inverse",
-                                     "early_end": True, "collisions_allowed": 0}  # fmt: skip
+                                     "early_end": True, "collisions_allowed": 0,
+                                     "max_collisions": 4}  # fmt: skip
     assert config.group("world")["team"] == ("IR", "IR", "AL")
     assert config.group("world")["ir_range"] == pytest.approx(0.13)
     # the world's fields stay out of the fingerprint's dict at their defaults
@@ -236,3 +237,25 @@ def test_the_model_doc_lists_every_task_config_field_in_its_group():
     rows = [r.split("|") for r in table.splitlines() if r.startswith("| ") and "`" in r]
     listed = {name.strip(" `"): row[1].strip() for row in rows for name in row[2].split(",")}
     assert listed == {f.name: f.metadata["group"] for f in tk.task_fields()}
+
+
+def test_a_smaller_c_max_ends_trials_sooner_and_costs_more_per_collision():
+    # c_max = 2: P = 1 - C/2 (C = 1: 0.5, C = 2: 0); a trial ends once C > 2
+    assert tk.collision_penalty(np.array([0, 1, 2, 3]), 2).tolist() == [1.0, 0.5, 0.0, 0.0]
+    config = tk.TaskConfig(max_collisions=2)
+    light = np.array(g.LIGHT_POSITIONS["L"])
+    c0, final = np.zeros((2, 2)), np.full((2, 2), -0.3)  # nearer the light: K = 3
+    f, _, p = tk.Task(config).fitness(
+        c0, final, np.tile(light, (2, 1)), np.array([1.0, 0.0]), np.array([10.0, 10.0])
+    )
+    assert p.tolist() == [0.5, 1.0] and f.tolist() == [15.0, 30.0]
+    far = np.full(3, 1.0)  # far from the light, not lost
+    end = tk.end_causes(config, 5, np.array([2, 3, 5]), far, np.zeros(3))
+    assert end.tolist() == [-1, tk.COLLISIONS, tk.COLLISIONS]
+    end = tk.end_causes(tk.EVOLUTION, 5, np.array([2, 3, 5]), far, np.zeros(3))
+    assert end.tolist() == [-1, -1, tk.COLLISIONS]  # the paper's c_max = 4
+    # a run made before the field existed keeps its fingerprint's dict; another c_max is in it
+    assert "max_collisions" not in tk.EVOLUTION.to_dict()
+    assert config.to_dict()["max_collisions"] == 2
+    with pytest.raises(ValueError, match="max_collisions must be an integer >= 1, not 0"):
+        tk.TaskConfig(max_collisions=0)
