@@ -176,6 +176,12 @@ def test_dry_run_lists_the_runs_and_writes_nothing(tmp_path, capsys):
         "b: 0.00 of 0.50 CPU-h",
     ]
     assert files_in(tmp_path) == before
+    # a run with a champion: its validated success (12 and 9 of 48 trials) in the line
+    champion = {"generation": 12, "validation": {"success": {"L": 12 / 48, "R": 9 / 48}}}
+    ctl.save_genotype(tmp_path / "a" / "run-00" / "champion.json", np.full(84, 0.5), **champion)
+    assert pl.status(pl.read_plan(path))[0] == (
+        "a: 0.00 of 1.00 CPU-h, champion of generation 12 validated at 25.0% / 18.8%"
+    )
 
 
 def stripped(path) -> list[dict]:

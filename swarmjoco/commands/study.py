@@ -38,8 +38,8 @@ def add_arguments(p: argparse.ArgumentParser, default_plan: str | None = None) -
     p.add_argument(
         "--dry-run",
         action="store_true",
-        help="check the plan and its run folders and list each run's CPU-hours; run nothing and "
-        "write nothing (default: off)",
+        help="check the plan and its run folders and list each run's CPU-hours and its "
+        "champion's validated success; run nothing and write nothing (default: off)",
     )
 
 

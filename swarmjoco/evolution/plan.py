@@ -207,10 +207,18 @@ def check_folders(runs: list[PlannedRun]) -> None:
 
 
 def status(runs: list[PlannedRun]) -> list[str]:
-    """One line per run: its CPU-hours against its budget, and what it waits for."""
+    """One line per run: its CPU-hours against its budget, its champion's validated success
+    (L / R) and what it waits for."""
     lines = []
     for r in runs:
         line = f"{r.name}: {r.spent() / 3600:.2f} of {r.cpu_seconds / 3600:.2f} CPU-h"
+        c = r.champion()
+        if c is not None and "validation" in c:
+            rate = c["validation"]["success"]
+            line += (
+                f", champion of generation {c['generation']} validated at "
+                f"{100 * rate['L']:.1f}% / {100 * rate['R']:.1f}%"
+            )
         if (r.directory / GOAL).exists():
             line += ", goal reached"
         elif r.complete():
