@@ -349,6 +349,59 @@ class Disrupt:
 
 
 @dataclass(frozen=True)
+class Failures:
+    """`swarmjoco analyze failures`: where a group's postevaluation trials (P1..P12 x `repeats`
+    per environment) end at a collision, who hit what (swarmjoco.analysis.failures; not the
+    paper's: a diagnostic of the search)."""
+
+    genotype: str | None  # None with the heuristic controller
+    out: str
+    repeats: int = 4
+    cycles: int = 10_000
+    workers: int = 1
+    world: tuple[str, ...] = ()
+    envs: tuple[str, ...] = ENVS
+    seed: int = 0
+    controller: str = "ctrnn"
+    scheduler: str | None = None
+    progress: bool = False  # a bar on stderr
+
+    @property
+    def argv(self) -> list[str]:
+        return [
+            "analyze", "failures", *_controller_words(self.genotype, self.controller),
+            "--out", self.out, *([] if self.progress else ["--quiet"]),
+            "--workers", str(self.workers), "--repeats", str(self.repeats),
+            "--cycles", str(self.cycles), *self.world, *_env_words(self.envs),
+            *_extra_words(self, {"seed": 0, "scheduler": None}),
+        ]  # fmt: skip
+
+    @property
+    def outputs(self) -> tuple[Path, ...]:
+        from swarmjoco.analysis.failures import failure_files
+
+        return tuple(Path(self.out) / n for n in failure_files().values())
+
+    def run(self, force: bool = False) -> list[str]:
+        from swarmjoco.analysis.failures import failure_files, failure_map, write_failures
+
+        genes = _genes(self.genotype, self.controller)
+        out = pe.prepare_out_dir(self.out, failure_files().values(), force=force)
+        report = failure_map(
+            genes, envs=self.envs, repeats=self.repeats, cycles=self.cycles, seed=self.seed,
+            workers=self.workers, task=_task(self.world, self.controller),
+            progress=self.progress, scheduler=self.scheduler,
+        )  # fmt: skip
+        files = write_failures(out, report)
+        lines = []
+        for env, e in report["envs"].items():
+            ends = ", ".join(f"{k.replace('_', '-')} {v}" for k, v in e["ends"].items())
+            lines.append(f"Env. {env}: {e['trials']} trials: {ends}")
+            lines += [f"  {n} x {place}" for place, n in e["collisions_by_place"].items()]
+        return [*lines, _wrote(files)]
+
+
+@dataclass(frozen=True)
 class Reassign:
     """`swarmjoco analyze reassign`: the role change of sec. 9, from cycle `at` the robots have
     the types `to` (None: the first R_IR and the first R_AL swap), success with and without it

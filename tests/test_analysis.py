@@ -335,3 +335,67 @@ def test_reassign_writes_a_figure_of_its_success_rates(tmp_path, capsys):
     }  # fmt: skip
     assert heights == [round(v, 9) for v in by_condition["control"] + by_condition["reassigned"]]
     assert "IR,IR,AL -> AL,IR,IR from cycle 10" in ax.get_title()
+
+
+# ----------------------------------------------------------------------------------------------
+# Where trials fail (analyze failures)
+def test_walls_and_regions_of_points_in_the_arena():
+    from swarmjoco.analysis import failures as fl
+
+    # 5 cm below the corridor's top, 5 cm above the left leg's end, 5 cm right of the right
+    # leg's inner wall, 3 cm above the block and 2 cm from the corridor's right end
+    xy = np.array([[0.0, 0.20], [-0.65, -0.75], [0.45, -0.50], [0.10, -0.22], [0.88, 0.0]])
+    dist, wall = fl.wall_distance(xy)
+    assert dist == pytest.approx([0.05, 0.05, 0.05, 0.03, 0.02])
+    assert [fl.SURFACES[w] for w in wall] == [
+        "corridor top", "leg end", "leg inner", "block top", "outer"
+    ]  # fmt: skip
+    assert [fl.REGIONS[r] for r in fl.region(xy, "L")] == [
+        "corridor", "light's leg", "other leg", "corridor", "corridor"
+    ]  # fmt: skip
+    assert [fl.REGIONS[r] for r in fl.region(xy, "R")][1:3] == ["other leg", "light's leg"]
+
+
+def test_a_collision_is_located_at_the_robot_that_touches():
+    from swarmjoco.analysis import failures as fl
+
+    R = g.ROBOT_RADIUS
+    # R_AL (robot 2) 2 mm from the block's top in the corridor; the R_IRs far from every wall
+    pose = np.array([[-0.2, 0.0, 0.0], [0.2, 0.05, 0.0], [0.1, -0.25 + R + 0.002, 0.0]])
+    where = fl.locate(pose, "robot_wall", "L", g.ROBOT_KINDS)
+    assert (where["kinds"], where["surface"], where["region"]) == ("AL", "block top", "corridor")
+    assert where["robots"] == [2] and where["gap_m"] == pytest.approx(0.002)
+    # robot 1 and R_AL 3 mm apart in the right leg (Env. R: the light's)
+    pose = np.array([[-0.2, 0.0, 0.0], [0.65, -0.5, 0.0], [0.65, -0.5 - 2 * R - 0.003, 0.0]])
+    where = fl.locate(pose, "robot_robot", "R", g.ROBOT_KINDS)
+    assert (where["kinds"], where["region"], where["robots"]) == ("AL-IR", "light's leg", [1, 2])
+    assert where["gap_m"] == pytest.approx(0.003)
+    assert (where["x"], where["y"]) == pytest.approx((0.65, -0.5 - R - 0.0015))
+
+
+@pytest.mark.parametrize("genes, cause", [(np.ones(84), "robot_robot"),
+                                          (random_genes(9), "robot_wall")])  # fmt: skip
+def test_failures_end_where_the_robots_touch(tmp_path, capsys, genes, cause):
+    from swarmjoco.analysis import failures as fl
+
+    report = fl.failure_map(genes, envs=("L",), repeats=1, cycles=400)
+    e = report["envs"]["L"]
+    failures = report["failures"]
+    assert e["trials"] == 12 and e["ends"][cause] == len(failures) > 0
+    # a trial ends in the cycle its collision begins: at that cycle's start a robot is at most
+    # one step from what it hits (0.065 m/s x 0.1 s = 6.5 mm, 10% motor and 10% displacement
+    # noise: 7.9 mm), two robots at most two steps
+    bound = {"robot_wall": 0.0079, "robot_robot": 2 * 0.0079}[cause]
+    assert all(f["traced"] and f["end"] == cause and 0.0 <= f["gap_m"] <= bound for f in failures)
+    assert sum(e["collisions_by_place"].values()) == len(failures)
+    # the command writes the three files and refuses to overwrite them
+    path = tmp_path / "g.json"
+    ctl.save_genotype(path, genes)
+    argv = ["analyze", "failures", str(path), "--out", str(tmp_path / "f"), "--env", "L",
+            "--repeats", "1", "--cycles", "400", "--quiet", "--workers", "1"]  # fmt: skip
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "Env. L: 12 trials:" in out and "wrote" in out
+    rows = list(csv.DictReader(open(tmp_path / "f" / "failures.csv")))
+    assert len(rows) == len(failures) and {r["end"] for r in rows} == {cause}
+    assert main(argv) == 2 and "--force" in capsys.readouterr().err

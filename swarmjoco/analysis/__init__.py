@@ -8,6 +8,8 @@
 - `trajectory_analysis` (trajectory.py): the robots' paths in a successful trial over the arena
   (Fig. 7).
 - `find_trial` (trials.py): the first successful trial among P1..P12, then the next repetitions.
+- `failure_map` (failures.py, not the paper's: a diagnostic of the search): where the
+  postevaluation's trials end at a collision, and which robot hit which wall or robot.
 
 Trials use the postevaluation seeds of genotype index 0 (`seeds.postevaluation_seed`), so a
 disruption sweep and `swarmjoco postevaluate` of the same genotype with the same seed share their

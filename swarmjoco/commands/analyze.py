@@ -1,4 +1,5 @@
-"""`swarmjoco analyze sound|disrupt|trajectory|reassign`: analyses of one genotype (sec. 8-9)."""
+"""`swarmjoco analyze sound|disrupt|trajectory|reassign|failures`: analyses of one genotype (sec.
+8-9; failures: a diagnostic of the search)."""
 
 from __future__ import annotations
 
@@ -6,6 +7,7 @@ import argparse
 
 from swarmjoco import analysis as an
 from swarmjoco import jobs
+from swarmjoco.analysis.failures import FAILURES_REPEATS
 from swarmjoco.analysis.reassign import REASSIGN_CYCLE, REASSIGN_REPEATS
 from swarmjoco.commands import options as op
 
@@ -15,7 +17,8 @@ def register(subparsers) -> argparse.ArgumentParser:
         "analyze",
         help="sound, disruption and trajectory analyses (paper sec. 8.2-8.5)",
         description="Analyses of one genotype: sound (sec. 8.3), disrupt (tests A, B, IID: "
-        "sec. 8.4-8.5), trajectory (Fig. 7).",
+        "sec. 8.4-8.5), trajectory (Fig. 7), reassign (sec. 9); failures: where the trials end "
+        "at a collision (a diagnostic of the search, not the paper's).",
     )
     sub = p.add_subparsers(dest="analysis", metavar="ANALYSIS")
     sub.required = True
@@ -76,6 +79,21 @@ def register(subparsers) -> argparse.ArgumentParser:
     t = sub.add_parser("trajectory", help="Fig. 7: the robots' paths in a successful trial")
     _single_trial_options(t, "trajectory_ENV.json, .csv and .png")
     t.set_defaults(func=run)
+
+    f = sub.add_parser(
+        "failures",
+        help="where the postevaluation's trials end at a collision, and who hits what (not "
+        "the paper's)",
+        description="Run P1..P12 x --repeats per environment (the postevaluation's trials and "
+        "seeds) and, for each trial that ends at a collision, say which robot hit which wall "
+        "(or which two robots collided) and where: the corridor, the light's leg or the other "
+        "leg. A diagnostic of the search (docs/search.md), not one of the paper's analyses.",
+    )
+    op.add_genotype_argument(f)
+    _out_argument(f, "failures.json, .csv and .png")
+    op.add_envs_option(f)
+    op.add_run_options(f, repeats=FAILURES_REPEATS)
+    f.set_defaults(func=run)
     return p
 
 
@@ -177,8 +195,15 @@ def _reassign(args: argparse.Namespace) -> jobs.Reassign:
     )
 
 
-def job(args: argparse.Namespace) -> jobs.Analyze | jobs.Disrupt | jobs.Reassign:
+def _failures(args: argparse.Namespace) -> jobs.Failures:
+    values = _many_trials(args)
+    return op.make(jobs.Failures, out=args.out, world=op.world(args), **values, **_genotype(args))
+
+
+def job(args: argparse.Namespace) -> jobs.Analyze | jobs.Disrupt | jobs.Reassign | jobs.Failures:
     """The analysis the flags describe, every value checked (one line naming its flag)."""
+    if args.analysis == "failures":
+        return _failures(args)
     if args.analysis == "disrupt":
         return _disrupt(args)
     if args.analysis == "reassign":
