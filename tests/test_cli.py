@@ -54,9 +54,9 @@ def test_every_option_has_help_and_shows_its_default(path, parser):
 
 
 def test_every_command_is_listed():
-    # analyze has four: sound, disrupt, trajectory, reassign
+    # analyze has five: sound, disrupt, trajectory, reassign, failures
     assert sorted(p[0] for p, _ in COMMANDS) == sorted(
-        [c for c in cli.COMMANDS if c != "analyze"] + ["analyze"] * 4
+        [c for c in cli.COMMANDS if c != "analyze"] + ["analyze"] * 5
     )
 
 
