@@ -52,8 +52,8 @@ class LiveServer:
       host: the address to bind (default loopback only).
       port: the TCP port (default 8765, Foxglove's; 0: any free port, see `.port`).
       n_robots: the team's size (the /state schema holds it).
-      sizes: the controller's state and parameter sizes (recording.controller_sizes; default
-        the CTRNN's 14 and 84).
+      sizes: the controller's state and parameter sizes (recording.controller_sizes; None: the
+        CTRNN's 14 and 84).
     """
 
     def __init__(
@@ -61,7 +61,7 @@ class LiveServer:
         host: str = LOOPBACK,
         port: int = DEFAULT_PORT,
         n_robots: int = 3,
-        sizes: tuple[int, int] = (ctl.N_NEURONS, ctl.N_GENES),
+        sizes: tuple[int, int] | None = None,
     ):
         foxglove, _ = foxglove_sdk()
         self.context = foxglove.Context()
@@ -69,7 +69,9 @@ class LiveServer:
             name="swarmjoco", host=host, port=port, context=self.context
         )
         self.host = host
-        self.channels = TrialChannels(n_robots, self.context, *sizes)
+        self.channels = TrialChannels(
+            n_robots, self.context, *(sizes or (ctl.N_NEURONS, ctl.N_GENES))
+        )
 
     @property
     def port(self) -> int:

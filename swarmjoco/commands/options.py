@@ -566,16 +566,18 @@ def add_server_options(p: argparse.ArgumentParser, prefix: str = "") -> None:
     )
 
 
-def open_server(host: str, port_text: str, flag: str, n_robots: int, sizes=None):
+def open_server(
+    host: str, port_text: str, flag: str, n_robots: int, sizes: tuple[int, int] | None = None
+):
     """The live server, or a one-line error; the exposure warning on stderr. `sizes`: the
-    controller's state and parameter sizes (default the CTRNN's)."""
+    controller's state and parameter sizes (None: the CTRNN's)."""
     from swarmjoco.live import LiveServer, exposure_warning
 
     port = integer(port_text, flag, 0)
     if port > 65535:
         raise CliError(f"{flag} must be <= 65535, not {port}")
     try:
-        server = LiveServer(host, port, n_robots, *([sizes] if sizes else []))
+        server = LiveServer(host, port, n_robots, sizes)
     except Exception as exc:  # noqa: BLE001 - the SDK raises its own error types on bind
         raise CliError(f"cannot serve on {host}:{port} ({exc})") from None
     warning = exposure_warning(host, server.port)
