@@ -6,8 +6,9 @@ parallel runs, in worker processes), not through the command line. Each job here
 call, described by the values the command would take: `run(force)` does it in this process and
 returns the lines the command prints; `argv` is the equivalent command line (without
 "swarmjoco"), which the orchestration writes down (commands.sh, settings.json) so that every
-output has the command that remakes it; `outputs` are the files it writes. Library errors are
-raised as they come (ValueError or OSError subclasses, one line each).
+output has the command that remakes it; `outputs` are the files it writes, `inputs` the files
+it reads (settings.json keeps their digests). Library errors are raised as they come
+(ValueError or OSError subclasses, one line each).
 
 The commands themselves (swarmjoco.commands.*) check their flags, build the same job and run it,
 so the command line and the orchestration share one implementation. A field left at its
@@ -152,6 +153,11 @@ class Postevaluate:
         ]  # fmt: skip
 
     @property
+    def inputs(self) -> tuple[Path, ...]:
+        """The files it reads: its genotype files."""
+        return tuple(Path(f) for f in self.files)
+
+    @property
     def outputs(self) -> tuple[Path, ...]:
         return tuple(Path(self.out) / n for n in pe.OUTPUT_FILES.values())
 
@@ -204,6 +210,89 @@ class Postevaluate:
 
 
 @dataclass(frozen=True)
+class Combine:
+    """`swarmjoco postevaluate --combine DIR ...`: the postevaluations in `folders` (of the same
+    settings) as one, group n. k the k-th (Fig. 6 and Table 1 of them all); runs no trial.
+    `label`: a name per group (None: each group's own)."""
+
+    folders: tuple[str, ...]
+    out: str
+    label: tuple[str, ...] | None = None
+
+    @property
+    def argv(self) -> list[str]:
+        labels = [w for label in self.label or () for w in ("--label", label)]
+        return ["postevaluate", "--combine", *self.folders, "--out", self.out, *labels]
+
+    @property
+    def inputs(self) -> tuple[Path, ...]:
+        """The files it reads: each postevaluation's report and trials."""
+        names = (pe.OUTPUT_FILES["json"], pe.OUTPUT_FILES["trials"])
+        return tuple(Path(f) / n for f in self.folders for n in names)
+
+    @property
+    def outputs(self) -> tuple[Path, ...]:
+        return tuple(Path(self.out) / n for n in pe.OUTPUT_FILES.values())
+
+    def run(self, force: bool = False) -> list[str]:
+        report, rows = pe.combine(self.folders, self.label)
+        out = pe.prepare_out_dir(self.out, pe.OUTPUT_FILES.values(), force=force)
+        files = pe.write_postevaluation(report, rows, out)
+        lines = [
+            f"n. {g['index'] + 1} {g['label']}: "
+            + ", ".join(
+                f"Env. {env} {100 * e['success_rate']:.1f}%" for env, e in g["envs"].items()
+            )
+            for g in report["genotypes"]
+        ]
+        return [*lines, _wrote(files)]
+
+
+@dataclass(frozen=True)
+class Compare:
+    """`swarmjoco compare RUN_DIR ... --out DIR`: the runs' learning curves (fig4.png, Fig. 4 of
+    the paper) and their champions' validated success against CPU-hours (compare.png,
+    compare.md, compare.json)."""
+
+    runs: tuple[str, ...]
+    out: str
+
+    @property
+    def argv(self) -> list[str]:
+        return ["compare", *self.runs, "--out", self.out]
+
+    @property
+    def inputs(self) -> tuple[Path, ...]:
+        """The files it reads: each run's log (its folder's, or its run-XX folders')."""
+        from swarmjoco.evolution.compare import LOG, run_folders
+
+        return tuple(d / LOG for d in run_folders(list(self.runs)))
+
+    @property
+    def outputs(self) -> tuple[Path, ...]:
+        names = ("fig4.png", "compare.png", "compare.md", "compare.json")
+        return tuple(Path(self.out) / n for n in names)
+
+    def run(self, force: bool = False) -> list[str]:
+        from swarmjoco.evolution.compare import compare
+
+        summary = compare(list(self.runs), self.out, force=force)
+        lines = []
+        for r in summary["runs"]:
+            c = r["final_champion"]
+            champ = (
+                "no validation"
+                if c is None
+                else f"champion L {c['success']['L']:.1%} R {c['success']['R']:.1%}"
+            )
+            lines.append(
+                f"{r['label']} ({r['setting']}): {r['generations']} generations, "
+                f"{r['cpu_hours']:.2f} CPU-h, {champ}"
+            )
+        return [*lines, f"wrote {', '.join(str(p) for p in self.outputs)}"]
+
+
+@dataclass(frozen=True)
 class Analyze:
     """`swarmjoco analyze trajectory|sound`: one trial of one genotype in one environment (Fig.
     7, sec. 8.3), the `attempts`-th postevaluation trial at most (None: the first trial,
@@ -236,6 +325,11 @@ class Analyze:
         if self.analysis == "sound":
             return an.sound_files(self.env)
         raise ValueError(f"no single-trial analysis {self.analysis!r}; trajectory or sound")
+
+    @property
+    def inputs(self) -> tuple[Path, ...]:
+        """The files it reads: its genotype file (none for the heuristic)."""
+        return () if self.genotype is None else (Path(self.genotype),)
 
     @property
     def outputs(self) -> tuple[Path, ...]:
@@ -312,6 +406,11 @@ class Disrupt:
         ]  # fmt: skip
 
     @property
+    def inputs(self) -> tuple[Path, ...]:
+        """The files it reads: its genotype file (none for the heuristic)."""
+        return () if self.genotype is None else (Path(self.genotype),)
+
+    @property
     def outputs(self) -> tuple[Path, ...]:
         return tuple(Path(self.out) / n for n in an.disruption_files(self.test).values())
 
@@ -375,6 +474,11 @@ class Failures:
             "--cycles", str(self.cycles), *self.world, *_env_words(self.envs),
             *_extra_words(self, {"seed": 0, "scheduler": None}),
         ]  # fmt: skip
+
+    @property
+    def inputs(self) -> tuple[Path, ...]:
+        """The files it reads: its genotype file (none for the heuristic)."""
+        return () if self.genotype is None else (Path(self.genotype),)
 
     @property
     def outputs(self) -> tuple[Path, ...]:
@@ -444,6 +548,11 @@ class Reassign:
             "--repeats", str(self.repeats), "--cycles", str(self.cycles), *self.world,
             *_env_words(self.envs), *_extra_words(self, {"seed": 0, "scheduler": None}),
         ]  # fmt: skip
+
+    @property
+    def inputs(self) -> tuple[Path, ...]:
+        """The files it reads: its genotype file (none for the heuristic)."""
+        return () if self.genotype is None else (Path(self.genotype),)
 
     @property
     def outputs(self) -> tuple[Path, ...]:
@@ -545,6 +654,11 @@ class Film:
             *([] if self.noise else ["--noise", "off"]),
             *(video if self.command == "render" else []),
         ]  # fmt: skip
+
+    @property
+    def inputs(self) -> tuple[Path, ...]:
+        """The files it reads: its genotype file (none for the heuristic)."""
+        return () if self.genotype is None else (Path(self.genotype),)
 
     @property
     def outputs(self) -> tuple[Path, ...]:

@@ -44,6 +44,11 @@ OUTPUT_FILES = {
     "figure": "success.png",
     "trials": "trials.csv",
 }
+REPORT_KIND = "swarmjoco postevaluation"
+TRIAL_COLUMNS = (
+    "genotype", "label", "env", "start", "repeat", "seed", "end", "cycles", "collisions",
+    "final_distance",
+)  # fmt: skip
 # An unfinished postevaluation's finished chunks, in its output folder (postevaluate(resume=...))
 PARTIAL_DIR = ".postevaluation-partial"
 
@@ -246,7 +251,7 @@ def postevaluate(
             per_env[e] = entry
         report_genotypes.append({"index": i, "label": g.label, "source": g.source, "envs": per_env})
     report = {
-        "kind": "swarmjoco postevaluation",
+        "kind": REPORT_KIND,
         "settings": {
             "envs": list(envs),
             "repeats": repeats,
@@ -543,6 +548,91 @@ def write_postevaluation(
     atomic_write_bytes(files["figure"], fig_bytes)
     atomic_write_text(files["trials"], trials_csv(rows))
     return {k: str(v) for k, v in files.items()}
+
+
+# ----------------------------------------------------------------------------------------------
+# Combining postevaluations
+
+
+def read_postevaluation(folder: str | os.PathLike) -> tuple[dict, list[dict]]:
+    """A postevaluation's report and trial rows from its folder (postevaluation.json and
+    trials.csv, read as data). Raises ParameterError (one line) naming what is wrong."""
+    folder = Path(folder)
+    path = folder / OUTPUT_FILES["json"]
+    try:
+        report = json.loads(path.read_text())
+    except FileNotFoundError:
+        raise ParameterError(f"{folder}: no postevaluation there (no {path.name})") from None
+    except (OSError, ValueError) as exc:
+        raise ParameterError(f"{path}: not readable as JSON ({exc})") from None
+    ok = (
+        isinstance(report, dict)
+        and report.get("kind") == REPORT_KIND
+        and isinstance(report.get("settings"), dict)
+        and isinstance(report.get("genotypes"), list)
+        and report["genotypes"]
+    )
+    if not ok:
+        raise ParameterError(f"{path}: not a postevaluation report")
+    trials = folder / OUTPUT_FILES["trials"]
+    try:
+        with open(trials, newline="") as f:
+            reader = csv.DictReader(f)
+            if tuple(reader.fieldnames or ()) != TRIAL_COLUMNS:
+                raise ParameterError(f"{trials}: not a postevaluation's trials (its columns)")
+            rows = list(reader)
+    except FileNotFoundError:
+        raise ParameterError(f"{folder}: no {trials.name} beside {path.name}") from None
+    return report, rows
+
+
+def combine(folders: Sequence[str | os.PathLike], labels: Sequence[str] | None = None):
+    """One postevaluation of the groups of several (Fig. 6 and Table 1 of them all, as the
+    paper's of its 10 groups): their reports and trials in the order given, group n. k the
+    k-th, each with the trials (and seeds) it was postevaluated with. Runs no trial. The
+    postevaluations must share their settings (trials, cycles, rule, seed, task), since one
+    table compares them; `labels` renames the groups, one per group. Returns (report, rows)
+    as `postevaluate` does; ParameterError (one line) for a folder that cannot be combined."""
+    if not folders:
+        raise ParameterError("give at least one postevaluation folder to combine")
+    reports = [(Path(f), *read_postevaluation(f)) for f in folders]
+    first, settings = reports[0][0], reports[0][1]["settings"]
+    for folder, report, _ in reports[1:]:
+        keys = sorted(set(settings) | set(report["settings"]))
+        differ = [k for k in keys if settings.get(k) != report["settings"].get(k)]
+        if differ:
+            k = differ[0]
+            raise ParameterError(
+                f"{folder} was postevaluated with {k} = {report['settings'].get(k)!r}, {first} "
+                f"with {settings.get(k)!r}: only postevaluations of the same settings combine"
+            )
+    groups, rows = [], []
+    for folder, report, trials in reports:
+        shift = len(groups)
+        for g in report["genotypes"]:
+            groups.append({**g, "index": len(groups), "source": g.get("source") or str(folder)})
+        for row in trials:
+            rows.append({**row, "genotype": int(row["genotype"]) + shift})
+    if labels is not None:
+        if len(labels) != len(groups):
+            raise ParameterError(
+                Param("labels"), f" given {len(labels)} times for {len(groups)} groups: give one "
+                "label per group, in order",
+            )  # fmt: skip
+        if any(not str(lab).strip() for lab in labels):
+            raise ParameterError(Param("labels"), " must not be empty")
+        names = {i: str(lab) for i, lab in enumerate(labels)}
+        groups = [{**g, "label": names[g["index"]]} for g in groups]
+        rows = [{**r, "label": names[r["genotype"]]} for r in rows]
+    report = {
+        "kind": REPORT_KIND,
+        "settings": settings,
+        "combined_from": [str(f) for f, _, _ in reports],
+        "elapsed_s": sum(float(r.get("elapsed_s", 0.0)) for _, r, _ in reports),
+        "trial_cycles": sum(int(r.get("trial_cycles", 0)) for _, r, _ in reports),
+        "genotypes": groups,
+    }
+    return report, rows
 
 
 def prepare_out_dir(out: str | os.PathLike, names: Sequence[str] = (), force: bool = False) -> Path:

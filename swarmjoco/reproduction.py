@@ -20,7 +20,8 @@ environment's postevaluation trials succeeds, it is P1 of repetition 0, analysed
 
 A job whose outputs all exist is skipped, so a stopped reproduction resumes where it was;
 `--force` runs every chosen step again. DIR/settings.json records the command line each set of
-outputs was made with (less `--workers`, `--quiet` and `--force`, which change nothing in them):
+outputs was made with (less `--workers`, `--quiet` and `--force`, which change nothing in them)
+and the SHA-256 of every file it read (a genotype file replaced since is refused, not skipped):
 a rerun with other settings (e.g. `--repeats 2` after `--repeats 1`) is refused before any work,
 naming the first difference, instead of skipping a step whose outputs were made otherwise;
 `--force` then remakes those steps with the new settings.
@@ -34,6 +35,7 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import hashlib
 import json
 import shlex
 import time
@@ -80,6 +82,7 @@ class Step:
     name: str
     commands: Callable[[], list[jobs.Job]]  # built when the step runs (may read earlier steps)
     needs: str | None = None  # the step whose outputs it reads
+    derived: bool = False  # a summary of other outputs: redone, not refused, when they change
 
 
 # ----------------------------------------------------------------------------------------------
@@ -234,7 +237,26 @@ def _key(cmd: jobs.Job, out: Path) -> str:
     return cmd.outputs[0].relative_to(out).as_posix()
 
 
-def read_settings(out: Path) -> dict[str, list[str]]:
+def file_digest(path: Path) -> str | None:
+    """The SHA-256 of a file's bytes (None if it does not exist)."""
+    try:
+        return hashlib.sha256(path.read_bytes()).hexdigest()
+    except FileNotFoundError:
+        return None
+
+
+def made(cmd: jobs.Job) -> dict:
+    """What a job's outputs are made with: its command line (less the neutral flags) and the
+    digest of every file it reads."""
+    return {
+        "argv": made_with(cmd.argv),
+        "inputs": {str(p): file_digest(p) for p in cmd.inputs},
+    }
+
+
+def read_settings(out: Path) -> dict[str, dict]:
+    """DIR/settings.json: output -> {"argv": [...], "inputs": {file: sha256} or None}; a record
+    from before inputs were kept (output -> argv) reads with inputs None (not compared)."""
     path = out / SETTINGS_FILE
     if not path.exists():
         return {}
@@ -242,12 +264,21 @@ def read_settings(out: Path) -> dict[str, list[str]]:
         data = json.loads(path.read_text())
     except (OSError, ValueError) as exc:
         raise ReproductionError(f"{path}: not readable ({exc}); move it away") from None
-    ok = isinstance(data, dict) and all(
-        isinstance(v, list) and all(isinstance(w, str) for w in v) for v in data.values()
-    )
-    if not ok:
+
+    def words(v) -> bool:
+        return isinstance(v, list) and all(isinstance(w, str) for w in v)
+
+    def entry(v) -> dict | None:
+        if words(v):
+            return {"argv": v, "inputs": None}
+        if isinstance(v, dict) and words(v.get("argv")) and isinstance(v.get("inputs"), dict):
+            return {"argv": v["argv"], "inputs": v["inputs"]}
+        return None
+
+    record = {k: entry(v) for k, v in data.items()} if isinstance(data, dict) else None
+    if record is None or any(v is None for v in record.values()):
         raise ReproductionError(f"{path}: not a settings record; move it away")
-    return data
+    return record  # type: ignore[return-value]
 
 
 def difference(old: Sequence[str], new: Sequence[str]) -> str:
@@ -273,16 +304,33 @@ def difference(old: Sequence[str], new: Sequence[str]) -> str:
     return "the same"
 
 
+def changed(old: dict, new: dict) -> str | None:
+    """How what an output was made with (`old`, a settings record's entry) differs from what a
+    job would make it with now (`new`, `made`), in words; None if it does not."""
+    if old["argv"] != new["argv"]:
+        return f"made with other settings ({difference(old['argv'], new['argv'])})"
+    if old["inputs"] is None:
+        return None  # recorded before inputs were: only the command line is known
+    for path in sorted(set(old["inputs"]) | set(new["inputs"])):
+        was, now = old["inputs"].get(path), new["inputs"].get(path)
+        if was != now:
+            if now is None:
+                return f"made from {path}, which is gone"
+            return f"made from another version of {path} (it has changed since)"
+    return None
+
+
 def refuse_other_settings(
-    name: str, cmds: Sequence[jobs.Job], record: dict[str, list[str]], out: Path
+    name: str, cmds: Sequence[jobs.Job], record: dict[str, dict], out: Path
 ) -> None:
-    """Raise ReproductionError if an output of `cmds` was recorded with another command line."""
+    """Raise ReproductionError if an output of `cmds` was made with another command line or
+    from other input files than the jobs would use now."""
     for cmd in cmds:
         old = record.get(_key(cmd, out))
-        if old is not None and old != made_with(cmd.argv):
+        why = None if old is None else changed(old, made(cmd))
+        if why is not None:
             raise ReproductionError(
-                f"step {name}: {_key(cmd, out)} was made with other settings "
-                f"({difference(old, made_with(cmd.argv))}); use another ", Param("out"),
+                f"step {name}: {_key(cmd, out)} was {why}; use another ", Param("out"),
                 ", the same settings, or ", Param("force", True), " to remake it",
             )  # fmt: skip
 
@@ -290,23 +338,27 @@ def refuse_other_settings(
 def check_settings(s: Reproduction, chosen: Sequence[str], force: bool) -> None:
     """Refuse (before any work) a rerun whose settings differ from those a chosen step's
     existing outputs were made with, unless `force` (then those steps are remade)."""
-    record = read_settings(s.out)
-    for st in steps(s):
-        if st.name not in chosen or force:
+    check_step_settings(s.out, steps(s), chosen, force)
+
+
+def check_step_settings(out: Path, step_list: Sequence[Step], chosen, force: bool) -> None:
+    record = read_settings(out)
+    for st in step_list:
+        if st.name not in chosen or force or st.derived:
             continue
         try:
             cmds = st.commands()
         except FileNotFoundError:  # it reads an earlier step's output: checked when it runs
             continue
-        refuse_other_settings(st.name, cmds, record, s.out)
+        refuse_other_settings(st.name, cmds, record, out)
 
 
-def _record(s: Reproduction, cmd: jobs.Job) -> None:
+def _record(out: Path, cmd: jobs.Job) -> None:
     from swarmjoco.io import atomic_write_text
 
-    record = read_settings(s.out)
-    record[_key(cmd, s.out)] = made_with(cmd.argv)
-    atomic_write_text(s.out / SETTINGS_FILE, json.dumps(record, indent=1, sort_keys=True) + "\n")
+    record = read_settings(out)
+    record[_key(cmd, out)] = made(cmd)
+    atomic_write_text(out / SETTINGS_FILE, json.dumps(record, indent=1, sort_keys=True) + "\n")
 
 
 def step_done(step: Step) -> bool:
@@ -326,33 +378,45 @@ def run_steps(s: Reproduction, chosen: Sequence[str], force: bool = False, echo=
     a job fails (its error, also in its step's log) or a step needs one whose outputs are
     missing; KeyboardInterrupt stops it, and the same call resumes (a postevaluation or a
     disruption test from its finished chunks)."""
-    by_name = {st.name: st for st in steps(s)}
+    return run_step_list(s.out, steps(s), chosen, force, echo)
+
+
+def run_step_list(
+    out: Path, step_list: Sequence[Step], chosen: Sequence[str], force: bool = False, echo=print
+) -> dict:
+    """run_steps for any steps writing into `out` (in the order of `step_list`). A derived
+    step (a summary of other outputs) whose outputs were made otherwise is redone, not
+    refused."""
+    by_name = {st.name: st for st in step_list}
     status: dict[str, str] = {}
-    check_settings(s, chosen, force)
+    check_step_settings(out, step_list, chosen, force)
     for name in chosen:  # refused before anything is written
         need = by_name[name].needs
         if need and need not in chosen and not step_done(by_name[need]):
             raise ReproductionError(f"step {name} needs step {need}'s outputs; run it first")
-    (s.out / "logs").mkdir(parents=True, exist_ok=True)
-    for name in (n for n in STEPS if n in chosen):
-        st = by_name[name]
+    (out / "logs").mkdir(parents=True, exist_ok=True)
+    for st in (st for st in step_list if st.name in chosen):
+        name = st.name
         if st.needs and not step_done(by_name[st.needs]):
             raise ReproductionError(f"step {name} needs step {st.needs}'s outputs; run it first")
         t0 = time.time()
-        ran = 0
-        log = s.out / "logs" / f"{name}.log"
+        ran, why = 0, None
+        log = out / "logs" / f"{name}.log"
         cmds = st.commands()
-        if not force:  # its inputs exist now: the check that had to wait for them
-            refuse_other_settings(name, cmds, read_settings(s.out), s.out)
+        if not force and not st.derived:  # its inputs exist now: the check that had to wait
+            refuse_other_settings(name, cmds, read_settings(out), out)
         for cmd in cmds:
             present = [p.exists() for p in cmd.outputs]
-            if all(present) and not force:
+            old = read_settings(out).get(_key(cmd, out))
+            stale = st.derived and old is not None and changed(old, made(cmd))
+            if all(present) and not force and not stale:
                 continue
+            why = why or stale
             # outputs left by an interrupted job (each file is written atomically) are
             # replaced: the job is deterministic, so they come back the same
             replace = any(present)
             line = shlex.join(["swarmjoco", *cmd.argv, *(["--force"] if replace else [])])
-            with open(s.out / "commands.sh", "a") as sh:
+            with open(out / "commands.sh", "a") as sh:
                 sh.write(line + "\n")
             with open(log, "a") as f:
                 f.write(f"$ {line}\n")
@@ -366,10 +430,11 @@ def run_steps(s: Reproduction, chosen: Sequence[str], force: bool = False, echo=
                         f"step {name}: ", *parts(exc), f" (see {log})"
                     ) from None
                 f.write("".join(x + "\n" for x in said))
-            _record(s, cmd)
+            _record(out, cmd)
             ran += 1
         if ran:
-            echo(f"{name}: {ran} command(s) in {time.time() - t0:.0f} s")
+            redone = f" (redone: its outputs were {why})" if why else ""
+            echo(f"{name}: {ran} command(s) in {time.time() - t0:.0f} s{redone}")
             status[name] = "done"
         else:
             echo(f"{name}: done before, skipped")

@@ -487,3 +487,68 @@ def test_postevaluate_ctrl_c_says_what_is_kept(tmp_path, monkeypatch, capsys, ge
     assert main(argv) == 130
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and "interrupted" in err and "nothing to continue from" in err
+
+
+# ----------------------------------------------------------------------------------------------
+# Combining postevaluations (Fig. 6 and Table 1 of groups postevaluated apart)
+def _postevaluate_apart(tmp_path, genotype_files, seeds=(5, 5)) -> list:
+    outs = []
+    for path, seed in zip(genotype_files, seeds, strict=True):
+        out = tmp_path / path.stem
+        argv = ["postevaluate", str(path), "--out", str(out), "--repeats", "1", "--cycles",
+                "30", "--quiet", "--seed", str(seed), "--workers", "1"]  # fmt: skip
+        assert main(argv) == 0
+        outs.append(out)
+    return outs
+
+
+def test_combine_puts_groups_postevaluated_apart_in_one_table(tmp_path, genotype_files, capsys):
+    a, b = _postevaluate_apart(tmp_path, genotype_files)
+    out = tmp_path / "fig6"
+    argv = ["postevaluate", "--combine", str(a), str(b), "--out", str(out), "--label", "one"]
+    assert main([*argv, "--label", "two"]) == 0
+    combined = json.loads((out / "postevaluation.json").read_text())
+    apart = [json.loads((d / "postevaluation.json").read_text()) for d in (a, b)]
+    # group n. k is the k-th folder's, with its own figures, trials and seeds
+    assert [g["index"] for g in combined["genotypes"]] == [0, 1]
+    assert [g["label"] for g in combined["genotypes"]] == ["one", "two"]
+    for group, r in zip(combined["genotypes"], apart, strict=True):
+        assert group["envs"] == r["genotypes"][0]["envs"]
+    assert combined["settings"] == apart[0]["settings"]
+    assert combined["combined_from"] == [str(a), str(b)]
+    rows = (out / "trials.csv").read_text().splitlines()
+    rows_b = (b / "trials.csv").read_text().splitlines()
+    assert len(rows) == 1 + 2 * 24 and rows[0] == rows_b[0]
+    # the second folder's trials, renumbered and renamed, with their seeds unchanged
+    assert [r.split(",")[5] for r in rows[25:]] == [r.split(",")[5] for r in rows_b[1:]]
+    assert {r.split(",")[:2][0] + r.split(",")[1] for r in rows[25:]} == {"1two"}
+    table = [r for r in (out / "table1.md").read_text().splitlines() if r.startswith("| n.")]
+    assert len(table) == 2 and "one" in table[0] and "two" in table[1]
+    assert (out / "success.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "n. 2 two: Env. L 0.0%, Env. R 0.0%" in capsys.readouterr().out
+    # outputs there are refused unless --force; a label per group
+    assert main(argv + ["--label", "two"]) == 2
+    assert "already holds" in capsys.readouterr().err
+    assert main([*argv, "--force"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--label given 1 times for 2 groups" in err, err
+
+
+def test_combine_refuses_other_settings_and_run_flags(tmp_path, genotype_files, capsys):
+    a, b = _postevaluate_apart(tmp_path, genotype_files, seeds=(5, 6))
+    out = tmp_path / "fig6"
+    for extra, message in (
+        ([], f"{b} was postevaluated with seed = 6, {a} with 5: only postevaluations of the "
+             "same settings combine"),
+        (["--repeats", "2"], "--combine runs no trial: drop --repeats"),
+        (["--workers", "2"], "--combine runs no trial: drop --workers"),
+        ([str(genotype_files[0])], "--combine takes postevaluation folders, not genotype files"),
+    ):  # fmt: skip
+        capsys.readouterr()
+        assert main(["postevaluate", *extra, "--combine", str(a), str(b), "--out", str(out)]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and message in err, err
+    (tmp_path / "empty").mkdir()
+    assert main(["postevaluate", "--combine", str(tmp_path / "empty"), "--out", str(out)]) == 2
+    assert "no postevaluation there" in capsys.readouterr().err
+    assert not out.exists()

@@ -197,7 +197,7 @@ def test_a_rerun_with_other_settings_is_refused_then_forced(tmp_path, capsys):
     base = [str(GENOTYPE), "--out", str(out), "--cycles", "30", "--steps", "postevaluate"]
     assert main([*base, "--workers", "1", "--repeats", "1"]) == 0
     record = json.loads((out / rp.SETTINGS_FILE).read_text())
-    made = record["postevaluation/postevaluation.json"]
+    made = record["postevaluation/postevaluation.json"]["argv"]
     assert made[:2] == ["postevaluate", str(GENOTYPE)] and "--workers" not in made
     assert made[made.index("--repeats") + 1] == "1"
     capsys.readouterr()
@@ -213,7 +213,7 @@ def test_a_rerun_with_other_settings_is_refused_then_forced(tmp_path, capsys):
     post = json.loads((out / "postevaluation" / "postevaluation.json").read_text())
     assert post["genotypes"][0]["envs"]["L"]["trials"] == 24  # P1..P12 x 2
     made = json.loads((out / rp.SETTINGS_FILE).read_text())["postevaluation/postevaluation.json"]
-    assert made[made.index("--repeats") + 1] == "2"
+    assert made["argv"][made["argv"].index("--repeats") + 1] == "2"
 
 
 def test_difference_names_the_first_changed_flag():
@@ -334,7 +334,8 @@ def test_other_settings_are_refused_naming_the_parameters_in_the_library(tmp_pat
     out = tmp_path / "repro"
     cmd = jobs.Postevaluate("g.json", str(out / "postevaluation"), None, repeats=2)
     old = jobs.Postevaluate("g.json", str(out / "postevaluation"), None, repeats=1)
-    record = {"postevaluation/postevaluation.json": rp.made_with(old.argv)}
+    made = {"argv": rp.made_with(old.argv), "inputs": None}
+    record = {"postevaluation/postevaluation.json": made}
     with pytest.raises(rp.ReproductionError) as exc:
         rp.refuse_other_settings("postevaluate", [cmd], record, out)
     assert str(exc.value).endswith(

@@ -36,20 +36,13 @@ def register(subparsers) -> argparse.ArgumentParser:
     return p
 
 
-def run(args: argparse.Namespace) -> int:
-    from swarmjoco.evolution.compare import compare
+def job(args: argparse.Namespace):
+    from swarmjoco import jobs
 
-    summary = compare(args.runs, args.out, force=args.force)
-    for r in summary["runs"]:
-        c = r["final_champion"]
-        champ = (
-            "no validation"
-            if c is None
-            else (f"champion L {c['success']['L']:.1%} R {c['success']['R']:.1%}")
-        )
-        print(
-            f"{r['label']} ({r['setting']}): {r['generations']} generations, "
-            f"{r['cpu_hours']:.2f} CPU-h, {champ}"
-        )
-    print(f"wrote {args.out / 'compare.png'}, fig4.png, compare.md, compare.json")
-    return 0
+    return jobs.Compare(tuple(args.runs), str(args.out))
+
+
+def run(args: argparse.Namespace) -> int:
+    from swarmjoco.commands.options import run_job
+
+    return run_job(job(args), args.force)

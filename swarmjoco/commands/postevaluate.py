@@ -55,12 +55,49 @@ def register(subparsers) -> argparse.ArgumentParser:
         "mentions 4; a robot-robot contact counts 2)",
     )
     op.add_envs_option(p)
+    p.add_argument(
+        "--combine",
+        nargs="+",
+        default=None,
+        metavar="DIR",
+        help="combine the postevaluations in these folders (each a postevaluate --out, all of "
+        "the same settings) into one: Fig. 6 and Table 1 of all their groups in the order "
+        "given, from the trials they ran; runs no trial, so takes no genotype file and no "
+        "run option",
+    )
     p.set_defaults(func=run)
+    # what --combine refuses: a run option set to anything but its default
+    run_options = [a.dest for a in p._actions if a.dest not in COMBINE_KEEPS]
+    p.set_defaults(run_defaults={k: p.get_default(k) for k in run_options})
     return p
 
 
-def job(args: argparse.Namespace) -> jobs.Postevaluate:
+# the arguments --combine takes; every other one is the combined postevaluations' own
+COMBINE_KEEPS = {"help", "genotypes", "out", "force", "label", "combine", "func", "quiet"}
+
+
+def combine_job(args: argparse.Namespace) -> jobs.Combine:
+    """The combination --combine describes: no genotype file, no run option."""
+    if args.genotypes:
+        raise op.CliError(
+            "--combine takes postevaluation folders, not genotype files: drop "
+            + ", ".join(args.genotypes)
+        )
+    for dest, default in args.run_defaults.items():
+        if getattr(args, dest) != default:
+            raise op.CliError(
+                f"--combine runs no trial: drop {op.flag_name(dest)} (the combined "
+                "postevaluations keep their own settings)"
+            )
+    return jobs.Combine(
+        tuple(args.combine), args.out, None if args.label is None else tuple(args.label)
+    )
+
+
+def job(args: argparse.Namespace) -> jobs.Postevaluate | jobs.Combine:
     """The postevaluation the flags describe, every value checked (one line naming its flag)."""
+    if args.combine is not None:
+        return combine_job(args)
     repeats = op.option(args, "repeats", op.positive)
     cycles = op.option(args, "cycles", op.positive)
     allowed = op.option(args, "collisions_allowed")
@@ -93,5 +130,7 @@ def job(args: argparse.Namespace) -> jobs.Postevaluate:
 
 def run(args: argparse.Namespace) -> int:
     postevaluation = job(args)
+    if isinstance(postevaluation, jobs.Combine):
+        return op.run_job(postevaluation, args.force)
     again = "run the same command again to continue"
     return op.run_job(postevaluation, args.force, lambda: postevaluation.interrupted(again))

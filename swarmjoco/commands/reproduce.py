@@ -18,13 +18,25 @@ step whose outputs exist is skipped, a stopped postevaluation continues from its
 chunks. DIR/commands.sh gets the equivalent swarmjoco command line of every job run,
 DIR/logs/STEP.log its report, DIR/settings.json what each output was made with: a rerun with
 other settings is refused (naming the difference) unless --force. The group's team and
-hardware come from the genotype file's config.task (docs/results.md)."""
+hardware come from the genotype file's config.task (docs/results.md).
+
+Given a plan (PLAN.toml: a study's or the campaign's) instead of a genotype file, it
+reproduces the plan's groups: DIR/curves/ (compare of every started run: fig4.png, the paper's
+Fig. 4), DIR/NAME/gen-GGGGG/ (each run's current champion, copied there as genotype.json, and
+its postevaluation), DIR/fig6/ (Fig. 6 and Table 1 of all groups: postevaluate --combine),
+then the --steps for the best group (the highest success in its worse environment) in its
+folder, and DIR/best.json. curves and fig6 are redone when the runs or their champions have
+moved on; a new champion gets a folder of its own."""
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     from swarmjoco.reproduction import STEPS
 
-    p.add_argument("genotype", metavar="GENOTYPE.json", help="the group's genotype file")
+    p.add_argument(
+        "genotype",
+        metavar="GENOTYPE.json|PLAN.toml",
+        help="the group's genotype file, or a plan whose groups (runs' champions) to reproduce",
+    )
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (made if missing)")
     p.add_argument(
         "--label", default=None, help="the group's name in tables (default: its run's folder name)"
@@ -96,10 +108,17 @@ def settings(args: argparse.Namespace):
     if args.label is not None and not args.label.strip():
         raise CliError("--label must not be empty")
     path = Path(args.genotype)
-    genotype = rp.read_genotype(path)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise CliError(f"--out {out}: exists and is not a folder")
+    if is_plan(path):
+        if args.label is not None:
+            raise CliError("--label names one group: a plan's groups are named after its runs")
+        if not path.exists():
+            raise CliError(f"{path}: no such plan file")
+        genotype: dict = {}
+    else:
+        genotype = rp.read_genotype(path)
     s = rp.Reproduction(
         genotype=path,
         out=out,
@@ -113,12 +132,22 @@ def settings(args: argparse.Namespace):
     return s, chosen
 
 
+def is_plan(path) -> bool:
+    return path.suffix == ".toml"
+
+
 def run(args: argparse.Namespace, prog: str = "swarmjoco reproduce") -> int:
     from swarmjoco import reproduction as rp
 
     s, chosen = settings(args)
+    echo = lambda m: print(m, flush=True)  # noqa: E731
     try:
-        rp.run_steps(s, chosen, force=args.force, echo=lambda m: print(m, flush=True))
+        if is_plan(s.genotype):
+            from swarmjoco.plan_reproduction import run_plan_reproduction
+
+            run_plan_reproduction(s.genotype, s.out, s, chosen, force=args.force, echo=echo)
+        else:
+            rp.run_steps(s, chosen, force=args.force, echo=echo)
     except KeyboardInterrupt:
         print(f"{prog}: stopped; run the same command to resume", file=sys.stderr)
         return 130

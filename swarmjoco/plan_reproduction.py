@@ -1,0 +1,209 @@
+"""The reproduction of a plan's groups: every run's champion, the paper's Fig. 4 and Fig. 6 of
+them all, and the full sec. 8 set for the best one (docs/results.md).
+
+`swarmjoco reproduce PLAN.toml --out DIR` (or `python scripts/reproduce.py PLAN.toml --out
+DIR`) reads the plan (a study's or the campaign's, swarmjoco.evolution.plan) and writes:
+
+    curves/            compare of every run that has started: fig4.png (the paper's Fig. 4:
+                       best fitness per generation), compare.png, compare.md, compare.json
+    NAME/gen-GGGGG/    one group: genotype.json, the run's champion of generation GGGGG copied
+                       when first met (a run's champion.json moves on as the run goes on; the
+                       copy keeps what the outputs beside it were made from), and its
+                       reproduction (swarmjoco.reproduction): the postevaluation for every
+                       group, every chosen step (--steps) for the best group
+    fig6/              postevaluate --combine of every group's postevaluation: Fig. 6 and
+                       Table 1 of all groups (n. k is the plan's k-th run with a champion)
+    best.json          the best group (the highest success in its worse environment, then in
+                       its better one) and its postevaluation's figures
+
+A run with no champion yet (not started, or not validated) is left out and said so. Every step
+is resumable and skipped when done, as in a group's reproduction; curves and fig6, summaries of
+the runs' logs and of the groups' postevaluations, are redone when those have changed (a run
+went on, a new champion), and a group's step made with other settings is refused before any
+work. When a run's champion changes, its new group gets its own folder and the old one is kept.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from swarmjoco import jobs
+from swarmjoco import reproduction as rp
+from swarmjoco.errors import parts
+from swarmjoco.evolution.params import EvolutionError
+from swarmjoco.evolution.plan import PlannedRun, read_plan
+from swarmjoco.io import atomic_write_bytes, atomic_write_text
+
+BEST_FILE = "best.json"
+
+
+@dataclass(frozen=True)
+class Group:
+    """A run's champion of one generation, and the folder of its reproduction."""
+
+    run: str
+    generation: int
+    folder: Path
+    champion: bytes  # the champion file's bytes when it was read
+
+    @property
+    def genotype(self) -> Path:
+        return self.folder / "genotype.json"
+
+    @property
+    def label(self) -> str:
+        return f"{self.run} gen {self.generation}"
+
+    @property
+    def postevaluation(self) -> Path:
+        return self.folder / "postevaluation"
+
+
+def read_champion(run: PlannedRun, out: Path) -> Group | None:
+    """The run's champion as a group (None if it has none): its file read once, so the group's
+    generation and bytes agree even while the run replaces the file."""
+    path = run.run_dir / "champion.json"
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        return None
+    try:
+        meta = json.loads(data)
+        generation = int(meta["generation"])
+    except (ValueError, KeyError, TypeError):
+        raise rp.ReproductionError(f"{path}: not a champion file (no generation)") from None
+    return Group(run.name, generation, out / run.name / f"gen-{generation:05d}", data)
+
+
+def freeze(group: Group) -> None:
+    """Write the group's genotype.json (the champion's bytes), once; a copy that differs from
+    the champion of its generation is refused, not replaced."""
+    if group.genotype.exists():
+        if group.genotype.read_bytes() != group.champion:
+            raise rp.ReproductionError(
+                f"{group.genotype} is not the {group.label} champion of its run; move it away"
+            )
+        return
+    atomic_write_bytes(group.genotype, group.champion)
+
+
+def group_reproduction(group: Group, base: rp.Reproduction) -> rp.Reproduction:
+    """The group's reproduction (of its frozen genotype.json), with the sizes and levels of
+    `base`."""
+    meta = rp.read_genotype(group.genotype)
+    return rp.Reproduction(
+        genotype=group.genotype,
+        out=group.folder,
+        label=group.label,
+        workers=base.workers,
+        repeats=base.repeats,
+        cycles=base.cycles,
+        alphas=base.alphas,
+        iid_levels=base.iid_levels,
+        world=rp.world_flags(meta),
+        n_starts=rp.world_task(meta).layout.n_starts,
+    )
+
+
+def success(group: Group) -> dict[str, float]:
+    """The group's postevaluated success per environment."""
+    report = json.loads((group.postevaluation / "postevaluation.json").read_text())
+    return {e: v["success_rate"] for e, v in report["genotypes"][0]["envs"].items()}
+
+
+def best_group(groups: Sequence[Group]) -> Group:
+    """The group with the highest success in its worse environment, then in its better one
+    (the first of the plan's order on a tie)."""
+
+    def key(g: Group) -> tuple[float, float]:
+        rates = success(g).values()
+        return (min(rates), max(rates))
+
+    return max(groups, key=key)  # max keeps the first of equal keys
+
+
+@contextlib.contextmanager
+def named(group: Group):
+    """A group's error says which group (its folder) it is about."""
+    try:
+        yield
+    except rp.ReproductionError as exc:
+        raise rp.ReproductionError(f"{group.folder}: ", *parts(exc)) from None
+
+
+def step_named(s: rp.Reproduction, name: str) -> rp.Step:
+    return next(st for st in rp.steps(s) if st.name == name)
+
+
+def summary_step(name: str, job: jobs.Job) -> rp.Step:
+    return rp.Step(name, lambda: [job], derived=True)
+
+
+def run_plan_reproduction(
+    plan: str | Path,
+    out: str | Path,
+    base: rp.Reproduction,
+    chosen: Sequence[str],
+    force: bool = False,
+    echo=print,
+) -> dict:
+    """Reproduce the plan's groups into `out` (see the module's docstring); `base` gives the
+    sizes, `chosen` the best group's steps. Returns {"groups": [...], "best": label}. Raises
+    ReproductionError (one line) for a bad plan or a step that fails or is refused."""
+    out = Path(out)
+    try:
+        runs = read_plan(plan)
+    except EvolutionError as exc:
+        raise rp.ReproductionError(*parts(exc)) from None
+    groups = []
+    for run in runs:
+        g = read_champion(run, out)
+        if g is None:
+            echo(f"{run.name}: no champion yet, left out")
+        else:
+            groups.append(g)
+    if not groups:
+        raise rp.ReproductionError(f"{plan}: no run has a champion yet; nothing to reproduce")
+    started = [str(r.run_dir) for r in runs if (r.run_dir / "evolution.jsonl").exists()]
+    for g in groups:  # a new folder gets its genotype only: nothing made before is touched
+        freeze(g)
+    repros = {g: group_reproduction(g, base) for g in groups}
+    # refused before any work: a group's outputs made with other settings (the best group's
+    # other steps too, where every postevaluation is there to tell which group it is)
+    for g, s in repros.items():
+        with named(g):
+            rp.check_settings(s, ("postevaluate",), force)
+    if all(rp.step_done(step_named(s, "postevaluate")) for s in repros.values()):
+        best = best_group(groups)
+        with named(best):
+            rp.check_settings(repros[best], chosen, force)
+    out.mkdir(parents=True, exist_ok=True)
+    summaries = [summary_step("curves", jobs.Compare(tuple(started), str(out / "curves")))]
+    rp.run_step_list(out, summaries, ["curves"], force, echo)
+    for g in groups:
+        with named(g):
+            rp.run_steps(repros[g], ["postevaluate"], force, lambda m, g=g: echo(f"{g.label}: {m}"))
+    folders = tuple(str(g.postevaluation) for g in groups)
+    combine = summary_step("fig6", jobs.Combine(folders, str(out / "fig6")))
+    rp.run_step_list(out, [combine], ["fig6"], force, echo)
+    best = best_group(groups)
+    rest = [s for s in chosen if s != "postevaluate"]
+    if rest:
+        with named(best):
+            rp.run_steps(repros[best], rest, force, lambda m: echo(f"{best.label} (best): {m}"))
+    result = {
+        "best": best.label,
+        "folder": str(best.folder),
+        "rule": "the highest postevaluated success in the worse environment, then the better",
+        "groups": [
+            {"label": g.label, "folder": str(g.folder), "success": success(g)} for g in groups
+        ],
+    }
+    atomic_write_text(out / BEST_FILE, json.dumps(result, indent=1) + "\n")
+    rates = ", ".join(f"Env. {e} {100 * v:.1f}%" for e, v in success(best).items())
+    echo(f"best group: {best.label} ({rates}); wrote {out / BEST_FILE}")
+    return result

@@ -1,0 +1,181 @@
+"""The reproduction of a plan's groups (swarmjoco/plan_reproduction.py, `swarmjoco reproduce
+PLAN.toml`): every run's champion, Fig. 4 and Fig. 6 of all, the full set for the best."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from test_compare import fake_run
+from test_postevaluation import random_genes, spinner_genes
+
+from swarmjoco import controller as ctl
+from swarmjoco import plan_reproduction as pr
+from swarmjoco import reproduction as rp
+from swarmjoco.cli import main as cli_main
+
+PLAN = """
+[defaults]
+workers = 1
+population = 6
+cpu_hours = 1
+[defaults.task]
+cycles = 30
+[[run]]
+name = "a"
+[[run]]
+name = "b"
+seed = 1
+[[run]]
+name = "never-started"
+seed = 2
+"""
+
+
+def champion(run_dir: Path, genes: np.ndarray, generation: int) -> None:
+    validation = {"success": {"L": 0.5, "R": 0.5}}
+    ctl.save_genotype(
+        run_dir / "champion.json", genes, generation=generation, validation=validation
+    )
+
+
+@pytest.fixture
+def plan(tmp_path) -> Path:
+    path = tmp_path / "plan.toml"
+    path.write_text(PLAN)
+    for name, genes in (("a", spinner_genes()), ("b", random_genes())):
+        run = fake_run(tmp_path / name, "ga", [0.1, 0.2, 0.3], {2: (0.5, 0.5)})
+        champion(run, genes, 2)
+    return path
+
+
+def main(argv: list[str]) -> int:
+    return cli_main(["reproduce", *argv])
+
+
+def files_in(folder: Path) -> dict:
+    return {p: p.stat().st_mtime_ns for p in folder.rglob("*") if p.is_file()}
+
+
+def write_report(folder: Path, rates: dict[str, float]) -> None:
+    folder.mkdir(parents=True)
+    envs = {e: {"success_rate": r} for e, r in rates.items()}
+    (folder / "postevaluation.json").write_text(json.dumps({"genotypes": [{"envs": envs}]}))
+
+
+def test_the_best_group_is_the_best_in_its_worse_environment(tmp_path):
+    rates = {"x": (0.95, 0.70), "y": (0.80, 0.90), "z": (0.85, 0.80), "w": (0.10, 0.0)}
+    groups = []
+    for name, (left, right) in rates.items():
+        g = pr.Group(name, 1, tmp_path / name, b"")
+        write_report(g.postevaluation, {"L": left, "R": right})
+        groups.append(g)
+    # worse environments 0.70, 0.80, 0.80, 0.0: y and z tie there; y's better one is better
+    assert pr.best_group(groups).run == "y"
+    assert pr.best_group([groups[2], groups[1]]).run == "y"
+    assert pr.best_group(groups[2:]).run == "z"
+    assert pr.best_group([groups[3]]).run == "w"
+    twin = pr.Group("twin", 1, tmp_path / "twin", b"")
+    write_report(twin.postevaluation, {"L": 0.85, "R": 0.80})
+    assert pr.best_group([groups[2], twin]).run == "z"  # a full tie: the plan's first
+
+
+def test_a_plans_groups_are_reproduced_and_a_new_champion_gets_its_own_folder(
+    tmp_path, plan, capsys
+):
+    out = tmp_path / "repro"
+    argv = [str(plan), "--out", str(out), "--workers", "1", "--repeats", "1", "--cycles", "30"]
+    argv += ["--steps", "postevaluate,trajectory"]
+    assert main(argv) == 0
+    said = capsys.readouterr().out.splitlines()
+    assert said[0] == "never-started: no champion yet, left out"
+    a, b = out / "a" / "gen-00002", out / "b" / "gen-00002"
+    # each group's genotype is its run's champion, copied byte for byte
+    assert (a / "genotype.json").read_bytes() == (tmp_path / "a/run-00/champion.json").read_bytes()
+    for g in (a, b):
+        report = json.loads((g / "postevaluation" / "postevaluation.json").read_text())
+        assert report["genotypes"][0]["envs"]["L"]["trials"] == 12  # P1..P12 x 1
+    fig6 = json.loads((out / "fig6" / "postevaluation.json").read_text())
+    assert [x["label"] for x in fig6["genotypes"]] == ["a gen 2", "b gen 2"]
+    assert {p.name for p in (out / "curves").iterdir()} >= {"fig4.png", "compare.md"}
+    best = json.loads((out / pr.BEST_FILE).read_text())
+    # neither reaches the light in 30 cycles: a tie at 0%, the plan's first run is the best
+    assert best["best"] == "a gen 2" and (a / "trajectory" / "trajectory_L.json").exists()
+    assert not (b / "trajectory").exists()  # the others get their postevaluation only
+    lines = (out / "commands.sh").read_text().splitlines()
+    assert lines[0].startswith("swarmjoco compare ") and lines[1].startswith(
+        "swarmjoco postevaluate --combine "
+    )
+    # the same again: every step done before, skipped, nothing written but best.json
+    stamps = {p: t for p, t in files_in(out).items() if p.name != pr.BEST_FILE}
+    assert main(argv) == 0
+    said = capsys.readouterr().out.splitlines()
+    assert sum("done before, skipped" in x for x in said) == 5, said
+    assert {p: t for p, t in files_in(out).items() if p.name != pr.BEST_FILE} == stamps
+    # other settings: refused before any work, naming the group and the difference
+    assert main([*argv[:-2], "--repeats", "2", "--steps", "postevaluate,trajectory"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"{a}: step postevaluate:" in err
+    assert "(--repeats 1 there, 2 here)" in err
+    assert {p: t for p, t in files_in(out).items() if p.name != pr.BEST_FILE} == stamps
+    # run b goes on and finds a new champion: its own folder; the summaries are redone
+    champion(tmp_path / "b" / "run-00", spinner_genes(), 7)
+    with open(tmp_path / "b" / "run-00" / "evolution.jsonl", "a") as f:
+        f.write(json.dumps({"generation": 3, "best": 3.0, "mean": 1.0, "cpu_seconds": 1.0}))
+        f.write("\n")
+    assert main(argv) == 0
+    said = capsys.readouterr().out
+    assert "b gen 7: postevaluate: 1 command(s)" in said
+    assert "curves: 1 command(s)" in said and "redone: its outputs were made from another " in said
+    assert "fig6: 1 command(s)" in said
+    fig6 = json.loads((out / "fig6" / "postevaluation.json").read_text())
+    assert [x["label"] for x in fig6["genotypes"]] == ["a gen 2", "b gen 7"]
+    assert (b / "postevaluation" / "postevaluation.json").exists()  # the old group is kept
+
+
+def test_a_plan_with_no_champion_is_one_line(tmp_path, capsys):
+    path = tmp_path / "plan.toml"
+    path.write_text(PLAN)
+    assert main([str(path), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "no run has a champion yet" in err
+    assert main([str(tmp_path / "none.toml"), "--out", str(tmp_path / "o")]) == 2
+    assert "none.toml: no such plan file" in capsys.readouterr().err
+    assert main([str(path), "--out", str(tmp_path / "o"), "--label", "x"]) == 2
+    assert "--label names one group" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_changed_genotype_file_is_refused_not_skipped(tmp_path, capsys):
+    """A champion.json replaced since a reproduction was made from it: its outputs are not
+    taken for those of the new genotype."""
+    genotype = tmp_path / "champion.json"
+    ctl.save_genotype(genotype, spinner_genes())
+    out = tmp_path / "repro"
+    argv = [str(genotype), "--out", str(out), "--workers", "1", "--repeats", "1"]
+    argv += ["--cycles", "30", "--steps", "postevaluate"]
+    assert main(argv) == 0
+    record = json.loads((out / rp.SETTINGS_FILE).read_text())["postevaluation/postevaluation.json"]
+    assert record["inputs"] == {str(genotype): rp.file_digest(genotype)}
+    assert main(argv) == 0  # unchanged: skipped
+    ctl.save_genotype(genotype, random_genes())
+    stamps = files_in(out)
+    capsys.readouterr()
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"made from another version of {genotype}" in err
+    assert files_in(out) == stamps
+    assert main([*argv, "--force"]) == 0
+
+
+def test_a_record_from_before_inputs_were_kept_still_reads(tmp_path):
+    out = tmp_path
+    (out / rp.SETTINGS_FILE).write_text(json.dumps({"x/y.json": ["postevaluate", "g.json"]}))
+    assert rp.read_settings(out) == {
+        "x/y.json": {"argv": ["postevaluate", "g.json"], "inputs": None}
+    }
+    (out / rp.SETTINGS_FILE).write_text(json.dumps({"x/y.json": {"argv": "no"}}))
+    with pytest.raises(rp.ReproductionError, match="not a settings record"):
+        rp.read_settings(out)
