@@ -44,6 +44,8 @@ def write_plan(tmp_path, runs: str) -> str:
         ("[[run]]\nname = 'a'\ncpu_hours = 1\nalgorithm = 'pso'\n", "algorithm"),
         ("[[run]]\nname = 'a'\ncpu_hours = 1\n[[run]]\nname = 'a'\ncpu_hours = 1\n", "share"),
         ("", r"no \[\[run\]\]"),
+        ("[[run]]\nname = 'a'\ncpu_hours = 1\npostevaluate_at = 0.8\n", r"\(0, goal\] with a"),
+        ("[[run]]\nname = 'a'\ncpu_hours = 1\ngoal = 0.9\npostevaluate_at = 0.95\n", "goal]"),
     ],
 )
 def test_bad_plans_are_refused_before_any_work(tmp_path, runs, message):
@@ -112,6 +114,21 @@ def test_goal_needs_the_goal_in_both_environments(tmp_path, rates, reached):
     if reached:
         goal = json.loads((tmp_path / "a" / pl.GOAL).read_text())
         assert goal["success_rate"] == {"L": 0.95, "R": 0.92} and goal["generation"] == 7
+
+
+@pytest.mark.parametrize("at, validated, due", [(None, 0.85, False), (None, 0.9, True),
+                                                (0.8, 0.85, True), (0.8, 0.79, False)])  # fmt: skip
+def test_a_champion_is_due_at_postevaluate_at_in_both_environments(tmp_path, at, validated, due):
+    """goal 0.9: by default a champion validated at 0.9 in both is postevaluated; with
+    postevaluate_at = 0.8, one at 0.85 is too (its worse environment decides)."""
+    extra = "" if at is None else f"postevaluate_at = {at}\n"
+    path = write_plan(tmp_path, f"[[run]]\nname = 'a'\ncpu_hours = 1\ngoal = 0.9\n{extra}")
+    run = pl.read_plan(path)[0]
+    validation = {"success": {"L": 0.99, "R": validated}}
+    (run.run_dir).mkdir(parents=True)
+    ctl.save_genotype(run.run_dir / "champion.json", np.full(84, 0.5), generation=3,
+                      cpu_seconds=1.0, validation=validation)  # fmt: skip
+    assert (run.champion_due() is not None) is due
 
 
 def files_in(folder) -> dict:

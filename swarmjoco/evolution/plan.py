@@ -7,7 +7,8 @@ A plan is a TOML file beside its runs:
     [[run]]
     name = "cmaes-s0"       # the run's folder, next to the plan (or `out`, relative to it)
     cpu_hours = 2.0         # its evaluation budget
-    goal = 0.9              # optional: see below (postevaluation_repeats, _cycles: its size)
+    goal = 0.9              # optional: see below (postevaluation_repeats, _cycles: its size;
+                            # postevaluate_at: the validated success that calls for it)
     algorithm = "cmaes"     # then any key of an evolve --config file ([task] included)
     seed = 0
 
@@ -20,7 +21,9 @@ call resumes there. A run's output goes to NAME/evolve.log. Every run folder is 
 against its settings before any work (`check_folders`), and `status` says where each run is.
 
 A run may also have a `goal` (a success rate, e.g. 0.9). Whenever its champion's validated
-success reaches the goal in both environments, the run is paused and the champion gets the
+success reaches `postevaluate_at` (default: the goal; a validation of 2 x 48 trials misses a
+group at the goal about half the time, so a lower bar catches more) in both environments, the
+run is paused and the champion gets the
 full postevaluation (swarmjoco.jobs.Postevaluate, 2 x 1,200 trials of 10,000 cycles, in a
 worker process too) into NAME/postevaluation/gen-GGGGG/, in the run's own team and hardware
 (as its validation); if it succeeds at the goal in both environments the run is done
@@ -59,6 +62,7 @@ class PlannedRun:
     config: dict  # an evolve --config table (cpu_seconds and runs = 1 included)
     directory: Path  # the --out folder; the run itself is in directory/run-00
     goal: float | None = None  # stop once the champion's postevaluation reaches this in both
+    postevaluate_at: float | None = None  # validated success that calls for it (None: goal)
     postevaluation_repeats: int = 100  # the paper's 1,200 trials per environment
     postevaluation_cycles: int = 10_000
     settings: Settings | None = field(default=None, compare=False, repr=False)  # as checked
@@ -89,7 +93,8 @@ class PlannedRun:
     def champion_due(self) -> dict | None:
         """The champion, if it reached the goal in validation and was not postevaluated yet."""
         c = self.champion() if self.goal is not None else None
-        if c is None or min(c["validation"]["success"].values()) < self.goal:
+        bar = self.goal if self.postevaluate_at is None else self.postevaluate_at
+        if c is None or min(c["validation"]["success"].values()) < bar:
             return None
         if (self.postevaluation_dir(c) / "postevaluation.json").exists():
             return None
@@ -143,6 +148,17 @@ def read_plan(path: str | Path) -> list[PlannedRun]:
             isinstance(goal, bool) or not isinstance(goal, int | float) or not 0 < goal <= 1
         ):
             raise EvolutionError(f"{path}: run {name!r}: goal must be in (0, 1], not {goal!r}")
+        at = entry.pop("postevaluate_at", None)
+        if at is not None and (
+            goal is None
+            or isinstance(at, bool)
+            or not isinstance(at, int | float)
+            or not 0 < at <= goal
+        ):
+            raise EvolutionError(
+                f"{path}: run {name!r}: postevaluate_at must be in (0, goal] with a goal, "
+                f"not {at!r}"
+            )
         pe = {}
         for key, default in (("postevaluation_repeats", 100), ("postevaluation_cycles", 10_000)):
             v = entry.pop(key, default)
@@ -172,6 +188,7 @@ def read_plan(path: str | Path) -> list[PlannedRun]:
                 config,
                 path.parent / out,
                 goal,
+                None if at is None else float(at),
                 **pe,
                 settings=settings,
             )
