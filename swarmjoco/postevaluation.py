@@ -164,6 +164,17 @@ def labels_for(paths: Sequence[str | os.PathLike]) -> list[str]:
     return out
 
 
+def check_labels(labels: Sequence[str], n: int, things: str, thing: str) -> None:
+    """One label, not empty, for each of `n` things (ParameterError naming `labels`)."""
+    if len(labels) != n:
+        raise ParameterError(
+            Param("labels"), f" given {len(labels)} times for {n} {things}: give one label per "
+            f"{thing}, in order",
+        )  # fmt: skip
+    if any(not str(lab).strip() for lab in labels):
+        raise ParameterError(Param("labels"), " must not be empty")
+
+
 def load_genotypes(
     paths: Sequence[str | os.PathLike], labels: Sequence[str] | None = None
 ) -> list[Genotype]:
@@ -177,13 +188,8 @@ def load_genotypes(
         raise ValueError("give at least one genotype file")
     if labels is None:
         labels = labels_for(paths)
-    elif len(labels) != len(paths):
-        raise ParameterError(
-            Param("labels"), f" given {len(labels)} times for {len(paths)} genotype files: give "
-            "one label per file, in order",
-        )  # fmt: skip
-    elif any(not str(lab).strip() for lab in labels):
-        raise ParameterError(Param("labels"), " must not be empty")
+    else:
+        check_labels(labels, len(paths), "genotype files", "file")
     return [
         Genotype(load_genotype(p)[0], lab, str(p)) for p, lab in zip(paths, labels, strict=True)
     ]
@@ -614,13 +620,7 @@ def combine(folders: Sequence[str | os.PathLike], labels: Sequence[str] | None =
         for row in trials:
             rows.append({**row, "genotype": int(row["genotype"]) + shift})
     if labels is not None:
-        if len(labels) != len(groups):
-            raise ParameterError(
-                Param("labels"), f" given {len(labels)} times for {len(groups)} groups: give one "
-                "label per group, in order",
-            )  # fmt: skip
-        if any(not str(lab).strip() for lab in labels):
-            raise ParameterError(Param("labels"), " must not be empty")
+        check_labels(labels, len(groups), "groups", "group")
         names = {i: str(lab) for i, lab in enumerate(labels)}
         groups = [{**g, "label": names[g["index"]]} for g in groups]
         rows = [{**r, "label": names[r["genotype"]]} for r in rows]
