@@ -18,6 +18,7 @@ import io
 import json
 import os
 import shutil
+import textwrap
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -476,6 +477,7 @@ def _png_bytes(fig) -> bytes:
     return png_bytes(fig)
 
 
+LABEL_CHARS = 14  # a group's label is wrapped to lines of this many characters at most
 ENV_FACE = {"L": "0.25", "R": "white"}  # Fig. 6: dark Env. L, white Env. R, black outlines
 
 
@@ -490,6 +492,9 @@ def success_figure(report: dict):
 
     gens = report["genotypes"]
     envs = report["settings"]["envs"]
+    # a label wider than its group's place is wrapped (at spaces and hyphens), so that
+    # neighbouring labels never run into each other
+    names = [textwrap.fill(g["label"], LABEL_CHARS) for g in gens]
     fig = Figure(figsize=(max(4.0, 1.1 * len(gens) + 1.8) + 3.0, 4.0))
     ax = fig.add_subplot()
     width = 0.38
@@ -507,7 +512,8 @@ def success_figure(report: dict):
         ax.errorbar(x + off, rate, yerr=err, fmt="none", ecolor="black", elinewidth=1.0, capsize=3)
         for xi, r, hi in zip(x + off, rate, ci[:, 1], strict=True):
             ax.text(xi, hi + 1.5, f"{r:.0f}", ha="center", va="bottom", fontsize="x-small")
-    ax.set_xticks(x, [f"n. {g['index'] + 1}\n{g['label']}" for g in gens], fontsize="small")
+    ticks = [f"n. {g['index'] + 1}\n{name}" for g, name in zip(gens, names, strict=True)]
+    ax.set_xticks(x, ticks, fontsize="small")
     ax.set_xlabel("group (genotype)")
     ax.set_ylabel("successful trials (%)")
     ax.set_ylim(-2, 112)

@@ -406,6 +406,19 @@ def test_success_figure_names_groups_shows_zero_bars_and_explains_error_bars():
     assert ax.get_ylim()[0] < 0  # the zero line and a 0% bar's outline sit inside the axes
 
 
+def test_long_group_names_are_wrapped_and_never_run_into_each_other():
+    """A plan's groups are named after their runs ("mirror-ga-s0-cycles2000 gen 649"): each
+    name is wrapped to lines of at most pe.LABEL_CHARS, and no two tick labels overlap."""
+    from test_compare import assert_readable
+
+    labels = [f"mirror-ga-s{i}-cycles2000 gen {100 * i + 49}" for i in range(10)]
+    fig = pe.success_figure(_report({"L": 0.9, "R": 0.5}, labels=labels))
+    ticks = [t.get_text() for t in fig.axes[0].get_xticklabels()]
+    assert ticks[0] == "n. 1\nmirror-ga-s0-\ncycles2000 gen\n49"
+    assert all(len(line) <= pe.LABEL_CHARS for t in ticks for line in t.splitlines())
+    assert_readable(fig)
+
+
 def test_postevaluate_labels(tmp_path, genotype_files, capsys):
     out = tmp_path / "out"
     argv = ["postevaluate", *map(str, genotype_files), "--out", str(out), "--repeats", "1",
