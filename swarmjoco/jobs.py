@@ -350,7 +350,11 @@ class Analyze:
                 task=task,
             )  # fmt: skip
             written = an.write_trajectory(out, summary, rec)
-            extra = []
+            f = summary.get("formation")
+            extra = [] if f is None else [
+                f"R_AL behind the R_IRs in {100 * f['al_behind_share']:.1f}% of the cycles "
+                f"(mean lead {f['al_lead_mean_m']:+.3f} m)"
+            ]  # fmt: skip
         else:
             summary, rec, spectra = an.sound_analysis(
                 genes, self.env, self.seed, attempts, self.cycles, self.skip_cycles,

@@ -152,7 +152,8 @@ def run_plan_reproduction(
     echo=print,
 ) -> dict:
     """Reproduce the plan's groups into `out` (see the module's docstring); `base` gives the
-    sizes, `chosen` the best group's steps. Returns {"groups": [...], "best": label}. Raises
+    sizes, `chosen` the best group's steps; `force` redoes the chosen steps (the groups'
+    postevaluations only if postevaluate is one). Returns {"groups": [...], "best": label}. Raises
     ReproductionError (one line) for a bad plan or a step that fails or is refused."""
     out = Path(out)
     try:
@@ -172,11 +173,12 @@ def run_plan_reproduction(
     for g in groups:  # a new folder gets its genotype only: nothing made before is touched
         freeze(g)
     repros = {g: group_reproduction(g, base) for g in groups}
+    redo_groups = force and "postevaluate" in chosen  # --force redoes the chosen steps only
     # refused before any work: a group's outputs made with other settings (the best group's
     # other steps too, where every postevaluation is there to tell which group it is)
     for g, s in repros.items():
         with named(g):
-            rp.check_settings(s, ("postevaluate",), force)
+            rp.check_settings(s, ("postevaluate",), redo_groups)
     if all(rp.step_done(step_named(s, "postevaluate")) for s in repros.values()):
         best = best_group(groups)
         with named(best):
@@ -186,7 +188,8 @@ def run_plan_reproduction(
     rp.run_step_list(out, summaries, ["curves"], force, echo)
     for g in groups:
         with named(g):
-            rp.run_steps(repros[g], ["postevaluate"], force, lambda m, g=g: echo(f"{g.label}: {m}"))
+            say = lambda m, g=g: echo(f"{g.label}: {m}")  # noqa: E731
+            rp.run_steps(repros[g], ["postevaluate"], redo_groups, say)
     folders = tuple(str(g.postevaluation) for g in groups)
     combine = summary_step("fig6", jobs.Combine(folders, str(out / "fig6")))
     rp.run_step_list(out, [combine], ["fig6"], force, echo)

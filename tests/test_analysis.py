@@ -399,3 +399,19 @@ def test_failures_end_where_the_robots_touch(tmp_path, capsys, genes, cause):
     rows = list(csv.DictReader(open(tmp_path / "f" / "failures.csv")))
     assert len(rows) == len(failures) and {r["end"] for r in rows} == {cause}
     assert main(argv) == 2 and "--force" in capsys.readouterr().err
+
+
+def test_formation_says_where_r_al_is_against_the_r_irs():
+    """Env. L's light is at (-0.65, -0.60): on y = -0.60 the way to it is -x. R_AL at x = 0 with
+    the R_IRs at x = -0.2 is 0.2 m behind them; swapped, 0.2 m ahead."""
+    from types import SimpleNamespace
+
+    from swarmjoco.analysis.trajectory import formation_summary
+
+    behind = [[-0.2, -0.6, 0.0], [-0.2, -0.6, 0.0], [0.0, -0.6, 0.0]]
+    ahead = [[0.0, -0.6, 0.0], [0.0, -0.6, 0.0], [-0.2, -0.6, 0.0]]
+    rec = SimpleNamespace(kinds=("IR", "IR", "AL"), pose=np.array([behind, ahead, ahead]))
+    f = formation_summary(rec, "L")
+    assert f["al_lead_mean_m"] == pytest.approx((-0.2 + 0.2 + 0.2) / 3)
+    assert f["al_behind_share"] == pytest.approx(1 / 3)
+    assert formation_summary(SimpleNamespace(kinds=("IR", "IR"), pose=rec.pose[:, :2]), "L") is None

@@ -120,6 +120,11 @@ def test_a_plans_groups_are_reproduced_and_a_new_champion_gets_its_own_folder(
     assert err.count("\n") == 1 and f"{a}: step postevaluate:" in err
     assert "(--repeats 1 there, 2 here)" in err
     assert {p: t for p, t in files_in(out).items() if p.name != pr.BEST_FILE} == stamps
+    # --force with trajectory only: the best group's trajectory is remade, no postevaluation
+    assert main([*argv[:-2], "--steps", "trajectory", "--force"]) == 0
+    said = capsys.readouterr().out
+    assert "a gen 2 (best): trajectory: 2 command(s)" in said
+    assert "a gen 2: postevaluate: done before, skipped" in said
     # run b goes on and finds a new champion: its own folder; the summaries are redone
     champion(tmp_path / "b" / "run-00", spinner_genes(), 7)
     with open(tmp_path / "b" / "run-00" / "evolution.jsonl", "a") as f:

@@ -56,7 +56,32 @@ def trajectory_analysis(
         "cycle": rec.cycle.tolist(),
         "robots": robots,
     }
+    formation = formation_summary(rec, env)
+    if formation is not None:
+        summary["formation"] = formation
     return summary, rec
+
+
+def formation_summary(rec: TrialTrace, env: str) -> dict | None:
+    """Where R_AL is in the group (sec. 8.2: "the two robots R_IR place themselves between the
+    target and the robot R_AL"): R_AL's lead over the R_IRs towards the light in each cycle
+    (task.al_ahead: the R_AL centre minus the mean R_IR centre, on the straight line from the
+    centroid to the light), its mean and the share of cycles in which it is behind them. None
+    for a team without both kinds."""
+    ir = tuple(i for i, k in enumerate(rec.kinds) if k == "IR")
+    al = tuple(i for i, k in enumerate(rec.kinds) if k == "AL")
+    if not ir or not al:
+        return None
+    xy = rec.pose[:, :, :2]
+    centroid = xy.mean(axis=1)
+    light = np.broadcast_to(np.asarray(g.LIGHT_POSITIONS[env]), centroid.shape)
+    lead = tk.al_ahead(xy, centroid, light, np.linalg.norm(light - centroid, axis=1), ir, al)
+    return {
+        "al_lead_mean_m": float(lead.mean()),
+        "al_behind_share": float((lead < 0).mean()),
+        "definition": "R_AL's lead (m) = (R_AL centre - mean R_IR centre) . (light - centroid) "
+        "/ |light - centroid| at the start of each cycle; behind: lead < 0",
+    }
 
 
 def trajectory_csv(rec: TrialTrace) -> str:
