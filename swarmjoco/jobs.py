@@ -363,7 +363,8 @@ class Analyze:
             written = an.write_sound_analysis(out, summary, rec, spectra)
             extra = [f"self share of what is heard: {summary['self_share']['overall']:.3f}"]
             extra += [
-                f"{name} ({r['kind']}): rotation {r['rotation_rate_rad_s']:+.3f} rad/s"
+                f"{name} ({r['kind']}): rotation {r['rotation_rate_rad_s']:+.3f} rad/s, "
+                f"turning {r['turning_speed_rad_s']:.3f} rad/s, speed {r['speed_m_s']:.3f} m/s"
                 for name, r in summary["robots"].items()
             ]
         t = summary["trial"]

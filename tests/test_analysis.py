@@ -45,6 +45,21 @@ def test_rotation_rate_unwraps_and_signs():
     np.testing.assert_allclose(an.rotation_rate(heading), [1.3, -0.4, 0.0], atol=1e-12)
 
 
+def test_speeds_tell_wagging_from_rotating():
+    """Robot 0 moves 0.01 m per cycle along x (0.1 m/s) without turning; robot 1 wags on the
+    spot, +0.1 then -0.1 rad per cycle (1 rad/s of turning, no net rotation); robot 2 rotates
+    on the spot, +0.05 rad per cycle across the wrap at pi (0.5 rad/s both ways)."""
+    n = 11
+    pose = np.zeros((n, 3, 3))
+    pose[:, 0, 0] = 0.01 * np.arange(n)
+    pose[:, 1, 2] = 0.1 * (np.arange(n) % 2)
+    pose[:, 2, 2] = (np.pi - 0.2 + 0.05 * np.arange(n) + np.pi) % (2 * np.pi) - np.pi
+    linear, turning = an.speeds(pose)
+    np.testing.assert_allclose(linear, [0.1, 0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(turning, [0.0, 1.0, 0.5], atol=1e-12)
+    np.testing.assert_allclose(an.rotation_rate(pose[:, :, 2]), [0.0, 0.0, 0.5], atol=1e-12)
+
+
 def test_heading_spectrum_peak_is_the_signed_rotation_frequency():
     t = np.arange(1000) * g.CONTROL_DT
     heading = np.stack([2 * np.pi * 0.25 * t, -2 * np.pi * 0.5 * t], axis=1)

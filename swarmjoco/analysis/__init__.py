@@ -40,6 +40,7 @@ from swarmjoco.analysis.sound import (
     sound_figures,
     sound_files,
     sound_summary,
+    speeds,
     write_sound_analysis,
 )
 from swarmjoco.analysis.trajectory import (
@@ -74,6 +75,7 @@ __all__ = [
     "sound_figures",
     "sound_files",
     "sound_summary",
+    "speeds",
     "trajectory_analysis",
     "trajectory_csv",
     "trajectory_figure",

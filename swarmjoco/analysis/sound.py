@@ -58,6 +58,22 @@ def rotation_rate(heading: np.ndarray, dt: float = g.CONTROL_DT) -> np.ndarray:
     return (h[-1] - h[0]) / ((h.shape[0] - 1) * dt)
 
 
+def speeds(pose: np.ndarray, dt: float = g.CONTROL_DT) -> tuple[np.ndarray, np.ndarray]:
+    """Each robot's mean linear speed (m/s, of its centre) and mean turning speed (rad/s, of
+    |heading change| whatever its sense): a robot that wags on the spot turns fast and has no
+    rotation rate; one that rotates on the spot has both (paper sec. 8.2, 9).
+
+    Args:
+      pose: (T, R, 3) x, y (m) and heading (rad) at the start of each cycle.
+    """
+    pose = np.asarray(pose, dtype=float)
+    if pose.shape[0] < 2:
+        return np.zeros(pose.shape[1]), np.zeros(pose.shape[1])
+    step = np.linalg.norm(np.diff(pose[:, :, :2], axis=0), axis=2)
+    turn = np.abs(np.diff(np.unwrap(pose[:, :, 2], axis=0), axis=0))
+    return step.mean(axis=0) / dt, turn.mean(axis=0) / dt
+
+
 def power_spectrum(x: np.ndarray, dt: float = g.CONTROL_DT) -> tuple[np.ndarray, np.ndarray]:
     """One-sided power spectrum of a signal along axis 0 (mean removed, Hann window)."""
     return signal.periodogram(
@@ -102,6 +118,7 @@ def sound_summary(rec: TrialTrace, skip_cycles: int = 0) -> tuple[dict, dict]:
     _, p_eta = power_spectrum(rec.eta_emitted[sl])
     fh, p_head = heading_spectrum(heading)
     rate = rotation_rate(heading)
+    linear, turning = speeds(rec.pose[sl])
     kinds = rec.kinds
     robots = {}
     for r, name in enumerate(rec.layout.names):
@@ -120,6 +137,8 @@ def sound_summary(rec: TrialTrace, skip_cycles: int = 0) -> tuple[dict, dict]:
             "kind": kinds[r],
             "rotation_rate_rad_s": float(rate[r]),
             "turns_per_s": float(rate[r] / (2 * np.pi)),
+            "speed_m_s": float(linear[r]),
+            "turning_speed_rad_s": float(turning[r]),
             "heading_peak_hz": _peak(fh, p_head[:, r], positive_only=False),
             "eta_emitted_mean": float(rec.eta_emitted[sl][:, r].mean()),
             "eta_emitted_std": float(rec.eta_emitted[sl][:, r].std()),
@@ -134,6 +153,8 @@ def sound_summary(rec: TrialTrace, skip_cycles: int = 0) -> tuple[dict, dict]:
         "conventions": {
             "self_share": "mean(self) / (mean(self) + mean(non-self)), noise-free components",
             "rotation_rate": "(unwrapped heading[end] - heading[start]) / duration, rad/s, CCW > 0",
+            "speed": "mean distance its centre moves per cycle / 0.1 s, m/s",
+            "turning_speed": "mean |heading change| per cycle / 0.1 s, rad/s, either sense",
             "spectra": "scipy.signal.periodogram (Hann, mean removed), fs = 10 Hz",
             "heading_peak_hz": "peak of |FFT(exp(i heading))|^2, signed: CCW > 0",
         },
