@@ -20,6 +20,7 @@ A job is a frozen dataclass of plain values: it pickles, so a plan can hand it t
 from __future__ import annotations
 
 import shlex
+import shutil
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -434,8 +435,11 @@ class Disrupt:
             scheduler=self.scheduler,
             progress=self.progress,
             task=_task(self.world, self.controller),
+            resume=out,
+            restart=force,
         )
         files = an.write_disruption(out, report)
+        shutil.rmtree(an.disruption_partial_dir(out, self.test), ignore_errors=True)
         lines = []
         for r in report["conditions"]:
             what = {
@@ -450,6 +454,14 @@ class Disrupt:
                 f"{pct['robot_robot']:.1f}, robot-wall {pct['robot_wall']:.1f})"
             )
         return [*lines, _wrote(files)]
+
+    def interrupted(self, again: str = "the same call continues") -> str:
+        kept = an.disruption_partial_dir(self.out, self.test)
+        if any(kept.glob("*/*.npz")):
+            said = f"the finished chunks of trials are kept in {kept}: {again}"
+        else:
+            said = "no chunk of trials had finished yet: nothing to continue from"
+        return f"swarmjoco analyze disrupt: interrupted; {said}"
 
 
 @dataclass(frozen=True)

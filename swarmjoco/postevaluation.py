@@ -314,19 +314,34 @@ class _KeepingMap:
 
 
 class PartialRun:
-    """The finished chunks of one postevaluation in `folder`/PARTIAL_DIR: an `identity.json`
-    (what the trials are: genes, task rules, every trial's seed) and one `A-B.npz` of
-    `engine.Results` arrays per finished chunk of trials A..B-1 (numbers only: loaded without
-    pickle)."""
+    """The finished chunks of one run of trials (a postevaluation, a disruption test's
+    condition) in `folder`/`name`: an `identity.json` (what the trials are: genes, task rules,
+    every trial's seed, the perturbation) and one `A-B.npz` of `engine.Results` arrays per
+    finished chunk of trials A..B-1 (numbers only: loaded without pickle). `perturbation`: the
+    engine perturbation every trial runs under (None: undisturbed); its repr, that of a frozen
+    dataclass of numbers, is part of the identity."""
 
-    def __init__(self, folder, genes, trials, config: tk.TaskConfig, restart: bool = False):
-        self.dir = Path(folder) / PARTIAL_DIR
+    def __init__(
+        self,
+        folder,
+        genes,
+        trials,
+        config: tk.TaskConfig,
+        restart: bool = False,
+        perturbation=None,
+        name: str = PARTIAL_DIR,
+        what: str = "postevaluation",
+    ):
+        self.dir = Path(folder) / name
         self.trials = trials
+        self.perturbation = perturbation
         ident = {
             "genes": np.asarray(genes, dtype=float).tolist(),
             "config": config.to_dict(),
             "trials": [[t.genotype, t.env, int(t.seed), t.start] for t in trials],
         }
+        if perturbation is not None:  # a postevaluation's identity stays what it always was
+            ident["perturbation"] = repr(perturbation)
         text = json.dumps(ident, sort_keys=True)
         self.digest = hashlib.sha256(text.encode()).hexdigest()
         self.config = config
@@ -342,7 +357,7 @@ class PartialRun:
             if old.get("digest") != self.digest:
                 if not restart:
                     raise ParameterError(
-                        f"{self.dir.parent} holds an unfinished postevaluation of other "
+                        f"{self.dir.parent} holds an unfinished {what} of other "
                         "genotypes or settings: rerun that command to finish it, or pass ",
                         Param("restart", True), " to discard it",
                     )  # fmt: skip
@@ -397,7 +412,7 @@ class PartialRun:
             t0 = time.perf_counter()
             size = chunk_size or default_chunk_size(n, workers)
             spans = [(c, min(c + size, b)) for a, b in gaps for c in range(a, b, size)]
-            jobs = [TrialJob(tuple(self.trials[a:b])) for a, b in spans]
+            jobs = [TrialJob(tuple(self.trials[a:b]), self.perturbation) for a, b in spans]
 
             def keep(i: int, out) -> None:  # out: the worker task's parallel.ChunkResult
                 a = spans[i][0]

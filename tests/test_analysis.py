@@ -430,3 +430,46 @@ def test_formation_says_where_r_al_is_against_the_r_irs():
     assert f["al_lead_mean_m"] == pytest.approx((-0.2 + 0.2 + 0.2) / 3)
     assert f["al_behind_share"] == pytest.approx(1 / 3)
     assert formation_summary(SimpleNamespace(kinds=("IR", "IR"), pose=rec.pose[:, :2]), "L") is None
+
+
+def test_an_interrupted_disruption_test_continues_where_it_stopped(tmp_path, monkeypatch):
+    """Test A at 18 and 90 deg in Env. L (12 trials each, then the 12 undisturbed ones): a
+    Ctrl-C in the second condition keeps the first; the same call runs the other two only and
+    gives the uninterrupted report; other levels meet the kept chunks and are refused."""
+    from test_postevaluation import _Interrupt
+
+    genes = random_genes()
+    kw = {"repeats": 1, "cycles": 40, "envs": ("L",), "levels": (18.0, 90.0)}
+    whole = an.disruption_sweep(genes, "A", **kw)
+    out = tmp_path / "d"
+    monkeypatch.setattr(en, "run_trials", _Interrupt(at=2))
+    with pytest.raises(KeyboardInterrupt):
+        an.disruption_sweep(genes, "A", resume=out, **kw)
+    kept = an.disruption_partial_dir(out, "A")
+    assert sorted(p.relative_to(kept).as_posix() for p in kept.glob("*/*.npz")) == ["000/0-12.npz"]
+    again = _Interrupt(at=None)
+    monkeypatch.setattr(en, "run_trials", again)
+    assert an.disruption_sweep(genes, "A", resume=out, **kw) == whole
+    assert again.calls == 2 and again.trials == 24
+    # 90 -> 180 deg: condition 2 is another one now; refused, nothing destroyed
+    other = {**kw, "levels": (18.0, 180.0)}
+    with pytest.raises(ValueError, match="unfinished test A of other genotypes or settings"):
+        an.disruption_sweep(genes, "A", resume=out, **other)
+    assert len(list(kept.glob("*/*.npz"))) == 3
+    fresh = _Interrupt(at=None)
+    monkeypatch.setattr(en, "run_trials", fresh)
+    restarted = an.disruption_sweep(genes, "A", resume=out, restart=True, **other)
+    assert fresh.calls == 1  # 18 deg and the baseline were kept; only 180 deg is run
+    assert restarted == an.disruption_sweep(genes, "A", **other)
+
+
+def test_disrupt_command_removes_its_kept_chunks_once_written(tmp_path, capsys):
+    path = tmp_path / "g.json"
+    ctl.save_genotype(path, random_genes())
+    out = tmp_path / "d"
+    argv = ["analyze", "disrupt", str(path), "--test", "B", "--out", str(out), "--repeats",
+            "1", "--cycles", "20", "--levels", "36", "--env", "R", "--quiet", "--workers",
+            "1"]  # fmt: skip
+    assert main(argv) == 0
+    assert (out / "disrupt_B.json").exists()
+    assert not an.disruption_partial_dir(out, "B").exists()

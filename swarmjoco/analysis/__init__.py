@@ -29,6 +29,7 @@ from swarmjoco.analysis.disruption import (
     disruption_sweep,
     write_disruption,
 )
+from swarmjoco.analysis.disruption import partial_dir as disruption_partial_dir
 from swarmjoco.analysis.sound import (
     MIC_NAMES,
     _peak,  # noqa: F401 - the tests check the spectra's peak finder
@@ -65,6 +66,7 @@ __all__ = [
     "disruption_conditions",
     "disruption_figure",
     "disruption_files",
+    "disruption_partial_dir",
     "disruption_sweep",
     "find_trial",
     "heading_spectrum",

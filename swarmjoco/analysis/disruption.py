@@ -160,6 +160,11 @@ def disruption_conditions(test: str, envs=ENVS, levels=None) -> list[Condition]:
     raise ParameterError(Param("test"), f" must be A, B or iid, not {test!r}")
 
 
+def partial_dir(out: str | os.PathLike, test: str) -> Path:
+    """Where an unfinished test keeps its finished chunks, one folder per condition."""
+    return Path(out) / f".disrupt-{test}-partial"
+
+
 def disruption_sweep(
     genes: np.ndarray,
     test: str,
@@ -172,11 +177,20 @@ def disruption_sweep(
     scheduler: str | None = None,
     progress: bool = False,
     task: dict | None = None,
+    resume: str | os.PathLike | None = None,
+    restart: bool = False,
 ) -> dict:
     """Failure % by cause in every condition of a test; JSON-ready.
 
     `task`: TaskConfig fields of the team and hardware (default the paper's): test A then
-    displaces every R_IR that every R_AL hears, test B every R_AL that every R_IR hears."""
+    displaces every R_IR that every R_AL hears, test B every R_AL that every R_IR hears.
+
+    `resume`: a folder (the command's output folder) that keeps every finished chunk of
+    trials, condition by condition, in partial_dir(resume, test) (postevaluation.PartialRun),
+    so that an interrupted test loses at most the chunks that were running and the same call
+    runs only what is missing, with the results of an uninterrupted run (a trial's result does
+    not depend on its chunk). Chunks of other settings are refused unless `restart`. The
+    caller removes them once the outputs are written (`discard_partial`)."""
     conds = disruption_conditions(test, envs, levels)
     config = tk.postevaluation_config(cycles, **(task or {}))
     lay = config.layout
@@ -187,10 +201,17 @@ def disruption_sweep(
     jobs = [TrialJob(per_env[c.env], c.disruption) for c in conds]
     jobs += [TrialJob(per_env[e], None) for e in envs]
     total = sum(len(j.trials) for j in jobs)
+    genes = np.atleast_2d(genes)
     with progress_bar(total, f"test {test}", progress) as bar:
-        results = run_trial_jobs(
-            np.atleast_2d(genes), jobs, config, workers, scheduler, progress=bar.update
-        )
+        if resume is None:
+            results = run_trial_jobs(genes, jobs, config, workers, scheduler, progress=bar.update)
+        else:
+            kept = partial_dir(resume, test)
+            results = [
+                pe.PartialRun(kept, genes, job.trials, config, restart, job.perturbation,
+                              f"{k:03d}", f"test {test}").run(workers, scheduler, bar)
+                for k, job in enumerate(jobs)
+            ]  # fmt: skip
     rows = [{**c.describe(), **pe.failure_summary(r)} for c, r in zip(conds, results, strict=False)]
     baseline = [
         {"env": e, **pe.failure_summary(r)}

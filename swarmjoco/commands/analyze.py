@@ -33,7 +33,15 @@ def register(subparsers) -> argparse.ArgumentParser:
     )
     s.set_defaults(func=run)
 
-    d = sub.add_parser("disrupt", help="tests A, B (Fig. 9) or IID (Fig. 10): failure %% by cause")
+    d = sub.add_parser(
+        "disrupt",
+        help="tests A, B (Fig. 9) or IID (Fig. 10): failure %% by cause",
+        description="Tests A, B (paper sec. 8.4, Fig. 9) or IID (sec. 8.5, Fig. 10): the failure "
+        "% by cause in each condition, P1..P12 x --repeats trials per environment and "
+        "condition. Resumable: every finished chunk of trials is kept in "
+        "DIR/.disrupt-TEST-partial/ until the outputs are written, so after an interruption "
+        "(Ctrl-C) the same command runs only the trials not done yet, with the same results.",
+    )
     op.add_genotype_argument(d)
     d.add_argument(
         "--test",
@@ -212,4 +220,8 @@ def job(args: argparse.Namespace) -> jobs.Analyze | jobs.Disrupt | jobs.Reassign
 
 
 def run(args: argparse.Namespace) -> int:
-    return op.run_job(job(args), args.force)
+    analysis = job(args)
+    if isinstance(analysis, jobs.Disrupt):
+        again = "run the same command again to continue"
+        return op.run_job(analysis, args.force, lambda: analysis.interrupted(again))
+    return op.run_job(analysis, args.force)
