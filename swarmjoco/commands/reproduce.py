@@ -15,10 +15,10 @@ and IID, Fig. 9-10), video (video/trial_ENV.mp4) and mcap (video/trial_ENV.mcap)
 trajectory, sound and the films in each environment is the first success of the seed-0
 postevaluation (P1 of repetition 0, analysed as failed, where none succeeded). Resumable: a
 step whose outputs exist is skipped, a stopped postevaluation or disruption test continues
-from its finished chunks. DIR/commands.sh gets the equivalent swarmjoco command line of every job run,
-DIR/logs/STEP.log its report, DIR/settings.json what each output was made with: a rerun with
-other settings is refused (naming the difference) unless --force. The group's team and
-hardware come from the genotype file's config.task (docs/results.md).
+from its finished chunks. DIR/commands.sh gets the equivalent swarmjoco command line of every
+job run, DIR/logs/STEP.log its report, DIR/settings.json what each output was made with: a
+rerun with other settings is refused (naming the difference) unless --force. The group's team
+and hardware come from the genotype file's config.task (docs/results.md).
 
 Given a plan (PLAN.toml: a study's or the campaign's) instead of a genotype file, it
 reproduces the plan's groups: DIR/curves/ (compare of every started run: fig4.png, the paper's
