@@ -63,7 +63,7 @@ def register(subparsers) -> argparse.ArgumentParser:
         help="combine the postevaluations in these folders (each a postevaluate --out, all of "
         "the same settings) into one: Fig. 6 and Table 1 of all their groups in the order "
         "given, from the trials they ran; runs no trial, so takes no genotype file and no "
-        "run option",
+        "run option (default: none, postevaluate the genotype files)",
     )
     p.set_defaults(func=run)
     # what --combine refuses: a run option set to anything but its default
