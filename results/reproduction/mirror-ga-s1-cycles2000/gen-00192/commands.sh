@@ -1,0 +1,1 @@
+swarmjoco postevaluate results/reproduction/mirror-ga-s1-cycles2000/gen-00192/genotype.json --out results/reproduction/mirror-ga-s1-cycles2000/gen-00192/postevaluation --label 'mirror-ga-s1-cycles2000 gen 192' --seed 0 --quiet --workers 1 --repeats 100 --cycles 10000

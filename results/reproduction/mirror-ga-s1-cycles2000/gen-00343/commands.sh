@@ -1,0 +1,1 @@
+swarmjoco postevaluate results/reproduction/mirror-ga-s1-cycles2000/gen-00343/genotype.json --out results/reproduction/mirror-ga-s1-cycles2000/gen-00343/postevaluation --label 'mirror-ga-s1-cycles2000 gen 343' --seed 0 --quiet --workers 2 --repeats 100 --cycles 10000
