@@ -105,6 +105,24 @@ def _controller_words(genotype: str | None, controller: str) -> list[str]:
 
 
 # ----------------------------------------------------------------------------------------------
+class _ReadsGenotype:
+    """A job of one genotype file, its `genotype` field (None with the heuristic controller)."""
+
+    @property
+    def inputs(self) -> tuple[Path, ...]:
+        """The files it reads: its genotype file (none for the heuristic)."""
+        return () if self.genotype is None else (Path(self.genotype),)  # type: ignore[attr-defined]
+
+
+def _interrupted(command: str, kept: Path, pattern: str, again: str) -> str:
+    """What an interrupted resumable job says: whether finished chunks wait in `kept`."""
+    if any(kept.glob(pattern)):
+        said = f"the finished chunks of trials are kept in {kept}: {again}"
+    else:
+        said = "no chunk of trials had finished yet: nothing to continue from"
+    return f"swarmjoco {command}: interrupted; {said}"
+
+
 @dataclass(frozen=True)
 class Postevaluate:
     """`swarmjoco postevaluate`: genotype files (one, or several: group n. k is the k-th; none
@@ -202,12 +220,7 @@ class Postevaluate:
         return [*lines, _wrote(files)]
 
     def interrupted(self, again: str = "the same call continues") -> str:
-        kept = Path(self.out) / pe.PARTIAL_DIR
-        if any(kept.glob("*.npz")):
-            said = f"the finished chunks of trials are kept in {kept}: {again}"
-        else:
-            said = "no chunk of trials had finished yet: nothing to continue from"
-        return f"swarmjoco postevaluate: interrupted; {said}"
+        return _interrupted("postevaluate", Path(self.out) / pe.PARTIAL_DIR, "*.npz", again)
 
 
 @dataclass(frozen=True)
@@ -294,7 +307,7 @@ class Compare:
 
 
 @dataclass(frozen=True)
-class Analyze:
+class Analyze(_ReadsGenotype):
     """`swarmjoco analyze trajectory|sound`: one trial of one genotype in one environment (Fig.
     7, sec. 8.3), the `attempts`-th postevaluation trial at most (None: the first trial,
     analysed whether or not it succeeds: --allow-failure); `skip_cycles` (sound) are left out
@@ -326,11 +339,6 @@ class Analyze:
         if self.analysis == "sound":
             return an.sound_files(self.env)
         raise ValueError(f"no single-trial analysis {self.analysis!r}; trajectory or sound")
-
-    @property
-    def inputs(self) -> tuple[Path, ...]:
-        """The files it reads: its genotype file (none for the heuristic)."""
-        return () if self.genotype is None else (Path(self.genotype),)
 
     @property
     def outputs(self) -> tuple[Path, ...]:
@@ -377,7 +385,7 @@ class Analyze:
 
 
 @dataclass(frozen=True)
-class Disrupt:
+class Disrupt(_ReadsGenotype):
     """`swarmjoco analyze disrupt`: test A, B (sec. 8.4, Fig. 9) or iid (sec. 8.5, Fig. 10) in
     both environments (or `envs`); `levels` as the command takes them (None: the test's own)."""
 
@@ -410,11 +418,6 @@ class Disrupt:
             *(["--levels", self.levels] if self.levels else []), *_env_words(self.envs),
             *_extra_words(self, {"seed": 0, "scheduler": None}),
         ]  # fmt: skip
-
-    @property
-    def inputs(self) -> tuple[Path, ...]:
-        """The files it reads: its genotype file (none for the heuristic)."""
-        return () if self.genotype is None else (Path(self.genotype),)
 
     @property
     def outputs(self) -> tuple[Path, ...]:
@@ -457,15 +460,11 @@ class Disrupt:
 
     def interrupted(self, again: str = "the same call continues") -> str:
         kept = an.disruption_partial_dir(self.out, self.test)
-        if any(kept.glob("*/*.npz")):
-            said = f"the finished chunks of trials are kept in {kept}: {again}"
-        else:
-            said = "no chunk of trials had finished yet: nothing to continue from"
-        return f"swarmjoco analyze disrupt: interrupted; {said}"
+        return _interrupted("analyze disrupt", kept, "*/*.npz", again)
 
 
 @dataclass(frozen=True)
-class Failures:
+class Failures(_ReadsGenotype):
     """`swarmjoco analyze failures`: where a group's postevaluation trials (P1..P12 x `repeats`
     per environment) end at a collision, who hit what (swarmjoco.analysis.failures; not the
     paper's: a diagnostic of the search)."""
@@ -493,11 +492,6 @@ class Failures:
         ]  # fmt: skip
 
     @property
-    def inputs(self) -> tuple[Path, ...]:
-        """The files it reads: its genotype file (none for the heuristic)."""
-        return () if self.genotype is None else (Path(self.genotype),)
-
-    @property
     def outputs(self) -> tuple[Path, ...]:
         from swarmjoco.analysis.failures import failure_files
 
@@ -523,7 +517,7 @@ class Failures:
 
 
 @dataclass(frozen=True)
-class Reassign:
+class Reassign(_ReadsGenotype):
     """`swarmjoco analyze reassign`: the role change of sec. 9, from cycle `at` the robots have
     the types `to` (None: the first R_IR and the first R_AL swap), success with and without it
     in both environments (or `envs`)."""
@@ -565,11 +559,6 @@ class Reassign:
             "--repeats", str(self.repeats), "--cycles", str(self.cycles), *self.world,
             *_env_words(self.envs), *_extra_words(self, {"seed": 0, "scheduler": None}),
         ]  # fmt: skip
-
-    @property
-    def inputs(self) -> tuple[Path, ...]:
-        """The files it reads: its genotype file (none for the heuristic)."""
-        return () if self.genotype is None else (Path(self.genotype),)
 
     @property
     def outputs(self) -> tuple[Path, ...]:
@@ -635,7 +624,7 @@ def one_trial(
 
 
 @dataclass(frozen=True)
-class Film:
+class Film(_ReadsGenotype):
     """`swarmjoco render` (an MP4: `every` cycles a frame at `fps`, `width` x `height` pixels
     from the `camera`, `samples` anti-aliasing samples) or `swarmjoco record` (an MCAP file) of
     one trial: `seed` and `start` (P1.., or random) name it, `mode` its end rules."""
@@ -671,11 +660,6 @@ class Film:
             *([] if self.noise else ["--noise", "off"]),
             *(video if self.command == "render" else []),
         ]  # fmt: skip
-
-    @property
-    def inputs(self) -> tuple[Path, ...]:
-        """The files it reads: its genotype file (none for the heuristic)."""
-        return () if self.genotype is None else (Path(self.genotype),)
 
     @property
     def outputs(self) -> tuple[Path, ...]:

@@ -12,6 +12,7 @@ here as `trial_seed`).
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import hashlib
 import io
@@ -402,9 +403,11 @@ class PartialRun:
         return out
 
     def run(
-        self, workers: int, scheduler: str | None, bar, chunk_size: int | None = None
+        self, workers: int, scheduler: str | None, bar, chunk_size: int | None = None, pmap=None
     ) -> en.Results:
-        """Run the missing trials in chunks, keeping each as it finishes; all results in order."""
+        """Run the missing trials in chunks, keeping each as it finishes; all results in order.
+        `pmap`: an evaluation map already open (parallel.evaluation_map) to run them on, so that
+        several runs share one pool (default: one opened for these trials)."""
         bar.update(sum(len(r.end) for r in self.done.values()))
         gaps = self.missing()
         n = sum(b - a for a, b in gaps)
@@ -422,9 +425,12 @@ class PartialRun:
             from swarmjoco.parallel import evaluation_map
 
             own = 1 if len(jobs) == 1 and not scheduler else workers
-            with evaluation_map(own, scheduler) as pmap:
+            opened = (
+                contextlib.nullcontext(pmap) if pmap is not None else evaluation_map(own, scheduler)
+            )
+            with opened as m:
                 run_trial_jobs(self.genes, jobs, self.config, chunk_size=size,
-                               progress=bar.update, pmap=_KeepingMap(pmap, keep))  # fmt: skip
+                               progress=bar.update, pmap=_KeepingMap(m, keep))  # fmt: skip
         parts = [self.done[a] for a in sorted(self.done)]
         if sum(len(r.end) for r in parts) != len(self.trials):
             raise RuntimeError("postevaluation chunks do not tile the trials")  # a bug, not input

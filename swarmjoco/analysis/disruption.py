@@ -9,6 +9,7 @@ from __future__ import annotations
 import os
 import textwrap
 from collections.abc import Sequence
+from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,7 +24,7 @@ from swarmjoco.errors import Param, ParameterError
 from swarmjoco.figures import png_bytes, world_note
 from swarmjoco.geometry import ENVS
 from swarmjoco.io import atomic_write_bytes, write_json
-from swarmjoco.parallel import TrialJob, progress_bar, run_trial_jobs
+from swarmjoco.parallel import TrialJob, evaluation_map, progress_bar, run_trial_jobs
 
 ALPHAS_DEG = tuple(float(a) for a in range(18, 181, 18))  # tests A and B (sec. 8.4)
 REDUCTIONS = tuple(p / 100.0 for p in range(10, 101, 10))  # IID test (sec. 8.5)
@@ -206,12 +207,17 @@ def disruption_sweep(
         if resume is None:
             results = run_trial_jobs(genes, jobs, config, workers, scheduler, progress=bar.update)
         else:
+            # every condition's kept chunks are checked before any trial runs; the conditions
+            # left to run share one evaluation map (one pool, its workers' engines reused)
             kept = partial_dir(resume, test)
-            results = [
+            runs = [
                 pe.PartialRun(kept, genes, job.trials, config, restart, job.perturbation,
-                              f"{k:03d}", f"test {test}").run(workers, scheduler, bar)
+                              f"{k:03d}", f"test {test}")
                 for k, job in enumerate(jobs)
             ]  # fmt: skip
+            todo = any(r.missing() for r in runs)
+            with evaluation_map(workers, scheduler) if todo else nullcontext() as pmap:
+                results = [r.run(workers, scheduler, bar, pmap=pmap) for r in runs]
     rows = [{**c.describe(), **pe.failure_summary(r)} for c, r in zip(conds, results, strict=False)]
     baseline = [
         {"env": e, **pe.failure_summary(r)}
