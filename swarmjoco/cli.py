@@ -12,6 +12,7 @@ from swarmjoco.commands.options import (  # noqa: F401 - CliError, add_force: ke
     add_force,
     error_line,
     parse_args,
+    stop_on_signals,
 )
 
 # Each module swarmjoco.commands.<name> defines register(subparsers) -> parser with
@@ -53,7 +54,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(parser, argv)
     prog = getattr(args, "_parser", parser).prog  # "swarmjoco analyze sound"
     try:
-        return int(args.func(args) or 0)
+        with stop_on_signals():  # SIGTERM (and SIGINT in the background) as Ctrl-C
+            return int(args.func(args) or 0)
     except KeyboardInterrupt:
         print(f"{prog}: interrupted", file=sys.stderr)
         return 130

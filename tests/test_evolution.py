@@ -731,16 +731,33 @@ def test_bad_optimiser_configs_are_refused_with_one_line(tmp_path, capsys, confi
     assert rc == 2 and message in err and "\n" not in err and not out.exists()
 
 
-def test_ctrl_c_prints_the_command_that_resumes(tmp_path):
+def _ignore_sigint() -> None:  # what a shell does to a job started with `&`
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+@pytest.mark.parametrize(
+    "stop, background",
+    [(signal.SIGINT, False), (signal.SIGTERM, True)],
+    ids=["ctrl-c", "kill-in-background"],
+)
+def test_ctrl_c_prints_the_command_that_resumes(tmp_path, stop, background):
+    """Ctrl-C at the terminal, or `kill PID` of a run started with `nohup ... &`: both stop
+    after the last completed generation and say how to resume."""
     out = tmp_path / "out"
     cmd = _cli(out, 100_000)  # never done before the signal, however slow this test's process
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        cmd,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=_ignore_sigint if background else None,
+    )
     deadline = time.monotonic() + 120
     while _generation(out / "run-00") < 2 and time.monotonic() < deadline:
         time.sleep(0.01)
     # generation 1's plot was written before generation 2 began
     png = (out / "run-00" / evo.PLOT).read_bytes()
-    proc.send_signal(signal.SIGINT)
+    proc.send_signal(stop)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130
     assert "Resume with:" in err and f"swarmjoco evolve --out {out}" in err

@@ -13,7 +13,10 @@ No command module imports another: what two commands share lives here.
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
+from contextlib import contextmanager
 from dataclasses import dataclass, fields
 
 from swarmjoco.errors import ParameterError
@@ -65,12 +68,36 @@ def error_line(exc: Exception) -> str:
     return str(exc)
 
 
+def _interrupt(signum, frame) -> None:
+    raise KeyboardInterrupt
+
+
+@contextmanager
+def stop_on_signals():
+    """Within: SIGINT and SIGTERM both raise KeyboardInterrupt, so that every command stops as
+    on Ctrl-C (keeping what it saved, saying how to resume) also when it was started in the
+    background (`nohup ... &`, where SIGINT is ignored) and stopped with `kill`. The previous
+    handlers come back on exit; outside the main thread (where Python allows no handler)
+    nothing changes."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    before = {s: signal.signal(s, _interrupt) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, handler in before.items():
+            signal.signal(s, handler)
+
+
 def script_main(argv: list[str] | None, prog: str, parser: OneLineParser, run) -> int:
     """A command as a script of its own (scripts/reproduce.py, scripts/study.py): `run(args,
-    prog)` on the arguments `parser` reads; an input error is one line, exit status 2."""
+    prog)` on the arguments `parser` reads, stopped as on Ctrl-C by SIGINT or SIGTERM
+    (`stop_on_signals`); an input error is one line, exit status 2."""
     args = parse_args(parser, argv)
     try:
-        return run(args, prog)
+        with stop_on_signals():
+            return run(args, prog)
     except (ValueError, OSError) as exc:  # CliError and the library's input errors
         print(f"{prog}: error: {error_line(exc)}", file=sys.stderr)
         return 2

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
 
 from swarmjoco.commands.options import CliError, OneLineParser, script_main
@@ -55,10 +54,6 @@ def register(subparsers) -> argparse.ArgumentParser:
     return p
 
 
-def _interrupt(signum, frame) -> None:
-    raise KeyboardInterrupt
-
-
 def run(args: argparse.Namespace, prog: str = "swarmjoco study") -> int:
     from swarmjoco.commands import options as op
     from swarmjoco.evolution import plan as pl
@@ -75,10 +70,8 @@ def run(args: argparse.Namespace, prog: str = "swarmjoco study") -> int:
     hours = op.number(args.hours, "--hours")
     if not hours > 0:
         raise CliError(f"--hours must be > 0, not {args.hours}")
-    # stop cleanly on SIGINT or SIGTERM, also when started in the background (which ignores
-    # SIGINT): the runs are stopped, their checkpoints kept, and the next call resumes them
-    signal.signal(signal.SIGINT, _interrupt)
-    signal.signal(signal.SIGTERM, _interrupt)
+    # SIGINT or SIGTERM (options.stop_on_signals, also in the background): the runs are
+    # stopped, their checkpoints kept, and the next call resumes them
     try:
         pl.run_plan(args.plan, hours, jobs, echo=lambda m: print(m, flush=True))
     except KeyboardInterrupt:
