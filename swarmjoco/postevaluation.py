@@ -489,7 +489,49 @@ def table1_markdown(report: dict) -> str:
         "names columns 4-5, 6-7 and 8-9; that 2-3 are the success rates of Fig. 6 is our "
         "reading.\n"
     )
-    return "# Table 1: postevaluation\n\n" + "\n".join(lines) + "\n" + note
+    return (
+        "# Table 1: postevaluation\n\n" + "\n".join(lines) + "\n" + note + by_start_markdown(report)
+    )
+
+
+def _start_key(name: str) -> tuple[int, str]:
+    """P1 < P2 < ... < P10 (not P1 < P10 < P2)."""
+    digits = name.lstrip("P")
+    return (int(digits), name) if digits.isdigit() else (10**9, name)
+
+
+def by_start_markdown(report: dict) -> str:
+    """Not the paper's: each group's success % from each start position in each environment,
+    which shows the starts its failures come from (the starts P1-P12: docs/model.md, sec. 9)."""
+    starts = sorted(
+        {
+            p
+            for g in report["genotypes"]
+            for e in g["envs"].values()
+            for p in e.get("per_start", {})
+        },
+        key=_start_key,
+    )
+    if not starts:
+        return ""
+    lines = [
+        "| Group | Env. | " + " | ".join(starts) + " |",
+        "|" + "---|" * (len(starts) + 2),
+    ]
+    for g in report["genotypes"]:
+        for env, entry in g["envs"].items():
+            per = entry.get("per_start", {})
+            cells = [
+                _pct(100.0 * per[p]["success_rate"]) if p in per and per[p]["trials"] else "–"
+                for p in starts
+            ]
+            lines.append(f"| n. {g['index'] + 1} | {env} | " + " | ".join(cells) + " |")
+    repeats = report["settings"]["repeats"]
+    return (
+        "\n## Success by start (%), not the paper's\n\n"
+        + "\n".join(lines)
+        + f"\n\n{repeats} trials per start and environment.\n"
+    )
 
 
 def _png_bytes(fig) -> bytes:

@@ -280,6 +280,35 @@ def test_validation_and_postevaluation_count_the_same_hand_made_trials_alike():
 
 # ----------------------------------------------------------------------------------------------
 # Outputs and the command line
+def test_table1_lists_each_starts_success_in_start_order():
+    """Two groups, starts P1, P2 and P10 with 4 trials each: the by-start table gives k/4 as
+    a percentage, P10 after P2, and a dash for a start a group has no trials of."""
+
+    def start(k: int) -> dict:
+        return {"trials": 4, "successes": k, "success_rate": k / 4}
+
+    env = {"success_rate": 0.5, "collision_failure_pct": 25.0,
+           "final_distance": {"mean": 0.1, "std": 0.02}}  # fmt: skip
+    report = {
+        "settings": {"starts": 3, "repeats": 4, "cycles": 100, "collisions_allowed": 0,
+                     "seed": 0},  # fmt: skip
+        "genotypes": [
+            {"index": 0, "label": "a",
+             "envs": {"L": {**env, "per_start": {"P10": start(1), "P1": start(4),
+                                                 "P2": start(0)}}}},
+            {"index": 1, "label": "b", "envs": {"R": {**env, "per_start": {"P2": start(3)}}}},
+        ],
+    }  # fmt: skip
+    text = pe.table1_markdown(report)
+    by_start = text[text.index("## Success by start") :].splitlines()
+    assert "| Group | Env. | P1 | P2 | P10 |" in by_start
+    assert "| n. 1 | L | 100.0 | 0.0 | 25.0 |" in by_start
+    assert "| n. 2 | R | – | 75.0 | – |" in by_start
+    assert "4 trials per start and environment." in by_start
+    # Table 1 itself is unchanged: 9 columns, the success and distances of each group
+    assert "| n. 1 (a) | 50.0 | – | 25.0 | – | 10.0 | – | 2.0 | – |" in text
+
+
 @pytest.fixture
 def genotype_files(tmp_path):
     a, b = tmp_path / "spin.json", tmp_path / "rand.json"
@@ -310,9 +339,14 @@ def test_postevaluate_cli_writes_json_table_figure(tmp_path, genotype_files, cap
             assert set(e["final_distance"]) == {"mean", "std"}
             lo, hi = e["ci95"]
             assert 0.0 <= lo <= e["success_rate"] <= hi <= 1.0
-    table = (out / "table1.md").read_text().splitlines()
-    rows = [r for r in table if r.startswith("| n.")]
+    table1, by_start = (out / "table1.md").read_text().split("## Success by start")
+    rows = [r for r in table1.splitlines() if r.startswith("| n.")]
     assert len(rows) == 2 and all(r.count("|") == 10 for r in rows)  # 9 columns
+    # then a row per group and environment: its success from each of P1..P12 (1 trial each)
+    rows = [r.split(" | ") for r in by_start.splitlines() if r.startswith("| n.")]
+    assert [r[:2] for r in rows] == [["| n. 1", "L"], ["| n. 1", "R"], ["| n. 2", "L"],
+                                     ["| n. 2", "R"]]  # fmt: skip
+    assert all(len(r) == 14 and set(r[2:-1]) <= {"0.0", "100.0"} for r in rows)
     assert (out / "success.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert len((out / "trials.csv").read_text().splitlines()) == 1 + 48
     assert "n. 1 spin Env. L: success 0.0%" in capsys.readouterr().out
@@ -535,7 +569,8 @@ def test_combine_puts_groups_postevaluated_apart_in_one_table(tmp_path, genotype
     # the second folder's trials, renumbered and renamed, with their seeds unchanged
     assert [r.split(",")[5] for r in rows[25:]] == [r.split(",")[5] for r in rows_b[1:]]
     assert {r.split(",")[:2][0] + r.split(",")[1] for r in rows[25:]} == {"1two"}
-    table = [r for r in (out / "table1.md").read_text().splitlines() if r.startswith("| n.")]
+    table1 = (out / "table1.md").read_text().split("## Success by start")[0]
+    table = [r for r in table1.splitlines() if r.startswith("| n.")]
     assert len(table) == 2 and "one" in table[0] and "two" in table[1]
     assert (out / "success.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "n. 2 two: Env. L 0.0%, Env. R 0.0%" in capsys.readouterr().out

@@ -16,7 +16,8 @@ def register(subparsers) -> argparse.ArgumentParser:
         description=(
             "Postevaluate genotypes: in each environment the starts P1..P12 x --repeats, "
             "--cycles cycles, strict success rule (docs/model.md, Task). Writes "
-            "DIR/postevaluation.json, table1.md, success.png (Fig. 6) and trials.csv. "
+            "DIR/postevaluation.json, table1.md (Table 1, then the success from each start), "
+            "success.png (Fig. 6) and trials.csv. "
             "Resumable: every finished chunk of trials is kept in DIR/"
             f"{pe.PARTIAL_DIR} until the outputs are written, so after an interruption "
             "(Ctrl-C) the same command runs only the trials not done yet, with the same "
