@@ -26,7 +26,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.stats import binomtest
 
 from swarmjoco import engine as en
 from swarmjoco import task as tk
@@ -101,6 +100,8 @@ def clopper_pearson(successes: int, trials: int, confidence: float = CONFIDENCE)
     """The exact (Clopper-Pearson) binomial interval [low, high] of a success rate."""
     if trials < 1:
         raise ValueError("a confidence interval needs at least one trial")
+    from scipy.stats import binomtest  # here: scipy.stats takes a second to import
+
     ci = binomtest(int(successes), int(trials)).proportion_ci(
         confidence_level=confidence, method="exact"
     )

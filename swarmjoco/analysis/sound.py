@@ -8,7 +8,6 @@ import os
 from pathlib import Path
 
 import numpy as np
-from scipy import signal
 
 from swarmjoco import geometry as g
 from swarmjoco import task as tk
@@ -76,6 +75,8 @@ def speeds(pose: np.ndarray, dt: float = g.CONTROL_DT) -> tuple[np.ndarray, np.n
 
 def power_spectrum(x: np.ndarray, dt: float = g.CONTROL_DT) -> tuple[np.ndarray, np.ndarray]:
     """One-sided power spectrum of a signal along axis 0 (mean removed, Hann window)."""
+    from scipy import signal  # here: scipy.signal takes a second to import
+
     return signal.periodogram(
         np.asarray(x, dtype=float), fs=1.0 / dt, window="hann", detrend="constant", axis=0
     )

@@ -33,7 +33,6 @@ from contextlib import contextmanager
 
 import numpy as np
 from deap import algorithms, base, creator, tools
-from scipy.stats import rankdata
 
 from swarmjoco import seeds
 from swarmjoco import symmetry as sym
@@ -403,6 +402,8 @@ class OpenAIES:
     def tell(self, st: OpenAIESState, genes: np.ndarray, fitness: np.ndarray, ev=None):
         p = self.params
         n = len(fitness)
+        from scipy.stats import rankdata  # here: scipy.stats takes a second to import
+
         utility = (rankdata(fitness, method="average") - 1.0) / (n - 1) - 0.5
         weights = utility[0::2] - utility[1::2]
         grad = weights @ st.eps / n
