@@ -328,6 +328,25 @@ def test_spectra_axis_and_title_give_the_same_unit():
     assert unit in fig2._suptitle.get_text() and "1/Hz" not in fig2._suptitle.get_text()
 
 
+def test_spectra_y_range_is_that_of_the_band_shown():
+    """A spectrum at 1e-5 up to 0.25 Hz with a peak of 1e-3 at 0.05 Hz, and 1e-12 above: the
+    plot shows 0-0.25 Hz (4 x the peak, at least 0.25 Hz) and its y range is the values there,
+    times 1/3 and 3, not stretched down to the 1e-12 of the band it does not show."""
+    summary, rec, spectra = an.sound_analysis(
+        random_genes(), "L", cycles=400, require_success=False
+    )
+    f = spectra["f"]
+    p = np.where((f > 0) & (f <= 0.25 + 1e-9), 1e-5, 1e-12)
+    p[np.argmin(np.abs(f - 0.05))] = 1e-3
+    nonself = np.empty_like(spectra["nonself"])
+    nonself[:] = p[:, None, None]
+    _, fig2 = an.sound_figures(rec, {**spectra, "nonself": nonself}, "L", summary["trial"])
+    sound_axes = [ax for ax in fig2.axes if "non-self sound" in ax.get_title()]
+    for ax in sound_axes:
+        assert ax.get_xlim() == pytest.approx((0.0, 0.25))
+        assert ax.get_ylim() == pytest.approx((1e-5 / 3, 3e-3))
+
+
 def test_reassign_writes_a_figure_of_its_success_rates(tmp_path, capsys):
     from swarmjoco.analysis.reassign import reassignment_figure
 

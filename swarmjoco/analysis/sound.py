@@ -308,7 +308,11 @@ def sound_figures(rec: TrialTrace, spectra: dict, env: str, trial: dict | None =
                 ax.axvline(peak, color="0.5", ls=":", lw=0.8)
                 ax.text(peak, 0.95, f" peak {peak:.3f} Hz", transform=ax.get_xaxis_transform(),
                         fontsize="x-small", va="top")  # fmt: skip
-            ax.set_xlim(*_zoom(f, p))
+            lo, hi = _zoom(f, p)
+            ax.set_xlim(lo, hi)
+            shown = p[1:][(f[1:] <= hi) & (p[1:] > 0)]
+            if shown.size:  # the y range of what is shown, not of the whole band to 5 Hz
+                ax.set_ylim(shown.min() / 3.0, shown.max() * 3.0)
             ax.set_title(f"{name} {mic}: non-self sound", fontsize="small", color=colour)
             ax.set_ylabel("power (sound units$^2$/Hz)", fontsize="small")
             ax.set_xlabel("frequency (Hz)", fontsize="small")
