@@ -5,3 +5,5 @@ swarmjoco postevaluate --combine results/reproduction/mirror-ga-s0-cycles2000/ge
 swarmjoco compare results/campaign/../search/mirror-ga-s0-cycles2000/run-00 results/campaign/mirror-ga-s1-cycles2000/run-00 --out results/reproduction/curves --force
 swarmjoco compare results/campaign/../search/mirror-ga-s0-cycles2000/run-00 results/campaign/mirror-ga-s1-cycles2000/run-00 --out results/reproduction/curves --force
 swarmjoco postevaluate --combine results/reproduction/mirror-ga-s0-cycles2000/gen-00649/postevaluation results/reproduction/mirror-ga-s1-cycles2000/gen-00343/postevaluation --out results/reproduction/fig6 --force
+swarmjoco compare results/campaign/../search/mirror-ga-s0-cycles2000/run-00 results/campaign/mirror-ga-s1-cycles2000/run-00 --out results/reproduction/curves --force
+swarmjoco postevaluate --combine results/reproduction/mirror-ga-s0-cycles2000/gen-00649/postevaluation results/reproduction/mirror-ga-s1-cycles2000/gen-00343/postevaluation --out results/reproduction/fig6 --force
