@@ -752,9 +752,10 @@ def test_ctrl_c_prints_the_command_that_resumes(tmp_path, stop, background):
         text=True,
         preexec_fn=_ignore_sigint if background else None,
     )
-    deadline = time.monotonic() + 120
-    while _generation(out / "run-00") < 2 and time.monotonic() < deadline:
+    deadline = time.monotonic() + 300  # a loaded machine takes its time to start and import
+    while _generation(out / "run-00") < 2 and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.01)
+    assert _generation(out / "run-00") >= 2, "generation 2 not reached before the deadline"
     # generation 1's plot was written before generation 2 began
     png = (out / "run-00" / evo.PLOT).read_bytes()
     proc.send_signal(stop)
