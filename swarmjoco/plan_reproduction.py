@@ -170,19 +170,25 @@ def run_plan_reproduction(
     if not groups:
         raise rp.ReproductionError(f"{plan}: no run has a champion yet; nothing to reproduce")
     started = [str(r.run_dir) for r in runs if (r.run_dir / "evolution.jsonl").exists()]
-    for g in groups:  # a new folder gets its genotype only: nothing made before is touched
-        freeze(g)
-    repros = {g: group_reproduction(g, base) for g in groups}
+    new = [g for g in groups if not g.genotype.exists()]  # a champion not met before
+    for g in groups:
+        if g not in new:
+            freeze(g)  # checks the copy kept there against its run's champion
+    repros = {g: group_reproduction(g, base) for g in groups if g not in new}
     redo_groups = force and "postevaluate" in chosen  # --force redoes the chosen steps only
-    # refused before any work: a group's outputs made with other settings (the best group's
-    # other steps too, where every postevaluation is there to tell which group it is)
+    # refused before any work and before any new folder: a group's outputs made with other
+    # settings (the best group's other steps too, where every postevaluation is there to tell
+    # which group it is; a new group has none yet)
     for g, s in repros.items():
         with named(g):
             rp.check_settings(s, ("postevaluate",), redo_groups)
-    if all(rp.step_done(step_named(s, "postevaluate")) for s in repros.values()):
+    if not new and all(rp.step_done(step_named(s, "postevaluate")) for s in repros.values()):
         best = best_group(groups)
         with named(best):
             rp.check_settings(repros[best], chosen, force)
+    for g in new:  # a new folder gets its genotype only: nothing made before is touched
+        freeze(g)
+        repros[g] = group_reproduction(g, base)
     out.mkdir(parents=True, exist_ok=True)
     summaries = [summary_step("curves", jobs.Compare(tuple(started), str(out / "curves")))]
     rp.run_step_list(out, summaries, ["curves"], force, echo)

@@ -130,6 +130,10 @@ def test_a_plans_groups_are_reproduced_and_a_new_champion_gets_its_own_folder(
     with open(tmp_path / "b" / "run-00" / "evolution.jsonl", "a") as f:
         f.write(json.dumps({"generation": 3, "best": 3.0, "mean": 1.0, "cpu_seconds": 1.0}))
         f.write("\n")
+    # a refused call makes no folder for it either
+    assert main([*argv[:-2], "--repeats", "2", "--steps", "postevaluate,trajectory"]) == 2
+    assert "(--repeats 1 there, 2 here)" in capsys.readouterr().err
+    assert not (out / "b" / "gen-00007").exists()
     assert main(argv) == 0
     said = capsys.readouterr().out
     assert "b gen 7: postevaluate: 1 command(s)" in said
