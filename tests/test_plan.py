@@ -81,10 +81,11 @@ def test_runs_stop_at_the_deadline_and_resume_until_their_budget(tmp_path):
 def test_champion_at_the_goal_is_postevaluated_and_evolution_resumes(tmp_path):
     path = write_plan(
         tmp_path,
-        "[[run]]\nname = 'a'\ncpu_hours = 0.0003\ngoal = 0.9\npostevaluation_repeats = 1\n"
+        "[[run]]\nname = 'a'\ncpu_hours = 0.002\ngoal = 0.9\npostevaluation_repeats = 1\n"
         "postevaluation_cycles = 20\n",
     )
     run = pl.read_plan(path)[0]
+    # 3.6 s of wall time cannot spend a budget of 7.2 CPU-s on one worker: stopped part-way
     pl.run_plan(path, hours=0.001, jobs=1, echo=lambda m: None)
     assert run.spent() > 0 and not run.complete()
     # a champion that validated at 100% in both (as if): it is due for postevaluation
@@ -92,7 +93,7 @@ def test_champion_at_the_goal_is_postevaluated_and_evolution_resumes(tmp_path):
     ctl.save_genotype(run.run_dir / "champion.json", np.full(84, 0.5), **champion)
     assert run.champion_due()["generation"] == 1
     said = []
-    pl.run_plan(path, hours=0.01, jobs=1, echo=said.append)
+    pl.run_plan(path, hours=0.05, jobs=1, echo=said.append)  # returns once the budget is spent
     report = run.postevaluation_dir(champion) / "postevaluation.json"
     assert report.exists() and any("postevaluating" in m for m in said)
     # all-0.5 genes do not reach the light in 20 cycles: no goal, evolution went on to its budget
