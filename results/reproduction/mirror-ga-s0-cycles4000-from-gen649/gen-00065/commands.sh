@@ -1,0 +1,1 @@
+swarmjoco postevaluate results/reproduction/mirror-ga-s0-cycles4000-from-gen649/gen-00065/genotype.json --out results/reproduction/mirror-ga-s0-cycles4000-from-gen649/gen-00065/postevaluation --label 'mirror-ga-s0-cycles4000-from-gen649 gen 65' --seed 0 --quiet --workers 2 --repeats 100 --cycles 10000
