@@ -11,10 +11,16 @@ DIR`) reads the plan (a study's or the campaign's, swarmjoco.evolution.plan) and
                        copy keeps what the outputs beside it were made from), and its
                        reproduction (swarmjoco.reproduction): the postevaluation for every
                        group, every chosen step (--steps) for the best group
-    fig6/              postevaluate --combine of every group's postevaluation: Fig. 6 and
-                       Table 1 of all groups (n. k is the plan's k-th run with a champion)
-    best.json          the best group (the highest success in its worse environment, then in
-                       its better one) and its postevaluation's figures
+    fig6/              postevaluate --combine of each run's group: Fig. 6 and Table 1 (n. k is
+                       the plan's k-th run with a champion)
+    best.json          each run's group, every group met and the best group, with their
+                       postevaluated success
+
+A run's group is the best postevaluated of the groups it has had (its folders NAME/gen-*/ and
+its current champion): a champion validated higher than the one before it can still do worse in
+the full postevaluation, and the better group is not dropped for it. Best means the highest
+success in the worse environment, then in the better one; between runs a tie goes to the plan's
+first run, within a run to its latest group (the one its validation ranked highest).
 
 A run with no champion yet (not started, or not validated) is left out and said so. Every step
 is resumable and skipped when done, as in a group's reproduction; curves and fig6, summaries of
@@ -79,6 +85,37 @@ def read_champion(run: PlannedRun, out: Path) -> Group | None:
     return Group(run.name, generation, out / run.name / f"gen-{generation:05d}", data)
 
 
+def fingerprint_of(data: bytes, path: Path) -> str | None:
+    """The fingerprint of the run a champion file comes from (None in a file without one)."""
+    try:
+        return json.loads(data).get("fingerprint")
+    except (ValueError, AttributeError):
+        raise rp.ReproductionError(f"{path}: not a champion file") from None
+
+
+def kept_groups(champion: Group) -> list[Group]:
+    """The groups of the champion's run met before it, in generation order: the folders
+    NAME/gen-GGGGG/ beside its own that hold a genotype.json (their bytes, frozen when the group
+    was first met). A folder from another run (another fingerprint: the plan's run was changed
+    and restarted) is refused, not mixed in."""
+    own = fingerprint_of(champion.champion, champion.folder)
+    groups = []
+    for folder in sorted(champion.folder.parent.glob("gen-*")):
+        digits = folder.name.removeprefix("gen-")
+        genotype = folder / "genotype.json"
+        if folder == champion.folder or not digits.isdigit() or not genotype.is_file():
+            continue
+        data = genotype.read_bytes()
+        theirs = fingerprint_of(data, genotype)
+        if theirs != own:
+            raise rp.ReproductionError(
+                f"{folder}: a group of another run (fingerprint {theirs}, the run's champion "
+                f"{own}); move it away"
+            )
+        groups.append(Group(champion.run, int(digits), folder, data))
+    return groups
+
+
 def freeze(group: Group) -> None:
     """Write the group's genotype.json (the champion's bytes), once; a copy that differs from
     the champion of its generation is refused, not replaced."""
@@ -126,6 +163,12 @@ def best_group(groups: Sequence[Group]) -> Group:
     return max(groups, key=key)  # max keeps the first of equal keys
 
 
+def run_group(groups: Sequence[Group]) -> Group:
+    """The run's group: the best of the groups it has had (in generation order), the latest on
+    a tie."""
+    return best_group(list(reversed(groups)))
+
+
 @contextlib.contextmanager
 def named(group: Group):
     """A group's error says which group (its folder) it is about."""
@@ -160,18 +203,20 @@ def run_plan_reproduction(
         runs = read_plan(plan)
     except EvolutionError as exc:
         raise rp.ReproductionError(*parts(exc)) from None
-    groups = []
+    current, history = [], {}  # each run's champion now; every group of each run
     for run in runs:
         g = read_champion(run, out)
         if g is None:
             echo(f"{run.name}: no champion yet, left out")
-        else:
-            groups.append(g)
-    if not groups:
+            continue
+        current.append(g)
+        history[run.name] = sorted([*kept_groups(g), g], key=lambda k: k.generation)
+    if not current:
         raise rp.ReproductionError(f"{plan}: no run has a champion yet; nothing to reproduce")
+    groups = [g for run_groups in history.values() for g in run_groups]
     started = [str(r.run_dir) for r in runs if (r.run_dir / "evolution.jsonl").exists()]
-    new = [g for g in groups if not g.genotype.exists()]  # a champion not met before
-    for g in groups:
+    new = [g for g in current if not g.genotype.exists()]  # a champion not met before
+    for g in current:
         if g not in new:
             freeze(g)  # checks the copy kept there against its run's champion
     repros = {g: group_reproduction(g, base) for g in groups if g not in new}
@@ -183,7 +228,7 @@ def run_plan_reproduction(
         with named(g):
             rp.check_settings(s, ("postevaluate",), redo_groups)
     if not new and all(rp.step_done(step_named(s, "postevaluate")) for s in repros.values()):
-        best = best_group(groups)
+        best = best_group([run_group(h) for h in history.values()])
         with named(best):
             rp.check_settings(repros[best], chosen, force)
     for g in new:  # a new folder gets its genotype only: nothing made before is touched
@@ -196,10 +241,15 @@ def run_plan_reproduction(
         with named(g):
             say = lambda m, g=g: echo(f"{g.label}: {m}")  # noqa: E731
             rp.run_steps(repros[g], ["postevaluate"], redo_groups, say)
-    folders = tuple(str(g.postevaluation) for g in groups)
+    chosen_groups = {name: run_group(h) for name, h in history.items()}
+    for g in current:
+        kept = chosen_groups[g.run]
+        if kept != g:
+            echo(f"{g.run}: its group is {kept.label}, postevaluated above {g.label}")
+    folders = tuple(str(g.postevaluation) for g in chosen_groups.values())
     combine = summary_step("fig6", jobs.Combine(folders, str(out / "fig6")))
     rp.run_step_list(out, [combine], ["fig6"], force, echo)
-    best = best_group(groups)
+    best = best_group(list(chosen_groups.values()))
     rest = [s for s in chosen if s != "postevaluate"]
     if rest:
         with named(best):
@@ -207,9 +257,19 @@ def run_plan_reproduction(
     result = {
         "best": best.label,
         "folder": str(best.folder),
-        "rule": "the highest postevaluated success in the worse environment, then the better",
+        "rule": "the highest postevaluated success in the worse environment, then the better; "
+        "a run's group is the best it has had",
+        "runs": {
+            g.run: {"group": chosen_groups[g.run].label, "champion": g.label} for g in current
+        },
         "groups": [
-            {"label": g.label, "folder": str(g.folder), "success": success(g)} for g in groups
+            {
+                "label": g.label,
+                "folder": str(g.folder),
+                "success": success(g),
+                "runs_group": chosen_groups[g.run] == g,
+            }
+            for g in groups
         ],
     }
     atomic_write_text(out / BEST_FILE, json.dumps(result, indent=1) + "\n")

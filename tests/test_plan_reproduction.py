@@ -82,6 +82,20 @@ def test_the_best_group_is_the_best_in_its_worse_environment(tmp_path):
     assert pr.best_group([groups[2], twin]).run == "z"  # a full tie: the plan's first
 
 
+def test_a_runs_group_is_the_best_it_has_had_the_latest_on_a_tie(tmp_path):
+    def group(generation: int, left: float, right: float) -> pr.Group:
+        g = pr.Group("run", generation, tmp_path / f"gen-{generation:05d}", b"")
+        write_report(g.postevaluation, {"L": left, "R": right})
+        return g
+
+    # the campaign's arm: generation 65 validated above 44 but postevaluated below it
+    g44, g65 = group(44, 0.715, 0.701), group(65, 0.662, 0.672)
+    assert pr.run_group([g44, g65]) == g44
+    g80 = group(80, 0.701, 0.715)  # the same worse and better environments as 44
+    assert pr.run_group([g44, g65, g80]) == g80
+    assert pr.run_group([g65]) == g65
+
+
 def test_a_plans_groups_are_reproduced_and_a_new_champion_gets_its_own_folder(
     tmp_path, plan, capsys
 ):
@@ -140,8 +154,43 @@ def test_a_plans_groups_are_reproduced_and_a_new_champion_gets_its_own_folder(
     assert "curves: 1 command(s)" in said and "redone: its outputs were made from another " in said
     assert "fig6: 1 command(s)" in said
     fig6 = json.loads((out / "fig6" / "postevaluation.json").read_text())
+    # both b's groups at 0% in 30 cycles: the tie goes to the latest, the run's champion now
     assert [x["label"] for x in fig6["genotypes"]] == ["a gen 2", "b gen 7"]
     assert (b / "postevaluation" / "postevaluation.json").exists()  # the old group is kept
+    best = json.loads((out / pr.BEST_FILE).read_text())
+    assert best["runs"]["b"] == {"group": "b gen 7", "champion": "b gen 7"}
+    assert [(x["label"], x["runs_group"]) for x in best["groups"]] == [
+        ("a gen 2", True),
+        ("b gen 2", False),
+        ("b gen 7", True),
+    ]
+    # had b's old group done better (its report says 1 of 12 in Env. L), it stays b's group:
+    # in Fig. 6, and as the best group of all (a is at 0%)
+    report_file = b / "postevaluation" / "postevaluation.json"
+    report = json.loads(report_file.read_text())
+    report["genotypes"][0]["envs"]["L"]["success_rate"] = 1 / 12
+    report["genotypes"][0]["envs"]["R"]["success_rate"] = 1 / 12
+    report_file.write_text(json.dumps(report))
+    assert main([*argv[:-2], "--steps", "postevaluate"]) == 0
+    said = capsys.readouterr().out
+    assert "b: its group is b gen 2, postevaluated above b gen 7" in said
+    assert "best group: b gen 2 (Env. L 8.3%, Env. R 8.3%)" in said
+    fig6 = json.loads((out / "fig6" / "postevaluation.json").read_text())
+    assert [x["label"] for x in fig6["genotypes"]] == ["a gen 2", "b gen 2"]
+    assert json.loads((out / pr.BEST_FILE).read_text())["runs"]["b"]["group"] == "b gen 2"
+
+
+def test_a_folder_from_another_run_is_refused(tmp_path, plan, capsys):
+    out = tmp_path / "repro"
+    argv = [str(plan), "--out", str(out), "--workers", "1", "--repeats", "1", "--cycles", "30"]
+    stray = out / "a" / "gen-00001" / "genotype.json"
+    stray.parent.mkdir(parents=True)
+    stray.write_text(json.dumps({"genes": [0.5] * 84, "fingerprint": "0123456789abcdef"}))
+    assert main([*argv, "--steps", "postevaluate"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"{stray.parent}: a group of another run" in err
+    assert "(fingerprint 0123456789abcdef, the run's champion None)" in err
+    assert sorted(p.name for p in out.rglob("*")) == ["a", "gen-00001", "genotype.json"]
 
 
 def test_a_plan_with_no_champion_is_one_line(tmp_path, capsys):

@@ -22,11 +22,12 @@ and hardware come from the genotype file's config.task (docs/results.md).
 
 Given a plan (PLAN.toml: a study's or the campaign's) instead of a genotype file, it
 reproduces the plan's groups: DIR/curves/ (compare of every started run: fig4.png, the paper's
-Fig. 4), DIR/NAME/gen-GGGGG/ (each run's current champion, copied there as genotype.json, and
-its postevaluation), DIR/fig6/ (Fig. 6 and Table 1 of all groups: postevaluate --combine),
-then the --steps for the best group (the highest success in its worse environment) in its
-folder, and DIR/best.json. curves and fig6 are redone when the runs or their champions have
-moved on; a new champion gets a folder of its own."""
+Fig. 4), DIR/NAME/gen-GGGGG/ (each run's champion, copied there as genotype.json when first
+met, and its postevaluation), DIR/fig6/ (Fig. 6 and Table 1: postevaluate --combine of each
+run's group, the best postevaluated of the champions it has had), then the --steps for the best
+group (the highest success in its worse environment) in its folder, and DIR/best.json. curves
+and fig6 are redone when the runs or their champions have moved on; a new champion gets a
+folder of its own, and the old ones are kept."""
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
