@@ -683,6 +683,66 @@ def test_champion_is_best_in_the_worse_environment_then_by_fitness():
     assert max([a, b, c], key=vl.champion_key) is c
 
 
+def test_a_postevaluated_champion_is_ranked_by_its_postevaluation():
+    from swarmjoco.evolution import validation as vl
+
+    # the campaign's case: validated at 43/48 in both, postevaluated at 1,013/1,200 in Env. L
+    champion = {"generation": 63, "validation": {"worse_success": 43 / 48, "mean_fitness": 230.0}}
+    assert vl.champion_bar(champion, {}) == (43 / 48, 230.0)
+    assert vl.champion_bar(champion, {63: 1013 / 1200}) == (1013 / 1200, 230.0)
+    # a candidate at 41/48 (85.4%) now replaces it; one at 40/48 (83.3%) does not
+    bar = vl.champion_bar(champion, {63: 1013 / 1200})
+    assert (41 / 48, 0.0) > bar > (40 / 48, 999.0)
+    # a later champion, not postevaluated yet, validated at 42/48: the bar is its validation...
+    later = {"generation": 90, "validation": {"worse_success": 42 / 48, "mean_fitness": 1.0}}
+    assert vl.champion_bar(later, {63: 1013 / 1200}) == (42 / 48, 1.0)
+    # ... postevaluated below generation 63 (80%): the bar stays at 63's 84.4%, not lower
+    assert vl.champion_bar(later, {63: 1013 / 1200, 90: 0.8}) == (1013 / 1200, -np.inf)
+
+
+def test_postevaluations_are_read_from_a_plans_folders(tmp_path):
+    from swarmjoco.evolution import validation as vl
+
+    assert vl.read_postevaluated(tmp_path / "none") == {}
+    for gen, (left, right) in {63: (0.844, 0.852), 7: (0.1, 0.05)}.items():
+        folder = tmp_path / f"gen-{gen:05d}"
+        folder.mkdir()
+        envs = {"L": {"success_rate": left}, "R": {"success_rate": right}}
+        (folder / "postevaluation.json").write_text(json.dumps({"genotypes": [{"envs": envs}]}))
+    (tmp_path / "gen-00099").mkdir()
+    (tmp_path / "gen-00099" / "postevaluation.json").write_text('{"genotypes": [')  # torn
+    (tmp_path / "notes").mkdir()
+    assert vl.read_postevaluated(tmp_path) == {63: 0.844, 7: 0.05}
+
+
+def test_a_run_keeps_a_champion_postevaluated_above_every_candidate(tmp_path):
+    """No candidate of a 30-cycle run succeeds in validation (no trial reaches the light), so
+    champions change on mean validated fitness alone; once its champion's postevaluation says
+    50%, none can replace it."""
+    out = tmp_path / "run"
+    evo.evolve(out, tiny(generations=2), progress=False)
+    first = ctl.load_genotype(out / "run-00" / evo.CHAMPION)[1]["generation"]
+    evo.evolve(tmp_path / "control", tiny(generations=12), progress=False)
+    control = evo.read_log(tmp_path / "control" / "run-00" / evo.LOG)
+    later = {p["champion"]["generation"] for p in evo.validation_points(control[2:])}
+    assert later - {first}  # without the postevaluation, a later candidate takes over
+    folder = out / evo.POSTEVALUATIONS / f"gen-{first:05d}"
+    folder.mkdir(parents=True)
+    envs = {"L": {"success_rate": 0.5}, "R": {"success_rate": 0.55}}
+    (folder / "postevaluation.json").write_text(json.dumps({"genotypes": [{"envs": envs}]}))
+    evo.evolve(out, tiny(generations=12), progress=False)
+    log = evo.read_log(out / "run-00" / evo.LOG)
+    assert {p["champion"]["generation"] for p in evo.validation_points(log[2:])} == {first}
+    validated = [d["validation"] for d in log[2:] if "validation" in d]
+    assert validated and all(v["postevaluated"] == {str(first): 0.5} for v in validated)
+    assert ctl.load_genotype(out / "run-00" / evo.CHAMPION)[1]["generation"] == first
+    # evolution itself is the control's, generation for generation
+    strip = lambda d: {k: v for k, v in d.items() if k != "validation"}  # noqa: E731
+    assert [strip(d) for d in log_without_timing(out / "run-00")] == [
+        strip(d) for d in log_without_timing(tmp_path / "control" / "run-00")
+    ]
+
+
 def test_run_logs_costs_markers_and_champion(tmp_path):
     res = evo.evolve(tmp_path, tiny(generations=4), progress=False)
     lines = evo.read_log(tmp_path / "run-00" / evo.LOG)

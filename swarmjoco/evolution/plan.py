@@ -48,7 +48,7 @@ from swarmjoco.commands.options import error_line, world_flags
 from swarmjoco.errors import parts
 from swarmjoco.evolution.checkpoint import read_meta
 from swarmjoco.evolution.params import EvolutionError, Settings, build_settings
-from swarmjoco.evolution.run import CHECKPOINT, prepare, run_directory
+from swarmjoco.evolution.run import CHECKPOINT, POSTEVALUATIONS, prepare, run_directory
 from swarmjoco.jobs import Evolve, Job, Postevaluate
 
 GOAL = "goal.json"
@@ -101,7 +101,7 @@ class PlannedRun:
         return c
 
     def postevaluation_dir(self, champion: dict) -> Path:
-        return self.directory / "postevaluation" / f"gen-{int(champion['generation']):05d}"
+        return self.directory / POSTEVALUATIONS / f"gen-{int(champion['generation']):05d}"
 
 
 def _toml_value(v) -> str:

@@ -4,7 +4,10 @@ Outputs. `evolve(out, settings)` writes run k (seed `seed + k`) to `out/run-XX/`
 `evolution.jsonl` (one object per generation), `best.json` (the highest best-of-generation
 fitness, with its trial seeds), `champion.json` (the best validated candidate, validation.py),
 `fitness.png` (rewritten every generation; cma-mae also `archive.png`) and `checkpoint.npz`;
-with several runs `out/fitness.png` shows the best of every run, like the paper's Fig. 4.
+with several runs `out/fitness.png` shows the best of every run, like the paper's Fig. 4. Run
+0's champions fully postevaluated in `out/postevaluation/gen-GGGGG/` (a plan's champion
+postevaluations) are ranked by that postevaluation (validation.champion_bar): the one input of
+the champion's choice from outside the run, which never changes what evolution does.
 
 A log line holds: generation, best, mean, std, min (cm, over the generation's genotypes), the
 optimiser's fields (CMA-ES: sigma, popsize, restart), elapsed_seconds and cpu_seconds (both
@@ -61,6 +64,7 @@ from swarmjoco.parallel import SerialMap
 CHECKPOINT = "checkpoint.npz"
 LOG = "evolution.jsonl"
 BEST = "best.json"
+POSTEVALUATIONS = "postevaluation"  # beside the run folders: a plan's champion postevaluations
 CHAMPION = "champion.json"
 PLOT = "fitness.png"
 ARCHIVE_PLOT = "archive.png"  # cma-mae's elite archive (plots.plot_archive)
@@ -155,6 +159,9 @@ class RunFolder:
         self.session_first_generation = 0
         self.points: list[dict] = []  # validations so far (for the plot)
         self.interval = vl.interval_trial_cycles(settings.validation)
+        # run 0's champions postevaluated in full by a plan (OUT/postevaluation/gen-GGGGG/):
+        # a champion is ranked by its postevaluation once it has one (validation.champion_bar)
+        self.postevaluations = self.dir.parent / POSTEVALUATIONS
         self.session: dict | None = None  # for the log line of this session's first generation
 
     # -- checks, no writes ---------------------------------------------------------------------
@@ -297,7 +304,8 @@ class RunFolder:
         best_i = max(range(len(cands)), key=lambda i: vl.champion_key(summaries[i]))
         best = summaries[best_i]
         old = st.champion
-        if old is None or vl.champion_key(best) > vl.champion_key(old["validation"]):
+        postevaluated = vl.read_postevaluated(self.postevaluations) if self.index == 0 else {}
+        if old is None or vl.champion_key(best) > vl.champion_bar(old, postevaluated):
             st.champion = {
                 "genes": [float(x) for x in cands[best_i][1]],
                 "validation": best,
@@ -324,6 +332,8 @@ class RunFolder:
                 "mean_fitness": st.champion["validation"]["mean_fitness"],
             },
         }
+        if postevaluated:  # what the champion was ranked against (validation.champion_bar)
+            record["validation"]["postevaluated"] = {str(g): v for g, v in postevaluated.items()}
         record["validation_cpu_seconds"] = st.validation_cpu
 
     def step(self, algo, map_fn, session_start: float, elapsed0: float) -> GenerationReport:

@@ -8,6 +8,14 @@ each environment, under the strict rule (the first collision fails a trial) for 
 The champion is the candidate with the highest validated success in the worse of the two
 environments, ties broken by mean validated fitness.
 
+A champion that has had its full postevaluation (2 x 1,200 trials; a plan or campaign runs it,
+swarmjoco.evolution.plan, into OUT/postevaluation/gen-GGGGG/) is ranked by that instead: its
+48-trial validation, the best of many candidates on the same fixed trials, overstates it (the
+campaign's generation-63 champion: 89.6% / 89.6% validated, 84.4% / 85.2% postevaluated), so
+later candidates that validate above its true level would otherwise never replace it. A new
+candidate must also beat the best success any earlier champion of the run had in its full
+postevaluation (`champion_bar`), so the bar never falls below a group already found.
+
 Validation happens in the run's own world: its team and hardware (a team of N robots meets its
 P1..P4N) and its noise settings; for the paper's setting that is the paper's postevaluation.
 The validation trials are the same for every candidate, run and algorithm (so their numbers
@@ -17,9 +25,11 @@ never meets them, nor does a postevaluation with any seed below 2^64.
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Sequence
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
@@ -116,3 +126,34 @@ def validate(
 def champion_key(summary: dict) -> tuple[float, float]:
     """Higher is better: success in the worse environment, then mean validated fitness."""
     return (summary["worse_success"], summary["mean_fitness"])
+
+
+def champion_bar(champion: dict, postevaluated: dict[int, float]) -> tuple[float, float]:
+    """The key a candidate's validation must beat to replace `champion` (a run's champion
+    record: generation, validation), given the worse-environment success of the run's
+    champions fully postevaluated so far ({generation: success}): the champion's own
+    postevaluated success if it has one (ties broken by its validated mean fitness), else its
+    validation's key; and at least the best postevaluated success of any of them."""
+    own = champion_key(champion["validation"])
+    if champion["generation"] in postevaluated:
+        own = (postevaluated[champion["generation"]], own[1])
+    if not postevaluated:
+        return own
+    return max(own, (max(postevaluated.values()), -math.inf))
+
+
+def read_postevaluated(folder: Path) -> dict[int, float]:
+    """{generation: worse-environment success} of the champions postevaluated in
+    folder/gen-GGGGG/postevaluation.json (a plan's layout); {} if there are none. A report
+    still being written, or not a postevaluation, is passed over (read again next time)."""
+    found: dict[int, float] = {}
+    for report in sorted(folder.glob("gen-*/postevaluation.json")):
+        digits = report.parent.name.removeprefix("gen-")
+        try:
+            envs = json.loads(report.read_text())["genotypes"][0]["envs"]
+            rates = [float(envs[e]["success_rate"]) for e in envs]
+        except (OSError, ValueError, KeyError, IndexError, TypeError):
+            continue
+        if digits.isdigit() and rates:
+            found[int(digits)] = min(rates)
+    return found
