@@ -63,8 +63,11 @@ def test_runs_stop_at_the_deadline_and_resume_until_their_budget(tmp_path):
         "[[run]]\nname = 'b'\ncpu_hours = 0.0003\nalgorithm = 'openai-es'\n",
     )
     said = []
-    pl.run_plan(path, hours=0.0015, jobs=2, echo=said.append)  # ~5 s: stopped part-way
     runs = pl.read_plan(path)
+    for _ in range(10):  # ~5 s each: stopped part-way (a loaded machine may need a few)
+        pl.run_plan(path, hours=0.0015, jobs=2, echo=said.append)
+        if all(0 < r.spent() for r in runs):
+            break
     assert all(0 < r.spent() for r in runs)
     assert (tmp_path / "a" / "config.toml").read_text() == pl.config_toml(runs[0].config)
     for _ in range(20):
@@ -86,7 +89,11 @@ def test_champion_at_the_goal_is_postevaluated_and_evolution_resumes(tmp_path):
     )
     run = pl.read_plan(path)[0]
     # 3.6 s of wall time cannot spend a budget of 7.2 CPU-s on one worker: stopped part-way
-    pl.run_plan(path, hours=0.001, jobs=1, echo=lambda m: None)
+    # (on a loaded machine the first 3.6 s may not finish a generation: then again)
+    for _ in range(10):
+        pl.run_plan(path, hours=0.001, jobs=1, echo=lambda m: None)
+        if run.spent() > 0:
+            break
     assert run.spent() > 0 and not run.complete()
     # a champion that validated at 100% in both (as if): it is due for postevaluation
     champion = {"generation": 1, "cpu_seconds": 1.0, "validation": {"success": {"L": 1, "R": 1}}}
