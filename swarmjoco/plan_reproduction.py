@@ -16,9 +16,11 @@ DIR`) reads the plan (a study's or the campaign's, swarmjoco.evolution.plan) and
     best.json          each run's group, every group met and the best group, with their
                        postevaluated success
 
-A run's group is the best postevaluated of the groups it has had (its folders NAME/gen-*/ and
-its current champion): a champion validated higher than the one before it can still do worse in
-the full postevaluation, and the better group is not dropped for it. Best means the highest
+A run's group is the best postevaluated of the groups it has had (its folders NAME/gen-*/, its
+current champion, and the best of the champions its campaign postevaluated and kept beside the
+run, swarmjoco.evolution.plan, frozen here when first met): a champion validated higher than
+the one before it can still do worse in the full postevaluation, and the better group is not
+dropped for it. Best means the highest
 success in the worse environment, then in the better one; between runs a tie goes to the plan's
 first run, within a run to its latest group (the one its validation ranked highest).
 
@@ -41,7 +43,8 @@ from swarmjoco import jobs
 from swarmjoco import reproduction as rp
 from swarmjoco.errors import parts
 from swarmjoco.evolution.params import EvolutionError
-from swarmjoco.evolution.plan import PlannedRun, read_plan
+from swarmjoco.evolution.plan import KEPT_GENOTYPE, PlannedRun, read_plan
+from swarmjoco.evolution.run import POSTEVALUATIONS
 from swarmjoco.io import atomic_write_bytes, atomic_write_text
 
 BEST_FILE = "best.json"
@@ -114,6 +117,32 @@ def kept_groups(champion: Group) -> list[Group]:
             )
         groups.append(Group(champion.run, int(digits), folder, data))
     return groups
+
+
+def campaign_best(run: PlannedRun, champion: Group) -> Group | None:
+    """The best of the run's champions the campaign postevaluated and kept
+    (NAME/postevaluation/gen-GGGGG/genotype.json beside the run, swarmjoco.evolution.plan), by
+    that postevaluation, as a group of this reproduction; None if it kept none. A run's
+    champion.json moves on, so a group the campaign found between two reproductions is met
+    here."""
+    best = None
+    for kept in sorted((run.directory / POSTEVALUATIONS).glob(f"gen-*/{KEPT_GENOTYPE}")):
+        digits = kept.parent.name.removeprefix("gen-")
+        report = kept.parent / "postevaluation.json"
+        if not digits.isdigit() or not report.is_file():
+            continue
+        data = kept.read_bytes()
+        if fingerprint_of(data, kept) != fingerprint_of(champion.champion, champion.folder):
+            raise rp.ReproductionError(
+                f"{kept}: a champion of another run than {champion.folder.parent}; move it away"
+            )
+        envs = json.loads(report.read_text())["genotypes"][0]["envs"]
+        rates = sorted((envs[e]["success_rate"] for e in envs), reverse=False)
+        key = (rates[0], rates[-1])
+        if best is None or key > best[0]:
+            folder = champion.folder.parent / kept.parent.name
+            best = (key, Group(champion.run, int(digits), folder, data))
+    return None if best is None else best[1]
 
 
 def freeze(group: Group) -> None:
@@ -210,12 +239,16 @@ def run_plan_reproduction(
             echo(f"{run.name}: no champion yet, left out")
             continue
         current.append(g)
-        history[run.name] = sorted([*kept_groups(g), g], key=lambda k: k.generation)
+        known = [*kept_groups(g), g]
+        found = campaign_best(run, g)
+        if found is not None and found.generation not in {k.generation for k in known}:
+            known.append(found)  # met here for the first time: frozen below with the new
+        history[run.name] = sorted(known, key=lambda k: k.generation)
     if not current:
         raise rp.ReproductionError(f"{plan}: no run has a champion yet; nothing to reproduce")
     groups = [g for run_groups in history.values() for g in run_groups]
     started = [str(r.run_dir) for r in runs if (r.run_dir / "evolution.jsonl").exists()]
-    new = [g for g in current if not g.genotype.exists()]  # a champion not met before
+    new = [g for g in groups if not g.genotype.exists()]  # a champion not met before
     for g in current:
         if g not in new:
             freeze(g)  # checks the copy kept there against its run's champion

@@ -103,9 +103,28 @@ def test_champion_at_the_goal_is_postevaluated_and_evolution_resumes(tmp_path):
     pl.run_plan(path, hours=0.05, jobs=1, echo=said.append)  # returns once the budget is spent
     report = run.postevaluation_dir(champion) / "postevaluation.json"
     assert report.exists() and any("postevaluating" in m for m in said)
+    # the champion's genotype is kept beside its postevaluation, which was made from the copy
+    kept = run.postevaluation_dir(champion) / pl.KEPT_GENOTYPE
+    genes, meta = ctl.load_genotype(kept)
+    assert np.all(genes == 0.5) and meta["generation"] == 1
+    assert json.loads(report.read_text())["genotypes"][0]["source"] == str(kept)
     # all-0.5 genes do not reach the light in 20 cycles: no goal, evolution went on to its budget
     assert not (tmp_path / "a" / pl.GOAL).exists() and run.spent() >= run.cpu_seconds
     assert run.champion_due() is None  # not postevaluated twice
+
+
+def test_a_champion_is_kept_once_and_only_if_it_is_the_one_postevaluated(tmp_path):
+    path = write_plan(tmp_path, "[[run]]\nname = 'a'\ncpu_hours = 1\ngoal = 0.9\n")
+    run = pl.read_plan(path)[0]
+    ctl.save_genotype(run.run_dir / "champion.json", np.full(84, 0.25), generation=5)
+    with pytest.raises(evo.EvolutionError, match="the champion of generation 5, not 4"):
+        pl.keep_champion(run, {"generation": 4})
+    assert not (tmp_path / "a" / "postevaluation").exists()
+    kept = pl.keep_champion(run, {"generation": 5})
+    assert kept == tmp_path / "a" / "postevaluation" / "gen-00005" / "genotype.json"
+    first = kept.read_bytes()
+    ctl.save_genotype(run.run_dir / "champion.json", np.full(84, 0.75), generation=9)
+    assert pl.keep_champion(run, {"generation": 5}).read_bytes() == first  # kept, not replaced
 
 
 @pytest.mark.parametrize("rates, reached", [((0.95, 0.92), True), ((0.95, 0.85), False)])

@@ -180,6 +180,30 @@ def test_a_plans_groups_are_reproduced_and_a_new_champion_gets_its_own_folder(
     assert json.loads((out / pr.BEST_FILE).read_text())["runs"]["b"]["group"] == "b gen 2"
 
 
+def test_a_champion_the_campaign_kept_becomes_a_group(tmp_path, plan, capsys):
+    """Run a's champion of generation 1 came and went between two reproductions; the campaign
+    kept it beside its postevaluation (which says 50% in both), so it is a's group."""
+    kept = tmp_path / "a" / "postevaluation" / "gen-00001"
+    ctl.save_genotype(kept / "genotype.json", random_genes(), generation=1)
+    write_report(kept / "x", {"L": 0.5, "R": 0.5})
+    (kept / "x" / "postevaluation.json").rename(kept / "postevaluation.json")
+    worse = tmp_path / "a" / "postevaluation" / "gen-00000"
+    ctl.save_genotype(worse / "genotype.json", random_genes(), generation=0)
+    write_report(worse / "x", {"L": 0.4, "R": 0.9})
+    (worse / "x" / "postevaluation.json").rename(worse / "postevaluation.json")
+    out = tmp_path / "repro"
+    argv = [str(plan), "--out", str(out), "--workers", "1", "--repeats", "1", "--cycles", "30"]
+    assert main([*argv, "--steps", "postevaluate"]) == 0
+    group = out / "a" / "gen-00001"
+    assert (group / "genotype.json").read_bytes() == (kept / "genotype.json").read_bytes()
+    assert not (out / "a" / "gen-00000").exists()  # the campaign's best only
+    best = json.loads((out / pr.BEST_FILE).read_text())
+    # its postevaluation here (12 trials of 30 cycles) is 0% like a's champion's: a tie,
+    # so the latest, generation 2, stays a's group
+    assert [x["label"] for x in best["groups"]] == ["a gen 1", "a gen 2", "b gen 2"]
+    assert best["runs"]["a"] == {"group": "a gen 2", "champion": "a gen 2"}
+
+
 def test_a_folder_from_another_run_is_refused(tmp_path, plan, capsys):
     out = tmp_path / "repro"
     argv = [str(plan), "--out", str(out), "--workers", "1", "--repeats", "1", "--cycles", "30"]

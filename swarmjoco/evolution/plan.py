@@ -25,7 +25,8 @@ success reaches `postevaluate_at` (default: the goal; a validation of 2 x 48 tri
 group at the goal about half the time, so a lower bar catches more) in both environments, the
 run is paused and the champion gets the
 full postevaluation (swarmjoco.jobs.Postevaluate, 2 x 1,200 trials of 10,000 cycles, in a
-worker process too) into NAME/postevaluation/gen-GGGGG/, in the run's own team and hardware
+worker process too) into NAME/postevaluation/gen-GGGGG/ (of a copy of the champion kept there as
+genotype.json, since the run's champion.json moves on), in the run's own team and hardware
 (as its validation); if it succeeds at the goal in both environments the run is done
 (NAME/goal.json says so, with the postevaluation's figures), otherwise evolution resumes. A
 postevaluation cut off by the deadline resumes from the chunks of trials it kept.
@@ -49,9 +50,11 @@ from swarmjoco.errors import parts
 from swarmjoco.evolution.checkpoint import read_meta
 from swarmjoco.evolution.params import EvolutionError, Settings, build_settings
 from swarmjoco.evolution.run import CHECKPOINT, POSTEVALUATIONS, prepare, run_directory
+from swarmjoco.io import atomic_write_bytes
 from swarmjoco.jobs import Evolve, Job, Postevaluate
 
 GOAL = "goal.json"
+KEPT_GENOTYPE = "genotype.json"  # a postevaluated champion's genotype, beside its postevaluation
 POLL = 2.0  # s between two looks at the running children
 
 
@@ -361,7 +364,7 @@ def champion_postevaluation(run: PlannedRun, champion: dict, workers: int) -> Po
     else:
         task = tk.preset("evolution", **run.config.get("task", {}))
     return Postevaluate(
-        str(run.run_dir / "champion.json"),
+        str(run.postevaluation_dir(champion) / KEPT_GENOTYPE),
         str(run.postevaluation_dir(champion)),
         f"{run.name} gen {champion['generation']}",
         repeats=run.postevaluation_repeats,
@@ -371,9 +374,33 @@ def champion_postevaluation(run: PlannedRun, champion: dict, workers: int) -> Po
     )
 
 
+def keep_champion(run: PlannedRun, champion: dict) -> Path:
+    """The champion's genotype file, copied once into its postevaluation folder (the
+    postevaluation is made from the copy): a run's champion.json moves on, and a group that was
+    postevaluated stays one that can be reproduced and analysed."""
+    kept = run.postevaluation_dir(champion) / KEPT_GENOTYPE
+    if kept.exists():
+        return kept
+    source = run.run_dir / "champion.json"
+    data = source.read_bytes()
+    try:
+        generation = json.loads(data)["generation"]
+    except (ValueError, KeyError, TypeError):
+        raise EvolutionError(f"{source}: not a champion file (no generation)") from None
+    if generation != champion["generation"]:
+        raise EvolutionError(
+            f"{source}: the champion of generation {generation}, not {champion['generation']}"
+        )
+    kept.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_bytes(kept, data)
+    return kept
+
+
 def postevaluate_champion(run: PlannedRun, champion: dict, workers: int, deadline: float) -> bool:
-    """The full postevaluation of the run's champion; True if it reached the goal in both. One
-    cut off (at the deadline, or by a stop) resumes from the chunks of trials it kept."""
+    """The full postevaluation of the run's champion (of its copy kept beside it); True if it
+    reached the goal in both. One cut off (at the deadline, or by a stop) resumes from the
+    chunks of trials it kept."""
+    keep_champion(run, champion)
     job = champion_postevaluation(run, champion, workers)
     log = run.directory / "evolve.log"
     with open(log, "ab") as f:
