@@ -1,0 +1,1 @@
+swarmjoco postevaluate results/reproduction/mirror-cmaes-cycles4000-from-gen44/gen-00363/genotype.json --out results/reproduction/mirror-cmaes-cycles4000-from-gen44/gen-00363/postevaluation --label 'mirror-cmaes-cycles4000-from-gen44 gen 363' --seed 0 --quiet --workers 2 --repeats 100 --cycles 10000
