@@ -239,12 +239,14 @@ def stripped(path) -> list[dict]:
 def test_a_stopped_and_resumed_plan_evolves_as_an_uninterrupted_one(tmp_path):
     """The deadline stops a run part-way with its completed generations checkpointed; sittings
     after it give the same generations, number for number, as one long sitting."""
-    runs = "[[run]]\nname = 'a'\ncpu_hours = 0.0006\nalgorithm = 'cmaes'\nseed = 4\n"
+    runs = "[[run]]\nname = 'a'\ncpu_hours = {}\nalgorithm = 'cmaes'\nseed = 4\n"
     whole, parts = tmp_path / "whole", tmp_path / "parts"
     for d in (whole, parts):
         d.mkdir()
-    pl.run_plan(write_plan(whole, runs), hours=0.05, jobs=1, echo=lambda m: None)
-    path = write_plan(parts, runs)
+    # the budget is no part of a run's identity; the whole run's is 5 times the other's, so it
+    # has generations beyond all of the other's, however fast this machine spends CPU time
+    pl.run_plan(write_plan(whole, runs.format(0.003)), hours=0.05, jobs=1, echo=lambda m: None)
+    path = write_plan(parts, runs.format(0.0006))
     said = []
     pl.run_plan(path, hours=0.0025, jobs=1, echo=said.append)  # ~9 s, stopped part-way
     run = pl.read_plan(path)[0]
