@@ -20,9 +20,9 @@ A run's group is the best postevaluated of the groups it has had (its folders NA
 current champion, and the best of the champions its campaign postevaluated and kept beside the
 run, swarmjoco.evolution.plan, frozen here when first met): a champion validated higher than
 the one before it can still do worse in the full postevaluation, and the better group is not
-dropped for it. Best means the highest
-success in the worse environment, then in the better one; between runs a tie goes to the plan's
-first run, within a run to its latest group (the one its validation ranked highest).
+dropped for it. Best means the highest success in the worse environment, then in the better
+one; between runs a tie goes to the plan's first run, within a run to its latest group (the one
+its validation ranked highest).
 
 A run with no champion yet (not started, or not validated) is left out and said so. Every step
 is resumable and skipped when done, as in a group's reproduction; curves and fig6, summaries of
@@ -96,27 +96,38 @@ def fingerprint_of(data: bytes, path: Path) -> str | None:
         raise rp.ReproductionError(f"{path}: not a champion file") from None
 
 
+def generation_files(folder: Path, name: str) -> list[tuple[int, Path]]:
+    """(generation, file) of each folder/gen-GGGGG/NAME that exists, in generation order."""
+    found = []
+    for path in folder.glob(f"gen-*/{name}"):
+        digits = path.parent.name.removeprefix("gen-")
+        if digits.isdigit() and path.is_file():
+            found.append((int(digits), path))
+    return sorted(found)
+
+
+def same_run(champion: Group, data: bytes, path: Path) -> bytes:
+    """`data` (the bytes of `path`), checked to come from the champion's run: a file of another
+    run (another fingerprint: the plan's run was changed and restarted) is refused, not mixed
+    in."""
+    own, theirs = fingerprint_of(champion.champion, champion.folder), fingerprint_of(data, path)
+    if theirs != own:
+        raise rp.ReproductionError(
+            f"{path.parent}: a group of another run (fingerprint {theirs}, the run's champion "
+            f"{own}); move it away"
+        )
+    return data
+
+
 def kept_groups(champion: Group) -> list[Group]:
     """The groups of the champion's run met before it, in generation order: the folders
     NAME/gen-GGGGG/ beside its own that hold a genotype.json (their bytes, frozen when the group
-    was first met). A folder from another run (another fingerprint: the plan's run was changed
-    and restarted) is refused, not mixed in."""
-    own = fingerprint_of(champion.champion, champion.folder)
-    groups = []
-    for folder in sorted(champion.folder.parent.glob("gen-*")):
-        digits = folder.name.removeprefix("gen-")
-        genotype = folder / "genotype.json"
-        if folder == champion.folder or not digits.isdigit() or not genotype.is_file():
-            continue
-        data = genotype.read_bytes()
-        theirs = fingerprint_of(data, genotype)
-        if theirs != own:
-            raise rp.ReproductionError(
-                f"{folder}: a group of another run (fingerprint {theirs}, the run's champion "
-                f"{own}); move it away"
-            )
-        groups.append(Group(champion.run, int(digits), folder, data))
-    return groups
+    was first met)."""
+    return [
+        Group(champion.run, gen, path.parent, same_run(champion, path.read_bytes(), path))
+        for gen, path in generation_files(champion.folder.parent, "genotype.json")
+        if path.parent != champion.folder
+    ]
 
 
 def campaign_best(run: PlannedRun, champion: Group) -> Group | None:
@@ -126,22 +137,14 @@ def campaign_best(run: PlannedRun, champion: Group) -> Group | None:
     champion.json moves on, so a group the campaign found between two reproductions is met
     here."""
     best = None
-    for kept in sorted((run.directory / POSTEVALUATIONS).glob(f"gen-*/{KEPT_GENOTYPE}")):
-        digits = kept.parent.name.removeprefix("gen-")
+    for gen, kept in generation_files(run.directory / POSTEVALUATIONS, KEPT_GENOTYPE):
         report = kept.parent / "postevaluation.json"
-        if not digits.isdigit() or not report.is_file():
+        if not report.is_file():
             continue
-        data = kept.read_bytes()
-        if fingerprint_of(data, kept) != fingerprint_of(champion.champion, champion.folder):
-            raise rp.ReproductionError(
-                f"{kept}: a champion of another run than {champion.folder.parent}; move it away"
-            )
-        envs = json.loads(report.read_text())["genotypes"][0]["envs"]
-        rates = sorted((envs[e]["success_rate"] for e in envs), reverse=False)
-        key = (rates[0], rates[-1])
+        data = same_run(champion, kept.read_bytes(), kept)
+        key = rank(report_success(report))
         if best is None or key > best[0]:
-            folder = champion.folder.parent / kept.parent.name
-            best = (key, Group(champion.run, int(digits), folder, data))
+            best = (key, Group(champion.run, gen, champion.folder.parent / kept.parent.name, data))
     return None if best is None else best[1]
 
 
@@ -175,21 +178,26 @@ def group_reproduction(group: Group, base: rp.Reproduction) -> rp.Reproduction:
     )
 
 
+def report_success(report: Path) -> dict[str, float]:
+    """Success per environment of a postevaluation report (postevaluation.json)."""
+    envs = json.loads(report.read_text())["genotypes"][0]["envs"]
+    return {e: v["success_rate"] for e, v in envs.items()}
+
+
 def success(group: Group) -> dict[str, float]:
     """The group's postevaluated success per environment."""
-    report = json.loads((group.postevaluation / "postevaluation.json").read_text())
-    return {e: v["success_rate"] for e, v in report["genotypes"][0]["envs"].items()}
+    return report_success(group.postevaluation / "postevaluation.json")
+
+
+def rank(rates: dict[str, float]) -> tuple[float, float]:
+    """Higher is better: success in the worse environment, then in the better one."""
+    return (min(rates.values()), max(rates.values()))
 
 
 def best_group(groups: Sequence[Group]) -> Group:
     """The group with the highest success in its worse environment, then in its better one
     (the first of the plan's order on a tie)."""
-
-    def key(g: Group) -> tuple[float, float]:
-        rates = success(g).values()
-        return (min(rates), max(rates))
-
-    return max(groups, key=key)  # max keeps the first of equal keys
+    return max(groups, key=lambda g: rank(success(g)))  # max keeps the first of equal keys
 
 
 def run_group(groups: Sequence[Group]) -> Group:

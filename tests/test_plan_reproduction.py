@@ -60,7 +60,7 @@ def files_in(folder: Path) -> dict:
 
 
 def write_report(folder: Path, rates: dict[str, float]) -> None:
-    folder.mkdir(parents=True)
+    folder.mkdir(parents=True, exist_ok=True)
     envs = {e: {"success_rate": r} for e, r in rates.items()}
     (folder / "postevaluation.json").write_text(json.dumps({"genotypes": [{"envs": envs}]}))
 
@@ -185,12 +185,10 @@ def test_a_champion_the_campaign_kept_becomes_a_group(tmp_path, plan, capsys):
     kept it beside its postevaluation (which says 50% in both), so it is a's group."""
     kept = tmp_path / "a" / "postevaluation" / "gen-00001"
     ctl.save_genotype(kept / "genotype.json", random_genes(), generation=1)
-    write_report(kept / "x", {"L": 0.5, "R": 0.5})
-    (kept / "x" / "postevaluation.json").rename(kept / "postevaluation.json")
+    write_report(kept, {"L": 0.5, "R": 0.5})
     worse = tmp_path / "a" / "postevaluation" / "gen-00000"
     ctl.save_genotype(worse / "genotype.json", random_genes(), generation=0)
-    write_report(worse / "x", {"L": 0.4, "R": 0.9})
-    (worse / "x" / "postevaluation.json").rename(worse / "postevaluation.json")
+    write_report(worse, {"L": 0.4, "R": 0.9})
     out = tmp_path / "repro"
     argv = [str(plan), "--out", str(out), "--workers", "1", "--repeats", "1", "--cycles", "30"]
     assert main([*argv, "--steps", "postevaluate"]) == 0
