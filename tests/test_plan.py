@@ -243,10 +243,11 @@ def test_a_stopped_and_resumed_plan_evolves_as_an_uninterrupted_one(tmp_path):
     whole, parts = tmp_path / "whole", tmp_path / "parts"
     for d in (whole, parts):
         d.mkdir()
-    # the budget is no part of a run's identity; the whole run's is 5 times the other's, so it
-    # has generations beyond all of the other's, however fast this machine spends CPU time
-    pl.run_plan(write_plan(whole, runs.format(0.003)), hours=0.05, jobs=1, echo=lambda m: None)
-    path = write_plan(parts, runs.format(0.0006))
+    # the budget is no part of a run's identity: the stopped run's (10.8 CPU-s) is more than
+    # its ~9 s first sitting can spend on one worker, and the whole run's twice that, so it has
+    # generations beyond all of the other's, however fast this machine spends CPU time
+    pl.run_plan(write_plan(whole, runs.format(0.006)), hours=0.05, jobs=1, echo=lambda m: None)
+    path = write_plan(parts, runs.format(0.003))
     said = []
     pl.run_plan(path, hours=0.0025, jobs=1, echo=said.append)  # ~9 s, stopped part-way
     run = pl.read_plan(path)[0]
