@@ -1,9 +1,10 @@
 """The reproduction of one evolved group: the paper's sec. 8 analyses of one genotype, resumable.
 
 `swarmjoco reproduce GENOTYPE.json --out DIR` (or `python scripts/reproduce.py`) runs these
-steps in its own process, each a library call (swarmjoco.jobs), appends the equivalent
-`swarmjoco` command line of each to DIR/commands.sh (so every figure has the command that
-remakes it) and its command line and report to DIR/logs/STEP.log:
+steps in its own process, each a library call (swarmjoco.jobs), adds the equivalent
+`swarmjoco` command line of each to DIR/commands.sh once (so every figure has the command that
+remakes it; a job resumed after a stop is not listed again) and its command line and report,
+every time it runs, to DIR/logs/STEP.log:
 
     postevaluation/         postevaluate, seed 0: Fig. 6, Table 1 (paper sec. 8.1)
     postevaluation-seed1/   the same with seed 1: a second, independent sample of 2 x 1,200
@@ -361,6 +362,15 @@ def _record(out: Path, cmd: jobs.Job) -> None:
     atomic_write_text(out / SETTINGS_FILE, json.dumps(record, indent=1, sort_keys=True) + "\n")
 
 
+def record_command(path: Path, line: str) -> None:
+    """Add a command line to a commands.sh, unless it is there already (a job resumed after a
+    stop runs the same command again; listed twice, the script would refuse its own outputs)."""
+    if path.exists() and line in path.read_text().splitlines():
+        return
+    with open(path, "a") as sh:
+        sh.write(line + "\n")
+
+
 def step_done(step: Step) -> bool:
     """Whether every output of a step exists (a step that needs another is not done while
     that one is not)."""
@@ -416,8 +426,7 @@ def run_step_list(
             # replaced: the job is deterministic, so they come back the same
             replace = any(present)
             line = shlex.join(["swarmjoco", *cmd.argv, *(["--force"] if replace else [])])
-            with open(out / "commands.sh", "a") as sh:
-                sh.write(line + "\n")
+            record_command(out / "commands.sh", line)
             with open(log, "a") as f:
                 f.write(f"$ {line}\n")
                 f.flush()

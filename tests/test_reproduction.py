@@ -172,13 +172,16 @@ def test_pipeline_runs_resumes_and_logs_its_commands(tmp_path, capsys):
     assert main(argv) == 0
     assert (out / "commands.sh").read_text().splitlines() == lines
     assert {p: p.stat().st_mtime_ns for p in out.rglob("*.json")} == stamps
-    # an interrupted step (one of two environments written) finishes the other only
+    # an interrupted step (one of two environments written) finishes the other only; its
+    # command is in commands.sh once (run as a script, a second copy would find its outputs
+    # there and refuse), and in the step's log each time it ran
     for p in (out / "trajectory").glob("trajectory_R.*"):
         p.unlink()
     assert main(argv) == 0
-    new = (out / "commands.sh").read_text().splitlines()[len(lines) :]
-    assert len(new) == 1 and "--env R" in new[0]
     assert (out / "trajectory" / "trajectory_R.json").exists()
+    assert (out / "commands.sh").read_text().splitlines() == lines
+    runs = [x for x in (out / "logs" / "trajectory.log").read_text().splitlines() if "--env R" in x]
+    assert len(runs) == 2 and runs[0] == runs[1] == "$ " + lines[2]
     # a job that fails: its error in one line, naming the step and its log
     (out / "sound").write_text("not a folder")
     capsys.readouterr()
