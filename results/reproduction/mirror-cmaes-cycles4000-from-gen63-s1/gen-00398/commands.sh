@@ -1,0 +1,1 @@
+swarmjoco postevaluate results/reproduction/mirror-cmaes-cycles4000-from-gen63-s1/gen-00398/genotype.json --out results/reproduction/mirror-cmaes-cycles4000-from-gen63-s1/gen-00398/postevaluation --label 'mirror-cmaes-cycles4000-from-gen63-s1 gen 398' --seed 0 --quiet --workers 2 --repeats 100 --cycles 10000
