@@ -19,6 +19,7 @@ import threading
 from contextlib import contextmanager
 from dataclasses import dataclass, fields
 
+from swarmjoco import stopping
 from swarmjoco.errors import ParameterError
 from swarmjoco.geometry import ENVS
 
@@ -68,26 +69,25 @@ def error_line(exc: Exception) -> str:
     return str(exc)
 
 
-def _interrupt(signum, frame) -> None:
-    raise KeyboardInterrupt
-
-
 @contextmanager
 def stop_on_signals():
     """Within: SIGINT and SIGTERM both raise KeyboardInterrupt, so that every command stops as
     on Ctrl-C (keeping what it saved, saying how to resume) also when it was started in the
     background (`nohup ... &`, where SIGINT is ignored) and stopped with `kill`. The previous
     handlers come back on exit; outside the main thread (where Python allows no handler)
-    nothing changes."""
+    nothing changes. The handler also remembers the request (swarmjoco.stopping), so that a
+    KeyboardInterrupt lost in a finalizer is raised again at the run's next safe point."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    before = {s: signal.signal(s, _interrupt) for s in (signal.SIGINT, signal.SIGTERM)}
+    stopping.reset()
+    before = {s: signal.signal(s, stopping.ask_stop) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         yield
     finally:
         for s, handler in before.items():
             signal.signal(s, handler)
+        stopping.reset()  # handled within: the caller's next run starts with no request
 
 
 def script_main(argv: list[str] | None, prog: str, parser: OneLineParser, run) -> int:

@@ -44,6 +44,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from swarmjoco import stopping
 from swarmjoco import task as tk
 from swarmjoco.commands.options import error_line, world_flags
 from swarmjoco.errors import parts
@@ -269,7 +270,7 @@ def _work(job: Job, log: str, force: bool, errors) -> None:
     appended to `log`. Exit status 0, 130 (interrupted), 2 (a library error, sent to
     `errors`) or 1 (anything else, its traceback in the log)."""
     os.setsid()
-    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGINT, stopping.ask_stop)  # as Python's own, and not lost (stopping)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
     fd = os.open(log, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o644)
     os.dup2(fd, 1)  # also this worker's own pool processes and C libraries write here

@@ -49,7 +49,7 @@ import numpy as np
 
 import swarmjoco
 from swarmjoco import controller as ctl
-from swarmjoco import seeds
+from swarmjoco import seeds, stopping
 from swarmjoco.errors import Param
 from swarmjoco.evolution import validation as vl
 from swarmjoco.evolution.algorithms import make_algorithm
@@ -553,6 +553,7 @@ def _evolve_run(folder: RunFolder, algo, map_fn, progress: bool, observer) -> Ru
             )
             if observer is not None:
                 observer(rep)
+            stopping.check()  # a Ctrl-C swallowed by a finalizer (the plot's) stops here
     finally:
         bar.close()
     return _result(folder, stopped)

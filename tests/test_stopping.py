@@ -1,0 +1,59 @@
+"""A Ctrl-C that lands in a finalizer is not lost (swarmjoco.stopping)."""
+
+from __future__ import annotations
+
+import signal
+import weakref
+
+import pytest
+
+from swarmjoco import evolution as evo
+from swarmjoco import stopping
+from swarmjoco.commands.options import stop_on_signals
+
+# the KeyboardInterrupt a weakref callback swallows is reported to sys.unraisablehook, which
+# pytest turns into this warning: expected here
+pytestmark = pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
+
+TINY = dict(population=6, cycles=30, generations=5, seed=7, validation_interval=1e9)
+
+
+class _Figure:  # stands for an object whose weakref callbacks run when it is freed (matplotlib's)
+    pass
+
+
+def _ctrl_c_while_freeing() -> None:
+    """Free an object whose weakref callback receives SIGINT: Python runs the handler inside the
+    callback, prints "Exception ignored in ..." and goes on without the KeyboardInterrupt."""
+    obj = _Figure()
+    ref = weakref.ref(obj, lambda _: signal.raise_signal(signal.SIGINT))
+    del obj  # the callback runs here, the KeyboardInterrupt it raised is swallowed
+    assert ref() is None
+
+
+def test_a_swallowed_ctrl_c_is_remembered_and_raised_at_check():
+    with stop_on_signals():
+        assert not stopping.asked()
+        _ctrl_c_while_freeing()  # no KeyboardInterrupt reaches this frame
+        assert stopping.asked()
+        with pytest.raises(KeyboardInterrupt):
+            stopping.check()
+    # handled within: outside, nothing is asked and check() lets the caller go on
+    assert not stopping.asked()
+    stopping.check()
+
+
+def test_an_evolution_stops_after_the_generation_whose_ctrl_c_was_swallowed(tmp_path):
+    settings = evo.build_settings(None, TINY)
+    seen = []
+
+    def observer(report) -> None:
+        seen.append(report.record["generation"])
+        if len(seen) == 2:
+            _ctrl_c_while_freeing()  # as when a plot's figure is freed during generation 1
+
+    with stop_on_signals(), pytest.raises(KeyboardInterrupt):
+        evo.evolve(tmp_path, settings, progress=False, observer=observer)
+    # it stopped at the end of generation 1, of 5: generations 0 and 1 are in its checkpoint
+    assert seen == [0, 1]
+    assert evo.load_checkpoint(tmp_path / "run-00" / evo.CHECKPOINT).generation == 2
