@@ -45,6 +45,7 @@ from swarmjoco.errors import parts
 from swarmjoco.evolution.params import EvolutionError
 from swarmjoco.evolution.plan import KEPT_GENOTYPE, PlannedRun, read_plan
 from swarmjoco.evolution.run import POSTEVALUATIONS
+from swarmjoco.evolution.validation import generation_files, report_success
 from swarmjoco.io import atomic_write_bytes, atomic_write_text
 
 BEST_FILE = "best.json"
@@ -94,16 +95,6 @@ def fingerprint_of(data: bytes, path: Path) -> str | None:
         return json.loads(data).get("fingerprint")
     except (ValueError, AttributeError):
         raise rp.ReproductionError(f"{path}: not a champion file") from None
-
-
-def generation_files(folder: Path, name: str) -> list[tuple[int, Path]]:
-    """(generation, file) of each folder/gen-GGGGG/NAME that exists, in generation order."""
-    found = []
-    for path in folder.glob(f"gen-*/{name}"):
-        digits = path.parent.name.removeprefix("gen-")
-        if digits.isdigit() and path.is_file():
-            found.append((int(digits), path))
-    return sorted(found)
 
 
 def same_run(champion: Group, data: bytes, path: Path) -> bytes:
@@ -176,12 +167,6 @@ def group_reproduction(group: Group, base: rp.Reproduction) -> rp.Reproduction:
         world=rp.world_flags(meta),
         n_starts=rp.world_task(meta).layout.n_starts,
     )
-
-
-def report_success(report: Path) -> dict[str, float]:
-    """Success per environment of a postevaluation report (postevaluation.json)."""
-    envs = json.loads(report.read_text())["genotypes"][0]["envs"]
-    return {e: v["success_rate"] for e, v in envs.items()}
 
 
 def success(group: Group) -> dict[str, float]:

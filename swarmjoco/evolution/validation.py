@@ -142,18 +142,31 @@ def champion_bar(champion: dict, postevaluated: dict[int, float]) -> tuple[float
     return max(own, (max(postevaluated.values()), -math.inf))
 
 
+def generation_files(folder: Path, name: str) -> list[tuple[int, Path]]:
+    """(generation, file) of each folder/gen-GGGGG/NAME that exists (a plan's layout), in
+    generation order."""
+    found = []
+    for path in folder.glob(f"gen-*/{name}"):
+        digits = path.parent.name.removeprefix("gen-")
+        if digits.isdigit() and path.is_file():
+            found.append((int(digits), path))
+    return sorted(found)
+
+
+def report_success(report: Path) -> dict[str, float]:
+    """Success per environment of a postevaluation report (postevaluation.json)."""
+    envs = json.loads(report.read_text())["genotypes"][0]["envs"]
+    return {e: float(v["success_rate"]) for e, v in envs.items()}
+
+
 def read_postevaluated(folder: Path) -> dict[int, float]:
     """{generation: worse-environment success} of the champions postevaluated in
     folder/gen-GGGGG/postevaluation.json (a plan's layout); {} if there are none. A report
     still being written, or not a postevaluation, is passed over (read again next time)."""
     found: dict[int, float] = {}
-    for report in sorted(folder.glob("gen-*/postevaluation.json")):
-        digits = report.parent.name.removeprefix("gen-")
+    for generation, report in generation_files(folder, "postevaluation.json"):
         try:
-            envs = json.loads(report.read_text())["genotypes"][0]["envs"]
-            rates = [float(envs[e]["success_rate"]) for e in envs]
-        except (OSError, ValueError, KeyError, IndexError, TypeError):
+            found[generation] = min(report_success(report).values())
+        except (OSError, ValueError, KeyError, IndexError, TypeError, AttributeError):
             continue
-        if digits.isdigit() and rates:
-            found[int(digits)] = min(rates)
     return found
