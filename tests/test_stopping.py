@@ -1,4 +1,4 @@
-"""A Ctrl-C that lands in a finalizer is not lost (swarmjoco.stopping)."""
+"""A Ctrl-C that lands in a finalizer is not lost, nor breaks what must finish (stopping)."""
 
 from __future__ import annotations
 
@@ -57,3 +57,45 @@ def test_an_evolution_stops_after_the_generation_whose_ctrl_c_was_swallowed(tmp_
     # it stopped at the end of generation 1, of 5: generations 0 and 1 are in its checkpoint
     assert seen == [0, 1]
     assert evo.load_checkpoint(tmp_path / "run-00" / evo.CHECKPOINT).generation == 2
+
+
+def test_a_stop_asked_within_deferred_waits_for_the_block_and_is_raised_as_it_ends():
+    finished = []
+    with stop_on_signals():
+        with pytest.raises(KeyboardInterrupt):
+            with stopping.deferred():
+                with stopping.deferred():  # nested: only the outermost end raises
+                    signal.raise_signal(signal.SIGINT)
+                    finished.append("inner")
+                finished.append("outer")
+        assert finished == ["inner", "outer"]
+        # an error of the block's own goes on as it is, not turned into the stop
+        with pytest.raises(ZeroDivisionError):
+            with stopping.deferred():
+                signal.raise_signal(signal.SIGINT)
+                raise ZeroDivisionError
+        # outside a deferred block the handler raises at once again
+        with pytest.raises(KeyboardInterrupt):
+            signal.raise_signal(signal.SIGINT)
+            finished.append("not reached")
+    assert finished == ["inner", "outer"]
+
+
+def test_a_ctrl_c_during_the_plot_lets_it_finish_then_stops_the_evolution(tmp_path, monkeypatch):
+    """A KeyboardInterrupt inside matplotlib's first import broke it (ImportError: initialization
+    failed) and crashed the worker as it exited; the plot now finishes and the stop follows."""
+    from swarmjoco.evolution import run as run_module
+
+    real = run_module.plot_fitness
+
+    def plot_hit_by_ctrl_c(path, *args, **kwargs):
+        signal.raise_signal(signal.SIGINT)  # as if it landed in the import or a finalizer
+        real(path, *args, **kwargs)
+
+    monkeypatch.setattr(run_module, "plot_fitness", plot_hit_by_ctrl_c)
+    settings = evo.build_settings(None, TINY)
+    with stop_on_signals(), pytest.raises(KeyboardInterrupt):
+        evo.evolve(tmp_path, settings, progress=False)
+    folder = tmp_path / "run-00"
+    assert (folder / evo.PLOT).stat().st_size > 0  # the plot of generation 0 was made whole
+    assert evo.load_checkpoint(folder / evo.CHECKPOINT).generation == 1  # stopped right after

@@ -345,7 +345,8 @@ class RunFolder:
         genes, st.optimiser = algo.ask(st.optimiser)
         chunks = int(getattr(map_fn, "parallelism", 1))
         ev = evaluate(genes, trials, p.task, map_fn, chunks, p.fitness_over_envs)
-        st.optimiser, extra = algo.tell(st.optimiser, genes, ev.fitness, ev)
+        with stopping.deferred():  # a quick update, whose lazy imports (scipy) must not break
+            st.optimiser, extra = algo.tell(st.optimiser, genes, ev.fitness, ev)
         f = ev.fitness
         ib = int(np.argmax(f))
         st.cpu += ev.cpu
@@ -417,6 +418,12 @@ class RunFolder:
         )
 
     def plot(self) -> None:
+        """Its figures: whole, even if a stop is asked meanwhile (stopping.deferred: a
+        KeyboardInterrupt within matplotlib's first import or its finalizers breaks it)."""
+        with stopping.deferred():
+            self._plot()
+
+    def _plot(self) -> None:
         st = self.state
         plot_fitness(
             self.dir / PLOT,
@@ -496,10 +503,11 @@ def evolve(
             _evolve_run(folder, make_algorithm(settings.params), map_fn, progress, observer)
         )
         if settings.runs > 1:
-            plot_runs(
-                Path(out) / PLOT,
-                {f"run {f.index}": f.state.history_best for f in folders if f.state},
-            )
+            with stopping.deferred():  # as RunFolder.plot
+                plot_runs(
+                    Path(out) / PLOT,
+                    {f"run {f.index}": f.state.history_best for f in folders if f.state},
+                )
     return results
 
 
