@@ -28,6 +28,8 @@ from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
+from swarmjoco import stopping
+
 if TYPE_CHECKING:  # the engine (MuJoCo) is imported only where trials run
     from swarmjoco.engine import Perturbation, Results, Trial
     from swarmjoco.task import TaskConfig
@@ -418,6 +420,7 @@ def run_jobs(
     def done(c: int, out: ChunkResult) -> None:
         if progress is not None:
             progress(len(out.results.end))
+        stopping.check()  # a Ctrl-C a finalizer swallowed stops the trials here (kept chunks stay)
 
     t0 = time.perf_counter()
     if _takes_on_result(pmap):

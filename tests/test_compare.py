@@ -150,7 +150,9 @@ def assert_readable(fig) -> None:
 def many_runs(tmp_path) -> list:
     """Eleven runs with long settings: two of one folder, one validated once at 0%, two never."""
     hours = [0.5 * (g + 1) for g in range(30)]  # 15 CPU-hours: two-digit tick labels
-    long = {"fitness_over_envs": "worse", "cmaes_sigma": 0.05, "cmaes_max_restarts": 4}
+    long = {"fitness_over_envs": "worse", "cmaes_sigma": 0.05, "cmaes_max_restarts": 4,
+            "population": 15, "trials": 24, "symmetry": "mirror", "cmaes_restarts": "none",
+            "cmaes_stagnation": 30}  # a legend entry longer than the page is wide  # fmt: skip
     runs_of = [("multi", "cmaes", {5: (0.2, 0.4)}, {}), ("zero", "cmaes", {3: (0.0, 0.0)}, long)]
     for i in range(7):
         arm = (f"arm-{i}-with-a-long-name", "ga", {10: (0.5, 0.1 * i)}, {"trials": 2 * i + 2})

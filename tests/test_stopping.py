@@ -99,3 +99,36 @@ def test_a_ctrl_c_during_the_plot_lets_it_finish_then_stops_the_evolution(tmp_pa
     folder = tmp_path / "run-00"
     assert (folder / evo.PLOT).stat().st_size > 0  # the plot of generation 0 was made whole
     assert evo.load_checkpoint(folder / evo.CHECKPOINT).generation == 1  # stopped right after
+
+
+def test_a_swallowed_ctrl_c_stops_a_run_of_trials_at_the_end_of_its_chunk():
+    """Postevaluations, disruption tests and validations run their trials in chunks
+    (parallel.run_jobs): a Ctrl-C lost in a finalizer stops them when the chunk ends, after it is
+    handed on (a resumable postevaluation keeps it), not after all of them."""
+    import numpy as np
+
+    from swarmjoco import engine as en
+    from swarmjoco import parallel as pl
+    from swarmjoco import task as tk
+
+    genes = np.random.default_rng(4).uniform(size=(1, 84))
+    trials = tuple(en.Trial(0, "L", s) for s in range(3))
+    ran, handed_on = [], []
+
+    def chunk_with_a_freed_figure(*args):
+        ran.append(len(ran))
+        if len(ran) == 1:
+            _ctrl_c_while_freeing()
+        return pl.run_chunk(*args)
+
+    def keeping_map(fn, *iterables, on_result=None):  # as a resumable postevaluation's map
+        def keep(i, res):
+            handed_on.append(i)
+            on_result(i, res)
+
+        return pl.SerialMap()(fn, *iterables, on_result=keep)
+
+    with stop_on_signals(), pytest.raises(KeyboardInterrupt):
+        pl.run_jobs(genes, [pl.TrialJob(trials)], tk.TaskConfig(cycles=20), keeping_map,
+                    chunk_size=1, task=chunk_with_a_freed_figure)  # fmt: skip
+    assert ran == [0] and handed_on == [0]  # 1 of the 3 chunks, and it was handed on

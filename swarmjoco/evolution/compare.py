@@ -260,7 +260,9 @@ def compare_figure(runs: list[RunSeries]):
     from matplotlib.ticker import MaxNLocator
 
     kinds = settings(runs)
-    fig = Figure(figsize=(8.0, 9.5 + 0.19 * len(kinds)), layout="constrained")
+    labels = [_legend_label(runs, setting) for setting in kinds]
+    lines = sum(label.count("\n") + 1 for label in labels)
+    fig = Figure(figsize=(8.0, 9.5 + 0.19 * lines), layout="constrained")
     grid = fig.add_gridspec(3, 2, height_ratios=(1.0, 0.8, 1.0))
     av = fig.add_subplot(grid[0, :])
     # the half-width panels get their own (fewer) x ticks, so their labels never overlap
@@ -305,18 +307,22 @@ def compare_figure(runs: list[RunSeries]):
     af.set_title("thin: one run; thick: median per setting", fontsize=8)
     for ax in (av, af, *per_env.values()):
         ax.grid(alpha=0.3)
-    handles, labels = [], []
-    for setting in kinds:
-        mine = [r for r in runs if r.setting == setting]
-        n, v = len(mine), sum(bool(r.points) for r in mine)
-        c, ls = style[setting]
-        handles.append(Line2D([], [], color=c, ls=ls, lw=2.2))
-        note = "never validated" if v == 0 else ("" if v == n else f"{v} validated")
-        labels.append(f"{setting}: {n} run{'s' if n > 1 else ''}" + (f", {note}" if note else ""))
+    handles = [Line2D([], [], color=style[k][0], ls=style[k][1], lw=2.2) for k in kinds]
     # long handles: the dash patterns are scaled by the line width and need room to show
     fig.legend(handles, labels, loc="outside lower center", fontsize=8, ncols=1, frameon=False,
                handlelength=7)  # fmt: skip
     return fig
+
+
+def _legend_label(runs: list[RunSeries], setting: str) -> str:
+    """A setting's legend entry, wrapped to the figure's width: its runs, how many validated."""
+    import textwrap
+
+    mine = [r for r in runs if r.setting == setting]
+    n, v = len(mine), sum(bool(r.points) for r in mine)
+    note = "never validated" if v == 0 else ("" if v == n else f"{v} validated")
+    label = f"{setting}: {n} run{'s' if n > 1 else ''}" + (f", {note}" if note else "")
+    return "\n".join(textwrap.wrap(label, 95))
 
 
 def _pct(x: float) -> str:
