@@ -15,6 +15,7 @@ mid grey, and with their own line styles, so that two robots differ in colour or
 from __future__ import annotations
 
 import io
+import textwrap
 from pathlib import Path
 
 from swarmjoco import geometry as g
@@ -50,6 +51,15 @@ def robot_style(i: int, kinds=g.ROBOT_KINDS) -> dict:
         "ls": ROBOT_LINESTYLES[i % len(ROBOT_LINESTYLES)],
         "label": robot_label(i, kinds),
     }
+
+
+LEGEND_CHARS = 95  # characters per line of a legend entry below a 7-8 inch wide figure
+
+
+def legend_entry(text: str) -> str:
+    """A legend entry below a figure, wrapped to its width (long run settings otherwise run off
+    the page); count its lines to size the figure."""
+    return "\n".join(textwrap.wrap(text, LEGEND_CHARS))
 
 
 def png_bytes(fig) -> bytes:

@@ -26,7 +26,7 @@ from swarmjoco.evolution.checkpoint import read_meta
 from swarmjoco.evolution.params import EvolutionError, EvolutionParams, genotype_digest
 from swarmjoco.evolution.plots import plot_runs
 from swarmjoco.evolution.run import CHECKPOINT, LOG, read_log, validation_points
-from swarmjoco.figures import save_png
+from swarmjoco.figures import legend_entry, save_png
 from swarmjoco.geometry import ENVS
 from swarmjoco.io import atomic_write_text
 
@@ -316,13 +316,11 @@ def compare_figure(runs: list[RunSeries]):
 
 def _legend_label(runs: list[RunSeries], setting: str) -> str:
     """A setting's legend entry, wrapped to the figure's width: its runs, how many validated."""
-    import textwrap
-
     mine = [r for r in runs if r.setting == setting]
     n, v = len(mine), sum(bool(r.points) for r in mine)
     note = "never validated" if v == 0 else ("" if v == n else f"{v} validated")
     label = f"{setting}: {n} run{'s' if n > 1 else ''}" + (f", {note}" if note else "")
-    return "\n".join(textwrap.wrap(label, 95))
+    return legend_entry(label)
 
 
 def _pct(x: float) -> str:

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from swarmjoco.figures import legend_entry
 from swarmjoco.figures import save_png as _save
 
 ENV_COLOURS = {"L": "#1f4e9c", "R": "#d9822b"}  # Env. L blue, Env. R orange, in every figure
@@ -103,11 +104,9 @@ def runs_figure(curves: dict):
     its size whatever the number of runs); past ten runs the colours repeat with another line
     style.
     """
-    import textwrap
-
     from matplotlib.figure import Figure
 
-    labels = ["\n".join(textwrap.wrap(str(k), 95)) for k in curves]
+    labels = [legend_entry(str(k)) for k in curves]
     lines = sum(label.count("\n") + 1 for label in labels)
     fig = Figure(figsize=(7.0, 4.0 + 0.2 * lines), layout="constrained")
     ax = fig.subplots()
