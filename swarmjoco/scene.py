@@ -1,9 +1,10 @@
 """The MuJoCo scene: the arena with two R_IR and one R_AL, composed with dm_control.mjcf.
 
-`build_scene` loads `models/arena.xml`, attaches three copies of `models/robot.xml` (as the
+`compose` loads `models/arena.xml`, attaches three copies of `models/robot.xml` (as the
 dm_control soccer task attaches its players), strips the sensors a robot type does not have,
-adds the contact sensors that report collisions, and compiles. `Scene` wraps the compiled model
-with the addresses the rest of the package reads by name, never by hard-coded index.
+adds the contact sensors that report collisions, and `make_scene` compiles. `Scene` wraps the
+compiled model with the addresses the rest of the package reads by name, never by hard-coded
+index. The MJCF is the package's data, `swarmjoco/models/` (`models_dir`).
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ import copy
 import os
 from dataclasses import dataclass, field
 from functools import lru_cache
+from importlib import resources
 from pathlib import Path
 
 import mujoco
@@ -25,13 +27,22 @@ from swarmjoco.geometry import ENVS
 
 
 def models_dir() -> Path:
-    """The folder holding the MJCF files (override with SWARMJOCO_MODELS)."""
+    """The folder holding the MJCF files: the package's own `swarmjoco/models/`, package data
+    found through importlib.resources, so an installed wheel finds them from any folder (as
+    dm_control's suite reads its XML). SWARMJOCO_MODELS names another folder instead."""
     env = os.environ.get("SWARMJOCO_MODELS")
-    path = Path(env) if env else Path(__file__).resolve().parent.parent / "models"
+    if env:
+        path = Path(env)
+    else:
+        # An installed wheel or an editable install is a folder on disk, so this is a real
+        # path (dm_control.mjcf reads files by path; a zipped package would fail the check).
+        path = Path(str(resources.files("swarmjoco") / "models"))
     if not (path / "robot.xml").is_file():
+        where = "SWARMJOCO_MODELS" if env else "the installed package"
         raise FileNotFoundError(
-            f"MJCF models not found in {path}: "
-            "set SWARMJOCO_MODELS to the repository's models/ folder"
+            f"MJCF models not found in {path} ({where}): reinstall swarmjoco (its wheel ships "
+            "swarmjoco/models/), or set SWARMJOCO_MODELS to a folder holding robot.xml, "
+            "arena.xml and scene.xml"
         )
     return path
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import golden
 import numpy as np
 import pytest
 
@@ -59,12 +60,14 @@ def test_ctrnn_protocol_first_step_by_hand():
 
 def test_ctrnn_numpy_path_gives_the_numbers_recorded_before_the_protocol():
     # recorded with the engine before controllers existed (SWARMJOCO_KERNELS=0 swarmjoco
-    # evaluate tests/data/long_seed1_gen89.json --trials 4 --seed 7 --cycles 1500, trial 0)
+    # evaluate tests/data/long_seed1_gen89.json --trials 4 --seed 7 --cycles 1500, trial 0) on
+    # one machine: equal to the goldens' tolerance on any other (an AMD EPYC gives
+    # 16.08755930556665), the cycle count exactly
     genes, _ = load_genotype(GENOTYPE)
     config = tk.preset("evolution", cycles=1500)
     res = en.Engine(kernels=False).run(genes[None], [en.Trial(0, "L", 2083679832)], config)
-    assert res.fitness[0] == 16.0875593055666
-    assert res.final_distance[0] == 0.8331142675775253
+    assert res.fitness[0] == golden.approx(16.0875593055666)
+    assert res.final_distance[0] == golden.approx(0.8331142675775253)
     assert int(res.cycles[0]) == 1500
 
 

@@ -6,12 +6,13 @@ postevaluation and recording bytes had the SHA-256 digests this file pinned befo
 optimiser and module refactors, and the evolution gave the numbers that the code from before
 those refactors gives there too (the note in goldens.json). Integers, strings and seeds must
 match exactly; floating-point numbers to within RTOL relative (plus ATOL absolute, for values
-near zero). Another CPU's SIMD paths round the last bits of a float differently, so bytes
-cannot tell rounding from a real change; RTOL can. Measured: numpy's AVX2 paths instead of
-AVX-512 (NPY_DISABLE_CPU_FEATURES, as on a CPU without AVX-512) move these numbers by at most
-1.6e-10 relative (an AMD EPYC was seen at about 1e-12; MuJoCo 4.0.1 instead of 4.1.0: 2e-16);
-a change of the IR range from 0.13 to 0.130001 m moves each of the four runs by 1.7e-5
-relative or more (README, "Reproducibility").
+near zero; tests/golden.py, the tolerance of every test of a recorded float). Another CPU's
+SIMD paths round the last bits of a float differently, so bytes cannot tell rounding from a
+real change; RTOL can. Measured: numpy's AVX2 paths instead of AVX-512
+(NPY_DISABLE_CPU_FEATURES, as on a CPU without AVX-512) move these numbers by at most 1.6e-10
+relative (an AMD EPYC was seen at about 1e-12; MuJoCo 4.0.1 instead of 4.1.0: 2e-16); a change
+of the IR range from 0.13 to 0.130001 m moves each of the four runs by 1.7e-5 relative or more
+(README, "Reproducibility").
 
 Same-machine determinism (1 vs 2 workers, batch size, a resume after SIGKILL) stays
 bit-identical and is tested where it lives (tests/test_evolution.py, tests/test_engine.py).
@@ -26,21 +27,19 @@ import csv
 import hashlib
 import io
 import json
-import math
 import shutil
 import sys
 from contextlib import redirect_stdout
 from pathlib import Path
 
 import pytest
+from golden import ATOL, RTOL, within
 
 from swarmjoco import cli
 
 DATA = Path(__file__).parent / "data"
 GENOTYPE = DATA / "long_seed1_gen89.json"  # results/long-seed1 at generation 89, frozen here
-GOLDENS = DATA / "goldens.json"
-RTOL = 1e-7
-ATOL = 1e-12
+GOLDENS = DATA / "goldens.json"  # written with RTOL and ATOL, tests/golden.py's tolerance
 # the fields of an evolution.jsonl line the golden covers (later fields are not pinned here)
 GA_KEYS = ("generation", "best", "mean", "std", "min", "seeds", "genes")
 RECORD_TOPICS = ["/state", "/trial"]
@@ -54,9 +53,7 @@ def mismatches(actual, golden, path: str = "") -> list[str]:
     if isinstance(golden, float):
         if isinstance(actual, bool) or not isinstance(actual, int | float):
             return [f"{path}: {actual!r}, golden {golden!r}"]
-        if math.isnan(golden) and math.isnan(actual):
-            return []
-        if abs(actual - golden) <= ATOL + RTOL * abs(golden):
+        if within(actual, golden):
             return []
         rel = abs(actual - golden) / max(abs(golden), ATOL)
         return [f"{path}: {actual!r}, golden {golden!r} (relative {rel:.1e})"]

@@ -118,11 +118,11 @@ def test_robots_eta_heading_and_light_are_visible(top):
 @pytest.mark.parametrize("size", [(W, H), (640, 480)])
 def test_default_camera_shows_the_whole_arena(backend, size):
     # The default camera films the arena from above, orthographic. Worked by hand: the drawn
-    # walls' outer faces span x in [-0.93, 0.93] and y in [-0.83, 0.28] (models/arena.xml); the
-    # view keeps 0.02 m around them, so the scale is min(w / 1.90, (h - band) / 1.15) px/m and
-    # the arena's bottom edge is 0.02 m above the frame's, centred left to right. (MuJoCo 4.1
-    # reads an orthographic free camera's fovy differently from 4.0: this frame was a close-up
-    # of the floor there.)
+    # walls' outer faces span x in [-0.93, 0.93] and y in [-0.83, 0.28]
+    # (swarmjoco/models/arena.xml); the view keeps 0.02 m around them, so the scale is
+    # min(w / 1.90, (h - band) / 1.15) px/m and the arena's bottom edge is 0.02 m above the
+    # frame's, centred left to right. (MuJoCo 4.1 reads an orthographic free camera's fovy
+    # differently from 4.0: this frame was a close-up of the floor there.)
     if backend != rd.current_backend():
         pytest.skip(f"this process's MuJoCo cannot render; {backend} works only in a child")
     w, h = size

@@ -93,8 +93,8 @@ def _xwd_rgb(data: bytes) -> np.ndarray:
 
 
 def _walls_and_text(shot: np.ndarray) -> tuple[int, int]:
-    """Pixels of the walls (models/arena.xml: rgba 0.42 0.30 0.22, lit: brown, red > green >
-    blue) and white pixels of the text box at the top left."""
+    """Pixels of the walls (swarmjoco/models/arena.xml: rgba 0.42 0.30 0.22, lit: brown, red >
+    green > blue) and white pixels of the text box at the top left."""
     r, gr, b = (shot[..., i].astype(int) for i in range(3))
     walls = (r > 50) & (r - gr > 15) & (gr - b > 10) & (r < 220)
     box = shot[:240, :420]
