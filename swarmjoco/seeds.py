@@ -14,6 +14,8 @@ takes; the engine derives the trial's start, noise and disruption streams from i
   `random`, numpy's legacy generator), by spawn key.
 - `validation_seed(env, start, repeat)`: the champion validation set, from an entropy no user
   seed can equal.
+- `recipe_stage_seed(seed, attempt, stage)`: the run seed of a search recipe's stage
+  (swarmjoco.evolution.recipe), attempt by attempt.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from swarmjoco.geometry import ENVS
 
 # Spawn keys of a run's independent streams (a run seed's SeedSequence children).
 GENERATION_TRIALS, INITIAL_GENES, PYTHON_RANDOM, NUMPY_LEGACY = 0, 1, 2, 3
+RECIPE_STAGES = 4  # a recipe's stage seeds, under the recipe run's own seed
 # 128 bits of entropy no user seed can equal (user seeds are < 2^64)
 VALIDATION_ENTROPY = int.from_bytes(
     hashlib.sha256(b"swarmjoco champion validation").digest()[:16], "little"
@@ -67,3 +70,9 @@ def validation_seed(env: str, start: int, repeat: int) -> int:
     """The seed of one champion-validation trial (P1..P12 in Env. L or R, repetition k)."""
     key = (ENVS.index(env), int(start), int(repeat))
     return _seed63(np.random.SeedSequence(VALIDATION_ENTROPY, spawn_key=key))
+
+
+def recipe_stage_seed(seed: int, attempt: int, stage: int) -> int:
+    """The run seed of stage `stage` (0-based) of attempt `attempt` of a recipe run of `seed`."""
+    key = (RECIPE_STAGES, int(attempt), int(stage))
+    return _seed63(np.random.SeedSequence(int(seed), spawn_key=key))

@@ -18,6 +18,13 @@ the same network), one whose genes are tied in pairs. Of its 84 genes 46 are fre
 Mirror-symmetric genotypes). Bilaterally symmetric CTRNNs are common in evolutionary robotics
 for this reason (e.g. Beer's chemotaxis and categorical-perception agents).
 
+A mirror-symmetric group can be *released* into the whole genotype space without changing its
+coordinates' meaning: in the release coordinates (`release_coordinates`) a genotype is its
+symmetric part (the 46 pair means, `contract`) and its antisymmetric part (the 38 half-differences
+of the tied pairs, shifted by 0.5 into [0, 1]); a symmetric genotype has every antisymmetric
+coordinate at 0.5. A search in these coordinates can take smaller steps in the 38 directions that
+break the symmetry than in the 46 that keep it (docs/search.md, The release).
+
 Everything here is index bookkeeping on the gene layout of `swarmjoco.controller`.
 """
 
@@ -32,7 +39,10 @@ MIRROR_SENSORY = (3, 2, 1, 0, 5, 4)  # N1 <-> N4, N2 <-> N3, N5 <-> N6
 MIRROR_INTER = (1, 0, 3, 2, 4)  # N7 <-> N8, N9 <-> N10, N11
 MIRROR_OUTPUT = (1, 0, 2)  # N12 <-> N13 (left/right wheel), N14 (eta)
 
-SYMMETRIES = ("none", "mirror")
+# none: all 84 genes (the paper's); mirror: the 46 free genes of mirror-symmetric genotypes;
+# release: all 84 genes in the release coordinates (CMA-ES only: a smaller initial step in the
+# antisymmetric directions, params.release_ratio)
+SYMMETRIES = ("none", "mirror", "release")
 
 
 def _gene_mirror() -> np.ndarray:
@@ -99,6 +109,36 @@ def is_symmetric(genes: np.ndarray) -> bool:
     return bool(np.array_equal(genes, genes[GENE_MIRROR]))
 
 
+# the tied pairs {k, GENE_MIRROR[k]} with k < GENE_MIRROR[k] (38), by their smaller gene
+PAIR_LOW = np.flatnonzero(np.arange(ctl.N_GENES) < GENE_MIRROR)
+PAIR_HIGH = GENE_MIRROR[PAIR_LOW]
+N_ANTISYMMETRIC = len(PAIR_LOW)  # 38 = 84 - 46
+
+
+def release_coordinates(genes: np.ndarray) -> np.ndarray:
+    """The release coordinates (..., 84) of genotypes (..., 84) in [0, 1]: the 46 free genes of
+    the nearest symmetric genotype (`contract`), then for each tied pair (k, m) in PAIR_LOW
+    order 0.5 + (gene_k - gene_m) / 2, all in [0, 1]; a symmetric genotype's last 38 are 0.5."""
+    genes = np.asarray(genes, dtype=float)
+    half = 0.5 * (genes[..., PAIR_LOW] - genes[..., PAIR_HIGH])
+    return np.concatenate([contract(genes), 0.5 + half], axis=-1)
+
+
+def from_release_coordinates(y: np.ndarray) -> np.ndarray:
+    """The genotypes (..., 84) of release coordinates (..., 84): each tied pair (k, m) at its
+    symmetric value plus and minus its half-difference y - 0.5, clipped to [0, 1] (the inverse
+    of `release_coordinates` on genotypes in [0, 1])."""
+    y = np.asarray(y, dtype=float)
+    if y.shape[-1] != ctl.N_GENES:
+        raise ValueError(f"release coordinates are {ctl.N_GENES} numbers, got {y.shape[-1]}")
+    genes = expand(y[..., :N_FREE])
+    half = y[..., N_FREE:] - 0.5
+    genes[..., PAIR_LOW] += half
+    genes[..., PAIR_HIGH] -= half
+    return np.clip(genes, 0.0, 1.0)
+
+
 def search_dimension(symmetry: str) -> int:
-    """Genes an optimiser searches over: 84, or 46 for mirror-symmetric genotypes."""
+    """Genes an optimiser searches over: 84 (also in the release coordinates), or 46 for
+    mirror-symmetric genotypes."""
     return N_FREE if symmetry == "mirror" else ctl.N_GENES

@@ -259,8 +259,12 @@ def test_cpu_seconds_stops_and_extending_generations_resumes(tmp_path):
     evo.evolve(tmp_path / "ref", tiny(generations=3), progress=False)
     # the search is the same; the first session's end added a validation the other run lacks
     assert_same_evolution(tmp_path / "run-00", tmp_path / "ref" / "run-00")
+    before = {p.name: p.read_bytes() for p in (tmp_path / "run-00").iterdir()}
     again = evo.evolve(tmp_path, tiny(generations=2), progress=False)
     assert again[0].stopped == "already complete" and again[0].generations == 3
+    # a complete run's files stay untouched (best.json and champion.json keep generations 3)
+    assert {p.name: p.read_bytes() for p in (tmp_path / "run-00").iterdir()} == before
+    assert ctl.load_genotype(tmp_path / "run-00" / evo.BEST)[1]["config"]["generations"] == 3
 
 
 def test_torn_log_and_stale_best_are_repaired_on_resume(tmp_path):

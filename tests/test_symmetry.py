@@ -201,5 +201,5 @@ def test_a_bad_symmetry_is_refused_with_one_line(tmp_path, capsys):
     cfg.write_text('symmetry = "left"\n')
     assert cli.main(["evolve", "--out", str(tmp_path / "o"), "--config", str(cfg)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "symmetry must be one of none, mirror, not 'left'" in err[0]
+    assert len(err) == 1 and "symmetry must be one of none, mirror, release, not 'left'" in err[0]
     assert not (tmp_path / "o").exists()

@@ -61,8 +61,24 @@ def register(subparsers) -> argparse.ArgumentParser:
         "--out",
         type=Path,
         metavar="DIR",
-        default=Path("runs/evolve"),
-        help="output folder (default: %(default)s)",
+        default=None,
+        help="output folder (default: runs/evolve; with --recipe runs/recipe/NAME-sSEED)",
+    )
+    p.add_argument(
+        "--recipe",
+        metavar="NAME|FILE.toml",
+        help="run a search recipe instead: stages of evolution and the rules between them, from "
+        "a random start to a group at the goal or to --cpu-hours, its group's figures from a "
+        "postevaluation seed that no rule reads (docs/search.md, Search recipes); the package "
+        "has 'goal'; takes only --out, --seed, --cpu-hours, --workers and --quiet (default: "
+        "none, one evolution of the flags' settings)",
+    )
+    p.add_argument(
+        "--cpu-hours",
+        type=float,
+        metavar="H",
+        help="a recipe run's budget: nominal CPU-hours of evaluation, validation and "
+        "postevaluation (default: the recipe's, 12 for goal)",
     )
     p.add_argument(
         "--generations",
@@ -142,10 +158,12 @@ def register(subparsers) -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--symmetry",
-        choices=("none", "mirror"),
-        help="the genotypes searched: none (all 84 genes, the paper's; default) or mirror "
+        choices=("none", "mirror", "release"),
+        help="the genotypes searched: none (all 84 genes, the paper's; default), mirror "
         "(only mirror-symmetric genotypes, whose Env. L and Env. R success are equal: 46 free "
-        "genes; docs/search.md)",
+        "genes) or release (all 84 genes in coordinates that separate the symmetric from the "
+        "antisymmetric part, CMA-ES only, the latter's first step release_ratio times smaller; "
+        "docs/search.md)",
     )
     op.add_team_options(
         p, config=True, team_note="; the genotype is the same 84 genes for any team"
@@ -214,7 +232,48 @@ def build_settings(config: Path | None, overrides: dict):
     raise op.CliError(op.flag_message(message, given)) from None
 
 
+def run_recipe(args: argparse.Namespace) -> int:
+    """evolve --recipe: a recipe run (swarmjoco.evolution.recipe_run)."""
+    from swarmjoco.evolution.recipe import load_recipe
+    from swarmjoco.evolution.recipe_run import RecipeRun
+
+    others = [k for k in _SETTING_FLAGS if k not in ("seed", "workers") and getattr(args, k)]
+    others += [k for k in ("config", "live") if getattr(args, k)]
+    if others:
+        raise op.CliError(f"{op.flag_name(others[0])} is set by the recipe's stages, not with "
+                          "--recipe")  # fmt: skip
+    if op.world(args):
+        raise op.CliError(f"{op.world(args)[0]} is set by the recipe's stages, not with --recipe")
+    recipe = load_recipe(args.recipe)
+    seed = 0 if args.seed is None else op.integer(args.seed, "--seed")
+    workers = 1 if args.workers is None else op.positive(args.workers, "--workers")
+    out = args.out if args.out is not None else Path("runs/recipe") / f"{recipe.name}-s{seed}"
+    if args.cpu_hours is not None and not args.cpu_hours > 0:
+        raise op.CliError(f"--cpu-hours must be > 0, not {args.cpu_hours:g}")
+    run = RecipeRun(out, recipe, seed, args.cpu_hours, workers, progress=not args.quiet)
+    run.check()  # a folder of another run or recipe: refused before any work
+    try:
+        lines = run.run()
+    except KeyboardInterrupt:
+        print(
+            "swarmjoco evolve: interrupted; every completed generation and finished chunk of "
+            f"postevaluation trials is saved. Resume with:\n  swarmjoco evolve --recipe "
+            f"{args.recipe} --seed {seed} --out {out}"
+            + ("" if args.cpu_hours is None else f" --cpu-hours {args.cpu_hours:g}"),
+            file=sys.stderr,
+        )
+        return 130
+    print("\n".join(lines))
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
+    if args.recipe is not None:
+        return run_recipe(args)
+    if args.cpu_hours is not None:
+        raise op.CliError("--cpu-hours is a recipe run's budget (--recipe); use --cpu-seconds")
+    if args.out is None:
+        args.out = Path("runs/evolve")
     evolution = job(args)
     settings = build_settings(args.config, evolution.setting_overrides())  # errors: the flags
     live = (lambda s: _live_stream(args, s)) if args.live else None

@@ -265,6 +265,8 @@ class CMAES:
             opts["CMA_diagonal"] = True
         if p.cmaes_stagnation is not None:
             opts["tolstagnation"] = int(p.cmaes_stagnation)
+        if p.symmetry == "release":  # a smaller first step where the symmetry breaks
+            opts["CMA_stds"] = [1.0] * sym.N_FREE + [p.release_ratio] * sym.N_ANTISYMMETRIC
         return opts
 
     def _new_strategy(self, st: CMAESState, popsize: int, sigma: float, first: bool = False):
@@ -970,14 +972,19 @@ def search_space(params: EvolutionParams) -> tuple[int, np.ndarray | None]:
 
     With `symmetry = "mirror"` an optimiser searches the 46 free genes of mirror-symmetric
     genotypes (swarmjoco.symmetry) and its start is the symmetric genotype nearest to
-    `initial_genotype` (each tied pair at its mean).
+    `initial_genotype` (each tied pair at its mean); with `symmetry = "release"` it searches
+    the release coordinates (swarmjoco.symmetry.release_coordinates) from the start's own.
     """
     dim = sym.search_dimension(params.symmetry)
     start = params.initial_genotype
     if start is None:
         return dim, None
     start = np.array(start, dtype=float)
-    return dim, (sym.contract(start) if params.symmetry == "mirror" else start)
+    if params.symmetry == "mirror":
+        return dim, sym.contract(start)
+    if params.symmetry == "release":
+        return dim, sym.release_coordinates(start)
+    return dim, start
 
 
 class MirrorSymmetric:
@@ -1007,6 +1014,31 @@ class MirrorSymmetric:
         return [(label, sym.expand(free)) for label, free in found]
 
 
+class Released:
+    """CMA-ES in the release coordinates (swarmjoco.symmetry), seen by the run as an optimiser
+    over 84-gene genotypes: `ask` and `candidates` give the genotypes of its points (CMA-ES
+    updates from its own samples, so `tell` passes on the evaluated genotypes' coordinates
+    only for the record)."""
+
+    def __init__(self, inner):
+        self.inner = inner
+        self.params = inner.params
+
+    def init(self, seed: int) -> OptimiserState:
+        return self.inner.init(seed)
+
+    def ask(self, st: OptimiserState) -> tuple[np.ndarray, OptimiserState]:
+        y, st = self.inner.ask(st)
+        return sym.from_release_coordinates(y), st
+
+    def tell(self, st: OptimiserState, genes: np.ndarray, fitness: np.ndarray, ev=None):
+        return self.inner.tell(st, sym.release_coordinates(genes), fitness, ev)
+
+    def candidates(self, st: OptimiserState, genes: np.ndarray, fitness: np.ndarray) -> list:
+        found = self.inner.candidates(st, sym.release_coordinates(genes), fitness)
+        return [(label, sym.from_release_coordinates(y)) for label, y in found]
+
+
 ALGORITHM_CLASSES = {
     "ga": GeneticAlgorithm,
     "cmaes": CMAES,
@@ -1018,4 +1050,8 @@ ALGORITHM_CLASSES = {
 
 def make_algorithm(params: EvolutionParams):
     algo = ALGORITHM_CLASSES[params.algorithm](params)
-    return MirrorSymmetric(algo) if params.symmetry == "mirror" else algo
+    if params.symmetry == "mirror":
+        return MirrorSymmetric(algo)
+    if params.symmetry == "release":
+        return Released(algo)
+    return algo

@@ -114,6 +114,9 @@ class EvolutionParams:
     # the genotypes searched: "none" (the paper's: all 84 genes free) or "mirror" (only
     # mirror-symmetric genotypes, 46 free genes: swarmjoco.symmetry, docs/search.md)
     symmetry: str = "none"
+    # symmetry "release" (CMA-ES only): the first step in the 38 antisymmetric directions of the
+    # release coordinates, as a multiple of cmaes_sigma (docs/search.md, The release)
+    release_ratio: float = 0.1
     # ga: the paper's (sec. 7); None: DEFAULT_ELITISM, or population - 1 if that is fewer
     elitism: int | None = None
     crossover: float = 0.3  # probability per pair (tools.cxOnePoint)
@@ -152,6 +155,12 @@ class EvolutionParams:
                 default = 4 + int(3 * math.log(sym.search_dimension(self.symmetry)))
             object.__setattr__(self, "population", default)
         check_int("population", self.population, 2)
+        check_float("release_ratio", self.release_ratio, 0.0, 1.0, open_low=True)
+        if self.symmetry == "release" and self.algorithm != "cmaes":
+            raise EvolutionError(
+                f"symmetry release needs algorithm cmaes (its step per direction), not "
+                f"{self.algorithm!r}"
+            )
         if self.algorithm == "openai-es" and self.population % 2:
             raise EvolutionError(
                 f"population must be even for openai-es (antithetic pairs), not {self.population}"
@@ -244,6 +253,8 @@ class EvolutionParams:
             d["initial_genotype"] = list(self.initial_genotype)
         if self.symmetry != "none":  # absent in the paper's setting: earlier runs resume
             d["symmetry"] = self.symmetry
+        if self.symmetry == "release":
+            d["release_ratio"] = self.release_ratio
         if self.algorithm == "ga":
             d.update(elitism=self.elitism, crossover=self.crossover)
             d.update(mutation_sigma=self.mutation_sigma, mutation_indpb=self.mutation_indpb)
@@ -359,6 +370,8 @@ class Settings:
     def to_dict(self) -> dict:
         p = self.params
         d = {f.name: getattr(p, f.name) for f in fields(p) if f.name != "task"}
+        if p.symmetry != "release":  # its one use: the files of other runs keep their bytes
+            del d["release_ratio"]
         d.update(
             seed=self.seed,
             runs=self.runs,

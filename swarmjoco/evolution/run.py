@@ -480,6 +480,7 @@ def evolve(
     progress: bool = True,
     observer: Callable[[GenerationReport], None] | None = None,
     folders: list[RunFolder] | None = None,
+    until: Callable[[RunFolder], str | None] | None = None,
 ) -> list[RunResult]:
     """Run (or resume) `settings.runs` evolutions into `out/run-XX/`.
 
@@ -493,6 +494,11 @@ def evolve(
       progress: show a tqdm bar per run on stderr.
       observer: called with a GenerationReport after every generation.
       folders: the result of `prepare(out, settings, command)` if already done.
+      until: called with the run's folder before its first generation of this session and
+        after every generation (its files written and checkpointed); a non-empty string stops
+        the run there, as its RunResult.stopped. What it decides must follow from the folder's
+        files alone (a recipe's rules: swarmjoco.evolution.recipe), so that a resume after a
+        kill stops where an uninterrupted run would.
     """
     map_fn = map if map is not None else SerialMap()
     if folders is None:
@@ -500,7 +506,9 @@ def evolve(
     results = []
     for folder in folders:
         results.append(
-            _evolve_run(folder, make_algorithm(settings.params), map_fn, progress, observer)
+            _evolve_run(
+                folder, make_algorithm(settings.params), map_fn, progress, observer, until
+            )
         )
         if settings.runs > 1:
             with stopping.deferred():  # as RunFolder.plot
@@ -526,16 +534,22 @@ def _result(folder: RunFolder, stopped: str) -> RunResult:
     )
 
 
-def _evolve_run(folder: RunFolder, algo, map_fn, progress: bool, observer) -> RunResult:
+def _evolve_run(
+    folder: RunFolder, algo, map_fn, progress: bool, observer, until=None
+) -> RunResult:
     from tqdm import tqdm
 
+    def done() -> str | None:
+        return folder.done() or (until(folder) if until is not None else None) or None
+
+    if folder.state is not None and folder.done() is not None:
+        return _result(folder, "already complete")  # its files stay as they are
     folder.open(algo)
     st, s = folder.state, folder.settings
     folder.session_first_generation = st.generation
-    stopped = folder.done()
+    stopped = done()
     if stopped is not None:
-        folder.plot()
-        return _result(folder, "already complete")
+        return _result(folder, stopped)
     folder.note_machine()
     bar = tqdm(
         total=s.generations,
@@ -550,7 +564,7 @@ def _evolve_run(folder: RunFolder, algo, map_fn, progress: bool, observer) -> Ru
     try:
         while stopped is None:
             rep = folder.step(algo, map_fn, start, elapsed0)
-            stopped = folder.done()
+            stopped = done()
             folder.plot()
             bar.update(1)
             champ = st.champion["validation"]["success"] if st.champion else None
