@@ -69,9 +69,13 @@ def test_median_success_is_the_middle_run_at_every_time(tmp_path):
     runs = [cp.load_run(tmp_path / n / "run-00") for n in "abc"]
     grid, med = cp.median_by_setting(runs, "success")["ga"]
     at = lambda h: med[np.argmin(np.abs(grid - h))]  # noqa: E731
-    assert at(0.25) == 0.0  # nobody validated yet
-    assert at(0.75) == pytest.approx(0.2)  # 0.2, 0.6 and 0 (c not validated yet)
+    # no median before every run has a champion: a run not validated yet is not at 0%
+    assert np.isnan(at(0.25))  # nobody validated yet
+    assert np.isnan(at(0.75))  # a and b at 0.2 and 0.6, c not validated yet
     assert at(1.5) == pytest.approx(0.6)  # 0.2, 0.6, 1.0
+    # a setting of one run has no median: its own line is drawn thick instead
+    assert "ga" not in cp.median_by_setting(runs[:1], "success")
+    assert "ga" not in cp.median_by_setting(runs[:1], "fitness")
 
 
 def test_compare_command_writes_and_refuses_to_overwrite(tmp_path, capsys):

@@ -413,6 +413,19 @@ def test_a_recipe_run_killed_and_resumed_on_two_workers_equals_an_uninterrupted_
     assert _postevaluations(cut) == _postevaluations(ref)
     assert _report(cut) == _report(ref)
     assert (cut / rr.CHAMPION).read_bytes() == (ref / rr.CHAMPION).read_bytes()
+    # compare reads the run as one lineage: every search stage's validations, in order
+    from swarmjoco.evolution import compare as cp
+
+    series = cp.load_run(ref)
+    n_validations = sum(
+        1
+        for e in events
+        if e["event"] == "end" and e["name"] != "release"
+        for d in evrun.read_log(ref / e["folder"] / "run-00" / evrun.LOG)[: e["generations"]]
+        if "validation" in d
+    )
+    assert series.setting.startswith("recipe tiny") and len(series.points) == n_validations
+    assert np.all(np.diff([p["cpu_seconds"] for p in series.points]) > 0)
     # a complete run is left as it is
     before = {p: p.read_bytes() for p in ref.rglob("*") if p.is_file()}
     done = subprocess.run(_cmd(recipe, ref, 1), check=True, capture_output=True, text=True)

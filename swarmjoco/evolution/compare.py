@@ -31,7 +31,9 @@ from swarmjoco.geometry import ENVS
 from swarmjoco.io import atomic_write_text
 
 THRESHOLDS = (0.5, 0.8, 0.9)
+RECIPE_EVENTS = "recipe.jsonl"  # a recipe run's folder (swarmjoco.evolution.recipe_run)
 ALGORITHM_COLOURS = {
+    "recipe": "#ff7f0e",
     "ga": "#555555",
     "cmaes": "#1f77b4",
     "openai-es": "#d62728",
@@ -75,14 +77,15 @@ class RunSeries:
 
 
 def run_folders(paths: list[str | Path]) -> list[Path]:
-    """Each path is a run folder (with evolution.jsonl) or a folder of run-XX run folders."""
+    """Each path is a run folder (with evolution.jsonl), a folder of run-XX run folders, or a
+    recipe run's folder (with recipe.jsonl: its stages as one lineage)."""
     out = []
     for p in map(Path, paths):
         if not p.exists():
             raise EvolutionError(f"{p}: no such folder")
         if not p.is_dir():
             raise EvolutionError(f"{p}: not a folder (give a run folder or an evolve --out folder)")
-        if (p / LOG).exists():
+        if (p / LOG).exists() or (p / RECIPE_EVENTS).exists():
             out.append(p)
             continue
         subs = sorted(d for d in p.glob("run-*") if (d / LOG).exists()) if p.is_dir() else []
@@ -92,7 +95,67 @@ def run_folders(paths: list[str | Path]) -> list[Path]:
     return out
 
 
+def load_recipe_run(directory: Path) -> RunSeries:
+    """A recipe run (swarmjoco.evolution.recipe_run) as one run: its stages end to end on the
+    run's nominal CPU-hours (validation and postevaluations included, as the recipe counts
+    them), the champion of each validation the stage's, the best fitness of each generation the
+    stage's own (stages of other trial lengths are on other scales)."""
+    from swarmjoco.evolution.recipe_report import nominal_hours, stage_points
+
+    events = []
+    for line in (directory / RECIPE_EVENTS).read_bytes().split(b"\n")[:-1]:
+        try:
+            events.append(json.loads(line))
+        except ValueError:
+            raise EvolutionError(f"{directory / RECIPE_EVENTS}: a damaged line") from None
+    if not events or events[0].get("event") != "run":
+        raise EvolutionError(f"{directory}: not a recipe run's events")
+    ends = {e["folder"]: e for e in events if e.get("event") == "end"}
+    hours, best, points, last = [], [], [], None
+    for e in events:
+        if e.get("event") != "stage" or int(e["stage"]) >= _search_stages(events):
+            continue  # the release is after the goal: not the search's cost
+        folder = directory / e["folder"]
+        log_path = folder / "run-00" / LOG
+        if not log_path.exists():
+            continue
+        log = read_log(log_path)
+        end = ends.get(e["folder"]) or {"folder": e["folder"], "generations": len(log)}
+        log = log[: int(end["generations"])]
+        x0 = float(e["cpu_before"])
+        for p in stage_points(directory, end, x0)["points"]:
+            success = {"L": p["L"], "R": p["R"]}
+            points.append(
+                {"generation": p["generation"], "cpu_seconds": 3600.0 * p["x"],
+                 "champion": {"generation": p["generation"], "success": success}}
+            )  # fmt: skip
+        for rec in log:
+            hours.append(x0 + nominal_hours(rec["trial_cycles"]))
+            best.append(rec["best"])
+        last = e
+    return RunSeries(
+        label=directory.name,
+        algorithm="recipe",
+        directory=directory,
+        setting=f"recipe {events[0].get('recipe')} ({str(events[0].get('digest'))[:8]})",
+        cpu_hours=np.array(hours),
+        best=np.array(best),
+        points=points,
+        behaviour={"generations": 0, "stage": None if last is None else last["folder"]},
+    )
+
+
+def _search_stages(events: list[dict]) -> int:
+    """The number of the recipe's search stages (the release's index), from its stage events:
+    the release is the one stage whose start comes after a goal."""
+    goal = next((i for i, e in enumerate(events) if e.get("then") == "goal"), None)
+    later = [e for e in events[goal + 1 :] if e.get("event") == "stage"] if goal is not None else []
+    return int(later[0]["stage"]) if later else 10**6
+
+
 def load_run(directory: Path) -> RunSeries:
+    if (directory / RECIPE_EVENTS).exists():
+        return load_recipe_run(directory)
     ckpt = directory / CHECKPOINT
     if not ckpt.exists():
         raise EvolutionError(f"{directory}: no {CHECKPOINT}, so its algorithm is unknown")
@@ -207,18 +270,22 @@ def _step_on(grid: np.ndarray, h: np.ndarray, y: np.ndarray, end: float, before=
 
 
 def median_by_setting(runs: list[RunSeries], series: str) -> dict[str, tuple]:
-    """Per setting: (grid of CPU-hours, the median across its runs) of `series`."""
+    """Per setting of two runs or more: (grid of CPU-hours, the median across its runs) of
+    `series`, where every one of its runs has a value (a run's success from its first
+    validation on). A setting of one run has no median: its run's own line is the figure."""
     out = {}
     for setting in settings(runs):
         mine = [r for r in runs if r.setting == setting]
+        if len(mine) < 2:
+            continue
         top = max(float(r.cpu_hours[-1]) if r.generations else 0.0 for r in mine)
         grid = np.linspace(0.0, top, 200)
         rows = []
         for r in mine:
             end = float(r.cpu_hours[-1]) if r.generations else 0.0
-            if series == "success":  # no champion before the first validation: 0%
+            if series == "success":  # no champion before the first validation: no value
                 h, w = r.champion_worse()
-                rows.append(_step_on(grid, h, w, end, before=0.0))
+                rows.append(_step_on(grid, h, w, end))
             else:
                 rows.append(_step_on(grid, r.cpu_hours, _running_mean(r.best, SMOOTH), end))
         stack = np.array(rows)
@@ -270,15 +337,18 @@ def compare_figure(runs: list[RunSeries]):
     af = fig.add_subplot(grid[2, :], sharex=av)
     style = setting_styles(runs)
     validated = [r for r in runs if r.points]
+    alone = {k for k in kinds if sum(r.setting == k for r in runs) == 1}  # no median: thick
     for r in runs:
         c, ls = style[r.setting]
+        thin = dict(lw=0.8, alpha=0.5) if r.setting not in alone else dict(lw=2.2)
         if r.points:
-            av.step(*_champion_steps(r, None), where="post", color=c, ls=ls, lw=0.8, alpha=0.5)
+            av.step(*_champion_steps(r, None), where="post", color=c, ls=ls, **thin)
             for env, ax in per_env.items():
                 h, y = _champion_steps(r, env)
                 ax.step(h, y, where="post", color=c, ls=ls, lw=1.0, alpha=0.8)
                 ax.plot(h[:-1], y[:-1], ls="none", marker="o", ms=3, color=c, alpha=0.8)
-        af.plot(r.cpu_hours, _running_mean(r.best, SMOOTH), color=c, ls=ls, lw=0.7, alpha=0.45)
+        fit = dict(lw=0.7, alpha=0.45) if r.setting not in alone else dict(lw=2.2)
+        af.plot(r.cpu_hours, _running_mean(r.best, SMOOTH), color=c, ls=ls, **fit)
     for setting, (hours, med) in median_by_setting(validated, "success").items():
         c, ls = style[setting]
         av.plot(hours, 100 * med, color=c, ls=ls, lw=2.2)
@@ -295,7 +365,11 @@ def compare_figure(runs: list[RunSeries]):
         ax.xaxis.set_major_locator(MaxNLocator(nbins=4))
         ax.set_xlabel("evaluation CPU-hours", fontsize=8)
     av.set_ylabel("champion's validated success,\nworse environment (%)")
-    av.set_title("thin: one run; thick: median per setting (validated runs)", fontsize=9)
+    av.set_title(
+        "thin: one run; thick: median per setting of several runs (from where all have "
+        "validated), or a setting's only run",
+        fontsize=9,
+    )
     if not validated:
         av.text(0.5, 0.5, "no run validated yet", transform=av.transAxes, ha="center",
                 va="center", color="grey")  # fmt: skip
@@ -304,7 +378,7 @@ def compare_figure(runs: list[RunSeries]):
     per_env[ENVS[0]].set_ylabel("success (%)")
     af.set_ylabel(f"best-of-generation fitness (cm),\nrunning mean of {SMOOTH} generations")
     af.set_xlabel("evaluation CPU-hours")
-    af.set_title("thin: one run; thick: median per setting", fontsize=8)
+    af.set_title("thin: one run; thick: median per setting, or a setting's only run", fontsize=8)
     for ax in (av, af, *per_env.values()):
         ax.grid(alpha=0.3)
     handles = [Line2D([], [], color=style[k][0], ls=style[k][1], lw=2.2) for k in kinds]
@@ -335,6 +409,12 @@ def compare_markdown(runs: list[RunSeries]) -> str:
         "environments (strict rule); CPU-hours of evaluation (validation not included).",
         "",
     ]
+    if any(r.algorithm == "recipe" for r in runs):
+        lines[3:4] = [
+            "environments (strict rule); CPU-hours of evaluation (validation not included), for",
+            "a recipe run its nominal CPU-hours (evaluation, validation and postevaluations, its",
+            "stages end to end; the release after the goal left out).",
+        ]
     head = (
         "| setting | runs | CPU-h each | "
         + " | ".join(f"CPU-h to {int(100 * t)}% (per run; median)" for t in THRESHOLDS)
