@@ -187,6 +187,33 @@ def test_stage_metrics_from_a_stages_validations_and_postevaluations(tmp_path):
     }
 
 
+def test_a_stages_group_is_its_best_postevaluated_champion_else_its_champion(tmp_path):
+    from swarmjoco import controller as ctl
+
+    for generation, rates in {3: (0.85, 0.9), 7: (0.95, 0.8)}.items():
+        out = tmp_path / "postevaluation" / f"gen-{generation:05d}"
+        out.mkdir(parents=True)
+        envs = {"L": {"success_rate": rates[0]}, "R": {"success_rate": rates[1]}}
+        (out / "postevaluation.json").write_text(json.dumps({"genotypes": [{"envs": envs}]}))
+        validation = {"success": {"L": 0.9, "R": 0.9}}
+        ctl.save_genotype(out / rr.KEPT, np.full(84, generation / 10), validation=validation)
+    # the current champion (generation 9) validated higher, never postevaluated: not the group
+    champion = {"generation": 9, "validation": {"success": {"L": 1.0, "R": 1.0}}}
+    folder = SimpleNamespace(state=SimpleNamespace(champion=champion))
+    group = rr.stage_group(folder, tmp_path)
+    assert group == {
+        "generation": 3,  # worse environment 0.85 against generation 7's 0.8
+        "validated": {"L": 0.9, "R": 0.9},
+        "postevaluated": {"L": 0.85, "R": 0.9},
+    }
+    genes, _ = rr.group_genes(tmp_path, 3)
+    assert np.all(genes == 0.3)
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    assert rr.stage_group(folder, empty)["generation"] == 9
+    assert rr.stage_group(SimpleNamespace(state=SimpleNamespace(champion=None)), empty) is None
+
+
 def test_a_stage_with_no_validation_yet_has_zero_metrics(tmp_path):
     state = SimpleNamespace(champion=None, trial_cycles=0, validation_trial_cycles=0)
     m = rm.stage_metrics(SimpleNamespace(state=state, points=[]), tmp_path)

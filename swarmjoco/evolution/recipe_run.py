@@ -356,21 +356,19 @@ class RecipeRun:
         )
 
     def _write_start(self, place: Place) -> None:
-        """The stage's start genotype: the previous stage's champion (from its checkpoint)."""
+        """The stage's start genotype: the previous stage's group (stage_group)."""
         path = place.folder / START
         if place.start_from is None or path.exists():
             return
         source = self.out / place.start_from["folder"]
-        champion = read_meta(run_directory(source, 0) / CHECKPOINT)["champion"]
-        if champion is None or champion["generation"] != place.start_from["generation"]:
-            raise RecipeError(f"{source}: its champion is not the one this stage starts from")
+        genes, validation = group_genes(source, int(place.start_from["generation"]))
         place.folder.mkdir(parents=True, exist_ok=True)
         ctl.save_genotype(
             path,
-            np.array(champion["genes"], dtype=float),
+            genes,
             source=str(place.start_from["folder"]),
-            generation=champion["generation"],
-            validation=champion["validation"],
+            generation=place.start_from["generation"],
+            validation=validation,
         )
 
     def _run_stage(self, place: Place) -> dict:
@@ -404,8 +402,7 @@ class RecipeRun:
                    until=until)  # fmt: skip
         folder = folders[0]
         metrics = decision["metrics"]
-        champion = folder.state.champion
-        postevaluated = vl.read_postevaluated(place.folder / POSTEVALUATIONS)
+        champion = stage_group(folder, place.folder)
         log = read_log(folder.dir / LOG)[: folder.state.generation]
         last_sigma = log[-1].get("sigma") if log else None
         return {
@@ -421,15 +418,7 @@ class RecipeRun:
             "hours": metrics["spent"],
             "cpu_after": place.cpu_before + metrics["spent"],
             "last_sigma": last_sigma,
-            "champion": None
-            if champion is None
-            else {
-                "generation": champion["generation"],
-                "validated": champion["validation"]["success"],
-                "postevaluated": selection_success(place.folder, champion["generation"])
-                if champion["generation"] in postevaluated
-                else None,
-            },
+            "champion": champion,
             MEASURED: stage_measured(folder, place.folder),
         }
 
@@ -534,15 +523,15 @@ class RecipeRun:
         if label in self.state.held_apart:
             return self.state.held_apart[label]
         stage_dir = self.out / end["folder"]
-        genes_file = stage_dir / POSTEVALUATIONS / f"gen-{end['champion']['generation']:05d}" / KEPT
+        generation = int(end["champion"]["generation"])
+        genes_file = stage_dir / POSTEVALUATIONS / f"gen-{generation:05d}" / KEPT
         out = self.out / HELD_APART / label
         out.mkdir(parents=True, exist_ok=True)
         if not genes_file.exists():  # a champion below postevaluate_at: its genes from the run
             genes_file = out / KEPT
             if not genes_file.exists():
-                champion = read_meta(run_directory(stage_dir, 0) / CHECKPOINT)["champion"]
-                ctl.save_genotype(genes_file, np.array(champion["genes"], dtype=float),
-                                  generation=champion["generation"])  # fmt: skip
+                genes, validation = group_genes(stage_dir, generation)
+                ctl.save_genotype(genes_file, genes, generation=generation, validation=validation)
         self._say(f"{label}: held-apart postevaluation (seed {self.recipe.held_apart_seed})")
         rates = self._postevaluate(
             genes_file, out, label, self.recipe.held_apart_seed, self._stage_task(end)
@@ -591,6 +580,42 @@ class RecipeRun:
                 "cpu_hours": self._cpu_after(),
             }
         )
+
+
+def stage_group(folder: RunFolder, stage_dir: Path) -> dict | None:
+    """A stage's group, the one the next stage starts from and the run may report: of its
+    champions with a selection postevaluation, the best there (worse environment; the earlier
+    of equals), else its champion; None before any validation."""
+    post = vl.read_postevaluated(stage_dir / POSTEVALUATIONS)
+    champion = folder.state.champion
+    if post:
+        generation = max(post, key=lambda g: (post[g], -g))
+        _genes, validation = group_genes(stage_dir, generation)
+        return {
+            "generation": generation,
+            "validated": validation["success"],
+            "postevaluated": selection_success(stage_dir, generation),
+        }
+    if champion is None:
+        return None
+    return {
+        "generation": champion["generation"],
+        "validated": champion["validation"]["success"],
+        "postevaluated": None,
+    }
+
+
+def group_genes(stage_dir: Path, generation: int) -> tuple[np.ndarray, dict]:
+    """(genes, validation) of a stage's champion of `generation`: the copy kept beside its
+    postevaluation, else the run's champion (its checkpoint's)."""
+    kept = stage_dir / POSTEVALUATIONS / f"gen-{generation:05d}" / KEPT
+    if kept.exists():
+        genes, meta = ctl.load_genotype(kept)
+        return genes, meta["validation"]
+    champion = read_meta(run_directory(stage_dir, 0) / CHECKPOINT)["champion"]
+    if champion is None or champion["generation"] != generation:
+        raise RecipeError(f"{stage_dir}: no champion of generation {generation} kept")
+    return np.array(champion["genes"], dtype=float), champion["validation"]
 
 
 def _read_events(path: Path) -> list[dict]:
