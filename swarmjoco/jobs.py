@@ -704,7 +704,7 @@ class Film(_ReadsGenotype):
         if self.progress and sys.stderr.isatty():
             from tqdm import tqdm
 
-            bar = tqdm(total=len(options.frame_rows(log.n_cycles)), unit="frame", leave=False)
+            bar = tqdm(total=len(options.frame_rows(log)), unit="frame", leave=False)
         try:
             n = render_video(log, out, options, progress=None if bar is None else bar.update)
         finally:

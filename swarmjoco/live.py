@@ -3,8 +3,20 @@
 `LiveServer` serves the channels of an MCAP recording (`swarmjoco.recording.TrialChannels`:
 /state, /trial, /tf, /scene/arena, /scene/robots) and plays trials on them in real time or
 faster, each message logged at the wall-clock time it is sent, so that Foxglove's live view
-follows. `EvolutionStream` plays, over and over, the trial in which the latest generation's
-best genotype scored (its first trial: Env. L), replaced after every generation.
+follows; a trial ends on its end state (the poses and C after the last cycle), then /trial.
+`EvolutionStream` plays, over and over, the trial in which the latest generation's best genotype
+scored (its first trial: Env. L), replaced after every generation.
+
+A client that connects mid-trial gets the static scene at once: when it subscribes to
+/scene/arena (or /trial), the server sends the arena (or the /trial message) of the trial being
+played (`_Subscriptions`, the SDK's ServerListener). The SDK's Python API names a subscriber by
+its client id but not by its sink, so that message goes to every client; the arena is the same
+static scene each time and /trial that of the trial on show, so the others see nothing change.
+
+Clients: the foxglove-sdk's server accepts only the WebSocket subprotocol `foxglove.sdk.v1` (it
+answers HTTP 400 to a client that offers only the older `foxglove.websocket.v1`, and the SDK has
+no option to accept it): today's Foxglove app connects, as do Lichtblick releases from December
+2025 on (its pull request 819); older Foxglove builds and older Lichtblick do not (README).
 
 The server listens on the loopback address (127.0.0.1) unless another address is named; anyone
 who can reach that address can watch, so `exposure_warning` says so for any other.
@@ -18,11 +30,14 @@ import time
 
 from swarmjoco import controller as ctl
 from swarmjoco import geometry as g
-from swarmjoco.recording import ARENA_PERIOD, TrialChannels, foxglove_sdk
+from swarmjoco.recording import ARENA_PERIOD, ARENA_TOPIC, TRIAL_TOPIC, TrialChannels, foxglove_sdk
 from swarmjoco.trace import TrialTrace
 
 LOOPBACK = "127.0.0.1"
 DEFAULT_PORT = 8765
+# what the foxglove-sdk's server speaks (rust/foxglove/src/websocket/handshake.rs: the only
+# subprotocol it accepts)
+SUBPROTOCOL = "foxglove.sdk.v1"
 
 
 def is_loopback(host: str) -> bool:
@@ -65,13 +80,20 @@ class LiveServer:
     ):
         foxglove, _ = foxglove_sdk()
         self.context = foxglove.Context()
-        self.server = foxglove.start_server(
-            name="swarmjoco", host=host, port=port, context=self.context
-        )
-        self.host = host
+        # the channels first: a client's subscription may come as soon as the server listens
         self.channels = TrialChannels(
             n_robots, self.context, *(sizes or (ctl.N_NEURONS, ctl.N_GENES))
         )
+        self._showing: TrialTrace | None = None  # the trial being played
+        self._lock = threading.Lock()
+        self.server = foxglove.start_server(
+            name="swarmjoco",
+            host=host,
+            port=port,
+            context=self.context,
+            server_listener=_Subscriptions(self),
+        )
+        self.host = host
 
     @property
     def port(self) -> int:
@@ -84,9 +106,13 @@ class LiveServer:
 
     def play(self, log: TrialTrace, speed: float = 1.0, stop: threading.Event | None = None):
         """Send `log` cycle by cycle, one cycle per 0.1 s / `speed` of wall time; the arena first
-        and every ARENA_PERIOD cycles, /trial at the end. Returns False if `stop` was set."""
+        and every ARENA_PERIOD cycles, then the end state and /trial. Returns False if `stop`
+        was set."""
+        self.channels.arena_update(log)  # made here: the SDK's thread only sends it
+        with self._lock:
+            self._showing = log
         t0 = time.monotonic()
-        for k in range(log.n_cycles):
+        for k in range(log.n_snapshots):
             due = t0 + k * g.CONTROL_DT / speed
             while True:
                 left = due - time.monotonic()
@@ -95,9 +121,24 @@ class LiveServer:
                 if left <= 0:
                     break
                 time.sleep(min(left, 0.05))
-            self.channels.cycle(log, k, time.time_ns(), arena=k % ARENA_PERIOD == 0)
+            if k < log.n_cycles:
+                self.channels.cycle(log, k, time.time_ns(), arena=k % ARENA_PERIOD == 0)
+            else:
+                self.channels.end(log, time.time_ns())
         self.channels.trial(log, time.time_ns())
         return True
+
+    def subscribed(self, topic: str) -> None:
+        """A client subscribed to `topic`: the arena or /trial of the trial on show goes out now
+        (the SDK's thread calls this; nothing happens before the first trial is played)."""
+        with self._lock:
+            log = self._showing
+        if log is None:
+            return
+        if topic == ARENA_TOPIC:
+            self.channels.arena(log, time.time_ns())
+        elif topic == TRIAL_TOPIC:
+            self.channels.trial(log, time.time_ns())
 
     def close(self) -> None:
         self.channels.close()
@@ -108,6 +149,20 @@ class LiveServer:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+class _Subscriptions:
+    """The server's listener (foxglove.websocket.ServerListener): each new subscription to a
+    static channel is answered by `LiveServer.subscribed`."""
+
+    def __init__(self, server: LiveServer):
+        self.server = server
+
+    def on_subscribe(self, client, channel) -> None:
+        self.server.subscribed(channel.topic)
+
+    def on_unsubscribe(self, client, channel) -> None:
+        pass
 
 
 class EvolutionStream:

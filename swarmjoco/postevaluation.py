@@ -449,6 +449,11 @@ def _pct(x: float | None) -> str:
     return "–" if x is None else f"{x:.1f}"
 
 
+def _count(n: int, noun: str) -> str:
+    """'1 repetition', '2 repetitions'."""
+    return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
+
+
 def table1_markdown(report: dict) -> str:
     """The paper's Table 1 for these genotypes, as Markdown.
 
@@ -481,8 +486,8 @@ def table1_markdown(report: dict) -> str:
         lines.append("| " + " | ".join(cells) + " |")
     s = report["settings"]
     note = (
-        f"\n{s['starts']} starts x {s['repeats']} repetitions per environment, "
-        f"{s['cycles']} cycles, "
+        f"\n{_count(s['starts'], 'start')} x {_count(s['repeats'], 'repetition')} per "
+        f"environment, {s['cycles']} cycles, "
         f"a trial fails once more than {s['collisions_allowed']} collisions are counted "
         "(a robot-robot contact counts 2); seed "
         f"{s['seed']}. Collision failures are robot-robot plus robot-wall, in % of all trials; "
@@ -531,7 +536,7 @@ def by_start_markdown(report: dict) -> str:
     return (
         "\n## Success by start (%), not the paper's\n\n"
         + "\n".join(lines)
-        + f"\n\n{repeats} trials per start and environment.\n"
+        + f"\n\n{_count(repeats, 'trial')} per start and environment.\n"
     )
 
 

@@ -8,19 +8,23 @@ Channels of a recording (/state and /trial: JSON messages with JSON schemas; /tf
 Foxglove's own protobuf schemas, written by the foxglove-sdk, as Foxglove's 3D panel reads them):
   /state  swarmjoco.State, one per control cycle: poses, the eta heard, every reading, network
           input, cell potential and wheel command of each robot (three for the paper's team,
-          N for a team of N: robot0 .. robot{N-1}).
+          N for a team of N: robot0 .. robot{N-1}); then one more at the end ("end": true):
+          the poses and C after the last cycle, with no readings (null).
   /trial  swarmjoco.Trial, one at the end: environment, seed, start, fitness and its parts, ...
-  /tf     foxglove.FrameTransform, one per robot and cycle: world -> robot<i>.
+  /tf     foxglove.FrameTransform, one per robot and cycle, and at the end: world -> robot<i>.
   /scene/arena   foxglove.SceneUpdate, at time 0 and every 10 s: walls (cubes), the light
           (sphere) and the 0.10 m zone around it (cylinder).
-  /scene/robots  foxglove.SceneUpdate, per cycle: each robot's body (cylinder, R_IR dark, R_AL
-          white), heading (arrow), loudspeaker (cylinder coloured and sized by the eta it emits
-          at those poses: eta_heard) and label.
+  /scene/robots  foxglove.SceneUpdate, per cycle and at the end: each robot's body (cylinder,
+          R_IR dark, R_AL white), heading (arrow), loudspeaker (cylinder coloured and sized by
+          the eta it emits at those poses: eta_heard) and label.
 
 Time: the /state message of cycle t holds the poses at the start of cycle t, i.e. at simulated
 time (t - 1) * 0.1 s, and that is its log time; every reading in it was taken at those poses,
 the sound with the eta emitted in cycle t - 1 (the field "eta_heard"; recordings made before the
-field was renamed call it "eta"). /trial is logged at the end of the last cycle, T * 0.1 s.
+field was renamed call it "eta"). /trial is logged at the end of the last cycle, T * 0.1 s, with
+the end /state (cycle T + 1, the one that would start there; its C is the trial's, which the
+last cycle's /state, counted before that cycle, may not reach yet) and the end poses on /tf and
+/scene/robots. Recordings made before the end message was written end on the last cycle's.
 
 The channels are `TrialChannels`, the same for a file (`write_mcap`) and for a live stream to
 Foxglove (`swarmjoco.live`): the foxglove-sdk logs every message to the sinks of its context, an
@@ -113,6 +117,32 @@ def state_message(log: TrialTrace, k: int) -> dict:
         "collisions": int(log.collisions[k]),
         "robots": robots,
     }
+
+
+def end_message(log: TrialTrace) -> dict:
+    """The /state message of the trial's end (`TrialTrace.snapshot`): the poses and C after the
+    last cycle, each loudspeaker's eta (the one emitted in the last cycle), no readings."""
+    snap = log.snapshot(log.n_cycles)
+    robots = []
+    for i, (name, kind) in enumerate(zip(log.layout.names, snap.kinds, strict=True)):
+        x, y, heading = (float(v) for v in snap.pose[i])
+        robots.append(
+            {"name": name, "kind": kind, "x": x, "y": y, "heading": heading,
+             "eta_heard": float(snap.eta[i])} | dict.fromkeys(_READING_KEYS)
+        )  # fmt: skip
+    return {
+        "cycle": snap.cycle,
+        "time": snap.time,
+        "collisions": snap.collisions,
+        "end": True,
+        "robots": robots,
+    }
+
+
+# the fields of a /state robot that the end message has no value for
+_READING_KEYS = (
+    "sound", "sound_self", "sound_nonself", "ir", "light", "inputs", "neurons", "wheels",
+)  # fmt: skip
 
 
 def trial_message(log: TrialTrace) -> dict:
@@ -226,13 +256,12 @@ def _restamp(update: dict, ns: int) -> dict:
 
 
 def robots_update(log: TrialTrace, k: int, ns: int) -> dict:
-    """foxglove.SceneUpdate of the robots at row k, each drawn in its own frame."""
+    """foxglove.SceneUpdate of the robots at row k (k = T: the end), each in its own frame."""
     r = g.ROBOT_RADIUS
     entities = []
-    lay = log.layout
-    kinds = lay.kinds_at(int(log.cycle[k]))
-    for i, (name, kind) in enumerate(zip(lay.names, kinds, strict=True)):
-        eta = float(log.eta_heard[k, i])
+    snap = log.snapshot(k)
+    for i, (name, kind) in enumerate(zip(log.layout.names, snap.kinds, strict=True)):
+        eta = float(snap.eta[i])
         sd = 2.0 * float(speaker_radius(eta))
         entities.append(
             _entity(
@@ -282,8 +311,8 @@ def robots_update(log: TrialTrace, k: int, ns: int) -> dict:
 
 
 def frame_transform(log: TrialTrace, k: int, i: int, ns: int) -> dict:
-    """foxglove.FrameTransform world -> robot i at row k."""
-    x, y, yaw = (float(v) for v in log.pose[k, i])
+    """foxglove.FrameTransform world -> robot i at row k (k = T: the end)."""
+    x, y, yaw = (float(v) for v in log.snapshot(k).pose[i])
     return {
         "timestamp": _time(ns),
         "parent_frame_id": WORLD_FRAME,
@@ -317,7 +346,7 @@ def _array(items: dict, n: int | None = None, nullable: bool = False) -> dict:
 
 
 def _state_schema(n_robots: int = g.N_ROBOTS, n_state: int = ctl.N_NEURONS) -> dict:
-    pair = _array(_NUM, 2)
+    pair = _array(_NUM, 2, nullable=True)  # null: the end message takes no readings
     robot = _obj(
         {
             "name": _STR,
@@ -341,13 +370,16 @@ def _state_schema(n_robots: int = g.N_ROBOTS, n_state: int = ctl.N_NEURONS) -> d
                 **_array(_NUM, 2, nullable=True),
                 "description": "[AL1, AL2], robots carrying light sensors (R_AL) only",
             },
-            "inputs": {**_array(_NUM, 6), "description": "network inputs N1..N6"},
+            "inputs": {**_array(_NUM, 6, nullable=True), "description": "network inputs N1..N6"},
             "neurons": {
-                **_array(_NUM, n_state),
+                **_array(_NUM, n_state, nullable=True),
                 "description": "the controller's state after the update (the CTRNN's 14 cell "
                 "potentials; the heuristic's memory)",
             },
-            "wheels": {**_array(_NUM, 2), "description": "[left, right] commanded, m/s"},
+            "wheels": {
+                **_array(_NUM, 2, nullable=True),
+                "description": "[left, right] commanded, m/s",
+            },
         },
         required=["name", "kind", "x", "y", "heading", "eta_heard", "sound", "inputs", "wheels"],
     )
@@ -356,6 +388,11 @@ def _state_schema(n_robots: int = g.N_ROBOTS, n_state: int = ctl.N_NEURONS) -> d
             "cycle": _INT,
             "time": {"type": "number", "description": "s of simulated time of the poses"},
             "collisions": {"type": "integer", "description": "cumulative C before this cycle"},
+            "end": {
+                "type": "boolean",
+                "description": "true on the one message after the last cycle: the poses and C "
+                "the trial ended with (its readings, inputs, neurons and wheels are null)",
+            },
             "robots": _array(robot, n_robots),
         },
         "swarmjoco.State",
@@ -452,7 +489,8 @@ class TrialChannels:
     MCAP file, a WebSocket server) receive every message.
 
     `cycle(log, k, ns)` logs row k at log time `ns` (/tf, /scene/robots, /state, and /scene/arena
-    every ARENA_PERIOD rows); `trial(log, ns)` logs /trial.
+    every ARENA_PERIOD rows); `end(log, ns)` the state after the last cycle (/tf, /scene/robots
+    and the end /state); `trial(log, ns)` logs /trial; `arena(log, ns)` the static scene alone.
     """
 
     def __init__(
@@ -476,32 +514,52 @@ class TrialChannels:
         self.state = json_channel(STATE_TOPIC, "swarmjoco.State", _state_schema(n_robots, n_state))
         self.trial_channel = json_channel(TRIAL_TOPIC, "swarmjoco.Trial", _trial_schema(n_params))
         self.tf = FrameTransformChannel(TF_TOPIC, context=context)
-        self.arena = SceneUpdateChannel(ARENA_TOPIC, context=context)
+        self.arena_channel = SceneUpdateChannel(ARENA_TOPIC, context=context)
         self.robots = SceneUpdateChannel(ROBOTS_TOPIC, context=context)
         self._arena: tuple[str, dict] | None = None
 
     def cycle(self, log: TrialTrace, k: int, ns: int, arena: bool | None = None) -> None:
         """Row k of `log` at log time `ns`; `arena` (default: every ARENA_PERIOD rows) sends the
         static arena too."""
-        m, types = self.m, self.types
         if arena is None:
             arena = k % ARENA_PERIOD == 0
         if arena:
-            if self._arena is None or self._arena[0] != log.env:
-                self._arena = (log.env, arena_update(log.env, log.light_xy))
-            update = _restamp(self._arena[1], ns)
-            self.arena.log(to_sdk(m.SceneUpdate, update, types), log_time=ns)
+            self.arena(log, ns)
+        self._poses(log, k, ns)
+        self.state.log(_json_bytes(state_message(log, k)), log_time=ns)
+
+    def end(self, log: TrialTrace, ns: int) -> None:
+        """The state after the last cycle at log time `ns` (nothing if the trace lacks it)."""
+        if not log.has_end:
+            return
+        self._poses(log, log.n_cycles, ns)
+        self.state.log(_json_bytes(end_message(log)), log_time=ns)
+
+    def _poses(self, log: TrialTrace, k: int, ns: int) -> None:
+        """/tf and /scene/robots of snapshot k."""
+        m, types = self.m, self.types
         for i in range(log.n_robots):
             tf = frame_transform(log, k, i, ns)
             self.tf.log(to_sdk(m.FrameTransform, tf, types), log_time=ns)
         self.robots.log(to_sdk(m.SceneUpdate, robots_update(log, k, ns), types), log_time=ns)
-        self.state.log(_json_bytes(state_message(log, k)), log_time=ns)
+
+    def arena_update(self, log: TrialTrace) -> dict:
+        """The static arena of `log`'s environment (`arena_update`), kept for the next calls."""
+        cached = self._arena
+        if cached is None or cached[0] != log.env:
+            cached = self._arena = (log.env, arena_update(log.env, log.light_xy))
+        return cached[1]
+
+    def arena(self, log: TrialTrace, ns: int) -> None:
+        """The static arena of `log`'s environment (walls, light) at log time `ns`."""
+        update = _restamp(self.arena_update(log), ns)
+        self.arena_channel.log(to_sdk(self.m.SceneUpdate, update, self.types), log_time=ns)
 
     def trial(self, log: TrialTrace, ns: int) -> None:
         self.trial_channel.log(_json_bytes(trial_message(log)), log_time=ns)
 
     def close(self) -> None:
-        for ch in (self.state, self.trial_channel, self.tf, self.arena, self.robots):
+        for ch in (self.state, self.trial_channel, self.tf, self.arena_channel, self.robots):
             ch.close()
 
 
@@ -521,7 +579,9 @@ def write_mcap(log: TrialTrace, path: str | Path) -> Path:
             channels = TrialChannels(log.n_robots, context, *controller_sizes(log))
             for k in range(log.n_cycles):
                 channels.cycle(log, k, int(log.cycle[k] - 1) * NS_PER_CYCLE)
-            channels.trial(log, int(log.result["cycles"]) * NS_PER_CYCLE)
+            end_ns = int(log.result["cycles"]) * NS_PER_CYCLE
+            channels.end(log, end_ns)
+            channels.trial(log, end_ns)
         finally:
             writer.close()
         with open(tmp, "rb") as fh:
@@ -536,12 +596,14 @@ _STATE_KEYS = ("x", "y", "heading", "eta_heard", "sound", "wheels", "inputs")
 
 @dataclass
 class McapRecording:
-    """A recording read back: the /state messages in order, /trial and the arena scene."""
+    """A recording read back: the /state messages of the cycles in order, /trial, the arena
+    scene and the end /state (None in a recording made before it was written, or unfinished)."""
 
     states: list[dict]
     trial: dict | None
     arena: dict | None
     topics: dict[str, int]  # message count per topic
+    end: dict | None = None
 
     def array(self, key: str) -> np.ndarray:
         """(T, N, ...) of a per-robot /state field; a null field (ir of R_AL, ...) reads NaN."""
@@ -576,13 +638,20 @@ class McapRecording:
         raise RecordingError("the recording says neither its environment nor where its light is")
 
     def trace(self) -> TrialTrace:
-        """The trial as a `TrialTrace`. eta_emitted is the next cycle's eta_heard; the last
-        cycle's emission is not recorded and reads NaN. Without /trial (an unfinished recording)
-        seed, start, config and genes are unknown: -1, None, the defaults, NaN."""
+        """The trial as a `TrialTrace`. eta_emitted is the next cycle's eta_heard (the last
+        cycle's: the end message's; NaN in a recording without one), the end poses and C those
+        of the end message. Without /trial (an unfinished recording) seed, start, config and
+        genes are unknown: -1, None, the defaults, NaN."""
         t = self.trial or {}
         heard = self.array("eta_heard")
         emitted = np.full_like(heard, np.nan)
         emitted[:-1] = heard[1:]
+        end_pose = end_collisions = None
+        if self.end is not None:  # the end's eta is the one emitted in the last cycle
+            robots = self.end["robots"]
+            emitted[-1] = [r["eta_heard"] for r in robots]
+            end_pose = np.array([[r["x"], r["y"], r["heading"]] for r in robots], dtype=float)
+            end_collisions = int(self.end["collisions"])
         config = tk.TaskConfig(**t["config"]) if isinstance(t.get("config"), dict) else None
         if config is None:  # the team the first message names; hardware unknown: the paper's
             config = tk.TaskConfig(team=tuple(r["kind"] for r in self.states[0]["robots"]))
@@ -615,6 +684,8 @@ class McapRecording:
             wheels=self.array("wheels"),
             collisions=np.array([s["collisions"] for s in self.states], dtype=int),
             result=result,
+            end_pose=end_pose,
+            end_collisions=end_collisions,
         )
 
 
@@ -626,7 +697,7 @@ def read_mcap(path: str | Path) -> McapRecording:
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such file")
     states: list[dict] = []
-    trial = arena = None
+    trial = arena = end = None
     topics: dict[str, int] = {}
     try:
         with open(path, "rb") as fh:
@@ -636,7 +707,9 @@ def read_mcap(path: str | Path) -> McapRecording:
                 if channel.topic not in (STATE_TOPIC, TRIAL_TOPIC, ARENA_TOPIC):
                     continue
                 obj = decode_message(_schema, channel, message.data)
-                if channel.topic == STATE_TOPIC:
+                if channel.topic == STATE_TOPIC and isinstance(obj, dict) and obj.get("end"):
+                    end = obj
+                elif channel.topic == STATE_TOPIC:
                     states.append(obj)
                 elif channel.topic == TRIAL_TOPIC:
                     trial = obj
@@ -652,17 +725,17 @@ def read_mcap(path: str | Path) -> McapRecording:
         raise RecordingError(f"{path}: no {STATE_TOPIC} messages: not a swarmjoco recording")
     try:
         n_robots = len(states[0]["robots"])
-        for s in states:
+        for s in states if end is None else [*states, end]:
             if len(s["robots"]) != n_robots or n_robots < 2:
                 raise KeyError("robots")
             for r in s["robots"]:
                 if "eta_heard" not in r and "eta" in r:  # written before the field was renamed
                     r["eta_heard"] = r.pop("eta")
-                for key in _STATE_KEYS:
+                for key in _STATE_KEYS if s is not end else _STATE_KEYS[:4]:
                     r[key]  # noqa: B018 - presence check
     except (KeyError, TypeError) as exc:
         raise RecordingError(f"{path}: malformed {STATE_TOPIC} message (field {exc})") from None
-    return McapRecording(states=states, trial=trial, arena=arena, topics=topics)
+    return McapRecording(states=states, trial=trial, arena=arena, topics=topics, end=end)
 
 
 def decode_message(schema, channel, data: bytes) -> dict:

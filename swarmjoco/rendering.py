@@ -11,9 +11,11 @@ robot0 .. robot{N-1}, from the trace's layout), the light as its
 bulb over a translucent yellow disc of radius 0.10 m (the zone the centroid must reach), and the
 environment in the text band.
 
-Frames: one per control cycle by default, played at 10 frames/s, which is real time. `fps` sets
-the playback rate and `every` keeps one frame in `every` cycles, so the video plays
-fps * every / 10 times faster than real time (fps 30: 3x; fps 20 with every 5: 10x).
+Frames: one per control cycle by default, played at 10 frames/s, which is real time, and a last
+one of the trial's end (the poses and collision count after the last cycle: a trial of T cycles
+gives T + 1 frames). `fps` sets the playback rate and `every` keeps one frame in `every` cycles
+(the end frame is always kept), so the video plays fps * every / 10 times faster than real time
+(fps 30: 3x; fps 20 with every 5: 10x).
 
 GL: MuJoCo fixes its OpenGL backend when it is first imported (MUJOCO_GL; swarmjoco's command line
 sets egl unless told otherwise). If no context can be made with that backend, the others (egl,
@@ -100,9 +102,14 @@ class VideoOptions:
         """How many times faster than real time the video plays."""
         return self.fps * self.every * g.CONTROL_DT
 
-    def frame_rows(self, n_cycles: int) -> range:
-        """The log rows that become frames."""
-        return range(0, n_cycles, self.every)
+    def frame_rows(self, log: TrialTrace) -> list[int]:
+        """The snapshots of `log` that become frames (`TrialTrace.snapshot`): every `every`-th
+        row from the first, then the trial's end (the state after the last cycle), so that the
+        last frame shows the poses and collisions the trial ended with."""
+        rows = list(range(0, log.n_cycles, self.every))
+        if log.has_end:
+            rows.append(log.n_cycles)
+        return rows
 
 
 # ----------------------------------------------------------------------------------------------
@@ -355,7 +362,7 @@ def _overlay(pixels: np.ndarray, lines: list[Line], font, band_px: int) -> None:
     for i, line in enumerate(lines):
         y = 4 + i * step
         if isinstance(line, str):
-            draw.text((6, y), line, font=font, fill=(255, 255, 255))
+            _draw_words(draw, (6, y), line, font, (255, 255, 255))
             continue
         x = 6.0
         for text, rgb in line:
@@ -363,9 +370,34 @@ def _overlay(pixels: np.ndarray, lines: list[Line], font, band_px: int) -> None:
                 side = bottom - top
                 draw.rectangle([x, y + top, x + side, y + bottom], fill=rgb, outline=(255,) * 3)
                 x += side + 4
-            draw.text((x, y), text, font=font, fill=(255, 255, 255))
-            x += font.getlength(text)
+            x += _draw_words(draw, (x, y), text, font, (255, 255, 255))
     pixels[:band_px] = np.asarray(band)
+
+
+def _word_gap(font) -> float:
+    """The width drawn for a space: the font's own (2 px in Pillow's default font at the tags'
+    size, narrower than some gaps within a word, so "robot1 R_IR" read "robot1R_IR") or the
+    width of an "n", whichever is wider."""
+    return max(font.getlength(" "), font.getlength("n"))
+
+
+def _words_length(text: str, font) -> float:
+    """The width `_draw_words` draws `text` in."""
+    words = text.split(" ")
+    return sum(font.getlength(w) for w in words) + _word_gap(font) * (len(words) - 1)
+
+
+def _draw_words(draw, xy: tuple[float, float], text: str, font, fill) -> float:
+    """Draw `text` at `xy` with each space `_word_gap` wide; returns the width drawn."""
+    x, y = xy
+    gap = _word_gap(font)
+    for j, word in enumerate(text.split(" ")):
+        if j:
+            x += gap
+        if word:
+            draw.text((x, y), word, font=font, fill=fill)
+            x += font.getlength(word)
+    return x - xy[0]
 
 
 def _robot_rgb(i: int) -> tuple[int, int, int]:
@@ -383,7 +415,8 @@ def _label_robots(pixels: np.ndarray, px: np.ndarray, font, below_px: float, tag
     for i, (col, row) in enumerate(px):
         text = tags[i]
         left, top, right, bottom = font.getbbox(text)
-        tw, th = int(right - left) + 6, int(bottom - top) + 6
+        ink = right - left + _words_length(text, font) - font.getlength(text)  # wider spaces
+        tw, th = int(ink) + 6, int(bottom - top) + 6
         x0 = int(round(col - tw / 2))
         y0 = int(round(row + below_px))
         x0, y0 = min(max(x0, 0), w - tw), min(max(y0, 0), h - th)
@@ -392,7 +425,7 @@ def _label_robots(pixels: np.ndarray, px: np.ndarray, font, below_px: float, tag
         tag = Image.new("RGB", (tw, th), (255, 255, 255))
         draw = ImageDraw.Draw(tag)
         draw.rectangle([0, 0, tw - 1, th - 1], outline=_robot_rgb(i), width=2)
-        draw.text((3 - left, 3 - top), text, font=font, fill=(0, 0, 0))
+        _draw_words(draw, (3 - left, 3 - top), text, font, (0, 0, 0))
         pixels[y0 : y0 + th, x0 : x0 + tw] = np.asarray(tag)
 
 
@@ -400,22 +433,24 @@ ETA_PER_LINE = 3  # robots per line of eta in the text band (the paper's team: o
 
 
 def frame_lines(log: TrialTrace | None, k: int, width: int, n_robots: int = 3) -> list[Line]:
-    """The text printed on frame k: the environment, simulated time, cycle, collisions, and
-    each robot (its colour, name, type) with the eta it emits, ETA_PER_LINE robots a line.
+    """The text printed on frame k (row k of the log, or its end for k = log.n_cycles: the
+    state after the last cycle, `TrialTrace.snapshot`): the environment, simulated time, cycle,
+    collisions, and each robot (its colour, name, type) with the eta it emits, ETA_PER_LINE
+    robots a line.
 
     With log None, placeholder lines of the same count for `n_robots` (to size the text band).
     """
     if log is None:
         lines: list[Line] = ["t"] + ["eta"] * -(-n_robots // ETA_PER_LINE)
     else:
-        kinds = log.layout.kinds_at(int(log.cycle[k]))
+        snap = log.snapshot(k)
         tags = [
-            (f"robot{i} R_{kind} {log.eta_heard[k, i]:.2f}  ", _robot_rgb(i))
-            for i, kind in enumerate(kinds)
+            (f"robot{i} R_{kind} {snap.eta[i]:.2f}  ", _robot_rgb(i))
+            for i, kind in enumerate(snap.kinds)
         ]
-        time, cycle, c = log.time[k], int(log.cycle[k]), int(log.collisions[k])
+        when = f"end after cycle {snap.cycle - 1}" if snap.end else f"cycle {snap.cycle}"
         lines = [
-            f"t = {time:6.1f} s   cycle {cycle}   C = {c}   Env. {log.env} (light "
+            f"t = {snap.time:6.1f} s   {when}   C = {snap.collisions}   Env. {log.env} (light "
             f"{'left' if log.env == 'L' else 'right'})",
         ]
         for first in range(0, len(tags), ETA_PER_LINE):
@@ -455,10 +490,10 @@ def encode_frames(
         )
         writer.send(None)
         try:
-            for k in options.frame_rows(log.n_cycles):
-                pixels = renderer.frame(
-                    log.pose[k], log.eta_heard[k], frame_lines(log, k, options.width, log.n_robots)
-                )
+            for k in options.frame_rows(log):
+                snap = log.snapshot(k)
+                lines = frame_lines(log, k, options.width, log.n_robots)
+                pixels = renderer.frame(snap.pose, snap.eta, lines)
                 writer.send(np.ascontiguousarray(pixels))
                 n += 1
                 if progress is not None:

@@ -11,6 +11,12 @@ recording back into one. Row k is cycle t = k + 1:
   `eta_heard[k + 1] == eta_emitted[k]`;
 - `neurons` after the network update, `wheels` commanded, `collisions` C counted before cycle t.
 
+After the T rows, the trial's end: `end_pose`, the poses after the last cycle's physics step
+(simulated time T * 0.1 s), and `end_collisions`, C after it (the count of the trial's result;
+the last row's C is the count before the last cycle, so a collision in that cycle shows only
+here). No readings are taken there. `snapshot(k)` gives what is seen at row k, or at the end for
+k = T: the videos, the viewer and the recordings end on the trial's end, not on its last row.
+
 A trace of a team of N robots (`config.layout`) has N rows per robot axis; the IR readings are
 those of the robots carrying IR (`Layout.ir_sensing`) and the light readings those of the robots
 carrying light sensors (`Layout.al_sensing`): `ir_of` and `light_of` pick one robot's.
@@ -43,6 +49,25 @@ _OBSERVED = {
 }
 
 
+@dataclass(frozen=True)
+class Snapshot:
+    """The group at one moment of a trace: the start of a cycle, or the trial's end.
+
+    `cycle` is the cycle that starts there (T + 1 at the end: none runs), `time` its simulated
+    time (s), `pose` (N, 3), `eta` (N,) the intensities the loudspeakers sound there (eta_heard;
+    at the end, those emitted in the last cycle), `collisions` C counted by then, `kinds` the
+    robots' types, `end` whether this is the state after the last cycle.
+    """
+
+    cycle: int
+    time: float
+    pose: np.ndarray
+    eta: np.ndarray
+    collisions: int
+    kinds: tuple[str, ...]
+    end: bool = False
+
+
 @dataclass
 class TrialTrace:
     """Everything the engine's observer saw in one trial, cycle by cycle (arrays over T cycles)."""
@@ -67,6 +92,9 @@ class TrialTrace:
     wheels: np.ndarray  # (T, N, 2) commanded m/s
     collisions: np.ndarray  # (T,) C counted before cycle t (at these poses)
     result: dict = field(default_factory=dict)  # engine.Results.record(i) plus "success"
+    # after the last cycle (None where unknown: a recording made before they were kept)
+    end_pose: np.ndarray | None = None  # (N, 3)
+    end_collisions: int | None = None
 
     @property
     def n_cycles(self) -> int:
@@ -104,6 +132,40 @@ class TrialTrace:
         return self.light if self.light.ndim == 2 else self.light[:, lay.al_sensing.index(robot)]
 
     @property
+    def has_end(self) -> bool:
+        """Whether the state after the last cycle is known (`end_pose`, `end_collisions`)."""
+        return self.end_pose is not None and self.end_collisions is not None
+
+    @property
+    def n_snapshots(self) -> int:
+        """Rows and, if known, the end: what a video or the viewer shows, one after another."""
+        return self.n_cycles + int(self.has_end)
+
+    def snapshot(self, k: int) -> Snapshot:
+        """What is seen at row k (0 <= k < T), or after the last cycle (k = T, `has_end`)."""
+        if 0 <= k < self.n_cycles:
+            return Snapshot(
+                cycle=int(self.cycle[k]),
+                time=float(self.time[k]),
+                pose=self.pose[k],
+                eta=self.eta_heard[k],
+                collisions=int(self.collisions[k]),
+                kinds=self.layout.kinds_at(int(self.cycle[k])),
+            )
+        if k != self.n_cycles or not self.has_end:
+            raise IndexError(f"snapshot {k} of a trace with {self.n_snapshots}")
+        last = int(self.cycle[-1])
+        return Snapshot(
+            cycle=last + 1,
+            time=last * g.CONTROL_DT,
+            pose=np.asarray(self.end_pose),
+            eta=self.eta_emitted[-1],  # what the loudspeakers sound from the last cycle on
+            collisions=int(self.end_collisions),
+            kinds=self.layout.kinds_at(last),
+            end=True,
+        )
+
+    @property
     def light_xy(self) -> np.ndarray:
         """(2,) the light's position (m) in this trial's environment."""
         return np.array(g.LIGHT_POSITIONS[self.env], dtype=float)
@@ -118,6 +180,7 @@ class TraceRecorder:
         self.cycles: list[int] = []
         self.collisions: list[int] = []
         self._counted = 0  # C after the previous cycle = C before this one
+        self._after: np.ndarray | None = None  # the poses after the latest cycle
 
     def __call__(self, cycle: int, info: dict) -> None:
         hit = np.flatnonzero(info["trials"] == self.trial_index)
@@ -129,11 +192,15 @@ class TraceRecorder:
             self.rows[key].append(np.array(info[source][row], dtype=float))
         self.collisions.append(self._counted)
         self._counted = int(info["collisions"][row])
+        self._after = np.array(info["pose_after"][row], dtype=float)
 
-    def arrays(self) -> dict[str, np.ndarray]:
-        out = {k: np.stack(v) for k, v in self.rows.items()}
+    def arrays(self) -> dict:
+        """The trace's per-cycle arrays and its end (`end_pose`, `end_collisions`)."""
+        out: dict = {k: np.stack(v) for k, v in self.rows.items()}
         out["cycle"] = np.array(self.cycles, dtype=int)
         out["collisions"] = np.array(self.collisions, dtype=int)
+        out["end_pose"] = self._after
+        out["end_collisions"] = self._counted if self._after is not None else None
         return out
 
 

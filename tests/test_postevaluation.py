@@ -309,6 +309,21 @@ def test_table1_lists_each_starts_success_in_start_order():
     assert "| n. 1 (a) | 50.0 | – | 25.0 | – | 10.0 | – | 2.0 | – |" in text
 
 
+def test_table1_counts_one_repetition_in_the_singular():
+    env = {"success_rate": 1.0, "collision_failure_pct": 0.0,
+           "final_distance": {"mean": 0.05, "std": 0.0},
+           "per_start": {"P1": {"trials": 1, "successes": 1, "success_rate": 1.0}}}  # fmt: skip
+    settings = {"starts": 12, "cycles": 100, "collisions_allowed": 0, "seed": 0}
+    genotypes = [{"index": 0, "label": "a", "envs": {"L": env}}]
+    one = pe.table1_markdown({"settings": {**settings, "repeats": 1}, "genotypes": genotypes})
+    assert "12 starts x 1 repetition per environment," in one
+    assert "1 trial per start and environment." in one
+    assert "repetitions" not in one and "1 trials" not in one
+    two = pe.table1_markdown({"settings": {**settings, "repeats": 2}, "genotypes": genotypes})
+    assert "12 starts x 2 repetitions per environment," in two
+    assert "2 trials per start and environment." in two
+
+
 @pytest.fixture
 def genotype_files(tmp_path):
     a, b = tmp_path / "spin.json", tmp_path / "rand.json"

@@ -138,6 +138,47 @@ def test_collisions_are_the_engines_count_before_each_cycle():
         assert int(res.collisions[0]) == log.collisions[k], k
 
 
+def test_the_recording_ends_on_the_trials_end(tmp_path):
+    """A trial whose last cycle collides: its last row's C (counted before that cycle) is 3, the
+    trial's 5; the end /state, logged with /trial, holds the poses and C after the last cycle."""
+    genes = moving_genes()
+    config = tk.preset(cycles=300)
+    log = trace_trial(genes, Trial(0, ENV, SEED), config)
+    rows, results = observe_engine(genes, ENV, SEED, config)
+    final = int(results.collisions[0])
+    assert log.result["end"] == "collisions" and log.collisions[-1] < final, "a collision last"
+    # the trace: the engine's state after the last cycle
+    assert log.has_end and log.end_collisions == final == log.result["parts"]["collisions"]
+    np.testing.assert_array_equal(log.end_pose, rows[-1][1]["pose_after"])
+    snap = log.snapshot(log.n_cycles)
+    assert snap.end and snap.collisions == final and snap.cycle == log.n_cycles + 1
+    assert snap.time == pytest.approx(log.result["cycles"] * g.CONTROL_DT)
+    np.testing.assert_array_equal(snap.eta, rows[-1][1]["eta"])  # emitted in the last cycle
+    with pytest.raises(IndexError):
+        log.snapshot(log.n_cycles + 1)
+    # the recording: the last /state is the end, at the log time of /trial
+    path = tmp_path / "end.mcap"
+    rc.write_mcap(log, path)
+    _, msgs = _messages(path)
+    states = [(t, o) for topic, t, o in msgs if topic == "/state"]
+    (trial_ns, trial), *_ = [(t, o) for topic, t, o in msgs if topic == "/trial"]
+    end_ns, end = states[-1]
+    assert end["end"] is True and end_ns == trial_ns == log.result["cycles"] * 100_000_000
+    assert end["collisions"] == trial["parts"]["collisions"] == final
+    assert states[-2][1]["collisions"] == log.collisions[-1] and "end" not in states[-2][1]
+    assert [[r["x"], r["y"], r["heading"]] for r in end["robots"]] == log.end_pose.tolist()
+    assert all(r["inputs"] is None and r["wheels"] is None for r in end["robots"])
+    last_tf = [o for topic, t, o in msgs if topic == "/tf" and t == end_ns]
+    assert [tf["translation"]["x"] for tf in last_tf] == log.end_pose[:, 0].tolist()
+    # read back: the cycles as before, and the end
+    rec = rc.read_mcap(path)
+    assert len(rec.states) == log.n_cycles and rec.end == end
+    back = rec.trace()
+    assert back.end_collisions == final
+    np.testing.assert_array_equal(back.end_pose, log.end_pose)
+    np.testing.assert_array_equal(back.eta_emitted, log.eta_emitted)  # the last one too
+
+
 def _messages(path):
     with open(path, "rb") as fh:
         reader = make_reader(fh, validate_crcs=True)
@@ -175,9 +216,9 @@ def test_channels_schemas_and_log_time(recorded):
             assert (schema.name, schema.data) == (sdk.name, bytes(sdk.data))
     n = log.n_cycles
     assert rec.topics == {
-        "/state": n,
-        "/tf": 3 * n,
-        "/scene/robots": n,
+        "/state": n + 1,  # and the end
+        "/tf": 3 * (n + 1),
+        "/scene/robots": n + 1,
         "/scene/arena": -(-n // rc.ARENA_PERIOD),  # at 0 s, 10 s, ...
         "/trial": 1,
     }
@@ -197,10 +238,10 @@ def test_foxglove_messages_follow_the_state(recorded):
     _, msgs = _messages(path)
     tfs = [(t, o) for topic, t, o in msgs if topic == "/tf"]
     for t_ns, tf in tfs:
-        k = t_ns // 100_000_000
+        k = t_ns // 100_000_000  # the end's at T * 0.1 s: snapshot T
         i = g.ROBOT_NAMES.index(tf["child_frame_id"])
         assert tf["parent_frame_id"] == "world"
-        x, y, yaw = log.pose[k, i]
+        x, y, yaw = log.snapshot(k).pose[i]
         assert (tf["translation"]["x"], tf["translation"]["y"]) == (x, y)
         q = tf["rotation"]
         assert q["x"] == q["y"] == 0.0
@@ -217,7 +258,8 @@ def test_foxglove_messages_follow_the_state(recorded):
             assert ent["frame_id"] == g.ROBOT_NAMES[i] and ent["frame_locked"] is True
             assert len(ent["cylinders"]) == 2 and len(ent["arrows"]) == 1
             speaker = ent["cylinders"][1]
-            assert speaker["color"]["r"] == pytest.approx(figures.eta_rgba(log.eta_heard[k, i])[0])
+            eta = log.snapshot(k).eta[i]
+            assert speaker["color"]["r"] == pytest.approx(figures.eta_rgba(eta)[0])
     body_colors = {tuple(e["cylinders"][0]["color"].values()) for e in robots[0]["entities"]}
     assert len(body_colors) == 2, "R_IR and R_AL must look different"
 
@@ -339,7 +381,7 @@ def test_a_heuristic_trial_declares_its_own_state_and_parameter_sizes(tmp_path):
     assert robot["neurons"]["minItems"] == robot["neurons"]["maxItems"] == 4
     genes = schemas["/trial"]["properties"]["genes"]
     assert genes["minItems"] == genes["maxItems"] == 9
-    states = [obj for topic, _, obj in msgs if topic == "/state"]
+    states = [obj for topic, _, obj in msgs if topic == "/state" and not obj.get("end")]
     assert all(len(r["neurons"]) == 4 for s in states for r in s["robots"])
     (trial,) = [obj for topic, _, obj in msgs if topic == "/trial"]
     assert trial["genes"] == pytest.approx(list(HEURISTIC_DEFAULTS))

@@ -66,10 +66,10 @@ def check_video(meta, frames, n, band_px=0):
 def test_video_decodes_with_expected_frames_and_size(backend, log, tmp_path):
     out = tmp_path / "trial.mp4"
     n = rd.render_video(log, out, rd.VideoOptions(width=W, height=H))
-    assert n == log.n_cycles == CYCLES
+    assert n == log.n_cycles + 1 == CYCLES + 1  # a frame per cycle, then the trial's end
     meta, frames = read_video(out)
     assert meta["fps"] == pytest.approx(10.0)
-    check_video(meta, frames, CYCLES, band_px=30)
+    check_video(meta, frames, CYCLES + 1, band_px=30)
     assert [p.name for p in tmp_path.iterdir()] == ["trial.mp4"]  # no temporary file left
 
 
@@ -77,10 +77,11 @@ def test_every_and_fps_subsample_and_speed_up(backend, log, tmp_path):
     out = tmp_path / "fast.mp4"
     options = rd.VideoOptions(width=W, height=H, fps=5, every=3, camera="follow")
     assert options.speed == pytest.approx(1.5)
-    assert rd.render_video(log, out, options) == 10
+    assert options.frame_rows(log) == [*range(0, CYCLES, 3), CYCLES]  # and the end
+    assert rd.render_video(log, out, options) == 11
     meta, frames = read_video(out)
     assert meta["fps"] == pytest.approx(5.0)
-    check_video(meta, frames, 10, band_px=30)
+    check_video(meta, frames, 11, band_px=30)
 
 
 def _disc(renderer, xy, radius_m):
@@ -164,12 +165,46 @@ def test_time_is_printed(top, log):
     assert lines[0].startswith("t =    1.2 s") and "cycle 13" in lines[0]
 
 
+def test_the_last_frame_shows_the_trials_end():
+    # a trial whose last cycle collides (C 3 before it, 5 after): the video ends on the state
+    # after the last cycle, with the trial's count, not on the last cycle's start
+    genes = np.random.default_rng(9).uniform(size=84)
+    log = trace_trial(genes, Trial(0, "L", 1), tk.preset(cycles=300))
+    final = log.result["parts"]["collisions"]
+    assert log.result["end"] == "collisions" and log.collisions[-1] < final
+    rows = rd.VideoOptions(every=7).frame_rows(log)
+    assert rows[-1] == log.n_cycles and rows[:-1] == list(range(0, log.n_cycles, 7))
+    last = rd.frame_lines(log, rows[-1], W)[0]
+    t_end = log.result["cycles"] * g.CONTROL_DT
+    assert last.startswith(f"t = {t_end:6.1f} s") and f"C = {final} " in last
+    assert f"end after cycle {log.result['cycles']}" in last
+    assert f"C = {log.collisions[-1]} " in rd.frame_lines(log, log.n_cycles - 1, W)[0]
+
+
+@pytest.mark.parametrize("height", [120, 480, 1080])
+@pytest.mark.parametrize("tag", ["robot0 R_IR", "robot1 R_IR", "robot2 R_AL"])
+def test_a_robots_tag_shows_the_space_between_its_name_and_type(height, tag):
+    # "robot1 R_IR", not "robot1R_IR": the default font draws a space 2 px wide at the tags'
+    # size (480-px frames), hardly wider than the gaps inside a word; the tag draws it at least
+    # an "n" wide
+    font = rd._font(round(height * 0.75))[0]
+    pixels = np.full((120, 400, 3), 255, np.uint8)
+    rd._label_robots(pixels, np.array([[200.0, 20.0]]), font, 0.0, [tag])
+    inked = np.flatnonzero((pixels < 250).any(axis=(1, 2)))
+    cols = np.flatnonzero((pixels < 250).any(axis=(0, 2)))
+    inner = pixels[inked[0] + 3 : inked[-1] - 2, cols[0] + 3 : cols[-1] - 2]  # inside the border
+    ink = np.flatnonzero((inner.min(axis=-1) < 128).any(axis=0))
+    gaps = sorted(np.diff(ink) - 1)  # blank columns between inked ones
+    assert gaps[-1] >= 2 * gaps[-2] and gaps[-1] >= font.getlength("n") - 1, gaps[-3:]
+    assert ink[0] >= 0 and ink[-1] < inner.shape[1]  # the wider text still fits its tag
+
+
 def test_child_process_renders_with_a_named_backend(backend, log, tmp_path):
     out = tmp_path / "child.mp4"
     options = rd.VideoOptions(width=W, height=H, every=10)
-    assert rd._render_in_child(log, out, options, backend) == 3
+    assert rd._render_in_child(log, out, options, backend) == 4  # 3 cycles and the end
     meta, frames = read_video(out)
-    assert frames.shape == (3, H, W, 3)
+    assert frames.shape == (4, H, W, 3)
 
 
 def test_render_cli(backend, tmp_path, capsys):
@@ -178,9 +213,9 @@ def test_render_cli(backend, tmp_path, capsys):
     out = tmp_path / "v.mp4"
     argv = ["render", str(genotype), "--env", "R", "--out", str(out), "--cycles", "12"]
     assert main([*argv, "--width", str(W), "--height", str(H), "--start", "P2", "--fps", "20"]) == 0
-    assert "12 frames" in capsys.readouterr().out
+    assert "13 frames" in capsys.readouterr().out  # 12 cycles and the end
     meta, frames = read_video(out)
-    assert frames.shape == (12, H, W, 3) and meta["fps"] == pytest.approx(20.0)
+    assert frames.shape == (13, H, W, 3) and meta["fps"] == pytest.approx(20.0)
 
 
 # ----------------------------------------------------------------------------------------------

@@ -269,7 +269,8 @@ def test_record_of_four_holds_the_engines_poses(tmp_path, capsys):
     assert [r["name"] for r in rec.states[0]["robots"]] == NAMES4
     assert [r["kind"] for r in rec.states[0]["robots"]] == ["IR", "IR", "IR", "AL"]
     t = len(rec.states)
-    assert rec.topics["/tf"] == 4 * t and rec.topics["/scene/robots"] == t
+    assert rec.end is not None and len(rec.end["robots"]) == 4  # the end, after the t cycles
+    assert rec.topics["/tf"] == 4 * (t + 1) and rec.topics["/scene/robots"] == t + 1
     robots = rec.states[0]["robots"]
     assert [r["ir"] is None for r in robots] == [False, False, False, True]
     assert [r["light"] is None for r in robots] == [True, True, True, False]
@@ -302,7 +303,7 @@ def test_render_of_four_names_four_robots(tmp_path, capsys):
     argv = f"render {GENOTYPE} --env L --out {out} --cycles 20 --width 160 --height 120 "
     assert cli.main([*argv.split(), "--team", FOUR]) == 0
     frames = imageio_ffmpeg.read_frames(str(out))
-    assert next(frames)["size"] == (160, 120) and len(list(frames)) == 20
+    assert next(frames)["size"] == (160, 120) and len(list(frames)) == 21  # and the end
     log = trace_trial(GENES, en.Trial(0, "L", 0), tk.preset(cycles=20, team=FOUR))
     text = "".join(
         seg for line in rd.frame_lines(log, 5, 640, 4) if not isinstance(line, str)

@@ -1,16 +1,22 @@
-"""`swarmjoco view`: playback timing, pause and step, the readings shown, and the viewer itself
-under Xvfb (a screenshot of the X display shows the arena and the text)."""
+"""`swarmjoco view`: playback timing, pause and step, the readings shown, the default camera's
+framing of the arena at any aspect ratio, and the viewer itself under Xvfb (a screenshot of the
+X display shows the arena and the text; Ctrl-C and SIGTERM close it with exit status 130)."""
 
 from __future__ import annotations
 
 import os
+import select
 import shutil
+import signal
 import struct
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
+import mujoco
 import numpy as np
 import pytest
 
@@ -80,6 +86,118 @@ def test_overlay_shows_eta_light_and_centroid_of_the_row():
     assert f"({centroid[0]:+.3f}, {centroid[1]:+.3f}) m" in right
 
 
+def test_the_playback_ends_on_the_trials_end():
+    # a trial whose last cycle collides: C is 3 before that cycle and 5 after it; the viewer's
+    # last row is the state after the last cycle, with the trial's count and result
+    genes = np.random.default_rng(9).uniform(size=84)
+    log = trace_trial(genes, Trial(0, "L", 1), tk.preset(cycles=300))
+    final = log.result["parts"]["collisions"]
+    assert log.result["end"] == "collisions" and log.collisions[-1] < final
+    player = vw.Player(n_cycles=log.n_snapshots)
+    player.advance(0.0)
+    player.advance(1e6)
+    assert player.at_end and player.k == log.n_cycles  # past the last row: the end
+    r = vw.readings(log, player.k)
+    assert r["end"] and r["collisions"] == final
+    assert r["time"] == pytest.approx(log.result["cycles"] * 0.1)
+    centroid = log.end_pose[:, :2].mean(axis=0)
+    assert r["centroid"] == centroid.tolist()
+    assert r["distance"] == pytest.approx(log.result["final_distance"], rel=1e-12)
+    left, right = vw.overlay_texts(log, player.k, player)[0]
+    assert left.count("\n") == right.count("\n")
+    rows = dict(zip(left.split("\n"), right.split("\n"), strict=True))
+    assert rows["collisions C"] == str(final) and rows["cycle"].startswith("end")
+    assert rows["result"].startswith("collisions, fitness")
+    assert vw.readings(log, log.n_cycles - 1)["collisions"] == log.collisions[-1]
+
+
+# ----------------------------------------------------------------------------------------------
+# The default camera
+def _scene(env: str):
+    from swarmjoco.scene import make_scene
+
+    m = make_scene(env, render=True).model
+    d = mujoco.MjData(m)
+    mujoco.mj_forward(m, d)
+    return m, d
+
+
+def _ndc(m, d, lookat, distance, aspect: float, points: np.ndarray) -> np.ndarray:
+    """(n, 2) normalised viewport coordinates (x right, y up; [-1, 1] is in view) of world
+    points, as MuJoCo's own free camera (mjv_updateScene) sees them."""
+    cam = mujoco.MjvCamera()
+    cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+    cam.azimuth, cam.elevation = vw.AZIMUTH, vw.ELEVATION
+    cam.lookat[:], cam.distance = lookat, distance
+    scn = mujoco.MjvScene(m, 2000)
+    mujoco.mjv_updateScene(m, d, mujoco.MjvOption(), None, cam, mujoco.mjtCatBit.mjCAT_ALL, scn)
+    gl = mujoco.mjv_averageCamera(scn.camera[0], scn.camera[1])
+    forward, up = np.array(gl.forward, float), np.array(gl.up, float)
+    rel = points - np.array(gl.pos, float)
+    z = rel @ forward
+    assert (z > gl.frustum_near).all(), "a point behind the camera"
+    half = (gl.frustum_top - gl.frustum_bottom) / 2.0
+    mid = (gl.frustum_top + gl.frustum_bottom) / 2.0
+    assert gl.frustum_width == 0  # the width follows the viewport's aspect ratio
+    x = (rel @ np.cross(forward, up)) * gl.frustum_near / z - gl.frustum_center
+    y = (rel @ up) * gl.frustum_near / z - mid
+    return np.stack([x / (half * aspect), y / half], axis=-1)
+
+
+ASPECTS = [0.5, 1.25, 853 / 683, 16 / 9, 3.0]
+
+
+@pytest.mark.parametrize("env", ["L", "R"])
+def test_the_default_camera_frames_the_whole_arena_at_any_aspect_ratio(env):
+    m, d = _scene(env)
+    points = vw.arena_points(m, d)  # the walls' and the block's corners, the bulb
+    bulb = d.geom_xpos[m.geom("bulb").id]
+    assert points[:, 0].min() == pytest.approx(-0.93) and points[:, 0].max() == pytest.approx(0.93)
+    assert points[:, 1].min() == pytest.approx(-0.83) and points[:, 1].max() == pytest.approx(0.28)
+    assert points[:, 2].max() == pytest.approx(bulb[2] + 0.03)  # the bulb, over the walls
+    fovy = float(m.vis.global_.fovy)
+    for aspect in ASPECTS:
+        lookat, distance = vw.frame_arena(points, aspect, fovy)
+        ndc = _ndc(m, d, lookat, distance, aspect, np.vstack([points, bulb]))
+        edge = 1.0 - vw.FRAME_MARGIN
+        # (MuJoCo's GL camera is in float32: 1e-5)
+        assert np.abs(ndc).max() <= edge + 1e-5, (aspect, np.abs(ndc).max(axis=0))
+        # as close as it fits: the arena reaches the margin across or up and down
+        assert np.abs(ndc).max(axis=0).max() >= edge - 1e-5, (aspect, np.abs(ndc).max(axis=0))
+        assert lookat[2] == pytest.approx(0.0)  # on the floor, for the mouse to turn about
+    # the camera of before (fixed, shifted left of the text) cut the east wall off at the
+    # window Xvfb gives (853 x 683): the defect this framing fixes
+    before = _ndc(m, d, [-0.5, -0.25, 0.0], 2.6, 853 / 683, points)
+    assert before[:, 0].max() > 1.0
+
+
+@pytest.mark.parametrize("aspect", ASPECTS)
+def test_the_arena_is_framed_below_or_beside_the_readings(aspect):
+    m, d = _scene("R")
+    points = vw.arena_points(m, d)
+    h = 700
+    size = (round(h * aspect), h)
+    box, keys = (430, 250), 40  # px: the readings at the top left, the keys along the bottom
+    lookat, distance = vw.frame_clear_of_text(points, size, m.vis.global_.fovy, box, keys)
+    ndc = _ndc(m, d, lookat, distance, size[0] / size[1], points)
+    col = (ndc[:, 0] + 1.0) / 2.0 * size[0]  # pixels from the left
+    row = (1.0 - ndc[:, 1]) / 2.0 * size[1]  # pixels from the top
+    assert (np.abs(ndc) <= 1.0).all()
+    assert (row <= size[1] - keys).all(), "the keys cover the arena"
+    if box[0] <= vw.MAX_TEXT_SHARE * size[0] or box[1] <= vw.MAX_TEXT_SHARE * size[1]:
+        assert (row >= box[1]).all() or (col >= box[0]).all(), "the readings cover the arena"
+
+
+def test_bad_framing_requests_are_refused():
+    points = np.zeros((8, 3))
+    with pytest.raises(ValueError, match="aspect"):
+        vw.frame_arena(points, 0.0, 45.0)
+    with pytest.raises(ValueError, match="no room"):
+        vw.frame_arena(points, 1.0, 45.0, top=0.6, bottom=0.4)
+
+
+# ----------------------------------------------------------------------------------------------
+# The viewer under Xvfb
 def _xwd_rgb(data: bytes) -> np.ndarray:
     """An xwd screenshot (24/32-bit TrueColor, ZPixmap) as (height, width, 3) uint8."""
     h = struct.unpack(">25I", data[:100])
@@ -149,3 +267,81 @@ def test_no_display_is_one_line_before_any_simulation(monkeypatch, capsys):
     assert "\n" not in err and "no display" in err and "Xvfb" in err
     assert main(["view", str(GENOTYPE), "--env", "L", "--speed", "0"]) == 2
     assert "--speed must be in (0, 1000]" in capsys.readouterr().err
+
+
+@contextmanager
+def _xvfb(screen: str) -> Iterator[str]:
+    """An Xvfb server on a display number it picks free itself (-displayfd); its DISPLAY."""
+    read, write = os.pipe()
+    xvfb = subprocess.Popen(["Xvfb", "-displayfd", str(write), "-screen", "0", screen],
+                            pass_fds=(write,), stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)  # fmt: skip
+    os.close(write)
+    try:
+        number = b""
+        while not number.endswith(b"\n") and select.select([read], [], [], 30)[0]:
+            chunk = os.read(read, 16)  # written once it accepts connections
+            if not chunk:
+                break
+            number += chunk
+        assert number.strip().isdigit(), f"Xvfb did not start ({number!r})"
+        yield f":{int(number)}"
+    finally:
+        os.close(read)
+        xvfb.terminate()
+        xvfb.wait()
+
+
+def _wait_for_output(proc: subprocess.Popen, text: bytes, timeout: float) -> bytes:
+    """Read `proc`'s stdout until `text` appears (or it ends, or `timeout` s pass)."""
+    out, deadline = b"", time.monotonic() + timeout
+    while text not in out and time.monotonic() < deadline and proc.poll() is None:
+        ready, _, _ = select.select([proc.stdout], [], [], 0.2)
+        if ready:
+            out += os.read(proc.stdout.fileno(), 4096)
+    return out
+
+
+@pytest.mark.skipif(not shutil.which("Xvfb"), reason="needs Xvfb (apt-get install xvfb)")
+@pytest.mark.slow
+def test_ctrl_c_and_sigterm_close_the_viewer_with_status_130_under_xvfb():
+    """Before, Ctrl-C printed "interrupted", then "X Error ... GLXBadDrawable", and hung in
+    glfw.terminate (4 times in 7) or crashed (rc 139). Now the window closes as by its close
+    button, and the exit status is 130 within seconds, each time."""
+    argv = [sys.executable, "-m", "swarmjoco", "view", str(GENOTYPE), "--env", "R",
+            "--cycles", "300"]  # fmt: skip
+    results = []
+    with _xvfb("1280x1024x24") as display:
+        env = {**os.environ, "DISPLAY": display, "PYTHONUNBUFFERED": "1"}
+        for sig in (signal.SIGINT, signal.SIGINT, signal.SIGTERM):
+            view = subprocess.Popen(argv, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+            try:
+                out = _wait_for_output(view, b"playing at", timeout=120)
+                assert b"playing at" in out, view.stderr.read().decode()[-2000:]
+                _wait_for_window(display, view)
+                view.send_signal(sig)
+                t0 = time.monotonic()
+                _, err = view.communicate(timeout=30)
+                results.append((sig, view.returncode, time.monotonic() - t0, err.decode()))
+            finally:
+                if view.poll() is None:  # hung: the defect
+                    view.kill()
+                    view.wait()
+    for sig, rc, took, err in results:
+        assert rc == 130, (sig, rc, err[-2000:])
+        assert "X Error" not in err and "Traceback" not in err, err[-2000:]
+        assert "swarmjoco view: interrupted" in err
+        assert took < 10.0, took
+
+
+def _wait_for_window(display: str, view: subprocess.Popen) -> None:
+    """Until the viewer draws the arena (where xwd can take screenshots), else a few seconds."""
+    if not shutil.which("xwd"):
+        time.sleep(5.0)  # the window comes up and loads
+        return
+    for _ in range(60):
+        grab = subprocess.run(["xwd", "-root", "-silent", "-display", display],
+                              capture_output=True, check=True)  # fmt: skip
+        if _walls_and_text(_xwd_rgb(grab.stdout))[0] > 5000 or view.poll() is not None:
+            return
+        time.sleep(0.5)

@@ -11,9 +11,13 @@ DESCRIPTION = """\
 Simulate one trial of GENOTYPE.json and stream it live to Foxglove, over and over until Ctrl-C:
 a WebSocket server (foxglove-sdk) with the channels of `swarmjoco record`'s MCAP files (/state,
 /trial, /tf, /scene/arena, /scene/robots), one control cycle per 0.1 s / --speed. In Foxglove:
-Open connection, Foxglove WebSocket, the URL printed. The server listens on 127.0.0.1 (this
-machine only) unless --host names another address; anyone who can reach that address can
-watch (a warning says so). `swarmjoco evolve --live` streams evolution's current best."""
+Open connection, Foxglove WebSocket, the URL printed. The server (foxglove-sdk) speaks the
+WebSocket subprotocol foxglove.sdk.v1 only: today's Foxglove app and Lichtblick from December
+2025 on connect; older Foxglove builds and Lichtblick releases, which offer only
+foxglove.websocket.v1, are refused (HTTP 400). A client that connects mid-trial gets the arena
+at once. The server listens on 127.0.0.1 (this machine only) unless --host names another
+address; anyone who can reach that address can watch (a warning says so). Ctrl-C or SIGTERM
+stops it (exit status 130). `swarmjoco evolve --live` streams evolution's current best."""
 
 
 def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -48,8 +52,8 @@ def run(args: argparse.Namespace) -> int:
     try:
         while True:
             server.play(log, x)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt:  # Ctrl-C or SIGTERM (options.stop_on_signals): the only way out
         print("swarmjoco live: stopped", file=sys.stderr)
+        return 130
     finally:
         server.close()
-    return 0

@@ -16,7 +16,9 @@ time, cycle, collisions, each robot's type and the eta it emits (and hears), the
 of the robots that carry light sensors, the group's centroid (also drawn on the floor as a
 small white sphere) and its distance to the light. Keys: space pauses and resumes, the right
 arrow steps one cycle (pausing first), the left arrow steps back, + and - double or halve the
-speed; the mouse moves the camera. Needs a display (e.g. Xvfb on a machine without one)."""
+speed; the mouse moves the camera (which starts framing the whole arena, at any window size).
+Ctrl-C or SIGTERM closes the window (exit status 130). Needs a display (e.g. Xvfb on a machine
+without one)."""
 
 
 def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -58,15 +60,21 @@ def run(args: argparse.Namespace) -> int:
     r = log.result
     print(
         f"Env. {log.env}: {log.n_cycles} cycles ({log.n_cycles * 0.1:.1f} s), end {r['end']}, "
-        f"fitness {r['fitness']:.2f} cm; playing at {x:g}x real time"
+        f"fitness {r['fitness']:.2f} cm; playing at {x:g}x real time",
+        flush=True,  # before the window opens, also when stdout is a pipe
     )
+    status = 0
     try:
         watch(log, speed=x, close_at_end=args.close_at_end)
     except RuntimeError as exc:  # no display, or GLFW cannot start
         raise CliError(f"cannot open MuJoCo's viewer: {exc}") from None
+    except KeyboardInterrupt:  # Ctrl-C or SIGTERM: watch closed the window first
+        print("swarmjoco view: interrupted", file=sys.stderr)
+        status = 130
     # The viewer's window is closed and nothing is left to write; MuJoCo's passive viewer (4.1,
-    # under Xvfb) now and then hangs or crashes while the interpreter shuts its thread down, so
-    # this process ends here.
+    # under Xvfb) now and then hangs or crashes while the interpreter shuts its thread down
+    # (GLFW terminated at exit under the viewer's thread), so this process ends here, after a
+    # normal close and after Ctrl-C alike.
     sys.stdout.flush()
     sys.stderr.flush()
-    os._exit(0)
+    os._exit(status)
