@@ -15,6 +15,7 @@ per run into an object with `take(index)` (one row per trial). Two controllers a
   its parameters the numbers of those rules (HEURISTIC_DEFAULTS).
 
 `TaskConfig.controller` names the one a trial runs; the compiled kernels run the CTRNN only.
+`EXTERNAL` stands for no controller: `engine.Engine.start` takes the commands from outside.
 """
 
 from __future__ import annotations
@@ -224,6 +225,37 @@ class Heuristic:
         return v, omega
 
 
+# ----------------------------------------------------------------------------------------------
+# No controller: the commands come from outside
+@dataclass
+class NoParams:
+    """The parameters of `External`: none, one empty row per genotype (or trial)."""
+
+    values: np.ndarray  # (G, 0)
+
+    def take(self, index: np.ndarray) -> NoParams:
+        return NoParams(self.values[index])
+
+
+class External:
+    """The wheel speeds and eta of every cycle come from outside the engine (engine.Stepping,
+    which the environments of swarmjoco.envs drive): no parameters, no state; the engine never
+    calls `step`. Not a `TaskConfig.controller`: `Engine.start` uses it."""
+
+    name = "external"
+    n_params = 0
+
+    def decode(self, params: np.ndarray) -> NoParams:
+        return NoParams(np.zeros((len(np.atleast_2d(params)), 0)))
+
+    def initial_state(self, n_trials: int, n_robots: int) -> np.ndarray:
+        return np.zeros((n_trials, n_robots, 0))
+
+    def step(self, state, inputs, params, kinds):
+        raise RuntimeError("the external controller's commands come through engine.Stepping.step")
+
+
+EXTERNAL = External()
 CONTROLLERS: dict[str, Controller] = {"ctrnn": CTRNN(), "heuristic": Heuristic()}
 NAMES = tuple(CONTROLLERS)
 

@@ -15,6 +15,11 @@ what the robots sense (the sound disruptions of sec. 8.4-8.5) comes in as a `Per
 hook the engine calls where the sound is computed, in the manner of Brax's environment wrappers.
 The paper's path calls no hook.
 
+`Engine.run` runs trials to their end, calling a controller (swarmjoco.controllers) each cycle;
+`Engine.start` returns a `Stepping` instead, the same run with the controller's call taken out:
+it hands out each cycle's network inputs and takes every robot's wheel speeds and eta from
+outside, one cycle at a time (the environments of swarmjoco.envs drive it).
+
 For the paper's team without perturbations or observers, the per-cycle work between the MuJoCo
 calls runs in the compiled kernels of `swarmjoco.kernels` (the same operations as the numpy
 functions, fused per trial); `Engine(kernels=False)`, or SWARMJOCO_KERNELS=0 in the environment,
@@ -25,8 +30,8 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
-from typing import Any, Protocol
+from dataclasses import dataclass, replace
+from typing import Any, NamedTuple, Protocol
 
 import mujoco
 import numpy as np
@@ -241,19 +246,67 @@ class Engine:
                 f"the {controller.name} controller takes {controller.n_params} parameters per "
                 f"genotype, got {genotypes.shape[1]}"
             )
-        n_starts = config.layout.n_starts
         for t in trials:
             if not 0 <= t.genotype < genotypes.shape[0]:
                 raise IndexError(f"trial names genotype {t.genotype} of {genotypes.shape[0]}")
-            if t.start is not None and t.start >= n_starts:
-                raise ValueError(
-                    f"start index {t.start} (P{t.start + 1}): this team has P1..P{n_starts}"
-                )
+        _check_starts(trials, config.layout)
         with sn.sensor_callback_suspended():
             run = _Run(
                 self, genotypes, list(trials), config, controller, perturbation, observer, progress
             )
             return run.go()
+
+    def start(
+        self,
+        trials: Sequence[Trial],
+        config: tk.TaskConfig = tk.EVOLUTION,
+        perturbation: Perturbation | None = None,
+        observer: Observer | None = None,
+    ) -> Stepping:
+        """Start `trials` to be stepped one cycle at a time with commands from outside.
+
+        The trials' start poses, noise and rules are those `run` gives them (their genotype
+        index is ignored: no controller runs); `Stepping.step` takes every robot's wheel speeds
+        and eta in each cycle. `perturbation` and `observer` are those of `run`.
+        """
+        if not trials:
+            raise ValueError("Engine.start needs at least one trial")
+        _check_starts(trials, config.layout)
+        trials = [replace(t, genotype=0) for t in trials]
+        with sn.sensor_callback_suspended():
+            run = _Run(
+                self, np.zeros((1, 0)), trials, config, cs.EXTERNAL, perturbation, observer, None
+            )
+        return Stepping(run)
+
+
+def _check_starts(trials: Sequence[Trial], layout: tm.Layout) -> None:
+    n_starts = layout.n_starts
+    for t in trials:
+        if t.start is not None and t.start >= n_starts:
+            raise ValueError(
+                f"start index {t.start} (P{t.start + 1}): this team has P1..P{n_starts}"
+            )
+
+
+class Sensed(NamedTuple):
+    """Step (1) of a cycle over the active trials (docs/model.md, Time step): the poses the
+    readings were taken at (n, N, 3), the readings after noise (IR (n, N_IR, 12), light, sound
+    (n, N, 2)), the noise-free sound components, the network inputs (n, N, 6) and the robots'
+    types in that cycle."""
+
+    pose: np.ndarray
+    ir: np.ndarray
+    light: np.ndarray
+    sound: np.ndarray
+    sound_self: np.ndarray
+    sound_nonself: np.ndarray
+    inputs: np.ndarray
+    kinds: tuple[str, ...]
+
+    def take(self, mask: np.ndarray) -> Sensed:
+        """The readings of the trials where `mask` (n,) is True, in order."""
+        return Sensed(*(v[mask] for v in self[:-1]), self.kinds)
 
 
 class _Run:
@@ -437,14 +490,21 @@ class _Run:
 
     def _numpy_cycle(self, t: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Cycle t with the numpy functions; the end causes, centroids and light distances."""
+        sensed = self._sense(t)
+        # (2)-(3) every controller once (the CTRNN: ctrnn_step, motor_outputs); wheel speeds
+        # and eta of cycle t
+        self.y, wheels, eta = self.controller.step(self.y, sensed.inputs, self.net, sensed.kinds)
+        return self._act(t, sensed, wheels, eta)
+
+    def _sense(self, t: int) -> Sensed:
+        """(1) Every active trial's readings at the current poses, sound with the eta of cycle
+        t-1, after noise, and the network inputs they make (what a controller is handed)."""
         sc, cfg = self.sc, self.config
         noise_on = cfg.noise
         mode = cfg.noise_mode
         paper, lay, nr = self.paper, self.layout, self.nr
         n_ir, n_al = self.n_ir_sensing, self.n_al_sensing
-        ids = self.ids
-        n = len(ids)
-        # (1) sensors at the current poses; sound with the eta of cycle t-1
+        n = len(self.ids)
         pose = self.pose_now
         sd = self.sensors_now
         ir = sn.ir_readings(sd[:, sc.ir_adr], self.ir_range)
@@ -471,11 +531,23 @@ class _Run:
             light = light.reshape(n, n_al, 2)
             ir_now, al_now, ir_of, al_of = self.rows[kinds]
             inputs = sn.team_inputs(ir, light, sound, ir_now, al_now, ir_of, al_of)
-        # (2)-(3) every controller once (the CTRNN: ctrnn_step, motor_outputs); wheel speeds
-        # and eta of cycle t
-        self.y, wheels, eta = self.controller.step(self.y, inputs, self.net, kinds)
+        return Sensed(pose, ir, light, sound, s_self, s_nonself, inputs, kinds)
+
+    def _act(
+        self, t: int, sensed: Sensed, wheels: np.ndarray, eta: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(4)-(5) of cycle t from the wheel speeds (n, N, 2) and eta (n, N) commanded after
+        the readings `sensed`: the drive, one physics step, collision onsets, fitness terms and
+        end rules; the end causes, centroids and light distances."""
+        sc, cfg = self.sc, self.config
+        noise_on = cfg.noise
+        nr = self.nr
+        ids = self.ids
+        n = len(ids)
+        pose = sensed.pose
         drive = wheels
         if noise_on:
+            u = self.noise[:, (t - 1) % NOISE_CHUNK]
             drive = wheels * (1.0 + u[:, self.s_wheel].reshape(n, nr, 2))
         vel = sn.wheel_velocity(drive, pose[..., 2])
         if noise_on:
@@ -514,12 +586,12 @@ class _Run:
                     "trials": ids.copy(),
                     "pose": pose,
                     "eta_heard": eta_heard,
-                    "ir": ir,
-                    "light": light,
-                    "sound": sound,
-                    "sound_self": s_self,
-                    "sound_nonself": s_nonself,
-                    "inputs": inputs,
+                    "ir": sensed.ir,
+                    "light": sensed.light,
+                    "sound": sensed.sound,
+                    "sound_self": sensed.sound_self,
+                    "sound_nonself": sensed.sound_nonself,
+                    "inputs": sensed.inputs,
                     "neurons": self.y.copy(),
                     "wheels": wheels,
                     "eta": eta,
@@ -630,6 +702,113 @@ class _Run:
         self.tracker.keep(keep)
         if self.progress is not None:
             self.progress(int(done.sum()))
+
+
+@dataclass
+class CycleReport:
+    """What one `Stepping.step` did to the trials active in that cycle (arrays over them)."""
+
+    trials: np.ndarray  # (n,) their indices in the trials given to Engine.start
+    end: np.ndarray  # (n,) end code (task.END_NAMES) of each trial that ended now, else -1
+    # the fitness parts after the cycle (docs/model.md, Task): gain_sum (cm) and C so far, K
+    # of the centroid now, P of C; fitness = K * P * gain_sum is what the trial would score if
+    # it ended now, and for a trial that ended in this cycle its fitness (Results.fitness)
+    fitness: np.ndarray
+    gain_sum: np.ndarray
+    K: np.ndarray
+    P: np.ndarray
+    collisions: np.ndarray
+    pose: np.ndarray  # (n, N, 3) after the physics step
+    eta: np.ndarray  # (n, N) emitted in this cycle (heard in the next)
+    # (n, N, 6) the network inputs at the poses after the step: step (1) of the next cycle (for
+    # a trial that ended now, what its robots would have sensed next)
+    inputs: np.ndarray
+
+
+class Stepping:
+    """Trials stepped one control cycle at a time, every robot's wheel speeds and eta handed in
+    from outside (the environments of swarmjoco.envs); made by `Engine.start`.
+
+    It is the run `Engine.run` makes, on its numpy path, with the controller's call taken out:
+    `inputs` is step (1) of the current cycle (docs/model.md, Time step), what a controller
+    would be handed, and `step(wheels, eta)` does steps (4)-(5) with those commands, then
+    step (1) of the next cycle. A controller's outputs fed in through `step` give the trials
+    `Engine.run` gives with that controller, number for number. Trials that end leave, as in
+    `run`; `results()` holds the outcome of those that have ended.
+    """
+
+    def __init__(self, run: _Run):
+        self._run = run
+        self.cycle = 1  # the cycle the next `step` runs
+        if run.config.noise:
+            run._draw_noise()
+        self._sensed = run._sense(1)
+
+    @property
+    def trials(self) -> np.ndarray:
+        """(n,) indices of the active trials, in the order of every array here."""
+        return self._run.ids.copy()
+
+    @property
+    def inputs(self) -> np.ndarray:
+        """(n, N, 6) the active trials' network inputs of the current cycle (after noise)."""
+        return self._sensed.inputs
+
+    @property
+    def pose(self) -> np.ndarray:
+        """(n, N, 3) the active trials' poses at the start of the current cycle."""
+        return self._sensed.pose
+
+    @property
+    def eta_heard(self) -> np.ndarray:
+        """(n, N) the eta the loudspeakers sound in the current cycle (emitted in the last)."""
+        return self._run.eta_prev
+
+    @property
+    def done(self) -> bool:
+        """Whether every trial has ended."""
+        return not self._run.ids.size
+
+    def results(self) -> Results:
+        """The outcome of every trial (the entries of trials still running are not final)."""
+        return Results(**{k: v.copy() for k, v in self._run.out.items()})
+
+    def step(self, wheels: np.ndarray, eta: np.ndarray) -> CycleReport:
+        """Run the current cycle with wheel speeds (n, N, 2) in m/s and eta (n, N) for the
+        active trials, as a controller would return them (docs/model.md, Controllers)."""
+        run = self._run
+        if self.done:
+            raise RuntimeError("every trial has ended: start new ones with Engine.start")
+        n, nr = len(run.ids), run.nr
+        wheels = np.asarray(wheels, dtype=float)
+        eta = np.array(eta, dtype=float)  # kept as what the loudspeakers sound next cycle
+        if wheels.shape != (n, nr, 2) or eta.shape != (n, nr):
+            raise ValueError(
+                f"{n} active trials of {nr} robots take wheel speeds ({n}, {nr}, 2) and eta "
+                f"({n}, {nr}), not {wheels.shape} and {eta.shape}"
+            )
+        t = self.cycle
+        with sn.sensor_callback_suspended():
+            end, centroid, dist_light = run._act(t, self._sensed, wheels, eta)
+        run._describe(t, run.pose_now[:, :, :2], centroid, dist_light)
+        tr = run.tracker
+        fitness, k, p = run.task.fitness(tr.c0, centroid, run.light_xy, run.C, tr.gain_sum)
+        ids = run.ids.copy()
+        # step (1) of the next cycle, for every trial of this one (those that end now too)
+        if run.config.noise and t % NOISE_CHUNK == 0:
+            run._draw_noise()
+        sensed = run._sense(t + 1)
+        report = CycleReport(
+            ids, end.copy(), fitness, tr.gain_sum.copy(), k, p, run.C.copy(),
+            run.pose_now.copy(), eta.copy(), sensed.inputs,
+        )  # fmt: skip
+        done = end >= 0
+        if done.any():
+            run._finish(done, end, t, centroid, dist_light)
+            sensed = sensed.take(~done)
+        self._sensed = sensed
+        self.cycle = t + 1
+        return report
 
 
 # ----------------------------------------------------------------------------------------------

@@ -3,10 +3,12 @@
 import json
 import subprocess
 import sys
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
+from swarmjoco import controllers as cs
 from swarmjoco import engine as en
 from swarmjoco import task as tk
 from swarmjoco.controller import save_genotype
@@ -237,3 +239,65 @@ def test_the_engine_makes_its_batch_with_the_factory_it_is_given(genotypes):
     assert made == [(3, 1)]
     ref = en.Engine().run(genotypes, trials, CFG)
     assert [fields(res, i) for i in range(3)] == [fields(ref, i) for i in range(3)]
+
+
+def _stepped(genotypes, trials, cfg, name="ctrnn", observer=None) -> en.Results:
+    """`trials` stepped cycle by cycle (Engine.start), each robot's commands computed outside
+    the engine by the controller `name` from the inputs it hands out."""
+    controller = cs.get(name)
+    stepping = en.Engine().start(trials, cfg, observer=observer)
+    params = controller.decode(genotypes).take(np.array([t.genotype for t in trials]))
+    state = controller.initial_state(len(trials), cfg.layout.n)
+    while not stepping.done:
+        rows = stepping.trials
+        state[rows], wheels, eta = controller.step(
+            state[rows], stepping.inputs, params.take(rows), cfg.layout.kinds_at(stepping.cycle)
+        )
+        report = stepping.step(wheels, eta)
+        assert np.array_equal(report.trials, rows)
+    with pytest.raises(RuntimeError, match="every trial has ended"):
+        stepping.step(wheels, eta)
+    return stepping.results()
+
+
+def test_trials_stepped_with_the_commands_from_outside_are_the_trials_run(genotypes):
+    # Random genotypes collide: trials end early, leave the batch, and the others go on
+    cfg = tk.TaskConfig(cycles=250)
+    trials = en.genotype_trials(4, [21, 22, 23])
+    ref = en.Engine(kernels=False).run(genotypes[:4], trials, cfg)
+    got = _stepped(genotypes[:4], trials, cfg)
+    assert len(set(ref.cycles)) > 1
+    assert [fields(got, i) for i in range(12)] == [fields(ref, i) for i in range(12)]
+    # another team, a role change and the heuristic's rules: the numpy path's other branches
+    team = tk.postevaluation_config(
+        cycles=150, team="IR,AL,IR,IR", reassign_cycle=60, reassign_team="IR,IR,AL,IR"
+    )
+    params = np.tile(cs.HEURISTIC_DEFAULTS, (2, 1))
+    trials = [en.Trial(0, "L", 5, start=3), en.Trial(1, "R", 6)]
+    heuristic = replace(team, controller="heuristic")
+    ref = en.Engine().run(params, trials, heuristic)
+    got = _stepped(params, trials, team, name="heuristic")
+    assert [fields(got, i) for i in range(2)] == [fields(ref, i) for i in range(2)]
+
+
+def test_a_stepped_trial_reports_its_fitness_so_far_and_the_next_inputs(genotypes):
+    cfg = tk.TaskConfig(cycles=30)
+    trial = en.Trial(2, "L", 31)
+    seen: list[dict] = []
+    _stepped(genotypes, [trial], cfg, observer=lambda t, info: seen.append(info))
+    stepping = en.Engine().start([trial], cfg)
+    ctrnn = cs.get("ctrnn")
+    net = ctrnn.decode(genotypes[2:3])
+    y = ctrnn.initial_state(1, 3)
+    for info in seen:
+        np.testing.assert_array_equal(stepping.inputs, info["inputs"])
+        np.testing.assert_array_equal(stepping.pose, info["pose"])
+        y, wheels, eta = ctrnn.step(y, stepping.inputs, net, ("IR", "IR", "AL"))
+        report = stepping.step(wheels, eta)
+        np.testing.assert_array_equal(report.pose, info["pose_after"])
+        np.testing.assert_array_equal(report.collisions, info["collisions"])
+        np.testing.assert_array_equal(report.end, info["end"])
+        np.testing.assert_array_equal(report.fitness, report.K * report.P * report.gain_sum)
+    res = stepping.results()
+    assert stepping.done and res.cycles[0] == len(seen) and report.end[0] == res.end[0] >= 0
+    assert report.fitness[0] == res.fitness[0]

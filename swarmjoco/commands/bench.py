@@ -1,5 +1,5 @@
 """`swarmjoco bench`: the engine benchmark (pipeline, MuJoCo-only limit, replay, naive loop) as
-JSON."""
+JSON; `--envs`: the environments' (swarmjoco.envs) steps per second instead."""
 
 from __future__ import annotations
 
@@ -8,6 +8,7 @@ import json
 import sys
 
 from swarmjoco.benchmarks import engine as benchmark
+from swarmjoco.benchmarks import envs as envs_benchmark
 
 
 def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -19,11 +20,19 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         "velocities, recorded once first) and (c) a naive one-trial-at-a-time loop, on 80 "
         "genotypes x 12 trials x 4,000 cycles with early ends disabled. (a), (b) and (r) run "
         "interleaved, a b r a b r ..., --repeats times each, and are reported as medians with "
-        "their spread; every leg is listed. Prints one JSON object.",
+        "their spread; every leg is listed. Prints one JSON object. With --envs, the "
+        "environments of swarmjoco.envs instead: parallel_env one episode at a time against "
+        "batch_env(n) for each --batch n and the engine alone on the largest n, env steps per "
+        "second (docs/performance.md); only --cycles, --repeats, --seed and --quiet apply.",
     )
     p.add_argument("--genotypes", type=int, default=80, help="genotypes (default: 80)")
     p.add_argument("--trials", type=int, default=12, help="trials per genotype (default: 12)")
-    p.add_argument("--cycles", type=int, default=4000, help="cycles per trial (default: 4000)")
+    p.add_argument(
+        "--cycles",
+        type=int,
+        default=None,
+        help="cycles per trial (default: 4000; with --envs 1000)",
+    )
     p.add_argument(
         "--workers",
         type=int,
@@ -53,11 +62,34 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
         help="the engine's per-cycle work in (a): its compiled kernels, whose first call per "
         "worker is timed apart (JSON 'kernels'), or its numpy path (default: kernels)",
     )
+    p.add_argument(
+        "--envs",
+        action="store_true",
+        help="benchmark the environments (parallel_env, batch_env) instead of the engine",
+    )
+    p.add_argument(
+        "--batch",
+        default="16,64,256",
+        metavar="N,N,...",
+        help="with --envs: the batch_env sizes (default: 16,64,256)",
+    )
     p.set_defaults(func=run)
     return p
 
 
+def _batch_sizes(text: str) -> list[int]:
+    try:
+        sizes = [int(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        sizes = []
+    if not sizes or min(sizes) < 1:
+        raise ValueError(f"--batch must be positive integers like 16,64,256, not {text!r}")
+    return sizes
+
+
 def run(args: argparse.Namespace) -> int:
+    if args.cycles is None:
+        args.cycles = 1000 if args.envs else 4000
     for name in ("genotypes", "trials", "cycles", "naive_trials", "naive_cycles", "repeats"):
         if getattr(args, name) < 1:
             raise ValueError(f"--{name.replace('_', '-')} must be at least 1")
@@ -67,6 +99,23 @@ def run(args: argparse.Namespace) -> int:
 
     from swarmjoco.commands.progress import ticking
 
+    if args.envs:
+        sizes = _batch_sizes(args.batch)
+        bar = tqdm(total=args.repeats * (len(sizes) + 3), desc="bench legs", unit="leg",
+                   file=sys.stderr, disable=args.quiet, dynamic_ncols=True)  # fmt: skip
+        try:
+            with ticking(bar):
+                result = envs_benchmark.benchmark(
+                    batch_sizes=sizes,
+                    cycles=args.cycles,
+                    repeats=args.repeats,
+                    seed=args.seed,
+                    progress=lambda leg: (bar.set_postfix_str(f"{leg} done"), bar.update(1)),
+                )
+        finally:
+            bar.close()
+        print(json.dumps(result, indent=1))
+        return 0
     legs = 3 * args.repeats + 2  # the recording, the interleaved legs, the naive loop
     bar = tqdm(total=legs, desc="bench legs", unit="leg", file=sys.stderr, disable=args.quiet,
                dynamic_ncols=True)  # fmt: skip
