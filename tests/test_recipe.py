@@ -407,11 +407,13 @@ def _generation_count(out: Path) -> int:
 
 
 @pytest.mark.slow
-def test_a_recipe_run_killed_and_resumed_on_two_workers_equals_an_uninterrupted_one(tmp_path):
+def test_a_recipe_run_killed_and_resumed_on_two_workers_equals_an_uninterrupted_one(
+    tmp_path, capsys
+):
     recipe = tmp_path / "tiny.toml"
     recipe.write_text(TINY)
     ref, cut = tmp_path / "ref", tmp_path / "cut"
-    subprocess.run(_cmd(recipe, ref, 1), check=True, capture_output=True)
+    assert cli.main(_cmd(recipe, ref, 1)[3:]) == 0  # uninterrupted, in this process
     events = _events_without_timing(ref)
     kinds = [e["event"] for e in events]
     assert kinds[0] == "run" and kinds[-1] == "done"
@@ -426,7 +428,7 @@ def test_a_recipe_run_killed_and_resumed_on_two_workers_equals_an_uninterrupted_
     assert (ref / rr.CHAMPION).exists() and (ref / rr.LINEAGE).read_bytes()[:4] == b"\x89PNG"
     # killed twice, at two instants, then resumed on 2 workers
     for at in (2, 7):
-        proc = subprocess.Popen(_cmd(recipe, cut, 2), stdout=subprocess.DEVNULL,
+        proc = subprocess.Popen(_cmd(recipe, cut, 1), stdout=subprocess.DEVNULL,
                                 stderr=subprocess.DEVNULL)  # fmt: skip
         deadline = time.monotonic() + 120
         while _generation_count(cut) < at and proc.poll() is None and time.monotonic() < deadline:
@@ -455,6 +457,7 @@ def test_a_recipe_run_killed_and_resumed_on_two_workers_equals_an_uninterrupted_
     assert np.all(np.diff([p["cpu_seconds"] for p in series.points]) > 0)
     # a complete run is left as it is
     before = {p: p.read_bytes() for p in ref.rglob("*") if p.is_file()}
-    done = subprocess.run(_cmd(recipe, ref, 1), check=True, capture_output=True, text=True)
-    assert "already complete" in done.stdout
+    capsys.readouterr()
+    assert cli.main(_cmd(recipe, ref, 1)[3:]) == 0
+    assert "already complete" in capsys.readouterr().out
     assert {p: p.read_bytes() for p in ref.rglob("*") if p.is_file()} == before

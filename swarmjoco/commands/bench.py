@@ -65,7 +65,8 @@ def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument(
         "--envs",
         action="store_true",
-        help="benchmark the environments (parallel_env, batch_env) instead of the engine",
+        help="benchmark the environments (parallel_env, batch_env) instead of the engine "
+        "(default: the engine)",
     )
     p.add_argument(
         "--batch",
