@@ -16,6 +16,7 @@ took. Evolution's evaluation and validation, the postevaluation, the analyses an
 from __future__ import annotations
 
 import ast
+import inspect
 import logging
 import math
 import os
@@ -125,7 +126,8 @@ def check_main_guard() -> None:
     name = getattr(getattr(main, "__spec__", None), "name", None) or ""
     if name == "__main__" or name.endswith(".__main__"):
         return  # `python -m package`: spawn does not re-run a package's __main__
-    frame = sys._getframe(1)
+    here = inspect.currentframe()
+    frame = None if here is None else here.f_back
     while frame is not None:
         if frame.f_globals is main.__dict__ and frame.f_code.co_name == "<module>":
             break
@@ -156,6 +158,9 @@ class ProcessMap:
 
         check_main_guard()
         self.parallelism = int(workers)
+        # the pool's worker processes: the children of this process that appear while tasks
+        # are submitted (the executor starts its workers in submit)
+        self._workers: set[multiprocessing.process.BaseProcess] = set()
         self.executor = ProcessPoolExecutor(
             max_workers=self.parallelism,
             mp_context=multiprocessing.get_context("spawn"),
@@ -168,7 +173,7 @@ class ProcessMap:
         from concurrent.futures.process import BrokenProcessPool
 
         try:
-            futures = [self.executor.submit(fn, *args) for args in zip(*iterables, strict=True)]
+            futures = self._submit(fn, *iterables)
             index = {f: i for i, f in enumerate(futures)}
             out: list[Any] = [None] * len(futures)
             for fut in as_completed(futures):
@@ -185,11 +190,21 @@ class ProcessMap:
             self.abort()  # stop now: the running tasks' results would be thrown away anyway
             raise
 
+    def _submit(self, fn, *iterables) -> list:
+        import multiprocessing
+
+        before = set(multiprocessing.active_children())
+        try:
+            return [self.executor.submit(fn, *args) for args in zip(*iterables, strict=True)]
+        finally:
+            self._workers |= set(multiprocessing.active_children()) - before
+
     def abort(self) -> None:
         """Stop the workers at once (Ctrl-C): running tasks are lost, queued ones cancelled."""
         self._aborted = True
-        for process in list((getattr(self.executor, "_processes", None) or {}).values()):
-            process.terminate()
+        for process in self._workers:  # process objects, never a bare id another program may hold
+            if process.is_alive():
+                process.terminate()
         self.executor.shutdown(wait=False, cancel_futures=True)
 
     def close(self) -> None:

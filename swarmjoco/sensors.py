@@ -8,6 +8,7 @@ of one, so the readings in `MjData.sensordata` and those of the engine are one i
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Iterator
 from contextlib import contextmanager
 
@@ -344,22 +345,26 @@ def pairwise_distances(xy: np.ndarray) -> np.ndarray:
 
 # ----------------------------------------------------------------------------------------------
 # The MuJoCo sensor callback: fills the `user` sensors light, sound, sound_self, sound_nonself.
-_SENSOR_ADDRESSES: dict[int, dict | None] = {}
-_TEAMS: dict[int, object] = {}  # model address -> swarmjoco.team.Layout (scene.make_scene)
+# Keyed by the MjModel itself, held weakly: the callback gets the very Python object the model
+# was made as, and an entry goes when its model does (so a new model never reads a stale one).
+_SENSOR_ADDRESSES: weakref.WeakKeyDictionary[mujoco.MjModel, dict | None] = (
+    weakref.WeakKeyDictionary()
+)
+# model -> swarmjoco.team.Layout (scene.make_scene)
+_TEAMS: weakref.WeakKeyDictionary[mujoco.MjModel, object] = weakref.WeakKeyDictionary()
 
 
 def register_team(m: mujoco.MjModel, layout) -> None:
     """Tell the callback the team and hardware of a model built by swarmjoco.scene (the paper's
     microphone and light angles are used for models it was not told about)."""
-    _TEAMS[m._address] = layout
-    _SENSOR_ADDRESSES.pop(m._address, None)
+    _TEAMS[m] = layout
+    _SENSOR_ADDRESSES.pop(m, None)
 
 
 def _sensor_addresses(m: mujoco.MjModel) -> dict | None:
-    key = m._address
-    if key not in _SENSOR_ADDRESSES:
-        _SENSOR_ADDRESSES[key] = _find_sensor_addresses(m)
-    return _SENSOR_ADDRESSES[key]
+    if m not in _SENSOR_ADDRESSES:
+        _SENSOR_ADDRESSES[m] = _find_sensor_addresses(m)
+    return _SENSOR_ADDRESSES[m]
 
 
 def _find_sensor_addresses(m: mujoco.MjModel) -> dict | None:
@@ -378,7 +383,7 @@ def _find_sensor_addresses(m: mujoco.MjModel) -> dict | None:
         names.append(f"robot{len(names)}")
     if len(names) < 2:
         return None
-    team = _TEAMS.get(m._address)
+    team = _TEAMS.get(m)
     qpos = [[joint_adr(f"{r}/{j}") for j in ("x", "y", "yaw")] for r in names]
     chassis = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"{r}/chassis") for r in names]
     light_site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "light")

@@ -12,7 +12,7 @@ from swarmjoco.analysis.reassign import REASSIGN_CYCLE, REASSIGN_REPEATS
 from swarmjoco.commands import options as op
 
 
-def register(subparsers) -> argparse.ArgumentParser:
+def register(subparsers: op.Subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "analyze",
         help="sound, disruption and trajectory analyses (paper sec. 8.2-8.5)",

@@ -9,9 +9,10 @@ import sys
 
 from swarmjoco.benchmarks import engine as benchmark
 from swarmjoco.benchmarks import envs as envs_benchmark
+from swarmjoco.commands.options import Subparsers
 
 
-def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+def register(sub: Subparsers) -> argparse.ArgumentParser:
     p = sub.add_parser(
         "bench",
         help="measure the engine on one paper generation's workload",

@@ -4,6 +4,10 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from swarmjoco.commands.options import Subparsers
 
 DESCRIPTION = """\
 Compare evolution runs (docs/search.md). Each RUN_DIR is a run folder (holding evolution.jsonl
@@ -18,7 +22,7 @@ CPU-hours to a validated 50%, 80% and 90% in both environments, and the final ch
 OUT/compare.json."""
 
 
-def register(subparsers) -> argparse.ArgumentParser:
+def register(subparsers: Subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "compare",
         help="compare runs against CPU-hours",

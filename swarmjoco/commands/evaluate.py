@@ -29,7 +29,7 @@ reruns exactly those trials under the run's recorded task rules and prints exact
 fitness."""
 
 
-def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+def register(sub: op.Subparsers) -> argparse.ArgumentParser:
     p = sub.add_parser(
         "evaluate",
         help="evaluate a genotype file on evolution's trials",

@@ -49,7 +49,7 @@ configuration). Flags override the file."""
 EPILOG = textwrap.fill(" ".join(EPILOG.split()), 96)  # one paragraph, the [task] keys included
 
 
-def register(subparsers) -> argparse.ArgumentParser:
+def register(subparsers: op.Subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "evolve",
         help="evolve controllers (resumable)",

@@ -20,7 +20,7 @@ address; anyone who can reach that address can watch (a warning says so). Ctrl-C
 stops it (exit status 130). `swarmjoco evolve --live` streams evolution's current best."""
 
 
-def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+def register(sub: op.Subparsers) -> argparse.ArgumentParser:
     p = sub.add_parser(
         "live",
         help="stream one trial live to Foxglove",

@@ -18,6 +18,7 @@ import sys
 import threading
 from contextlib import contextmanager
 from dataclasses import dataclass, fields
+from typing import Any, Protocol
 
 from swarmjoco import stopping
 from swarmjoco.errors import ParameterError
@@ -40,12 +41,25 @@ class OneLineParser(argparse.ArgumentParser):
     """
 
     def __init__(self, *args, **kwargs) -> None:
+        self.dests: list[str] = []  # every argument's dest, in the order added (help first)
         kwargs.setdefault("allow_abbrev", False)
         super().__init__(*args, **kwargs)
         self.set_defaults(_parser=self)
 
+    def add_argument(self, *args, **kwargs) -> argparse.Action:
+        action = super().add_argument(*args, **kwargs)
+        self.dests.append(action.dest)
+        return action
+
     def error(self, message: str) -> None:  # type: ignore[override]
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+class Subparsers(Protocol):
+    """What a command's `register` is given: the object `add_subparsers()` returns (its
+    parsers are OneLineParsers: swarmjoco.cli.build_parser)."""
+
+    def add_parser(self, name: str, **kwargs: Any) -> OneLineParser: ...
 
 
 def parse_args(parser: argparse.ArgumentParser, argv: list[str] | None) -> argparse.Namespace:

@@ -9,7 +9,7 @@ from swarmjoco import postevaluation as pe
 from swarmjoco.commands import options as op
 
 
-def register(subparsers) -> argparse.ArgumentParser:
+def register(subparsers: op.Subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "postevaluate",
         help="postevaluate genotypes on P1..P12 (paper sec. 8.1)",
@@ -68,7 +68,7 @@ def register(subparsers) -> argparse.ArgumentParser:
     )
     p.set_defaults(func=run)
     # what --combine refuses: a run option set to anything but its default
-    run_options = [a.dest for a in p._actions if a.dest not in COMBINE_KEEPS]
+    run_options = [dest for dest in p.dests if dest not in COMBINE_KEEPS]
     p.set_defaults(run_defaults={k: p.get_default(k) for k in run_options})
     return p
 

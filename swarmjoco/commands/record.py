@@ -8,7 +8,7 @@ from swarmjoco import jobs
 from swarmjoco.commands import options as op
 
 
-def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+def register(sub: op.Subparsers) -> argparse.ArgumentParser:
     p = sub.add_parser(
         "record",
         help="record one trial as an MCAP file",

@@ -8,7 +8,7 @@ from swarmjoco import jobs
 from swarmjoco.commands import options as op
 
 
-def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+def register(sub: op.Subparsers) -> argparse.ArgumentParser:
     p = sub.add_parser(
         "render",
         help="film one trial into an MP4 video",

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import argparse
 
-from swarmjoco.commands.options import add_force
+from swarmjoco.commands.options import Subparsers, add_force
 
 
-def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+def register(sub: Subparsers) -> argparse.ArgumentParser:
     p = sub.add_parser(
         "replay",
         help="plot an MCAP recording",

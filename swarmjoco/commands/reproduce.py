@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from swarmjoco.commands.options import CliError, OneLineParser, script_main
+from swarmjoco.commands.options import CliError, OneLineParser, Subparsers, script_main
 
 DESCRIPTION = """\
 Every analysis of the paper's sec. 8 for one group, in this order (--steps): postevaluate
@@ -78,7 +78,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def register(subparsers) -> argparse.ArgumentParser:
+def register(subparsers: Subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "reproduce",
         help="every sec. 8 analysis of one group (resumable)",

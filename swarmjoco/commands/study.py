@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from swarmjoco.commands.options import CliError, OneLineParser, script_main
+from swarmjoco.commands.options import CliError, OneLineParser, Subparsers, script_main
 
 DESCRIPTION = """\
 Continue the plan's runs (a TOML file of [defaults] and [[run]] tables beside its run folders;
@@ -42,7 +42,7 @@ def add_arguments(p: argparse.ArgumentParser, default_plan: str | None = None) -
     )
 
 
-def register(subparsers) -> argparse.ArgumentParser:
+def register(subparsers: Subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "study",
         help="continue a plan of evolution runs (resumable)",

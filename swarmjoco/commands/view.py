@@ -21,7 +21,7 @@ Ctrl-C or SIGTERM closes the window (exit status 130). Needs a display (e.g. Xvf
 without one)."""
 
 
-def register(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+def register(sub: op.Subparsers) -> argparse.ArgumentParser:
     p = sub.add_parser(
         "view",
         help="watch one trial in MuJoCo's interactive viewer",

@@ -656,13 +656,14 @@ class CMAMAE:
         _ribs_state(archive, "archive", arrays, meta, ())
         # ribs leaves an empty cell's entries, and the tail of its list of occupied cells,
         # uninitialised (np.empty) and never reads them: zeros there, so that a checkpoint is
-        # a function of the run alone
-        props = archive._store._props
-        empty = ~np.asarray(props["occupied"], dtype=bool)
+        # a function of the run alone (the keys name where ribs keeps those; which cells are
+        # occupied comes from ribs's public archive API)
+        empty = np.ones(archive.cells, dtype=bool)
+        empty[archive.data("index")] = False
         for key, value in arrays.items():
             if key.startswith("archive._store._fields[") and value.shape[:1] == empty.shape:
                 value[empty] = 0
-        arrays["archive._store._props[occupied_list]"][int(props["n_occupied"]) :] = 0
+        arrays["archive._store._props[occupied_list]"][len(archive) :] = 0
         for i, em in enumerate(emitters):
             _ribs_state(em, f"emitter{i}", arrays, meta, (archive,))
         kept = {k: v for k, v in st.arrays.items() if not k.startswith("ribs:")}
