@@ -19,6 +19,7 @@ import pytest
 from golden import approx
 from gymnasium.utils.env_checker import check_env
 from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
+from test_docs import python_blocks  # one reader of a page's ```python blocks
 
 from swarmjoco import controllers as cs
 from swarmjoco import engine as en
@@ -299,18 +300,6 @@ def test_batch_env_actions_as_a_dict_and_its_ended_episodes_wait():
 
 # ----------------------------------------------------------------------------------------------
 # The documentation's examples and the script
-def python_blocks(path: Path) -> list[tuple[int, str]]:
-    """(line number, code) of every ```python block of a Markdown file."""
-    blocks, lines, start = [], path.read_text().splitlines(), None
-    for i, line in enumerate(lines):
-        if start is None and line.strip() == "```python":
-            start = i + 1
-        elif start is not None and line.strip() == "```":
-            blocks.append((start + 1, "\n".join(lines[start:i])))
-            start = None
-    return blocks
-
-
 ENVS_MD = python_blocks(ROOT / "docs" / "envs.md")
 
 

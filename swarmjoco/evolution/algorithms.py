@@ -988,56 +988,44 @@ def search_space(params: EvolutionParams) -> tuple[int, np.ndarray | None]:
     return dim, start
 
 
-class MirrorSymmetric:
-    """An optimiser over the 46 free genes, seen by the run as one over 84-gene genotypes.
-
-    `ask` and `candidates` give full genotypes (each tied pair equal), `tell` passes the free
-    genes of the evaluated genotypes back to the optimiser: the run's log, best.json and
+class Reparametrised:
+    """An optimiser over other coordinates, seen by the run as one over 84-gene genotypes:
+    `ask` and `candidates` give the genotypes (`to_genes`) of its points, `tell` passes the
+    evaluated genotypes' coordinates (`from_genes`) back to it, so the run's log, best.json and
     champion.json hold ordinary genotypes, which every command reads as it reads any other.
-    """
 
-    def __init__(self, inner):
+    The mirror-symmetric search (`mirror`): the 46 free genes (swarmjoco.symmetry.expand,
+    contract). The release (`released`, CMA-ES only): the release coordinates (CMA-ES updates
+    from its own samples, so what `tell` passes is only for the record)."""
+
+    def __init__(self, inner, to_genes, from_genes):
         self.inner = inner
         self.params = inner.params
+        self.to_genes, self.from_genes = to_genes, from_genes
 
     def init(self, seed: int) -> OptimiserState:
         return self.inner.init(seed)
 
     def ask(self, st: OptimiserState) -> tuple[np.ndarray, OptimiserState]:
-        free, st = self.inner.ask(st)
-        return sym.expand(free), st
+        points, st = self.inner.ask(st)
+        return self.to_genes(points), st
 
     def tell(self, st: OptimiserState, genes: np.ndarray, fitness: np.ndarray, ev=None):
-        return self.inner.tell(st, sym.contract(genes), fitness, ev)
+        return self.inner.tell(st, self.from_genes(genes), fitness, ev)
 
     def candidates(self, st: OptimiserState, genes: np.ndarray, fitness: np.ndarray) -> list:
-        found = self.inner.candidates(st, sym.contract(genes), fitness)
-        return [(label, sym.expand(free)) for label, free in found]
+        found = self.inner.candidates(st, self.from_genes(genes), fitness)
+        return [(label, self.to_genes(point)) for label, point in found]
 
 
-class Released:
-    """CMA-ES in the release coordinates (swarmjoco.symmetry), seen by the run as an optimiser
-    over 84-gene genotypes: `ask` and `candidates` give the genotypes of its points (CMA-ES
-    updates from its own samples, so `tell` passes on the evaluated genotypes' coordinates
-    only for the record)."""
+def mirror(inner) -> Reparametrised:
+    """`inner` over the 46 free genes of mirror-symmetric genotypes."""
+    return Reparametrised(inner, sym.expand, sym.contract)
 
-    def __init__(self, inner):
-        self.inner = inner
-        self.params = inner.params
 
-    def init(self, seed: int) -> OptimiserState:
-        return self.inner.init(seed)
-
-    def ask(self, st: OptimiserState) -> tuple[np.ndarray, OptimiserState]:
-        y, st = self.inner.ask(st)
-        return sym.from_release_coordinates(y), st
-
-    def tell(self, st: OptimiserState, genes: np.ndarray, fitness: np.ndarray, ev=None):
-        return self.inner.tell(st, sym.release_coordinates(genes), fitness, ev)
-
-    def candidates(self, st: OptimiserState, genes: np.ndarray, fitness: np.ndarray) -> list:
-        found = self.inner.candidates(st, sym.release_coordinates(genes), fitness)
-        return [(label, sym.from_release_coordinates(y)) for label, y in found]
+def released(inner) -> Reparametrised:
+    """`inner` (CMA-ES) over the release coordinates of all 84 genes."""
+    return Reparametrised(inner, sym.from_release_coordinates, sym.release_coordinates)
 
 
 ALGORITHM_CLASSES = {
@@ -1052,7 +1040,7 @@ ALGORITHM_CLASSES = {
 def make_algorithm(params: EvolutionParams):
     algo = ALGORITHM_CLASSES[params.algorithm](params)
     if params.symmetry == "mirror":
-        return MirrorSymmetric(algo)
+        return mirror(algo)
     if params.symmetry == "release":
-        return Released(algo)
+        return released(algo)
     return algo

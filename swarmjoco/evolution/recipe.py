@@ -306,6 +306,16 @@ def _evolve_table(where: str, table, previous: Stage | None) -> dict:
     return dict(table)
 
 
+def _budget(here: str, entry: dict) -> float:
+    """A stage's cpu_hours, which it must have."""
+    if "cpu_hours" not in entry:
+        raise RecipeError(f"{here}: no budget (cpu_hours)")
+    try:
+        return check_float("cpu_hours", entry["cpu_hours"], 0.0, open_low=True)
+    except EvolutionError as exc:
+        raise RecipeError(f"{here}: ", *parts(exc)) from None
+
+
 def _stage(where: str, i: int, entry, earlier: list[Stage], last: bool) -> Stage:
     if not isinstance(entry, dict):
         raise RecipeError(f"{where}: stage {i + 1} must be a table ([[stage]])")
@@ -316,12 +326,7 @@ def _stage(where: str, i: int, entry, earlier: list[Stage], last: bool) -> Stage
     unknown = sorted(set(entry) - set(STAGE_KEYS))
     if unknown:
         raise RecipeError(f"{here}: unknown key {unknown[0]!r}; known: {', '.join(STAGE_KEYS)}")
-    if "cpu_hours" not in entry:
-        raise RecipeError(f"{here}: no budget (cpu_hours)")
-    try:
-        hours = check_float("cpu_hours", entry["cpu_hours"], 0.0, open_low=True)
-    except EvolutionError as exc:
-        raise RecipeError(f"{here}: ", *parts(exc)) from None
+    hours = _budget(here, entry)
     start = entry.get("start", "random" if i == 0 else "previous")
     if start not in STARTS:
         raise RecipeError(f"{here}: start must be one of {', '.join(STARTS)}, not {start!r}")
@@ -347,11 +352,6 @@ def _release(where: str, entry, last: Stage) -> Stage:
     unknown = sorted(set(entry) - set(RELEASE_KEYS))
     if unknown:
         raise RecipeError(f"{here}: unknown key {unknown[0]!r}; known: {', '.join(RELEASE_KEYS)}")
-    if "cpu_hours" not in entry:
-        raise RecipeError(f"{here}: no budget (cpu_hours)")
-    try:
-        hours = check_float("cpu_hours", entry["cpu_hours"], 0.0, open_low=True)
-    except EvolutionError as exc:
-        raise RecipeError(f"{here}: ", *parts(exc)) from None
+    hours = _budget(here, entry)
     evolve = _evolve_table(here, entry.get("evolve", {}), last)
     return Stage("release", "previous", hours, "goal", (), evolve)

@@ -152,7 +152,8 @@ def write_report(out: Path, recipe, seed: int, state, why: str, reported: dict, 
     plot_lineage(out / LINEAGE, recipe, seed, stages, held, n_search)
 
 
-def _pct(rates) -> str:
+def percent(rates) -> str:
+    """Success per environment as "L% / R%" ("-" for none)."""
     if not rates:
         return "-"
     return " / ".join(f"{100 * rates[e]:.1f}%" for e in ("L", "R"))
@@ -169,7 +170,7 @@ def report_markdown(r: dict) -> str:
         "",
         f"Recipe digest `{r['recipe_digest'][:16]}`. Ended by: {r['why']}. Reported group: "
         f"`{r['reported']['group']}`, held-apart postevaluation (seed {r['held_apart_seed']}, "
-        f"L / R) **{_pct(r['reported']['success'])}**: goal {100 * r['goal']:.0f}% "
+        f"L / R) **{percent(r['reported']['success'])}**: goal {100 * r['goal']:.0f}% "
         + ("reached." if r["reached"] else "not reached."),
         "",
         f"CPU-h (nominal) to the goal {c['to_goal']:.2f} (search {c['search']:.2f}), release "
@@ -187,12 +188,12 @@ def report_markdown(r: dict) -> str:
         lines.append(
             f"| {e['folder'].split('/')[-1]} | {e['generations']} | {e['hours']:.2f} | "
             f"{e['why']} | {e['then']} | {'-' if ch is None else ch['generation']} | "
-            f"{'-' if ch is None else _pct(ch['validated'])} | "
-            f"{'-' if ch is None else _pct(ch['postevaluated'])} |"
+            f"{'-' if ch is None else percent(ch['validated'])} | "
+            f"{'-' if ch is None else percent(ch['postevaluated'])} |"
         )
     lines += ["", "| held-apart postevaluation | L / R | CPU-h |", "| --- | --- | --- |"]
     for h in r["held_apart"]:
-        lines.append(f"| {h['group']} | {_pct(h['success'])} | {h['hours']:.2f} |")
+        lines.append(f"| {h['group']} | {percent(h['success'])} | {h['hours']:.2f} |")
     return "\n".join(lines) + "\n"
 
 

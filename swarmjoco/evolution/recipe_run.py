@@ -1,6 +1,6 @@
 """A recipe run: one search from one seed, stage by stage, to the goal or its budget.
 
-`run_recipe(out, recipe, seed)` (`swarmjoco evolve --recipe goal --seed S`) works through a
+`RecipeRun(out, recipe, seed).run()` (`swarmjoco evolve --recipe goal --seed S`) works through a
 recipe's stages (swarmjoco.evolution.recipe) in one folder:
 
     OUT/recipe.toml            the recipe, as it was read (a resume refuses another)
@@ -49,7 +49,7 @@ from swarmjoco import seeds
 from swarmjoco.evolution import validation as vl
 from swarmjoco.evolution.checkpoint import read_meta
 from swarmjoco.evolution.params import EvolutionError, build_settings
-from swarmjoco.evolution.recipe import PREVIOUS, Recipe, RecipeError, Stage, parse_recipe
+from swarmjoco.evolution.recipe import PREVIOUS, Recipe, RecipeError, Stage
 from swarmjoco.evolution.recipe_metrics import (
     best_group,
     nominal_hours,
@@ -61,6 +61,7 @@ from swarmjoco.evolution.recipe_report import (
     LINEAGE,
     REPORT,
     REPORT_MD,
+    percent,
     write_report,
 )
 from swarmjoco.evolution.run import (
@@ -465,7 +466,7 @@ class RecipeRun:
             self.recipe.selection_seed, folder.params.task,
         )  # fmt: skip
         self._say(f"{place.label}: generation {champion['generation']} postevaluated at "
-                  f"{_pct(rates)}")  # fmt: skip
+                  f"{percent(rates)}")  # fmt: skip
 
     def _postevaluate(self, genotype: Path, out: Path, label: str, seed: int, task) -> dict:
         """A full postevaluation into `out` (resumable); its success per environment."""
@@ -509,10 +510,10 @@ class RecipeRun:
         self._report(why, reported, candidates)
         self._done(why, reported)
         for c in candidates:
-            lines.append(f"{c['group']}: held-apart postevaluation {_pct(c['success'])}")
+            lines.append(f"{c['group']}: held-apart postevaluation {percent(c['success'])}")
         lines.append(
             f"{self.out}: {why}; reported group {reported['group']} "
-            f"({_pct(reported['success'])} on seed {self.recipe.held_apart_seed}); wrote "
+            f"({percent(reported['success'])} on seed {self.recipe.held_apart_seed}); wrote "
             f"{CHAMPION}, {REPORT}, {REPORT_MD}, {LINEAGE}"
         )
         return lines
@@ -632,35 +633,10 @@ def _read_events(path: Path) -> list[dict]:
     return events
 
 
-def _pct(rates: dict | None) -> str:
-    if not rates:
-        return "-"
-    return " / ".join(f"{100 * rates[e]:.1f}%" for e in sorted(rates))
-
-
 def _rates(champion: dict | None) -> str:
     if champion is None:
         return "none"
-    text = f"gen {champion['generation']} validated {_pct(champion['validated'])}"
+    text = f"gen {champion['generation']} validated {percent(champion['validated'])}"
     if champion.get("postevaluated"):
-        text += f", postevaluated {_pct(champion['postevaluated'])}"
+        text += f", postevaluated {percent(champion['postevaluated'])}"
     return text
-
-
-def run_recipe(
-    out: str | Path,
-    recipe: Recipe,
-    seed: int,
-    cpu_hours: float | None = None,
-    workers: int = 1,
-    progress: bool = False,
-    echo=print,
-) -> list[str]:
-    """Run or resume a recipe run (see the module's text); returns the lines to print."""
-    return RecipeRun(out, recipe, seed, cpu_hours, workers, progress, echo).run()
-
-
-def read_run_recipe(out: str | Path) -> Recipe:
-    """The recipe a run folder was made with (its recipe.toml)."""
-    path = Path(out) / RECIPE_COPY
-    return parse_recipe(path.stem, path.read_bytes())
