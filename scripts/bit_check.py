@@ -35,7 +35,7 @@ DIGESTED = (".json", ".jsonl", ".csv", ".md", ".sh", ".mcap", ".toml")
 # measured (machine- and load-dependent) fields, at any depth of a JSON document
 TIMING = {
     "elapsed_seconds", "cpu_seconds", "evaluation_cpu_seconds", "validation_cpu_seconds",
-    "session", "measured", "wall_seconds", "seconds", "cpu_hours_measured", "started",
+    "session", "measured", "wall_seconds", "seconds", "elapsed_s", "cpu_hours", "started",
 }  # fmt: skip
 INPUTS = ("best.json", "bitcheck.toml")  # written by this script, not outputs
 TINY_RECIPE = """\
@@ -95,9 +95,10 @@ def _jobs(tmp: Path) -> list[list[str]]:
         "--validation-repeats 1 --validation-cycles 200 --quiet"
     )
     lines = [f"evolve --out {{t}}/evolve-{a} --algorithm {a} --seed 3 {evolve}"
-             for a in ("ga", "cmaes", "openai-es", "nsga2")]  # fmt: skip
-    lines.append(f"evolve --out {{t}}/evolve-cma-mae --algorithm cma-mae --seed 3 "
-                 f"{evolve.replace('--population 6', '--population 10')}")  # fmt: skip
+             for a in ("ga", "cmaes", "openai-es")]  # fmt: skip
+    lines += [f"evolve --out {{t}}/evolve-{a} --algorithm {a} --seed 3 "
+              f"{evolve.replace('--population 6', f'--population {n}')}"
+              for a, n in (("cma-mae", 10), ("nsga2", 8))]  # fmt: skip
     lines += [
         f"evolve --out {{t}}/evolve-ga-mirror --algorithm ga --symmetry mirror --seed 4 {evolve}",
         f"evolve --out {{t}}/evolve-cmaes-mirror --algorithm cmaes --symmetry mirror --seed 4 "
@@ -124,8 +125,9 @@ def _jobs(tmp: Path) -> list[list[str]]:
     return [shlex.split(line.format(t=tmp)) for line in lines]
 
 
-def _normalised(path: Path) -> bytes:
-    """The bytes of an output with its measured fields left out (JSON, JSONL)."""
+def _normalised(path: Path, tmp: Path) -> bytes:
+    """The bytes of an output with its measured fields left out (JSON, JSONL) and the
+    temporary folder's path said as TMP."""
 
     def strip(value):
         if isinstance(value, dict):
@@ -134,7 +136,7 @@ def _normalised(path: Path) -> bytes:
             return [strip(v) for v in value]
         return value
 
-    text = path.read_bytes()
+    text = path.read_bytes().replace(str(tmp).encode(), b"TMP")  # hashed, never parsed again
     if path.suffix == ".json":
         return json.dumps(strip(json.loads(text)), sort_keys=True).encode()
     if path.suffix == ".jsonl":
@@ -152,10 +154,12 @@ def _env_rollout() -> str:
     env = parallel_env(cycles=300)
     h = hashlib.sha256()
     obs, _ = env.reset(seed=3)
+    for i, a in enumerate(env.agents):
+        env.action_space(a).seed(100 + i)
     while env.agents:
         for a in sorted(obs):
             h.update(np.asarray(obs[a], dtype=np.float64).tobytes())
-        actions = {a: env.action_space(a).sample() for a in env.agents}
+        actions = {a: env.action_space(a).sample() for a in env.agents}  # seeded below
         obs, rewards, _, _, _ = env.step(actions)
         for a in sorted(rewards):
             h.update(np.float64(rewards[a]).tobytes())
@@ -172,15 +176,15 @@ def run(tmp: Path) -> dict[str, str]:
         with redirect_stdout(StringIO()) as said:
             status = cli.main(argv)
         if argv[0] == "evaluate":  # its report is its stdout
-            digests["stdout:evaluate"] = hashlib.sha256(said.getvalue().encode()).hexdigest()
+            text = said.getvalue().replace(str(tmp), "TMP")
+            digests["stdout:evaluate"] = hashlib.sha256(text.encode()).hexdigest()
         if status != 0:
             raise SystemExit(f"bit_check: {' '.join(argv[:2])} exited {status}")
-        print(f"ran {' '.join(argv[:2])}",
-              file=sys.stderr)  # fmt: skip
+        print(f"ran {' '.join(argv[:2])}", file=sys.stderr)
     for path in sorted(tmp.rglob("*")):
         if path.is_file() and path.suffix in DIGESTED and path.name not in INPUTS:
             rel = str(path.relative_to(tmp))
-            digests[rel] = hashlib.sha256(_normalised(path)).hexdigest()
+            digests[rel] = hashlib.sha256(_normalised(path, tmp)).hexdigest()
     digests["env:parallel_env"] = _env_rollout()
     return digests
 
@@ -202,7 +206,8 @@ def main(argv: list[str] | None = None) -> int:
         digests = run(tmp)
     else:
         with tempfile.TemporaryDirectory() as d:
-            digests = run(Path(d))
+            (Path(d) / "bitcheck").mkdir()  # a fixed name: a group's default label is its folder's
+            digests = run(Path(d) / "bitcheck")
     out.write_text(json.dumps(digests, indent=1, sort_keys=True) + "\n")
     print(f"{len(digests)} digests written to {out}")
     if args.compare:

@@ -6,11 +6,11 @@ import argparse
 import importlib
 import sys
 
+from swarmjoco.argv import error_line
 from swarmjoco.commands.options import (  # noqa: F401 - CliError, add_force: kept for scripts
     CliError,
     OneLineParser,
     add_force,
-    error_line,
     parse_args,
     stop_on_signals,
 )
@@ -61,7 +61,7 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     except (ValueError, OSError) as exc:
         # CliError and swarmjoco's input errors (GenotypeError, OutputError, config errors) are
-        # ValueErrors; an OSError is said in words (options.error_line)
+        # ValueErrors; an OSError is said in words (argv.error_line)
         print(f"{prog}: error: {error_line(exc)}", file=sys.stderr)
         return 2
 

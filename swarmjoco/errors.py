@@ -4,7 +4,7 @@ A user of the library passed `out=` and `force=True`; a user of a command typed 
 `--force`. A `ParameterError` is made of text and `Param`s: `str(exc)` says each parameter as
 the library's functions name it ("out x.mp4 exists: pass force=True to replace it"), and
 `exc.say(words)` with a table parameter -> word says it otherwise (the commands:
-`swarmjoco.commands.options.error_line`, "--out x.mp4 exists: pass --force to replace it").
+`swarmjoco.argv.error_line`, "--out x.mp4 exists: pass --force to replace it").
 The parts are the exception's `args`, so it pickles like any exception (a plan's worker
 processes, Dask) and an error that wraps another keeps them (`parts`).
 """

@@ -2,7 +2,7 @@
 them all, and the full sec. 8 set for the best one (docs/results.md).
 
 `swarmjoco reproduce PLAN.toml --out DIR` (or `python scripts/reproduce.py PLAN.toml --out
-DIR`) reads the plan (a study's or the campaign's, swarmjoco.evolution.plan) and writes:
+DIR`) reads the plan (a study's or the campaign's, swarmjoco.plan) and writes:
 
     curves/            compare of every run that has started: fig4.png (the paper's Fig. 4:
                        best fitness per generation), compare.png, compare.md, compare.json
@@ -18,7 +18,7 @@ DIR`) reads the plan (a study's or the campaign's, swarmjoco.evolution.plan) and
 
 A run's group is the best postevaluated of the groups it has had (its folders NAME/gen-*/, its
 current champion, and the best of the champions its campaign postevaluated and kept beside the
-run, swarmjoco.evolution.plan, frozen here when first met): a champion validated higher than
+run, swarmjoco.plan, frozen here when first met): a champion validated higher than
 the one before it can still do worse in the full postevaluation, and the better group is not
 dropped for it. Best means the highest success in the worse environment, then in the better
 one; between runs a tie goes to the plan's first run, within a run to its latest group (the one
@@ -43,10 +43,10 @@ from swarmjoco import jobs
 from swarmjoco import reproduction as rp
 from swarmjoco.errors import parts
 from swarmjoco.evolution.params import EvolutionError
-from swarmjoco.evolution.plan import KEPT_GENOTYPE, PlannedRun, read_plan
 from swarmjoco.evolution.run import POSTEVALUATIONS
 from swarmjoco.evolution.validation import generation_files, report_success
 from swarmjoco.io import atomic_write_bytes, atomic_write_text
+from swarmjoco.plan import KEPT_GENOTYPE, PlannedRun, read_plan
 
 BEST_FILE = "best.json"
 
@@ -123,7 +123,7 @@ def kept_groups(champion: Group) -> list[Group]:
 
 def campaign_best(run: PlannedRun, champion: Group) -> Group | None:
     """The best of the run's champions the campaign postevaluated and kept
-    (NAME/postevaluation/gen-GGGGG/genotype.json beside the run, swarmjoco.evolution.plan), by
+    (NAME/postevaluation/gen-GGGGG/genotype.json beside the run, swarmjoco.plan), by
     that postevaluation, as a group of this reproduction; None if it kept none. A run's
     champion.json moves on, so a group the campaign found between two reproductions is met
     here."""
@@ -164,8 +164,7 @@ def group_reproduction(group: Group, base: rp.Reproduction) -> rp.Reproduction:
         cycles=base.cycles,
         alphas=base.alphas,
         iid_levels=base.iid_levels,
-        world=rp.world_flags(meta),
-        n_starts=rp.world_task(meta).layout.n_starts,
+        world=rp.world_values(meta),
     )
 
 

@@ -46,10 +46,11 @@ from pathlib import Path
 
 from swarmjoco import jobs
 from swarmjoco import task as tk
-from swarmjoco.commands.options import error_line
+from swarmjoco.argv import error_line, world_of
 from swarmjoco.controller import GenotypeError, load_genotype
 from swarmjoco.errors import Param, ParameterError, parts
 from swarmjoco.geometry import ENVS
+from swarmjoco.runspec import RunSpec
 
 STEPS = ("postevaluate", "reseed", "trajectory", "sound", "disrupt", "video", "mcap")
 TESTS = ("A", "B", "iid")
@@ -74,8 +75,17 @@ class Reproduction:
     cycles: int
     alphas: str | None  # --levels of tests A and B (None: the command's default)
     iid_levels: str | None
-    world: tuple[str, ...]  # --team/--mics/--light-angles/--ir-range of the genotype's world
-    n_starts: int = tk.N_POSTEVALUATION_STARTS  # P1..P12 (P1..P4N for a team of N)
+    world: tuple[tuple[str, object], ...] = ()  # the genotype's team and hardware (world_values)
+
+    @property
+    def task(self) -> tk.TaskConfig:
+        """The rules of every step's trials: the postevaluation's, of `cycles`, in the world."""
+        return tk.postevaluation_config(self.cycles, **dict(self.world))
+
+    @property
+    def n_starts(self) -> int:
+        """P1..P12 (P1..P4N for a team of N)."""
+        return self.task.layout.n_starts
 
 
 @dataclass(frozen=True)
@@ -115,13 +125,10 @@ def world_task(genotype: dict) -> tk.TaskConfig:
     return config
 
 
-def world_flags(genotype: dict) -> tuple[str, ...]:
-    """The command-line flags of the team and hardware the genotype was evolved with (none for
-    the paper's). Raises ReproductionError as world_task does."""
-    from swarmjoco.commands.options import world_flags
-
-    # to_dict holds the team and hardware only where they are not the paper's
-    return world_flags(world_task(genotype).to_dict())
+def world_values(genotype: dict) -> tuple[tuple[str, object], ...]:
+    """The team and hardware the genotype was evolved with, where they are not the paper's
+    (TaskConfig field, value). Raises ReproductionError as world_task does."""
+    return tuple(world_of(world_task(genotype)).items())
 
 
 def read_genotype(path: Path) -> dict:
@@ -164,16 +171,18 @@ def analysed_trial(s: Reproduction, env: str) -> tuple[int, str]:
 # ----------------------------------------------------------------------------------------------
 # The steps
 def steps(s: Reproduction) -> list[Step]:
-    g, o, w = str(s.genotype), s.out, s.world
-    sizes = {"repeats": s.repeats, "cycles": s.cycles, "workers": s.workers, "world": w}
+    g, o, task = str(s.genotype), s.out, s.task
+
+    def spec(seed: int = 0) -> RunSpec:
+        return RunSpec(repeats=s.repeats, seed=seed, workers=s.workers)
 
     def postevaluate(folder: str, seed: int) -> Callable[[], list[jobs.Job]]:
-        job = jobs.Postevaluate(g, str(o / folder), s.label, seed, **sizes)
+        job = jobs.Postevaluate(g, str(o / folder), s.label, task, spec(seed))
         return lambda: [job]
 
     def single(analysis: str) -> Callable[[], list[jobs.Job]]:
         return lambda: [
-            jobs.Analyze(analysis, g, env, str(o / analysis), s.cycles, w, trial_attempts(s, env))
+            jobs.Analyze(analysis, g, env, str(o / analysis), task, trial_attempts(s, env))
             for env in ENVS
         ]
 
@@ -183,9 +192,10 @@ def steps(s: Reproduction) -> list[Step]:
                 g,
                 test,
                 str(o / "disrupt"),
-                **sizes,
+                task,
+                spec(),
                 levels=s.iid_levels if test == "iid" else s.alphas,
-            )
+            )  # fmt: skip
             for test in TESTS
         ]
 
@@ -197,10 +207,9 @@ def steps(s: Reproduction) -> list[Step]:
                 env,
                 str(o / "video" / f"trial_{env}.{suffix}"),
                 *analysed_trial(s, env),
-                s.cycles,
-                w,
+                task,
                 **video,
-            )
+            )  # fmt: skip
             for env in ENVS
         ]
 

@@ -19,8 +19,8 @@ import pytest
 from swarmjoco import evolution as evo
 from swarmjoco import io as sio
 from swarmjoco.analysis import disruption, trajectory
+from swarmjoco.argv import error_line
 from swarmjoco.cli import main
-from swarmjoco.commands.options import error_line
 from swarmjoco.errors import Param, ParameterError, parts
 from swarmjoco.evaluation import SeedsFileError, evaluation_trials, read_recorded_seeds
 from swarmjoco.reproduction import ReproductionError

@@ -916,7 +916,7 @@ def test_initial_genotype_is_where_each_optimiser_starts(tmp_path):
 
 def test_initial_genotype_from_config_flag_and_plan_is_part_of_the_run(tmp_path, capsys):
     from swarmjoco.evolution.compare import setting_of
-    from swarmjoco.evolution.plan import read_plan
+    from swarmjoco.plan import read_plan
 
     (tmp_path / "seeds").mkdir()
     genes = _genotype_file(tmp_path / "seeds" / "g.json")

@@ -1,13 +1,21 @@
-"""The package's import structure: no import cycles, no module reaching into another's privates.
+"""The package's import structure: its layers, no import cycles, no module reaching into
+another's privates.
 
-Read from the source with `ast` (nothing is imported). An edge A -> B is a module-level import in
-A of module B: `import swarmjoco.B`, `from swarmjoco import B` (B a module or a package) and
-`from swarmjoco.B import name` (name not itself a module). Imports inside functions are not
-edges: they run when the function is called, after every module has loaded, which is how the
-package defers MuJoCo and matplotlib and lets a lower layer call up (parallel -> engine); those
-under `if TYPE_CHECKING:` never run. A package's `__init__` is not added as an edge of importing
-one of its submodules (Python has the parent in sys.modules, half-initialised, before the
-child runs), so only cycles that would fail or see half-made modules count.
+Read from the source with `ast` (nothing is imported). An edge A -> B is an import in A of
+module B: `import swarmjoco.B`, `from swarmjoco import B` (B a module or a package) and
+`from swarmjoco.B import name` (name not itself a module). Module-level imports run when the
+module loads; imports inside functions run when the function is called, which is how the
+package defers MuJoCo, numba and matplotlib: they are edges of the structure too, so that a
+function-local import cannot hide a call up a layer. Imports under `if TYPE_CHECKING:` never
+run and are not edges. A package's `__init__` is not added as an edge of importing one of its
+submodules (Python has the parent in sys.modules, half-initialised, before the child runs).
+
+The layers, top down (LAYERS): the commands (argument parsing, printing), the orchestration
+(plans, study, reproduction: many jobs and their records), the jobs (one command's work as a
+library call, and the command lines rendered from its values), and the core (the model, the
+engine, the search, the analyses). A module imports from its own layer or those below it,
+never from one above, and the whole graph (module-level and function-local imports) has no
+cycle.
 """
 
 from __future__ import annotations
@@ -34,6 +42,21 @@ def _type_checking(node: ast.stmt) -> bool:
     return (isinstance(test, ast.Name) and test.id == "TYPE_CHECKING") or (
         isinstance(test, ast.Attribute) and test.attr == "TYPE_CHECKING"
     )
+
+
+def _all_levels(tree: ast.Module):
+    """Every import statement that can run: at module level and inside functions and classes,
+    not under `if TYPE_CHECKING:`."""
+    skipped = {
+        id(s)
+        for node in ast.walk(tree)
+        if isinstance(node, ast.If) and _type_checking(node)
+        for stmt in node.body
+        for s in ast.walk(stmt)
+    }
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import | ast.ImportFrom) and id(node) not in skipped:
+            yield node
 
 
 def _module_level(body: list[ast.stmt]):
@@ -71,14 +94,38 @@ def _imported(node: ast.Import | ast.ImportFrom, here: str, modules: dict) -> li
     return out
 
 
-def import_graph() -> dict[str, set[str]]:
+def import_graph(functions: bool = False) -> dict[str, set[str]]:
+    """The edges of module-level imports; with `functions`, of function-local ones too."""
     modules = _modules()
     graph: dict[str, set[str]] = {m: set() for m in modules}
     for name, path in modules.items():
         tree = ast.parse(path.read_text(encoding="utf-8"))
-        for node in _module_level(tree.body):
+        statements = _all_levels(tree) if functions else _module_level(tree.body)
+        for node in statements:
             graph[name].update(m for m in _imported(node, name, modules) if m != name)
     return graph
+
+
+# The layers, top first: a module's layer is that of the longest prefix listed here (the core
+# holds every other module).
+LAYERS = (
+    ("commands", ("swarmjoco.cli", "swarmjoco.__main__", "swarmjoco.commands")),
+    ("orchestration", ("swarmjoco.plan", "swarmjoco.plan_reproduction", "swarmjoco.reproduction")),
+    ("jobs", ("swarmjoco.jobs", "swarmjoco.argv")),
+)
+
+
+def layer(module: str) -> int:
+    """0 for the commands, 1 the orchestration, 2 the jobs, 3 the core."""
+    for i, (_, prefixes) in enumerate(LAYERS):
+        if any(module == p or module.startswith(p + ".") for p in prefixes):
+            return i
+    return len(LAYERS)
+
+
+def upward_imports(graph: dict[str, set[str]]) -> list[str]:
+    """The edges from a module to one of a higher layer."""
+    return sorted(f"{a} -> {b}" for a, bs in graph.items() for b in bs if layer(b) < layer(a))
 
 
 def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
@@ -120,9 +167,35 @@ def test_the_graph_sees_module_level_imports_and_not_function_level_ones():
     assert len(graph) > 40  # every module was read
 
 
+def test_the_graph_with_functions_sees_function_local_imports():
+    graph = import_graph(functions=True)
+    # parallel imports the engine inside its functions; the CLI the package for its version
+    assert "swarmjoco.engine" in graph["swarmjoco.parallel"]
+    assert "swarmjoco" in graph["swarmjoco.cli"]
+    # the package's own __init__ defers the scripting API to first use (its __getattr__)
+    assert "swarmjoco.api" in graph["swarmjoco"]
+
+
+def test_the_layers_are_read_as_written():
+    assert [layer(m) for m in ("swarmjoco.commands.evolve", "swarmjoco.plan",
+                               "swarmjoco.jobs", "swarmjoco.engine")] == [0, 1, 2, 3]  # fmt: skip
+    # hand-made: a core module importing a job goes up; a command importing the core does not
+    graph = {"swarmjoco.engine": {"swarmjoco.jobs"}, "swarmjoco.cli": {"swarmjoco.task"}}
+    assert upward_imports(graph) == ["swarmjoco.engine -> swarmjoco.jobs"]
+
+
 def test_the_package_has_no_import_cycle():
     cycle = find_cycle(import_graph())
     assert cycle is None, "import cycle: " + " -> ".join(cycle or [])
+
+
+def test_no_cycle_even_through_function_local_imports():
+    cycle = find_cycle(import_graph(functions=True))
+    assert cycle is None, "import cycle: " + " -> ".join(cycle or [])
+
+
+def test_no_module_imports_from_a_layer_above_its_own():
+    assert upward_imports(import_graph(functions=True)) == []
 
 
 def private_uses() -> list[str]:

@@ -10,8 +10,9 @@ import pytest
 
 from swarmjoco import controller as ctl
 from swarmjoco import evolution as evo
+from swarmjoco import plan as pl
+from swarmjoco import task as tk
 from swarmjoco.cli import main as cli_main
-from swarmjoco.evolution import plan as pl
 
 TINY = """
 [defaults]
@@ -377,8 +378,8 @@ def test_a_champion_is_postevaluated_in_its_runs_team_and_hardware(tmp_path):
     )
     paper, four = pl.read_plan(path)
     champion = {"generation": 7}
-    assert pl.champion_postevaluation(paper, champion, 1).world == ()  # the paper's
+    assert pl.champion_postevaluation(paper, champion, 1).task == tk.postevaluation_config()
     job = pl.champion_postevaluation(four, champion, 2)
-    assert job.world == ("--team", "IR,IR,IR,AL", "--mics", "90,-90")
-    assert (job.repeats, job.cycles, job.workers) == (100, 10_000, 2)
+    assert job.task == tk.postevaluation_config(team="IR,IR,IR,AL", mic_angles=(90, -90))
+    assert (job.spec.repeats, job.task.cycles, job.spec.workers) == (100, 10_000, 2)
     assert job.out == str(tmp_path / "four" / "postevaluation" / "gen-00007")

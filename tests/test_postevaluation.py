@@ -15,8 +15,8 @@ from swarmjoco import geometry as g
 from swarmjoco import postevaluation as pe
 from swarmjoco import task as tk
 from swarmjoco.analysis.disruption import Disruption
+from swarmjoco.argv import error_line
 from swarmjoco.cli import main
-from swarmjoco.commands.options import error_line
 from swarmjoco.parallel import TrialJob, run_trial_jobs
 
 

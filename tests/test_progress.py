@@ -7,8 +7,8 @@ import time
 
 from tqdm import tqdm
 
-from swarmjoco.commands.progress import ProgressMap, ticking
 from swarmjoco.parallel import SerialMap
+from swarmjoco.progress import ProgressMap, ticking
 
 
 def validate_chunk(x, y):  # named as evolution's task: the bar says "validating"

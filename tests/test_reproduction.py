@@ -11,9 +11,10 @@ import pytest
 
 from swarmjoco import jobs
 from swarmjoco import reproduction as rp
+from swarmjoco import task as tk
+from swarmjoco.argv import error_line
 from swarmjoco.cli import main as cli_main
-from swarmjoco.commands import options as op
-from swarmjoco.commands.options import error_line
+from swarmjoco.runspec import RunSpec
 
 DATA = Path(__file__).parent / "data"
 GENOTYPE = DATA / "long_seed1_gen89.json"
@@ -60,20 +61,20 @@ def test_trial_attempts_from_the_postevaluation(tmp_path):
     assert trajectory[1].argv[-1] == "--allow-failure"
 
 
-def test_world_flags():
-    assert rp.world_flags({"genes": []}) == ()
+def test_world_values():
+    assert rp.world_values({"genes": []}) == ()
     paper = {"config": {"task": {"noise": True, "noise_mode": "multiplicative"}}}
-    assert rp.world_flags(paper) == ()
+    assert rp.world_values(paper) == ()
     other = {
         "config": {"task": {"team": "IR,IR,AL,AL", "mic_angles": [90.0, -90.0], "ir_range": 0.2}}
     }
-    assert rp.world_flags(other) == (
-        "--team", "IR,IR,AL,AL", "--mics", "90,-90", "--ir-range", "0.2"
+    assert rp.world_values(other) == (
+        ("team", ("IR", "IR", "AL", "AL")), ("mic_angles", (90.0, -90.0)), ("ir_range", 0.2)
     )  # fmt: skip
     assert rp.world_task(other).layout.n_starts == 16
     for task in ({"noise": False}, {"noise_mode": "additive"}, {"start_radius": 0.2}):
         with pytest.raises(rp.ReproductionError):
-            rp.world_flags({"config": {"task": task}})
+            rp.world_values({"config": {"task": task}})
 
 
 def test_default_label(tmp_path):
@@ -86,14 +87,7 @@ def main(argv: list[str]) -> int:
     return cli_main(["reproduce", *argv])
 
 
-def test_world_changes_read_the_flags_as_the_commands_do():
-    flags = ("--team", "IR,IR,AL,AL", "--mics", "90,-90", "--ir-range", "0.2")
-    assert op.task_changes(flags) == {
-        "team": "IR,IR,AL,AL",
-        "mic_angles": "90,-90",
-        "ir_range": 0.2,
-    }
-    assert op.task_changes(()) == {}
+def test_the_levels_read_as_the_commands_read_them():
     assert jobs.parse_levels("18, 36", "A") == (18.0, 36.0)
     assert jobs.parse_levels("50,100", "iid") == (0.5, 1.0)
     assert jobs.parse_levels(None, "B") is None
@@ -269,10 +263,9 @@ def test_every_job_has_the_command_line_and_record_key_of_the_command_it_stands_
     }  # fmt: skip
     made = {rp._key(job, tmp_path): job.argv for st in rp.steps(s) for job in st.commands()}
     assert made == expected
-    world = ("--team", "IR,IR,IR,AL")
-    job = jobs.Postevaluate(g, "o", "g", world=world)
-    assert job.argv[-2:] == list(world)
-    assert op.task_changes(world) == {"team": "IR,IR,IR,AL"}
+    four = tk.postevaluation_config(team="IR,IR,IR,AL")
+    job = jobs.Postevaluate(g, "o", "g", four)
+    assert job.argv[-2:] == ["--team", "IR,IR,IR,AL"]
 
 
 def test_the_script_is_the_command_under_its_own_name(tmp_path):
@@ -335,8 +328,8 @@ def test_every_step_runs_in_process_and_commands_sh_remakes_its_outputs(tmp_path
 def test_other_settings_are_refused_naming_the_parameters_in_the_library(tmp_path):
     """The library names `out` and `force`; `swarmjoco reproduce` says --out and --force."""
     out = tmp_path / "repro"
-    cmd = jobs.Postevaluate("g.json", str(out / "postevaluation"), None, repeats=2)
-    old = jobs.Postevaluate("g.json", str(out / "postevaluation"), None, repeats=1)
+    cmd = jobs.Postevaluate("g.json", str(out / "postevaluation"), None, spec=RunSpec(repeats=2))
+    old = jobs.Postevaluate("g.json", str(out / "postevaluation"), None, spec=RunSpec(repeats=1))
     made = {"argv": rp.made_with(old.argv), "inputs": None}
     record = {"postevaluation/postevaluation.json": made}
     with pytest.raises(rp.ReproductionError) as exc:

@@ -363,7 +363,7 @@ def test_evolve_maps_the_hardware_flags_into_the_task_and_its_command_line(tmp_p
     args = cli.parse_args(cli.build_parser(), argv.split())
     line = ev.command_line(args)
     assert "--mics 90,-90 --light-angles 60,-60 --ir-range 0.2" in line
-    task = build_settings(None, op.team_changes(args)).params.task
+    task = build_settings(None, op.world_values(args)).params.task
     assert task.team == tuple(FOUR.split(","))
     assert (task.mic_angles, task.light_angles, task.ir_range) == ((90, -90), (60, -60), 0.2)
     rc = cli.main(f"evolve --out {tmp_path}/r --generations 1 --mics 90".split())

@@ -7,9 +7,11 @@ import argparse
 
 from swarmjoco import analysis as an
 from swarmjoco import jobs
+from swarmjoco import task as tk
 from swarmjoco.analysis.failures import FAILURES_REPEATS
 from swarmjoco.analysis.reassign import REASSIGN_CYCLE, REASSIGN_REPEATS
 from swarmjoco.commands import options as op
+from swarmjoco.runspec import RunSpec
 
 
 def register(subparsers: op.Subparsers) -> argparse.ArgumentParser:
@@ -141,71 +143,70 @@ def _single_trial_options(p: argparse.ArgumentParser, files: str) -> None:
     )
 
 
-def _genotype(args: argparse.Namespace) -> dict:
-    """GENOTYPE.json and --controller, checked (a file unless the heuristic runs)."""
-    name = op.controller(args, [args.genotype] if args.genotype else [])
-    return {"genotype": args.genotype, "controller": name}
+def _task(args: argparse.Namespace) -> tk.TaskConfig:
+    """The analysis' trials: the postevaluation's rules of --cycles, the team and hardware
+    flags, and --controller checked against GENOTYPE.json (a file unless the heuristic runs)."""
+    cycles = op.option(args, "cycles", op.positive)
+    return op.task_of(
+        args, tk.postevaluation_config(cycles), [args.genotype] if args.genotype else []
+    )
 
 
 def _single_trial(args: argparse.Namespace, analysis: str) -> jobs.Analyze:
     """analyze sound|trajectory: one trial in one environment."""
-    world = op.world(args)
+    task = _task(args)
     env = op.env(args.env)
-    cycles = op.option(args, "cycles", op.positive)
     seed = op.option(args, "seed")
     attempts = op.option(args, "attempts", op.positive)
     extra = {"skip_cycles": op.option(args, "skip_cycles")} if analysis == "sound" else {}
     return op.make(
         jobs.Analyze,
         analysis=analysis,
-        **_genotype(args),
+        genotype=args.genotype,
         env=env,
         out=args.out,
-        cycles=cycles,
-        world=world,
+        task=task,
         attempts=None if args.allow_failure else attempts,  # None: the first trial, whatever
         seed=seed,
         **extra,
     )
 
 
-def _many_trials(args: argparse.Namespace) -> dict:
-    """The values of a run of many trials (disrupt, reassign), checked."""
-    return {
-        "envs": op.envs(args.env),
-        "repeats": op.option(args, "repeats", op.positive),
-        "cycles": op.option(args, "cycles", op.positive),
-        "workers": op.workers(args),
-        "seed": op.option(args, "seed"),
-        "scheduler": args.scheduler,
-        "progress": not args.quiet,
-    }
+def _spec(args: argparse.Namespace) -> RunSpec:
+    """The trials and workers of a run of many trials (disrupt, reassign, failures), checked."""
+    return RunSpec(
+        repeats=op.option(args, "repeats", op.positive),
+        seed=op.option(args, "seed"),
+        envs=op.envs(args.env),
+        workers=op.workers(args),
+        scheduler=args.scheduler,
+        progress=not args.quiet,
+    )
 
 
 def _disrupt(args: argparse.Namespace) -> jobs.Disrupt:
-    world = op.world(args)
     test = "iid" if args.test.lower() == "iid" else args.test  # --test IID as iid
-    values = _many_trials(args)
+    task, spec = _task(args), _spec(args)
     return op.make(
-        jobs.Disrupt, test=test, levels=args.levels, out=args.out, world=world, **values,
-        **_genotype(args),
+        jobs.Disrupt, genotype=args.genotype, test=test, levels=args.levels, out=args.out,
+        task=task, spec=spec,
     )  # fmt: skip
 
 
 def _reassign(args: argparse.Namespace) -> jobs.Reassign:
-    values = _many_trials(args)
+    task, spec = _task(args), _spec(args)
     at = op.option(args, "at", op.positive)
-    if at > values["cycles"]:
-        raise op.CliError(f"--at must be <= --cycles ({values['cycles']}), not {at}")
-    world = op.world(args)
+    if at > task.cycles:
+        raise op.CliError(f"--at must be <= --cycles ({task.cycles}), not {at}")
     return op.make(
-        jobs.Reassign, at=at, to=args.to, out=args.out, world=world, **values, **_genotype(args)
-    )
+        jobs.Reassign, genotype=args.genotype, at=at, to=args.to, out=args.out, task=task,
+        spec=spec,
+    )  # fmt: skip
 
 
 def _failures(args: argparse.Namespace) -> jobs.Failures:
-    values = _many_trials(args)
-    return op.make(jobs.Failures, out=args.out, world=op.world(args), **values, **_genotype(args))
+    task, spec = _task(args), _spec(args)
+    return op.make(jobs.Failures, genotype=args.genotype, out=args.out, task=task, spec=spec)
 
 
 def job(args: argparse.Namespace) -> jobs.Analyze | jobs.Disrupt | jobs.Reassign | jobs.Failures:

@@ -99,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError("--workers must be at least 1")
     from tqdm import tqdm
 
-    from swarmjoco.commands.progress import ticking
+    from swarmjoco.progress import ticking
 
     if args.envs:
         sizes = _batch_sizes(args.batch)

@@ -10,6 +10,7 @@ from swarmjoco import task as tk
 from swarmjoco.commands import options as op
 from swarmjoco.commands.options import CliError
 from swarmjoco.controller import load_genotype
+from swarmjoco.controllers import HEURISTIC_DEFAULTS
 from swarmjoco.evaluation import (
     evaluate_genotype,
     human_summary,
@@ -91,15 +92,16 @@ def register(sub: op.Subparsers) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     cycles = None if args.cycles is None else op.option(args, "cycles", op.positive)
     noise = None if args.noise is None else op.on_off(args.noise)
-    team = op.team_changes(args)
+    team = op.world_values(args)
     name = op.controller(args, [args.genotype] if args.genotype else [])
     if name == "heuristic" and args.seeds_from is not None:
         raise CliError("--seeds-from reruns an evolved genotype's trials: not with --controller")
-    team.update(op.controller_changes(name))
+    if name != "ctrnn":
+        team["controller"] = name
     if name == "ctrnn":
         genes, meta = load_genotype(args.genotype)
     else:
-        genes, meta = op.heuristic_params(), {}
+        genes, meta = HEURISTIC_DEFAULTS.copy(), {}
     label = args.genotype or f"the {name} controller"
     if args.seeds_from is not None:
         if team:

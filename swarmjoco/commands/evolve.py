@@ -9,7 +9,10 @@ import textwrap
 from pathlib import Path
 
 from swarmjoco import jobs
+from swarmjoco.argv import error_line, flag_name
 from swarmjoco.commands import options as op
+from swarmjoco.geometry import CONTROL_DT
+from swarmjoco.task import POSTEVALUATION_CYCLES
 
 # swarmjoco.evolution.ALGORITHMS, without importing it
 ALGORITHMS = ("ga", "cmaes", "openai-es", "cma-mae", "nsga2")
@@ -146,7 +149,8 @@ def register(subparsers: op.Subparsers) -> argparse.ArgumentParser:
         "--validation-cycles",
         type=int,
         metavar="N",
-        help="cycles per validation trial (default 10000 = 1,000 s)",
+        help=f"cycles per validation trial (default {POSTEVALUATION_CYCLES} = "
+        f"{POSTEVALUATION_CYCLES * CONTROL_DT:,.0f} s)",
     )
     p.add_argument(
         "--initial-genotype",
@@ -205,7 +209,8 @@ def job(args: argparse.Namespace) -> jobs.Evolve:
     one line naming its flag)."""
     overrides = tuple((k, getattr(args, k)) for k in _SETTING_FLAGS if getattr(args, k) is not None)
     config = None if args.config is None else str(args.config)
-    return jobs.Evolve(str(args.out), config, overrides, op.world(args), not args.quiet)
+    task = tuple(op.world_values(args).items())
+    return jobs.Evolve(str(args.out), config, overrides, task, not args.quiet)
 
 
 def command_line(args: argparse.Namespace) -> str:
@@ -220,12 +225,12 @@ def build_settings(config: Path | None, overrides: dict):
     try:
         return evo.build_settings(config, overrides)
     except evo.EvolutionError as exc:
-        message = op.error_line(exc)
+        message = error_line(exc)
     if config is not None:  # the file alone: is it the file's fault?
         try:
             evo.build_settings(config, None)
         except evo.EvolutionError as exc:
-            if op.error_line(exc) == message:
+            if error_line(exc) == message:
                 prefix = "" if message.startswith(str(config)) else f"{config}: "
                 raise op.CliError(prefix + message) from None
     given = [k for k, v in overrides.items() if v is not None]
@@ -240,10 +245,11 @@ def run_recipe(args: argparse.Namespace) -> int:
     others = [k for k in _SETTING_FLAGS if k not in ("seed", "workers") and getattr(args, k)]
     others += [k for k in ("config", "live") if getattr(args, k)]
     if others:
-        raise op.CliError(f"{op.flag_name(others[0])} is set by the recipe's stages, not with "
+        raise op.CliError(f"{flag_name(others[0])} is set by the recipe's stages, not with "
                           "--recipe")  # fmt: skip
-    if op.world(args):
-        raise op.CliError(f"{op.world(args)[0]} is set by the recipe's stages, not with --recipe")
+    given = [t.flag for t in op.TASK_FLAGS if getattr(args, t.dest) is not None]
+    if given:
+        raise op.CliError(f"{given[0]} is set by the recipe's stages, not with --recipe")
     recipe = load_recipe(args.recipe)
     seed = 0 if args.seed is None else op.integer(args.seed, "--seed")
     workers = 1 if args.workers is None else op.positive(args.workers, "--workers")

@@ -1,7 +1,8 @@
 """What the commands share: their error type and parser, the value types of their options, the
-options several commands take, the one table of the flags that set task config fields, and the
-one table of the flags of the parameters library errors name (`PARAMETER_FLAGS`, `error_line`:
-"out x exists: pass force=True ..." is said "--out x exists: pass --force ...").
+options several commands take, and the one table of the flags that set task config fields
+(from TaskConfig's metadata). The library's errors are said in the flags' words by
+swarmjoco.argv.error_line ("out x exists: pass force=True ..." is said "--out x exists: pass
+--force ...").
 
 Each value parser takes the option's text and its flag and returns the value, or raises
 `CliError` with one line naming the flag ("--cycles must be >= 1, not 0"). The commands parse
@@ -17,12 +18,15 @@ import signal
 import sys
 import threading
 from contextlib import contextmanager
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from typing import Any, Protocol
 
 from swarmjoco import stopping
-from swarmjoco.errors import ParameterError
+from swarmjoco import task as tk
+from swarmjoco.argv import error_line, flag_name, flag_text
 from swarmjoco.geometry import ENVS
+from swarmjoco.jobs import one_trial
+from swarmjoco.task import TaskConfig, parse_start, task_fields
 
 
 # ----------------------------------------------------------------------------------------------
@@ -68,19 +72,6 @@ def parse_args(parser: argparse.ArgumentParser, argv: list[str] | None) -> argpa
     if extra:
         getattr(args, "_parser", parser).error(f"unrecognized arguments: {' '.join(extra)}")
     return args
-
-
-def error_line(exc: Exception) -> str:
-    """The one line of an input error: a ValueError's text, with the parameters a library
-    error names said as their flags (`parameter_flag`); an OSError in words."""
-    if isinstance(exc, OSError):
-        from swarmjoco.io import os_error_line
-
-        # "[Errno 30] Read-only file system: 'x'" -> "x: read-only file system"
-        return os_error_line(exc)
-    if isinstance(exc, ParameterError):  # "out x.mp4 exists" -> "--out x.mp4 exists"
-        return exc.say({name: parameter_flag(name) for name in exc.names})
-    return str(exc)
 
 
 @contextmanager
@@ -202,8 +193,6 @@ def env(text: str, flag: str = "--env") -> str:
 
 def start(text: str, flag: str = "--start", n_starts: int = 12) -> int | None:
     """'P1'..'P12' (P{4N} for a team of N) -> 0..11; 'random' -> None."""
-    from swarmjoco.task import parse_start
-
     try:
         return parse_start(text, n_starts)
     except ValueError:
@@ -245,8 +234,6 @@ class TaskFlag:
 
 
 def _task_flags() -> tuple[TaskFlag, ...]:
-    from swarmjoco.task import task_fields
-
     return tuple(
         TaskFlag(m["flag"], f.name, m["metavar"], m["help"], m["number"])
         for f in task_fields()
@@ -261,24 +248,14 @@ TASK_KEYS = tuple(t.field for t in TASK_FLAGS)  # the [task] config keys the fla
 def task_groups_text() -> str:
     """The [task] keys by group, for help text: "rules (mode, cycles, ...), noise (...) and
     world (...)"."""
-    from swarmjoco.task import TASK_GROUPS, task_fields
+    from swarmjoco.task import TASK_GROUPS
 
     parts = [f"{g} ({', '.join(f.name for f in task_fields(g))})" for g in TASK_GROUPS]
     return ", ".join(parts[:-1]) + " and " + parts[-1]
 
 
-def flag_text(value) -> str:
-    """A task field's value as its flag takes it: ("IR", "AL") -> "IR,AL", (45.0, -45.0) ->
-    "45,-45", 0.13 -> "0.13"."""
-    if isinstance(value, tuple | list):
-        return ",".join(v if isinstance(v, str) else f"{v:g}" for v in value)
-    return value if isinstance(value, str) else f"{value:g}"
-
-
 def task_default(name: str) -> str:
     """The default of TaskConfig field `name`, as its flag takes it."""
-    from swarmjoco.task import TaskConfig
-
     (f,) = (f for f in fields(TaskConfig) if f.name == name)
     return flag_text(f.default)
 
@@ -303,79 +280,41 @@ def add_team_options(p: argparse.ArgumentParser, config: bool = False, team_note
         p.add_argument(t.flag, default=None, metavar=t.metavar, help=text)
 
 
-def world(args: argparse.Namespace) -> tuple[str, ...]:
-    """The team and hardware flags given, with their text (("--mics", "90,-90", ...)), in the
-    table's order, checked: a bad value is one line naming the flag."""
-    words: list[str] = []
-    for t in TASK_FLAGS:
-        if getattr(args, t.dest, None) is not None:
-            words += [t.flag, getattr(args, t.dest)]
-    task_changes(tuple(words))
-    return tuple(words)
-
-
-def task_changes(world: tuple[str, ...]) -> dict:
-    """The TaskConfig fields of team and hardware flags (("--team", "IR,AL", ...)), checked: a
-    bad value is one line naming its flag."""
-    from swarmjoco import task as tk
-
-    by_flag = {t.flag: t for t in TASK_FLAGS}
+def world_values(args: argparse.Namespace) -> dict:
+    """The TaskConfig fields the team and hardware flags given set, as TaskConfig holds them
+    ({"team": ("IR", "IR", "IR", "AL"), "mic_angles": (90.0, -90.0)}), in the table's order,
+    checked: a bad value is one line naming the flag."""
     changes, flags = {}, {}
-    for flag, text in zip(world[::2], world[1::2], strict=True):
-        if flag not in by_flag:
-            raise CliError(f"not a team or hardware flag: {flag}")
-        t = by_flag[flag]
-        changes[t.field] = number(text, flag) if t.number else text
-        flags[t.field] = flag
+    for t in TASK_FLAGS:
+        text = getattr(args, t.dest, None)
+        if text is not None:
+            changes[t.field] = number(text, t.flag) if t.number else text
+            flags[t.field] = t.flag
     for key, value in changes.items():
         try:
-            tk.TaskConfig(**{key: value})
+            TaskConfig(**{key: value})
         except ValueError as exc:
             raise CliError(f"{flags[key]}: {exc}") from None
     try:
-        tk.TaskConfig(**changes)
+        config = TaskConfig(**changes)
     except ValueError as exc:
         raise CliError(str(exc)) from None
-    return changes
+    return {key: getattr(config, key) for key in changes}
 
 
-def team_changes(args: argparse.Namespace) -> dict:
-    """The TaskConfig fields --team, --mics, --light-angles, --ir-range set (only those given),
-    checked: a bad value is one line naming the flag."""
-    return task_changes(world(args))
-
-
-def world_flags(task: dict) -> tuple[str, ...]:
-    """The flags of the team and hardware fields a task config's dict holds (TaskConfig.to_dict:
-    only those that differ from the paper's)."""
-    return tuple(
-        w for t in TASK_FLAGS if t.field in task for w in (t.flag, flag_text(task[t.field]))
-    )
+def task_of(args: argparse.Namespace, preset: TaskConfig, files: list[str]) -> TaskConfig:
+    """The task of a command's trials: `preset` (its rules) with the team and hardware flags
+    and --controller (checked against the genotype files given) over it."""
+    changes = world_values(args)
+    name = controller(args, files)
+    try:
+        return replace(preset, **changes, controller=name)
+    except ValueError as exc:
+        raise CliError(str(exc)) from None
 
 
 # ----------------------------------------------------------------------------------------------
 # Library errors in the user's words
-def flag_name(key: str) -> str:
-    """A library field's flag: "cpu_seconds" -> "--cpu-seconds"."""
-    return "--" + key.replace("_", "-")
-
-
-# The library parameters (swarmjoco.errors.Param) whose flag is not `flag_name` of their name:
-# the one table from a parameter a library error names to the flag that sets it.
-PARAMETER_FLAGS = {
-    "n_trials": "--trials",  # evaluation.evaluation_trials
-    "labels": "--label",  # postevaluation.load_genotypes: one --label per file
-    "restart": "--force",  # postevaluation.postevaluate(restart=True): start afresh
-    "require_success": "--allow-failure",  # analysis.find_trial(require_success=False)
-}
-
-
-def parameter_flag(name: str) -> str:
-    """The flag of a parameter a library error names: "n_trials" -> "--trials", "out" ->
-    "--out"."""
-    return PARAMETER_FLAGS.get(name, flag_name(name))
-
-
 def flag_message(message: str, keys) -> str:
     """A library error about one of `keys` (fields the user set by flag) said with its flag.
 
@@ -419,18 +358,6 @@ def controller(args: argparse.Namespace, files: list[str]) -> str:
     if name == "ctrnn" and not files:
         raise CliError("give a GENOTYPE.json file, or --controller heuristic")
     return name
-
-
-def controller_changes(name: str) -> dict:
-    """The TaskConfig field of a controller (nothing for the paper's CTRNN, the default)."""
-    return {} if name == "ctrnn" else {"controller": name}
-
-
-def heuristic_params():
-    """The heuristic's parameters, (P,) (swarmjoco.controllers.HEURISTIC_DEFAULTS)."""
-    from swarmjoco.controllers import HEURISTIC_DEFAULTS
-
-    return HEURISTIC_DEFAULTS.copy()
 
 
 # ----------------------------------------------------------------------------------------------
@@ -553,33 +480,26 @@ def add_trial_options(p: argparse.ArgumentParser) -> None:
 
 
 def trial_values(args: argparse.Namespace) -> dict:
-    """The trial options checked, as the fields of a `swarmjoco.jobs.Film`: genotype,
-    controller, env, seed, start, cycles, noise, mode and world (evolution's end rules by
-    default: the trial stops when the group reaches the light, is lost or has collided more
-    than four times, so a video shows the collisions it pays for; --mode postevaluation stops
-    it at the first collision)."""
-    from swarmjoco.task import TaskConfig
-
+    """The trial options checked, as the fields of a `swarmjoco.jobs.Film`: genotype, env,
+    seed, start and task (its rules: evolution's by default, where the trial stops when the
+    group reaches the light, is lost or has collided more than four times, so a video shows the
+    collisions it pays for; --mode postevaluation stops it at the first collision)."""
     env_ = env(args.env)
     seed = option(args, "seed")
-    words = world(args)
-    name = controller(args, [args.genotype] if args.genotype else [])
-    n_starts = TaskConfig(**task_changes(words), **controller_changes(name)).layout.n_starts
-    start(args.start, n_starts=n_starts)
     cycles = option(args, "cycles", positive)
     noise = on_off(args.noise)
     if args.mode not in ("evolution", "postevaluation"):
         raise CliError(f"--mode must be evolution or postevaluation, not {args.mode!r}")
-    return {"genotype": args.genotype, "controller": name, "env": env_, "seed": seed,
-            "start": args.start, "cycles": cycles, "noise": noise, "mode": args.mode,
-            "world": words}  # fmt: skip
+    preset = tk.preset(args.mode, cycles=cycles, noise=noise)
+    task = task_of(args, preset, [args.genotype] if args.genotype else [])
+    start(args.start, n_starts=task.layout.n_starts)
+    return {"genotype": args.genotype, "env": env_, "seed": seed, "start": args.start,
+            "task": task}  # fmt: skip
 
 
 def trial_from_args(args: argparse.Namespace) -> dict:
     """The trial `view` and `live` play: its genes, the trial and its task rules
     (swarmjoco.jobs.one_trial), every option checked before anything is simulated."""
-    from swarmjoco.jobs import one_trial
-
     return one_trial(**trial_values(args))
 
 

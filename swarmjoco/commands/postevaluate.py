@@ -6,7 +6,10 @@ import argparse
 
 from swarmjoco import jobs
 from swarmjoco import postevaluation as pe
+from swarmjoco import task as tk
+from swarmjoco.argv import flag_name
 from swarmjoco.commands import options as op
+from swarmjoco.runspec import RunSpec
 
 
 def register(subparsers: op.Subparsers) -> argparse.ArgumentParser:
@@ -87,7 +90,7 @@ def combine_job(args: argparse.Namespace) -> jobs.Combine:
     for dest, default in args.run_defaults.items():
         if getattr(args, dest) != default:
             raise op.CliError(
-                f"--combine runs no trial: drop {op.flag_name(dest)} (the combined "
+                f"--combine runs no trial: drop {flag_name(dest)} (the combined "
                 "postevaluations keep their own settings)"
             )
     return jobs.Combine(
@@ -105,8 +108,9 @@ def job(args: argparse.Namespace) -> jobs.Postevaluate | jobs.Combine:
     workers = op.workers(args)
     seed = op.option(args, "seed")
     envs = op.envs(args.env)
-    world = op.world(args)
-    name = op.controller(args, args.genotypes)
+    preset = tk.postevaluation_config(cycles, allowed)
+    task = op.task_of(args, preset, args.genotypes)
+    name = task.controller
     if name != "ctrnn":
         labels = args.label or [name]
         if len(labels) != 1 or not labels[0].strip():
@@ -116,16 +120,8 @@ def job(args: argparse.Namespace) -> jobs.Postevaluate | jobs.Combine:
         genotype=tuple(args.genotypes),
         out=args.out,
         label=None if args.label is None else tuple(args.label),
-        seed=seed,
-        repeats=repeats,
-        cycles=cycles,
-        workers=workers,
-        world=world,
-        envs=envs,
-        collisions_allowed=allowed,
-        controller=name,
-        scheduler=args.scheduler,
-        progress=not args.quiet,
+        task=task,
+        spec=RunSpec(repeats, seed, envs, workers, args.scheduler, not args.quiet),
     )
 
 

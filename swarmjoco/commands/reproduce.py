@@ -6,6 +6,8 @@ import argparse
 import sys
 
 from swarmjoco.commands.options import CliError, OneLineParser, Subparsers, script_main
+from swarmjoco.runspec import POSTEVALUATION_REPEATS
+from swarmjoco.task import POSTEVALUATION_CYCLES
 
 DESCRIPTION = """\
 Every analysis of the paper's sec. 8 for one group, in this order (--steps): postevaluate
@@ -50,13 +52,17 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--workers", default="2", metavar="N", help="local processes (default 2)")
     p.add_argument(
         "--repeats",
-        default="100",
+        default=str(POSTEVALUATION_REPEATS),
         metavar="N",
         help="repetitions of each start in postevaluations and disruptions (default "
-        "100: the paper's 12 x 100 trials per environment)",
+        f"{POSTEVALUATION_REPEATS}: the paper's 12 x {POSTEVALUATION_REPEATS} trials per "
+        "environment)",
     )
     p.add_argument(
-        "--cycles", default="10000", metavar="N", help="cycles per trial (default 10000)"
+        "--cycles",
+        default=str(POSTEVALUATION_CYCLES),
+        metavar="N",
+        help=f"cycles per trial (default {POSTEVALUATION_CYCLES})",
     )
     p.add_argument(
         "--alphas",
@@ -126,8 +132,7 @@ def settings(args: argparse.Namespace):
         label=args.label or rp.default_label(path),
         alphas=args.alphas,
         iid_levels=args.iid_levels,
-        world=rp.world_flags(genotype),
-        n_starts=rp.world_task(genotype).layout.n_starts,
+        world=rp.world_values(genotype),
         **sizes,
     )
     return s, chosen

@@ -1,4 +1,4 @@
-"""`swarmjoco study`: continue a plan of evolution runs for a sitting (swarmjoco.evolution.plan)."""
+"""`swarmjoco study`: continue a plan of evolution runs for a sitting (swarmjoco.plan)."""
 
 from __future__ import annotations
 
@@ -55,8 +55,8 @@ def register(subparsers: Subparsers) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace, prog: str = "swarmjoco study") -> int:
+    from swarmjoco import plan as pl
     from swarmjoco.commands import options as op
-    from swarmjoco.evolution import plan as pl
 
     jobs = op.option(args, "jobs", op.positive)
     if args.dry_run:

@@ -39,7 +39,7 @@ def environment_means(trial_fitness: Sequence[float]) -> tuple[float, float]:
 
 def evaluate_chunk(genotypes, trials, config: tk.TaskConfig, perturbation=None) -> ChunkResult:
     """The worker task of a generation's evaluation: parallel.run_chunk under the name that
-    swarmjoco.commands.progress shows as "evaluating"."""
+    swarmjoco.progress shows as "evaluating"."""
     return run_chunk(genotypes, trials, config, perturbation)
 
 

@@ -61,6 +61,8 @@ from swarmjoco.evolution.params import (
     check_float,
     check_int,
 )
+from swarmjoco.runspec import POSTEVALUATION_REPEATS
+from swarmjoco.task import POSTEVALUATION_CYCLES
 
 METRICS = ("validated", "postevaluated", "stalled", "spent")
 ACTIONS = ("next", "restart", "goal")
@@ -74,11 +76,11 @@ RECIPE_DEFAULTS = {
     "selection_seed": 0,
     "held_apart_seed": 1,
     "postevaluate_at": 0.8,
-    "postevaluation_repeats": 100,
-    "postevaluation_cycles": 10_000,
+    "postevaluation_repeats": POSTEVALUATION_REPEATS,
+    "postevaluation_cycles": POSTEVALUATION_CYCLES,
     "validation_interval": 150.0,
     "validation_repeats": 4,
-    "validation_cycles": 10_000,
+    "validation_cycles": POSTEVALUATION_CYCLES,  # the validation plays postevaluation trials
 }
 STAGE_KEYS = ("name", "start", "cpu_hours", "on_budget", "rules", "evolve")
 RELEASE_KEYS = ("cpu_hours", "evolve")

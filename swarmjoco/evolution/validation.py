@@ -9,7 +9,7 @@ The champion is the candidate with the highest validated success in the worse of
 environments, ties broken by mean validated fitness.
 
 A champion that has had its full postevaluation (2 x 1,200 trials; a plan or campaign runs it,
-swarmjoco.evolution.plan, into OUT/postevaluation/gen-GGGGG/) is ranked by that instead: its
+swarmjoco.plan, into OUT/postevaluation/gen-GGGGG/) is ranked by that instead: its
 48-trial validation, the best of many candidates on the same fixed trials, overstates it (the
 campaign's generation-63 champion: 89.6% / 89.6% validated, 84.4% / 85.2% postevaluated), so
 later candidates that validate above its true level would otherwise never replace it. A new
@@ -72,7 +72,7 @@ def interval_trial_cycles(params: ValidationParams) -> int:
 
 def validate_chunk(genotypes, trials, config: tk.TaskConfig, perturbation=None) -> ChunkResult:
     """The worker task of a validation: parallel.run_chunk under the name that
-    swarmjoco.commands.progress shows as "validating the candidates"."""
+    swarmjoco.progress shows as "validating the candidates"."""
     return run_chunk(genotypes, trials, config, perturbation)
 
 

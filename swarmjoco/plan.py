@@ -46,13 +46,14 @@ from pathlib import Path
 
 from swarmjoco import stopping
 from swarmjoco import task as tk
-from swarmjoco.commands.options import error_line, world_flags
+from swarmjoco.argv import error_line, world_of
 from swarmjoco.errors import parts
 from swarmjoco.evolution.checkpoint import read_meta
 from swarmjoco.evolution.params import EvolutionError, Settings, build_settings
 from swarmjoco.evolution.run import CHECKPOINT, POSTEVALUATIONS, prepare, run_directory
 from swarmjoco.io import atomic_write_bytes
 from swarmjoco.jobs import Evolve, Job, Postevaluate
+from swarmjoco.runspec import POSTEVALUATION_REPEATS, RunSpec
 
 GOAL = "goal.json"
 KEPT_GENOTYPE = "genotype.json"  # a postevaluated champion's genotype, beside its postevaluation
@@ -67,8 +68,8 @@ class PlannedRun:
     directory: Path  # the --out folder; the run itself is in directory/run-00
     goal: float | None = None  # stop once the champion's postevaluation reaches this in both
     postevaluate_at: float | None = None  # validated success that calls for it (None: goal)
-    postevaluation_repeats: int = 100  # the paper's 1,200 trials per environment
-    postevaluation_cycles: int = 10_000
+    postevaluation_repeats: int = POSTEVALUATION_REPEATS  # the paper's 1,200 trials per env
+    postevaluation_cycles: int = tk.POSTEVALUATION_CYCLES
     settings: Settings | None = field(default=None, compare=False, repr=False)  # as checked
 
     @property
@@ -164,7 +165,9 @@ def read_plan(path: str | Path) -> list[PlannedRun]:
                 f"not {at!r}"
             )
         pe = {}
-        for key, default in (("postevaluation_repeats", 100), ("postevaluation_cycles", 10_000)):
+        sizes = (("postevaluation_repeats", POSTEVALUATION_REPEATS),
+                 ("postevaluation_cycles", tk.POSTEVALUATION_CYCLES))  # fmt: skip
+        for key, default in sizes:
             v = entry.pop(key, default)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise EvolutionError(f"{path}: run {name!r}: {key} must be an integer >= 1")
@@ -254,11 +257,6 @@ def status(runs: list[PlannedRun]) -> list[str]:
 
 def evolve_job(run: PlannedRun) -> Evolve:
     return Evolve(str(run.directory), str(run.directory / "config.toml"))
-
-
-def evolve_command(run: PlannedRun) -> list[str]:
-    """The command line that continues the run by hand (`swarmjoco evolve`, as in evolve.log)."""
-    return ["swarmjoco", *evolve_job(run).argv]
 
 
 # ----------------------------------------------------------------------------------------------
@@ -368,10 +366,8 @@ def champion_postevaluation(run: PlannedRun, champion: dict, workers: int) -> Po
         str(run.postevaluation_dir(champion) / KEPT_GENOTYPE),
         str(run.postevaluation_dir(champion)),
         f"{run.name} gen {champion['generation']}",
-        repeats=run.postevaluation_repeats,
-        cycles=run.postevaluation_cycles,
-        workers=workers,
-        world=world_flags(task.to_dict()),
+        tk.postevaluation_config(run.postevaluation_cycles, **world_of(task)),
+        RunSpec(repeats=run.postevaluation_repeats, workers=workers),
     )
 
 
