@@ -58,7 +58,8 @@ if (g.N_ROBOTS, tuple(g.IR_ROBOTS), g.AL_ROBOT, len(g.IR_USED)) != (3, (0, 1), 2
 
 # The model's numbers reach the kernels as arguments, never as compiled-in globals: numba's disk
 # cache would not notice a change in another module. Each is the Python float the reference
-# functions compute with (the same roundings).
+# functions compute with (the same roundings). The sensors' and drive's numbers are CONSTANTS;
+# the task's (its end rules' and its fitness's) come from the task a run has (`rules`).
 _CONSTANTS = (
     ("R", g.ROBOT_RADIUS),
     ("R2", g.ROBOT_RADIUS**2),
@@ -75,26 +76,25 @@ _CONSTANTS = (
     ("mic_s2", float(g.MIC_ANGLES[1])),
     ("al_1", float(g.AL_ANGLES[0])),
     ("al_2", float(g.AL_ANGLES[1])),
-    ("light_reached", tk.LIGHT_REACHED),
-    ("light_lost", tk.LIGHT_LOST),
-    ("max_collisions", float(tk.MAX_COLLISIONS)),
     ("noise_span", sn.NOISE_AMPLITUDE - -sn.NOISE_AMPLITUDE),  # high - low of U(low, high)
     ("noise_low", -sn.NOISE_AMPLITUDE),
     ("corridor_y", g.CORRIDOR_Y),  # task.leg_of: a leg is below y = -0.25 m ...
     ("leg_inner_x", g.LEG_INNER_X),  # ... and beyond |x| = 0.40 m
 )
 (_R, _R2, _SHADOW, _INSET, _LRANGE, _WMAX, _WSPAN, _WSEP, _DT, _EPS, _RHO, _MIC1, _MIC2, _AL1,
- _AL2, _REACHED, _LOST, _CMAX, _NSPAN, _NLOW, _CY, _LX) = range(len(_CONSTANTS))  # fmt: skip
+ _AL2, _NSPAN, _NLOW, _CY, _LX) = range(len(_CONSTANTS))  # fmt: skip
 CONSTANTS = np.array([v for _, v in _CONSTANTS])
 
+# The numbers of a task's end rules and fitness (Task.rule_numbers), in the order kernels read them
+_RULES = ("light_reached", "light_lost", "max_collisions", "collisions_allowed", "cm_per_m")
+_REACHED, _LOST, _CMAX, _ALLOWED, _CM = range(len(_RULES))
 
-def constants(max_collisions: int = tk.MAX_COLLISIONS) -> np.ndarray:
-    """CONSTANTS with a task's c_max (TaskConfig.max_collisions); the paper's: CONSTANTS."""
-    if max_collisions == tk.MAX_COLLISIONS:
-        return CONSTANTS
-    c = CONSTANTS.copy()
-    c[_CMAX] = float(max_collisions)
-    return c
+
+def rules(task: tk.Task) -> np.ndarray:
+    """The end-rule and fitness numbers of a task (Task.rule_numbers) as the array
+    `bookkeeping` and `add_gains` read."""
+    numbers = task.rule_numbers()
+    return np.array([numbers[name] for name in _RULES])
 
 
 _PI = math.pi
@@ -156,6 +156,116 @@ def _noisy(x, noise, b, k, j, mode, cst):
     return x
 
 
+@njit(cache=True, inline="always")
+def _ir_inputs(sd, row, ir_adr, r, ir_range, noise, b, k, o_ir, noise_mode, cst, ir, inputs):
+    """R_IR r's 12 readings (sensors.ir_readings) from the rays in sensordata row `row`, with
+    noise and the clip, into `ir`; their groups N1..N4 (sensors.ir_inputs) into inputs[b, r]."""
+    for s in range(12):
+        ray = sd[row, ir_adr[r, s]]
+        dist = _maximum(ray - cst[_INSET], 0.0)
+        x = 1.0 - dist / ir_range if (ray >= 0.0 and dist < ir_range) else 0.0
+        ir[s] = _noisy(x, noise, b, k, o_ir + 12 * r + s, noise_mode, cst)
+    for q in range(4):
+        inputs[b, r, q] = ((ir[3 * q] + ir[3 * q + 1]) + ir[3 * q + 2]) / 3.0
+
+
+@njit(cache=True, inline="always")
+def _microphones(pose, b, cst, mic):
+    """Where every robot's S1 and S2 are (sensors.sensor_points): mic (3, 2, 2)."""
+    for r in range(3):
+        for s in range(2):
+            phi = pose[b, r, 2] + (cst[_MIC1] if s == 0 else cst[_MIC2])
+            mic[r, s, 0] = pose[b, r, 0] + cst[_R] * math.cos(phi)
+            mic[r, s, 1] = pose[b, r, 1] + cst[_R] * math.sin(phi)
+
+
+@njit(cache=True, inline="always")
+def _light_inputs(pose, b, light_xy, noise, k, o_light, noise_mode, cst, inputs):
+    """R_AL's AL1, AL2 (sensors.light_readings_at) with noise and the clip, into its inputs:
+    N1 = N2 = AL1, N3 = N4 = AL2."""
+    for s in range(2):
+        phi = pose[b, 2, 2] + (cst[_AL1] if s == 0 else cst[_AL2])
+        ax = math.cos(phi)
+        ay = math.sin(phi)
+        px = pose[b, 2, 0] + cst[_R] * ax
+        py = pose[b, 2, 1] + cst[_R] * ay
+        tx = light_xy[b, 0] - px
+        ty = light_xy[b, 1] - py
+        dist = math.sqrt(tx * tx + ty * ty)
+        cos_phi = (ax * tx + ay * ty) / _maximum(dist, 1e-12)
+        x = _clip01((1.0 - dist / cst[_LRANGE]) * _maximum(cos_phi, 0.0))
+        x = _noisy(x, noise, b, k, o_light + s, noise_mode, cst)
+        inputs[b, 2, 2 * s] = x
+        inputs[b, 2, 2 * s + 1] = x
+
+
+@njit(cache=True, inline="always")
+def _sound_inputs(pose, b, mic, eta_prev, noise, k, o_sound, noise_mode, cst, delta, inputs):
+    """Every robot's S1, S2 (Eq. 1-2: sensors.sound_components and sound_readings) from the eta
+    of cycle t-1, with noise and the clip, into its inputs N5 = S2, N6 = S1; `delta` (3, 3):
+    scratch for the centre distances."""
+    for i in range(3):
+        for j in range(3):
+            rx = pose[b, j, 0] - pose[b, i, 0]
+            ry = pose[b, j, 1] - pose[b, i, 1]
+            delta[i, j] = math.sqrt(rx * rx + ry * ry)
+    for i in range(3):
+        for s in range(2):
+            nonself = 0.0
+            first = True
+            for j in range(3):
+                if j == i:
+                    continue
+                mx = pose[b, j, 0] - mic[i, s, 0]
+                my = pose[b, j, 1] - mic[i, s, 1]
+                delta_sen = math.sqrt(mx * mx + my * my)
+                a = (delta[i, j] * delta[i, j] - cst[_R2]) / (delta_sen * delta_sen)
+                delta_sh = 0.0 if a >= 1.0 else delta_sen * (1.0 - a)
+                psi = 1.0 - cst[_SHADOW] * delta_sh / cst[_R]
+                q = cst[_R] / delta_sen
+                heard = (q * q * psi) * eta_prev[b, j]
+                if first:
+                    nonself = heard
+                    first = False
+                else:
+                    nonself = nonself + heard
+            x = _clip01(eta_prev[b, i] + nonself)
+            # N5 = S2 (s = 1), N6 = S1 (s = 0)
+            inputs[b, i, 5 - s] = _noisy(x, noise, b, k, o_sound + 2 * i + s, noise_mode, cst)
+
+
+@njit(cache=True, inline="always")
+def _ctrnn_step(b, inputs, y, e, w_si, w_ii, w_io, tau, bias, gain, dt, rate, drive, step, neg):
+    """One forward-Euler step of trial b's three CTRNNs (controller.ctrnn_step): y[b] updated,
+    neg[b] = -(y + beta) of the updated potentials; rate, drive, step: scratch."""
+    gb = gain[b]
+    for m in range(14):
+        step[m] = dt / tau[b, m]
+    for i in range(3):
+        for m in range(11):  # the outputs' rates feed nothing
+            rate[m] = 1.0 / (1.0 + e[b, i, m])
+        for m in range(6):
+            drive[m] = gb * inputs[b, i, m]
+        for c in range(5):
+            acc = 0.0
+            for m in range(6):
+                acc = _fma(rate[m], w_si[b, m, c], acc)
+            acc2 = 0.0
+            for m in range(5):
+                acc2 = _fma(rate[6 + m], w_ii[b, m, c], acc2)
+            drive[6 + c] = acc + acc2
+        for c in range(3):
+            acc = 0.0
+            for m in range(5):
+                acc = _fma(rate[6 + m], w_io[b, m, c], acc)
+            drive[11 + c] = acc
+        for m in range(14):
+            ym = y[b, i, m]
+            ym = ym + step[m] * (drive[m] - ym)
+            y[b, i, m] = ym
+            neg[b, i, m] = -(ym + bias[b, m])
+
+
 @njit(cache=True)
 def sense_and_update(
     pose,
@@ -204,100 +314,19 @@ def sense_and_update(
     n = pose.shape[0]
     dt = cst[_DT]
     ir = np.empty(12)
-    sound = np.empty((3, 2))
     mic = np.empty((3, 2, 2))
     rate = np.empty(11)
     drive = np.empty(14)
     step = np.empty(14)
     delta = np.empty((3, 3))
     for b in range(n):
-        # -- IR (sensors.ir_readings), noise and clip, N1..N4 (sensors.ir_inputs)
         for r in range(2):
-            for s in range(12):
-                ray = sd[ids[b], ir_adr[r, s]]
-                dist = _maximum(ray - cst[_INSET], 0.0)
-                x = 1.0 - dist / ir_range if (ray >= 0.0 and dist < ir_range) else 0.0
-                ir[s] = _noisy(x, noise, b, k, o_ir + 12 * r + s, noise_mode, cst)
-            for q in range(4):
-                inputs[b, r, q] = ((ir[3 * q] + ir[3 * q + 1]) + ir[3 * q + 2]) / 3.0
-        # -- sensor points (sensors.sensor_points): microphones of every robot, R_AL's light
-        for r in range(3):
-            for s in range(2):
-                phi = pose[b, r, 2] + (cst[_MIC1] if s == 0 else cst[_MIC2])
-                mic[r, s, 0] = pose[b, r, 0] + cst[_R] * math.cos(phi)
-                mic[r, s, 1] = pose[b, r, 1] + cst[_R] * math.sin(phi)
-        # -- light (sensors.light_readings_at), noise and clip; N1 = N2 = AL1, N3 = N4 = AL2
-        for s in range(2):
-            phi = pose[b, 2, 2] + (cst[_AL1] if s == 0 else cst[_AL2])
-            ax = math.cos(phi)
-            ay = math.sin(phi)
-            px = pose[b, 2, 0] + cst[_R] * ax
-            py = pose[b, 2, 1] + cst[_R] * ay
-            tx = light_xy[b, 0] - px
-            ty = light_xy[b, 1] - py
-            dist = math.sqrt(tx * tx + ty * ty)
-            cos_phi = (ax * tx + ay * ty) / _maximum(dist, 1e-12)
-            x = _clip01((1.0 - dist / cst[_LRANGE]) * _maximum(cos_phi, 0.0))
-            x = _noisy(x, noise, b, k, o_light + s, noise_mode, cst)
-            inputs[b, 2, 2 * s] = x
-            inputs[b, 2, 2 * s + 1] = x
-        # -- sound (Eq. 1-2, sensors.sound_components and sound_readings), noise and clip
-        for i in range(3):
-            for j in range(3):
-                rx = pose[b, j, 0] - pose[b, i, 0]
-                ry = pose[b, j, 1] - pose[b, i, 1]
-                delta[i, j] = math.sqrt(rx * rx + ry * ry)
-        for i in range(3):
-            for s in range(2):
-                nonself = 0.0
-                first = True
-                for j in range(3):
-                    if j == i:
-                        continue
-                    mx = pose[b, j, 0] - mic[i, s, 0]
-                    my = pose[b, j, 1] - mic[i, s, 1]
-                    delta_sen = math.sqrt(mx * mx + my * my)
-                    a = (delta[i, j] * delta[i, j] - cst[_R2]) / (delta_sen * delta_sen)
-                    delta_sh = 0.0 if a >= 1.0 else delta_sen * (1.0 - a)
-                    psi = 1.0 - cst[_SHADOW] * delta_sh / cst[_R]
-                    q = cst[_R] / delta_sen
-                    heard = (q * q * psi) * eta_prev[b, j]
-                    if first:
-                        nonself = heard
-                        first = False
-                    else:
-                        nonself = nonself + heard
-                x = _clip01(eta_prev[b, i] + nonself)
-                sound[i, s] = _noisy(x, noise, b, k, o_sound + 2 * i + s, noise_mode, cst)
-            inputs[b, i, 4] = sound[i, 1]  # N5 = S2
-            inputs[b, i, 5] = sound[i, 0]  # N6 = S1
-        # -- the CTRNN of every robot (controller.ctrnn_step), forward Euler
-        gb = gain[b]
-        for m in range(14):
-            step[m] = dt / tau[b, m]
-        for i in range(3):
-            for m in range(11):  # the outputs' rates feed nothing
-                rate[m] = 1.0 / (1.0 + e[b, i, m])
-            for m in range(6):
-                drive[m] = gb * inputs[b, i, m]
-            for c in range(5):
-                acc = 0.0
-                for m in range(6):
-                    acc = _fma(rate[m], w_si[b, m, c], acc)
-                acc2 = 0.0
-                for m in range(5):
-                    acc2 = _fma(rate[6 + m], w_ii[b, m, c], acc2)
-                drive[6 + c] = acc + acc2
-            for c in range(3):
-                acc = 0.0
-                for m in range(5):
-                    acc = _fma(rate[6 + m], w_io[b, m, c], acc)
-                drive[11 + c] = acc
-            for m in range(14):
-                ym = y[b, i, m]
-                ym = ym + step[m] * (drive[m] - ym)
-                y[b, i, m] = ym
-                neg[b, i, m] = -(ym + bias[b, m])
+            _ir_inputs(sd, ids[b], ir_adr, r, ir_range, noise, b, k, o_ir, noise_mode, cst, ir,
+                       inputs)  # fmt: skip
+        _microphones(pose, b, cst, mic)
+        _light_inputs(pose, b, light_xy, noise, k, o_light, noise_mode, cst, inputs)
+        _sound_inputs(pose, b, mic, eta_prev, noise, k, o_sound, noise_mode, cst, delta, inputs)
+        _ctrnn_step(b, inputs, y, e, w_si, w_ii, w_io, tau, bias, gain, dt, rate, drive, step, neg)
 
 
 @njit(cache=True)
@@ -349,6 +378,85 @@ def act(e, pose, noise, k, noise_on, o_wheel, o_disp, ids, speaker, qvel, ctrl, 
             qvel[row, 3 * i + 2] = w
 
 
+@njit(cache=True, inline="always")
+def _onsets(sd, row, contact_adr, contact_prev, b):
+    """Trial b's collision onsets (task.collision_onsets) from the contact sensors in
+    sensordata row `row`, contact_prev[b] replaced by this cycle's contacts: (robot-wall,
+    robot-robot)."""
+    wall_on = 0
+    robot_on = 0
+    for p in range(6):
+        now = sd[row, contact_adr[p]] > 0
+        if now and not contact_prev[b, p]:
+            if p < 3:
+                wall_on += 1
+            else:
+                robot_on += 1
+        contact_prev[b, p] = now
+    return wall_on, robot_on
+
+
+@njit(cache=True, inline="always")
+def _dispersal(pose, b, cst):
+    """S_t of trial b's group (task.dispersal): the median of its pairwise distances (0, 1),
+    (0, 2), (1, 2) beyond rho."""
+    ax = pose[b, 0, 0] - pose[b, 1, 0]
+    ay = pose[b, 0, 1] - pose[b, 1, 1]
+    d01 = math.sqrt(ax * ax + ay * ay)
+    ax = pose[b, 0, 0] - pose[b, 2, 0]
+    ay = pose[b, 0, 1] - pose[b, 2, 1]
+    d02 = math.sqrt(ax * ax + ay * ay)
+    ax = pose[b, 1, 0] - pose[b, 2, 0]
+    ay = pose[b, 1, 1] - pose[b, 2, 1]
+    d12 = math.sqrt(ax * ax + ay * ay)
+    med = _maximum(_minimum(d01, d02), _minimum(_maximum(d01, d02), d12))
+    return _maximum(0.0, med - cst[_RHO])
+
+
+@njit(cache=True, inline="always")
+def _describe(pose, b, cx, cy, s, dl, light_xy, cst, legs, first_leg, cohesive, ahead_sum):
+    """This cycle's share of trial b's behaviour descriptors: task.leg_of (the legs exclude
+    each other), the count of S_t = 0, task.al_ahead with its einsum's products summed in
+    order (plain multiply and add, as numpy does there)."""
+    if first_leg[b] == legs[_L_NONE] and cy < -cst[_CY]:
+        if cx < -cst[_LX]:
+            first_leg[b] = legs[_L_LEFT]
+        elif cx > cst[_LX]:
+            first_leg[b] = legs[_L_RIGHT]
+    if s == 0.0:
+        cohesive[b] = cohesive[b] + 1.0
+    rx = pose[b, 2, 0] - 0.5 * (pose[b, 0, 0] + pose[b, 1, 0])
+    ry = pose[b, 2, 1] - 0.5 * (pose[b, 0, 1] + pose[b, 1, 1])
+    lead = rx * (light_xy[b, 0] - cx) + ry * (light_xy[b, 1] - cy)
+    ahead_sum[b] = ahead_sum[b] + lead / _maximum(dl, 1e-12)
+
+
+@njit(cache=True, inline="always")
+def _end_cause(c, robot_on, dl, mode, early_end, last, rules, codes):
+    """task.end_causes of one trial after the cycle: C = c, robot-robot onsets of the cycle,
+    the centroid dl from the light; the end code, or -1 if the trial goes on."""
+    code = -1
+    if mode == POSTEVALUATION:
+        if early_end:
+            if c > rules[_ALLOWED]:
+                code = codes[_E_RR] if robot_on > 0 else codes[_E_RW]
+            elif dl < rules[_REACHED]:
+                code = codes[_E_SUCCESS]
+        if last and code < 0:
+            code = codes[_E_TIMEOUT]
+    else:
+        if early_end:
+            if c > rules[_CMAX]:
+                code = codes[_E_COLL]
+            elif dl < rules[_REACHED]:
+                code = codes[_E_LIGHT]
+            elif dl > rules[_LOST]:
+                code = codes[_E_LOST]
+        if last and code < 0:
+            code = codes[_E_TIME]
+    return code
+
+
 @njit(cache=True)
 def bookkeeping(
     qpos,
@@ -366,7 +474,6 @@ def bookkeeping(
     mode,
     early_end,
     last,
-    collisions_allowed,
     centroid,
     dist_light,
     gain,
@@ -378,6 +485,7 @@ def bookkeeping(
     cohesive,
     ahead_sum,
     cst,
+    rules,
     codes,
     legs,
 ):
@@ -395,13 +503,13 @@ def bookkeeping(
       contact_prev: (n, 6) contacts of the previous cycle, replaced by this cycle's.
       c0: (n, 2) initial centroids; best: (n,) D_{t-1}, replaced by D_t.
       light_xy: (n, 2); collisions, n_wall, n_robot: (n,) C and the onsets so far, updated.
-      t: the cycle; mode: EVOLUTION or POSTEVALUATION; early_end; last: t is the last cycle;
-        collisions_allowed: the postevaluation's.
+      t: the cycle; mode: EVOLUTION or POSTEVALUATION; early_end; last: t is the last cycle.
       centroid (n, 2), dist_light (n,), gain (n,) max(0, d_t - D_{t-1}), dispersal (n,) S_t,
         s_rho (n,) S_t / rho, end (n,) end cause or -1, pose (n, 3, 3) the poses: out.
       first_leg (n,) the leg entered first (legs codes; set while it is still no leg),
         cohesive (n,) cycles with S_t = 0, ahead_sum (n,) the sum of R_AL's lead (m): updated.
-      cst: CONSTANTS; codes: END_CODES; legs: LEG_CODES.
+      cst: CONSTANTS; rules: the task's end-rule numbers (`rules`); codes: END_CODES; legs:
+        LEG_CODES.
 
     Returns:
       how many trials have S_t > 0 (their dispersal factor needs tanh).
@@ -413,21 +521,12 @@ def bookkeeping(
         for r in range(3):
             for c in range(3):
                 pose[b, r, c] = qpos[row, 3 * r + c]
-        wall_on = 0
-        robot_on = 0
-        for p in range(6):
-            now = sd[row, contact_adr[p]] > 0
-            if now and not contact_prev[b, p]:
-                if p < 3:
-                    wall_on += 1
-                else:
-                    robot_on += 1
-            contact_prev[b, p] = now
+        wall_on, robot_on = _onsets(sd, row, contact_adr, contact_prev, b)
         n_wall[b] = n_wall[b] + wall_on
         n_robot[b] = n_robot[b] + robot_on
         c = collisions[b] + (wall_on + 2 * robot_on)
         collisions[b] = c
-        # FitnessTracker.update
+        # FitnessTracker.update: the centroid, the distance gained, S_t
         cx = ((pose[b, 0, 0] + pose[b, 1, 0]) + pose[b, 2, 0]) / 3.0
         cy = ((pose[b, 0, 1] + pose[b, 1, 1]) + pose[b, 2, 1]) / 3.0
         centroid[b, 0] = cx
@@ -436,18 +535,7 @@ def bookkeeping(
         dy = cy - c0[b, 1]
         d = math.sqrt(dx * dx + dy * dy)
         gain[b] = _maximum(0.0, d - best[b])
-        # pairwise distances (0, 1), (0, 2), (1, 2); their median; S_t
-        ax = pose[b, 0, 0] - pose[b, 1, 0]
-        ay = pose[b, 0, 1] - pose[b, 1, 1]
-        d01 = math.sqrt(ax * ax + ay * ay)
-        ax = pose[b, 0, 0] - pose[b, 2, 0]
-        ay = pose[b, 0, 1] - pose[b, 2, 1]
-        d02 = math.sqrt(ax * ax + ay * ay)
-        ax = pose[b, 1, 0] - pose[b, 2, 0]
-        ay = pose[b, 1, 1] - pose[b, 2, 1]
-        d12 = math.sqrt(ax * ax + ay * ay)
-        med = _maximum(_minimum(d01, d02), _minimum(_maximum(d01, d02), d12))
-        s = _maximum(0.0, med - cst[_RHO])
+        s = _dispersal(pose, b, cst)
         dispersal[b] = s
         s_rho[b] = s / cst[_RHO]
         if s > 0.0:
@@ -457,53 +545,22 @@ def bookkeeping(
         ly = cy - light_xy[b, 1]
         dl = math.sqrt(lx * lx + ly * ly)
         dist_light[b] = dl
-        # descriptors: task.leg_of (the legs exclude each other), S_t = 0, task.al_ahead with
-        # its einsum's products summed in order (plain multiply and add, as numpy does there)
-        if first_leg[b] == legs[_L_NONE] and cy < -cst[_CY]:
-            if cx < -cst[_LX]:
-                first_leg[b] = legs[_L_LEFT]
-            elif cx > cst[_LX]:
-                first_leg[b] = legs[_L_RIGHT]
-        if s == 0.0:
-            cohesive[b] = cohesive[b] + 1.0
-        rx = pose[b, 2, 0] - 0.5 * (pose[b, 0, 0] + pose[b, 1, 0])
-        ry = pose[b, 2, 1] - 0.5 * (pose[b, 0, 1] + pose[b, 1, 1])
-        lead = rx * (light_xy[b, 0] - cx) + ry * (light_xy[b, 1] - cy)
-        ahead_sum[b] = ahead_sum[b] + lead / _maximum(dl, 1e-12)
-        # task.end_causes
-        code = -1
-        if mode == POSTEVALUATION:
-            if early_end:
-                if c > collisions_allowed:
-                    code = codes[_E_RR] if robot_on > 0 else codes[_E_RW]
-                elif dl < cst[_REACHED]:
-                    code = codes[_E_SUCCESS]
-            if last and code < 0:
-                code = codes[_E_TIMEOUT]
-        else:
-            if early_end:
-                if c > cst[_CMAX]:
-                    code = codes[_E_COLL]
-                elif dl < cst[_REACHED]:
-                    code = codes[_E_LIGHT]
-                elif dl > cst[_LOST]:
-                    code = codes[_E_LOST]
-            if last and code < 0:
-                code = codes[_E_TIME]
-        end[b] = code
+        _describe(pose, b, cx, cy, s, dl, light_xy, cst, legs, first_leg, cohesive, ahead_sum)
+        end[b] = _end_cause(c, robot_on, dl, mode, early_end, last, rules, codes)
     return spread
 
 
 @njit(cache=True)
-def add_gains(gain_sum, gain, tanh_s, form, spread):
-    """gain_sum += 100 gain * dispersal_factor (task.dispersal_factor from tanh(S_t / rho)).
+def add_gains(gain_sum, gain, tanh_s, form, spread, rules):
+    """gain_sum += cm gain * dispersal_factor (FitnessTracker.update; task.dispersal_factor from
+    tanh(S_t / rho)), cm the task's centimetres per metre (`rules`).
 
     `spread` false: every S_t is 0, tanh(0) = 0 and the factor is 1 in both forms (tanh_s unread).
     """
     for b in range(gain_sum.shape[0]):
         x = tanh_s[b] if spread else 0.0
         factor = 1.0 / (1.0 + x) if form == INVERSE else 1.0 - x
-        gain_sum[b] = gain_sum[b] + 100.0 * gain[b] * factor
+        gain_sum[b] = gain_sum[b] + rules[_CM] * gain[b] * factor
 
 
 def warm_up() -> float:
@@ -511,6 +568,7 @@ def warm_up() -> float:
     passes (the batch's bindings are strided views, or contiguous in a batch of one) on a tiny
     batch; the seconds taken."""
     t0 = time.perf_counter()
+    task_rules = rules(tk.Task())
     for n, rows in ((2, 2), (1, 1)):
         pose = np.zeros((n, 3, 3))
         pose[:, :, 0] = [0.1, -0.1, 0.0]
@@ -533,9 +591,9 @@ def warm_up() -> float:
         act(e, pose, noise, 0, True, 32, 38, ids, np.arange(3), qvel, ctrl, eta, eta, CONSTANTS)
         spread = bookkeeping(
             qpos, sd, ids, np.arange(24, 30), np.zeros((n, 6), dtype=bool), np.zeros((n, 2)), f,
-            np.full((n, 2), 0.5), f, f, f, 1, EVOLUTION, True, False, 0, np.empty((n, 2)), f, f,
-            f, f, np.empty(n, dtype=np.int64), pose, np.zeros(n, dtype=np.int64), f, f, CONSTANTS,
-            END_CODES, LEG_CODES,
+            np.full((n, 2), 0.5), f, f, f, 1, EVOLUTION, True, False, np.empty((n, 2)), f, f, f,
+            f, np.empty(n, dtype=np.int64), pose, np.zeros(n, dtype=np.int64), f, f, CONSTANTS,
+            task_rules, END_CODES, LEG_CODES,
         )  # fmt: skip
-        add_gains(f, f, f, INVERSE, spread > 0)
+        add_gains(f, f, f, INVERSE, spread > 0, task_rules)
     return time.perf_counter() - t0

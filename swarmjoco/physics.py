@@ -4,7 +4,8 @@
 `user` sensors, filled by `swarmjoco.sensors.sensor_callback` during `mj_forward`/`mj_step`; IR
 and contacts come from the rangefinders and contact sensors. The batched engine does not use this
 class (it steps `mujoco.batch`), but both read sensors through the same functions; tests, the
-naive benchmark baseline and interactive use go through here.
+naive benchmark baseline and interactive use go through here (tests/test_engine_physics.py runs
+trials on it against the engine's and against `trace.trace_trial`'s, noise off and on).
 """
 
 from __future__ import annotations

@@ -40,6 +40,8 @@ FAILURES = (ROBOT_ROBOT, ROBOT_WALL, TIMEOUT)
 LIGHT_REACHED = 0.10  # m: centroid this close to the light ends a trial (reached)
 LIGHT_LOST = 1.50  # m: centroid this far from the light ends a trial (lost)
 MAX_COLLISIONS = 4  # c_max
+POSTEVALUATION_CYCLES = 10_000  # the postevaluation's trial length: 1,000 s (sec. 8.1)
+CM_PER_M = 100.0  # the fitness's gains are in centimetres, distances in metres
 
 
 # The groups of a TaskConfig's fields (docs/model.md, Task configuration): the world the robots
@@ -87,7 +89,8 @@ class TaskConfig:
     cycles: int = _field(
         4000,
         "rules",
-        "control cycles of 0.1 s at most (evolution 4,000 = 400 s; postevaluation 10,000)",
+        "control cycles of 0.1 s at most (evolution 4,000 = 400 s; postevaluation "
+        f"{POSTEVALUATION_CYCLES:,})",
     )
     # noise (sec. 5)
     noise: bool = _field(
@@ -246,7 +249,6 @@ def layout_of(config: TaskConfig) -> tm.Layout:
 
 
 EVOLUTION = TaskConfig()  # evolution's rules (sec. 4): 4,000 cycles, noise on, early ends
-POSTEVALUATION_CYCLES = 10_000  # 1,000 s (sec. 8.1)
 
 
 def postevaluation_config(
@@ -502,7 +504,7 @@ class FitnessTracker:
         else:
             s = np.maximum(0.0, mst_longest_edge(xy) - g.RHO)
         self.dispersal = s  # S_t of this cycle (the cohesion descriptor counts S_t = 0)
-        self.gain_sum += 100.0 * gain * dispersal_factor(s, self.form)
+        self.gain_sum += CM_PER_M * gain * dispersal_factor(s, self.form)
         np.maximum(self.best, d, out=self.best)
         return c
 
@@ -544,8 +546,7 @@ def end_causes(
     success; the last cycle is a timeout.
     With `early_end` off, trials end only at the last cycle (benchmarks).
     """
-    n = np.shape(dist_light)[0]
-    end = np.full(n, -1)
+    end = np.full(np.shape(dist_light)[0], -1)
     last = t >= config.cycles
     if config.mode == "postevaluation":
         if config.early_end:
@@ -606,7 +607,7 @@ class Task:
 
     The engine asks it for each trial's start pose, for the end cause of every trial after each
     cycle, and for the fitness parts of the trials that end; the compiled kernels
-    (swarmjoco.kernels) apply the same end rules, from the same config, on the paper's path.
+    (swarmjoco.kernels) apply the same end rules on the paper's path, with its `rule_numbers`.
     """
 
     config: TaskConfig = field(default_factory=TaskConfig)
@@ -628,6 +629,14 @@ class Task:
     ) -> np.ndarray:
         """End cause of every trial after cycle t, -1 where it goes on (`end_causes`)."""
         return end_causes(self.config, t, collisions, dist_light, robot_onsets)
+
+    def rule_numbers(self) -> dict[str, float]:
+        """The numbers of its end rules and fitness by name, as the compiled kernels take them:
+        light reached and lost (m), c_max, collisions allowed, the gains' cm per m."""
+        c = self.config
+        return {"light_reached": LIGHT_REACHED, "light_lost": LIGHT_LOST, "cm_per_m": CM_PER_M,
+                "max_collisions": float(c.max_collisions),
+                "collisions_allowed": float(c.collisions_allowed)}  # fmt: skip
 
     def fitness(
         self,
@@ -652,17 +661,20 @@ class Task:
 
 
 def fitness_from_path(
-    xy_path: np.ndarray, light_xy: np.ndarray, collisions: float = 0.0, form: str = "inverse"
+    path: np.ndarray, light_xy: np.ndarray, collisions: float = 0.0, config: TaskConfig = EVOLUTION
 ) -> dict:
-    """Fitness parts of one synthetic centre path (T+1, N, 2), t = 0..T, for tests and analyses."""
-    xy_path = np.asarray(xy_path, dtype=float)
-    tracker = FitnessTracker(xy_path[0].mean(axis=0)[None], form=form)
-    for t in range(1, xy_path.shape[0]):
-        tracker.update(xy_path[t][None])
-    k = float(light_bonus(tracker.c0[0], xy_path[-1].mean(axis=0), np.asarray(light_xy))[()])
-    p = float(collision_penalty(collisions))
-    gain = float(tracker.gain_sum[0])
-    return {"fitness": k * p * gain, "gain_sum": gain, "P": p, "K": k, "collisions": collisions}
+    """Fitness parts of one synthetic centre path (T+1, N, 2), t = 0..T, with C = `collisions`:
+    what the engine scores a trial on that path that ends after cycle T, under the fitness of
+    `config` (its dispersal form and c_max: Task.tracker, Task.fitness), for tests and analyses."""
+    path = np.asarray(path, dtype=float)
+    task = Task(config)
+    tracker = task.tracker(path[0].mean(axis=0)[None])
+    for xy in path[1:]:
+        tracker.update(xy[None])
+    c_final, light = path[-1].mean(axis=0)[None], np.asarray(light_xy, dtype=float)[None]
+    f, k, p = task.fitness(tracker.c0, c_final, light, np.array([collisions]), tracker.gain_sum)
+    parts = {"fitness": f, "gain_sum": tracker.gain_sum, "P": p, "K": k}
+    return {**{name: float(v[0]) for name, v in parts.items()}, "collisions": collisions}
 
 
 def descriptors_from_path(

@@ -31,6 +31,7 @@ SL = PAPER.noise_slices
 IR_ADR = np.arange(6, 30).reshape(2, 12)  # where the rays sit in the synthetic sensordata
 CONTACT_ADR = np.arange(6)
 GENOTYPE = Path(__file__).parent / "data" / "long_seed1_gen89.json"
+PAPER_RULES = kn.rules(tk.Task(tk.EVOLUTION))
 
 
 def batch_rows(values: np.ndarray, ids: np.ndarray) -> np.ndarray:
@@ -177,7 +178,7 @@ def reference_bookkeeping(st: dict, cfg: tk.TaskConfig, t: int) -> dict:
     xy = st["pose"][:, :, :2]
     centroid = tracker.update(xy)
     dist_light = tk.norm2(centroid - st["light_xy"])
-    # the behaviour descriptors' terms, as the engine's numpy path (_Run._describe) adds them
+    # the behaviour descriptors' terms, as the engine's numpy path (BatchRun.describe) adds them
     first_leg = st["first_leg"].copy()
     np.copyto(first_leg, tk.leg_of(centroid), where=first_leg == tk.NO_LEG)
     lead = tk.al_ahead(xy, centroid, st["light_xy"], dist_light, (0, 1), (2,))
@@ -200,6 +201,7 @@ def reference_bookkeeping(st: dict, cfg: tk.TaskConfig, t: int) -> dict:
 
 def kernel_bookkeeping(st: dict, cfg: tk.TaskConfig, t: int) -> dict:
     n = len(st["pose"])
+    rules = kn.rules(tk.Task(cfg))  # the task's end-rule and fitness numbers, as the engine's
     keys = ("prev", "best", "C", "n_wall", "n_robot", "gain_sum", "first_leg", "cohesive",
             "ahead_sum")  # fmt: skip
     out = {k: st[k].copy() for k in keys}
@@ -212,14 +214,14 @@ def kernel_bookkeeping(st: dict, cfg: tk.TaskConfig, t: int) -> dict:
     spread = kn.bookkeeping(
         qpos, sd, ids, CONTACT_ADR, out["prev"], st["c0"], out["best"], st["light_xy"],
         out["C"], out["n_wall"], out["n_robot"], t, int(cfg.mode == "postevaluation"),
-        cfg.early_end, t >= cfg.cycles, cfg.collisions_allowed, centroid, *f, end, pose,
-        out["first_leg"], out["cohesive"], out["ahead_sum"], kn.CONSTANTS, kn.END_CODES,
-        kn.LEG_CODES,
+        cfg.early_end, t >= cfg.cycles, centroid, *f, end, pose, out["first_leg"],
+        out["cohesive"], out["ahead_sum"], kn.CONSTANTS, rules, kn.END_CODES, kn.LEG_CODES,
     )  # fmt: skip
     assert np.array_equal(pose, st["pose"])
     dist_light, gain, dispersal, s_rho = f
     assert spread == np.count_nonzero(dispersal > 0)
-    kn.add_gains(out["gain_sum"], gain, np.tanh(s_rho), kn.DISPERSAL_FORMS[cfg.dispersal], spread)
+    form = kn.DISPERSAL_FORMS[cfg.dispersal]
+    kn.add_gains(out["gain_sum"], gain, np.tanh(s_rho), form, spread, rules)
     out.update(centroid=centroid, dist_light=dist_light, dispersal=dispersal, end=end)
     out["contact"] = out.pop("prev")
     return out
@@ -231,15 +233,15 @@ CONFIGS = {
     "no-early-end": tk.TaskConfig(cycles=100, early_end=False),
     "postevaluation": tk.postevaluation_config(cycles=100),
     "post-2-allowed": tk.postevaluation_config(cycles=100, collisions_allowed=2),
+    "c_max-2": tk.TaskConfig(cycles=100, max_collisions=2),
+    "c_max-7": tk.TaskConfig(cycles=100, max_collisions=7),
 }
 
 
-@pytest.mark.parametrize("name", list(CONFIGS))
-@pytest.mark.parametrize("t", [50, 100])
-def test_onsets_fitness_terms_and_end_rules_match_the_reference(name, t):
-    cfg = CONFIGS[name]
+def bookkeeping_state(t: int, n: int = 300) -> dict:
+    """The state of n trials before step (5) of cycle t: groups cohesive and dispersed, a
+    quarter at the light, C from 0 to 5 so far, contacts that begin and that last."""
     rng = np.random.default_rng(t)
-    n = 300
     st = random_state(rng, n)
     st["pose"][:, :, :2] *= rng.uniform(0.2, 5.0, (n, 1, 1))  # cohesive and dispersed groups
     st["light_xy"][: n // 4] = st["pose"][: n // 4, :, :2].mean(axis=1) + 0.05  # at the light
@@ -252,6 +254,14 @@ def test_onsets_fitness_terms_and_end_rules_match_the_reference(name, t):
         **descriptors_so_far(rng, n),
     )
     st["n_wall"], st["n_robot"] = st["C"].copy(), np.zeros(n)
+    return st
+
+
+@pytest.mark.parametrize("name", list(CONFIGS))
+@pytest.mark.parametrize("t", [50, 100])
+def test_onsets_fitness_terms_and_end_rules_match_the_reference(name, t):
+    cfg = CONFIGS[name]
+    st = bookkeeping_state(t)
     ref = reference_bookkeeping(st, cfg, t)
     got = kernel_bookkeeping(st, cfg, t)
     for key in ("contact", "C", "n_wall", "n_robot", "end", "first_leg", "cohesive"):
@@ -261,6 +271,31 @@ def test_onsets_fitness_terms_and_end_rules_match_the_reference(name, t):
     assert (ref["dispersal"] > 0).any() and (ref["dispersal"] == 0).any()
     if cfg.early_end:  # trials that go on and trials that end, for more than one cause
         assert len(set(ref["end"].tolist())) >= 3
+
+
+def test_the_comparisons_meet_every_end_cause_and_c_max_decides():
+    # the states above, before the last cycle (t = 100) and before one in the middle (t = 50),
+    # end trials for each of the eight causes of task.END_NAMES under the configs compared
+    seen = set()
+    for t in (50, 100):
+        st = bookkeeping_state(t)
+        for cfg in CONFIGS.values():
+            seen |= set(reference_bookkeeping(st, cfg, t)["end"].tolist())
+    assert seen == set(tk.END_NAMES) | {-1}
+    # c_max is the config's: the same trials end for collisions when C > 2, C > 4 or C > 7
+    st = bookkeeping_state(50)
+    C = reference_bookkeeping(st, CONFIGS["evolution"], 50)["C"]
+    for name, c_max in (("c_max-2", 2), ("evolution", 4), ("c_max-7", 7)):
+        end = kernel_bookkeeping(st, CONFIGS[name], 50)["end"]
+        np.testing.assert_array_equal(end == tk.COLLISIONS, C > c_max, err_msg=name)
+        assert (C == c_max).any() and (C > c_max).any()
+
+
+def test_the_kernels_take_the_tasks_end_rule_and_fitness_numbers():
+    # light reached at 0.10 m, lost at 1.50 m, c_max, collisions allowed, 100 cm per m
+    assert PAPER_RULES.tolist() == [0.10, 1.50, 4.0, 0.0, 100.0]
+    relaxed = tk.postevaluation_config(cycles=100, collisions_allowed=3, max_collisions=2)
+    assert kn.rules(tk.Task(relaxed)).tolist() == [0.10, 1.50, 2.0, 3.0, 100.0]
 
 
 def test_end_rules_by_hand():
@@ -276,15 +311,57 @@ def test_end_rules_by_hand():
     spread = kn.bookkeeping(
         batch_rows(pose.reshape(n, 9), ids), np.zeros((n + 1, 6)), ids, CONTACT_ADR,
         np.zeros((n, 6), dtype=bool), np.full((n, 2), -0.3), np.full(n, 0.1), light,
-        np.array([5.0, 0.0, 0.0]), np.zeros(n), np.zeros(n), 10, kn.EVOLUTION, True, False, 0,
+        np.array([5.0, 0.0, 0.0]), np.zeros(n), np.zeros(n), 10, kn.EVOLUTION, True, False,
         np.empty((n, 2)), np.empty(n), gain, np.empty(n), np.empty(n), end, np.empty((n, 3, 3)),
-        np.zeros(n, dtype=np.int64), np.zeros(n), np.zeros(n), kn.CONSTANTS, kn.END_CODES,
-        kn.LEG_CODES,
+        np.zeros(n, dtype=np.int64), np.zeros(n), np.zeros(n), kn.CONSTANTS, PAPER_RULES,
+        kn.END_CODES, kn.LEG_CODES,
     )  # fmt: skip
     assert end.tolist() == [tk.COLLISIONS, tk.LIGHT, tk.LOST]
     # d_t = |(0, 0) - (-0.3, -0.3)| = 0.3 sqrt 2 beyond D = 0.1: 100 (0.3 sqrt 2 - 0.1) cm each
-    kn.add_gains(gain_sum, gain, np.zeros(n), kn.INVERSE, spread)
+    kn.add_gains(gain_sum, gain, np.zeros(n), kn.INVERSE, spread, PAPER_RULES)
     np.testing.assert_allclose(gain_sum, 100.0 * (0.3 * np.sqrt(2.0) - 0.1), rtol=1e-14)
+
+
+def kernel_ends(cfg: tk.TaskConfig, t: int, c_before, onsets, dist_light) -> list[int]:
+    """The kernel's end causes after cycle t of groups whose centroid is dist_light (m) from the
+    light, with C = c_before before the cycle and a contact beginning at the collision pairs
+    `onsets` (one per trial; None: no contact)."""
+    n = len(c_before)
+    pose = np.zeros((n, 3, 3))
+    pose[:, :, 0] = [-0.2, 0.2, 0.0]  # centroid (0, 0), robots 0.2 m apart
+    sd = np.zeros((n + 1, 6))
+    for b, pair in enumerate(onsets):
+        if pair is not None:
+            sd[b, pair] = 1.0
+    light = np.stack([np.asarray(dist_light, dtype=float), np.zeros(n)], axis=-1)
+    end = np.empty(n, dtype=np.int64)
+    ids = np.arange(n)
+    post = int(cfg.mode == "postevaluation")
+    kn.bookkeeping(
+        batch_rows(pose.reshape(n, 9), ids), sd, ids, CONTACT_ADR, np.zeros((n, 6), dtype=bool),
+        np.zeros((n, 2)), np.zeros(n), light, np.asarray(c_before, dtype=float), np.zeros(n),
+        np.zeros(n), t, post, cfg.early_end, t >= cfg.cycles, np.empty((n, 2)), np.empty(n),
+        np.empty(n), np.empty(n), np.empty(n), end, np.empty((n, 3, 3)),
+        np.zeros(n, dtype=np.int64), np.zeros(n), np.zeros(n), kn.CONSTANTS,
+        kn.rules(tk.Task(cfg)), kn.END_CODES, kn.LEG_CODES,
+    )  # fmt: skip
+    return end.tolist()
+
+
+def test_a_smaller_c_max_and_the_postevaluation_causes_by_hand():
+    # c_max = 2: C = 2 goes on, C = 2 + 1 wall onset = 3 ends the trial; the paper's c_max = 4
+    # lets C = 3 go on
+    c_max_2 = tk.TaskConfig(cycles=100, max_collisions=2)
+    assert kernel_ends(c_max_2, 10, [2, 2], [None, 0], [0.5, 0.5]) == [-1, tk.COLLISIONS]
+    assert kernel_ends(tk.EVOLUTION, 10, [2, 2], [None, 0], [0.5, 0.5]) == [-1, -1]
+    # postevaluation allowing 1 collision, after its last cycle: C = 1 at 0.05 m from the light
+    # succeeds; C = 0 + 2 (a robot-robot onset, pair 3) fails robot_robot, C = 1 + 1 (a wall
+    # onset, pair 0) robot_wall, both at the light; C = 0 at 0.5 m times out; one cycle earlier
+    # the last goes on
+    post = tk.postevaluation_config(cycles=100, collisions_allowed=1)
+    args = ([1, 0, 1, 0], [None, 3, 0, None], [0.05, 0.05, 0.05, 0.5])
+    assert kernel_ends(post, 100, *args) == [tk.SUCCESS, tk.ROBOT_ROBOT, tk.ROBOT_WALL, tk.TIMEOUT]
+    assert kernel_ends(post, 99, *args)[3] == -1
 
 
 # ----------------------------------------------------------------------------------------------
@@ -423,10 +500,10 @@ def test_descriptors_by_hand():
     kn.bookkeeping(
         batch_rows(pose.reshape(n, 9), ids), np.zeros((n + 1, 6)), ids, CONTACT_ADR,
         np.zeros((n, 6), dtype=bool), np.zeros((n, 2)), np.zeros(n), light, np.zeros(n),
-        np.zeros(n), np.zeros(n), 1, kn.EVOLUTION, True, False, 0, np.empty((n, 2)),
+        np.zeros(n), np.zeros(n), 1, kn.EVOLUTION, True, False, np.empty((n, 2)),
         np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n, dtype=np.int64),
-        np.empty((n, 3, 3)), first_leg, cohesive, ahead_sum, kn.CONSTANTS, kn.END_CODES,
-        kn.LEG_CODES,
+        np.empty((n, 3, 3)), first_leg, cohesive, ahead_sum, kn.CONSTANTS, PAPER_RULES,
+        kn.END_CODES, kn.LEG_CODES,
     )  # fmt: skip
     assert first_leg.tolist() == [tk.NO_LEG, tk.NO_LEG, tk.NO_LEG, tk.LEFT_LEG]
     # group 4: sides 0.2, 0.18, 0.18 m as well

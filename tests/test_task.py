@@ -54,7 +54,7 @@ def test_dispersed_group_is_discounted(form):
     path = np.stack([line, line + 0.1 * u])
     s = 0.3 - 0.246
     factor = 1 / (1 + math.tanh(s / 0.246)) if form == "inverse" else 1 - math.tanh(s / 0.246)
-    parts = tk.fitness_from_path(path, LIGHT, form=form)
+    parts = tk.fitness_from_path(path, LIGHT, config=tk.TaskConfig(dispersal=form))
     assert math.isclose(float(tk.dispersal(line)), s, rel_tol=1e-12)
     assert math.isclose(parts["gain_sum"], 10.0 * factor, rel_tol=1e-9)
     assert math.isclose(parts["fitness"], 3 * 10.0 * factor, rel_tol=1e-9)
@@ -68,6 +68,19 @@ def test_two_collisions_halve_the_score_and_k_depends_on_the_light():
     assert away["K"] == 1.0 and math.isclose(away["fitness"], 0.5 * 20.0, rel_tol=1e-9)
     assert float(tk.collision_penalty(4)) == 0.0 and float(tk.collision_penalty(5)) == 0.0
     assert float(tk.collision_penalty(1)) == 0.75
+
+
+def test_a_paths_fitness_takes_the_configs_c_max():
+    # 0.2 m towards the light in 10 cohesive steps: gain 20 cm, K = 3. With C = 1, c_max = 2
+    # gives P = 1 - 1/2 = 0.5 and f = 3 * 0.5 * 20 = 30 cm, as the engine scores a trial of that
+    # config (Task.fitness); the paper's c_max = 4 gives P = 0.75, f = 45; c_max = 1, P = f = 0
+    path = path_along(LIGHT, 10, 0.2)
+    for c_max, p, f in ((2, 0.5, 30.0), (4, 0.75, 45.0), (1, 0.0, 0.0)):
+        config = tk.TaskConfig(max_collisions=c_max)
+        parts = tk.fitness_from_path(path, LIGHT, collisions=1, config=config)
+        assert (parts["P"], parts["K"], parts["collisions"]) == (p, 3.0, 1)
+        assert math.isclose(parts["gain_sum"], 20.0, rel_tol=1e-9)
+        assert math.isclose(parts["fitness"], f, rel_tol=1e-9, abs_tol=1e-12)
 
 
 def test_collision_onsets_count_a_lasting_contact_once():
@@ -259,3 +272,14 @@ def test_a_smaller_c_max_ends_trials_sooner_and_costs_more_per_collision():
     assert config.to_dict()["max_collisions"] == 2
     with pytest.raises(ValueError, match="max_collisions must be an integer >= 1, not 0"):
         tk.TaskConfig(max_collisions=0)
+
+
+def test_the_task_gives_the_numbers_of_its_end_rules_and_fitness():
+    # sec. 4 and 8.1: reached within 0.10 m, lost beyond 1.50 m, c_max, 100 cm per m; the
+    # postevaluation's collisions allowed; what the compiled kernels take (kernels.rules)
+    paper = {"light_reached": 0.10, "light_lost": 1.50, "cm_per_m": 100.0,
+             "max_collisions": 4.0, "collisions_allowed": 0.0}  # fmt: skip
+    assert tk.Task(tk.EVOLUTION).rule_numbers() == paper
+    relaxed = tk.Task(tk.postevaluation_config(collisions_allowed=2, max_collisions=3))
+    assert relaxed.rule_numbers() == {**paper, "max_collisions": 3.0, "collisions_allowed": 2.0}
+    assert tk.postevaluation_config().cycles == tk.POSTEVALUATION_CYCLES == 10_000  # 1,000 s

@@ -8,7 +8,7 @@
 - `ControllerPolicy`: the CTRNN of a genotype or the heuristic as the agents' policy;
   `rollout(env, policy)`: one episode.
 
-Every environment steps the project's engine (`engine.Stepping`): the paper's world, noise,
+Every environment steps the project's engine (`stepping.Stepping`): the paper's world, noise,
 starts and end rules; the keyword arguments are the fields of `task.TaskConfig` (docs/model.md,
 Task configuration) and the observations and actions are those of docs/model.md, Environment.
 """

@@ -1,6 +1,6 @@
 """The task as n environments stepped together on the engine's batch (docs/envs.md), VMAS-style.
 
-`BatchTaskEnv` runs n episodes as one `engine.Stepping` of n trials: one MuJoCo batch call and
+`BatchTaskEnv` runs n episodes as one `stepping.Stepping` of n trials: one MuJoCo batch call and
 one pass of the numpy sensor and fitness functions per cycle for all of them. Every array has a
 leading axis over the n episodes: actions (n, N, 3), rewards, terminations and truncations
 (n, N), each robot's observation (n, d) (the robots' observation sizes differ by type, so they

@@ -2,7 +2,7 @@
 rewarded by the fitness they gain (docs/model.md, Environment).
 
 An episode is one engine trial (`engine.Trial`: environment, start, seed) stepped through
-`engine.Stepping`, so it runs the engine's own physics, sensors, noise and end rules. The reward
+`stepping.Stepping`, so it runs the engine's own physics, sensors, noise and end rules. The reward
 of cycle t is F_t - F_{t-1}, with F_t = K_t * P_t * gain_sum_t the fitness the trial would score
 if it ended after cycle t (docs/model.md, Task: K of the centroid now, P of the collisions so
 far; F_0 = 0), shared by the team: the sum over an episode is the trial's fitness as the Task
@@ -25,6 +25,7 @@ from swarmjoco.envs import spaces as sp
 from swarmjoco.errors import Param, ParameterError
 from swarmjoco.evaluation import evaluation_trials
 from swarmjoco.geometry import ENVS
+from swarmjoco.stepping import Stepping
 
 # An episode that ends at the cycle limit is truncated; every other end is a termination
 TRUNCATIONS = (tk.TIME, tk.TIMEOUT)
@@ -148,7 +149,7 @@ class Episodes:
         self.kinds = sp.observation_kinds(self.layout)
         self.engine = engine or en.process_engine()
         self.trials: list[en.Trial] = []
-        self.stepping: en.Stepping | None = None
+        self.stepping: Stepping | None = None
 
     def start(self, trials: Sequence[en.Trial]) -> None:
         """Start the episodes of `trials`."""

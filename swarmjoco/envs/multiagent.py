@@ -3,7 +3,7 @@
 `ParallelTaskEnv` is a `pettingzoo.ParallelEnv` whose agents robot0..robot{N-1} are the team's
 robots (`team`, default the paper's IR,IR,AL); its episodes are engine trials (the paper's world,
 noise, starts and end rules: docs/model.md, Task) stepped one control cycle at a time
-(`engine.Stepping`). `env()` is its AEC form (`pettingzoo.utils.parallel_to_aec`).
+(`stepping.Stepping`). `env()` is its AEC form (`pettingzoo.utils.parallel_to_aec`).
 """
 
 from __future__ import annotations

@@ -318,7 +318,7 @@ class ValidationParams:
 
     interval: float = 900.0  # nominal evaluation CPU-seconds between two validations; 0: never
     repeats: int = 4  # of each start P1..P12 in each environment (96 trials)
-    cycles: int = 10_000  # per validation trial (the postevaluation's 1,000 s)
+    cycles: int = tk.POSTEVALUATION_CYCLES  # per validation trial (the postevaluation's length)
 
     def __post_init__(self) -> None:
         check_float("validation_interval", self.interval, 0.0)
