@@ -13,6 +13,7 @@ import numpy as np
 from deap import base, creator, tools
 
 from swarmjoco import Evaluator
+from swarmjoco.task import POSTEVALUATION_CYCLES
 
 creator.create("FitnessMax", base.Fitness, weights=(1.0,))
 creator.create("Individual", list, fitness=creator.FitnessMax)
@@ -31,7 +32,7 @@ def main(argv=None):
     p.add_argument("--cycles", type=int, default=4000, help="cycles per trial (the paper's 4000)")
     p.add_argument("--workers", type=int, default=1)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--validation-cycles", type=int, default=10_000)
+    p.add_argument("--validation-cycles", type=int, default=POSTEVALUATION_CYCLES)
     args = p.parse_args(argv)
     random.seed(args.seed)
 

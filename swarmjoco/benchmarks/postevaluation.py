@@ -14,8 +14,8 @@ from swarmjoco import task as tk
 from swarmjoco.controller import N_GENES
 from swarmjoco.geometry import ENVS
 from swarmjoco.parallel import TrialJob, default_chunk_size, run_trial_jobs
-from swarmjoco.postevaluation import DEFAULT_CYCLES
 from swarmjoco.seeds import postevaluation_seed as trial_seed
+from swarmjoco.task import POSTEVALUATION_CYCLES
 
 
 def benchmark(
@@ -25,7 +25,7 @@ def benchmark(
     workers: int = 1,
     seed: int = 0,
     full_trials_per_env: int = 1200,
-    full_cycles: int = DEFAULT_CYCLES,
+    full_cycles: int = POSTEVALUATION_CYCLES,
 ) -> dict[str, Any]:
     """Time a small postevaluation in which every trial runs all its cycles; extrapolate.
 

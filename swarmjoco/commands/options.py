@@ -370,8 +370,6 @@ def add_envs_option(p: argparse.ArgumentParser) -> None:
 def add_run_options(p: argparse.ArgumentParser, repeats: int | None = None) -> None:
     """--cycles, --seed and the team options; with `repeats` (a run of many trials) also
     --repeats, --workers, --scheduler and --quiet. Values are checked when the command runs."""
-    from swarmjoco.postevaluation import DEFAULT_CYCLES
-
     if repeats is not None:
         p.add_argument(
             "--repeats",
@@ -397,9 +395,9 @@ def add_run_options(p: argparse.ArgumentParser, repeats: int | None = None) -> N
         )
     p.add_argument(
         "--cycles",
-        default=str(DEFAULT_CYCLES),
+        default=str(tk.POSTEVALUATION_CYCLES),
         metavar="N",
-        help=f"cycles per trial (default {DEFAULT_CYCLES})",
+        help=f"cycles per trial (default {tk.POSTEVALUATION_CYCLES})",
     )
     p.add_argument(
         "--seed", default="0", metavar="N", help="run seed of the trial seeds (default 0)"

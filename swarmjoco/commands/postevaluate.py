@@ -9,7 +9,7 @@ from swarmjoco import postevaluation as pe
 from swarmjoco import task as tk
 from swarmjoco.argv import flag_name
 from swarmjoco.commands import options as op
-from swarmjoco.runspec import RunSpec
+from swarmjoco.runspec import POSTEVALUATION_REPEATS, RunSpec
 
 
 def register(subparsers: op.Subparsers) -> argparse.ArgumentParser:
@@ -50,7 +50,7 @@ def register(subparsers: op.Subparsers) -> argparse.ArgumentParser:
         help="name of a group in the table and figure, once per genotype file in order "
         "(default: each file's stem, e.g. best for run-00/best.json)",
     )
-    op.add_run_options(p, repeats=pe.DEFAULT_REPEATS)
+    op.add_run_options(p, repeats=POSTEVALUATION_REPEATS)
     p.add_argument(
         "--collisions-allowed",
         default="0",
