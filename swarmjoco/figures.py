@@ -110,7 +110,7 @@ def world_note(described: dict | None) -> str:
 
 # ----------------------------------------------------------------------------------------------
 # The scene's colours, shared by the video (swarmjoco.rendering) and the Foxglove scene
-# (swarmjoco.recording)
+# (swarmjoco.recording_messages)
 KIND_RGBA = {"IR": (0.35, 0.35, 0.40, 1.0), "AL": (0.95, 0.95, 0.92, 1.0)}  # as in the scene
 HEADING_RGBA = (1.0, 0.45, 0.0, 1.0)
 LIGHT_RGBA = (1.0, 0.85, 0.1, 1.0)

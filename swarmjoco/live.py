@@ -30,7 +30,8 @@ import time
 
 from swarmjoco import controller as ctl
 from swarmjoco import geometry as g
-from swarmjoco.recording import ARENA_PERIOD, ARENA_TOPIC, TRIAL_TOPIC, TrialChannels, foxglove_sdk
+from swarmjoco.recording import ARENA_PERIOD, TrialChannels, foxglove_sdk
+from swarmjoco.recording_messages import ARENA_TOPIC, TRIAL_TOPIC
 from swarmjoco.trace import TrialTrace
 
 LOOPBACK = "127.0.0.1"

@@ -6,20 +6,20 @@ trial's seed is derived from the run seed, the genotype's index, the environment
 the repetition, so results never depend on chunking, worker count or evaluation order.
 
 Trials go through `swarmjoco.parallel.run_trial_jobs`: in this process, over a local process
-pool or over a Dask cluster. Seeds come from `swarmjoco.seeds.postevaluation_seed` (re-exported
-here as `trial_seed`).
+pool or over a Dask cluster; a resumable postevaluation keeps its finished chunks in its output
+folder (`swarmjoco.partial_run.PartialRun`, in PARTIAL_DIR). Seeds come from
+`swarmjoco.seeds.postevaluation_seed` (re-exported here as `trial_seed`). The outputs
+(`write_postevaluation`: postevaluation.json, table1.md, success.png, trials.csv) are read back
+and combined here too; Table 1 and Fig. 6 are drawn in `swarmjoco.postevaluation_figures`.
 """
 
 from __future__ import annotations
 
-import contextlib
 import csv
-import hashlib
 import io
 import json
 import os
 import shutil
-import textwrap
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -32,7 +32,9 @@ from swarmjoco import task as tk
 from swarmjoco.controller import load_genotype
 from swarmjoco.errors import Param, ParameterError
 from swarmjoco.io import atomic_write_bytes, atomic_write_text, check_output_folder, write_json
-from swarmjoco.parallel import TrialJob, default_chunk_size, progress_bar, run_trial_jobs
+from swarmjoco.parallel import TrialJob, progress_bar, run_trial_jobs
+from swarmjoco.partial_run import PartialRun
+from swarmjoco.postevaluation_figures import success_figure, table1_markdown
 from swarmjoco.scene import ENVS
 from swarmjoco.seeds import postevaluation_seed as trial_seed
 
@@ -234,7 +236,11 @@ def postevaluate(
     genes = np.stack([g.genes for g in genotypes])
     trials, keys = postevaluation_trials(len(genotypes), envs, repeats, seed, n_starts)
     t0 = time.perf_counter()
-    kept = None if resume is None else PartialRun(resume, genes, trials, config, restart)
+    kept = None
+    if resume is not None:
+        kept = PartialRun(
+            resume, genes, trials, config, restart, name=PARTIAL_DIR, what="postevaluation"
+        )
     with progress_bar(len(trials), "postevaluation", progress) as bar:
         if kept is None:
             (res,) = run_trial_jobs(
@@ -297,147 +303,6 @@ def postevaluate(
     return report, rows
 
 
-# ----------------------------------------------------------------------------------------------
-# Resuming: finished chunks kept on disk
-class _KeepingMap:
-    """An evaluation map that hands every finished chunk to `keep(index, results)` as well."""
-
-    def __init__(self, inner, keep):
-        self.inner, self.keep = inner, keep
-        self.parallelism = inner.parallelism
-
-    def __call__(self, fn, *iterables, on_result=None):
-        def done(i, res):
-            self.keep(i, res)
-            if on_result is not None:
-                on_result(i, res)
-
-        return self.inner(fn, *iterables, on_result=done)
-
-
-class PartialRun:
-    """The finished chunks of one run of trials (a postevaluation, a disruption test's
-    condition) in `folder`/`name`: an `identity.json` (what the trials are: genes, task rules,
-    every trial's seed, the perturbation) and one `A-B.npz` of `engine.Results` arrays per
-    finished chunk of trials A..B-1 (numbers only: loaded without pickle). `perturbation`: the
-    engine perturbation every trial runs under (None: undisturbed); its repr, that of a frozen
-    dataclass of numbers, is part of the identity."""
-
-    def __init__(
-        self,
-        folder,
-        genes,
-        trials,
-        config: tk.TaskConfig,
-        restart: bool = False,
-        perturbation=None,
-        name: str = PARTIAL_DIR,
-        what: str = "postevaluation",
-    ):
-        self.dir = Path(folder) / name
-        self.trials = trials
-        self.perturbation = perturbation
-        ident = {
-            "genes": np.asarray(genes, dtype=float).tolist(),
-            "config": config.to_dict(),
-            "trials": [[t.genotype, t.env, int(t.seed), t.start] for t in trials],
-        }
-        if perturbation is not None:  # a postevaluation's identity stays what it always was
-            ident["perturbation"] = repr(perturbation)
-        text = json.dumps(ident, sort_keys=True)
-        self.digest = hashlib.sha256(text.encode()).hexdigest()
-        self.config = config
-        self.genes = np.asarray(genes, dtype=float)
-        self.done: dict[int, en.Results] = {}  # first trial index -> its chunk's results
-        self.elapsed_before = 0.0
-        here = self.dir / "identity.json"
-        if here.exists():
-            try:
-                old = json.loads(here.read_text())
-            except (OSError, ValueError):
-                old = {}
-            if old.get("digest") != self.digest:
-                if not restart:
-                    raise ParameterError(
-                        f"{self.dir.parent} holds an unfinished {what} of other "
-                        "genotypes or settings: rerun that command to finish it, or pass ",
-                        Param("restart", True), " to discard it",
-                    )  # fmt: skip
-                shutil.rmtree(self.dir)
-            else:
-                self.elapsed_before = float(old.get("elapsed_s", 0.0))
-                self._load()
-
-    def _load(self) -> None:
-        names = tuple(en.Results.__dataclass_fields__)
-        for f in sorted(self.dir.glob("*.npz")):
-            try:
-                a, b = (int(x) for x in f.stem.split("-"))
-                with np.load(f, allow_pickle=False) as z:
-                    res = en.Results(**{k: z[k] for k in names})
-            except (OSError, ValueError, KeyError):
-                continue  # a damaged chunk is simply run again
-            if len(res.end) == b - a and 0 <= a < b <= len(self.trials):
-                self.done[a] = res
-
-    def _save(self, a: int, res: en.Results, elapsed: float) -> None:
-        buf = io.BytesIO()
-        np.savez(buf, **{k: getattr(res, k) for k in en.Results.__dataclass_fields__})
-        atomic_write_bytes(self.dir / f"{a}-{a + len(res.end)}.npz", buf.getvalue())
-        self._identity(elapsed)
-
-    def _identity(self, elapsed: float) -> None:
-        write_json(self.dir / "identity.json", {"digest": self.digest, "elapsed_s": elapsed})
-
-    def missing(self) -> list[tuple[int, int]]:
-        """(first, stop) trial ranges not done yet."""
-        covered = np.zeros(len(self.trials), dtype=bool)
-        for a, res in self.done.items():
-            covered[a : a + len(res.end)] = True
-        out, a = [], None
-        for i, c in enumerate([*covered, True]):
-            if not c and a is None:
-                a = i
-            elif c and a is not None:
-                out.append((a, i))
-                a = None
-        return out
-
-    def run(
-        self, workers: int, scheduler: str | None, bar, chunk_size: int | None = None, pmap=None
-    ) -> en.Results:
-        """Run the missing trials in chunks, keeping each as it finishes; all results in order.
-        `pmap`: an evaluation map already open (parallel.evaluation_map) to run them on, so that
-        several runs share one pool (default: one opened for these trials)."""
-        bar.update(sum(len(r.end) for r in self.done.values()))
-        gaps = self.missing()
-        n = sum(b - a for a, b in gaps)
-        if n:
-            t0 = time.perf_counter()
-            size = chunk_size or default_chunk_size(n, workers)
-            spans = [(c, min(c + size, b)) for a, b in gaps for c in range(a, b, size)]
-            jobs = [TrialJob(tuple(self.trials[a:b]), self.perturbation) for a, b in spans]
-
-            def keep(i: int, out) -> None:  # out: the worker task's parallel.ChunkResult
-                a = spans[i][0]
-                self.done[a] = out.results
-                self._save(a, out.results, self.elapsed_before + time.perf_counter() - t0)
-
-            from swarmjoco.parallel import evaluation_map
-
-            own = 1 if len(jobs) == 1 and not scheduler else workers
-            opened = (
-                contextlib.nullcontext(pmap) if pmap is not None else evaluation_map(own, scheduler)
-            )
-            with opened as m:
-                run_trial_jobs(self.genes, jobs, self.config, chunk_size=size,
-                               progress=bar.update, pmap=_KeepingMap(m, keep))  # fmt: skip
-        parts = [self.done[a] for a in sorted(self.done)]
-        if sum(len(r.end) for r in parts) != len(self.trials):
-            raise RuntimeError("postevaluation chunks do not tile the trials")  # a bug, not input
-        return en.Results.concatenate(parts)
-
-
 def discard_partial(folder: str | os.PathLike) -> None:
     """Remove the finished chunks kept in `folder` (once its outputs are written)."""
     shutil.rmtree(Path(folder) / PARTIAL_DIR, ignore_errors=True)
@@ -445,166 +310,10 @@ def discard_partial(folder: str | os.PathLike) -> None:
 
 # ----------------------------------------------------------------------------------------------
 # Outputs
-def _pct(x: float | None) -> str:
-    return "–" if x is None else f"{x:.1f}"
-
-
-def _count(n: int, noun: str) -> str:
-    """'1 repetition', '2 repetitions'."""
-    return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
-
-
-def table1_markdown(report: dict) -> str:
-    """The paper's Table 1 for these genotypes, as Markdown.
-
-    Columns: 1 group; 2-3 success % in Env. L, R; 4-5 failures by collision (% of the trials);
-    6-7 mean final centroid-to-light distance (cm); 8-9 its standard deviation (cm). The paper's
-    text names columns 4-5 (Env. R is "sensibly better"), 6-7 (mean distances) and 8-9 (their
-    standard deviations); that 2-3 are the success rates shown in Fig. 6 is our reading.
-    """
-
-    def cell(entry: dict | None, what: str) -> str:
-        if entry is None:
-            return "–"
-        if what == "success":
-            return _pct(100.0 * entry["success_rate"])
-        if what == "collision":
-            return _pct(entry["collision_failure_pct"])
-        return _pct(100.0 * entry["final_distance"][what])
-
-    head = (
-        "| Group | Success Env. L (%) | Success Env. R (%) | Collision failures Env. L (%) "
-        "| Collision failures Env. R (%) | Mean distance Env. L (cm) | Mean distance Env. R (cm) "
-        "| Std distance Env. L (cm) | Std distance Env. R (cm) |"
-    )
-    lines = [head, "|" + "---|" * 9]
-    for g in report["genotypes"]:
-        el, er = g["envs"].get("L"), g["envs"].get("R")
-        cells = [f"n. {g['index'] + 1} ({g['label']})"]
-        for what in ("success", "collision", "mean", "std"):
-            cells += [cell(el, what), cell(er, what)]
-        lines.append("| " + " | ".join(cells) + " |")
-    s = report["settings"]
-    note = (
-        f"\n{_count(s['starts'], 'start')} x {_count(s['repeats'], 'repetition')} per "
-        f"environment, {s['cycles']} cycles, "
-        f"a trial fails once more than {s['collisions_allowed']} collisions are counted "
-        "(a robot-robot contact counts 2); seed "
-        f"{s['seed']}. Collision failures are robot-robot plus robot-wall, in % of all trials; "
-        "distances are centroid to light at the end of each trial (all trials). The paper's text "
-        "names columns 4-5, 6-7 and 8-9; that 2-3 are the success rates of Fig. 6 is our "
-        "reading.\n"
-    )
-    return (
-        "# Table 1: postevaluation\n\n" + "\n".join(lines) + "\n" + note + by_start_markdown(report)
-    )
-
-
-def _start_key(name: str) -> tuple[int, str]:
-    """P1 < P2 < ... < P10 (not P1 < P10 < P2)."""
-    digits = name.lstrip("P")
-    return (int(digits), name) if digits.isdigit() else (10**9, name)
-
-
-def by_start_markdown(report: dict) -> str:
-    """Not the paper's: each group's success % from each start position in each environment,
-    which shows the starts its failures come from (the starts P1-P12: docs/model.md, sec. 9)."""
-    starts = sorted(
-        {
-            p
-            for g in report["genotypes"]
-            for e in g["envs"].values()
-            for p in e.get("per_start", {})
-        },
-        key=_start_key,
-    )
-    if not starts:
-        return ""
-    lines = [
-        "| Group | Env. | " + " | ".join(starts) + " |",
-        "|" + "---|" * (len(starts) + 2),
-    ]
-    for g in report["genotypes"]:
-        for env, entry in g["envs"].items():
-            per = entry.get("per_start", {})
-            cells = [
-                _pct(100.0 * per[p]["success_rate"]) if p in per and per[p]["trials"] else "–"
-                for p in starts
-            ]
-            lines.append(f"| n. {g['index'] + 1} | {env} | " + " | ".join(cells) + " |")
-    repeats = report["settings"]["repeats"]
-    return (
-        "\n## Success by start (%), not the paper's\n\n"
-        + "\n".join(lines)
-        + f"\n\n{_count(repeats, 'trial')} per start and environment.\n"
-    )
-
-
 def _png_bytes(fig) -> bytes:
     from swarmjoco.figures import png_bytes
 
     return png_bytes(fig)
-
-
-LABEL_CHARS = 14  # a group's label is wrapped to lines of this many characters at most
-ENV_FACE = {"L": "0.25", "R": "white"}  # Fig. 6: dark Env. L, white Env. R, black outlines
-
-
-def success_figure(report: dict):
-    """Fig. 6: success rate per genotype, dark Env. L, white Env. R, with 95% intervals.
-
-    Every bar carries its value above it, so a 0% bar (no height) still reads as one; error
-    bars are black, as their legend entry.
-    """
-    from matplotlib.figure import Figure
-    from matplotlib.lines import Line2D
-
-    gens = report["genotypes"]
-    envs = report["settings"]["envs"]
-    # a label wider than its group's place is wrapped (at spaces and hyphens), so that
-    # neighbouring labels never run into each other
-    names = [textwrap.fill(g["label"], LABEL_CHARS) for g in gens]
-    fig = Figure(figsize=(max(4.0, 1.1 * len(gens) + 1.8) + 3.0, 4.0))
-    ax = fig.add_subplot()
-    width = 0.38
-    x = np.arange(len(gens))
-    for k, e in enumerate(envs):
-        off = (k - (len(envs) - 1) / 2) * width
-        rate = np.array([100.0 * g["envs"][e]["success_rate"] for g in gens])
-        ci = np.array([g["envs"][e]["ci95"] for g in gens]) * 100.0
-        err = np.stack([rate - ci[:, 0], ci[:, 1] - rate])
-        ax.bar(
-            x + off, rate, width, color=ENV_FACE[e], edgecolor="black", lw=1.0, label=f"Env. {e}"
-        )
-        # a 0% bar has no height: its outline on the zero line and its value keep it visible
-        ax.plot(x + off, rate, ls="none", marker="_", ms=width * 40, mew=1.5, color="black")
-        ax.errorbar(x + off, rate, yerr=err, fmt="none", ecolor="black", elinewidth=1.0, capsize=3)
-        for xi, r, hi in zip(x + off, rate, ci[:, 1], strict=True):
-            ax.text(xi, hi + 1.5, f"{r:.0f}", ha="center", va="bottom", fontsize="x-small")
-    ticks = [f"n. {g['index'] + 1}\n{name}" for g, name in zip(gens, names, strict=True)]
-    ax.set_xticks(x, ticks, fontsize="small")
-    ax.set_xlabel("group (genotype)")
-    ax.set_ylabel("successful trials (%)")
-    ax.set_ylim(-2, 112)
-    ax.axhline(0, color="black", lw=0.6)
-    handles, labels = ax.get_legend_handles_labels()
-    handles.append(Line2D([], [], color="black", marker="_", ms=8, lw=1.0))
-    labels.append("95% interval (Clopper-Pearson)")
-    ax.legend(handles, labels, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small")
-    s = report["settings"]
-    world = ""
-    if isinstance(s.get("config"), dict):
-        from swarmjoco.figures import world_note
-
-        world = world_note(tk.TaskConfig(**s["config"]).layout.describe())
-    ax.set_title(
-        f"Postevaluation: {s['repeats'] * s['starts']} trials per environment\n"
-        f"({s['starts']} starts x {s['repeats']}), {s['cycles']} cycles"
-        + (f"\n{world}" if world else ""),
-        fontsize="small",
-    )
-    fig.tight_layout()
-    return fig
 
 
 def trials_csv(rows: Sequence[dict]) -> str:

@@ -15,6 +15,7 @@ from swarmjoco import engine as en
 from swarmjoco import figures
 from swarmjoco import geometry as g
 from swarmjoco import postevaluation as pe
+from swarmjoco import postevaluation_figures as pf
 from swarmjoco import task as tk
 from swarmjoco.cli import main
 
@@ -312,7 +313,7 @@ def test_figures_of_another_team_say_so_and_the_paper_s_do_not():
         report, _ = pe.postevaluate(
             [pe.Genotype(genes, "g")], envs=("L",), repeats=1, cycles=5, task=task
         )
-        for f in (fig, fig2, an.trajectory_figure(rec_t, "L"), pe.success_figure(report)):
+        for f in (fig, fig2, an.trajectory_figure(rec_t, "L"), pf.success_figure(report)):
             assert ("team IR,IR,IR,AL, mics +90/-90 deg, IR range 0.2 m" in _titles(f)) is named
     disrupt = an.disruption_sweep(genes, "A", repeats=1, cycles=5, envs=("L",), levels=(18.0,),
                                   task=OTHER)  # fmt: skip

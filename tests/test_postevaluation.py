@@ -13,6 +13,7 @@ from swarmjoco import controller as ctl
 from swarmjoco import engine as en
 from swarmjoco import geometry as g
 from swarmjoco import postevaluation as pe
+from swarmjoco import postevaluation_figures as pf
 from swarmjoco import task as tk
 from swarmjoco.analysis.disruption import Disruption
 from swarmjoco.cli import main
@@ -299,7 +300,7 @@ def test_table1_lists_each_starts_success_in_start_order():
             {"index": 1, "label": "b", "envs": {"R": {**env, "per_start": {"P2": start(3)}}}},
         ],
     }  # fmt: skip
-    text = pe.table1_markdown(report)
+    text = pf.table1_markdown(report)
     by_start = text[text.index("## Success by start") :].splitlines()
     assert "| Group | Env. | P1 | P2 | P10 |" in by_start
     assert "| n. 1 | L | 100.0 | 0.0 | 25.0 |" in by_start
@@ -315,11 +316,11 @@ def test_table1_counts_one_repetition_in_the_singular():
            "per_start": {"P1": {"trials": 1, "successes": 1, "success_rate": 1.0}}}  # fmt: skip
     settings = {"starts": 12, "cycles": 100, "collisions_allowed": 0, "seed": 0}
     genotypes = [{"index": 0, "label": "a", "envs": {"L": env}}]
-    one = pe.table1_markdown({"settings": {**settings, "repeats": 1}, "genotypes": genotypes})
+    one = pf.table1_markdown({"settings": {**settings, "repeats": 1}, "genotypes": genotypes})
     assert "12 starts x 1 repetition per environment," in one
     assert "1 trial per start and environment." in one
     assert "repetitions" not in one and "1 trials" not in one
-    two = pe.table1_markdown({"settings": {**settings, "repeats": 2}, "genotypes": genotypes})
+    two = pf.table1_markdown({"settings": {**settings, "repeats": 2}, "genotypes": genotypes})
     assert "12 starts x 2 repetitions per environment," in two
     assert "2 trials per start and environment." in two
 
@@ -441,7 +442,7 @@ def _report(rates: dict[str, float], labels=("best",)) -> dict:
 
 
 def test_success_figure_names_groups_shows_zero_bars_and_explains_error_bars():
-    fig = pe.success_figure(_report({"L": 0.0, "R": 0.5}, labels=("best", "run-03")))
+    fig = pf.success_figure(_report({"L": 0.0, "R": 0.5}, labels=("best", "run-03")))
     ax = fig.axes[0]
     ticks = [t.get_text() for t in ax.get_xticklabels()]
     assert ticks == ["n. 1\nbest", "n. 2\nrun-03"]
@@ -457,14 +458,14 @@ def test_success_figure_names_groups_shows_zero_bars_and_explains_error_bars():
 
 def test_long_group_names_are_wrapped_and_never_run_into_each_other():
     """A plan's groups are named after their runs ("mirror-ga-s0-cycles2000 gen 649"): each
-    name is wrapped to lines of at most pe.LABEL_CHARS, and no two tick labels overlap."""
+    name is wrapped to lines of at most pf.LABEL_CHARS, and no two tick labels overlap."""
     from test_compare import assert_readable
 
     labels = [f"mirror-ga-s{i}-cycles2000 gen {100 * i + 49}" for i in range(10)]
-    fig = pe.success_figure(_report({"L": 0.9, "R": 0.5}, labels=labels))
+    fig = pf.success_figure(_report({"L": 0.9, "R": 0.5}, labels=labels))
     ticks = [t.get_text() for t in fig.axes[0].get_xticklabels()]
     assert ticks[0] == "n. 1\nmirror-ga-s0-\ncycles2000 gen\n49"
-    assert all(len(line) <= pe.LABEL_CHARS for t in ticks for line in t.splitlines())
+    assert all(len(line) <= pf.LABEL_CHARS for t in ticks for line in t.splitlines())
     assert_readable(fig)
 
 

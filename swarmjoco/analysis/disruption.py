@@ -25,6 +25,7 @@ from swarmjoco.figures import png_bytes, world_note
 from swarmjoco.geometry import ENVS
 from swarmjoco.io import atomic_write_bytes, write_json
 from swarmjoco.parallel import TrialJob, evaluation_map, progress_bar, run_trial_jobs
+from swarmjoco.partial_run import PartialRun
 
 ALPHAS_DEG = tuple(float(a) for a in range(18, 181, 18))  # tests A and B (sec. 8.4)
 REDUCTIONS = tuple(p / 100.0 for p in range(10, 101, 10))  # IID test (sec. 8.5)
@@ -187,7 +188,7 @@ def disruption_sweep(
     displaces every R_IR that every R_AL hears, test B every R_AL that every R_IR hears.
 
     `resume`: a folder (the command's output folder) that keeps every finished chunk of
-    trials, condition by condition, in partial_dir(resume, test) (postevaluation.PartialRun),
+    trials, condition by condition, in partial_dir(resume, test) (partial_run.PartialRun),
     so that an interrupted test loses at most the chunks that were running and the same call
     runs only what is missing, with the results of an uninterrupted run (a trial's result does
     not depend on its chunk). Chunks of other settings are refused unless `restart`. The
@@ -211,8 +212,8 @@ def disruption_sweep(
             # left to run share one evaluation map (one pool, its workers' engines reused)
             kept = partial_dir(resume, test)
             runs = [
-                pe.PartialRun(kept, genes, job.trials, config, restart, job.perturbation,
-                              f"{k:03d}", f"test {test}")
+                PartialRun(kept, genes, job.trials, config, restart, job.perturbation,
+                           name=f"{k:03d}", what=f"test {test}")
                 for k, job in enumerate(jobs)
             ]  # fmt: skip
             todo = any(r.missing() for r in runs)
