@@ -1,5 +1,6 @@
 """A checkpoint is data: a crafted pickle is refused before it runs anything, pycma's state is
-read back exactly, and every optimiser keeps its whole state in the state object it returns."""
+read back exactly, every optimiser keeps its whole state in the state object it returns, and the
+file says which layout and which fingerprint scheme made it."""
 
 from __future__ import annotations
 
@@ -16,9 +17,12 @@ import pytest
 
 from swarmjoco import cli
 from swarmjoco import evolution as evo
-from swarmjoco.evolution import algorithms as al
+from swarmjoco.evolution import optimisers as opt
 from swarmjoco.evolution.checkpoint import restricted_loads
 from swarmjoco.evolution.generation import Evaluation
+from swarmjoco.evolution.optimisers.cmaes import CMAES
+from swarmjoco.evolution.optimisers.randomness import legacy_randn, numpy_legacy_random
+from swarmjoco.evolution.optimisers.ribs_state import restore_ribs, restore_value
 
 FLAGS = ["--algorithm", "cmaes", "--population", "4", "--cycles", "20", "--generations", "1",
          "--seed", "7", "--validation-interval", "0", "--workers", "1", "--quiet"]  # fmt: skip
@@ -86,7 +90,7 @@ def test_a_crafted_checkpoint_is_refused_in_one_line_and_runs_nothing(tmp_path, 
     out, marker = tmp_path / "out", tmp_path / "marker"
     s = evo.build_settings(None, SETTINGS)
     (folder,) = evo.prepare(out, s)
-    folder.open(al.make_algorithm(s.params))  # generation 0: a start, no evaluation
+    folder.open(opt.make_algorithm(s.params))  # generation 0: a start, no evaluation
     if kind == "newobj args":
         raw = _newobj_with_arguments()
     else:  # inside an otherwise harmless structure, as a forger would hide it
@@ -114,12 +118,21 @@ def test_a_crafted_checkpoint_is_refused_in_one_line_and_runs_nothing(tmp_path, 
         ("numpy", "load"),
         ("cma.evolution_strategy", "CMAEvolutionStrategy.__init__"),  # a dotted lookup
         ("cma.options_parameters", "CMAOptions.eval"),
-        ("swarmjoco.evolution.algorithms", "python_random"),
+        ("swarmjoco.evolution.optimisers.randomness", "python_random"),
     ],
 )
 def test_names_outside_the_strategys_own_are_refused(module, name):
     with pytest.raises(evo.EvolutionError, match=f"names {module}.{name}, which no CMA-ES"):
         restricted_loads(_stack_global(module, name))
+
+
+def test_pycmas_sampler_is_found_where_it_is_now_under_the_name_earlier_pickles_give_it():
+    # every CMA-ES checkpoint before the optimisers had a module each names it there
+    assert restricted_loads(_stack_global("swarmjoco.evolution.algorithms", "legacy_randn")) is (
+        legacy_randn
+    )
+    raw = _stack_global("swarmjoco.evolution.optimisers.randomness", "legacy_randn")
+    assert restricted_loads(raw) is legacy_randn
 
 
 def test_a_truncated_pickle_is_one_clear_error():
@@ -131,7 +144,7 @@ def test_a_truncated_pickle_is_one_clear_error():
 def test_pycmas_state_is_read_back_exactly():
     """A strategy after 3 generations on the sphere, read back by the restricted loader, is the
     same object: same distribution, and with the same generator state the same next samples."""
-    algo = al.CMAES(evo.EvolutionParams(algorithm="cmaes", population=6))
+    algo = CMAES(evo.EvolutionParams(algorithm="cmaes", population=6))
     st = algo.init(seed=5)
     for _ in range(3):
         genes, st = algo.ask(st)
@@ -145,9 +158,9 @@ def test_pycmas_state_is_read_back_exactly():
     legacy = copy.deepcopy(st.np_legacy)
     holder_a, holder_b = type("H", (), {})(), type("H", (), {})()
     holder_a.np_legacy, holder_b.np_legacy = legacy, copy.deepcopy(legacy)
-    with al.numpy_legacy_random(holder_a):
+    with numpy_legacy_random(holder_a):
         xa = np.array(a.ask())
-    with al.numpy_legacy_random(holder_b):
+    with numpy_legacy_random(holder_b):
         xb = np.array(b.ask())
     np.testing.assert_array_equal(xa, xb)
 
@@ -155,13 +168,13 @@ def test_pycmas_state_is_read_back_exactly():
 def test_ribs_state_names_data_never_what_is_called():
     meta = {"x.rng": {"rng": {"bit_generator": "RandomState", "state": {}}}}
     with pytest.raises(evo.EvolutionError, match="bit generator"):
-        al._restore_value(None, "x.rng", {}, meta)
+        restore_value(None, "x.rng", {}, meta)
 
     class Obj:
         pass
 
     with pytest.raises(evo.EvolutionError, match="not a ribs attribute"):
-        al._restore_ribs(Obj(), "o", {}, {"o.__class__": {"value": 1}})
+        restore_ribs(Obj(), "o", {}, {"o.__class__": {"value": 1}})
 
 
 # ----------------------------------------------------------------------------------------------
@@ -198,7 +211,7 @@ def _members(algo) -> dict:
 @pytest.mark.parametrize("algorithm", list(PROTOCOL))
 def test_state_is_explicit_and_survives_the_checkpoint(tmp_path, algorithm, symmetry):
     params = evo.EvolutionParams(algorithm=algorithm, symmetry=symmetry, **PROTOCOL[algorithm])
-    algo = al.make_algorithm(params)
+    algo = opt.make_algorithm(params)
     members = _members(algo)
     st = algo.init(seed=11)
     for _ in range(2):
@@ -239,7 +252,7 @@ def test_cmaes_restarts_live_in_the_state_and_survive_the_checkpoint(tmp_path, r
     recorded in the state (IPOP doubles the population), and the state read back from a
     checkpoint asks what the live one asks."""
     params = evo.EvolutionParams(algorithm="cmaes", population=6, cmaes_restarts=restarts)
-    algo = al.make_algorithm(params)
+    algo = opt.make_algorithm(params)
     st = algo.init(seed=2)
     restarted = []
     for _ in range(3):
@@ -260,3 +273,85 @@ def test_cmaes_restarts_live_in_the_state_and_survive_the_checkpoint(tmp_path, r
     loaded = evo.load_checkpoint(ckpt).optimiser
     assert loaded.restarts == st.restarts
     np.testing.assert_array_equal(algo.ask(st)[0], algo.ask(loaded)[0])
+
+
+# ----------------------------------------------------------------------------------------------
+# Versions: the file's layout (format_version) and the scheme of its fingerprint
+def _rewrite(ckpt: Path, edit) -> None:
+    """The checkpoint with `edit(meta, arrays)` applied, as an older or newer writer would have
+    written it."""
+    with np.load(ckpt, allow_pickle=False) as z:
+        data = {k: z[k] for k in z.files}
+    meta = json.loads(str(data.pop("meta")[()]))
+    edit(meta, data)
+    buf = io.BytesIO()
+    np.savez(buf, meta=np.array(json.dumps(meta)), **data)
+    ckpt.write_bytes(buf.getvalue())
+
+
+def _saved(tmp_path: Path, algorithm: str) -> tuple[Path, dict]:
+    params = evo.EvolutionParams(algorithm=algorithm, population=6)
+    st = opt.make_algorithm(params).init(seed=3)
+    ckpt = tmp_path / f"{algorithm}.npz"
+    evo.save_checkpoint(ckpt, evo.RunState(identity=params.identity(3), optimiser=st))
+    return ckpt, params.identity(3)
+
+
+@pytest.mark.parametrize("algorithm, draws_python_random", [("ga", True), ("cmaes", False)])
+def test_a_checkpoint_names_its_versions_and_python_random_only_where_drawn(
+    tmp_path, algorithm, draws_python_random
+):
+    ckpt, identity = _saved(tmp_path, algorithm)
+    meta = evo.read_meta(ckpt)
+    assert meta["format_version"] == 3 and meta["fingerprint_version"] == 1
+    # version 1: the first 16 hex digits of the SHA-256 of the identity's JSON, keys sorted
+    digest = hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:16]
+    assert meta["fingerprint"] == digest == evo.fingerprint(identity, 1)
+    # Python's random: the GA's operators draw from it, pycma never does
+    with np.load(ckpt, allow_pickle=False) as z:
+        assert ("py_random_key" in z.files) is draws_python_random
+    assert ("py_random_version" in meta) is draws_python_random
+    assert evo.load_checkpoint(ckpt).fingerprint_version == 1
+
+
+def test_a_format_2_checkpoint_is_read_as_made_by_fingerprint_version_1(tmp_path):
+    """Every committed run's layout: no fingerprint_version, Python random's state for every
+    optimiser (pycma's unused)."""
+    ckpt, identity = _saved(tmp_path, "cmaes")
+    ga_ckpt, _ = _saved(tmp_path, "ga")
+    with np.load(ga_ckpt, allow_pickle=False) as z:
+        key = z["py_random_key"]
+    ga_meta = evo.read_meta(ga_ckpt)
+
+    def as_format_2(meta, data):
+        meta["format_version"] = 2
+        del meta["fingerprint_version"]
+        meta["py_random_version"], meta["py_gauss_next"] = ga_meta["py_random_version"], None
+        data["py_random_key"] = key
+
+    _rewrite(ckpt, as_format_2)
+    st = evo.load_checkpoint(ckpt)
+    assert st.fingerprint_version == 1 and st.identity == identity
+    assert not hasattr(st.optimiser, "py_random")
+
+
+@pytest.mark.parametrize(
+    "edit, message",
+    [
+        (lambda m, d: m.update(fingerprint_version=2), "fingerprint version 2 is not one of the "
+         "supported 1"),
+        (lambda m, d: m.pop("fingerprint_version"), "corrupt or unreadable checkpoint (KeyError"),
+        (lambda m, d: m.update(format_version=1), "checkpoint format 1 is not one of the "
+         "supported 2, 3"),
+        (lambda m, d: m["identity"].update(population=7), "do not match its fingerprint"),
+    ],
+)  # fmt: skip
+def test_an_unknown_version_or_a_fingerprint_that_does_not_match_is_refused(
+    tmp_path, edit, message
+):
+    ckpt, _ = _saved(tmp_path, "ga")
+    _rewrite(ckpt, edit)
+    with pytest.raises(evo.EvolutionError) as exc:
+        evo.load_checkpoint(ckpt)
+    text = str(exc.value)
+    assert message in text and "left untouched" in text and "\n" not in text, text

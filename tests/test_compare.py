@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import random
 
 import numpy as np
 import pytest
@@ -30,9 +29,7 @@ def fake_run(folder, algorithm: str, hours: list[float], validations: dict[int, 
     """A run folder whose generation g ended at hours[g] CPU-hours, validated as given."""
     run = folder / "run-00"
     run.mkdir(parents=True)
-    opt = OptimiserState(
-        rng=np.random.default_rng(0).bit_generator.state, py_random=random.Random(0).getstate()
-    )
+    opt = OptimiserState(rng=np.random.default_rng(0).bit_generator.state)
     identity = {"algorithm": algorithm, **identity}
     st = evo.RunState(identity=identity, generation=len(hours), optimiser=opt)
     st.history_best = [float(g) for g in range(len(hours))]

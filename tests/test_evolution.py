@@ -65,7 +65,7 @@ def checkpoint_arrays(run_dir: Path) -> dict:
     return {
         "generation": st.generation,
         "population": population,
-        "py": opt.py_random,
+        "py": getattr(opt, "py_random", None),  # the GA's and NSGA-II's
         "rng": opt.rng,
         "legacy": legacy,
         "best": st.best_fitness,
@@ -567,11 +567,11 @@ def _es_state(centre: float, eps=None):
     z = np.zeros(ctl.N_GENES)
     rng = np.random.default_rng(3).bit_generator.state
     c = np.full(ctl.N_GENES, centre)
-    return OpenAIESState(rng=rng, py_random=(), centre=c, m=z.copy(), v=z.copy(), eps=eps)
+    return OpenAIESState(rng=rng, centre=c, m=z.copy(), v=z.copy(), eps=eps)
 
 
 def test_openai_es_first_adam_step_follows_the_centred_rank_gradient():
-    from swarmjoco.evolution.algorithms import OpenAIES
+    from swarmjoco.evolution.optimisers.openai_es import OpenAIES
 
     algo = OpenAIES(evo.EvolutionParams(algorithm="openai-es", population=4, es_weight_decay=0))
     eps = np.random.default_rng(1).standard_normal((2, ctl.N_GENES))
@@ -588,7 +588,7 @@ def test_openai_es_first_adam_step_follows_the_centred_rank_gradient():
 
 
 def test_openai_es_ties_give_no_gradient_and_weight_decay_pulls_to_the_middle():
-    from swarmjoco.evolution.algorithms import OpenAIES
+    from swarmjoco.evolution.optimisers.openai_es import OpenAIES
 
     algo = OpenAIES(evo.EvolutionParams(algorithm="openai-es", population=4))
     st = _es_state(0.5, np.ones((2, ctl.N_GENES)))
@@ -604,7 +604,7 @@ def test_openai_es_ties_give_no_gradient_and_weight_decay_pulls_to_the_middle():
 
 
 def test_openai_es_pairs_are_antithetic_about_the_centre():
-    from swarmjoco.evolution.algorithms import OpenAIES
+    from swarmjoco.evolution.optimisers.openai_es import OpenAIES
 
     algo = OpenAIES(evo.EvolutionParams(algorithm="openai-es", population=6, es_sigma=0.02))
     genes, st = algo.ask(_es_state(0.5))
@@ -613,7 +613,7 @@ def test_openai_es_pairs_are_antithetic_about_the_centre():
 
 
 def test_cmaes_ipop_doubles_and_bipop_alternates_regimes():
-    from swarmjoco.evolution.algorithms import CMAES
+    from swarmjoco.evolution.optimisers.cmaes import CMAES
 
     for mode, expected in (("ipop", [12, 24, 48]), ("bipop", [12, None, None])):
         algo = CMAES(evo.EvolutionParams(algorithm="cmaes", population=6, cmaes_restarts=mode))
@@ -886,7 +886,8 @@ def _genotype_file(path: Path, value: float | None = None) -> np.ndarray:
 
 
 def test_initial_genotype_is_where_each_optimiser_starts(tmp_path):
-    from swarmjoco.evolution.algorithms import CMAES, GeneticAlgorithm, OpenAIES, mutants_of
+    from swarmjoco.evolution.optimisers import CMAES, GeneticAlgorithm, OpenAIES
+    from swarmjoco.evolution.optimisers.operators import mutants_of
 
     genes = _genotype_file(tmp_path / "g.json")
     start = tuple(genes)

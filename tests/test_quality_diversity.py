@@ -19,7 +19,7 @@ from test_evolution import (
 )
 
 from swarmjoco import evolution as evo
-from swarmjoco.evolution import algorithms as al
+from swarmjoco.evolution.optimisers import cma_mae, nsga2
 
 # small and fast: 8 genotypes, 40 cycles; cma-mae with 2 emitters of 4 and 4 re-evaluations
 SMALL = {
@@ -92,7 +92,7 @@ def test_sigkill_then_resume_equals_uninterrupted(tmp_path, algorithm):
 # The rules, by hand
 def test_archive_bins_centre_the_turn_contingency_values():
     p = evo.EvolutionParams(algorithm="cma-mae")
-    dims, ranges = al.mae_grid(p)
+    dims, ranges = cma_mae.mae_grid(p)
     assert dims == (13, 10)  # c = j/6, j = -6..6; eta in 10 bins of 0.1
     (lo, hi), eta = ranges
     width = (hi - lo) / dims[0]
@@ -100,18 +100,18 @@ def test_archive_bins_centre_the_turn_contingency_values():
     centres = lo + width * (np.arange(13) + 0.5)
     np.testing.assert_allclose(centres, np.arange(-6, 7) / 6, atol=1e-12)
     assert eta == (0.0, 1.0)
-    dims, _ = al.mae_grid(evo.EvolutionParams(algorithm="cma-mae", trials=4))
+    dims, _ = cma_mae.mae_grid(evo.EvolutionParams(algorithm="cma-mae", trials=4))
     assert dims == (5, 10)  # c = j/2
 
 
 def test_reflection_keeps_genes_in_the_unit_interval():
     x = np.array([-0.25, 0.0, 0.3, 1.0, 1.2, 2.1, -1.7])
-    np.testing.assert_allclose(al.reflect_to_unit(x), [0.25, 0.0, 0.3, 1.0, 0.8, 0.1, 0.3])
+    np.testing.assert_allclose(cma_mae.reflect_to_unit(x), [0.25, 0.0, 0.3, 1.0, 0.8, 0.1, 0.3])
 
 
 def _mae(**kw):
     p = evo.EvolutionParams(algorithm="cma-mae", population=8, mae_emitters=2, **kw)
-    algo = al.CMAMAE(p)
+    algo = cma_mae.CMAMAE(p)
     return algo, algo.init(0)
 
 
@@ -129,7 +129,7 @@ def _row(genes, n, mean_f, c, eta):
 def test_a_lucky_challenger_waits_for_as_many_evaluations():
     algo, st = _mae(mae_max_evaluations=8)
     archive, _, _ = algo._build(st)
-    elites = {f: np.array(st.arrays[f"elite_{f}"]) for f in al.ELITE_FIELDS}
+    elites = {f: np.array(st.arrays[f"elite_{f}"]) for f in cma_mae.ELITE_FIELDS}
     queue: list = []
     algo._place(archive, elites, queue, _row(0.1, 3, 80.0, 0.0, 0.55))
     cell = int(archive.index_of(np.array([[0.0, 0.55]]))[0])
@@ -157,7 +157,7 @@ def test_candidates_are_the_best_confident_elites_and_the_best_turners():
                             (0.7, 5, 20.0, 0.5, 0.65), (0.8, 5, 60.0, 1 / 3, 0.75)]:  # fmt: skip
         cell = int(archive.index_of(np.array([[c, eta]]))[0])
         row = _row(g, n, f, c, eta)
-        for k in al.ELITE_FIELDS:
+        for k in cma_mae.ELITE_FIELDS:
             a[f"elite_{k}"][cell] = row[k]
     cands = algo.candidates(st, np.zeros((0, 84)), np.zeros(0))
     got = [(label, round(float(genes[0]), 3)) for label, genes in cands]
@@ -167,11 +167,11 @@ def test_candidates_are_the_best_confident_elites_and_the_best_turners():
 
 def test_knn_diversity_by_hand():
     b = np.array([[0.0], [1.0], [3.0]])
-    np.testing.assert_allclose(al.knn_diversity(b, np.zeros((0, 1)), 1), [1.0, 1.0, 2.0])
+    np.testing.assert_allclose(nsga2.knn_diversity(b, np.zeros((0, 1)), 1), [1.0, 1.0, 2.0])
     # with an archive point at 10 and k = 2: 0 -> (1 + 3) / 2, 1 -> (1 + 2) / 2, 3 -> (2 + 3) / 2
-    np.testing.assert_allclose(al.knn_diversity(b, np.array([[10.0]]), 2), [2.0, 1.5, 2.5])
+    np.testing.assert_allclose(nsga2.knn_diversity(b, np.array([[10.0]]), 2), [2.0, 1.5, 2.5])
     # more neighbours asked than there are: all of them
-    np.testing.assert_allclose(al.knn_diversity(b, np.zeros((0, 1)), 5), [2.0, 1.5, 2.5])
+    np.testing.assert_allclose(nsga2.knn_diversity(b, np.zeros((0, 1)), 5), [2.0, 1.5, 2.5])
 
 
 def test_earlier_run_identities_have_no_new_keys():

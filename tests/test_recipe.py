@@ -19,7 +19,7 @@ import pytest
 
 from swarmjoco import cli, seeds
 from swarmjoco import symmetry as sym
-from swarmjoco.evolution import algorithms as alg
+from swarmjoco.evolution import optimisers as opt
 from swarmjoco.evolution import params as prm
 from swarmjoco.evolution import recipe as rc
 from swarmjoco.evolution import recipe_metrics as rm
@@ -272,7 +272,7 @@ def test_release_cmaes_steps_release_ratio_times_less_where_the_symmetry_breaks(
         population=400,
         initial_genotype=tuple(start),
     )
-    algo = alg.make_algorithm(p)
+    algo = opt.make_algorithm(p)
     genes, _ = algo.ask(algo.init(5))
     half = 0.5 * (genes[:, sym.PAIR_LOW] - genes[:, sym.PAIR_HIGH])  # antisymmetric part
     mean = sym.contract(genes)  # symmetric part

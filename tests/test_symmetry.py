@@ -153,7 +153,7 @@ def test_every_optimiser_evaluates_and_writes_only_symmetric_genotypes(tmp_path,
 
 def test_the_optimisers_search_the_46_free_genes():
     from swarmjoco import evolution as evo
-    from swarmjoco.evolution.algorithms import make_algorithm
+    from swarmjoco.evolution.optimisers import make_algorithm
 
     p = evo.EvolutionParams(algorithm="cmaes", symmetry="mirror")
     assert p.population == 4 + int(3 * np.log(46)) == 15  # pycma's default for 46 dimensions
@@ -169,7 +169,7 @@ def test_the_optimisers_search_the_46_free_genes():
 
 def test_an_initial_genotype_starts_from_its_symmetric_projection(tmp_path):
     from swarmjoco import evolution as evo
-    from swarmjoco.evolution.algorithms import make_algorithm
+    from swarmjoco.evolution.optimisers import make_algorithm
 
     genes = np.linspace(0.0, 1.0, 84)
     p = evo.EvolutionParams(algorithm="openai-es", symmetry="mirror", initial_genotype=tuple(genes))

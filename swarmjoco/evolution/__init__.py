@@ -1,10 +1,10 @@
 """Evolution of the shared CTRNN: the paper's GA, CMA-ES, OpenAI-ES, CMA-MAE and NSGA-II,
 resumable and parallel.
 
-One job per module: `params` (what decides a run, the TOML config), `algorithms` (the
-optimisers behind ask/tell), `checkpoint` (a run's state on disk), `generation` (a
-generation's population on its trials), `validation` (champion
-validation on postevaluation starts), `run` (the run folder and the generation loop), `plots`,
+One job per module: `params` (what decides a run, the TOML config), `optimisers` (the
+optimisers behind ask/tell, one module each), `checkpoint` (a run's state on disk),
+`generation` (a generation's population on its trials), `validation` (champion validation on
+postevaluation starts), `run` (the run folder and the generation loop), `plots`,
 `compare` (several runs against CPU-hours); the cost of a generation is measured by
 `swarmjoco.benchmarks.evolution`.
 docs/search.md describes the optimisers and the study that compares them.
@@ -15,16 +15,11 @@ in the checkpoint, and a trial's result never depends on the chunk or worker it 
 number of workers, the backend and a resume never change a result.
 """
 
-from swarmjoco.evolution.algorithms import (
-    ALGORITHM_CLASSES,
-    breed,
-    make_algorithm,
-    make_toolbox,
-    python_random,
-    select_roulette,
-)
 from swarmjoco.evolution.checkpoint import RunState, load_checkpoint, read_meta, save_checkpoint
 from swarmjoco.evolution.generation import evaluate, evaluate_chunk
+from swarmjoco.evolution.optimisers import ALGORITHM_CLASSES, make_algorithm
+from swarmjoco.evolution.optimisers.operators import breed, make_toolbox, select_roulette
+from swarmjoco.evolution.optimisers.randomness import python_random
 from swarmjoco.evolution.params import (
     ALGORITHMS,
     DEFAULT_GENERATIONS,

@@ -2,7 +2,8 @@
 
 `RunState` is the run's: identity, history, best, costs, champion; its `optimiser` field is the
 optimiser's state, one class per algorithm (GAState, CMAESState, OpenAIESState, CMAMAEState,
-NSGA2State), which the optimisers of algorithms.py take and return at every call.
+NSGA2State), which the optimisers of swarmjoco.evolution.optimisers take and return at every
+call.
 
 The checkpoint is an .npz written atomically after every generation (and once before the first).
 Arrays hold the genotypes and the optimiser's vectors; one JSON string ("meta") holds the rest:
@@ -16,8 +17,13 @@ classes such a state holds (the Python docs' pickle "Restricting Globals", and m
 class is called, its instances are created bare and their saved attributes written in; the only
 calls are numpy's rebuilders of arrays, scalars and dtypes, and `range`) and refuses anything
 else in one line.
-Format version 1 (the GA before champion validation and cost accounting) is still read; it
-resumes with those counters at 0.
+
+Versions (docs/search.md, Checkpoint versions). `format_version` is the file's layout: 2 (every
+committed run's: all optimisers' states with Python `random`'s), 3 (Python `random`'s state only
+where an optimiser draws from it, the GA's and NSGA-II's; `fingerprint_version` recorded); both
+are read. `fingerprint_version` is the scheme that made the run's identity and fingerprint
+(params.FINGERPRINT_VERSIONS); a format 2 file was made by version 1. The reader checks the
+fingerprint with that version's function, and a run resumes under the scheme that made it.
 """
 
 from __future__ import annotations
@@ -38,12 +44,17 @@ import swarmjoco
 from swarmjoco import controller as ctl
 from swarmjoco import symmetry as sym
 from swarmjoco.errors import Param, parts
-from swarmjoco.evolution.params import EvolutionError, fingerprint
+from swarmjoco.evolution.params import (
+    FINGERPRINT_VERSION,
+    EvolutionError,
+    check_fingerprint_version,
+    fingerprint,
+)
 from swarmjoco.io import atomic_write_bytes
 
 CHECKPOINT_FORMAT = "swarmjoco-evolution-checkpoint"
-FORMAT_VERSION = 2
-READABLE_VERSIONS = (1, 2)
+FORMAT_VERSION = 3  # the layout written
+READABLE_VERSIONS = (2, 3)  # the layouts read (the module's docstring)
 _HINT = (
     "it was left untouched: move it (or its folder) away to start afresh, or choose another ",
     Param("out"),
@@ -51,17 +62,16 @@ _HINT = (
 
 
 # ----------------------------------------------------------------------------------------------
-# The optimisers' states (algorithms.py): each is the whole of an optimiser between two calls,
-# and the checkpoint saves it. On file they share one layout (format 2): the genotypes to
-# evaluate next ("population", the GA's and NSGA-II's), the run's numpy Generator ("rng"),
-# Python `random` ("py_random"), numpy's legacy generator ("np_legacy", pycma's), a JSON object
-# ("algo") and named arrays ("algo_arrays"), so that every earlier checkpoint still resumes.
+# The optimisers' states (swarmjoco.evolution.optimisers): each is the whole of an optimiser
+# between two calls, and the checkpoint saves it. On file they share one layout: the genotypes
+# to evaluate next ("population", the GA's and NSGA-II's), the run's numpy Generator ("rng"),
+# Python `random` ("py_random", the GA's and NSGA-II's), numpy's legacy generator ("np_legacy",
+# pycma's), a JSON object ("algo") and named arrays ("algo_arrays").
 @dataclass
 class OptimiserState:
-    """What every optimiser's state holds: the run's random states and its count of tells."""
+    """What every optimiser's state holds: the run's numpy Generator and its count of tells."""
 
     rng: dict  # the run's numpy Generator (bit_generator.state)
-    py_random: tuple  # Python `random` (DEAP's operators; the GA's and NSGA-II's draws)
     generation: int = 0  # tells so far: the run's completed generations (not saved: RunState's)
 
     def record(self) -> tuple[np.ndarray, dict | None, dict, dict]:
@@ -74,7 +84,14 @@ class OptimiserState:
 
 
 @dataclass
-class GAState(OptimiserState):
+class DEAPState(OptimiserState):
+    """The state of an optimiser whose DEAP operators draw from Python's `random`."""
+
+    py_random: tuple = field(kw_only=True)  # Python `random`'s state (random.getstate())
+
+
+@dataclass
+class GAState(DEAPState):
     population: np.ndarray = field(default_factory=lambda: np.zeros((0, ctl.N_GENES)))
 
     def record(self):
@@ -138,7 +155,7 @@ class CMAMAEState(OptimiserState):
 
 
 @dataclass
-class NSGA2State(OptimiserState):
+class NSGA2State(DEAPState):
     population: np.ndarray = field(default_factory=lambda: np.zeros((0, ctl.N_GENES)))
     behaviour_archive: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     front: list = field(default_factory=list)  # the last tell's first front (candidates)
@@ -167,7 +184,9 @@ class RunState:
 
     identity: dict
     generation: int = 0  # completed generations
-    optimiser: OptimiserState | None = None  # the optimiser's state (algorithms.py)
+    optimiser: OptimiserState | None = None  # the optimiser's state (its class: STATE_CLASSES)
+    # the scheme that made the identity and its fingerprint (params.FINGERPRINT_VERSIONS)
+    fingerprint_version: int = FINGERPRINT_VERSION
     evaluated: np.ndarray = field(default_factory=lambda: np.zeros((0, ctl.N_GENES)))
     evaluated_fitness: np.ndarray = field(default_factory=lambda: np.zeros(0))
     best_fitness: float = -math.inf
@@ -193,16 +212,14 @@ def save_checkpoint(path: Path, st: RunState) -> None:
     """Write the run state atomically (.npz; only pycma's state is a pickle, read restricted)."""
     opt = st.optimiser
     population, np_legacy, algo_meta, algo_arrays = opt.record()
-    version, key, gauss_next = opt.py_random
     meta = {
         "format": CHECKPOINT_FORMAT,
         "format_version": FORMAT_VERSION,
         "swarmjoco_version": swarmjoco.__version__,
         "identity": st.identity,
-        "fingerprint": fingerprint(st.identity),
+        "fingerprint_version": st.fingerprint_version,
+        "fingerprint": fingerprint(st.identity, st.fingerprint_version),
         "generation": st.generation,
-        "py_random_version": version,
-        "py_gauss_next": gauss_next,
         "rng": opt.rng,
         "best_fitness": st.best_fitness if math.isfinite(st.best_fitness) else None,
         "best_generation": st.best_generation,
@@ -226,8 +243,11 @@ def save_checkpoint(path: Path, st: RunState) -> None:
         "evaluated": st.evaluated,
         "evaluated_fitness": st.evaluated_fitness,
         "best_genes": st.best_genes,
-        "py_random_key": np.array(key, dtype=np.int64),
     }
+    if isinstance(opt, DEAPState):
+        version, key, gauss_next = opt.py_random
+        meta.update(py_random_version=version, py_gauss_next=gauss_next)
+        arrays["py_random_key"] = np.array(key, dtype=np.int64)
     if np_legacy is not None:
         legacy = dict(np_legacy)
         inner = legacy.pop("state")
@@ -290,10 +310,18 @@ _PICKLE_FUNCTIONS = frozenset(
         ("cma.evolution_strategy", "_pass"),
         ("cma.options_parameters", "is_feasible"),
         ("numpy.linalg", "eigh"),
-        ("swarmjoco.evolution.algorithms", "legacy_randn"),  # its sampler (algorithms.py)
+        ("swarmjoco.evolution.optimisers.randomness", "legacy_randn"),  # its sampler
         ("numpy", "ndarray"),  # the class an array is rebuilt as, passed to _reconstruct
     }
 )
+# ... where a name of the package's is found now that the pickles written before name it (pycma's
+# sampler, in swarmjoco.evolution.algorithms until the optimisers had a module each), ...
+_PICKLE_MOVED = {
+    ("swarmjoco.evolution.algorithms", "legacy_randn"): (
+        "swarmjoco.evolution.optimisers.randomness",
+        "legacy_randn",
+    ),
+}
 # ... and the only callables it calls: numpy's reconstructors of arrays, scalars and dtypes
 # (numpy 2 names, and numpy 1's for a file written under it), and `range` (pycma keeps index
 # ranges, e.g. with a small population)
@@ -318,13 +346,13 @@ class _RestrictedUnpickler(pickle._Unpickler):
     dispatch = dict(pickle._Unpickler.dispatch)
 
     def find_class(self, module: str, name: str) -> Any:
-        key = (module, name)
+        key = _PICKLE_MOVED.get((module, name), (module, name))
         if key not in _PICKLE_CLASSES | _PICKLE_FUNCTIONS | _PICKLE_CALLS:
             raise EvolutionError(
                 f"the optimiser state names {module}.{name}, which no CMA-ES state holds: "
                 "refused, nothing from it was run"
             )
-        obj = super().find_class(module, name)
+        obj = super().find_class(*key)
         self._names[id(obj)] = key
         return obj
 
@@ -410,13 +438,14 @@ def load_checkpoint(path: Path) -> RunState:
                 f"{path}: checkpoint format {fv!r} is not one of the supported "
                 f"{', '.join(map(str, READABLE_VERSIONS))}; ", *_HINT,
             )  # fmt: skip
-        if fv == 1 and "cma" in meta:
-            raise EvolutionError(
-                f"{path}: a DEAP CMA-ES run of an earlier version, which is no longer available "
-                "(use ", Param("algorithm"), " cmaes for pycma's); ", *_HINT,
-            )  # fmt: skip
-        st = RunState(identity=meta["identity"])
-        if fingerprint(st.identity) != meta["fingerprint"]:
+        # a format 2 file records no fingerprint version: version 1 made every one of them
+        version = meta["fingerprint_version"] if fv >= 3 else 1
+        try:
+            check_fingerprint_version(version)
+        except EvolutionError as exc:
+            raise EvolutionError(f"{path}: ", *parts(exc), "; ", *_HINT) from None
+        st = RunState(identity=meta["identity"], fingerprint_version=version)
+        if fingerprint(st.identity, version) != meta["fingerprint"]:
             raise EvolutionError(
                 f"{path}: checkpoint parameters do not match its fingerprint; ", *_HINT
             )
@@ -425,9 +454,6 @@ def load_checkpoint(path: Path) -> RunState:
         st.evaluated = np.asarray(data["evaluated"], dtype=float)
         st.evaluated_fitness = np.asarray(data["evaluated_fitness"], dtype=float)
         st.best_genes = np.asarray(data["best_genes"], dtype=float)
-        key = tuple(int(x) for x in data["py_random_key"])
-        py_random = (int(meta["py_random_version"]), key, meta["py_gauss_next"])
-        random.Random().setstate(py_random)  # validates
         rng = meta["rng"]
         np.random.Generator(np.random.PCG64()).bit_generator.state = rng  # validates
         np_legacy = None
@@ -436,8 +462,8 @@ def load_checkpoint(path: Path) -> RunState:
             pos = legacy.pop("pos")
             np_legacy = {**legacy, "state": {"key": data.pop("np_legacy_key"), "pos": pos}}
             np.random.RandomState().set_state(np_legacy)  # validates
-        algo_meta = dict(meta.get("algo", {}))
-        algo_arrays = {name: data[f"algo_{name}"] for name in meta.get("algo_arrays", [])}
+        algo_meta = dict(meta["algo"])
+        algo_arrays = {name: data[f"algo_{name}"] for name in meta["algo_arrays"]}
         kind = STATE_CLASSES.get(st.identity.get("algorithm"))
         if kind is None:
             raise EvolutionError(
@@ -445,7 +471,11 @@ def load_checkpoint(path: Path) -> RunState:
                 f"version does not know; ",
                 *_HINT,
             )
-        base = {"rng": rng, "py_random": py_random, "generation": st.generation}
+        base = {"rng": rng, "generation": st.generation}
+        if issubclass(kind, DEAPState):  # (a format 2 file holds it for every optimiser)
+            key = tuple(int(x) for x in data["py_random_key"])
+            base["py_random"] = (int(meta["py_random_version"]), key, meta["py_gauss_next"])
+            random.Random().setstate(base["py_random"])  # validates
         try:  # pycma's state is read now: a crafted one is refused before any write
             st.optimiser = kind.from_record(base, population, np_legacy, algo_meta, algo_arrays)
         except EvolutionError as exc:
@@ -457,11 +487,11 @@ def load_checkpoint(path: Path) -> RunState:
         st.history_best = [float(x) for x in meta["history_best"]]
         st.history_mean = [float(x) for x in meta["history_mean"]]
         st.elapsed, st.cpu = float(meta["elapsed"]), float(meta["cpu"])
-        st.trial_cycles = int(meta.get("trial_cycles", 0))
-        st.validation_cpu = float(meta.get("validation_cpu", 0.0))
-        st.validation_trial_cycles = int(meta.get("validation_trial_cycles", 0))
-        st.next_validation = int(meta.get("next_validation", 0))
-        st.champion = meta.get("champion")
+        st.trial_cycles = int(meta["trial_cycles"])
+        st.validation_cpu = float(meta["validation_cpu"])
+        st.validation_trial_cycles = int(meta["validation_trial_cycles"])
+        st.next_validation = int(meta["next_validation"])
+        st.champion = meta["champion"]
         st.machines = list(meta.get("machines", []))  # none before machines were recorded
     except EvolutionError:
         raise

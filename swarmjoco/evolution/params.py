@@ -7,9 +7,10 @@ import json
 import math
 import os
 import tomllib
+from collections.abc import Callable
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -47,9 +48,13 @@ MAE_MEASURES = {
 }
 DEFAULT_ELITISM = 3  # the paper's (sec. 7)
 DEFAULT_GENERATIONS = 3  # when neither generations nor cpu_seconds is given: a short visible run
-# The "checkpoint_version" of a run's identity: the version of the rules its results follow
-# (bumping it would refuse every earlier run). The file format has its own version (checkpoint.py).
+# The "checkpoint_version" of a run's identity (so named since the first runs, and in every
+# fingerprint): the version of the rules its results follow (bumping it would refuse every
+# earlier run). The checkpoint's file layout has a version of its own (checkpoint.py), and so
+# has the scheme that makes the identity and its fingerprint (FINGERPRINT_SCHEMES, below).
 RESULTS_VERSION = 1
+# The fingerprint scheme of new runs; the checkpoint records each run's ("fingerprint_version").
+FINGERPRINT_VERSION = 1
 
 
 class EvolutionError(ParameterError):
@@ -238,72 +243,113 @@ class EvolutionParams:
                 f"DEAP's selTournamentDCD takes the parents in fours), not {self.population}"
             )
 
-    def identity(self, seed: int) -> dict:
-        """The parameters a run's results depend on (the other algorithms' left out)."""
-        d: dict[str, Any] = {
-            "checkpoint_version": RESULTS_VERSION,
-            "algorithm": self.algorithm,
-            "seed": int(seed),
-            "population": self.population,
-            "trials": self.trials,
-        }
-        if self.fitness_over_envs != "mean":  # absent in the paper's setting: earlier runs resume
-            d["fitness_over_envs"] = self.fitness_over_envs
-        if self.initial_genotype is not None:  # absent when the search starts at random
-            d["initial_genotype"] = list(self.initial_genotype)
-        if self.symmetry != "none":  # absent in the paper's setting: earlier runs resume
-            d["symmetry"] = self.symmetry
-        if self.symmetry == "release":
-            d["release_ratio"] = self.release_ratio
-        if self.algorithm == "ga":
-            d.update(elitism=self.elitism, crossover=self.crossover)
-            d.update(mutation_sigma=self.mutation_sigma, mutation_indpb=self.mutation_indpb)
-        elif self.algorithm == "cmaes":
-            import cma
+    def identity(self, seed: int, version: int = FINGERPRINT_VERSION) -> dict:
+        """The parameters a run's results depend on (the other algorithms' left out), as
+        fingerprint scheme `version` writes them (FINGERPRINT_SCHEMES)."""
+        return FINGERPRINT_SCHEMES[check_fingerprint_version(version)].identity(self, seed)
 
-            d.update(
-                cmaes_sigma=self.cmaes_sigma,
-                cmaes_diagonal=self.cmaes_diagonal,
-                cmaes_restarts=self.cmaes_restarts,
-                cmaes_stagnation=self.cmaes_stagnation,
-                cmaes_max_restarts=self.cmaes_max_restarts,
-                pycma=cma.__version__,  # its sampling and update are part of the results
-            )
-        elif self.algorithm == "cma-mae":
-            import ribs
 
-            d.update(
-                mae_measures=list(self.mae_measures),
-                mae_bins=self.mae_bins,
-                mae_emitters=self.mae_emitters,
-                mae_sigma=self.mae_sigma,
-                mae_learning_rate=self.mae_learning_rate,
-                mae_resamples=self.mae_resamples,
-                mae_max_evaluations=self.mae_max_evaluations,
-                ribs=ribs.__version__,  # its sampling and archive are part of the results
-            )
-        elif self.algorithm == "nsga2":
-            d.update(crossover=self.crossover, mutation_sigma=self.mutation_sigma)
-            d.update(mutation_indpb=self.mutation_indpb, nsga2_k=self.nsga2_k)
-            d.update(nsga2_archive_add=self.nsga2_archive_add)
-            d.update(nsga2_archive_size=self.nsga2_archive_size)
-        else:
-            d.update(
-                es_sigma=self.es_sigma,
-                es_learning_rate=self.es_learning_rate,
-                es_weight_decay=self.es_weight_decay,
-            )
-        d["task"] = self.task.to_dict()
-        return d
+# ----------------------------------------------------------------------------------------------
+# A run's identity and fingerprint, by a versioned scheme (docs/search.md, Checkpoint versions).
+# The checkpoint records the version that made them; a run is checked and resumed by that
+# version's functions, so that a later scheme never changes an earlier run's fingerprint.
+def _identity_v1(p: EvolutionParams, seed: int) -> dict:
+    """Version 1, every run's until now: a key added after the first runs is in the identity
+    only where its value differs from the default (fitness_over_envs, initial_genotype, symmetry;
+    release_ratio only with symmetry "release"; in the task's dict, TaskConfig.to_dict()'s
+    omit_default fields), so that the runs made before it keep their fingerprints."""
+    d: dict[str, Any] = {
+        "checkpoint_version": RESULTS_VERSION,
+        "algorithm": p.algorithm,
+        "seed": int(seed),
+        "population": p.population,
+        "trials": p.trials,
+    }
+    if p.fitness_over_envs != "mean":  # absent in the paper's setting: earlier runs resume
+        d["fitness_over_envs"] = p.fitness_over_envs
+    if p.initial_genotype is not None:  # absent when the search starts at random
+        d["initial_genotype"] = list(p.initial_genotype)
+    if p.symmetry != "none":  # absent in the paper's setting: earlier runs resume
+        d["symmetry"] = p.symmetry
+    if p.symmetry == "release":
+        d["release_ratio"] = p.release_ratio
+    if p.algorithm == "ga":
+        d.update(elitism=p.elitism, crossover=p.crossover)
+        d.update(mutation_sigma=p.mutation_sigma, mutation_indpb=p.mutation_indpb)
+    elif p.algorithm == "cmaes":
+        import cma
+
+        d.update(
+            cmaes_sigma=p.cmaes_sigma,
+            cmaes_diagonal=p.cmaes_diagonal,
+            cmaes_restarts=p.cmaes_restarts,
+            cmaes_stagnation=p.cmaes_stagnation,
+            cmaes_max_restarts=p.cmaes_max_restarts,
+            pycma=cma.__version__,  # its sampling and update are part of the results
+        )
+    elif p.algorithm == "cma-mae":
+        import ribs
+
+        d.update(
+            mae_measures=list(p.mae_measures),
+            mae_bins=p.mae_bins,
+            mae_emitters=p.mae_emitters,
+            mae_sigma=p.mae_sigma,
+            mae_learning_rate=p.mae_learning_rate,
+            mae_resamples=p.mae_resamples,
+            mae_max_evaluations=p.mae_max_evaluations,
+            ribs=ribs.__version__,  # its sampling and archive are part of the results
+        )
+    elif p.algorithm == "nsga2":
+        d.update(crossover=p.crossover, mutation_sigma=p.mutation_sigma)
+        d.update(mutation_indpb=p.mutation_indpb, nsga2_k=p.nsga2_k)
+        d.update(nsga2_archive_add=p.nsga2_archive_add)
+        d.update(nsga2_archive_size=p.nsga2_archive_size)
+    else:
+        d.update(
+            es_sigma=p.es_sigma,
+            es_learning_rate=p.es_learning_rate,
+            es_weight_decay=p.es_weight_decay,
+        )
+    d["task"] = p.task.to_dict()
+    return d
+
+
+def _fingerprint_v1(identity: dict) -> str:
+    """Version 1: the first 16 hex digits of the SHA-256 of the identity as JSON, keys sorted."""
+    return hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:16]
+
+
+class FingerprintScheme(NamedTuple):
+    """One version of the scheme: a run's identity from its parameters and seed, and the
+    fingerprint of an identity."""
+
+    identity: Callable[[EvolutionParams, int], dict]
+    fingerprint: Callable[[dict], str]
+
+
+FINGERPRINT_SCHEMES = {1: FingerprintScheme(_identity_v1, _fingerprint_v1)}
+FINGERPRINT_VERSIONS = tuple(FINGERPRINT_SCHEMES)  # the versions a run may have been made by
+
+
+def check_fingerprint_version(version: Any) -> int:
+    """`version` if it is one of FINGERPRINT_VERSIONS, else EvolutionError."""
+    if isinstance(version, bool) or version not in FINGERPRINT_VERSIONS:
+        raise EvolutionError(
+            f"fingerprint version {version!r} is not one of the supported "
+            f"{', '.join(map(str, FINGERPRINT_VERSIONS))} (a newer swarmjoco made it?)"
+        )
+    return int(version)
+
+
+def fingerprint(identity: dict, version: int = FINGERPRINT_VERSION) -> str:
+    """A run's fingerprint: its identity's digest, by fingerprint scheme `version`."""
+    return FINGERPRINT_SCHEMES[check_fingerprint_version(version)].fingerprint(identity)
 
 
 def genotype_digest(genes: list[float]) -> str:
     """A short name for an identity's initial_genotype (its 84 genes are too long to print)."""
     return hashlib.sha256(json.dumps(list(genes)).encode()).hexdigest()[:8]
-
-
-def fingerprint(identity: dict) -> str:
-    return hashlib.sha256(json.dumps(identity, sort_keys=True).encode()).hexdigest()[:16]
 
 
 @dataclass(frozen=True)

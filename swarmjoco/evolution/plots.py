@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from swarmjoco.evolution.optimisers.cma_mae import mae_grid
 from swarmjoco.figures import legend_entry
 from swarmjoco.figures import save_png as _save
 
@@ -141,8 +142,6 @@ def plot_archive(path: Path, label: str, params, st) -> None:
 
     from matplotlib.figure import Figure
     from matplotlib.ticker import FixedLocator
-
-    from swarmjoco.evolution.algorithms import mae_grid
 
     dims, ranges = mae_grid(params)
     a = st.optimiser.arrays

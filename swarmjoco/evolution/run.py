@@ -24,9 +24,10 @@ champion.json, then replaces the checkpoint, so after a kill at any instant the 
 the checkpoint's generations; on resume lines beyond them (or a torn last line) are dropped,
 best.json and champion.json are rewritten from the checkpoint, and the run continues to the same
 results as an uninterrupted one. A checkpoint whose identity differs (other algorithm,
-population, seed, trials, operators or task rules) is refused with the differing parameters
-named; the stopping rules (generations, CPU seconds) are not part of it, so the same command
-with a larger --generations extends a run.
+population, seed, trials, operators or task rules; written by the fingerprint scheme that made
+the run, params.FINGERPRINT_SCHEMES) is refused with the differing parameters named; the
+stopping rules (generations, CPU seconds) are not part of it, so the same command with a larger
+--generations extends a run.
 
 CPU seconds. Each evaluation task measures `time.thread_time()` around its engine call, and a
 run sums them over its completed generations: the paper's "CPU time" of evaluation, whatever the
@@ -52,9 +53,9 @@ from swarmjoco import controller as ctl
 from swarmjoco import seeds, stopping
 from swarmjoco.errors import Param
 from swarmjoco.evolution import validation as vl
-from swarmjoco.evolution.algorithms import make_algorithm
 from swarmjoco.evolution.checkpoint import RunState, load_checkpoint, save_checkpoint
 from swarmjoco.evolution.generation import behaviour, evaluate
+from swarmjoco.evolution.optimisers import make_algorithm
 from swarmjoco.evolution.params import EvolutionError, Settings, fingerprint, genotype_digest
 from swarmjoco.evolution.plots import plot_archive, plot_fitness, plot_runs
 from swarmjoco.io import atomic_write_bytes
@@ -153,7 +154,7 @@ class RunFolder:
         self.settings = settings
         self.params = settings.params
         self.command = command
-        self.identity = self.params.identity(self.seed)
+        self.identity = self.params.identity(self.seed)  # a new run's (FINGERPRINT_VERSION)
         self.state: RunState | None = None
         self.log_fix: bytes | None = None  # the log to write back on resume, if it had extra lines
         self.session_first_generation = 0
@@ -182,8 +183,10 @@ class RunFolder:
                 )  # fmt: skip
             return
         st = load_checkpoint(ckpt)
-        if st.identity != self.identity:
-            diff = _differences(st.identity, self.identity)
+        # the identity these parameters have under the fingerprint scheme that made the run
+        identity = self.params.identity(self.seed, st.fingerprint_version)
+        if st.identity != identity:
+            diff = _differences(st.identity, identity)
             raise EvolutionError(
                 f"{d} holds a run with other parameters ({'; '.join(diff)}): use the same "
                 "parameters to resume it, or another ", Param("out"), " for a new run",
@@ -266,7 +269,7 @@ class RunFolder:
             "seed": self.seed,
             "algorithm": self.params.algorithm,
             "version": swarmjoco.__version__,
-            "fingerprint": fingerprint(self.identity),
+            "fingerprint": fingerprint(self.state.identity, self.state.fingerprint_version),
             "config": {**self.settings.to_dict(), "seed": self.seed},
         }
 
@@ -506,9 +509,7 @@ def evolve(
     results = []
     for folder in folders:
         results.append(
-            _evolve_run(
-                folder, make_algorithm(settings.params), map_fn, progress, observer, until
-            )
+            _evolve_run(folder, make_algorithm(settings.params), map_fn, progress, observer, until)
         )
         if settings.runs > 1:
             with stopping.deferred():  # as RunFolder.plot
@@ -534,9 +535,7 @@ def _result(folder: RunFolder, stopped: str) -> RunResult:
     )
 
 
-def _evolve_run(
-    folder: RunFolder, algo, map_fn, progress: bool, observer, until=None
-) -> RunResult:
+def _evolve_run(folder: RunFolder, algo, map_fn, progress: bool, observer, until=None) -> RunResult:
     from tqdm import tqdm
 
     def done() -> str | None:
