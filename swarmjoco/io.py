@@ -1,21 +1,27 @@
-"""Output files: the one atomic writer (`atomic_output`) and the checks made before writing.
+"""Output files: the one atomic writer (`atomic_output`), the checks made before writing, and
+the one reader of a file that results/ may keep gzip-compressed (`read_stored`).
 
 Nothing a command wrote earlier is destroyed by accident: an output that exists is refused
 (naming it) unless `force` (a command's --force), and a file output must carry the extension
 of what is written into it; the errors name the parameters (`out`, `force`: swarmjoco.errors).
 Replacements go through a temporary file and a rename, so a crash never leaves half a file
 behind and never destroys the file already there.
+
+A finished run's log and large tables are kept in results/ compressed, `NAME.gz` in place of
+`NAME` (docs/repository.md); `stored`, `read_stored` and `open_stored_text` find and read
+either form, the plain file first.
 """
 
 from __future__ import annotations
 
 import contextlib
+import gzip
 import json
 import os
 import tempfile
 from collections.abc import Iterable, Iterator
 from pathlib import Path
-from typing import Any
+from typing import IO, Any
 
 from swarmjoco.errors import Param, ParameterError
 
@@ -66,6 +72,44 @@ def atomic_write_text(path: Path, text: str) -> None:
 
 def write_json(path: Path, obj: Any) -> None:
     atomic_write_text(Path(path), json.dumps(obj, indent=1, allow_nan=False) + "\n")
+
+
+COMPRESSED_SUFFIX = ".gz"  # a file results/ keeps compressed: NAME.gz (docs/repository.md)
+
+
+def compressed(path: str | os.PathLike) -> Path:
+    """The name of `path`'s gzip-compressed form: `path` with ".gz" appended."""
+    path = Path(path)
+    return path.with_name(path.name + COMPRESSED_SUFFIX)
+
+
+def stored(path: str | os.PathLike) -> Path | None:
+    """The file that holds `path`'s contents: `path` itself, else its compressed form
+    `path.gz`, else None."""
+    for candidate in (Path(path), compressed(path)):
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def read_stored(path: str | os.PathLike) -> bytes:
+    """The bytes of `path`, read from `path.gz` (decompressed) where only that is there; a
+    FileNotFoundError names `path` where neither is."""
+    found = stored(path)
+    if found is None:
+        raise FileNotFoundError(2, "No such file or directory", str(path))
+    return gzip.decompress(found.read_bytes()) if found != Path(path) else found.read_bytes()
+
+
+def open_stored_text(path: str | os.PathLike) -> IO[str]:
+    """`path` (or `path.gz`, decompressed) opened for reading text as the csv module wants it
+    (newline=""); a FileNotFoundError names `path` where neither is."""
+    found = stored(path)
+    if found is None:
+        raise FileNotFoundError(2, "No such file or directory", str(path))
+    if found != Path(path):
+        return gzip.open(found, "rt", newline="")
+    return open(found, newline="")
 
 
 def os_error_line(exc: OSError) -> str:

@@ -31,7 +31,13 @@ from swarmjoco import engine as en
 from swarmjoco import task as tk
 from swarmjoco.controller import load_genotype
 from swarmjoco.errors import Param, ParameterError
-from swarmjoco.io import atomic_write_bytes, atomic_write_text, check_output_folder, write_json
+from swarmjoco.io import (
+    atomic_write_bytes,
+    atomic_write_text,
+    check_output_folder,
+    open_stored_text,
+    write_json,
+)
 from swarmjoco.parallel import TrialJob, default_chunk_size, progress_bar, run_trial_jobs
 from swarmjoco.scene import ENVS
 from swarmjoco.seeds import postevaluation_seed as trial_seed
@@ -657,7 +663,7 @@ def read_postevaluation(folder: str | os.PathLike) -> tuple[dict, list[dict]]:
         raise ParameterError(f"{path}: not a postevaluation report")
     trials = folder / OUTPUT_FILES["trials"]
     try:
-        with open(trials, newline="") as f:
+        with open_stored_text(trials) as f:  # or trials.csv.gz (docs/repository.md)
             reader = csv.DictReader(f)
             if tuple(reader.fieldnames or ()) != TRIAL_COLUMNS:
                 raise ParameterError(f"{trials}: not a postevaluation's trials (its columns)")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gzip
 import json
 import random
 
@@ -59,6 +60,28 @@ def test_hours_to_thresholds_and_table(tmp_path):
     md = cp.compare_markdown(runs)
     assert "| cmaes | 2 | 1.00, 1.50 | 1.00, not reached; not reached |" in md
     assert "| a | cmaes | 4 | 1.00 | 3.0 | 85.0% / 95.0% | 0 |" in md  # run | setting | ...
+
+
+def test_a_finished_runs_compressed_log_is_read_as_the_plain_one(tmp_path):
+    # results/ keeps a finished run's log as evolution.jsonl.gz (docs/repository.md)
+    run = fake_run(
+        tmp_path / "a", "cmaes", [0.25, 0.5, 0.75, 1.0], {1: (0.4, 0.6), 3: (0.85, 0.95)}
+    )
+    log = run / evo.LOG
+    log.with_name(log.name + ".gz").write_bytes(gzip.compress(log.read_bytes()))
+    log.unlink()
+    assert cp.run_folders([tmp_path / "a"]) == [run] == cp.run_folders([run])
+    r = cp.load_run(run)
+    assert r.label == "a" and r.setting == "cmaes"
+    np.testing.assert_array_equal(r.cpu_hours, [0.25, 0.5, 0.75, 1.0])
+    np.testing.assert_array_equal(r.best, [0.0, 1.0, 2.0, 3.0])
+    assert (r.hours_to(0.4), r.hours_to(0.8), r.hours_to(0.9)) == (0.5, 1.0, None)
+
+
+def test_a_comparison_of_no_run_is_refused_and_writes_nothing(tmp_path):
+    with pytest.raises(evo.EvolutionError, match="no run to compare"):
+        cp.compare([], tmp_path / "cmp")
+    assert not (tmp_path / "cmp").exists()
 
 
 def test_median_success_is_the_middle_run_at_every_time(tmp_path):

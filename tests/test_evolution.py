@@ -3,6 +3,7 @@ SIGKILL + resume, validation and its seeds, refusals."""
 
 from __future__ import annotations
 
+import gzip
 import hashlib
 import json
 import os
@@ -11,6 +12,7 @@ import signal
 import subprocess
 import sys
 import time
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -279,6 +281,31 @@ def test_torn_log_and_stale_best_are_repaired_on_resume(tmp_path):
     (run / ".checkpoint.npz.abc.tmp").write_bytes(b"half")
     evo.evolve(tmp_path / "cut", tiny(generations=4), progress=False)
     assert not (run / ".checkpoint.npz.abc.tmp").exists()
+    assert_same_run(run, tmp_path / "ref" / "run-00")
+
+
+def test_a_finished_runs_compressed_log_is_written_back_plain_when_it_goes_on(tmp_path):
+    # results/ keeps a finished run lean (docs/repository.md): evolution.jsonl.gz, and the
+    # checkpoint's members deflated. Complete, it stays as it is; extended, it goes on.
+    evo.evolve(tmp_path / "ref", tiny(generations=4), progress=False)
+    evo.evolve(tmp_path / "lean", tiny(generations=2), progress=False)
+    run = tmp_path / "lean" / "run-00"
+    log, packed = run / evo.LOG, run / (evo.LOG + ".gz")
+    packed.write_bytes(gzip.compress(log.read_bytes()))
+    log.unlink()
+    ckpt = run / evo.CHECKPOINT
+    with zipfile.ZipFile(ckpt) as z:
+        members = [(m, z.read(m)) for m in z.infolist()]
+    with zipfile.ZipFile(ckpt, "w") as z:
+        for m, data in members:
+            z.writestr(zipfile.ZipInfo(m.filename, m.date_time), data, zipfile.ZIP_DEFLATED)
+    before = {p.name: p.read_bytes() for p in run.iterdir()}
+    assert evo.evolve(tmp_path / "lean", tiny(generations=2), progress=False)[0].stopped == (
+        "already complete"
+    )
+    assert {p.name: p.read_bytes() for p in run.iterdir()} == before
+    evo.evolve(tmp_path / "lean", tiny(generations=4), progress=False)
+    assert log.is_file() and not packed.exists()
     assert_same_run(run, tmp_path / "ref" / "run-00")
 
 

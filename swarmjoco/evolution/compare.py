@@ -25,7 +25,7 @@ from swarmjoco.errors import Param
 from swarmjoco.evolution.checkpoint import read_meta
 from swarmjoco.evolution.params import EvolutionError, EvolutionParams, genotype_digest
 from swarmjoco.evolution.plots import plot_runs
-from swarmjoco.evolution.run import CHECKPOINT, LOG, read_log, validation_points
+from swarmjoco.evolution.run import CHECKPOINT, LOG, log_file, read_log, validation_points
 from swarmjoco.figures import legend_entry, save_png
 from swarmjoco.geometry import ENVS
 from swarmjoco.io import atomic_write_text
@@ -77,18 +77,19 @@ class RunSeries:
 
 
 def run_folders(paths: list[str | Path]) -> list[Path]:
-    """Each path is a run folder (with evolution.jsonl), a folder of run-XX run folders, or a
-    recipe run's folder (with recipe.jsonl: its stages as one lineage)."""
+    """Each path is a run folder (with evolution.jsonl, or a finished run's evolution.jsonl.gz),
+    a folder of run-XX run folders, or a recipe run's folder (with recipe.jsonl: its stages as
+    one lineage)."""
     out = []
     for p in map(Path, paths):
         if not p.exists():
             raise EvolutionError(f"{p}: no such folder")
         if not p.is_dir():
             raise EvolutionError(f"{p}: not a folder (give a run folder or an evolve --out folder)")
-        if (p / LOG).exists() or (p / RECIPE_EVENTS).exists():
+        if log_file(p) is not None or (p / RECIPE_EVENTS).exists():
             out.append(p)
             continue
-        subs = sorted(d for d in p.glob("run-*") if (d / LOG).exists()) if p.is_dir() else []
+        subs = sorted(d for d in p.glob("run-*") if log_file(d) is not None)
         if not subs:
             raise EvolutionError(f"{p}: no {LOG} here nor in a run-XX folder inside")
         out += subs
@@ -116,10 +117,9 @@ def load_recipe_run(directory: Path) -> RunSeries:
         if e.get("event") != "stage" or int(e["stage"]) >= _search_stages(events):
             continue  # the release is after the goal: not the search's cost
         folder = directory / e["folder"]
-        log_path = folder / "run-00" / LOG
-        if not log_path.exists():
+        if log_file(folder / "run-00") is None:
             continue
-        log = read_log(log_path)
+        log = read_log(folder / "run-00" / LOG)
         end = ends.get(e["folder"]) or {"folder": e["folder"], "generations": len(log)}
         log = log[: int(end["generations"])]
         x0 = float(e["cpu_before"])
@@ -168,7 +168,7 @@ def load_run(directory: Path) -> RunSeries:
     # folder/run-XX (run-00 too), so that the labels of one folder read alike
     label = directory.name
     if directory.name.startswith("run-"):
-        runs_there = [d for d in directory.parent.glob("run-*") if (d / LOG).exists()]
+        runs_there = [d for d in directory.parent.glob("run-*") if log_file(d) is not None]
         label = directory.parent.name
         if len(runs_there) > 1:
             label += f"/{directory.name}"
@@ -497,6 +497,8 @@ def compare(paths: list[str | Path], out: str | Path, force: bool = False) -> di
     out = Path(out)
     files = [out / "compare.png", out / "compare.md", out / "compare.json", out / "fig4.png"]
     runs = [load_run(d) for d in run_folders(paths)]
+    if not runs:  # a figure of no run would replace one of some
+        raise EvolutionError("no run to compare: give at least one run folder")
     existing = [f.name for f in files if f.exists()]
     if existing and not force:
         raise EvolutionError(

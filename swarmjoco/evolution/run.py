@@ -23,7 +23,9 @@ Resume. Each generation appends its line to evolution.jsonl (fsync), updates bes
 champion.json, then replaces the checkpoint, so after a kill at any instant the log holds at least
 the checkpoint's generations; on resume lines beyond them (or a torn last line) are dropped,
 best.json and champion.json are rewritten from the checkpoint, and the run continues to the same
-results as an uninterrupted one. A checkpoint whose identity differs (other algorithm,
+results as an uninterrupted one. A finished run's log may be kept compressed
+(evolution.jsonl.gz, docs/repository.md): it reads the same, and a run that goes on writes it
+back as evolution.jsonl first. A checkpoint whose identity differs (other algorithm,
 population, seed, trials, operators or task rules) is refused with the differing parameters
 named; the stopping rules (generations, CPU seconds) are not part of it, so the same command
 with a larger --generations extends a run.
@@ -57,7 +59,7 @@ from swarmjoco.evolution.checkpoint import RunState, load_checkpoint, save_check
 from swarmjoco.evolution.generation import behaviour, evaluate
 from swarmjoco.evolution.params import EvolutionError, Settings, fingerprint, genotype_digest
 from swarmjoco.evolution.plots import plot_archive, plot_fitness, plot_runs
-from swarmjoco.io import atomic_write_bytes
+from swarmjoco.io import atomic_write_bytes, compressed, read_stored, stored
 from swarmjoco.machine import differences, machine
 from swarmjoco.parallel import SerialMap
 
@@ -109,10 +111,17 @@ def json_line(obj: dict) -> bytes:
 
 
 def read_log(path: str | Path) -> list[dict]:
-    """The complete lines of an evolution.jsonl (a torn last line is ignored)."""
-    data = Path(path).read_bytes()
+    """The complete lines of an evolution.jsonl, or of its compressed form evolution.jsonl.gz
+    where only that is there (a torn last line is ignored)."""
+    data = read_stored(path)
     lines = data.split(b"\n")[:-1]  # the part after the last newline is not a complete line
     return [json.loads(line) for line in lines]
+
+
+def log_file(directory: str | Path) -> Path | None:
+    """The run folder's log as it is kept: evolution.jsonl, or evolution.jsonl.gz (a finished
+    run's, docs/repository.md); None where the folder has neither (no run started there)."""
+    return stored(Path(directory) / LOG)
 
 
 def validation_points(log: list[dict]) -> list[dict]:
@@ -194,14 +203,15 @@ class RunFolder:
     def _check_log(self, st: RunState) -> None:
         path = self.dir / LOG
         n = st.generation
-        if not path.exists():
+        found = stored(path)
+        if found is None:
             if n:
                 raise EvolutionError(
                     f"{path} is missing but the checkpoint has {n} generations; restore it "
                     "or start afresh elsewhere"
                 )
             return
-        data = path.read_bytes()
+        data = read_stored(path)
         lines = data.split(b"\n")
         complete = lines[:-1]
         if len(complete) < n:
@@ -226,7 +236,7 @@ class RunFolder:
                 )
             kept.append(obj)
         self.points = validation_points(kept)
-        if len(complete) > n or lines[-1]:
+        if len(complete) > n or lines[-1] or found != path:  # found: the .gz of a finished run
             self.log_fix = b"".join(line + b"\n" for line in complete[:n])
 
     # -- writes ----------------------------------------------------------------------------------
@@ -246,6 +256,7 @@ class RunFolder:
         if self.log_fix is not None:
             atomic_write_bytes(self.dir / LOG, self.log_fix)
             self.log_fix = None
+        compressed(self.dir / LOG).unlink(missing_ok=True)  # a run that goes on logs plainly
         if self.state.generation:
             self._write_best()
         if self.state.champion is not None:
