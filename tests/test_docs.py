@@ -86,3 +86,20 @@ def test_the_readme_names_every_command_that_takes_team():
     assert found, "the README's sentence on --team moved: update this test"
     named = set(re.findall(r"`(\w+)`", found.group(1)))
     assert named == _commands_with("--team")
+
+
+LINK = re.compile(r"\]\(([^)\s]+)\)")
+
+
+def test_every_link_of_the_docs_to_a_file_of_the_repository_resolves():
+    # a figure or file the docs link to is in the tree (docs/repository.md: what results/ keeps)
+    broken = []
+    for page in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]:
+        for n, line in enumerate(page.read_text().splitlines(), 1):
+            for target in LINK.findall(line):
+                if "://" in target or target.startswith(("#", "mailto:")):
+                    continue
+                path = (page.parent / target.split("#")[0]).resolve()
+                if not path.exists():
+                    broken.append(f"{page.relative_to(ROOT)}:{n}: {target}")
+    assert not broken, "links to files not in the tree:\n" + "\n".join(broken)
