@@ -43,7 +43,7 @@ from swarmjoco import jobs
 from swarmjoco import reproduction as rp
 from swarmjoco.errors import parts
 from swarmjoco.evolution.params import EvolutionError
-from swarmjoco.evolution.run import POSTEVALUATIONS
+from swarmjoco.evolution.run import POSTEVALUATIONS, log_file
 from swarmjoco.evolution.validation import generation_files, report_success
 from swarmjoco.io import atomic_write_bytes, atomic_write_text
 from swarmjoco.plan import KEPT_GENOTYPE, PlannedRun, read_plan
@@ -239,7 +239,7 @@ def run_plan_reproduction(
     if not current:
         raise rp.ReproductionError(f"{plan}: no run has a champion yet; nothing to reproduce")
     groups = [g for run_groups in history.values() for g in run_groups]
-    started = [str(r.run_dir) for r in runs if (r.run_dir / "evolution.jsonl").exists()]
+    started = [str(r.run_dir) for r in runs if log_file(r.run_dir) is not None]
     new = [g for g in groups if not g.genotype.exists()]  # a champion not met before
     for g in current:
         if g not in new:

@@ -29,10 +29,12 @@ class Compare:
 
     @property
     def inputs(self) -> tuple[Path, ...]:
-        """The files it reads: each run's log (its folder's, or its run-XX folders')."""
+        """The files it reads: each run's log (its folder's, or its run-XX folders'), as kept
+        (evolution.jsonl or, a finished run's, evolution.jsonl.gz)."""
         from swarmjoco.evolution.compare import LOG, run_folders
+        from swarmjoco.evolution.run import log_file
 
-        return tuple(d / LOG for d in run_folders(list(self.runs)))
+        return tuple(log_file(d) or d / LOG for d in run_folders(list(self.runs)))
 
     @property
     def outputs(self) -> tuple[Path, ...]:
