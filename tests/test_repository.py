@@ -19,7 +19,7 @@ import pytest
 
 from swarmjoco import evolution as evo
 from swarmjoco import postevaluation as pe
-from swarmjoco.evolution.checkpoint import OptimiserState
+from swarmjoco.evolution.checkpoint import GAState
 from swarmjoco.io import open_stored_text, read_stored, stored
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -125,7 +125,7 @@ def test_postevaluate_combine_reads_trials_csv_gz(tmp_path):
 # scripts/lean_results.py: what the policy changes
 def stored_checkpoint(path: Path) -> None:
     """A checkpoint as a run writes it (members stored, not compressed)."""
-    opt = OptimiserState(
+    opt = GAState(
         rng=np.random.default_rng(0).bit_generator.state, py_random=random.Random(0).getstate()
     )
     path.parent.mkdir(parents=True, exist_ok=True)
