@@ -4,7 +4,9 @@
     python scripts/lean_results.py --apply    # do it, and stage it (git rm / git add)
 
 Of every finished run's files (everything under results/ but the live runs of `LIVE`), it
-removes the media (`.mp4`, `.mcap`: the reproduction's `video` and `mcap` steps remake them),
+removes the media (`.mp4`, `.mcap`: the reproduction's `video` and `mcap` steps remake them)
+and the learning curves no doc shows (a run folder's fitness.png and archive.png: the run draws
+them again from its log when it goes on),
 stores each checkpoint.npz with its members deflated (the same arrays, read by np.load as
 before), and replaces with NAME.gz (gzip) each evolution.jsonl and each CSV or JSON table above
 `CAP` bytes, but the files commands read to tell what is done: postevaluation reports, and the
@@ -28,7 +30,7 @@ from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 
-from swarmjoco.evolution.run import CHECKPOINT, LOG
+from swarmjoco.evolution.run import ARCHIVE_PLOT, CHECKPOINT, LOG, PLOT
 from swarmjoco.io import COMPRESSED_SUFFIX, atomic_write_bytes
 from swarmjoco.postevaluation import OUTPUT_FILES
 
@@ -46,6 +48,10 @@ TRIALS = OUTPUT_FILES["trials"]
 # folder that holds its commands.sh; `reproduce` takes their trials.csv missing for not done
 REPRODUCTION_POSTEVALUATIONS = ("postevaluation", "postevaluation-seed1")
 REPRODUCTION_MARK = "commands.sh"
+# a finished run's learning curves: the run draws them again from its log when it goes on, and
+# `swarmjoco compare` draws any run's; kept only where the docs show them
+CURVES = (PLOT, ARCHIVE_PLOT)
+DOCS = ("README.md", "docs")  # where a figure the docs show is named
 TARGET = 40_000_000  # bytes: what the tracked results/ must stay under (tests/test_repository.py)
 
 
@@ -112,10 +118,17 @@ def deflated(data: bytes) -> bytes | None:
     return buf.getvalue()
 
 
+def cited_text(root: Path) -> str:
+    """The text of the docs (README.md and docs/*.md) of the checkout at `root`."""
+    files = [root / DOCS[0], *sorted((root / DOCS[1]).glob("*.md"))]
+    return "\n".join(f.read_text(encoding="utf-8") for f in files if f.is_file())
+
+
 def plan(tracked: dict[str, int], root: Path) -> list[Change]:
     """The changes the policy makes to the tracked files `tracked` (path -> bytes) of the
     checkout at `root`, in path order; the live runs' files are never among them."""
     names = set(tracked)
+    docs = cited_text(root)
     changes = []
     for path in sorted(tracked):
         if is_live(path) or not path.startswith(RESULTS + "/"):
@@ -123,6 +136,10 @@ def plan(tracked: dict[str, int], root: Path) -> list[Change]:
         size, p = tracked[path], PurePosixPath(path)
         if p.suffix in MEDIA:
             changes.append(Change("drop", path, size, 0))
+        elif p.name in CURVES and path.removeprefix(RESULTS + "/") not in docs and (
+            str(p.parent / LOG) in names or str(p.parent / LOG) + COMPRESSED_SUFFIX in names
+        ):
+            changes.append(Change("drop", path, size, 0))  # a finished run's, no doc shows it
         elif p.name == CHECKPOINT:
             data = deflated((root / path).read_bytes())
             if data is not None:

@@ -455,8 +455,12 @@ def _kill_when(cmd, run: Path, generation: int) -> int:
     return _generation(run)
 
 
+# A kill at any instant leaves files a resume repairs: that is the files' business, the same for
+# every optimiser. Each kind of optimiser state is killed here once: DEAP's (the GA; NSGA-II's is
+# the same kind), pycma's pickled CMA-ES (test_quality_diversity: pyribs' CMA-MAE); OpenAI-ES's
+# arrays and every optimiser's state round trip are tested in process (test_checkpoint_data).
 @pytest.mark.slow
-@pytest.mark.parametrize("algorithm", ["ga", "cmaes", "openai-es"])
+@pytest.mark.parametrize("algorithm", ["ga", "cmaes"])
 def test_sigkill_twice_then_resume_equals_uninterrupted(tmp_path, algorithm):
     n = 8
     ref, cut = tmp_path / "ref", tmp_path / "cut"

@@ -73,7 +73,7 @@ def _cli(out: Path, generations: int, algorithm: str, config: Path) -> list[str]
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("algorithm", ["cma-mae", "nsga2"])
+@pytest.mark.parametrize("algorithm", ["cma-mae"])  # NSGA-II's state is DEAP's, as the GA's
 def test_sigkill_then_resume_equals_uninterrupted(tmp_path, algorithm):
     config = tmp_path / "c.toml"
     config.write_text("".join(f"{k} = {v}\n" for k, v in SMALL[algorithm].items()))

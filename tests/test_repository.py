@@ -152,7 +152,15 @@ def test_the_policy_drops_media_compresses_logs_and_large_tables_and_spares_live
         "results/search/b/sound/sound_L_timeseries.csv.gz": b"old",
         "results/search/b/trajectory/trajectory_L.json": b"{}",  # small now, its .gz stale
         "results/search/b/trajectory/trajectory_L.json.gz": b"old",
+        "results/search/a/run-00/fitness.png": b"png",  # a finished run's curve: redrawn
+        "results/search/c/run-00/evolution.jsonl.gz": b"gz",
+        "results/search/c/run-00/fitness.png": b"png",  # docs/results.md shows it: kept
+        "results/search/c/analysis/fig.png": b"png",  # not a run's curve: kept
+        "results/recipe/goal-s1/stages/a/run-00/fitness.png": b"png",  # live
     }
+    (tmp_path / "docs").mkdir()
+    shown = "![curve](../results/search/c/run-00/fitness.png)"
+    (tmp_path / "docs" / "results.md").write_text(shown)
     for name, data in files.items():
         (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
         (tmp_path / name).write_bytes(data)
@@ -170,6 +178,7 @@ def test_the_policy_drops_media_compresses_logs_and_large_tables_and_spares_live
         "results/search/a/run-00/checkpoint.npz": (
             "deflate", "results/search/a/run-00/checkpoint.npz"),
         "results/search/a/analysis/video/trial_L.mp4": ("drop", None),
+        "results/search/a/run-00/fitness.png": ("drop", None),
         "results/search/a/analysis/video/trial_L.mcap": ("drop", None),
         "results/search/a/analysis/trajectory/trajectory_L.csv": (
             "compress", "results/search/a/analysis/trajectory/trajectory_L.csv" + gz),
