@@ -15,10 +15,11 @@ from swarmjoco.runspec import RunSpec
 
 
 def register(subparsers: op.Subparsers) -> argparse.ArgumentParser:
-    p = subparsers.add_parser(
+    p = op.command_parser(
+        subparsers,
         "analyze",
-        help="sound, disruption and trajectory analyses (paper sec. 8.2-8.5)",
-        description="Analyses of one genotype: sound (sec. 8.3), disrupt (tests A, B, IID: "
+        "sound, disruption and trajectory analyses (paper sec. 8.2-8.5)",
+        "Analyses of one genotype: sound (sec. 8.3), disrupt (tests A, B, IID: "
         "sec. 8.4-8.5), trajectory (Fig. 7), reassign (sec. 9); failures: where the trials end "
         "at a collision (a diagnostic of the search, not the paper's).",
     )

@@ -9,14 +9,15 @@ import sys
 
 from swarmjoco.benchmarks import engine as benchmark
 from swarmjoco.benchmarks import envs as envs_benchmark
-from swarmjoco.commands.options import Subparsers
+from swarmjoco.commands.options import Subparsers, command_parser
 
 
 def register(sub: Subparsers) -> argparse.ArgumentParser:
-    p = sub.add_parser(
+    p = command_parser(
+        sub,
         "bench",
-        help="measure the engine on one paper generation's workload",
-        description="Measure (a) the batched engine on all cores, (b) the MuJoCo-only limit "
+        "measure the engine on one paper generation's workload",
+        "Measure (a) the batched engine on all cores, (b) the MuJoCo-only limit "
         "(random wheel commands), (r) a replay of (a)'s own physics (its start states and joint "
         "velocities, recorded once first) and (c) a naive one-trial-at-a-time loop, on 80 "
         "genotypes x 12 trials x 4,000 cycles with early ends disabled. (a), (b) and (r) run "

@@ -6,6 +6,8 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from swarmjoco.commands.options import command_parser
+
 if TYPE_CHECKING:
     from swarmjoco.commands.options import Subparsers
 
@@ -23,11 +25,8 @@ OUT/compare.json."""
 
 
 def register(subparsers: Subparsers) -> argparse.ArgumentParser:
-    p = subparsers.add_parser(
-        "compare",
-        help="compare runs against CPU-hours",
-        description=DESCRIPTION,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+    p = command_parser(
+        subparsers, "compare", "compare runs against CPU-hours", DESCRIPTION, raw=True
     )
     p.add_argument("runs", nargs="+", metavar="RUN_DIR", help="run folders or evolve --out folders")
     p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")

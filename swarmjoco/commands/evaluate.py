@@ -31,11 +31,8 @@ fitness."""
 
 
 def register(sub: op.Subparsers) -> argparse.ArgumentParser:
-    p = sub.add_parser(
-        "evaluate",
-        help="evaluate a genotype file on evolution's trials",
-        description=DESCRIPTION,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+    p = op.command_parser(
+        sub, "evaluate", "evaluate a genotype file on evolution's trials", DESCRIPTION, raw=True
     )
     op.add_genotype_argument(p)
     p.add_argument(

@@ -53,12 +53,8 @@ EPILOG = textwrap.fill(" ".join(EPILOG.split()), 96)  # one paragraph, the [task
 
 
 def register(subparsers: op.Subparsers) -> argparse.ArgumentParser:
-    p = subparsers.add_parser(
-        "evolve",
-        help="evolve controllers (resumable)",
-        description=DESCRIPTION,
-        epilog=EPILOG,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+    p = op.command_parser(
+        subparsers, "evolve", "evolve controllers (resumable)", DESCRIPTION, raw=True, epilog=EPILOG
     )
     p.add_argument(
         "--out",

@@ -21,12 +21,7 @@ stops it (exit status 130). `swarmjoco evolve --live` streams evolution's curren
 
 
 def register(sub: op.Subparsers) -> argparse.ArgumentParser:
-    p = sub.add_parser(
-        "live",
-        help="stream one trial live to Foxglove",
-        description=DESCRIPTION,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+    p = op.command_parser(sub, "live", "stream one trial live to Foxglove", DESCRIPTION, raw=True)
     op.add_genotype_and_env(p)
     op.add_trial_options(p)
     op.add_server_options(p)

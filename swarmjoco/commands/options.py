@@ -66,6 +66,17 @@ class Subparsers(Protocol):
     def add_parser(self, name: str, **kwargs: Any) -> OneLineParser: ...
 
 
+def command_parser(
+    sub: Subparsers, name: str, help: str, description: str, raw: bool = False, **kwargs: Any
+) -> OneLineParser:
+    """A command's parser: its name, one-line `help` (in `swarmjoco --help`) and `description`
+    (its own --help's); `raw`: the description and epilog are printed as written (paragraphs
+    and tables keep their lines), otherwise rewrapped."""
+    if raw:
+        kwargs["formatter_class"] = argparse.RawDescriptionHelpFormatter
+    return sub.add_parser(name, help=help, description=description, **kwargs)
+
+
 def parse_args(parser: argparse.ArgumentParser, argv: list[str] | None) -> argparse.Namespace:
     """Parse; unknown arguments are reported by the subcommand they were given to."""
     args, extra = parser.parse_known_args(argv)

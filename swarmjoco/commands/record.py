@@ -9,10 +9,11 @@ from swarmjoco.commands import options as op
 
 
 def register(sub: op.Subparsers) -> argparse.ArgumentParser:
-    p = sub.add_parser(
+    p = op.command_parser(
+        sub,
         "record",
-        help="record one trial as an MCAP file",
-        description="Simulate one trial of GENOTYPE.json and write it as an MCAP file, log time "
+        "record one trial as an MCAP file",
+        "Simulate one trial of GENOTYPE.json and write it as an MCAP file, log time "
         "= simulated time: /state (JSON, one message per control cycle: poses, eta heard, every "
         "reading, input, neuron and wheel command), /trial (JSON, at the end: fitness, parts, "
         "end cause, ...), and, in Foxglove's own schemas as the foxglove-sdk writes them, "

@@ -9,10 +9,11 @@ from swarmjoco.commands import options as op
 
 
 def register(sub: op.Subparsers) -> argparse.ArgumentParser:
-    p = sub.add_parser(
+    p = op.command_parser(
+        sub,
         "render",
-        help="film one trial into an MP4 video",
-        description="Simulate one trial of GENOTYPE.json and film it offscreen with MuJoCo "
+        "film one trial into an MP4 video",
+        "Simulate one trial of GENOTYPE.json and film it offscreen with MuJoCo "
         "(MUJOCO_GL=egl by default, osmesa as the fallback) into an H.264 MP4 (yuv420p). "
         "One frame per control cycle (0.1 s) by default, played at 10 frames/s: real time. "
         "The video plays FPS x EVERY / 10 times faster than real time.",

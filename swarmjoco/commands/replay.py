@@ -4,14 +4,15 @@ from __future__ import annotations
 
 import argparse
 
-from swarmjoco.commands.options import Subparsers, add_force
+from swarmjoco.commands.options import Subparsers, add_force, command_parser
 
 
 def register(sub: Subparsers) -> argparse.ArgumentParser:
-    p = sub.add_parser(
+    p = command_parser(
+        sub,
         "replay",
-        help="plot an MCAP recording",
-        description="Read a recording written by `swarmjoco record` back with the mcap reader "
+        "plot an MCAP recording",
+        "Read a recording written by `swarmjoco record` back with the mcap reader "
         "and draw, from the log alone, the trajectory over the arena and the light, and the "
         "sound (per robot and microphone, with its self and non-self parts), IR inputs, light "
         "readings, eta heard and wheel speeds over time, as PNG files in --out.",

@@ -5,7 +5,13 @@ from __future__ import annotations
 import argparse
 import sys
 
-from swarmjoco.commands.options import CliError, OneLineParser, Subparsers, script_main
+from swarmjoco.commands.options import (
+    CliError,
+    OneLineParser,
+    Subparsers,
+    command_parser,
+    script_main,
+)
 from swarmjoco.runspec import POSTEVALUATION_REPEATS
 from swarmjoco.task import POSTEVALUATION_CYCLES
 
@@ -85,11 +91,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def register(subparsers: Subparsers) -> argparse.ArgumentParser:
-    p = subparsers.add_parser(
+    p = command_parser(
+        subparsers,
         "reproduce",
-        help="every sec. 8 analysis of one group (resumable)",
-        description=DESCRIPTION,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        "every sec. 8 analysis of one group (resumable)",
+        DESCRIPTION,
+        raw=True,
     )
     add_arguments(p)
     p.set_defaults(func=run)

@@ -5,7 +5,13 @@ from __future__ import annotations
 import argparse
 import sys
 
-from swarmjoco.commands.options import CliError, OneLineParser, Subparsers, script_main
+from swarmjoco.commands.options import (
+    CliError,
+    OneLineParser,
+    Subparsers,
+    command_parser,
+    script_main,
+)
 
 DESCRIPTION = """\
 Continue the plan's runs (a TOML file of [defaults] and [[run]] tables beside its run folders;
@@ -43,11 +49,8 @@ def add_arguments(p: argparse.ArgumentParser, default_plan: str | None = None) -
 
 
 def register(subparsers: Subparsers) -> argparse.ArgumentParser:
-    p = subparsers.add_parser(
-        "study",
-        help="continue a plan of evolution runs (resumable)",
-        description=DESCRIPTION,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+    p = command_parser(
+        subparsers, "study", "continue a plan of evolution runs (resumable)", DESCRIPTION, raw=True
     )
     add_arguments(p)
     p.set_defaults(func=run)

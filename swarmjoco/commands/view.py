@@ -22,11 +22,8 @@ without one)."""
 
 
 def register(sub: op.Subparsers) -> argparse.ArgumentParser:
-    p = sub.add_parser(
-        "view",
-        help="watch one trial in MuJoCo's interactive viewer",
-        description=DESCRIPTION,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+    p = op.command_parser(
+        sub, "view", "watch one trial in MuJoCo's interactive viewer", DESCRIPTION, raw=True
     )
     op.add_genotype_and_env(p)
     op.add_trial_options(p)
