@@ -9,7 +9,7 @@ import argparse
 import json
 
 from swarmjoco.benchmarks.postevaluation import benchmark
-from swarmjoco.controller import load_genotype
+from swarmjoco.controllers.ctrnn import load_genotype
 
 if __name__ == "__main__":
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])

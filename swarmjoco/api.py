@@ -31,6 +31,7 @@ import numpy as np
 from swarmjoco import controllers as cs
 from swarmjoco import seeds
 from swarmjoco import task as tk
+from swarmjoco.controllers import heuristic
 from swarmjoco.evolution import generation as ev
 from swarmjoco.evolution.params import FITNESS_OVER_ENVS, check_choice
 from swarmjoco.parallel import default_chunk_size, evaluation_map
@@ -266,8 +267,8 @@ class Evaluator:
 
 def heuristic_params() -> np.ndarray:
     """The heuristic controller's default parameters (1, P): a population of one for
-    `Evaluator(config={"controller": "heuristic"})` (swarmjoco.controllers.HEURISTIC_PARAMS)."""
-    return cs.HEURISTIC_DEFAULTS[None].copy()
+    `Evaluator(config={"controller": "heuristic"})` (controllers.heuristic.default_params)."""
+    return heuristic.default_params()[None]
 
 
 def _population(population, controller: str) -> np.ndarray:

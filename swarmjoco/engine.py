@@ -37,12 +37,12 @@ import mujoco
 import numpy as np
 from mujoco import batch as mjbatch
 
-from swarmjoco import controller as ctl
 from swarmjoco import controllers as cs
 from swarmjoco import geometry as g
 from swarmjoco import sensors as sn
 from swarmjoco import task as tk
 from swarmjoco import team as tm
+from swarmjoco.controllers import ctrnn
 from swarmjoco.scene import Scene, cached_scene, check_env
 
 NOISE_CHUNK = 100  # cycles of noise drawn at once per trial (the stream is the same for any chunk)
@@ -427,7 +427,7 @@ class _Run:
             self.mode_code = kernels.POSTEVALUATION if post else kernels.EVOLUTION
             self.form_code = kernels.DISPERSAL_FORMS[config.dispersal]
             self.constants = kernels.constants(config.max_collisions)
-            # exp(-(y + beta)) at the start of the first cycle, as controller.sigmoid takes it
+            # exp(-(y + beta)) at the start of the first cycle, as ctrnn.sigmoid takes it
             e = np.add(self.y, self.net.bias[:, None, :])
             np.negative(e, out=e)
             self.e = np.exp(e, out=e)
@@ -610,7 +610,7 @@ class _Run:
         noise = self.noise if self.noise_code else self.no_noise
         row = (t - 1) % NOISE_CHUNK
         # (1)-(2) sensors at the current poses (sound with the eta of cycle t-1), every CTRNN
-        inputs = np.empty((n, 3, ctl.N_SENSORY))
+        inputs = np.empty((n, 3, ctrnn.N_SENSORY))
         neg = np.empty_like(self.y)
         kn.sense_and_update(
             self.pose_now, self.sensordata, ids, sc.ir_adr, self.light_xy, self.eta_prev, noise,
@@ -618,7 +618,7 @@ class _Run:
             self.ir_range, self.y, self.e, net.w_sensory_inter, net.w_inter_inter,
             net.w_inter_output, net.tau, net.bias, net.gain, inputs, neg, self.constants,
         )  # fmt: skip
-        # (3) wheel speeds and eta of cycle t; numpy's exp is the sigmoids' (controller.sigmoid)
+        # (3) wheel speeds and eta of cycle t; numpy's exp is the sigmoids' (ctrnn.sigmoid)
         self.e = np.exp(neg, out=neg)
         eta = np.empty((n, 3))
         kn.act(

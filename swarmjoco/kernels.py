@@ -1,14 +1,14 @@
 """The engine's per-cycle work for the paper's team, as compiled kernels (docs/performance.md).
 
-The vectorised numpy functions of `swarmjoco.sensors`, `controller` and `task` are the model's
-reference; these kernels do the same operations, element by element and in the same order, in one
-pass per trial instead of one numpy pass per operation, for the paper's team (R_IR, R_AL and
+The vectorised numpy functions of `swarmjoco.sensors`, `controllers.ctrnn` and `task` are the
+model's reference; these kernels do the same operations, element by element and in the same order,
+in one pass per trial instead of one numpy pass per operation, for the paper's team (R_IR, R_AL and
 sensors as in docs/model.md, Robots). What numpy computes with code of its own stays in numpy,
 between the kernels: the exponentials of the sigmoids and the tanh of the dispersal factor (its
-SIMD exp and tanh differ from libm's in the last bit). The weighted sums of the CTRNN are the
-fused multiply-adds in source order that OpenBLAS's small matrix products do on this machine's
-CPU; on another the two may differ in the last bits (tests/test_kernels.py checks them against
-each other to a tight tolerance).
+SIMD exp and tanh differ from libm's in the last bit). The weighted sums of the CTRNN are the fused
+multiply-adds in source order that OpenBLAS's small matrix products do on this machine's CPU; on
+another the two may differ in the last bits (tests/test_kernels.py checks them against each other
+to a tight tolerance).
 
 One control cycle (docs/model.md, Drive) is, for the active trials of a batch:
 
@@ -35,10 +35,10 @@ from numba import njit
 from numba.core import types
 from numba.extending import intrinsic
 
-from swarmjoco import controller as ctl
 from swarmjoco import geometry as g
 from swarmjoco import sensors as sn
 from swarmjoco import task as tk
+from swarmjoco.controllers import ctrnn
 
 NOISE_OFF, NOISE_MULTIPLICATIVE, NOISE_ADDITIVE = 0, 1, 2
 NOISE_MODES = {"multiplicative": NOISE_MULTIPLICATIVE, "additive": NOISE_ADDITIVE}
@@ -49,10 +49,10 @@ DISPERSAL_FORMS = {"inverse": INVERSE, "linear": LINEAR}
 # The kernels are written for the paper's team and network layout; they fail loudly if either
 # changes rather than index the wrong robot or neuron.
 if (g.N_ROBOTS, tuple(g.IR_ROBOTS), g.AL_ROBOT, len(g.IR_USED)) != (3, (0, 1), 2, 12) or (
-    ctl.N_NEURONS,
-    ctl.SENSORY,
-    ctl.INTER,
-    ctl.OUTPUT,
+    ctrnn.N_NEURONS,
+    ctrnn.SENSORY,
+    ctrnn.INTER,
+    ctrnn.OUTPUT,
 ) != (14, slice(0, 6), slice(6, 11), slice(11, 14)):
     raise ImportError("swarmjoco.kernels is written for the paper's team and 14-neuron CTRNN")
 
@@ -196,7 +196,7 @@ def sense_and_update(
       ir_range: m.
       y: (n, 3, 14) potentials, replaced by the updated ones; e: (n, 3, 14) exp(-(y + beta))
         of the potentials at the start of the cycle (the firing rates are 1 / (1 + e)).
-      w_si, w_ii, w_io, tau, bias, gain: the trials' networks (controller.Network).
+      w_si, w_ii, w_io, tau, bias, gain: the trials' networks (ctrnn.Network).
       inputs: (n, 3, 6) out: the sensory inputs. neg: (n, 3, 14) out: -(y + beta) of the
         updated potentials, whose exp is the next `e`.
       cst: CONSTANTS.
@@ -271,7 +271,7 @@ def sense_and_update(
                 sound[i, s] = _noisy(x, noise, b, k, o_sound + 2 * i + s, noise_mode, cst)
             inputs[b, i, 4] = sound[i, 1]  # N5 = S2
             inputs[b, i, 5] = sound[i, 0]  # N6 = S1
-        # -- the CTRNN of every robot (controller.ctrnn_step), forward Euler
+        # -- the CTRNN of every robot (ctrnn.ctrnn_step), forward Euler
         gb = gain[b]
         for m in range(14):
             step[m] = dt / tau[b, m]
@@ -319,7 +319,7 @@ def act(e, pose, noise, k, noise_on, o_wheel, o_disp, ids, speaker, qvel, ctrl, 
     for b in range(n):
         row = ids[b]
         for i in range(3):
-            # controller.motor_outputs
+            # ctrnn.motor_outputs
             left = -cst[_WMAX] + cst[_WSPAN] * (1.0 / (1.0 + e[b, i, 11]))
             right = -cst[_WMAX] + cst[_WSPAN] * (1.0 / (1.0 + e[b, i, 12]))
             et = 1.0 / (1.0 + e[b, i, 13])
@@ -521,7 +521,7 @@ def warm_up() -> float:
         noise = np.zeros((n, 2, 47))
         y = np.zeros((n, 3, 14))
         e = np.ones((n, 3, 14))
-        net = ctl.decode(np.full((n, ctl.N_GENES), 0.5))
+        net = ctrnn.decode(np.full((n, ctrnn.N_GENES), 0.5))
         sense_and_update(
             pose, sd, ids, np.arange(24).reshape(2, 12), np.full((n, 2), 0.5), eta, noise, 0,
             NOISE_MULTIPLICATIVE, 0, 24, 26, g.IR_RANGE, y, e, net.w_sensory_inter,

@@ -28,8 +28,8 @@ import ipaddress
 import threading
 import time
 
-from swarmjoco import controller as ctl
 from swarmjoco import geometry as g
+from swarmjoco.controllers import ctrnn
 from swarmjoco.recording import ARENA_PERIOD, ARENA_TOPIC, TRIAL_TOPIC, TrialChannels, foxglove_sdk
 from swarmjoco.trace import TrialTrace
 
@@ -82,7 +82,7 @@ class LiveServer:
         self.context = foxglove.Context()
         # the channels first: a client's subscription may come as soon as the server listens
         self.channels = TrialChannels(
-            n_robots, self.context, *(sizes or (ctl.N_NEURONS, ctl.N_GENES))
+            n_robots, self.context, *(sizes or (ctrnn.N_NEURONS, ctrnn.N_GENES))
         )
         self._showing: TrialTrace | None = None  # the trial being played
         self._lock = threading.Lock()

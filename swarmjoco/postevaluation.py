@@ -29,7 +29,7 @@ import numpy as np
 
 from swarmjoco import engine as en
 from swarmjoco import task as tk
-from swarmjoco.controller import load_genotype
+from swarmjoco.controllers.ctrnn import load_genotype
 from swarmjoco.errors import Param, ParameterError
 from swarmjoco.io import atomic_write_bytes, atomic_write_text, check_output_folder, write_json
 from swarmjoco.parallel import TrialJob, default_chunk_size, progress_bar, run_trial_jobs
@@ -181,7 +181,7 @@ def check_labels(labels: Sequence[str], n: int, things: str, thing: str) -> None
 def load_genotypes(
     paths: Sequence[str | os.PathLike], labels: Sequence[str] | None = None
 ) -> list[Genotype]:
-    """Read genotype files (swarmjoco.controller.load_genotype); GenotypeError names the bad one.
+    """Read genotype files (controllers.ctrnn.load_genotype); GenotypeError names the bad one.
 
     Args:
       paths: the files.

@@ -44,9 +44,9 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from swarmjoco import controller as ctl
 from swarmjoco import geometry as g
 from swarmjoco import task as tk
+from swarmjoco.controllers import ctrnn
 from swarmjoco.figures import (
     HEADING_RGBA,
     KIND_RGBA,
@@ -345,7 +345,7 @@ def _array(items: dict, n: int | None = None, nullable: bool = False) -> dict:
     return a
 
 
-def _state_schema(n_robots: int = g.N_ROBOTS, n_state: int = ctl.N_NEURONS) -> dict:
+def _state_schema(n_robots: int = g.N_ROBOTS, n_state: int = ctrnn.N_NEURONS) -> dict:
     pair = _array(_NUM, 2, nullable=True)  # null: the end message takes no readings
     robot = _obj(
         {
@@ -401,7 +401,7 @@ def _state_schema(n_robots: int = g.N_ROBOTS, n_state: int = ctl.N_NEURONS) -> d
     )
 
 
-def _trial_schema(n_params: int = ctl.N_GENES) -> dict:
+def _trial_schema(n_params: int = ctrnn.N_GENES) -> dict:
     return _obj(
         {
             "env": {"type": "string", "enum": ["L", "R"]},
@@ -497,8 +497,8 @@ class TrialChannels:
         self,
         n_robots: int,
         context=None,
-        n_state: int = ctl.N_NEURONS,
-        n_params: int = ctl.N_GENES,
+        n_state: int = ctrnn.N_NEURONS,
+        n_params: int = ctrnn.N_GENES,
     ):
         foxglove, m = foxglove_sdk()
         from foxglove.channels import FrameTransformChannel, SceneUpdateChannel

@@ -25,14 +25,14 @@ of the tied pairs, shifted by 0.5 into [0, 1]); a symmetric genotype has every a
 coordinate at 0.5. A search in these coordinates can take smaller steps in the 38 directions that
 break the symmetry than in the 46 that keep it (docs/search.md, The release).
 
-Everything here is index bookkeeping on the gene layout of `swarmjoco.controller`.
+Everything here is index bookkeeping on the gene layout of `swarmjoco.controllers.ctrnn`.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from swarmjoco import controller as ctl
+from swarmjoco.controllers import ctrnn
 
 # The mirror image of each neuron, 0-based within its layer (docs/model.md, Controller).
 MIRROR_SENSORY = (3, 2, 1, 0, 5, 4)  # N1 <-> N4, N2 <-> N3, N5 <-> N6
@@ -47,18 +47,18 @@ SYMMETRIES = ("none", "mirror", "release")
 
 def _gene_mirror() -> np.ndarray:
     """perm[k]: the gene that gene k becomes in the mirror image of the network."""
-    perm = np.arange(ctl.N_GENES)
+    perm = np.arange(ctrnn.N_GENES)
     si, ii, io = MIRROR_SENSORY, MIRROR_INTER, MIRROR_OUTPUT
-    for s in range(ctl.N_SENSORY):
-        for i in range(ctl.N_INTER):
+    for s in range(ctrnn.N_SENSORY):
+        for i in range(ctrnn.N_INTER):
             perm[5 * s + i] = 5 * si[s] + ii[i]
-    for j in range(ctl.N_INTER):
-        for i in range(ctl.N_INTER):
+    for j in range(ctrnn.N_INTER):
+        for i in range(ctrnn.N_INTER):
             perm[30 + 5 * j + i] = 30 + 5 * ii[j] + ii[i]
-    for j in range(ctl.N_INTER):
-        for k in range(ctl.N_OUTPUT):
+    for j in range(ctrnn.N_INTER):
+        for k in range(ctrnn.N_OUTPUT):
             perm[55 + 3 * j + k] = 55 + 3 * ii[j] + io[k]
-    for i in range(ctl.N_INTER):
+    for i in range(ctrnn.N_INTER):
         perm[70 + i] = 70 + ii[i]  # decay constants of N7..N11; gene 75 (N14) is its own
         perm[77 + i] = 77 + ii[i]  # biases of N7..N11; 76 (sensory), 82 (N14), 83 (gain) own
     return perm
@@ -66,12 +66,12 @@ def _gene_mirror() -> np.ndarray:
 
 GENE_MIRROR = _gene_mirror()
 # a gene's pair is {k, GENE_MIRROR[k]}; the smaller index stands for it in the free parameters
-FREE_GENES = np.flatnonzero(np.arange(ctl.N_GENES) <= GENE_MIRROR)
+FREE_GENES = np.flatnonzero(np.arange(ctrnn.N_GENES) <= GENE_MIRROR)
 N_FREE = len(FREE_GENES)  # 46
-_POSITION = np.full(ctl.N_GENES, -1)
+_POSITION = np.full(ctrnn.N_GENES, -1)
 _POSITION[FREE_GENES] = np.arange(N_FREE)
 # EXPAND[k]: the free parameter that gene k takes its value from
-EXPAND = _POSITION[np.minimum(np.arange(ctl.N_GENES), GENE_MIRROR)]
+EXPAND = _POSITION[np.minimum(np.arange(ctrnn.N_GENES), GENE_MIRROR)]
 
 
 def mirror(genes: np.ndarray) -> np.ndarray:
@@ -110,7 +110,7 @@ def is_symmetric(genes: np.ndarray) -> bool:
 
 
 # the tied pairs {k, GENE_MIRROR[k]} with k < GENE_MIRROR[k] (38), by their smaller gene
-PAIR_LOW = np.flatnonzero(np.arange(ctl.N_GENES) < GENE_MIRROR)
+PAIR_LOW = np.flatnonzero(np.arange(ctrnn.N_GENES) < GENE_MIRROR)
 PAIR_HIGH = GENE_MIRROR[PAIR_LOW]
 N_ANTISYMMETRIC = len(PAIR_LOW)  # 38 = 84 - 46
 
@@ -129,8 +129,8 @@ def from_release_coordinates(y: np.ndarray) -> np.ndarray:
     symmetric value plus and minus its half-difference y - 0.5, clipped to [0, 1] (the inverse
     of `release_coordinates` on genotypes in [0, 1])."""
     y = np.asarray(y, dtype=float)
-    if y.shape[-1] != ctl.N_GENES:
-        raise ValueError(f"release coordinates are {ctl.N_GENES} numbers, got {y.shape[-1]}")
+    if y.shape[-1] != ctrnn.N_GENES:
+        raise ValueError(f"release coordinates are {ctrnn.N_GENES} numbers, got {y.shape[-1]}")
     genes = expand(y[..., :N_FREE])
     half = y[..., N_FREE:] - 0.5
     genes[..., PAIR_LOW] += half
@@ -141,4 +141,4 @@ def from_release_coordinates(y: np.ndarray) -> np.ndarray:
 def search_dimension(symmetry: str) -> int:
     """Genes an optimiser searches over: 84 (also in the release coordinates), or 46 for
     mirror-symmetric genotypes."""
-    return N_FREE if symmetry == "mirror" else ctl.N_GENES
+    return N_FREE if symmetry == "mirror" else ctrnn.N_GENES

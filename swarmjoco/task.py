@@ -11,6 +11,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from swarmjoco import controllers as cs
 from swarmjoco import geometry as g
 from swarmjoco import team as tm
 from swarmjoco.sensors import pairwise_distances
@@ -176,8 +177,7 @@ class TaskConfig:
         layout_of(self)  # raises if the team does not fit its start circle
         if self.mode not in ("evolution", "postevaluation"):
             raise ValueError(f"mode must be 'evolution' or 'postevaluation', not {self.mode!r}")
-        if self.controller not in ("ctrnn", "heuristic"):  # swarmjoco.controllers.NAMES
-            raise ValueError(f"controller must be 'ctrnn' or 'heuristic', not {self.controller!r}")
+        cs.get(self.controller)  # raises ValueError naming the registered controllers
         if not isinstance(self.cycles, int) or self.cycles < 1:
             raise ValueError(f"cycles must be a positive integer, not {self.cycles!r}")
         if self.noise_mode not in ("multiplicative", "additive"):

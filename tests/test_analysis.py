@@ -10,13 +10,13 @@ import pytest
 from test_postevaluation import random_genes, spinner_genes
 
 from swarmjoco import analysis as an
-from swarmjoco import controller as ctl
 from swarmjoco import engine as en
 from swarmjoco import figures
 from swarmjoco import geometry as g
 from swarmjoco import postevaluation as pe
 from swarmjoco import task as tk
 from swarmjoco.cli import main
+from swarmjoco.controllers import ctrnn
 
 SPIN_RATE = 2 * g.MAX_WHEEL_SPEED / g.WHEEL_SEPARATION  # 1.625 rad/s, counter-clockwise
 
@@ -73,7 +73,7 @@ def test_heading_spectrum_peak_is_the_signed_rotation_frequency():
 @pytest.fixture
 def spin_file(tmp_path):
     path = tmp_path / "spin.json"
-    ctl.save_genotype(path, spinner_genes())
+    ctrnn.save_genotype(path, spinner_genes())
     return path
 
 
@@ -142,7 +142,7 @@ def test_find_trial_takes_the_first_success_in_order(monkeypatch):
 
 def test_disrupt_test_a_json_and_figure(tmp_path, capsys):
     path = tmp_path / "rand.json"
-    ctl.save_genotype(path, random_genes())
+    ctrnn.save_genotype(path, random_genes())
     out = tmp_path / "d"
     argv = ["analyze", "disrupt", str(path), "--test", "A", "--out", str(out), "--repeats", "1",
             "--cycles", "110", "--env", "L", "--levels", "18,180", "--quiet",
@@ -351,7 +351,7 @@ def test_reassign_writes_a_figure_of_its_success_rates(tmp_path, capsys):
     from swarmjoco.analysis.reassign import reassignment_figure
 
     path = tmp_path / "g.json"
-    ctl.save_genotype(path, random_genes())
+    ctrnn.save_genotype(path, random_genes())
     out = tmp_path / "re"
     argv = ["analyze", "reassign", str(path), "--out", str(out), "--repeats", "1",
             "--cycles", "30", "--at", "10", "--workers", "1", "--quiet"]  # fmt: skip
@@ -424,7 +424,7 @@ def test_failures_end_where_the_robots_touch(tmp_path, capsys, genes, cause):
     assert sum(e["collisions_by_place"].values()) == len(failures)
     # the command writes the three files and refuses to overwrite them
     path = tmp_path / "g.json"
-    ctl.save_genotype(path, genes)
+    ctrnn.save_genotype(path, genes)
     argv = ["analyze", "failures", str(path), "--out", str(tmp_path / "f"), "--env", "L",
             "--repeats", "1", "--cycles", "400", "--quiet", "--workers", "1"]  # fmt: skip
     assert main(argv) == 0
@@ -484,7 +484,7 @@ def test_an_interrupted_disruption_test_continues_where_it_stopped(tmp_path, mon
 
 def test_disrupt_command_removes_its_kept_chunks_once_written(tmp_path, capsys):
     path = tmp_path / "g.json"
-    ctl.save_genotype(path, random_genes())
+    ctrnn.save_genotype(path, random_genes())
     out = tmp_path / "d"
     argv = ["analyze", "disrupt", str(path), "--test", "B", "--out", str(out), "--repeats",
             "1", "--cycles", "20", "--levels", "36", "--env", "R", "--quiet", "--workers",

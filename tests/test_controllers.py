@@ -11,18 +11,20 @@ import golden
 import numpy as np
 import pytest
 
+from swarmjoco import api
 from swarmjoco import controllers as cs
 from swarmjoco import engine as en
 from swarmjoco import geometry as g
 from swarmjoco import task as tk
 from swarmjoco.cli import main
-from swarmjoco.controller import load_genotype
+from swarmjoco.controllers import ctrnn, heuristic
+from swarmjoco.controllers.ctrnn import load_genotype
 
 DATA = Path(__file__).parent / "data"
 GENOTYPE = DATA / "long_seed1_gen89.json"
 PAPER = ("IR", "IR", "AL")
-H = cs.Heuristic()
-P = dict(zip(cs.HEURISTIC_PARAMS, cs.HEURISTIC_DEFAULTS, strict=True))
+H = heuristic.Heuristic()
+P = dict(zip(heuristic.HEURISTIC_PARAMS, heuristic.HEURISTIC_DEFAULTS, strict=True))
 
 
 def _inputs(ir0=(0, 0, 0, 0), ir1=(0, 0, 0, 0), light=(0, 0), mics=((0, 0), (0, 0), (1, 1))):
@@ -37,7 +39,7 @@ def _inputs(ir0=(0, 0, 0, 0), ir1=(0, 0, 0, 0), light=(0, 0), mics=((0, 0), (0, 
 
 
 def _step(x, state=None, params=None):
-    params = H.decode(cs.HEURISTIC_DEFAULTS if params is None else params)
+    params = H.decode(heuristic.HEURISTIC_DEFAULTS if params is None else params)
     state = H.initial_state(1, 3) if state is None else state
     return H.step(state, x, params, PAPER)
 
@@ -48,7 +50,7 @@ def test_ctrnn_protocol_first_step_by_hand():
     # genes 0.5: weights and the inter/N14 biases 0, gain 7, sensory bias -3. From y = 0 one
     # step gives sensory y = g I (tau = dt), outputs y = sum of w (= 0) x rates: wheels
     # -0.065 + 0.13 sigma(0) = 0 and eta = sigma(0 + 0) = 0.5
-    c = cs.CTRNN()
+    c = ctrnn.CTRNN()
     net = c.decode(np.full((1, 84), 0.5)).take(np.array([0]))
     inputs = np.array([[[0.1, 0.2, 0.3, 0.4, 0.5, 0.6]] * 3])
     y, wheels, eta = c.step(c.initial_state(1, 3), inputs, net, PAPER)
@@ -75,8 +77,8 @@ def test_a_wrong_parameter_count_is_one_clear_error():
     config = tk.TaskConfig(cycles=5, controller="heuristic")
     with pytest.raises(ValueError, match="heuristic controller takes 9 parameters .* got 84"):
         en.Engine().run(np.full((1, 84), 0.5), [en.Trial(0, "L", 1)], config)
-    with pytest.raises(ValueError, match="controller must be 'ctrnn' or 'heuristic'"):
-        tk.TaskConfig(controller="random")
+    with pytest.raises(ValueError, match="controller must be one of ctrnn, heuristic, not 'rand'"):
+        tk.TaskConfig(controller="rand")
 
 
 def test_the_default_controller_keeps_the_config_dict():
@@ -84,12 +86,34 @@ def test_the_default_controller_keeps_the_config_dict():
     assert tk.TaskConfig(controller="heuristic").to_dict()["controller"] == "heuristic"
 
 
+def test_one_registry_names_the_controllers_a_trial_can_run():
+    # the names TaskConfig.controller takes are the registry's, each its controller's own name;
+    # the external stand-in (commands from outside) is not one of them
+    assert cs.NAMES == ("ctrnn", "heuristic")
+    assert [cs.get(name).name for name in cs.NAMES] == ["ctrnn", "heuristic"]
+    assert cs.get("ctrnn").n_params == 84 and cs.get("heuristic").n_params == 9
+    with pytest.raises(ValueError, match="controller must be one of ctrnn, heuristic, not 'neat'"):
+        cs.get("neat")
+    assert cs.EXTERNAL.name == "external" and cs.EXTERNAL.n_params == 0
+    assert "external" not in cs.NAMES
+
+
+def test_the_heuristic_defaults_come_as_a_fresh_copy_each_time():
+    # docs/model.md's table of the nine parameters, in order
+    first = heuristic.default_params()
+    assert first.tolist() == [0.04, 0.25, 10.0, 30.0, 0.06, 0.22, 1.2, 3.0, 0.85]
+    first[0] = 1.0  # a caller's change stays its own
+    assert heuristic.default_params()[0] == 0.04
+    rows = api.heuristic_params()  # the API's population of one, (1, 9)
+    assert rows.shape == (1, 9) and rows[0].tolist() == heuristic.default_params().tolist()
+
+
 # ----------------------------------------------------------------------------------------------
 # The heuristic's rules on hand-made inputs
 def test_wheel_speeds_from_speed_and_turn():
     # v -+ omega L / 2 with L = 0.08 m, then clipped to 0.065 m/s
-    np.testing.assert_allclose(cs.wheel_speeds(np.array(0.03), np.array(0.5)), [0.01, 0.05])
-    np.testing.assert_allclose(cs.wheel_speeds(np.array(0.05), np.array(1.0)), [0.01, 0.065])
+    np.testing.assert_allclose(heuristic.wheel_speeds(np.array(0.03), np.array(0.5)), [0.01, 0.05])
+    np.testing.assert_allclose(heuristic.wheel_speeds(np.array(0.05), np.array(1.0)), [0.01, 0.065])
 
 
 def test_roles_emit_r_al_and_silence_the_r_ir():
@@ -165,7 +189,7 @@ def test_r_al_turns_away_for_al_burst_cycles_once_the_far_sensor_sees_the_light(
 def test_wheel_speeds_and_eta_stay_within_limits_on_any_readings():
     rng = np.random.default_rng(3)
     state = H.initial_state(50, 3)
-    params = H.decode(cs.HEURISTIC_DEFAULTS).take(np.zeros(50, dtype=int))
+    params = H.decode(heuristic.HEURISTIC_DEFAULTS).take(np.zeros(50, dtype=int))
     for _ in range(20):
         x = rng.uniform(0, 1, size=(50, 3, 6)) * rng.integers(0, 2, size=(50, 3, 6))
         state, wheels, eta = H.step(state, x, params, PAPER)
@@ -176,8 +200,8 @@ def test_wheel_speeds_and_eta_stay_within_limits_on_any_readings():
 def test_the_engine_runs_the_heuristic_with_its_roles_on_the_numpy_path():
     config = tk.TaskConfig(cycles=40, noise=False, controller="heuristic")
     trials = [en.Trial(0, "L", 5), en.Trial(0, "R", 6)]
-    a = en.Engine(kernels=True).run(cs.HEURISTIC_DEFAULTS[None], trials, config)
-    b = en.Engine(kernels=False).run(cs.HEURISTIC_DEFAULTS[None], trials, config)
+    a = en.Engine(kernels=True).run(heuristic.HEURISTIC_DEFAULTS[None], trials, config)
+    b = en.Engine(kernels=False).run(heuristic.HEURISTIC_DEFAULTS[None], trials, config)
     # R_AL (robot 2) always emits, the R_IR never
     np.testing.assert_array_equal(a.eta_emitted_mean[:, :2], 0.0)
     np.testing.assert_array_equal(a.eta_emitted_mean[:, 2], 1.0)

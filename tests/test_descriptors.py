@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from swarmjoco import controller as ctl
 from swarmjoco import engine as en
 from swarmjoco import task as tk
+from swarmjoco.controllers import ctrnn
 from swarmjoco.evolution import generation as ev
 
 GENOTYPE = Path(__file__).parent / "data" / "long_seed1_gen89.json"
@@ -106,7 +106,7 @@ def test_turn_contingency_by_hand():
 
 
 def test_engine_descriptors_match_its_recorded_trajectory():
-    genes, _ = ctl.load_genotype(GENOTYPE)
+    genes, _ = ctrnn.load_genotype(GENOTYPE)
     config = replace(tk.EVOLUTION, cycles=300)
     trials = [en.Trial(0, "L", 11), en.Trial(0, "R", 12)]
     rec: dict[int, list] = {0: [], 1: []}
@@ -146,7 +146,7 @@ def test_engine_descriptors_match_its_recorded_trajectory():
 def test_evaluator_returns_the_descriptors_of_its_trials():
     from swarmjoco import Evaluator
 
-    genes, _ = ctl.load_genotype(GENOTYPE)
+    genes, _ = ctrnn.load_genotype(GENOTYPE)
     population = np.stack([genes, np.full(84, 0.5)])
     with Evaluator(seed=2, config={"cycles": 60}) as evaluator:
         scores = evaluator.evaluate(population)

@@ -11,7 +11,8 @@ import pytest
 from swarmjoco import controllers as cs
 from swarmjoco import engine as en
 from swarmjoco import task as tk
-from swarmjoco.controller import save_genotype
+from swarmjoco.controllers.ctrnn import save_genotype
+from swarmjoco.controllers.heuristic import HEURISTIC_DEFAULTS
 
 CFG = tk.TaskConfig(cycles=120)
 
@@ -272,7 +273,7 @@ def test_trials_stepped_with_the_commands_from_outside_are_the_trials_run(genoty
     team = tk.postevaluation_config(
         cycles=150, team="IR,AL,IR,IR", reassign_cycle=60, reassign_team="IR,IR,AL,IR"
     )
-    params = np.tile(cs.HEURISTIC_DEFAULTS, (2, 1))
+    params = np.tile(HEURISTIC_DEFAULTS, (2, 1))
     trials = [en.Trial(0, "L", 5, start=3), en.Trial(1, "R", 6)]
     heuristic = replace(team, controller="heuristic")
     ref = en.Engine().run(params, trials, heuristic)

@@ -13,11 +13,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from swarmjoco import controller as ctl
 from swarmjoco import engine as en
 from swarmjoco import geometry as g
 from swarmjoco import sensors as sn
 from swarmjoco import task as tk
+from swarmjoco.controllers import ctrnn
 from swarmjoco.physics import SwarmPhysics
 
 CYCLES = 600
@@ -29,7 +29,7 @@ TRIALS = [en.Trial(0, "L", 11), en.Trial(0, "R", 12), en.Trial(0, "L", 13, start
 
 def genes() -> np.ndarray:
     """A genotype whose robots drive into the walls and each other within 600 cycles."""
-    return np.random.default_rng(9).uniform(size=ctl.N_GENES)
+    return np.random.default_rng(9).uniform(size=ctrnn.N_GENES)
 
 
 def engine_run():
@@ -49,16 +49,16 @@ def physics_run(trial: en.Trial):
     pose0 = en.start_pose(trial, start_rng)
     phys = SwarmPhysics(trial.env)
     phys.reset(pose0)
-    net = ctl.decode(genes()[None])
-    y = np.zeros((1, 3, ctl.N_NEURONS))
+    net = ctrnn.decode(genes()[None])
+    y = np.zeros((1, 3, ctrnn.N_NEURONS))
     rows, path = [], [pose0[:, :2]]
     for _ in range(CYCLES):
         pose = phys.pose()
         ir, light, sound = phys.ir_readings(), phys.light(), phys.sound()
         s_self, s_nonself = phys.sound_components()
         inputs = sn.network_inputs(ir[None], light[None], sound[None])
-        y = ctl.ctrnn_step(y, inputs, net)
-        wheels, eta = ctl.motor_outputs(y, net)
+        y = ctrnn.ctrnn_step(y, inputs, net)
+        wheels, eta = ctrnn.motor_outputs(y, net)
         heard = phys.eta()
         phys.step(wheels[0], eta=eta[0])
         rows.append(

@@ -21,12 +21,12 @@ from gymnasium.utils.env_checker import check_env
 from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
 from test_docs import python_blocks  # one reader of a page's ```python blocks
 
-from swarmjoco import controllers as cs
 from swarmjoco import engine as en
 from swarmjoco import envs
 from swarmjoco import rendering as rd
 from swarmjoco import task as tk
 from swarmjoco.benchmarks import envs as envs_benchmark
+from swarmjoco.controllers.heuristic import HEURISTIC_DEFAULTS
 from swarmjoco.errors import ParameterError
 from swarmjoco.evaluation import evaluate_genotype
 from swarmjoco.trace import trace_trial
@@ -222,7 +222,7 @@ def test_the_heuristic_through_parallel_env_is_evaluate_on_the_same_seeds():
     # the call behind `swarmjoco evaluate --controller heuristic --seed 1 --cycles 300`, under
     # the postevaluation's rule (a collision ends the trial: early ends, and timeouts)
     cfg = tk.postevaluation_config(cycles=CYCLES)
-    params = cs.HEURISTIC_DEFAULTS
+    params = HEURISTIC_DEFAULTS
     heuristic = replace(cfg, controller="heuristic")
     summary = evaluate_genotype(params, n_trials=4, seed=1, config=heuristic)
     assert {t["end"] for t in summary["trials"]} >= {"robot_wall", "timeout"}
@@ -320,7 +320,7 @@ def test_the_heuristic_script_prints_the_trials_of_evaluate(monkeypatch, capsys)
     runpy.run_path(str(ROOT / "scripts" / "pettingzoo_heuristic.py"), run_name="__main__")
     lines = capsys.readouterr().out.splitlines()
     cfg = tk.TaskConfig(cycles=40, controller="heuristic")
-    summary = evaluate_genotype(cs.HEURISTIC_DEFAULTS, n_trials=2, seed=3, config=cfg)
+    summary = evaluate_genotype(HEURISTIC_DEFAULTS, n_trials=2, seed=3, config=cfg)
     assert len(lines) == 2
     for line, rec in zip(lines, summary["trials"], strict=True):
         assert line.startswith(f"Env. {rec['env']} seed {rec['seed']}: {rec['end']} after 40")

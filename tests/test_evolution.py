@@ -18,9 +18,9 @@ import pytest
 from deap import tools
 
 from swarmjoco import cli
-from swarmjoco import controller as ctl
 from swarmjoco import evolution as evo
 from swarmjoco import task as tk
+from swarmjoco.controllers import ctrnn
 
 # validation every ~4,100 trial-cycles (about every other generation), 24 trials of 40 cycles
 TINY_VALIDATION = dict(validation_interval=0.07, validation_repeats=1, validation_cycles=40)
@@ -97,13 +97,13 @@ def assert_same_run(a: Path, b: Path) -> None:
     ca, cb = checkpoint_arrays(a), checkpoint_arrays(b)
     np.testing.assert_array_equal(ca.pop("population"), cb.pop("population"))
     assert ca == cb
-    ga, ma = ctl.load_genotype(Path(a) / evo.BEST)
-    gb, mb = ctl.load_genotype(Path(b) / evo.BEST)
+    ga, ma = ctrnn.load_genotype(Path(a) / evo.BEST)
+    gb, mb = ctrnn.load_genotype(Path(b) / evo.BEST)
     np.testing.assert_array_equal(ga, gb)
     assert (ma["fitness"], ma["generation"]) == (mb["fitness"], mb["generation"])
     if (Path(a) / evo.CHAMPION).exists() or (Path(b) / evo.CHAMPION).exists():
-        ga, ma = ctl.load_genotype(Path(a) / evo.CHAMPION)
-        gb, mb = ctl.load_genotype(Path(b) / evo.CHAMPION)
+        ga, ma = ctrnn.load_genotype(Path(a) / evo.CHAMPION)
+        gb, mb = ctrnn.load_genotype(Path(b) / evo.CHAMPION)
         np.testing.assert_array_equal(ga, gb)
         assert ma["validation"] == mb["validation"]
 
@@ -111,7 +111,7 @@ def assert_same_run(a: Path, b: Path) -> None:
 # ----------------------------------------------------------------------------------------------
 # Operators
 def _population(n, rng, fitness=None):
-    genes = rng.uniform(size=(n, ctl.N_GENES))
+    genes = rng.uniform(size=(n, ctrnn.N_GENES))
     fit = rng.uniform(0, 10, size=n) if fitness is None else np.asarray(fitness, dtype=float)
     return genes, fit
 
@@ -143,7 +143,7 @@ def test_elite_survives_unchanged_and_genes_stay_in_unit_interval():
     p = evo.EvolutionParams(mutation_sigma=3.0)  # huge steps: clipping must act
     genes, fit = _population(80, rng)
     new = _breed(genes, fit, p)
-    assert new.shape == (80, ctl.N_GENES)
+    assert new.shape == (80, ctrnn.N_GENES)
     top = np.argsort(-fit, kind="stable")[:3]
     np.testing.assert_array_equal(new[:3], genes[top])
     assert new.min() >= 0.0 and new.max() <= 1.0
@@ -152,7 +152,7 @@ def test_elite_survives_unchanged_and_genes_stay_in_unit_interval():
 
 def test_mutation_rate_is_per_gene_probability():
     p = evo.EvolutionParams(population=1000, elitism=0, crossover=0.0)
-    genes = np.full((1000, ctl.N_GENES), 0.5)
+    genes = np.full((1000, ctrnn.N_GENES), 0.5)
     new = _breed(genes, np.ones(1000), p, seed=3)
     rate = np.mean(new != 0.5)
     assert abs(rate - 0.15) < 0.01
@@ -163,7 +163,7 @@ def test_mutation_rate_is_per_gene_probability():
 def test_crossover_rate_is_per_pair_probability():
     n = 2000
     p = evo.EvolutionParams(population=n, elitism=0, mutation_indpb=0.0)
-    genes = np.repeat(np.arange(n, dtype=float)[:, None] / n, ctl.N_GENES, axis=1)
+    genes = np.repeat(np.arange(n, dtype=float)[:, None] / n, ctrnn.N_GENES, axis=1)
     new = _breed(genes, np.ones(n), p, seed=4)
     mixed = np.array([len(set(row)) > 1 for row in new])
     # both children of a crossed pair are mixed (one-point, cut in 1..83)
@@ -224,9 +224,9 @@ def test_outputs_and_caller_random_state_untouched(tmp_path):
             "genes",
             "seeds",
         } <= set(d)
-        assert d["best"] >= d["mean"] >= d["min"] >= 0 and len(d["genes"]) == ctl.N_GENES
+        assert d["best"] >= d["mean"] >= d["min"] >= 0 and len(d["genes"]) == ctrnn.N_GENES
     assert lines[0]["cpu_seconds"] > 0 and lines[2]["cpu_seconds"] > lines[0]["cpu_seconds"]
-    genes, meta = ctl.load_genotype(tmp_path / "run-00" / evo.BEST)
+    genes, meta = ctrnn.load_genotype(tmp_path / "run-00" / evo.BEST)
     best = max(lines, key=lambda d: d["best"])
     assert meta["fitness"] == best["best"] and meta["generation"] == best["generation"]
     assert genes.tolist() == best["genes"]
@@ -264,7 +264,7 @@ def test_cpu_seconds_stops_and_extending_generations_resumes(tmp_path):
     assert again[0].stopped == "already complete" and again[0].generations == 3
     # a complete run's files stay untouched (best.json and champion.json keep generations 3)
     assert {p.name: p.read_bytes() for p in (tmp_path / "run-00").iterdir()} == before
-    assert ctl.load_genotype(tmp_path / "run-00" / evo.BEST)[1]["config"]["generations"] == 3
+    assert ctrnn.load_genotype(tmp_path / "run-00" / evo.BEST)[1]["config"]["generations"] == 3
 
 
 def test_torn_log_and_stale_best_are_repaired_on_resume(tmp_path):
@@ -275,7 +275,7 @@ def test_torn_log_and_stale_best_are_repaired_on_resume(tmp_path):
     ref_lines = (tmp_path / "ref" / "run-00" / evo.LOG).read_bytes().split(b"\n")
     with open(run / evo.LOG, "ab") as fh:
         fh.write(ref_lines[2] + b"\n" + ref_lines[3][:25])
-    ctl.save_genotype(run / evo.BEST, np.zeros(ctl.N_GENES), fitness=1e9)
+    ctrnn.save_genotype(run / evo.BEST, np.zeros(ctrnn.N_GENES), fitness=1e9)
     (run / ".checkpoint.npz.abc.tmp").write_bytes(b"half")
     evo.evolve(tmp_path / "cut", tiny(generations=4), progress=False)
     assert not (run / ".checkpoint.npz.abc.tmp").exists()
@@ -564,9 +564,9 @@ def test_folder_without_checkpoint_is_refused_and_no_run_starts(tmp_path, capsys
 def _es_state(centre: float, eps=None):
     from swarmjoco.evolution.checkpoint import OpenAIESState
 
-    z = np.zeros(ctl.N_GENES)
+    z = np.zeros(ctrnn.N_GENES)
     rng = np.random.default_rng(3).bit_generator.state
-    c = np.full(ctl.N_GENES, centre)
+    c = np.full(ctrnn.N_GENES, centre)
     return OpenAIESState(rng=rng, py_random=(), centre=c, m=z.copy(), v=z.copy(), eps=eps)
 
 
@@ -574,12 +574,12 @@ def test_openai_es_first_adam_step_follows_the_centred_rank_gradient():
     from swarmjoco.evolution.algorithms import OpenAIES
 
     algo = OpenAIES(evo.EvolutionParams(algorithm="openai-es", population=4, es_weight_decay=0))
-    eps = np.random.default_rng(1).standard_normal((2, ctl.N_GENES))
+    eps = np.random.default_rng(1).standard_normal((2, ctrnn.N_GENES))
     st = _es_state(0.5, eps)
     # fitness of +e0, -e0, +e1, -e1: ranks 3, 0, 1, 2 -> utilities 1/2, -1/2, -1/6, 1/6,
     # pair weights 1 and -1/3, gradient (e0 - e1 / 3) / 4; Adam's first step (m = 0.1 g,
     # v = 0.001 g^2, bias correction sqrt(0.001) / 0.1) is lr * sign(gradient) up to its epsilon
-    st, _ = algo.tell(st, np.zeros((4, ctl.N_GENES)), np.array([4.0, 1.0, 2.0, 3.0]))
+    st, _ = algo.tell(st, np.zeros((4, ctrnn.N_GENES)), np.array([4.0, 1.0, 2.0, 3.0]))
     grad = (eps[0] - eps[1] / 3.0) / 4.0
     step = 0.01 * np.sqrt(0.001) / 0.1 * (0.1 * grad) / (np.sqrt(0.001) * np.abs(grad) + 1e-8)
     np.testing.assert_allclose(st.centre, 0.5 + step, rtol=0, atol=1e-15)
@@ -591,12 +591,12 @@ def test_openai_es_ties_give_no_gradient_and_weight_decay_pulls_to_the_middle():
     from swarmjoco.evolution.algorithms import OpenAIES
 
     algo = OpenAIES(evo.EvolutionParams(algorithm="openai-es", population=4))
-    st = _es_state(0.5, np.ones((2, ctl.N_GENES)))
-    st, _ = algo.tell(st, np.zeros((4, ctl.N_GENES)), np.zeros(4))  # all tied: every weight 0
-    np.testing.assert_array_equal(st.centre, np.full(ctl.N_GENES, 0.5))
+    st = _es_state(0.5, np.ones((2, ctrnn.N_GENES)))
+    st, _ = algo.tell(st, np.zeros((4, ctrnn.N_GENES)), np.zeros(4))  # all tied: every weight 0
+    np.testing.assert_array_equal(st.centre, np.full(ctrnn.N_GENES, 0.5))
     # g = 0.005 * (0.7 - 0.5): Adam's first step is about -lr
-    st = _es_state(0.7, np.ones((2, ctl.N_GENES)))
-    st, _ = algo.tell(st, np.zeros((4, ctl.N_GENES)), np.zeros(4))
+    st = _es_state(0.7, np.ones((2, ctrnn.N_GENES)))
+    st, _ = algo.tell(st, np.zeros((4, ctrnn.N_GENES)), np.zeros(4))
     g = 0.005 * 0.2
     step = 0.01 * np.sqrt(0.001) / 0.1 * (0.1 * g) / (np.sqrt(0.001) * g + 1e-8)
     np.testing.assert_allclose(st.centre, 0.7 - step, rtol=0, atol=1e-15)
@@ -725,7 +725,7 @@ def test_a_run_keeps_a_champion_postevaluated_above_every_candidate(tmp_path):
     50%, none can replace it."""
     out = tmp_path / "run"
     evo.evolve(out, tiny(generations=2), progress=False)
-    first = ctl.load_genotype(out / "run-00" / evo.CHAMPION)[1]["generation"]
+    first = ctrnn.load_genotype(out / "run-00" / evo.CHAMPION)[1]["generation"]
     evo.evolve(tmp_path / "control", tiny(generations=12), progress=False)
     control = evo.read_log(tmp_path / "control" / "run-00" / evo.LOG)
     later = {p["champion"]["generation"] for p in evo.validation_points(control[2:])}
@@ -739,7 +739,7 @@ def test_a_run_keeps_a_champion_postevaluated_above_every_candidate(tmp_path):
     assert {p["champion"]["generation"] for p in evo.validation_points(log[2:])} == {first}
     validated = [d["validation"] for d in log[2:] if "validation" in d]
     assert validated and all(v["postevaluated"] == {str(first): 0.5} for v in validated)
-    assert ctl.load_genotype(out / "run-00" / evo.CHAMPION)[1]["generation"] == first
+    assert ctrnn.load_genotype(out / "run-00" / evo.CHAMPION)[1]["generation"] == first
     # evolution itself is the control's, generation for generation
     strip = lambda d: {k: v for k, v in d.items() if k != "validation"}  # noqa: E731
     assert [strip(d) for d in log_without_timing(out / "run-00")] == [
@@ -763,7 +763,7 @@ def test_run_logs_costs_markers_and_champion(tmp_path):
     for d in validated:
         assert [c["label"] for c in d["validation"]["candidates"]] == ["top1", "top2", "top3"]
         assert all(c["trials"] == 24 for c in d["validation"]["candidates"])
-    genes, meta = ctl.load_genotype(tmp_path / "run-00" / evo.CHAMPION)
+    genes, meta = ctrnn.load_genotype(tmp_path / "run-00" / evo.CHAMPION)
     best = max(
         (c for d in validated for c in d["validation"]["candidates"]),
         key=lambda c: (c["worse_success"], c["mean_fitness"]),
@@ -838,7 +838,7 @@ def test_a_four_robot_run_validates_on_its_own_team(tmp_path):
     val = [d["validation"] for d in lines if "validation" in d][-1]
     # a team of 4 has P1..P16: 16 starts x 1 repeat x 2 environments
     assert all(c["trials"] == 32 for c in val["candidates"])
-    _genes, meta = ctl.load_genotype(tmp_path / "run-00" / evo.CHAMPION)
+    _genes, meta = ctrnn.load_genotype(tmp_path / "run-00" / evo.CHAMPION)
     assert meta["validation_set"]["starts"] == "P1..P16"
     assert all(0 <= d["best_eta_emitted"]["AL"] <= 1 for d in lines)
 
@@ -880,8 +880,8 @@ def test_worse_environment_fitness_steers_the_run_and_is_its_own_setting(tmp_pat
 
 
 def _genotype_file(path: Path, value: float | None = None) -> np.ndarray:
-    genes = np.linspace(0.0, 1.0, ctl.N_GENES) if value is None else np.full(ctl.N_GENES, value)
-    ctl.save_genotype(path, genes)
+    genes = np.linspace(0.0, 1.0, ctrnn.N_GENES) if value is None else np.full(ctrnn.N_GENES, value)
+    ctrnn.save_genotype(path, genes)
     return genes
 
 
@@ -893,7 +893,7 @@ def test_initial_genotype_is_where_each_optimiser_starts(tmp_path):
     # the GA: the genotype first, then mutants of it; no mutation leaves 80 copies
     ga = GeneticAlgorithm(evo.EvolutionParams(initial_genotype=start))
     pop = ga.init(seed=3).population
-    assert pop.shape == (80, ctl.N_GENES) and np.array_equal(pop[0], genes)
+    assert pop.shape == (80, ctrnn.N_GENES) and np.array_equal(pop[0], genes)
     moved = pop[1:] != genes
     assert 0.12 < moved.mean() < 0.18  # mutation_indpb 0.15 of 79 x 84 genes
     assert pop.min() >= 0.0 and pop.max() <= 1.0

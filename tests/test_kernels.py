@@ -16,7 +16,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from swarmjoco import controller as ctl
 from swarmjoco import engine as en
 from swarmjoco import geometry as g
 from swarmjoco import kernels as kn
@@ -24,6 +23,7 @@ from swarmjoco import sensors as sn
 from swarmjoco import task as tk
 from swarmjoco.analysis.disruption import Disruption
 from swarmjoco.benchmarks import engine as benchmark
+from swarmjoco.controllers import ctrnn
 from swarmjoco.team import PAPER
 
 TOL = dict(rtol=1e-12, atol=1e-14)
@@ -68,8 +68,8 @@ def random_state(rng: np.random.Generator, n: int) -> dict:
         "light_xy": rng.uniform(-1.0, 1.0, (n, 2)),
         # the engine's draws in [0, 1) (Generator.random); U(-0.1, 0.1) is -0.1 + 0.2 x
         "draws": rng.random((n, 4, PAPER.noise_per_cycle)),
-        "genes": rng.uniform(size=(n, ctl.N_GENES)),
-        "y": rng.normal(scale=3.0, size=(n, 3, ctl.N_NEURONS)),
+        "genes": rng.uniform(size=(n, ctrnn.N_GENES)),
+        "y": rng.normal(scale=3.0, size=(n, 3, ctrnn.N_NEURONS)),
     }
 
 
@@ -77,7 +77,7 @@ def reference_cycle(st: dict, k: int, noise_on: bool, mode: str) -> dict:
     """Steps (1)-(3) of a cycle with the numpy functions, as the engine's numpy path does them."""
     n = len(st["pose"])
     u = -0.1 + 0.2 * st["draws"][:, k]
-    net = ctl.decode(st["genes"])
+    net = ctrnn.decode(st["genes"])
     ir = sn.ir_readings(st["sd"][:, IR_ADR])
     mics, al_points, al_axes = sn.sensor_points(st["pose"])
     light = sn.light_readings_at(al_points, al_axes, st["light_xy"])
@@ -88,8 +88,8 @@ def reference_cycle(st: dict, k: int, noise_on: bool, mode: str) -> dict:
         light = np.clip(sn.apply_noise(light, u[:, SL["light"]], mode), 0.0, 1.0)
         sound = np.clip(sn.apply_noise(sound, u[:, SL["sound"]].reshape(n, 3, 2), mode), 0, 1)
     inputs = sn.network_inputs(ir, light, sound)
-    y = ctl.ctrnn_step(st["y"], inputs, net)
-    wheels, eta = ctl.motor_outputs(y, net)
+    y = ctrnn.ctrnn_step(st["y"], inputs, net)
+    wheels, eta = ctrnn.motor_outputs(y, net)
     if noise_on:
         wheels = wheels * (1.0 + u[:, SL["wheel"]].reshape(n, 3, 2))
     vel = sn.wheel_velocity(wheels, st["pose"][..., 2])
@@ -105,7 +105,7 @@ def reference_cycle(st: dict, k: int, noise_on: bool, mode: str) -> dict:
 
 def kernel_cycle(st: dict, k: int, noise_on: bool, mode: str) -> dict:
     n = len(st["pose"])
-    net = ctl.decode(st["genes"])
+    net = ctrnn.decode(st["genes"])
     y = st["y"].copy()
     e = np.exp(-(y + net.bias[:, None, :]))
     inputs = np.empty((n, 3, 6))
@@ -472,7 +472,7 @@ def counted_kernel(monkeypatch):
     ids=["evolution", "additive-linear", "postevaluation", "noise-off", "c_max-1"],
 )
 def test_the_engine_gives_the_same_trials_on_both_paths(cfg, counted_kernel):
-    genes = np.random.default_rng(5).uniform(size=(6, ctl.N_GENES))
+    genes = np.random.default_rng(5).uniform(size=(6, ctrnn.N_GENES))
     trials = en.genotype_trials(6, [21, 22, 23, 24])
     trials += [en.Trial(g_, "LR"[g_ % 2], 40 + g_, start=g_) for g_ in range(6)]
     numpy_path = en.Engine(kernels=False).run(genes, trials, cfg)
@@ -503,7 +503,7 @@ def test_the_engines_descriptors_are_the_same_on_both_paths(counted_kernel):
 
 
 def test_kernel_trials_do_not_depend_on_the_batch(counted_kernel):
-    genes = np.random.default_rng(8).uniform(size=(4, ctl.N_GENES))
+    genes = np.random.default_rng(8).uniform(size=(4, ctrnn.N_GENES))
     target = en.Trial(2, "R", 777)
     others = [en.Trial(i % 4, "LR"[i % 2], 1000 + i) for i in range(30)]
     engine = en.Engine(kernels=True)
@@ -518,7 +518,7 @@ def test_kernel_trials_do_not_depend_on_the_batch(counted_kernel):
 
 
 def test_other_teams_disruptions_and_observers_take_the_numpy_path(counted_kernel):
-    genes = np.random.default_rng(2).uniform(size=(1, ctl.N_GENES))
+    genes = np.random.default_rng(2).uniform(size=(1, ctrnn.N_GENES))
     trials = [en.Trial(0, "L", 3)]
     engine = en.Engine(kernels=True)
     engine.run(genes, trials, tk.TaskConfig(cycles=20, team=("IR", "IR", "IR", "AL")))
@@ -540,7 +540,7 @@ def test_bench_reports_the_kernels_compile_time_apart_and_runs_the_numpy_path():
 
 def test_a_perturbation_that_changes_nothing_keeps_the_kernel_path(counted_kernel):
     # a zero disruption starts no hooks: the paper's path, on the kernels, with the same bytes
-    genes = np.random.default_rng(2).uniform(size=(1, ctl.N_GENES))
+    genes = np.random.default_rng(2).uniform(size=(1, ctrnn.N_GENES))
     trials = [en.Trial(0, "L", 3), en.Trial(0, "R", 4)]
     cfg = tk.TaskConfig(cycles=150)
     engine = en.Engine(kernels=True)

@@ -8,9 +8,9 @@ import json
 import numpy as np
 import pytest
 
-from swarmjoco import controller as ctl
 from swarmjoco import evolution as evo
 from swarmjoco.cli import main as cli_main
+from swarmjoco.controllers import ctrnn
 from swarmjoco.evolution import plan as pl
 
 TINY = """
@@ -97,7 +97,7 @@ def test_champion_at_the_goal_is_postevaluated_and_evolution_resumes(tmp_path):
     assert run.spent() > 0 and not run.complete()
     # a champion that validated at 100% in both (as if): it is due for postevaluation
     champion = {"generation": 1, "cpu_seconds": 1.0, "validation": {"success": {"L": 1, "R": 1}}}
-    ctl.save_genotype(run.run_dir / "champion.json", np.full(84, 0.5), **champion)
+    ctrnn.save_genotype(run.run_dir / "champion.json", np.full(84, 0.5), **champion)
     assert run.champion_due()["generation"] == 1
     said = []
     pl.run_plan(path, hours=0.05, jobs=1, echo=said.append)  # returns once the budget is spent
@@ -105,7 +105,7 @@ def test_champion_at_the_goal_is_postevaluated_and_evolution_resumes(tmp_path):
     assert report.exists() and any("postevaluating" in m for m in said)
     # the champion's genotype is kept beside its postevaluation, which was made from the copy
     kept = run.postevaluation_dir(champion) / pl.KEPT_GENOTYPE
-    genes, meta = ctl.load_genotype(kept)
+    genes, meta = ctrnn.load_genotype(kept)
     assert np.all(genes == 0.5) and meta["generation"] == 1
     assert json.loads(report.read_text())["genotypes"][0]["source"] == str(kept)
     # all-0.5 genes do not reach the light in 20 cycles: no goal, evolution went on to its budget
@@ -116,14 +116,14 @@ def test_champion_at_the_goal_is_postevaluated_and_evolution_resumes(tmp_path):
 def test_a_champion_is_kept_once_and_only_if_it_is_the_one_postevaluated(tmp_path):
     path = write_plan(tmp_path, "[[run]]\nname = 'a'\ncpu_hours = 1\ngoal = 0.9\n")
     run = pl.read_plan(path)[0]
-    ctl.save_genotype(run.run_dir / "champion.json", np.full(84, 0.25), generation=5)
+    ctrnn.save_genotype(run.run_dir / "champion.json", np.full(84, 0.25), generation=5)
     with pytest.raises(evo.EvolutionError, match="the champion of generation 5, not 4"):
         pl.keep_champion(run, {"generation": 4})
     assert not (tmp_path / "a" / "postevaluation").exists()
     kept = pl.keep_champion(run, {"generation": 5})
     assert kept == tmp_path / "a" / "postevaluation" / "gen-00005" / "genotype.json"
     first = kept.read_bytes()
-    ctl.save_genotype(run.run_dir / "champion.json", np.full(84, 0.75), generation=9)
+    ctrnn.save_genotype(run.run_dir / "champion.json", np.full(84, 0.75), generation=9)
     assert pl.keep_champion(run, {"generation": 5}).read_bytes() == first  # kept, not replaced
 
 
@@ -153,7 +153,7 @@ def test_a_champion_is_due_at_postevaluate_at_in_both_environments(tmp_path, at,
     run = pl.read_plan(path)[0]
     validation = {"success": {"L": 0.99, "R": validated}}
     (run.run_dir).mkdir(parents=True)
-    ctl.save_genotype(run.run_dir / "champion.json", np.full(84, 0.5), generation=3,
+    ctrnn.save_genotype(run.run_dir / "champion.json", np.full(84, 0.5), generation=3,
                       cpu_seconds=1.0, validation=validation)  # fmt: skip
     assert (run.champion_due() is not None) is due
 
@@ -222,7 +222,7 @@ def test_dry_run_lists_the_runs_and_writes_nothing(tmp_path, capsys):
     assert files_in(tmp_path) == before
     # a run with a champion: its validated success (12 and 9 of 48 trials) in the line
     champion = {"generation": 12, "validation": {"success": {"L": 12 / 48, "R": 9 / 48}}}
-    ctl.save_genotype(tmp_path / "a" / "run-00" / "champion.json", np.full(84, 0.5), **champion)
+    ctrnn.save_genotype(tmp_path / "a" / "run-00" / "champion.json", np.full(84, 0.5), **champion)
     assert pl.status(pl.read_plan(path))[0] == (
         "a: 0.00 of 1.00 CPU-h, champion of generation 12 validated at 25.0% / 18.8%"
     )

@@ -11,10 +11,10 @@ import pytest
 from test_compare import fake_run
 from test_postevaluation import random_genes, spinner_genes
 
-from swarmjoco import controller as ctl
 from swarmjoco import plan_reproduction as pr
 from swarmjoco import reproduction as rp
 from swarmjoco.cli import main as cli_main
+from swarmjoco.controllers import ctrnn
 
 PLAN = """
 [defaults]
@@ -36,7 +36,7 @@ seed = 2
 
 def champion(run_dir: Path, genes: np.ndarray, generation: int) -> None:
     validation = {"success": {"L": 0.5, "R": 0.5}}
-    ctl.save_genotype(
+    ctrnn.save_genotype(
         run_dir / "champion.json", genes, generation=generation, validation=validation
     )
 
@@ -184,10 +184,10 @@ def test_a_champion_the_campaign_kept_becomes_a_group(tmp_path, plan, capsys):
     """Run a's champion of generation 1 came and went between two reproductions; the campaign
     kept it beside its postevaluation (which says 50% in both), so it is a's group."""
     kept = tmp_path / "a" / "postevaluation" / "gen-00001"
-    ctl.save_genotype(kept / "genotype.json", random_genes(), generation=1)
+    ctrnn.save_genotype(kept / "genotype.json", random_genes(), generation=1)
     write_report(kept, {"L": 0.5, "R": 0.5})
     worse = tmp_path / "a" / "postevaluation" / "gen-00000"
-    ctl.save_genotype(worse / "genotype.json", random_genes(), generation=0)
+    ctrnn.save_genotype(worse / "genotype.json", random_genes(), generation=0)
     write_report(worse, {"L": 0.4, "R": 0.9})
     out = tmp_path / "repro"
     argv = [str(plan), "--out", str(out), "--workers", "1", "--repeats", "1", "--cycles", "30"]
@@ -232,7 +232,7 @@ def test_a_changed_genotype_file_is_refused_not_skipped(tmp_path, capsys):
     """A champion.json replaced since a reproduction was made from it: its outputs are not
     taken for those of the new genotype."""
     genotype = tmp_path / "champion.json"
-    ctl.save_genotype(genotype, spinner_genes())
+    ctrnn.save_genotype(genotype, spinner_genes())
     out = tmp_path / "repro"
     argv = [str(genotype), "--out", str(out), "--workers", "1", "--repeats", "1"]
     argv += ["--cycles", "30", "--steps", "postevaluate"]
@@ -240,7 +240,7 @@ def test_a_changed_genotype_file_is_refused_not_skipped(tmp_path, capsys):
     record = json.loads((out / rp.SETTINGS_FILE).read_text())["postevaluation/postevaluation.json"]
     assert record["inputs"] == {str(genotype): rp.file_digest(genotype)}
     assert main(argv) == 0  # unchanged: skipped
-    ctl.save_genotype(genotype, random_genes())
+    ctrnn.save_genotype(genotype, random_genes())
     stamps = files_in(out)
     capsys.readouterr()
     assert main(argv) == 2

@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 from scipy.stats import beta, binomtest
 
-from swarmjoco import controller as ctl
 from swarmjoco import engine as en
 from swarmjoco import geometry as g
 from swarmjoco import postevaluation as pe
@@ -17,6 +16,7 @@ from swarmjoco import task as tk
 from swarmjoco.analysis.disruption import Disruption
 from swarmjoco.cli import main
 from swarmjoco.commands.options import error_line
+from swarmjoco.controllers import ctrnn
 from swarmjoco.parallel import TrialJob, run_trial_jobs
 
 
@@ -31,18 +31,18 @@ def spinner_genes() -> np.ndarray:
     ~ -0.065 m/s and right ~ +0.065 m/s: rotation in place at 0.13 / 0.08 = 1.625 rad/s.
     Decay genes 0 give tau = 0.1 s (fast interneurons); eta = sigma(0) = 0.5.
     """
-    genes = np.full(ctl.N_GENES, 0.5)
-    genes[ctl.GENES_INTER_INTER] = 1.0
-    genes[ctl.GENES_INTER_BIAS] = 1.0
+    genes = np.full(ctrnn.N_GENES, 0.5)
+    genes[ctrnn.GENES_INTER_INTER] = 1.0
+    genes[ctrnn.GENES_INTER_BIAS] = 1.0
     w = np.full((5, 3), 0.5)  # [inter j, output k]: gene 55 + 3 j + k
     w[:, 0], w[:, 1] = 0.0, 1.0
-    genes[ctl.GENES_INTER_OUTPUT] = w.ravel()
-    genes[ctl.GENES_TAU] = 0.0
+    genes[ctrnn.GENES_INTER_OUTPUT] = w.ravel()
+    genes[ctrnn.GENES_TAU] = 0.0
     return genes
 
 
 def random_genes(seed: int = 3) -> np.ndarray:
-    return np.random.default_rng(seed).uniform(size=ctl.N_GENES)
+    return np.random.default_rng(seed).uniform(size=ctrnn.N_GENES)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -327,8 +327,8 @@ def test_table1_counts_one_repetition_in_the_singular():
 @pytest.fixture
 def genotype_files(tmp_path):
     a, b = tmp_path / "spin.json", tmp_path / "rand.json"
-    ctl.save_genotype(a, spinner_genes())
-    ctl.save_genotype(b, random_genes())
+    ctrnn.save_genotype(a, spinner_genes())
+    ctrnn.save_genotype(b, random_genes())
     return a, b
 
 

@@ -188,7 +188,7 @@ def test_stage_metrics_from_a_stages_validations_and_postevaluations(tmp_path):
 
 
 def test_a_stages_group_is_its_best_postevaluated_champion_else_its_champion(tmp_path):
-    from swarmjoco import controller as ctl
+    from swarmjoco.controllers import ctrnn
 
     for generation, rates in {3: (0.85, 0.9), 7: (0.95, 0.8)}.items():
         out = tmp_path / "postevaluation" / f"gen-{generation:05d}"
@@ -196,7 +196,7 @@ def test_a_stages_group_is_its_best_postevaluated_champion_else_its_champion(tmp
         envs = {"L": {"success_rate": rates[0]}, "R": {"success_rate": rates[1]}}
         (out / "postevaluation.json").write_text(json.dumps({"genotypes": [{"envs": envs}]}))
         validation = {"success": {"L": 0.9, "R": 0.9}}
-        ctl.save_genotype(out / rr.KEPT, np.full(84, generation / 10), validation=validation)
+        ctrnn.save_genotype(out / rr.KEPT, np.full(84, generation / 10), validation=validation)
     # the current champion (generation 9) validated higher, never postevaluated: not the group
     champion = {"generation": 9, "validation": {"success": {"L": 1.0, "R": 1.0}}}
     folder = SimpleNamespace(state=SimpleNamespace(champion=champion))

@@ -369,7 +369,7 @@ def test_record_cli_writes_a_readable_file(genotype_file, tmp_path, capsys):
 def test_a_heuristic_trial_declares_its_own_state_and_parameter_sizes(tmp_path):
     # the heuristic keeps 4 numbers per robot (side, burst, cycles run, memory of S1 + S2) and
     # has 9 parameters: the schemas say so, where a CTRNN's say 14 neurons and 84 genes
-    from swarmjoco.controllers import HEURISTIC_DEFAULTS
+    from swarmjoco.controllers.heuristic import HEURISTIC_DEFAULTS
 
     config = tk.preset(cycles=20, noise=False, controller="heuristic")
     log = trace_trial(HEURISTIC_DEFAULTS, Trial(0, ENV, SEED), config)

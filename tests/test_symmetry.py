@@ -4,8 +4,8 @@ trial (docs/model.md, Mirror-symmetric genotypes)."""
 import numpy as np
 import pytest
 
-from swarmjoco import controller as ctl
 from swarmjoco import symmetry as sym
+from swarmjoco.controllers import ctrnn
 from swarmjoco.physics import SwarmPhysics
 
 
@@ -57,12 +57,12 @@ def _mirrored(pose: np.ndarray) -> np.ndarray:
 def _trajectory(genes: np.ndarray, env: str, pose: np.ndarray, cycles: int):
     ph = SwarmPhysics(env)
     ph.reset(pose)
-    net = ctl.decode(genes)
-    y = np.zeros((3, ctl.N_NEURONS))
+    net = ctrnn.decode(genes)
+    y = np.zeros((3, ctrnn.N_NEURONS))
     poses, etas = [], []
     for _ in range(cycles):
-        y = ctl.ctrnn_step(y, ph.inputs(), net)
-        wheels, eta = ctl.motor_outputs(y, net)
+        y = ctrnn.ctrnn_step(y, ph.inputs(), net)
+        wheels, eta = ctrnn.motor_outputs(y, net)
         ph.step(wheels, eta)
         poses.append(ph.pose())
         etas.append(eta)
@@ -144,7 +144,7 @@ def test_every_optimiser_evaluates_and_writes_only_symmetric_genotypes(tmp_path,
     assert all(sym.is_symmetric(row) for row in st.evaluated)
     assert st.evaluated.min() >= 0.0 and st.evaluated.max() <= 1.0
     for name in (evo.BEST, evo.CHAMPION):
-        genes, meta = ctl.load_genotype(run / name)
+        genes, meta = ctrnn.load_genotype(run / name)
         assert sym.is_symmetric(genes)
     assert meta["config"]["symmetry"] == "mirror"
     assert all(sym.is_symmetric(np.array(d["genes"])) for d in evo.read_log(run / evo.LOG))

@@ -26,12 +26,12 @@ import mujoco
 import numpy as np
 from mujoco import batch as mjbatch
 
-from swarmjoco import controller as ctl
 from swarmjoco import engine as en
 from swarmjoco import geometry as g
 from swarmjoco import sensors as sn
 from swarmjoco import task as tk
 from swarmjoco import team as tm
+from swarmjoco.controllers import ctrnn
 from swarmjoco.parallel import ProcessMap
 from swarmjoco.physics import SwarmPhysics
 from swarmjoco.scene import cached_scene
@@ -39,7 +39,7 @@ from swarmjoco.scene import cached_scene
 
 def workload(genotypes: int, trials_per_genotype: int, seed: int = 0) -> tuple[np.ndarray, list]:
     rng = np.random.default_rng(seed)
-    genes = rng.uniform(size=(genotypes, ctl.N_GENES))
+    genes = rng.uniform(size=(genotypes, ctrnn.N_GENES))
     seeds = [int(s) for s in rng.integers(0, 2**31, size=trials_per_genotype)]
     return genes, en.genotype_trials(genotypes, seeds)
 
@@ -198,7 +198,7 @@ def mujoco_only(n_trials: int, cycles: int, nthread: int, seed: int = 0) -> dict
 
 def naive(genes: np.ndarray, trials: list, cycles: int) -> dict:
     """(c) One trial at a time, Python every cycle, light and sound through the sensor callback."""
-    net_all = ctl.decode(genes)
+    net_all = ctrnn.decode(genes)
     slots = tm.PAPER.noise_slices  # where each quantity's draws sit in a cycle's row
     t0 = time.perf_counter()
     for trial in trials:
@@ -206,15 +206,15 @@ def naive(genes: np.ndarray, trials: list, cycles: int) -> dict:
         start_rng, noise_rng, _ = en.trial_streams(trial.seed)
         phys.reset(en.start_pose(trial, start_rng))
         net = net_all.take(np.array([trial.genotype]))
-        y = np.zeros((1, 3, ctl.N_NEURONS))
+        y = np.zeros((1, 3, ctrnn.N_NEURONS))
         for _ in range(cycles):
             u = noise_rng.uniform(-0.1, 0.1, size=en.NOISE_PER_CYCLE)
             ir = np.clip(phys.ir_readings() * (1 + u[slots["ir"]].reshape(2, 12)), 0, 1)
             light = np.clip(phys.light() * (1 + u[slots["light"]]), 0, 1)
             sound = np.clip(phys.sound() * (1 + u[slots["sound"]].reshape(3, 2)), 0, 1)
             inputs = sn.network_inputs(ir, light, sound)[None]
-            y = ctl.ctrnn_step(y, inputs, net)
-            wheels, eta = ctl.motor_outputs(y, net)
+            y = ctrnn.ctrnn_step(y, inputs, net)
+            wheels, eta = ctrnn.motor_outputs(y, net)
             wheels = wheels[0] * (1 + u[slots["wheel"]].reshape(3, 2))
             phys.step(wheels, eta[0], displacement_noise=u[slots["displacement"]].reshape(3, 3))
     wall = time.perf_counter() - t0

@@ -17,9 +17,9 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from swarmjoco import controller as ctl
 from swarmjoco import engine as en
 from swarmjoco import task as tk
+from swarmjoco.controllers import ctrnn
 from swarmjoco.envs import batch_env, parallel_env
 from swarmjoco.envs import spaces as sp
 
@@ -58,7 +58,7 @@ def batched_env(n: int, cycles: int, seed: int = 0) -> dict:
 def engine_run(n: int, cycles: int, seed: int = 0, kernels: bool = False) -> dict:
     """The engine alone on n trials of random genotypes (the CTRNN inside), `cycles` each."""
     rng = np.random.default_rng(seed)
-    genes = rng.uniform(size=(n, ctl.N_GENES))
+    genes = rng.uniform(size=(n, ctrnn.N_GENES))
     trials = [en.Trial(i, "LR"[i % 2], int(s)) for i, s in enumerate(rng.integers(2**31, size=n))]
     engine = en.Engine(kernels=kernels)
     cfg = tk.TaskConfig(cycles=cycles, early_end=False)

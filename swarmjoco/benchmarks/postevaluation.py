@@ -11,7 +11,7 @@ import numpy as np
 
 from swarmjoco import engine as en
 from swarmjoco import task as tk
-from swarmjoco.controller import N_GENES
+from swarmjoco.controllers.ctrnn import N_GENES
 from swarmjoco.geometry import ENVS
 from swarmjoco.parallel import TrialJob, default_chunk_size, run_trial_jobs
 from swarmjoco.postevaluation import DEFAULT_CYCLES

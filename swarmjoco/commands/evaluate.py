@@ -9,7 +9,8 @@ import sys
 from swarmjoco import task as tk
 from swarmjoco.commands import options as op
 from swarmjoco.commands.options import CliError
-from swarmjoco.controller import load_genotype
+from swarmjoco.controllers import heuristic
+from swarmjoco.controllers.ctrnn import load_genotype
 from swarmjoco.evaluation import (
     evaluate_genotype,
     human_summary,
@@ -99,7 +100,7 @@ def run(args: argparse.Namespace) -> int:
     if name == "ctrnn":
         genes, meta = load_genotype(args.genotype)
     else:
-        genes, meta = op.heuristic_params(), {}
+        genes, meta = heuristic.default_params(), {}
     label = args.genotype or f"the {name} controller"
     if args.seeds_from is not None:
         if team:

@@ -16,6 +16,7 @@ import numpy as np
 
 from swarmjoco import controllers as cs
 from swarmjoco import team as tm
+from swarmjoco.controllers import heuristic
 from swarmjoco.envs import spaces as sp
 from swarmjoco.envs.multiagent import ParallelTaskEnv
 
@@ -28,7 +29,7 @@ class ControllerPolicy:
     Args:
       name: "ctrnn" (the paper's network) or "heuristic" (docs/model.md, Controllers).
       params: its parameters: the 84 genes of a genotype for the CTRNN; the heuristic's nine
-        (default controllers.HEURISTIC_DEFAULTS).
+        (default controllers.heuristic.default_params()).
       layout: the team the observations come from (an environment's `layout`).
 
     Observations may be one episode's, each (d,), or a batch's, each (n, d) (BatchTaskEnv);
@@ -41,7 +42,7 @@ class ControllerPolicy:
         if params is None:
             if name != "heuristic":
                 raise ValueError(f"the {name} controller needs its parameters (84 genes)")
-            params = cs.HEURISTIC_DEFAULTS
+            params = heuristic.default_params()
         self.params = self.controller.decode(np.asarray(params, dtype=float)[None])
         self.layout = layout
         self.kinds = sp.observation_kinds(layout)

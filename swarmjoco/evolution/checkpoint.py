@@ -35,8 +35,8 @@ from typing import Any
 import numpy as np
 
 import swarmjoco
-from swarmjoco import controller as ctl
 from swarmjoco import symmetry as sym
+from swarmjoco.controllers import ctrnn
 from swarmjoco.errors import Param, parts
 from swarmjoco.evolution.params import EvolutionError, fingerprint
 from swarmjoco.io import atomic_write_bytes
@@ -66,7 +66,7 @@ class OptimiserState:
 
     def record(self) -> tuple[np.ndarray, dict | None, dict, dict]:
         """The file's optimiser part: population, np_legacy, algo (JSON), algo_arrays."""
-        return np.zeros((0, ctl.N_GENES)), None, {}, {}
+        return np.zeros((0, ctrnn.N_GENES)), None, {}, {}
 
     @classmethod
     def from_record(cls, base: dict, population, np_legacy, meta: dict, arrays: dict):
@@ -75,7 +75,7 @@ class OptimiserState:
 
 @dataclass
 class GAState(OptimiserState):
-    population: np.ndarray = field(default_factory=lambda: np.zeros((0, ctl.N_GENES)))
+    population: np.ndarray = field(default_factory=lambda: np.zeros((0, ctrnn.N_GENES)))
 
     def record(self):
         return self.population, None, {}, {}
@@ -96,7 +96,7 @@ class CMAESState(OptimiserState):
     def record(self):
         data = pickled(self.strategy)
         meta = {**self.restarts, "cma_sha256": digest(data)}
-        return np.zeros((0, ctl.N_GENES)), self.np_legacy, meta, {"cma": data}
+        return np.zeros((0, ctrnn.N_GENES)), self.np_legacy, meta, {"cma": data}
 
     @classmethod
     def from_record(cls, base, population, np_legacy, meta, arrays):
@@ -115,7 +115,7 @@ class OpenAIESState(OptimiserState):
 
     def record(self):
         arrays = {"centre": self.centre, "m": self.m, "v": self.v}
-        return np.zeros((0, ctl.N_GENES)), None, {"adam_steps": self.adam_steps}, arrays
+        return np.zeros((0, ctrnn.N_GENES)), None, {"adam_steps": self.adam_steps}, arrays
 
     @classmethod
     def from_record(cls, base, population, np_legacy, meta, arrays):
@@ -130,7 +130,7 @@ class CMAMAEState(OptimiserState):
     pending: tuple | None = None  # (ribs archive, emitters, scheduler, samples, plan) asked
 
     def record(self):
-        return np.zeros((0, ctl.N_GENES)), None, self.meta, self.arrays
+        return np.zeros((0, ctrnn.N_GENES)), None, self.meta, self.arrays
 
     @classmethod
     def from_record(cls, base, population, np_legacy, meta, arrays):
@@ -139,7 +139,7 @@ class CMAMAEState(OptimiserState):
 
 @dataclass
 class NSGA2State(OptimiserState):
-    population: np.ndarray = field(default_factory=lambda: np.zeros((0, ctl.N_GENES)))
+    population: np.ndarray = field(default_factory=lambda: np.zeros((0, ctrnn.N_GENES)))
     behaviour_archive: np.ndarray = field(default_factory=lambda: np.zeros((0, 0)))
     front: list = field(default_factory=list)  # the last tell's first front (candidates)
 
@@ -168,7 +168,7 @@ class RunState:
     identity: dict
     generation: int = 0  # completed generations
     optimiser: OptimiserState | None = None  # the optimiser's state (algorithms.py)
-    evaluated: np.ndarray = field(default_factory=lambda: np.zeros((0, ctl.N_GENES)))
+    evaluated: np.ndarray = field(default_factory=lambda: np.zeros((0, ctrnn.N_GENES)))
     evaluated_fitness: np.ndarray = field(default_factory=lambda: np.zeros(0))
     best_fitness: float = -math.inf
     best_genes: np.ndarray = field(default_factory=lambda: np.zeros(0))

@@ -13,9 +13,9 @@ from typing import Any
 
 import numpy as np
 
-from swarmjoco import controller as ctl
 from swarmjoco import symmetry as sym
 from swarmjoco import task as tk
+from swarmjoco.controllers import ctrnn
 from swarmjoco.errors import ParameterError
 
 ALGORITHMS = ("ga", "cmaes", "openai-es", "cma-mae", "nsga2")
@@ -173,8 +173,8 @@ class EvolutionParams:
         check_choice("fitness_over_envs", self.fitness_over_envs, FITNESS_OVER_ENVS)
         if self.initial_genotype is not None:
             try:
-                genes = ctl.validate_genes(self.initial_genotype, source="initial_genotype")
-            except ctl.GenotypeError as exc:
+                genes = ctrnn.validate_genes(self.initial_genotype, source="initial_genotype")
+            except ctrnn.GenotypeError as exc:
                 raise EvolutionError(str(exc)) from None
             object.__setattr__(self, "initial_genotype", tuple(float(x) for x in genes))
         if self.elitism is None:  # the default never refuses a small population
@@ -428,8 +428,8 @@ def read_initial_genotype(value: Any, base: Path | None) -> tuple[float, ...]:
     if base is not None and not path.is_absolute():
         path = Path(os.path.normpath(base / path))  # "run/../x.json" though run/ is not made yet
     try:
-        genes, _ = ctl.load_genotype(path)
-    except ctl.GenotypeError as exc:
+        genes, _ = ctrnn.load_genotype(path)
+    except ctrnn.GenotypeError as exc:
         raise EvolutionError(f"initial_genotype: {exc}") from None
     return tuple(float(x) for x in genes)
 

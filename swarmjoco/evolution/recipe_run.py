@@ -43,9 +43,9 @@ from pathlib import Path
 
 import numpy as np
 
-from swarmjoco import controller as ctl
 from swarmjoco import postevaluation as pe
 from swarmjoco import seeds
+from swarmjoco.controllers import ctrnn
 from swarmjoco.evolution import validation as vl
 from swarmjoco.evolution.checkpoint import read_meta
 from swarmjoco.evolution.params import EvolutionError, build_settings
@@ -364,7 +364,7 @@ class RecipeRun:
         source = self.out / place.start_from["folder"]
         genes, validation = group_genes(source, int(place.start_from["generation"]))
         place.folder.mkdir(parents=True, exist_ok=True)
-        ctl.save_genotype(
+        ctrnn.save_genotype(
             path,
             genes,
             source=str(place.start_from["folder"]),
@@ -452,7 +452,7 @@ class RecipeRun:
         kept = out / KEPT
         if not kept.exists():
             out.mkdir(parents=True, exist_ok=True)
-            ctl.save_genotype(
+            ctrnn.save_genotype(
                 kept, np.array(champion["genes"], dtype=float),
                 generation=champion["generation"], validation=champion["validation"],
                 stage=place.label,
@@ -470,7 +470,7 @@ class RecipeRun:
 
     def _postevaluate(self, genotype: Path, out: Path, label: str, seed: int, task) -> dict:
         """A full postevaluation into `out` (resumable); its success per environment."""
-        genes, _ = ctl.load_genotype(genotype)
+        genes, _ = ctrnn.load_genotype(genotype)
         source = str(genotype.relative_to(self.out))  # the same whatever the folder is called
         genotypes = [pe.Genotype(genes, label, source)]
         report, rows = pe.postevaluate(
@@ -532,7 +532,7 @@ class RecipeRun:
             genes_file = out / KEPT
             if not genes_file.exists():
                 genes, validation = group_genes(stage_dir, generation)
-                ctl.save_genotype(genes_file, genes, generation=generation, validation=validation)
+                ctrnn.save_genotype(genes_file, genes, generation=generation, validation=validation)
         self._say(f"{label}: held-apart postevaluation (seed {self.recipe.held_apart_seed})")
         rates = self._postevaluate(
             genes_file, out, label, self.recipe.held_apart_seed, self._stage_task(end)
@@ -563,8 +563,8 @@ class RecipeRun:
         return build_settings(None, {**task, "generations": 1}).params.task
 
     def _report(self, why: str, reported: dict, candidates: list[dict]) -> None:
-        genes, _ = ctl.load_genotype(self.out / reported["genotype"])
-        ctl.save_genotype(
+        genes, _ = ctrnn.load_genotype(self.out / reported["genotype"])
+        ctrnn.save_genotype(
             self.out / CHAMPION, genes,
             recipe=self.recipe.name, recipe_digest=self.recipe.digest, seed=self.seed,
             stage=reported["stage"], generation=reported["generation"],
@@ -611,7 +611,7 @@ def group_genes(stage_dir: Path, generation: int) -> tuple[np.ndarray, dict]:
     postevaluation, else the run's champion (its checkpoint's)."""
     kept = stage_dir / POSTEVALUATIONS / f"gen-{generation:05d}" / KEPT
     if kept.exists():
-        genes, meta = ctl.load_genotype(kept)
+        genes, meta = ctrnn.load_genotype(kept)
         return genes, meta["validation"]
     champion = read_meta(run_directory(stage_dir, 0) / CHECKPOINT)["champion"]
     if champion is None or champion["generation"] != generation:

@@ -48,8 +48,8 @@ from typing import Any
 import numpy as np
 
 import swarmjoco
-from swarmjoco import controller as ctl
 from swarmjoco import seeds, stopping
+from swarmjoco.controllers import ctrnn
 from swarmjoco.errors import Param
 from swarmjoco.evolution import validation as vl
 from swarmjoco.evolution.algorithms import make_algorithm
@@ -272,7 +272,7 @@ class RunFolder:
 
     def _write_best(self) -> None:
         st, m = self.state, self._meta()
-        ctl.save_genotype(
+        ctrnn.save_genotype(
             self.dir / BEST,
             st.best_genes,
             fitness=st.best_fitness,
@@ -290,7 +290,7 @@ class RunFolder:
     def _write_champion(self) -> None:
         ch = dict(self.state.champion)
         genes = np.array(ch.pop("genes"), dtype=float)
-        ctl.save_genotype(self.dir / CHAMPION, genes, **ch, **self._meta())
+        ctrnn.save_genotype(self.dir / CHAMPION, genes, **ch, **self._meta())
 
     def _validate(self, algo, genes, fitness, map_fn, chunks, record: dict) -> None:
         st = self.state

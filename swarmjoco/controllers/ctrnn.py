@@ -1,8 +1,10 @@
-"""The robots' controller (paper sec. 6-7; docs/model.md, Controller): a 14-neuron CTRNN.
+"""The paper's controller (sec. 6-7; docs/model.md, Controller): a 14-neuron CTRNN, its genotype.
 
 N1-N6 sensory, N7-N11 inter, N12-N14 output (0-based: 0-5, 6-10, 11-13). Every array carries
 leading batch axes; a network state is (..., 14) and the parameters are per genotype, so a batch
-of trials with different genotypes is one set of einsums.
+of trials with different genotypes is one set of einsums. The genotype is 84 genes in [0, 1]
+(`decode`), kept in JSON files (`load_genotype`, `save_genotype`); `CTRNN` is the network as the
+engine's controller (swarmjoco.controllers.protocol.Controller).
 """
 
 from __future__ import annotations
@@ -128,6 +130,25 @@ def motor_outputs(y: np.ndarray, net: Network) -> tuple[np.ndarray, np.ndarray]:
     np.add(-g.MAX_WHEEL_SPEED, wheels, out=wheels)
     eta = _sigmoid_inplace(np.add(y[..., 13], net.bias[..., None, 13]))
     return wheels, eta
+
+
+class CTRNN:
+    """The paper's controller through the engine's protocol: `ctrnn_step` then `motor_outputs`,
+    its state the 14 cell potentials of every robot."""
+
+    name = "ctrnn"
+    n_params = N_GENES
+
+    def decode(self, params: np.ndarray) -> Network:
+        return decode(params)
+
+    def initial_state(self, n_trials: int, n_robots: int) -> np.ndarray:
+        return np.zeros((n_trials, n_robots, N_NEURONS))
+
+    def step(self, state, inputs, params, kinds):
+        y = ctrnn_step(state, inputs, params)
+        wheels, eta = motor_outputs(y, params)
+        return y, wheels, eta
 
 
 # ----------------------------------------------------------------------------------------------

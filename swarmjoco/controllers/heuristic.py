@@ -1,78 +1,19 @@
-"""Controllers as a protocol (docs/model.md, Controllers): inputs in, wheel speeds and eta out.
+"""A hand-written baseline controller (docs/model.md, Controllers; not the paper's).
 
-Every cycle the engine hands a controller the six sensory inputs of every robot of every active
-trial, (n, N, 6) as `sensors.network_inputs` / `team_inputs` build them (R_IR: N1..N4 = the four
-IR groups; R_AL: N1 = N2 = AL1, N3 = N4 = AL2; every robot: N5 = S2, N6 = S1), the robots'
-current types, and the state the controller keeps per robot, (n, N, k) with a leading batch
-axis over trials; it returns the new state, the wheel speeds (n, N, 2) in m/s within
-[-0.065, 0.065] and the emitted intensities eta (n, N) in [0, 1].
-
-A controller's parameters come in as the engine's "genotypes" (G, n_params) and are decoded once
-per run into an object with `take(index)` (one row per trial). Two controllers are registered:
-
-- "ctrnn": the paper's 14-neuron CTRNN (swarmjoco.controller), the state its cell potentials;
-- "heuristic": a hand-written baseline of a few rules on each robot's own readings and memory,
-  its parameters the numbers of those rules (HEURISTIC_DEFAULTS).
-
-`TaskConfig.controller` names the one a trial runs; the compiled kernels run the CTRNN only.
-`EXTERNAL` stands for no controller: `engine.Engine.start` takes the commands from outside.
+A few rules on each robot's own readings, its type and its memory: R_AL is the beacon and
+spirals in on the light, the R_IR follow its sound and avoid what their IR see. Its parameters
+are the numbers of those rules (HEURISTIC_PARAMS, defaults HEURISTIC_DEFAULTS); it runs where
+the paper's CTRNN would, through the engine's protocol (swarmjoco.controllers.protocol).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Protocol
 
 import numpy as np
 
-from swarmjoco import controller as ctl
 from swarmjoco import geometry as g
 
-
-class Controller(Protocol):
-    """What the engine calls (docs/model.md, Controllers)."""
-
-    name: str
-    n_params: int
-
-    def decode(self, params: np.ndarray) -> Any:
-        """(G, n_params) parameters -> an object with `take(index)` along the first axis."""
-        ...
-
-    def initial_state(self, n_trials: int, n_robots: int) -> np.ndarray:
-        """The per-robot state at a trial's start, (n_trials, n_robots, k)."""
-        ...
-
-    def step(
-        self, state: np.ndarray, inputs: np.ndarray, params: Any, kinds: tuple[str, ...]
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """One control cycle: (state, inputs (n, N, 6), decoded params of the n trials, the
-        robots' types) -> (new state, wheel speeds (n, N, 2) m/s, eta (n, N))."""
-        ...
-
-
-# ----------------------------------------------------------------------------------------------
-# The paper's CTRNN
-class CTRNN:
-    """The paper's controller: `controller.ctrnn_step` then `controller.motor_outputs`."""
-
-    name = "ctrnn"
-    n_params = ctl.N_GENES
-
-    def decode(self, params: np.ndarray) -> ctl.Network:
-        return ctl.decode(params)
-
-    def initial_state(self, n_trials: int, n_robots: int) -> np.ndarray:
-        return np.zeros((n_trials, n_robots, ctl.N_NEURONS))
-
-    def step(self, state, inputs, params, kinds):
-        y = ctl.ctrnn_step(state, inputs, params)
-        wheels, eta = ctl.motor_outputs(y, params)
-        return y, wheels, eta
-
-
-# ----------------------------------------------------------------------------------------------
-# A hand-written baseline
 HEURISTIC_PARAMS = (
     "al_speed",  # m/s: R_AL's forward speed far from the light
     "al_turn",  # rad/s: R_AL's turn towards the light while the near light sensor sees it
@@ -93,6 +34,12 @@ MEMORY = 0.3  # weight of the new S1 + S2 in an R_IR's running memory of it
 # state columns: R_AL: the side it keeps the light on (+1 left, -1 right, 0 not chosen yet),
 # the cycles of its burst left and the cycles it has run; R_IR: its running memory of S1 + S2
 _SIDE, _BURST, _CYCLES, _LOUD = 0, 1, 2, 3
+
+
+def default_params() -> np.ndarray:
+    """The heuristic's default parameters, (len(HEURISTIC_PARAMS),): a fresh copy of
+    HEURISTIC_DEFAULTS, free to change."""
+    return HEURISTIC_DEFAULTS.copy()
 
 
 @dataclass
@@ -223,46 +170,3 @@ class Heuristic:
         behind_ir = np.maximum(rear_left, rear_right)
         v = np.where(behind_ir > ahead, np.maximum(v, p["ir_speed"] * behind_ir), v)
         return v, omega
-
-
-# ----------------------------------------------------------------------------------------------
-# No controller: the commands come from outside
-@dataclass
-class NoParams:
-    """The parameters of `External`: none, one empty row per genotype (or trial)."""
-
-    values: np.ndarray  # (G, 0)
-
-    def take(self, index: np.ndarray) -> NoParams:
-        return NoParams(self.values[index])
-
-
-class External:
-    """The wheel speeds and eta of every cycle come from outside the engine (engine.Stepping,
-    which the environments of swarmjoco.envs drive): no parameters, no state; the engine never
-    calls `step`. Not a `TaskConfig.controller`: `Engine.start` uses it."""
-
-    name = "external"
-    n_params = 0
-
-    def decode(self, params: np.ndarray) -> NoParams:
-        return NoParams(np.zeros((len(np.atleast_2d(params)), 0)))
-
-    def initial_state(self, n_trials: int, n_robots: int) -> np.ndarray:
-        return np.zeros((n_trials, n_robots, 0))
-
-    def step(self, state, inputs, params, kinds):
-        raise RuntimeError("the external controller's commands come through engine.Stepping.step")
-
-
-EXTERNAL = External()
-CONTROLLERS: dict[str, Controller] = {"ctrnn": CTRNN(), "heuristic": Heuristic()}
-NAMES = tuple(CONTROLLERS)
-
-
-def get(name: str) -> Controller:
-    """The registered controller `name` ("ctrnn" or "heuristic")."""
-    try:
-        return CONTROLLERS[name]
-    except KeyError:
-        raise ValueError(f"controller must be one of {', '.join(NAMES)}, not {name!r}") from None

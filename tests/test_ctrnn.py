@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from swarmjoco import controller as ctl
+from swarmjoco.controllers import ctrnn
 
 
 def sig(x: float) -> float:
@@ -22,7 +22,7 @@ def sig(x: float) -> float:
     ],
 )
 def test_decoding_range_ends_and_midpoints(gene, w_si, w_ii, tau, b_s, b_i, gain):
-    net = ctl.decode(np.full(84, gene))
+    net = ctrnn.decode(np.full(84, gene))
     assert np.allclose(net.w_sensory_inter, w_si)
     assert np.allclose(net.w_inter_inter, w_ii)
     assert np.allclose(net.w_inter_output, w_ii)  # inter->output shares the [-10, 10] range
@@ -40,7 +40,7 @@ def test_gene_layout_source_is_the_slow_index():
     genes[30 + 5 * 4 + 1] = 0.0  # inter 4 -> inter 1: -10
     genes[55 + 3 * 1 + 2] = 1.0  # inter 1 -> output 2 (N14): +10
     genes[75] = 0.0  # sixth decay constant belongs to N14: tau 0.1
-    net = ctl.decode(genes)
+    net = ctrnn.decode(genes)
     assert net.w_sensory_inter[2, 3] == 6.0 and np.count_nonzero(net.w_sensory_inter) == 1
     assert net.w_inter_inter[4, 1] == -10.0 and np.count_nonzero(net.w_inter_inter) == 1
     assert net.w_inter_output[1, 2] == 10.0 and np.count_nonzero(net.w_inter_output) == 1
@@ -54,11 +54,11 @@ def test_one_euler_step_by_hand():
     genes[0] = 0.75
     genes[55] = 1.0
     genes[83] = 0.25
-    net = ctl.decode(genes)
+    net = ctrnn.decode(genes)
     y0 = np.zeros((1, 3, 14))
     inputs = np.zeros((1, 3, 6))
     inputs[0, :, 0] = 0.5
-    y1 = ctl.ctrnn_step(y0, inputs, net)[0, 0]
+    y1 = ctrnn.ctrnn_step(y0, inputs, net)[0, 0]
     # sensory: dt/tau = 1, so y = g I = 2.0
     assert math.isclose(y1[0], 2.0)
     # N7: derivative at the old state: sensory firing sigma(0 + beta_s) = sigma(-3)
@@ -70,13 +70,13 @@ def test_one_euler_step_by_hand():
     assert y1[12] == 0.0
     # N14: 0 + (0.1/tau)(0 - 0) = 0
     assert y1[13] == 0.0
-    wheels, eta = ctl.motor_outputs(ctl.ctrnn_step(y0, inputs, net), net)
+    wheels, eta = ctrnn.motor_outputs(ctrnn.ctrnn_step(y0, inputs, net), net)
     assert math.isclose(wheels[0, 0, 0], -0.065 + 0.13 * sig(5.0))
     assert math.isclose(wheels[0, 0, 1], -0.065 + 0.13 * 0.5)
     assert math.isclose(eta[0, 0], sig(0.0 + 0.0))
     # Second step: N7 now sees sigma(2 - 3) (a sensory value reaches the interneurons one
     # cycle later) and its own potential decays.
-    y2 = ctl.ctrnn_step(ctl.ctrnn_step(y0, inputs, net), inputs, net)[0, 0]
+    y2 = ctrnn.ctrnn_step(ctrnn.ctrnn_step(y0, inputs, net), inputs, net)[0, 0]
     y7 = 0.1 / tau_i * d7
     expected = y7 + 0.1 / tau_i * (3.0 * sig(-1.0) - y7)
     assert math.isclose(y2[6], expected, rel_tol=1e-12)
@@ -87,27 +87,27 @@ def test_one_euler_step_by_hand():
 def test_batch_of_networks_matches_each_alone():
     rng = np.random.default_rng(3)
     genes = rng.uniform(size=(5, 84))
-    nets = ctl.decode(genes)
+    nets = ctrnn.decode(genes)
     y = rng.normal(size=(5, 3, 14))
     inputs = rng.uniform(size=(5, 3, 6))
-    together = ctl.ctrnn_step(y, inputs, nets)
+    together = ctrnn.ctrnn_step(y, inputs, nets)
     for k in range(5):
-        alone = ctl.ctrnn_step(y[k : k + 1], inputs[k : k + 1], ctl.decode(genes[k : k + 1]))
+        alone = ctrnn.ctrnn_step(y[k : k + 1], inputs[k : k + 1], ctrnn.decode(genes[k : k + 1]))
         assert np.array_equal(together[k], alone[0])
 
 
 def test_genotype_file_roundtrip_and_rejections(tmp_path):
     genes = np.linspace(0, 1, 84)
     path = tmp_path / "g.json"
-    ctl.save_genotype(path, genes, fitness=12.5, seed=3)
-    loaded, meta = ctl.load_genotype(path)
+    ctrnn.save_genotype(path, genes, fitness=12.5, seed=3)
+    loaded, meta = ctrnn.load_genotype(path)
     assert np.array_equal(loaded, genes) and meta == {"fitness": 12.5, "seed": 3}
 
     def bad(text: str, message: str) -> None:
         p = tmp_path / "bad.json"
         p.write_text(text)
-        with pytest.raises(ctl.GenotypeError, match=message):
-            ctl.load_genotype(p)
+        with pytest.raises(ctrnn.GenotypeError, match=message):
+            ctrnn.load_genotype(p)
 
     bad(json.dumps({"genes": [0.5] * 83}), "expected 84 genes, found 83")
     bad(json.dumps({"genes": [0.5] * 83 + [1.5]}), "gene 83 = 1.5 is outside")
@@ -116,8 +116,8 @@ def test_genotype_file_roundtrip_and_rejections(tmp_path):
     bad('{"genes": [0.5, ', "not valid JSON")
     bad(json.dumps([0.5] * 84), 'JSON object with a "genes"')
     bad(json.dumps({"genes": ["a"] * 84}), "gene 0 = 'a' is not a number")
-    with pytest.raises(ctl.GenotypeError, match="no such file"):
-        ctl.load_genotype(tmp_path / "missing.json")
+    with pytest.raises(ctrnn.GenotypeError, match="no such file"):
+        ctrnn.load_genotype(tmp_path / "missing.json")
 
 
 @pytest.mark.parametrize(
@@ -130,10 +130,10 @@ def test_genotype_file_refuses_a_gene_that_is_not_a_number(tmp_path, gene, shown
     genes[7] = gene
     p = tmp_path / "g.json"
     p.write_text(json.dumps({"genes": genes}))
-    with pytest.raises(ctl.GenotypeError, match=rf"gene 7 = {shown} is not a number"):
-        ctl.load_genotype(p)
-    with pytest.raises(ctl.GenotypeError, match="not a number"):
-        ctl.validate_genes(genes)
-    with pytest.raises(ctl.GenotypeError, match="not an array of bool"):
-        ctl.validate_genes(np.ones(84, dtype=bool))
-    assert ctl.validate_genes([1, 0] * 42).tolist() == [1.0, 0.0] * 42  # integers are numbers
+    with pytest.raises(ctrnn.GenotypeError, match=rf"gene 7 = {shown} is not a number"):
+        ctrnn.load_genotype(p)
+    with pytest.raises(ctrnn.GenotypeError, match="not a number"):
+        ctrnn.validate_genes(genes)
+    with pytest.raises(ctrnn.GenotypeError, match="not an array of bool"):
+        ctrnn.validate_genes(np.ones(84, dtype=bool))
+    assert ctrnn.validate_genes([1, 0] * 42).tolist() == [1.0, 0.0] * 42  # integers are numbers
