@@ -17,11 +17,11 @@ from typing import TYPE_CHECKING, NamedTuple
 import mujoco
 import numpy as np
 
-from swarmjoco import controller as ctl
 from swarmjoco import geometry as g
 from swarmjoco import sensors as sn
 from swarmjoco import task as tk
 from swarmjoco import team as tm
+from swarmjoco.controllers import ctrnn
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -378,7 +378,7 @@ class BatchRun:
         noise = self.noise if self.noise_code else self.no_noise
         row = (t - 1) % NOISE_CHUNK
         # (1)-(2) sensors at the current poses (sound with the eta of cycle t-1), every CTRNN
-        inputs = np.empty((n, 3, ctl.N_SENSORY))
+        inputs = np.empty((n, 3, ctrnn.N_SENSORY))
         neg = np.empty_like(self.y)
         kn.sense_and_update(
             self.pose_now, self.sensordata, ids, sc.ir_adr, self.light_xy, self.eta_prev, noise,

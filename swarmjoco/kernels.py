@@ -35,10 +35,10 @@ from numba import njit
 from numba.core import types
 from numba.extending import intrinsic
 
-from swarmjoco import controller as ctl
 from swarmjoco import geometry as g
 from swarmjoco import sensors as sn
 from swarmjoco import task as tk
+from swarmjoco.controllers import ctrnn
 
 NOISE_OFF, NOISE_MULTIPLICATIVE, NOISE_ADDITIVE = 0, 1, 2
 NOISE_MODES = {"multiplicative": NOISE_MULTIPLICATIVE, "additive": NOISE_ADDITIVE}
@@ -49,10 +49,10 @@ DISPERSAL_FORMS = {"inverse": INVERSE, "linear": LINEAR}
 # The kernels are written for the paper's team and network layout; they fail loudly if either
 # changes rather than index the wrong robot or neuron.
 if (g.N_ROBOTS, tuple(g.IR_ROBOTS), g.AL_ROBOT, len(g.IR_USED)) != (3, (0, 1), 2, 12) or (
-    ctl.N_NEURONS,
-    ctl.SENSORY,
-    ctl.INTER,
-    ctl.OUTPUT,
+    ctrnn.N_NEURONS,
+    ctrnn.SENSORY,
+    ctrnn.INTER,
+    ctrnn.OUTPUT,
 ) != (14, slice(0, 6), slice(6, 11), slice(11, 14)):
     raise ImportError("swarmjoco.kernels is written for the paper's team and 14-neuron CTRNN")
 
@@ -579,7 +579,7 @@ def warm_up() -> float:
         noise = np.zeros((n, 2, 47))
         y = np.zeros((n, 3, 14))
         e = np.ones((n, 3, 14))
-        net = ctl.decode(np.full((n, ctl.N_GENES), 0.5))
+        net = ctrnn.decode(np.full((n, ctrnn.N_GENES), 0.5))
         sense_and_update(
             pose, sd, ids, np.arange(24).reshape(2, 12), np.full((n, 2), 0.5), eta, noise, 0,
             NOISE_MULTIPLICATIVE, 0, 24, 26, g.IR_RANGE, y, e, net.w_sensory_inter,

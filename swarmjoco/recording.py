@@ -43,9 +43,9 @@ from typing import Any
 
 import numpy as np
 
-from swarmjoco import controller as ctl
 from swarmjoco import geometry as g
 from swarmjoco import task as tk
+from swarmjoco.controllers import ctrnn
 from swarmjoco.io import atomic_output
 from swarmjoco.recording_messages import (
     ARENA_TOPIC,
@@ -148,8 +148,8 @@ class TrialChannels:
         self,
         n_robots: int,
         context=None,
-        n_state: int = ctl.N_NEURONS,
-        n_params: int = ctl.N_GENES,
+        n_state: int = ctrnn.N_NEURONS,
+        n_params: int = ctrnn.N_GENES,
     ):
         foxglove, m = foxglove_sdk()
         from foxglove.channels import FrameTransformChannel, SceneUpdateChannel

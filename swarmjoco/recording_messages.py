@@ -17,9 +17,9 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from swarmjoco import controller as ctl
 from swarmjoco import geometry as g
 from swarmjoco import task as tk
+from swarmjoco.controllers import ctrnn
 from swarmjoco.figures import (
     HEADING_RGBA,
     KIND_RGBA,
@@ -307,7 +307,7 @@ def _array(items: dict, n: int | None = None, nullable: bool = False) -> dict:
     return a
 
 
-def state_schema(n_robots: int = g.N_ROBOTS, n_state: int = ctl.N_NEURONS) -> dict:
+def state_schema(n_robots: int = g.N_ROBOTS, n_state: int = ctrnn.N_NEURONS) -> dict:
     """The JSON schema of /state (swarmjoco.State): `n_robots` robots, each with a
     controller state of `n_state` numbers."""
     pair = _array(_NUM, 2, nullable=True)  # null: the end message takes no readings
@@ -365,7 +365,7 @@ def state_schema(n_robots: int = g.N_ROBOTS, n_state: int = ctl.N_NEURONS) -> di
     )
 
 
-def trial_schema(n_params: int = ctl.N_GENES) -> dict:
+def trial_schema(n_params: int = ctrnn.N_GENES) -> dict:
     """The JSON schema of /trial (swarmjoco.Trial), of a controller of `n_params`
     parameters."""
     return _obj(

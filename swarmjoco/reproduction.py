@@ -47,7 +47,7 @@ from pathlib import Path
 from swarmjoco import jobs
 from swarmjoco import task as tk
 from swarmjoco.argv import error_line, world_of
-from swarmjoco.controller import GenotypeError, load_genotype
+from swarmjoco.controllers.ctrnn import GenotypeError, load_genotype
 from swarmjoco.errors import Param, ParameterError, parts
 from swarmjoco.geometry import ENVS
 from swarmjoco.runspec import RunSpec

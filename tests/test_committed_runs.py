@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from swarmjoco import controller as ctl
 from swarmjoco import evolution as evo
+from swarmjoco.controllers import ctrnn
 
 ROOT = Path(__file__).resolve().parents[1]
 COMMITTED = sorted((ROOT / "results").glob("**/checkpoint.npz"))
@@ -66,7 +66,7 @@ def test_every_committed_run_still_resumes(ckpt: Path):
     algo = evo.make_algorithm(settings.params)
     genes, _ = algo.ask(st.optimiser)
     low, high = next_generation_size(st, settings.params)
-    assert genes.shape[1] == ctl.N_GENES and low <= genes.shape[0] <= high
+    assert genes.shape[1] == ctrnn.N_GENES and low <= genes.shape[0] <= high
     assert genes.min() >= 0.0 and genes.max() <= 1.0
     # ... and the same again from the file: the checkpoint alone decides it
     again, _ = algo.ask(evo.load_checkpoint(ckpt).optimiser)

@@ -19,11 +19,11 @@ import numpy as np
 import pytest
 from golden import ATOL, RTOL
 
-from swarmjoco import controller as ctl
 from swarmjoco import engine as en
 from swarmjoco import geometry as g
 from swarmjoco import sensors as sn
 from swarmjoco import task as tk
+from swarmjoco.controllers import ctrnn
 from swarmjoco.physics import SwarmPhysics
 from swarmjoco.team import PAPER
 from swarmjoco.trace import trace_trial
@@ -38,7 +38,7 @@ NOISE_BLOCK = 100  # cycles of noise the engine draws at once (the stream is the
 
 def genes() -> np.ndarray:
     """A genotype whose robots drive into the walls and each other within 600 cycles."""
-    return np.random.default_rng(9).uniform(size=ctl.N_GENES)
+    return np.random.default_rng(9).uniform(size=ctrnn.N_GENES)
 
 
 def engine_run():
@@ -62,8 +62,8 @@ def physics_run(trial: en.Trial, config: tk.TaskConfig = CONFIG):
     pose0 = en.start_pose(trial, start_rng)
     phys = SwarmPhysics(trial.env)
     phys.reset(pose0)
-    net = ctl.decode(genes()[None])
-    y = np.zeros((1, 3, ctl.N_NEURONS))
+    net = ctrnn.decode(genes()[None])
+    y = np.zeros((1, 3, ctrnn.N_NEURONS))
     sl, mode = PAPER.noise_slices, config.noise_mode
     rows, path = [], [pose0[:, :2]]
     for t in range(1, config.cycles + 1):
@@ -78,8 +78,8 @@ def physics_run(trial: en.Trial, config: tk.TaskConfig = CONFIG):
             light = np.clip(sn.apply_noise(light, u[sl["light"]], mode), 0.0, 1.0)
             sound = np.clip(sn.apply_noise(sound, u[sl["sound"]].reshape(3, 2), mode), 0.0, 1.0)
         inputs = sn.network_inputs(ir[None], light[None], sound[None])
-        y = ctl.ctrnn_step(y, inputs, net)
-        wheels, eta = ctl.motor_outputs(y, net)
+        y = ctrnn.ctrnn_step(y, inputs, net)
+        wheels, eta = ctrnn.motor_outputs(y, net)
         heard, counted = phys.eta(), phys.collisions
         drive, shift = wheels[0], None
         if config.noise:

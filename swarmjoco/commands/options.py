@@ -21,7 +21,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass, fields, replace
 from typing import Any, Protocol
 
-from swarmjoco import stopping
+from swarmjoco import controllers, stopping
 from swarmjoco import task as tk
 from swarmjoco.argv import error_line, flag_name, flag_text
 from swarmjoco.geometry import ENVS
@@ -342,9 +342,6 @@ def flag_message(message: str, keys) -> str:
 
 # ----------------------------------------------------------------------------------------------
 # Controllers (docs/model.md, Controllers)
-CONTROLLER_NAMES = ("ctrnn", "heuristic")  # swarmjoco.controllers.NAMES
-
-
 def add_controller_option(p: argparse.ArgumentParser) -> None:
     """--controller: the evolved CTRNN of a genotype file (default) or the heuristic baseline."""
     p.add_argument(
@@ -359,8 +356,8 @@ def add_controller_option(p: argparse.ArgumentParser) -> None:
 def controller(args: argparse.Namespace, files: list[str]) -> str:
     """The controller --controller names, checked against the genotype files given."""
     name = "ctrnn" if getattr(args, "controller", None) is None else args.controller
-    if name not in CONTROLLER_NAMES:
-        raise CliError(f"--controller must be ctrnn or heuristic, not {name!r}")
+    if name not in controllers.NAMES:
+        raise CliError(f"--controller must be {' or '.join(controllers.NAMES)}, not {name!r}")
     if name == "heuristic" and files:
         raise CliError(
             "--controller heuristic runs its own rules in place of a genotype file: drop "

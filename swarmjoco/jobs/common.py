@@ -10,7 +10,7 @@ from pathlib import Path
 from swarmjoco import postevaluation as pe
 from swarmjoco import task as tk
 from swarmjoco.argv import env_words, world_words
-from swarmjoco.controllers import HEURISTIC_DEFAULTS
+from swarmjoco.controllers import heuristic
 from swarmjoco.runspec import RunSpec
 
 POSTEVALUATION = tk.postevaluation_config()  # the trials of sec. 8.1: 10,000 cycles, strict rule
@@ -78,7 +78,7 @@ def genes_of(genotype: str | None, task: tk.TaskConfig):
     heuristic controller, which runs in place of a genotype file."""
     if task.controller == "ctrnn":
         return pe.load_genotypes([genotype])[0].genes
-    return HEURISTIC_DEFAULTS.copy()
+    return heuristic.default_params()
 
 
 def bar_words(run: RunSpec) -> list[str]:

@@ -11,8 +11,8 @@ from swarmjoco import analysis as an
 from swarmjoco import postevaluation as pe
 from swarmjoco import task as tk
 from swarmjoco.argv import changed_words, controller_words, world_words
-from swarmjoco.controller import load_genotype
-from swarmjoco.controllers import HEURISTIC_DEFAULTS
+from swarmjoco.controllers import heuristic
+from swarmjoco.controllers.ctrnn import load_genotype
 from swarmjoco.engine import Trial
 from swarmjoco.io import check_output_file
 from swarmjoco.jobs.common import (
@@ -117,7 +117,7 @@ def one_trial(genotype: str | None, env: str, seed: int, start: str, task: tk.Ta
     """The genes, the trial (`seed` and `start`, P1.. or random) and the task rules of one
     trial, as `trace_trial` takes them (film, view, live)."""
     trial_start = tk.parse_start(start, task.layout.n_starts)
-    genes = load_genotype(genotype)[0] if task.controller == "ctrnn" else HEURISTIC_DEFAULTS.copy()
+    genes = load_genotype(genotype)[0] if task.controller == "ctrnn" else heuristic.default_params()
     return {"genes": genes, "trial": Trial(0, env, seed, trial_start), "config": task}
 
 

@@ -12,7 +12,7 @@ from swarmjoco import analysis as an
 from swarmjoco import postevaluation as pe
 from swarmjoco import task as tk
 from swarmjoco.argv import changed_words, controller_words, env_words, world_words
-from swarmjoco.controllers import HEURISTIC_DEFAULTS
+from swarmjoco.controllers import heuristic
 from swarmjoco.jobs.common import (
     POSTEVALUATION,
     ReadsGenotype,
@@ -87,7 +87,7 @@ class Postevaluate:
         else:
             label = (self.labels or (self.task.controller,))[0]
             source = f"--controller {self.task.controller}"
-            genotypes = [pe.Genotype(HEURISTIC_DEFAULTS.copy(), label, source)]
+            genotypes = [pe.Genotype(heuristic.default_params(), label, source)]
         out = pe.prepare_out_dir(self.out, pe.OUTPUT_FILES.values(), force=force)
         report, rows = pe.postevaluate(
             genotypes, cycles=self.task.cycles, collisions_allowed=self.task.collisions_allowed,
