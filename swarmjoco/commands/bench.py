@@ -11,21 +11,20 @@ from swarmjoco.benchmarks import engine as benchmark
 from swarmjoco.benchmarks import envs as envs_benchmark
 from swarmjoco.commands.options import Subparsers, command_parser
 
+DESCRIPTION = """\
+Measure (a) the batched engine on all cores, (b) the MuJoCo-only limit (random wheel commands),
+(r) a replay of (a)'s own physics (its start states and joint velocities, recorded once first)
+and (c) a naive one-trial-at-a-time loop, on 80 genotypes x 12 trials x 4,000 cycles with early
+ends disabled. (a), (b) and (r) run interleaved, a b r a b r ..., --repeats times each, and are
+reported as medians with their spread; every leg is listed. Prints one JSON object. With --envs,
+the environments of swarmjoco.envs instead: parallel_env one episode at a time against
+batch_env(n) for each --batch n and the engine alone on the largest n, env steps per second
+(docs/performance.md); only --cycles, --repeats, --seed and --quiet apply."""
+
 
 def register(sub: Subparsers) -> argparse.ArgumentParser:
     p = command_parser(
-        sub,
-        "bench",
-        "measure the engine on one paper generation's workload",
-        "Measure (a) the batched engine on all cores, (b) the MuJoCo-only limit "
-        "(random wheel commands), (r) a replay of (a)'s own physics (its start states and joint "
-        "velocities, recorded once first) and (c) a naive one-trial-at-a-time loop, on 80 "
-        "genotypes x 12 trials x 4,000 cycles with early ends disabled. (a), (b) and (r) run "
-        "interleaved, a b r a b r ..., --repeats times each, and are reported as medians with "
-        "their spread; every leg is listed. Prints one JSON object. With --envs, the "
-        "environments of swarmjoco.envs instead: parallel_env one episode at a time against "
-        "batch_env(n) for each --batch n and the engine alone on the largest n, env steps per "
-        "second (docs/performance.md); only --cycles, --repeats, --seed and --quiet apply.",
+        sub, "bench", "measure the engine on one paper generation's workload", DESCRIPTION
     )
     p.add_argument("--genotypes", type=int, default=80, help="genotypes (default: 80)")
     p.add_argument("--trials", type=int, default=12, help="trials per genotype (default: 12)")

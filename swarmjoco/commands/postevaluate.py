@@ -11,20 +11,24 @@ from swarmjoco.argv import flag_name
 from swarmjoco.commands import options as op
 from swarmjoco.runspec import POSTEVALUATION_REPEATS, RunSpec
 
+DESCRIPTION = (
+    "Postevaluate genotypes: in each environment the starts P1..P12 x --repeats, "
+    "--cycles cycles, strict success rule (docs/model.md, Task). Writes "
+    "DIR/postevaluation.json, table1.md (Table 1, then the success from each start), "
+    "success.png (Fig. 6) and trials.csv. "
+    "Resumable: every finished chunk of trials is kept in DIR/"
+    f"{pe.PARTIAL_DIR} until the outputs are written, so after an interruption "
+    "(Ctrl-C) the same command runs only the trials not done yet, with the same "
+    "results as an uninterrupted run."
+)
+
 
 def register(subparsers: op.Subparsers) -> argparse.ArgumentParser:
     p = op.command_parser(
         subparsers,
         "postevaluate",
         "postevaluate genotypes on P1..P12 (paper sec. 8.1)",
-        "Postevaluate genotypes: in each environment the starts P1..P12 x --repeats, "
-        "--cycles cycles, strict success rule (docs/model.md, Task). Writes "
-        "DIR/postevaluation.json, table1.md (Table 1, then the success from each start), "
-        "success.png (Fig. 6) and trials.csv. "
-        "Resumable: every finished chunk of trials is kept in DIR/"
-        f"{pe.PARTIAL_DIR} until the outputs are written, so after an interruption "
-        "(Ctrl-C) the same command runs only the trials not done yet, with the same "
-        "results as an uninterrupted run.",
+        DESCRIPTION,
     )
     p.add_argument(
         "genotypes",

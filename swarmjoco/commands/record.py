@@ -7,19 +7,17 @@ import argparse
 from swarmjoco import jobs
 from swarmjoco.commands import options as op
 
+DESCRIPTION = """\
+Simulate one trial of GENOTYPE.json and write it as an MCAP file, log time = simulated time:
+/state (JSON, one message per control cycle: poses, eta heard, every reading, input, neuron and
+wheel command), /trial (JSON, at the end: fitness, parts, end cause, ...), and, in Foxglove's
+own schemas as the foxglove-sdk writes them, foxglove.FrameTransform (/tf) and
+foxglove.SceneUpdate (/scene/arena, /scene/robots) for the 3D panel. `swarmjoco live` streams
+the same channels."""
+
 
 def register(sub: op.Subparsers) -> argparse.ArgumentParser:
-    p = op.command_parser(
-        sub,
-        "record",
-        "record one trial as an MCAP file",
-        "Simulate one trial of GENOTYPE.json and write it as an MCAP file, log time "
-        "= simulated time: /state (JSON, one message per control cycle: poses, eta heard, every "
-        "reading, input, neuron and wheel command), /trial (JSON, at the end: fitness, parts, "
-        "end cause, ...), and, in Foxglove's own schemas as the foxglove-sdk writes them, "
-        "foxglove.FrameTransform (/tf) and foxglove.SceneUpdate (/scene/arena, /scene/robots) "
-        "for the 3D panel. `swarmjoco live` streams the same channels.",
-    )
+    p = op.command_parser(sub, "record", "record one trial as an MCAP file", DESCRIPTION)
     op.add_trial_arguments(p, ".mcap", "MCAP recording")
     p.set_defaults(func=run)
     return p

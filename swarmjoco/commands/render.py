@@ -7,17 +7,15 @@ import argparse
 from swarmjoco import jobs
 from swarmjoco.commands import options as op
 
+DESCRIPTION = """\
+Simulate one trial of GENOTYPE.json and film it offscreen with MuJoCo (MUJOCO_GL=egl by default,
+osmesa as the fallback) into an H.264 MP4 (yuv420p). One frame per control cycle (0.1 s) by
+default, played at 10 frames/s: real time. The video plays FPS x EVERY / 10 times faster than
+real time."""
+
 
 def register(sub: op.Subparsers) -> argparse.ArgumentParser:
-    p = op.command_parser(
-        sub,
-        "render",
-        "film one trial into an MP4 video",
-        "Simulate one trial of GENOTYPE.json and film it offscreen with MuJoCo "
-        "(MUJOCO_GL=egl by default, osmesa as the fallback) into an H.264 MP4 (yuv420p). "
-        "One frame per control cycle (0.1 s) by default, played at 10 frames/s: real time. "
-        "The video plays FPS x EVERY / 10 times faster than real time.",
-    )
+    p = op.command_parser(sub, "render", "film one trial into an MP4 video", DESCRIPTION)
     op.add_trial_arguments(p, ".mp4", "H.264 MP4 video")
     p.add_argument(
         "--width", default="640", metavar="PX", help="frame width in pixels, even (default 640)"

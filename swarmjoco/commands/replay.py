@@ -6,17 +6,15 @@ import argparse
 
 from swarmjoco.commands.options import Subparsers, add_force, command_parser
 
+DESCRIPTION = """\
+Read a recording written by `swarmjoco record` back with the mcap reader and draw, from the log
+alone, the trajectory over the arena and the light, and the sound (per robot and microphone,
+with its self and non-self parts), IR inputs, light readings, eta heard and wheel speeds over
+time, as PNG files in --out."""
+
 
 def register(sub: Subparsers) -> argparse.ArgumentParser:
-    p = command_parser(
-        sub,
-        "replay",
-        "plot an MCAP recording",
-        "Read a recording written by `swarmjoco record` back with the mcap reader "
-        "and draw, from the log alone, the trajectory over the arena and the light, and the "
-        "sound (per robot and microphone, with its self and non-self parts), IR inputs, light "
-        "readings, eta heard and wheel speeds over time, as PNG files in --out.",
-    )
+    p = command_parser(sub, "replay", "plot an MCAP recording", DESCRIPTION)
     p.add_argument(
         "recording", metavar="RECORDING.mcap", help="MCAP file written by `swarmjoco record`"
     )
