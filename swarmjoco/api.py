@@ -33,7 +33,9 @@ from swarmjoco import seeds
 from swarmjoco import task as tk
 from swarmjoco.evolution import generation as ev
 from swarmjoco.evolution.params import FITNESS_OVER_ENVS, check_choice
+from swarmjoco.geometry import ENVS
 from swarmjoco.parallel import default_chunk_size, evaluation_map
+from swarmjoco.runspec import POSTEVALUATION_REPEATS, RunSpec
 
 TRIALS_PER_GENERATION = 12  # the paper's: 6 in Env. L, 6 in Env. R (sec. 4)
 
@@ -244,11 +246,24 @@ class Evaluator:
         )
         return summaries
 
-    def postevaluate(self, candidates, repeats: int = 100, **options) -> tuple[dict, list[dict]]:
-        """The paper's postevaluation (sec. 8.1) of each candidate: P1..P12 x `repeats` per
-        environment, 10,000 cycles, strict rule. Returns the report and the per-trial rows that
-        `swarmjoco postevaluate` writes (postevaluation.postevaluate; `options`: envs, cycles,
-        collisions_allowed, seed, noise, progress)."""
+    def postevaluate(
+        self,
+        candidates,
+        repeats: int = POSTEVALUATION_REPEATS,
+        *,
+        envs: Sequence[str] = ENVS,
+        cycles: int = tk.POSTEVALUATION_CYCLES,
+        collisions_allowed: int = 0,
+        seed: int = 0,
+        noise: bool = True,
+        progress: bool = False,
+    ) -> tuple[dict, list[dict]]:
+        """The paper's postevaluation (sec. 8.1) of each candidate: P1..P12 (P1..P{4N} for a
+        team of N) x `repeats` in each of `envs`, from the run seed `seed`, under the
+        postevaluation's rules (`cycles`, `collisions_allowed`, `noise`: 10,000 cycles, the
+        strict rule, noise on) in this evaluator's world (its team, hardware and controller), on
+        its workers. Returns the report and the per-trial rows that `swarmjoco postevaluate`
+        writes (postevaluation.postevaluate)."""
         from swarmjoco import postevaluation as pe
 
         genotypes = [
@@ -256,12 +271,12 @@ class Evaluator:
         ]
         for g in genotypes:
             _population(g.genes, self.config.controller)
-        if self.config.controller != "ctrnn":
-            task = {"controller": self.config.controller, **options.pop("task", {})}
-            options["task"] = task
-        return pe.postevaluate(
-            genotypes, repeats=repeats, workers=self.workers, scheduler=self.scheduler, **options
+        config = tk.postevaluation_config(
+            cycles, collisions_allowed, noise=noise, **self.config.group("world")
         )
+        spec = RunSpec(repeats=repeats, seed=seed, envs=tuple(envs), workers=self.workers,
+                       scheduler=self.scheduler, progress=progress)  # fmt: skip
+        return pe.postevaluate(genotypes, config, spec)
 
 
 def heuristic_params() -> np.ndarray:

@@ -33,6 +33,7 @@ PARAMETER_FLAGS = {
     "labels": "--label",  # postevaluation.load_genotypes: one --label per file
     "restart": "--force",  # postevaluation.postevaluate(restart=True): start afresh
     "require_success": "--allow-failure",  # analysis.find_trial(require_success=False)
+    "config.cycles": "--cycles",  # a run's TaskConfig: analysis.reassignment_test(config=)
 }
 
 

@@ -35,11 +35,10 @@ from swarmjoco.io import atomic_write_bytes, atomic_write_text, check_output_fol
 from swarmjoco.parallel import TrialJob, progress_bar, run_trial_jobs
 from swarmjoco.partial_run import PartialRun
 from swarmjoco.postevaluation_figures import success_figure, table1_markdown
+from swarmjoco.runspec import RunSpec
 from swarmjoco.scene import ENVS
 from swarmjoco.seeds import postevaluation_seed as trial_seed
 
-DEFAULT_REPEATS = 100
-DEFAULT_CYCLES = tk.POSTEVALUATION_CYCLES
 CONFIDENCE = 0.95
 OUTPUT_FILES = {
     "json": "postevaluation.json",
@@ -94,6 +93,21 @@ def postevaluation_trials(
 def check_envs(envs: Sequence[str]) -> None:
     if not envs or any(e not in ENVS for e in envs) or len(set(envs)) != len(envs):
         raise ValueError(f"environments must be a non-empty selection of 'L', 'R', not {envs!r}")
+
+
+def check_rules(config: tk.TaskConfig) -> None:
+    """The postevaluation's trials, and the analyses' (they are the same trials), run under the
+    postevaluation's rules (sec. 8.1): a `config` of mode "postevaluation"."""
+    if not isinstance(config, tk.TaskConfig):
+        raise ParameterError(
+            Param("config"), " must be a task.TaskConfig (task.postevaluation_config(...)), not "
+            f"{type(config).__name__}",
+        )  # fmt: skip
+    if config.mode != "postevaluation":
+        raise ParameterError(
+            Param("config"), f" has mode {config.mode!r}: these trials run under the "
+            "postevaluation's rules (mode 'postevaluation': task.postevaluation_config(...))",
+        )  # fmt: skip
 
 
 # ----------------------------------------------------------------------------------------------
@@ -202,24 +216,18 @@ def load_genotypes(
 
 def postevaluate(
     genotypes: Sequence[Genotype],
-    envs: Sequence[str] = ENVS,
-    repeats: int = DEFAULT_REPEATS,
-    cycles: int = DEFAULT_CYCLES,
-    collisions_allowed: int = 0,
-    seed: int = 0,
-    workers: int = 1,
-    scheduler: str | None = None,
-    noise: bool = True,
-    progress: bool = False,
-    task: dict | None = None,
+    config: tk.TaskConfig = tk.POSTEVALUATION,
+    spec: RunSpec = RunSpec(),
     resume: str | os.PathLike | None = None,
     restart: bool = False,
     chunk_size: int | None = None,
 ) -> tuple[dict, list[dict]]:
     """Postevaluate genotypes; returns the report (postevaluation.json) and per-trial rows.
 
-    `task`: TaskConfig fields of another team or hardware ({"team": "IR,IR,IR,AL"}, ...); the
-    starts are then that team's P1..P{4N} (docs/model.md, Starts).
+    `config`: the trials' rules (mode "postevaluation": its cycles, collisions allowed and
+    noise), team, hardware and controller; for another team the starts are its P1..P{4N}
+    (docs/model.md, Starts). `spec`: which trials (repeats, envs, seed) and where (workers,
+    scheduler), and whether a progress bar is drawn.
 
     `resume`: a folder (the command's output folder) in which every finished chunk of trials is
     kept as it finishes (PARTIAL_DIR), so that an interrupted postevaluation loses at most the
@@ -230,25 +238,25 @@ def postevaluate(
     `chunk_size`: trials per chunk (default: spread over the workers, at most
     parallel.MAX_CHUNK).
     """
-    check_envs(envs)
-    config = tk.postevaluation_config(cycles, collisions_allowed, noise=noise, **(task or {}))
+    check_rules(config)
+    envs = spec.envs
     n_starts = config.layout.n_starts
     genes = np.stack([g.genes for g in genotypes])
-    trials, keys = postevaluation_trials(len(genotypes), envs, repeats, seed, n_starts)
+    trials, keys = postevaluation_trials(len(genotypes), envs, spec.repeats, spec.seed, n_starts)
     t0 = time.perf_counter()
     kept = None
     if resume is not None:
         kept = PartialRun(
             resume, genes, trials, config, restart, name=PARTIAL_DIR, what="postevaluation"
         )
-    with progress_bar(len(trials), "postevaluation", progress) as bar:
+    with progress_bar(len(trials), "postevaluation", spec.progress) as bar:
         if kept is None:
             (res,) = run_trial_jobs(
-                genes, [TrialJob(tuple(trials))], config, workers, scheduler, chunk_size,
-                progress=bar.update,
+                genes, [TrialJob(tuple(trials))], config, spec.workers, spec.scheduler,
+                chunk_size, progress=bar.update,
             )  # fmt: skip
         else:
-            res = kept.run(workers, scheduler, bar, chunk_size)
+            res = kept.run(spec.workers, spec.scheduler, bar, chunk_size)
     elapsed = time.perf_counter() - t0 + (0.0 if kept is None else kept.elapsed_before)
 
     gi = np.array([k.genotype for k in keys])
@@ -269,12 +277,12 @@ def postevaluate(
         "kind": REPORT_KIND,
         "settings": {
             "envs": list(envs),
-            "repeats": repeats,
+            "repeats": spec.repeats,
             "starts": n_starts,
-            "cycles": cycles,
-            "collisions_allowed": collisions_allowed,
-            "seed": seed,
-            "noise": noise,
+            "cycles": config.cycles,
+            "collisions_allowed": config.collisions_allowed,
+            "seed": spec.seed,
+            "noise": config.noise,
             "success_rule": "centroid < 0.10 m from the light with C <= collisions_allowed",
             "confidence": CONFIDENCE,
             "interval": "Clopper-Pearson (exact), scipy.stats.binomtest",

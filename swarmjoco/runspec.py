@@ -36,15 +36,3 @@ class RunSpec:
                 raise ValueError(f"{name} must be an integer >= {least}, not {value!r}")
         if self.envs not in (ENVS, ("L",), ("R",)):
             raise ValueError(f"envs must be {ENVS}, ('L',) or ('R',), not {self.envs!r}")
-
-    def kwargs(self) -> dict:
-        """The fields as the library's runs of many trials take them (postevaluation.
-        postevaluate, analysis.disruption_sweep, failure_map, reassignment_test)."""
-        return {
-            "envs": self.envs,
-            "repeats": self.repeats,
-            "seed": self.seed,
-            "workers": self.workers,
-            "scheduler": self.scheduler,
-            "progress": self.progress,
-        }

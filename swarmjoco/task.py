@@ -261,6 +261,9 @@ def postevaluation_config(
     )
 
 
+POSTEVALUATION = postevaluation_config()  # sec. 8.1: 10,000 cycles, strict rule, noise on
+
+
 def preset(mode: str = "evolution", **changes) -> TaskConfig:
     """The preset rules of `mode` (EVOLUTION or `postevaluation_config()`) with `changes`."""
     if mode == "postevaluation":

@@ -17,7 +17,11 @@ from swarmjoco import geometry as g
 from swarmjoco import postevaluation as pe
 from swarmjoco import postevaluation_figures as pf
 from swarmjoco import task as tk
+from swarmjoco.analysis import failures as fl
+from swarmjoco.analysis import reassign as rs
 from swarmjoco.cli import main
+from swarmjoco.errors import ParameterError
+from swarmjoco.runspec import RunSpec
 
 SPIN_RATE = 2 * g.MAX_WHEEL_SPEED / g.WHEEL_SEPARATION  # 1.625 rad/s, counter-clockwise
 
@@ -184,10 +188,27 @@ def test_disrupt_defaults_are_the_papers_grid():
     )
 
 
+@pytest.mark.parametrize(
+    "analysis",
+    [
+        lambda genes, config: an.disruption_sweep(genes, "A", config),
+        lambda genes, config: an.trajectory_analysis(genes, "L", config=config),
+        lambda genes, config: an.sound_analysis(genes, "L", config=config),
+        lambda genes, config: fl.failure_map(genes, config),
+        lambda genes, config: rs.reassignment_test(genes, config=config),
+    ],
+    ids=["disrupt", "trajectory", "sound", "failures", "reassign"],
+)
+def test_the_analyses_run_only_under_the_postevaluations_rules(analysis):
+    with pytest.raises(ParameterError) as refused:
+        analysis(random_genes(), tk.preset("evolution", cycles=5))
+    assert refused.value.names == ("config",)
+    assert str(refused.value).startswith("config has mode 'evolution'")
+
+
 def test_disrupt_iid_sweep_and_figure(tmp_path):
-    report = an.disruption_sweep(
-        random_genes(), "iid", repeats=1, cycles=105, envs=("R",), levels=(1.0,)
-    )
+    config, spec = tk.postevaluation_config(105), RunSpec(repeats=1, envs=("R",))
+    report = an.disruption_sweep(random_genes(), "iid", config, spec, levels=(1.0,))
     cells = {(r["robot_type"], r["mic"]) for r in report["conditions"]}
     assert cells == {("AL", "S1"), ("AL", "S2"), ("IR", "S1"), ("IR", "S2")}
     assert all(r["reduction_pct"] == 100.0 for r in report["conditions"])
@@ -264,7 +285,7 @@ def test_disruption_figure_heading_and_legend_fit_above_the_panels(test, envs):
 
     levels = (1.0,) if test == "iid" else (18.0,)
     report = an.disruption_sweep(
-        random_genes(), test, repeats=1, cycles=20, envs=envs, levels=levels
+        random_genes(), test, tk.postevaluation_config(20), RunSpec(repeats=1, envs=envs), levels
     )
     fig = an.disruption_figure(report)
     renderer = FigureCanvasAgg(fig).get_renderer()
@@ -304,24 +325,25 @@ def _titles(fig) -> str:
 
 def test_figures_of_another_team_say_so_and_the_paper_s_do_not():
     genes = random_genes()
-    for task, named in ((OTHER, True), (None, False)):
-        summary, rec, spectra = an.sound_analysis(
-            genes, "L", cycles=40, require_success=False, task=task
-        )
+    one = RunSpec(repeats=1, envs=("L",))
+    for world, named in ((OTHER, True), ({}, False)):
+        config = tk.postevaluation_config(40, **world)
+        summary, rec, spectra = an.sound_analysis(genes, "L", config=config, require_success=False)
         fig, fig2 = an.sound_figures(rec, spectra, "L", summary["trial"])
-        _, rec_t = an.trajectory_analysis(genes, "L", cycles=40, require_success=False, task=task)
+        _, rec_t = an.trajectory_analysis(genes, "L", config=config, require_success=False)
         report, _ = pe.postevaluate(
-            [pe.Genotype(genes, "g")], envs=("L",), repeats=1, cycles=5, task=task
+            [pe.Genotype(genes, "g")], tk.postevaluation_config(5, **world), one
         )
         for f in (fig, fig2, an.trajectory_figure(rec_t, "L"), pf.success_figure(report)):
             assert ("team IR,IR,IR,AL, mics +90/-90 deg, IR range 0.2 m" in _titles(f)) is named
-    disrupt = an.disruption_sweep(genes, "A", repeats=1, cycles=5, envs=("L",), levels=(18.0,),
-                                  task=OTHER)  # fmt: skip
+    disrupt = an.disruption_sweep(genes, "A", tk.postevaluation_config(5, **OTHER), one, (18.0,))
     assert "team IR,IR,IR,AL, mics +90/-90 deg" in _titles(an.disruption_figure(disrupt))
 
 
 def test_spectra_axis_and_title_give_the_same_unit():
-    summary, rec, spectra = an.sound_analysis(random_genes(), "L", cycles=60, require_success=False)
+    summary, rec, spectra = an.sound_analysis(
+        random_genes(), "L", config=tk.postevaluation_config(60), require_success=False
+    )
     _, fig2 = an.sound_figures(rec, spectra, "L", summary["trial"])
     unit = "sound units$^2$/Hz"
     sound_axes = [ax for ax in fig2.axes if "non-self sound" in ax.get_title()]
@@ -334,7 +356,7 @@ def test_spectra_y_range_is_that_of_the_band_shown():
     plot shows 0-0.25 Hz (4 x the peak, at least 0.25 Hz) and its y range is the values there,
     times 1/3 and 3, not stretched down to the 1e-12 of the band it does not show."""
     summary, rec, spectra = an.sound_analysis(
-        random_genes(), "L", cycles=400, require_success=False
+        random_genes(), "L", config=tk.postevaluation_config(400), require_success=False
     )
     f = spectra["f"]
     p = np.where((f > 0) & (f <= 0.25 + 1e-9), 1e-5, 1e-12)
@@ -375,8 +397,6 @@ def test_reassign_writes_a_figure_of_its_success_rates(tmp_path, capsys):
 # ----------------------------------------------------------------------------------------------
 # Where trials fail (analyze failures)
 def test_walls_and_regions_of_points_in_the_arena():
-    from swarmjoco.analysis import failures as fl
-
     # 5 cm below the corridor's top, 5 cm above the left leg's end, 5 cm right of the right
     # leg's inner wall, 3 cm above the block and 2 cm from the corridor's right end
     xy = np.array([[0.0, 0.20], [-0.65, -0.75], [0.45, -0.50], [0.10, -0.22], [0.88, 0.0]])
@@ -392,8 +412,6 @@ def test_walls_and_regions_of_points_in_the_arena():
 
 
 def test_a_collision_is_located_at_the_robot_that_touches():
-    from swarmjoco.analysis import failures as fl
-
     R = g.ROBOT_RADIUS
     # R_AL (robot 2) 2 mm from the block's top in the corridor; the R_IRs far from every wall
     pose = np.array([[-0.2, 0.0, 0.0], [0.2, 0.05, 0.0], [0.1, -0.25 + R + 0.002, 0.0]])
@@ -411,9 +429,7 @@ def test_a_collision_is_located_at_the_robot_that_touches():
 @pytest.mark.parametrize("genes, cause", [(np.ones(84), "robot_robot"),
                                           (random_genes(9), "robot_wall")])  # fmt: skip
 def test_failures_end_where_the_robots_touch(tmp_path, capsys, genes, cause):
-    from swarmjoco.analysis import failures as fl
-
-    report = fl.failure_map(genes, envs=("L",), repeats=1, cycles=400)
+    report = fl.failure_map(genes, tk.postevaluation_config(400), RunSpec(repeats=1, envs=("L",)))
     e = report["envs"]["L"]
     failures = report["failures"]
     assert e["trials"] == 12 and e["ends"][cause] == len(failures) > 0
@@ -459,7 +475,8 @@ def test_an_interrupted_disruption_test_continues_where_it_stopped(tmp_path, mon
     from test_postevaluation import _Interrupt
 
     genes = random_genes()
-    kw = {"repeats": 1, "cycles": 40, "envs": ("L",), "levels": (18.0, 90.0)}
+    kw = {"config": tk.postevaluation_config(40), "spec": RunSpec(repeats=1, envs=("L",)),
+          "levels": (18.0, 90.0)}  # fmt: skip
     whole = an.disruption_sweep(genes, "A", **kw)
     out = tmp_path / "d"
     monkeypatch.setattr(en, "run_trials", _Interrupt(at=2))

@@ -61,6 +61,28 @@ def test_bad_genes_are_refused():
         Evaluator().evaluate(np.full((1, 84), 1.5))
 
 
+def test_postevaluation_runs_in_the_evaluators_world():
+    """A team of four has the 16 starts P1..P16 (4N): one repetition in Env. L is 16 trials,
+    seeded from the run seed 3, of at most the 5 cycles asked for; the report's config is the
+    evaluator's team and hardware under the postevaluation's rules."""
+    from swarmjoco import postevaluation as pe
+
+    ev = Evaluator(config={"team": "IR,IR,IR,AL", "ir_range": 0.2, "cycles": 60, "noise": False})
+    report, rows = ev.postevaluate(
+        [("g", population(1)[0])], repeats=1, envs=("L",), cycles=5, seed=3, collisions_allowed=1
+    )
+    s = report["settings"]
+    asked = {"starts": 16, "repeats": 1, "cycles": 5, "collisions_allowed": 1, "seed": 3}
+    assert {k: s[k] for k in asked} == asked
+    assert s["noise"] is True  # the postevaluation's noise unless asked otherwise
+    config = tk.TaskConfig(**s["config"])
+    assert config.mode == "postevaluation" and config.ir_range == 0.2
+    assert config.team == ("IR", "IR", "IR", "AL")
+    seeds = {pe.trial_seed(3, 0, "L", start, 0) for start in range(16)}
+    assert len(rows) == 16 and {r["seed"] for r in rows} == seeds
+    assert all(r["cycles"] <= 5 for r in rows) and report["genotypes"][0]["label"] == "g"
+
+
 def _script(name: str, argv: list[str]):
     main = runpy.run_path(str(SCRIPTS / name))["main"]
     return main(argv)

@@ -18,6 +18,7 @@ import pytest
 
 from swarmjoco import evolution as evo
 from swarmjoco import io as sio
+from swarmjoco import task as tk
 from swarmjoco.analysis import disruption, trajectory
 from swarmjoco.argv import error_line
 from swarmjoco.cli import main
@@ -160,7 +161,7 @@ def test_disruption_test_name_library():
 def test_no_successful_trial_library_and_command(tmp_path, capsys):
     genes = np.asarray(json.loads(GENOTYPE.read_text())["genes"])
     with pytest.raises(ParameterError) as exc:
-        trajectory.trajectory_analysis(genes, "L", attempts=1, cycles=5)
+        trajectory.trajectory_analysis(genes, "L", attempts=1, config=tk.postevaluation_config(5))
     assert str(exc.value).endswith(
         "; try more attempts, another seed, or require_success=False to analyse the first trial"
     )
@@ -190,6 +191,6 @@ def test_reassignment_cycle_names_cycles():
     from swarmjoco.analysis.reassign import reassignment_test
 
     with pytest.raises(ParameterError) as exc:
-        reassignment_test(np.full(84, 0.5), None, cycle=50, cycles=10)
-    assert str(exc.value) == "the change cycle must be in 1..10 (cycles), not 50"
+        reassignment_test(np.full(84, 0.5), None, cycle=50, config=tk.postevaluation_config(10))
+    assert str(exc.value) == "the change cycle must be in 1..10 (config.cycles), not 50"
     assert error_line(exc.value) == "the change cycle must be in 1..10 (--cycles), not 50"

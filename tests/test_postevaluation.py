@@ -19,6 +19,7 @@ from swarmjoco.analysis.disruption import Disruption
 from swarmjoco.argv import error_line
 from swarmjoco.cli import main
 from swarmjoco.parallel import TrialJob, run_trial_jobs
+from swarmjoco.runspec import RunSpec
 
 
 def spinner_genes() -> np.ndarray:
@@ -160,7 +161,7 @@ def test_spinner_times_out_without_collision():
     np.testing.assert_allclose(w[..., 1], g.MAX_WHEEL_SPEED, atol=1e-9)
 
     report, _ = pe.postevaluate(
-        [pe.Genotype(genes, "spinner")], repeats=1, cycles=200, seed=0, progress=False
+        [pe.Genotype(genes, "spinner")], tk.postevaluation_config(200), RunSpec(repeats=1, seed=0)
     )
     for env in "LR":
         e = report["genotypes"][0]["envs"][env]
@@ -169,6 +170,39 @@ def test_spinner_times_out_without_collision():
         assert e["ci95"] == pytest.approx(pe.clopper_pearson(0, 12))
         # spinning in place: the centroid stays near the start, 0.885 m from the light
         assert e["final_distance"]["mean"] == pytest.approx(0.885, abs=0.01)
+
+
+def test_the_rules_come_from_the_config_and_the_trials_from_the_spec():
+    """The spinner never collides nor reaches the light: every trial times out at the config's
+    3 cycles; the spec's 2 repetitions of P1..P12 in Env. R are 24 trials, seeded from seed 5."""
+    config = tk.postevaluation_config(3, collisions_allowed=2, noise=False)
+    spec = RunSpec(repeats=2, seed=5, envs=("R",))
+    report, rows = pe.postevaluate([pe.Genotype(spinner_genes(), "s")], config, spec)
+    s = report["settings"]
+    assert {k: s[k] for k in ("envs", "repeats", "starts", "cycles", "collisions_allowed",
+                              "seed", "noise")} == {  # fmt: skip
+        "envs": ["R"], "repeats": 2, "starts": 12, "cycles": 3, "collisions_allowed": 2,
+        "seed": 5, "noise": False,
+    }  # fmt: skip
+    assert s["config"] == config.to_dict()
+    assert [(r["env"], r["end"], r["cycles"]) for r in rows] == [("R", "timeout", 3)] * 24
+    assert [r["seed"] for r in rows] == [
+        pe.trial_seed(5, 0, "R", start, rep) for rep in range(2) for start in range(12)
+    ]
+
+
+@pytest.mark.parametrize(
+    ("config", "said"),
+    [
+        (tk.EVOLUTION, "config has mode 'evolution': these trials run under the postevaluation's"),
+        ({"cycles": 3}, "config must be a task.TaskConfig (task.postevaluation_config(...)), not "
+                        "dict"),
+    ],
+)  # fmt: skip
+def test_postevaluate_refuses_other_rules_than_the_postevaluations(config, said):
+    with pytest.raises(ValueError) as refused:
+        pe.postevaluate([pe.Genotype(spinner_genes(), "s")], config)
+    assert str(refused.value).startswith(said) and "\n" not in str(refused.value)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -500,7 +534,8 @@ class _Interrupt:
 
 def test_an_interrupted_postevaluation_continues_where_it_stopped(tmp_path, monkeypatch):
     genotypes = [pe.Genotype(random_genes(), "r"), pe.Genotype(spinner_genes(), "s")]
-    kw = {"envs": ("L",), "repeats": 1, "cycles": 40, "workers": 1, "chunk_size": 5}
+    kw = {"config": tk.postevaluation_config(40), "chunk_size": 5}
+    kw["spec"] = RunSpec(repeats=1, envs=("L",), workers=1)
     report, rows = pe.postevaluate(genotypes, **kw)  # uninterrupted, nothing kept
     out = tmp_path / "pe"
     # 24 trials in chunks of 5: Ctrl-C in the third chunk keeps the first two (10 trials)
@@ -524,20 +559,21 @@ def test_an_interrupted_postevaluation_continues_where_it_stopped(tmp_path, monk
 
 def test_kept_chunks_of_other_settings_are_refused_unless_restarted(tmp_path, monkeypatch):
     genotypes = [pe.Genotype(random_genes(), "r")]
-    kw = {"envs": ("L",), "repeats": 1, "cycles": 20, "workers": 1, "chunk_size": 4}
+    kw = {"config": tk.postevaluation_config(20), "chunk_size": 4}
+    seed0, seed1 = (RunSpec(repeats=1, seed=s, envs=("L",), workers=1) for s in (0, 1))
     out = tmp_path / "pe"
     monkeypatch.setattr(en, "run_trials", _Interrupt(at=2))
     with pytest.raises(KeyboardInterrupt):
-        pe.postevaluate(genotypes, resume=out, seed=0, **kw)
+        pe.postevaluate(genotypes, spec=seed0, resume=out, **kw)
     monkeypatch.setattr(en, "run_trials", _Interrupt(at=None))
     with pytest.raises(ValueError, match="other genotypes or settings.*restart=True") as refused:
-        pe.postevaluate(genotypes, resume=out, seed=1, **kw)
+        pe.postevaluate(genotypes, spec=seed1, resume=out, **kw)
     # the library names its parameter; the command (postevaluate --force) its flag
     assert error_line(refused.value).endswith("or pass --force to discard it")
     assert len(list((out / pe.PARTIAL_DIR).glob("*.npz"))) == 1  # destroyed nothing
     fresh = _Interrupt(at=None)
     monkeypatch.setattr(en, "run_trials", fresh)
-    _, rows = pe.postevaluate(genotypes, resume=out, seed=1, restart=True, **kw)
+    _, rows = pe.postevaluate(genotypes, spec=seed1, resume=out, restart=True, **kw)
     assert fresh.trials == 12 and {r["seed"] for r in rows} == {
         pe.trial_seed(1, 0, "L", s, 0) for s in range(12)
     }

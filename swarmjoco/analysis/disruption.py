@@ -26,6 +26,7 @@ from swarmjoco.geometry import ENVS
 from swarmjoco.io import atomic_write_bytes, write_json
 from swarmjoco.parallel import TrialJob, evaluation_map, progress_bar, run_trial_jobs
 from swarmjoco.partial_run import PartialRun
+from swarmjoco.runspec import RunSpec
 
 ALPHAS_DEG = tuple(float(a) for a in range(18, 181, 18))  # tests A and B (sec. 8.4)
 REDUCTIONS = tuple(p / 100.0 for p in range(10, 101, 10))  # IID test (sec. 8.5)
@@ -170,22 +171,18 @@ def partial_dir(out: str | os.PathLike, test: str) -> Path:
 def disruption_sweep(
     genes: np.ndarray,
     test: str,
-    repeats: int = DISRUPT_REPEATS,
-    cycles: int = tk.POSTEVALUATION_CYCLES,
-    seed: int = 0,
-    envs=ENVS,
+    config: tk.TaskConfig = tk.POSTEVALUATION,
+    spec: RunSpec = RunSpec(repeats=DISRUPT_REPEATS),
     levels=None,
-    workers: int = 1,
-    scheduler: str | None = None,
-    progress: bool = False,
-    task: dict | None = None,
     resume: str | os.PathLike | None = None,
     restart: bool = False,
 ) -> dict:
     """Failure % by cause in every condition of a test; JSON-ready.
 
-    `task`: TaskConfig fields of the team and hardware (default the paper's): test A then
-    displaces every R_IR that every R_AL hears, test B every R_AL that every R_IR hears.
+    `config`: the trials' rules (the postevaluation's) and the team and hardware (default the
+    paper's): test A then displaces every R_IR that every R_AL hears, test B every R_AL that
+    every R_IR hears. `spec`: the trials (P1..P12 x repeats in each of its envs, from its seed)
+    and their workers; `levels`: the test's alphas (A, B) or reductions (iid), None its own.
 
     `resume`: a folder (the command's output folder) that keeps every finished chunk of
     trials, condition by condition, in partial_dir(resume, test) (partial_run.PartialRun),
@@ -193,8 +190,9 @@ def disruption_sweep(
     runs only what is missing, with the results of an uninterrupted run (a trial's result does
     not depend on its chunk). Chunks of other settings are refused unless `restart`. The
     caller removes them once the outputs are written (`discard_partial`)."""
+    pe.check_rules(config)
+    envs, repeats, seed = spec.envs, spec.repeats, spec.seed
     conds = disruption_conditions(test, envs, levels)
-    config = tk.postevaluation_config(cycles, **(task or {}))
     lay = config.layout
     per_env = {
         e: tuple(pe.postevaluation_trials(1, [e], repeats, seed, lay.n_starts)[0]) for e in envs
@@ -204,7 +202,8 @@ def disruption_sweep(
     jobs += [TrialJob(per_env[e], None) for e in envs]
     total = sum(len(j.trials) for j in jobs)
     genes = np.atleast_2d(genes)
-    with progress_bar(total, f"test {test}", progress) as bar:
+    workers, scheduler = spec.workers, spec.scheduler
+    with progress_bar(total, f"test {test}", spec.progress) as bar:
         if resume is None:
             results = run_trial_jobs(genes, jobs, config, workers, scheduler, progress=bar.update)
         else:
@@ -233,7 +232,7 @@ def disruption_sweep(
             "envs": list(envs),
             "repeats": repeats,
             "starts": lay.n_starts,
-            "cycles": cycles,
+            "cycles": config.cycles,
             "seed": seed,
             "from_cycle": Disruption(test).from_cycle,
             "seeds": "postevaluation seeds of genotype index 0: the same starts and noise as "

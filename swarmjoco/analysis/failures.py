@@ -27,6 +27,7 @@ from swarmjoco import postevaluation as pe
 from swarmjoco import task as tk
 from swarmjoco.figures import arena_outline, png_bytes
 from swarmjoco.io import atomic_write_bytes, atomic_write_text, write_json
+from swarmjoco.runspec import RunSpec
 from swarmjoco.trace import trace_trial
 
 FAILURES_REPEATS = 4  # the champion validation's size: P1..P12 x 4 per environment
@@ -90,25 +91,17 @@ def locate(pose: np.ndarray, end: str, env: str, kinds: tuple[str, ...]) -> dict
 
 def failure_map(
     genes: np.ndarray,
-    envs=g.ENVS,
-    repeats: int = FAILURES_REPEATS,
-    cycles: int = tk.POSTEVALUATION_CYCLES,
-    seed: int = 0,
-    workers: int = 1,
-    task: dict | None = None,
-    progress: bool = False,
-    scheduler: str | None = None,
+    config: tk.TaskConfig = tk.POSTEVALUATION,
+    spec: RunSpec = RunSpec(repeats=FAILURES_REPEATS),
 ) -> dict:
-    """The postevaluation's trials (P1..P12 x `repeats` per environment, seed `seed`), and for
-    each that ends at a collision who hit what and where (`locate`). `task`: TaskConfig fields
-    of another team, hardware or controller. The postevaluation runs on `workers` local
-    processes (or a Dask `scheduler`); the few traced trials in this process."""
+    """The postevaluation's trials (P1..P12 x `spec.repeats` per environment of `spec.envs`,
+    seed `spec.seed`) under `config` (the postevaluation's rules, the team, hardware and
+    controller), and for each that ends at a collision who hit what and where (`locate`). The
+    postevaluation runs on `spec`'s workers (local processes or a Dask scheduler); the few
+    traced trials in this process."""
     genes = np.asarray(genes, dtype=float)
-    report, rows = pe.postevaluate(
-        [pe.Genotype(genes, "genotype", "")], envs=envs, repeats=repeats, cycles=cycles,
-        seed=seed, workers=workers, scheduler=scheduler, task=task, progress=progress,
-    )  # fmt: skip
-    config = tk.postevaluation_config(cycles, **(task or {}))
+    _, rows = pe.postevaluate([pe.Genotype(genes, "genotype", "")], config, spec)
+    envs, repeats, cycles, seed = spec.envs, spec.repeats, config.cycles, spec.seed
     kinds = config.layout.kinds
     failures = []
     for row in rows:

@@ -10,6 +10,7 @@ the same sensors and noise draws, so a trial's inputs are identical up to cycle 
 from __future__ import annotations
 
 import os
+from dataclasses import replace
 
 import numpy as np
 
@@ -18,9 +19,9 @@ from swarmjoco import task as tk
 from swarmjoco import team as tm
 from swarmjoco.errors import Param, ParameterError
 from swarmjoco.figures import png_bytes, world_note
-from swarmjoco.geometry import ENVS
 from swarmjoco.io import atomic_write_bytes, write_json
 from swarmjoco.parallel import TrialJob, progress_bar, run_trial_jobs
+from swarmjoco.runspec import RunSpec
 
 REASSIGN_CYCLE = 1000
 REASSIGN_REPEATS = 2
@@ -39,52 +40,44 @@ def reassignment_test(
     genes: np.ndarray,
     after=None,
     cycle: int = REASSIGN_CYCLE,
-    repeats: int = REASSIGN_REPEATS,
-    cycles: int = tk.POSTEVALUATION_CYCLES,
-    seed: int = 0,
-    envs=ENVS,
-    workers: int = 1,
-    scheduler: str | None = None,
-    progress: bool = False,
-    task: dict | None = None,
+    config: tk.TaskConfig = tk.POSTEVALUATION,
+    spec: RunSpec = RunSpec(repeats=REASSIGN_REPEATS),
 ) -> dict:
     """Success and failure causes with the role change at `cycle` and without it; JSON-ready.
 
     Args:
       after: the types from `cycle` on ("AL,IR,IR", ...); default: the first R_IR and the first
         R_AL swap.
-      task: TaskConfig fields of the team and hardware before the change (default the paper's).
+      config: the trials' rules (the postevaluation's) and the team and hardware before the
+        change (default the paper's); the change is set on it.
+      spec: the trials (P1..P12 x repeats in each of its envs, from its seed) and their workers.
     """
-    task = dict(task or {})
-    before = tm.parse_team(task.get("team", tm.PAPER_TEAM))
+    pe.check_rules(config)
+    before, cycles = config.team, config.cycles
     after = swapped_team(before) if after is None else tm.parse_team(after)
     if after == before:
         raise ValueError(f"the team after the change ({','.join(after)}) equals the one before")
     if not 1 <= cycle <= cycles:
         raise ParameterError(
-            f"the change cycle must be in 1..{cycles} (", Param("cycles"), f"), not {cycle}"
+            f"the change cycle must be in 1..{cycles} (", Param("config.cycles"), f"), not {cycle}"
         )
-    task["team"] = before
     configs = {
-        "reassigned": tk.postevaluation_config(
-            cycles, reassign_cycle=cycle, reassign_team=after, **task
-        ),
-        "control": tk.postevaluation_config(
-            cycles, reassign_cycle=cycles + 1, reassign_team=after, **task
-        ),
+        "reassigned": replace(config, reassign_cycle=cycle, reassign_team=after),
+        "control": replace(config, reassign_cycle=cycles + 1, reassign_team=after),
     }
+    envs, repeats, seed = spec.envs, spec.repeats, spec.seed
     n_starts = configs["control"].layout.n_starts
     per_env = {e: tuple(pe.postevaluation_trials(1, [e], repeats, seed, n_starts)[0]) for e in envs}
     rows = []
     total = 2 * sum(len(t) for t in per_env.values())
-    with progress_bar(total, "reassignment", progress) as bar:
-        for name, config in configs.items():
+    with progress_bar(total, "reassignment", spec.progress) as bar:
+        for name, changed in configs.items():
             results = run_trial_jobs(
                 np.atleast_2d(genes),
                 [TrialJob(per_env[e]) for e in envs],
-                config,
-                workers,
-                scheduler,
+                changed,
+                spec.workers,
+                spec.scheduler,
                 progress=bar.update,
             )
             for e, r in zip(envs, results, strict=True):

@@ -176,16 +176,15 @@ def sound_analysis(
     env: str,
     seed: int = 0,
     attempts: int = ATTEMPTS,
-    cycles: int = tk.POSTEVALUATION_CYCLES,
+    config: tk.TaskConfig = tk.POSTEVALUATION,
     skip_cycles: int = 0,
     require_success: bool = True,
     workers: int = 1,
-    task: dict | None = None,
 ) -> tuple[dict, TrialTrace, dict]:
     """Sec. 8.3 on one (successful) trial: summary, recording and spectra.
 
-    `task`: TaskConfig fields of the team and hardware (default the paper's)."""
-    config = tk.postevaluation_config(cycles, **(task or {}))
+    `config`: the trial's rules (the postevaluation's) and the team and hardware (default the
+    paper's)."""
     found = find_trial(genes, env, config, seed, attempts, require_success, workers)
     rec = traced(genes, found, config)
     summary, spectra = sound_summary(rec, skip_cycles)

@@ -24,15 +24,14 @@ def trajectory_analysis(
     env: str,
     seed: int = 0,
     attempts: int = ATTEMPTS,
-    cycles: int = tk.POSTEVALUATION_CYCLES,
+    config: tk.TaskConfig = tk.POSTEVALUATION,
     require_success: bool = True,
     workers: int = 1,
-    task: dict | None = None,
 ) -> tuple[dict, TrialTrace]:
     """Fig. 7 on one (successful) trial: the JSON summary and the trace.
 
-    `task`: TaskConfig fields of the team and hardware (default the paper's)."""
-    config = tk.postevaluation_config(cycles, **(task or {}))
+    `config`: the trial's rules (the postevaluation's) and the team and hardware (default the
+    paper's)."""
     found = find_trial(genes, env, config, seed, attempts, require_success, workers)
     rec = traced(genes, found, config)
     robots = [

@@ -51,6 +51,7 @@ def find_trial(
       ValueError: if no trial of the `attempts` succeeds.
     """
     pe.check_envs([env])
+    pe.check_rules(config)
     if attempts < 1:
         raise ValueError(f"attempts must be >= 1, not {attempts}")
     genes = np.atleast_2d(genes)

@@ -46,6 +46,7 @@ import numpy as np
 from swarmjoco import controller as ctl
 from swarmjoco import postevaluation as pe
 from swarmjoco import seeds
+from swarmjoco import task as tk
 from swarmjoco.evolution import validation as vl
 from swarmjoco.evolution.checkpoint import read_meta
 from swarmjoco.evolution.params import EvolutionError, build_settings
@@ -77,6 +78,7 @@ from swarmjoco.evolution.run import (
 )
 from swarmjoco.io import atomic_write_bytes, atomic_write_text
 from swarmjoco.parallel import evaluation_map
+from swarmjoco.runspec import RunSpec
 
 EVENTS = "recipe.jsonl"
 RECIPE_COPY = "recipe.toml"
@@ -473,15 +475,9 @@ class RecipeRun:
         genes, _ = ctl.load_genotype(genotype)
         source = str(genotype.relative_to(self.out))  # the same whatever the folder is called
         genotypes = [pe.Genotype(genes, label, source)]
-        report, rows = pe.postevaluate(
-            genotypes,
-            repeats=self.recipe.postevaluation_repeats,
-            cycles=self.recipe.postevaluation_cycles,
-            seed=seed,
-            workers=self.workers,
-            task=task.group("world"),
-            resume=out,
-        )
+        config = tk.postevaluation_config(self.recipe.postevaluation_cycles, **task.group("world"))
+        spec = RunSpec(repeats=self.recipe.postevaluation_repeats, seed=seed, workers=self.workers)
+        report, rows = pe.postevaluate(genotypes, config, spec, resume=out)
         pe.write_postevaluation(report, rows, out)
         pe.discard_partial(out)
         return vl.report_success(out / pe.OUTPUT_FILES["json"])

@@ -19,7 +19,7 @@ A job is a frozen dataclass of plain values: it pickles, so a plan can hand it t
 
 from __future__ import annotations
 
-from swarmjoco.jobs.common import POSTEVALUATION, parse_levels
+from swarmjoco.jobs.common import parse_levels
 from swarmjoco.jobs.evolution import Compare, Evolve
 from swarmjoco.jobs.one_trial import Analyze, Film, one_trial
 from swarmjoco.jobs.runs import Combine, Disrupt, Failures, Postevaluate, Reassign
@@ -27,6 +27,6 @@ from swarmjoco.jobs.runs import Combine, Disrupt, Failures, Postevaluate, Reassi
 Job = Postevaluate | Analyze | Disrupt | Reassign | Film | Evolve
 
 __all__ = [
-    "POSTEVALUATION", "Analyze", "Combine", "Compare", "Disrupt", "Evolve", "Failures", "Film",
-    "Job", "Postevaluate", "Reassign", "one_trial", "parse_levels",
+    "Analyze", "Combine", "Compare", "Disrupt", "Evolve", "Failures", "Film", "Job",
+    "Postevaluate", "Reassign", "one_trial", "parse_levels",
 ]  # fmt: skip

@@ -1,6 +1,5 @@
-"""What the jobs share: the postevaluation's task, the check that a job's task is one its
-command line can say, the library's reading of a task, the genes of a genotype file or the
-heuristic, and the words of a run of many trials."""
+"""What the jobs share: the check that a job's task is one its command line can say, the genes
+of a genotype file or the heuristic, and the words of a run of many trials."""
 
 from __future__ import annotations
 
@@ -12,8 +11,6 @@ from swarmjoco import task as tk
 from swarmjoco.argv import env_words, world_words
 from swarmjoco.controllers import HEURISTIC_DEFAULTS
 from swarmjoco.runspec import RunSpec
-
-POSTEVALUATION = tk.postevaluation_config()  # the trials of sec. 8.1: 10,000 cycles, strict rule
 
 
 def parse_levels(text: str | None, test: str) -> tuple[float, ...] | None:
@@ -57,20 +54,7 @@ def check_task(task: tk.TaskConfig, preset: tk.TaskConfig, what: str) -> None:
 def postevaluation_task(task: tk.TaskConfig, what: str) -> None:
     if task.mode != "postevaluation":
         raise ValueError(f"task: {what} runs the postevaluation's rules (mode postevaluation)")
-    check_task(task, POSTEVALUATION, what)
-
-
-def library_changes(task: tk.TaskConfig) -> dict:
-    """The fields of `task` other than its rules' (mode, cycles, collisions allowed, noise) that
-    differ from the paper's, as the library's runs take them over their own rules (`task=`):
-    with those rules they make `task` again."""
-    paper = tk.TaskConfig()
-    rules = ("mode", "cycles", "collisions_allowed", "noise")
-    return {
-        f.name: getattr(task, f.name)
-        for f in fields(tk.TaskConfig)
-        if f.name not in rules and getattr(task, f.name) != getattr(paper, f.name)
-    }
+    check_task(task, tk.POSTEVALUATION, what)
 
 
 def genes_of(genotype: str | None, task: tk.TaskConfig):

@@ -17,11 +17,9 @@ from swarmjoco.engine import Trial
 from swarmjoco.io import check_output_file
 from swarmjoco.jobs.common import (
     OUTPUT_ORDER,
-    POSTEVALUATION,
     ReadsGenotype,
     check_task,
     genes_of,
-    library_changes,
     postevaluation_task,
     wrote,
 )
@@ -41,7 +39,7 @@ class Analyze(ReadsGenotype):
     genotype: str | None  # None with the heuristic controller
     env: str
     out: str
-    task: tk.TaskConfig = POSTEVALUATION
+    task: tk.TaskConfig = tk.POSTEVALUATION
     attempts: int | None = None
     seed: int = 0
     skip_cycles: int = 0
@@ -78,14 +76,10 @@ class Analyze(ReadsGenotype):
         genes = genes_of(self.genotype, self.task)
         out = pe.prepare_out_dir(self.out, files.values(), force=force)
         attempts = an.ATTEMPTS if self.attempts is None else self.attempts
-        strict, task, cycles = (
-            self.attempts is not None,
-            library_changes(self.task),
-            self.task.cycles,
-        )
+        strict = self.attempts is not None
         if self.analysis == "trajectory":
             summary, rec = an.trajectory_analysis(
-                genes, self.env, self.seed, attempts, cycles, require_success=strict, task=task
+                genes, self.env, self.seed, attempts, self.task, require_success=strict
             )
             written = an.write_trajectory(out, summary, rec)
             f = summary.get("formation")
@@ -95,8 +89,8 @@ class Analyze(ReadsGenotype):
             ]  # fmt: skip
         else:
             summary, rec, spectra = an.sound_analysis(
-                genes, self.env, self.seed, attempts, cycles, self.skip_cycles,
-                require_success=strict, task=task,
+                genes, self.env, self.seed, attempts, self.task, self.skip_cycles,
+                require_success=strict,
             )  # fmt: skip
             written = an.write_sound_analysis(out, summary, rec, spectra)
             extra = [f"self share of what is heard: {summary['self_share']['overall']:.3f}"]
@@ -134,7 +128,7 @@ class Film(ReadsGenotype):
     out: str
     seed: int
     start: str
-    task: tk.TaskConfig = POSTEVALUATION
+    task: tk.TaskConfig = tk.POSTEVALUATION
     every: int = 1
     fps: float = 10
     width: int = 640

@@ -14,12 +14,10 @@ from swarmjoco import task as tk
 from swarmjoco.argv import changed_words, controller_words, env_words, world_words
 from swarmjoco.controllers import HEURISTIC_DEFAULTS
 from swarmjoco.jobs.common import (
-    POSTEVALUATION,
     ReadsGenotype,
     bar_words,
     genes_of,
     interrupted_line,
-    library_changes,
     parse_levels,
     postevaluation_task,
     run_words,
@@ -40,7 +38,7 @@ class Postevaluate:
     genotype: str | tuple[str, ...]
     out: str
     label: str | tuple[str, ...] | None
-    task: tk.TaskConfig = POSTEVALUATION
+    task: tk.TaskConfig = tk.POSTEVALUATION
     spec: RunSpec = RunSpec()
 
     def __post_init__(self) -> None:
@@ -89,11 +87,7 @@ class Postevaluate:
             source = f"--controller {self.task.controller}"
             genotypes = [pe.Genotype(HEURISTIC_DEFAULTS.copy(), label, source)]
         out = pe.prepare_out_dir(self.out, pe.OUTPUT_FILES.values(), force=force)
-        report, rows = pe.postevaluate(
-            genotypes, cycles=self.task.cycles, collisions_allowed=self.task.collisions_allowed,
-            noise=self.task.noise, task=library_changes(self.task), resume=out, restart=force,
-            **self.spec.kwargs(),
-        )  # fmt: skip
+        report, rows = pe.postevaluate(genotypes, self.task, self.spec, resume=out, restart=force)
         files = pe.write_postevaluation(report, rows, out)
         pe.discard_partial(out)
         lines = []
@@ -161,7 +155,7 @@ class Disrupt(ReadsGenotype):
     genotype: str | None  # None with the heuristic controller
     test: str  # "A", "B" or "iid"
     out: str
-    task: tk.TaskConfig = POSTEVALUATION
+    task: tk.TaskConfig = tk.POSTEVALUATION
     spec: RunSpec = RunSpec()
     levels: str | None = None
 
@@ -189,10 +183,10 @@ class Disrupt(ReadsGenotype):
     def run(self, force: bool = False) -> list[str]:
         genes = genes_of(self.genotype, self.task)
         out = pe.prepare_out_dir(self.out, an.disruption_files(self.test).values(), force=force)
+        levels = parse_levels(self.levels, self.test)
         report = an.disruption_sweep(
-            genes, self.test, cycles=self.task.cycles, levels=parse_levels(self.levels, self.test),
-            task=library_changes(self.task), resume=out, restart=force, **self.spec.kwargs(),
-        )  # fmt: skip
+            genes, self.test, self.task, self.spec, levels, resume=out, restart=force
+        )
         files = an.write_disruption(out, report)
         shutil.rmtree(an.disruption_partial_dir(out, self.test), ignore_errors=True)
         lines = []
@@ -223,7 +217,7 @@ class Failures(ReadsGenotype):
 
     genotype: str | None  # None with the heuristic controller
     out: str
-    task: tk.TaskConfig = POSTEVALUATION
+    task: tk.TaskConfig = tk.POSTEVALUATION
     spec: RunSpec = RunSpec(repeats=4)
 
     def __post_init__(self) -> None:
@@ -249,9 +243,7 @@ class Failures(ReadsGenotype):
 
         genes = genes_of(self.genotype, self.task)
         out = pe.prepare_out_dir(self.out, failure_files().values(), force=force)
-        report = failure_map(
-            genes, cycles=self.task.cycles, task=library_changes(self.task), **self.spec.kwargs()
-        )
+        report = failure_map(genes, self.task, self.spec)
         files = write_failures(out, report)
         lines = []
         for env, e in report["envs"].items():
@@ -271,7 +263,7 @@ class Reassign(ReadsGenotype):
     out: str
     at: int
     to: str | None = None
-    task: tk.TaskConfig = POSTEVALUATION
+    task: tk.TaskConfig = tk.POSTEVALUATION
     spec: RunSpec = RunSpec()
 
     def __post_init__(self) -> None:
@@ -311,10 +303,7 @@ class Reassign(ReadsGenotype):
 
         genes = genes_of(self.genotype, self.task)
         out = pe.prepare_out_dir(self.out, reassignment_files().values(), force=force)
-        report = reassignment_test(
-            genes, self.after(), cycle=self.at, cycles=self.task.cycles,
-            task=library_changes(self.task), **self.spec.kwargs(),
-        )  # fmt: skip
+        report = reassignment_test(genes, self.after(), self.at, self.task, self.spec)
         files = write_reassignment(out, report)
         s = report["settings"]
         lines = [f"{s['team_before']} -> {s['team_after']} at cycle {s['cycle']}:"]
