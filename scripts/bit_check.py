@@ -38,53 +38,7 @@ TIMING = {
     "session", "measured", "wall_seconds", "seconds", "elapsed_s", "cpu_hours", "started",
 }  # fmt: skip
 INPUTS = ("best.json", "bitcheck.toml")  # written by this script, not outputs
-TINY_RECIPE = """\
-[recipe]
-cpu_hours = 0.02
-goal = 0.5
-postevaluate_at = 0.0
-postevaluation_repeats = 1
-postevaluation_cycles = 150
-validation_interval = 0.3
-validation_repeats = 1
-validation_cycles = 100
-
-[[stage]]
-name = "explore"
-cpu_hours = 0.0002
-on_budget = "next"
-[stage.evolve]
-algorithm = "ga"
-symmetry = "mirror"
-population = 6
-[stage.evolve.task]
-cycles = 60
-
-[[stage]]
-name = "local"
-cpu_hours = 0.0002
-on_budget = "goal"
-rules = [{ when = "postevaluated >= 0.9", then = "goal" }]
-[stage.evolve]
-algorithm = "cmaes"
-symmetry = "mirror"
-population = 6
-cmaes_sigma = 0.05
-cmaes_restarts = "none"
-[stage.evolve.task]
-cycles = 60
-
-[release]
-cpu_hours = 0.0001
-[release.evolve]
-algorithm = "cmaes"
-symmetry = "release"
-population = 6
-cmaes_sigma = "previous"
-cmaes_restarts = "none"
-[release.evolve.task]
-cycles = 60
-"""
+RECIPE = Path(__file__).with_name("bit_check_recipe.toml")  # a recipe run of seconds
 
 
 def _jobs(tmp: Path) -> list[list[str]]:
@@ -170,7 +124,7 @@ def run(tmp: Path) -> dict[str, str]:
     from swarmjoco import cli
 
     shutil.copy(GENOTYPE, tmp / "best.json")
-    (tmp / "bitcheck.toml").write_text(TINY_RECIPE)
+    shutil.copy(RECIPE, tmp / "bitcheck.toml")
     digests = {}
     for argv in _jobs(tmp):
         with redirect_stdout(StringIO()) as said:

@@ -36,7 +36,7 @@ from __future__ import annotations
 import contextlib
 import json
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from swarmjoco import jobs
@@ -155,17 +155,10 @@ def group_reproduction(group: Group, base: rp.Reproduction) -> rp.Reproduction:
     """The group's reproduction (of its frozen genotype.json), with the sizes and levels of
     `base`."""
     meta = rp.read_genotype(group.genotype)
-    return rp.Reproduction(
-        genotype=group.genotype,
-        out=group.folder,
-        label=group.label,
-        workers=base.workers,
-        repeats=base.repeats,
-        cycles=base.cycles,
-        alphas=base.alphas,
-        iid_levels=base.iid_levels,
+    return replace(
+        base, genotype=group.genotype, out=group.folder, label=group.label,
         world=rp.world_values(meta),
-    )
+    )  # fmt: skip
 
 
 def success(group: Group) -> dict[str, float]:

@@ -13,6 +13,8 @@ from swarmjoco.analysis.reassign import REASSIGN_CYCLE, REASSIGN_REPEATS
 from swarmjoco.commands import options as op
 from swarmjoco.runspec import RunSpec
 
+# its line in swarmjoco --help
+HELP = "sound, disruption and trajectory analyses (paper sec. 8.2-8.5)"
 DESCRIPTION = """\
 Analyses of one genotype: sound (sec. 8.3), disrupt (tests A, B, IID: sec. 8.4-8.5), trajectory
 (Fig. 7), reassign (sec. 9); failures: where the trials end at a collision (a diagnostic of the
@@ -20,12 +22,7 @@ search, not the paper's)."""
 
 
 def register(subparsers: op.Subparsers) -> argparse.ArgumentParser:
-    p = op.command_parser(
-        subparsers,
-        "analyze",
-        "sound, disruption and trajectory analyses (paper sec. 8.2-8.5)",
-        DESCRIPTION,
-    )
+    p = op.command_parser(subparsers, "analyze", HELP, DESCRIPTION)
     sub = p.add_subparsers(dest="analysis", metavar="ANALYSIS")
     sub.required = True
 

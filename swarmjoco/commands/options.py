@@ -401,16 +401,18 @@ def add_run_options(p: argparse.ArgumentParser, repeats: int | None = None) -> N
         p.add_argument(
             "--quiet", action="store_true", help="no progress bar (default: a bar on stderr)"
         )
-    p.add_argument(
-        "--cycles",
-        default=str(tk.POSTEVALUATION_CYCLES),
-        metavar="N",
-        help=f"cycles per trial (default {tk.POSTEVALUATION_CYCLES})",
-    )
+    add_cycles_option(p)
     p.add_argument(
         "--seed", default="0", metavar="N", help="run seed of the trial seeds (default 0)"
     )
     add_team_options(p)
+
+
+def add_cycles_option(p: argparse.ArgumentParser) -> None:
+    """--cycles of the postevaluation's trials (sec. 8.1: 10,000 by default)."""
+    cycles = tk.POSTEVALUATION_CYCLES
+    p.add_argument("--cycles", default=str(cycles), metavar="N",
+                   help=f"cycles per trial (default {cycles})")  # fmt: skip
 
 
 # ----------------------------------------------------------------------------------------------

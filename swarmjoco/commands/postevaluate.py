@@ -11,6 +11,8 @@ from swarmjoco.argv import flag_name
 from swarmjoco.commands import options as op
 from swarmjoco.runspec import POSTEVALUATION_REPEATS, RunSpec
 
+# its line in swarmjoco --help
+HELP = "postevaluate genotypes on P1..P12 (paper sec. 8.1)"
 DESCRIPTION = (
     "Postevaluate genotypes: in each environment the starts P1..P12 x --repeats, "
     "--cycles cycles, strict success rule (docs/model.md, Task). Writes "
@@ -24,12 +26,7 @@ DESCRIPTION = (
 
 
 def register(subparsers: op.Subparsers) -> argparse.ArgumentParser:
-    p = op.command_parser(
-        subparsers,
-        "postevaluate",
-        "postevaluate genotypes on P1..P12 (paper sec. 8.1)",
-        DESCRIPTION,
-    )
+    p = op.command_parser(subparsers, "postevaluate", HELP, DESCRIPTION)
     p.add_argument(
         "genotypes",
         nargs="*",

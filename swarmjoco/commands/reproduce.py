@@ -5,15 +5,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from swarmjoco.commands.options import (
-    CliError,
-    OneLineParser,
-    Subparsers,
-    command_parser,
-    script_main,
-)
+from swarmjoco.commands import options
+from swarmjoco.commands.options import CliError, OneLineParser, Subparsers, script_main
 from swarmjoco.runspec import POSTEVALUATION_REPEATS
-from swarmjoco.task import POSTEVALUATION_CYCLES
 
 DESCRIPTION = """\
 Every analysis of the paper's sec. 8 for one group, in this order (--steps): postevaluate
@@ -64,12 +58,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         f"{POSTEVALUATION_REPEATS}: the paper's 12 x {POSTEVALUATION_REPEATS} trials per "
         "environment)",
     )
-    p.add_argument(
-        "--cycles",
-        default=str(POSTEVALUATION_CYCLES),
-        metavar="N",
-        help=f"cycles per trial (default {POSTEVALUATION_CYCLES})",
-    )
+    options.add_cycles_option(p)
     p.add_argument(
         "--alphas",
         default=None,
@@ -91,7 +80,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def register(subparsers: Subparsers) -> argparse.ArgumentParser:
-    p = command_parser(
+    p = options.command_parser(
         subparsers,
         "reproduce",
         "every sec. 8 analysis of one group (resumable)",

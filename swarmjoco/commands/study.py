@@ -5,13 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from swarmjoco.commands.options import (
-    CliError,
-    OneLineParser,
-    Subparsers,
-    command_parser,
-    script_main,
-)
+from swarmjoco.commands import options
+from swarmjoco.commands.options import CliError, OneLineParser, Subparsers, script_main
 
 DESCRIPTION = """\
 Continue the plan's runs (a TOML file of [defaults] and [[run]] tables beside its run folders;
@@ -49,7 +44,7 @@ def add_arguments(p: argparse.ArgumentParser, default_plan: str | None = None) -
 
 
 def register(subparsers: Subparsers) -> argparse.ArgumentParser:
-    p = command_parser(
+    p = options.command_parser(
         subparsers, "study", "continue a plan of evolution runs (resumable)", DESCRIPTION, raw=True
     )
     add_arguments(p)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import importlib
 import json
 import math
 import os
@@ -253,6 +254,21 @@ class EvolutionParams:
 # A run's identity and fingerprint, by a versioned scheme (docs/search.md, Checkpoint versions).
 # The checkpoint records the version that made them; a run is checked and resumed by that
 # version's functions, so that a later scheme never changes an earlier run's fingerprint.
+# Each algorithm's own parameters in a run's identity, in the identity's order, and the library
+# whose sampling is part of its results (its version is in the identity: key, module).
+ALGORITHM_KEYS = {
+    "ga": ("elitism", "crossover", "mutation_sigma", "mutation_indpb"),
+    "cmaes": ("cmaes_sigma", "cmaes_diagonal", "cmaes_restarts", "cmaes_stagnation",
+              "cmaes_max_restarts"),
+    "cma-mae": ("mae_measures", "mae_bins", "mae_emitters", "mae_sigma", "mae_learning_rate",
+                "mae_resamples", "mae_max_evaluations"),
+    "nsga2": ("crossover", "mutation_sigma", "mutation_indpb", "nsga2_k", "nsga2_archive_add",
+              "nsga2_archive_size"),
+    "openai-es": ("es_sigma", "es_learning_rate", "es_weight_decay"),
+}  # fmt: skip
+LIBRARY_VERSIONS = {"cmaes": ("pycma", "cma"), "cma-mae": ("ribs", "ribs")}
+
+
 def _identity_v1(p: EvolutionParams, seed: int) -> dict:
     """Version 1, every run's until now: a key added after the first runs is in the identity
     only where its value differs from the default (fitness_over_envs, initial_genotype, symmetry;
@@ -273,44 +289,12 @@ def _identity_v1(p: EvolutionParams, seed: int) -> dict:
         d["symmetry"] = p.symmetry
     if p.symmetry == "release":
         d["release_ratio"] = p.release_ratio
-    if p.algorithm == "ga":
-        d.update(elitism=p.elitism, crossover=p.crossover)
-        d.update(mutation_sigma=p.mutation_sigma, mutation_indpb=p.mutation_indpb)
-    elif p.algorithm == "cmaes":
-        import cma
-
-        d.update(
-            cmaes_sigma=p.cmaes_sigma,
-            cmaes_diagonal=p.cmaes_diagonal,
-            cmaes_restarts=p.cmaes_restarts,
-            cmaes_stagnation=p.cmaes_stagnation,
-            cmaes_max_restarts=p.cmaes_max_restarts,
-            pycma=cma.__version__,  # its sampling and update are part of the results
-        )
-    elif p.algorithm == "cma-mae":
-        import ribs
-
-        d.update(
-            mae_measures=list(p.mae_measures),
-            mae_bins=p.mae_bins,
-            mae_emitters=p.mae_emitters,
-            mae_sigma=p.mae_sigma,
-            mae_learning_rate=p.mae_learning_rate,
-            mae_resamples=p.mae_resamples,
-            mae_max_evaluations=p.mae_max_evaluations,
-            ribs=ribs.__version__,  # its sampling and archive are part of the results
-        )
-    elif p.algorithm == "nsga2":
-        d.update(crossover=p.crossover, mutation_sigma=p.mutation_sigma)
-        d.update(mutation_indpb=p.mutation_indpb, nsga2_k=p.nsga2_k)
-        d.update(nsga2_archive_add=p.nsga2_archive_add)
-        d.update(nsga2_archive_size=p.nsga2_archive_size)
-    else:
-        d.update(
-            es_sigma=p.es_sigma,
-            es_learning_rate=p.es_learning_rate,
-            es_weight_decay=p.es_weight_decay,
-        )
+    for key in ALGORITHM_KEYS[p.algorithm]:
+        value = getattr(p, key)
+        d[key] = list(value) if isinstance(value, tuple) else value
+    if p.algorithm in LIBRARY_VERSIONS:  # its sampling (and archive) are part of the results
+        name, module = LIBRARY_VERSIONS[p.algorithm]
+        d[name] = importlib.import_module(module).__version__
     d["task"] = p.task.to_dict()
     return d
 

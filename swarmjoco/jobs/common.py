@@ -8,7 +8,7 @@ from pathlib import Path
 
 from swarmjoco import postevaluation as pe
 from swarmjoco import task as tk
-from swarmjoco.argv import env_words, world_words
+from swarmjoco.argv import changed_words, env_words, world_words
 from swarmjoco.controllers import heuristic
 from swarmjoco.runspec import RunSpec
 
@@ -95,3 +95,8 @@ def interrupted_line(command: str, kept: Path, pattern: str, again: str) -> str:
     else:
         said = "no chunk of trials had finished yet: nothing to continue from"
     return f"swarmjoco {command}: interrupted; {said}"
+
+
+def seed_words(spec: RunSpec) -> list[str]:
+    """--seed and --scheduler where they are not the analyses' defaults (0, none)."""
+    return changed_words([("seed", spec.seed, 0), ("scheduler", spec.scheduler, None)])

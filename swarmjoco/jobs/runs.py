@@ -21,6 +21,7 @@ from swarmjoco.jobs.common import (
     parse_levels,
     postevaluation_task,
     run_words,
+    seed_words,
     wrote,
 )
 from swarmjoco.runspec import RunSpec
@@ -173,7 +174,7 @@ class Disrupt(ReadsGenotype):
             "--out", self.out, *bar_words(r), "--workers", str(r.workers), "--repeats",
             str(r.repeats), "--cycles", str(t.cycles), *world_words(t),
             *(["--levels", self.levels] if self.levels else []), *env_words(r.envs),
-            *changed_words([("seed", r.seed, 0), ("scheduler", r.scheduler, None)]),
+            *seed_words(r),
         ]  # fmt: skip
 
     @property
@@ -229,7 +230,7 @@ class Failures(ReadsGenotype):
         return [
             "analyze", "failures", *controller_words(self.genotype, t), "--out", self.out,
             *run_words(r, t),
-            *changed_words([("seed", r.seed, 0), ("scheduler", r.scheduler, None)]),
+            *seed_words(r),
         ]  # fmt: skip
 
     @property
@@ -285,7 +286,7 @@ class Reassign(ReadsGenotype):
         return [
             "analyze", "reassign", *controller_words(self.genotype, t), "--out", self.out,
             "--at", str(self.at), *(["--to", self.to] if self.to else []), *run_words(r, t),
-            *changed_words([("seed", r.seed, 0), ("scheduler", r.scheduler, None)]),
+            *seed_words(r),
         ]  # fmt: skip
 
     @property
