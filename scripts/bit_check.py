@@ -10,9 +10,11 @@ it on the commit before a change and on the change, and compare:
     python scripts/bit_check.py --out after.json --compare before.json
 
 Measured times (the logs' timing fields, which depend on the machine's load) are left out of the
-digests: every other byte of a JSON, JSONL, CSV, Markdown, shell or MCAP output counts. Figures
-(PNG) and videos are not digested: their bytes depend on the plotting and codec libraries, and
-the data they draw is digested in its own file. It takes about three CPU-minutes.
+digests, and so is compare.md (it prints the runs' measured CPU-hours; compare.json holds its
+other figures); the temporary folder's path is said as TMP. Every other byte of a JSON, JSONL,
+CSV, Markdown, shell or MCAP output counts. Figures (PNG) and videos are not digested: their
+bytes depend on the plotting and codec libraries, and the data they draw is digested in its
+own file. It takes about five CPU-minutes on a quiet core.
 """
 
 from __future__ import annotations
@@ -38,6 +40,9 @@ TIMING = {
     "session", "measured", "wall_seconds", "seconds", "elapsed_s", "cpu_hours", "started",
 }  # fmt: skip
 INPUTS = ("best.json", "bitcheck.toml")  # written by this script, not outputs
+# outputs that print measured times among their numbers (compare.md: the runs' CPU-hours, whose
+# other figures compare.json holds and is digested)
+MEASURED_FILES = ("compare.md",)
 RECIPE = Path(__file__).with_name("bit_check_recipe.toml")  # a recipe run of seconds
 
 
@@ -136,7 +141,7 @@ def run(tmp: Path) -> dict[str, str]:
             raise SystemExit(f"bit_check: {' '.join(argv[:2])} exited {status}")
         print(f"ran {' '.join(argv[:2])}", file=sys.stderr)
     for path in sorted(tmp.rglob("*")):
-        if path.is_file() and path.suffix in DIGESTED and path.name not in INPUTS:
+        if path.is_file() and path.suffix in DIGESTED and path.name not in INPUTS + MEASURED_FILES:
             rel = str(path.relative_to(tmp))
             digests[rel] = hashlib.sha256(_normalised(path, tmp)).hexdigest()
     digests["env:parallel_env"] = _env_rollout()
