@@ -235,7 +235,9 @@ def apply(root: Path, changes: list[Change]) -> None:
     for c in changes:
         if c.data is not None:
             atomic_write_bytes(root / c.into, c.data)
-    git(root, "rm", "-q", paths=[c.path for c in changes if c.action != "deflate"])
+    # -f: a file added but not yet committed goes too; its bytes are in the .gz written above
+    # (gzipped() checked the round trip), and a dropped file's kind is one the policy drops
+    git(root, "rm", "-q", "-f", paths=[c.path for c in changes if c.action != "deflate"])
     git(root, "add", paths=[c.into for c in changes if c.into is not None])
 
 

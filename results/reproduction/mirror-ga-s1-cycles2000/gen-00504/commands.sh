@@ -1,1 +1,2 @@
 swarmjoco postevaluate results/reproduction/mirror-ga-s1-cycles2000/gen-00504/genotype.json --out results/reproduction/mirror-ga-s1-cycles2000/gen-00504/postevaluation --label 'mirror-ga-s1-cycles2000 gen 504' --seed 0 --quiet --workers 2 --repeats 100 --cycles 10000
+swarmjoco postevaluate results/reproduction/mirror-ga-s1-cycles2000/gen-00504/genotype.json --out results/reproduction/mirror-ga-s1-cycles2000/gen-00504/postevaluation-seed1 --label 'mirror-ga-s1-cycles2000 gen 504' --seed 1 --quiet --workers 1 --repeats 100 --cycles 10000
