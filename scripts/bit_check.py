@@ -43,7 +43,9 @@ INPUTS = ("best.json", "bitcheck.toml")  # written by this script, not outputs
 # outputs that print measured times among their numbers (compare.md: the runs' CPU-hours, whose
 # other figures compare.json holds and is digested)
 MEASURED_FILES = ("compare.md",)
-RECIPE = Path(__file__).with_name("bit_check_recipe.toml")  # a recipe run of seconds
+# a recipe run of seconds: three stages of a few generations on 60-cycle trials (its bytes are
+# digested into the run: a comment added to the file changes every recipe output)
+RECIPE = Path(__file__).with_name("bit_check_recipe.toml")
 
 
 def _jobs(tmp: Path) -> list[list[str]]:
