@@ -28,15 +28,21 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
-from swarmjoco import controllers as cs
-from swarmjoco import seeds
-from swarmjoco import task as tk
+from swarmjoco import controllers, seeds
 from swarmjoco.controllers import heuristic
 from swarmjoco.evolution import generation as ev
 from swarmjoco.evolution.params import FITNESS_OVER_ENVS, check_choice
 from swarmjoco.geometry import ENVS
 from swarmjoco.parallel import default_chunk_size, evaluation_map
 from swarmjoco.runspec import POSTEVALUATION_REPEATS, RunSpec
+from swarmjoco.task import (
+    END_NAMES,
+    EVOLUTION,
+    LEG_NAMES,
+    POSTEVALUATION_CYCLES,
+    TaskConfig,
+    postevaluation_config,
+)
 
 TRIALS_PER_GENERATION = 12  # the paper's: 6 in Env. L, 6 in Env. R (sec. 4)
 
@@ -69,7 +75,7 @@ class Scores:
     first_leg: np.ndarray | None = None
     cohesive_share: np.ndarray | None = None
     al_ahead: np.ndarray | None = None
-    config: tk.TaskConfig = tk.EVOLUTION
+    config: TaskConfig = EVOLUTION
 
     @property
     def descriptors(self) -> dict[str, np.ndarray]:
@@ -96,10 +102,10 @@ class Scores:
                     "P": float(self.P[i, j]),
                     "K": float(self.K[i, j]),
                     "collisions": int(self.collisions[i, j]),
-                    "end": tk.END_NAMES[int(self.end[i, j])],
+                    "end": END_NAMES[int(self.end[i, j])],
                     "cycles": int(self.cycles[i, j]),
                     "final_distance": float(self.final_distance[i, j]),
-                    "first_leg": tk.LEG_NAMES[int(self.first_leg[i, j])],
+                    "first_leg": LEG_NAMES[int(self.first_leg[i, j])],
                     "cohesive_share": float(self.cohesive_share[i, j]),
                     "al_ahead": _number(self.al_ahead[i, j]),
                 }
@@ -131,19 +137,19 @@ class Evaluator:
         self,
         seed: int = 0,
         trials: int = TRIALS_PER_GENERATION,
-        config: tk.TaskConfig | dict | None = None,
+        config: TaskConfig | dict | None = None,
         workers: int = 1,
         scheduler: str | None = None,
         chunk_size: int | None = None,
         fitness_over_envs: str = "mean",
     ):
         if isinstance(config, dict):
-            unknown = sorted(set(config) - {f.name for f in fields(tk.TaskConfig)})
+            unknown = sorted(set(config) - {f.name for f in fields(TaskConfig)})
             if unknown:
-                known = ", ".join(f.name for f in fields(tk.TaskConfig))
+                known = ", ".join(f.name for f in fields(TaskConfig))
                 raise ValueError(f"config: unknown field {unknown[0]!r}; TaskConfig's: {known}")
-            config = replace(tk.EVOLUTION, **config)
-        self.config: tk.TaskConfig = config or tk.EVOLUTION
+            config = replace(EVOLUTION, **config)
+        self.config: TaskConfig = config or EVOLUTION
         if int(trials) < 1:
             raise ValueError(f"trials must be >= 1, not {trials}")
         if int(workers) < 1:
@@ -224,7 +230,7 @@ class Evaluator:
 
     # -- after evolution -----------------------------------------------------------------------
     def validate(
-        self, candidates, repeats: int = 4, cycles: int = tk.POSTEVALUATION_CYCLES
+        self, candidates, repeats: int = 4, cycles: int = POSTEVALUATION_CYCLES
     ) -> list[dict]:
         """Champion validation (docs/search.md): each candidate on P1..P12 x `repeats` per
         environment under the strict rule, on the validation seeds (never met in evolution), in
@@ -236,13 +242,13 @@ class Evaluator:
         Returns:
           one summary per candidate (success rate, failures by cause, mean final distance).
         """
-        from swarmjoco.evolution import validation as vl
+        from swarmjoco.evolution import validation
         from swarmjoco.evolution.params import ValidationParams
 
         labelled = _labelled(candidates)
         params = ValidationParams(repeats=int(repeats), cycles=int(cycles))
         pmap = self._pmap()
-        summaries, _cpu, _cycles = vl.validate(
+        summaries, _cpu, _cycles = validation.validate(
             labelled, params, pmap, pmap.parallelism, self.config
         )
         return summaries
@@ -253,7 +259,7 @@ class Evaluator:
         repeats: int = POSTEVALUATION_REPEATS,
         *,
         envs: Sequence[str] = ENVS,
-        cycles: int = tk.POSTEVALUATION_CYCLES,
+        cycles: int = POSTEVALUATION_CYCLES,
         collisions_allowed: int = 0,
         seed: int = 0,
         noise: bool = True,
@@ -265,19 +271,20 @@ class Evaluator:
         strict rule, noise on) in this evaluator's world (its team, hardware and controller), on
         its workers. Returns the report and the per-trial rows that `swarmjoco postevaluate`
         writes (postevaluation.postevaluate)."""
-        from swarmjoco import postevaluation as pe
+        from swarmjoco import postevaluation
 
         genotypes = [
-            pe.Genotype(np.asarray(g, dtype=float), lab) for lab, g in _labelled(candidates)
+            postevaluation.Genotype(np.asarray(g, dtype=float), lab)
+            for lab, g in _labelled(candidates)
         ]
         for g in genotypes:
             _population(g.genes, self.config.controller)
-        config = tk.postevaluation_config(
+        config = postevaluation_config(
             cycles, collisions_allowed, noise=noise, **self.config.group("world")
         )
         spec = RunSpec(repeats=repeats, seed=seed, envs=tuple(envs), workers=self.workers,
                        scheduler=self.scheduler, progress=progress)  # fmt: skip
-        return pe.postevaluate(genotypes, config, spec)
+        return postevaluation.postevaluate(genotypes, config, spec)
 
 
 def heuristic_params() -> np.ndarray:
@@ -289,14 +296,14 @@ def heuristic_params() -> np.ndarray:
 def _population(population, controller: str) -> np.ndarray:
     """(n, P) rows of the controller's parameters, checked: 84 genes in [0, 1] for the CTRNN."""
     rows = np.atleast_2d(np.asarray(population, dtype=float))
-    n_params = cs.get(controller).n_params
+    n_params = controllers.get(controller).n_params
     if controller == "ctrnn":
         if rows.shape[1] != n_params:
             raise ValueError(f"a genotype has {n_params} genes, not {rows.shape[1]}")
         if np.any(~np.isfinite(rows)) or rows.min() < 0.0 or rows.max() > 1.0:
             raise ValueError("genes must be finite numbers in [0, 1]")
         return rows
-    cs.get(controller).decode(rows)  # raises ValueError saying what is wrong
+    controllers.get(controller).decode(rows)  # raises ValueError saying what is wrong
     return rows
 
 

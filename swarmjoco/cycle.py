@@ -17,11 +17,11 @@ from typing import TYPE_CHECKING, NamedTuple
 import mujoco
 import numpy as np
 
-from swarmjoco import geometry as g
-from swarmjoco import sensors as sn
-from swarmjoco import task as tk
-from swarmjoco import team as tm
+from swarmjoco import sensors
 from swarmjoco.controllers import ctrnn
+from swarmjoco.geometry import LIGHT_POSITIONS
+from swarmjoco.task import NO_LEG, Task, TaskConfig, al_ahead, collision_onsets, leg_of, norm2
+from swarmjoco.team import PAPER
 
 if TYPE_CHECKING:
     from collections.abc import Sequence
@@ -65,7 +65,7 @@ class BatchRun:
         trials: Sequence[Trial],
         streams: Sequence[tuple[np.random.Generator, ...]],
         out: Results,
-        config: tk.TaskConfig,
+        config: TaskConfig,
         controller: Controller,
         perturbation: Perturbation | None = None,
         observer: Observer | None = None,
@@ -75,12 +75,12 @@ class BatchRun:
         (engine.trial_streams) and their results `out` (Results.unfinished), filled in as they
         end; the controller (swarmjoco.controllers) decodes `genotypes`; the perturbation,
         observer and progress are those of Engine.run."""
-        self.task = tk.Task(config)
+        self.task = Task(config)
         self.config, self.observer, self.progress = config, observer, progress
         self.layout = config.layout
-        self.sc = engine.scene_for(self.layout)
-        self.paper = self.layout == tm.PAPER
-        self.nr = self.layout.n
+        self.scene = engine.scene_for(self.layout)
+        self.paper = self.layout == PAPER
+        self.n_robots = self.layout.n
         self._read_layout()
         n = len(trials)
         self._make_batch(engine, n)
@@ -89,7 +89,7 @@ class BatchRun:
         self.ctrnn = controller.name == "ctrnn"
         self.net = controller.decode(genotypes).take(np.array([t.genotype for t in trials]))
         self.ids = np.arange(n)  # batch simulation of each active trial == its trial index
-        self.light_xy = np.array([g.LIGHT_POSITIONS[t.env] for t in trials], dtype=float)
+        self.light_xy = np.array([LIGHT_POSITIONS[t.env] for t in trials], dtype=float)
         self._place(self._draw_streams(trials, streams, perturbation))
         self.noise = None
         self.out = out
@@ -104,38 +104,38 @@ class BatchRun:
         """What the team's layout says the cycle reads: where each kind of noise sits in a
         cycle's draws, the IR range, and the rows of the network inputs in every team the
         robots form during the trial (R_IR, R_AL, their rows in the IR and light arrays)."""
-        lay, cycles = self.layout, self.config.cycles
-        sl = lay.noise_slices
+        layout, cycles = self.layout, self.config.cycles
+        sl = layout.noise_slices
         self.s_ir, self.s_light, self.s_sound = sl["ir"], sl["light"], sl["sound"]
         self.s_wheel, self.s_disp = sl["wheel"], sl["displacement"]
-        self.noise_per_cycle = lay.noise_per_cycle
-        self.ir_range = lay.ir_range
-        self.n_ir_sensing, self.n_al_sensing = len(lay.ir_sensing), len(lay.al_sensing)
+        self.noise_per_cycle = layout.noise_per_cycle
+        self.ir_range = layout.ir_range
+        self.n_ir_sensing, self.n_al_sensing = len(layout.ir_sensing), len(layout.al_sensing)
         self.rows = {}
-        for kinds in {lay.kinds, lay.kinds_at(cycles + 1)}:
-            ir_now = lay.robots_of(kinds, "IR")
-            al_now = lay.robots_of(kinds, "AL")
+        for kinds in {layout.kinds, layout.kinds_at(cycles + 1)}:
+            ir_now = layout.robots_of(kinds, "IR")
+            al_now = layout.robots_of(kinds, "AL")
             self.rows[kinds] = (
                 ir_now,
                 al_now,
-                [lay.ir_sensing.index(i) for i in ir_now],
-                [lay.al_sensing.index(i) for i in al_now],
+                [layout.ir_sensing.index(i) for i in ir_now],
+                [layout.al_sensing.index(i) for i in al_now],
             )
 
     def _make_batch(self, engine, n: int) -> None:
         """The n simulations of the batch and their arrays (bound in place: qpos, qvel, ctrl,
         sensordata)."""
-        sc = self.sc
-        self.batch = engine.batch_factory(sc.model, nsim=n, nthread=engine.nthread)
+        scene = self.scene
+        self.batch = engine.batch_factory(scene.model, nsim=n, nthread=engine.nthread)
         self.qpos = self.batch.bind("qpos")
         self.qvel = self.batch.bind("qvel")
         self.ctrl = self.batch.bind("ctrl")
         self.sensordata = self.batch.bind("sensordata")
         # the robots' joints are the whole qpos and qvel, robot by robot (swarmjoco's scene): a
         # trial's (3, 3) poses and velocities are then its rows reshaped, no gather or scatter
-        plain = np.arange(self.nr * 3).reshape(self.nr, 3)
-        self._qpos_plain = sc.model.nq == plain.size and np.array_equal(sc.qpos_adr, plain)
-        self._qvel_plain = sc.model.nv == plain.size and np.array_equal(sc.qvel_adr, plain)
+        plain = np.arange(self.n_robots * 3).reshape(self.n_robots, 3)
+        self._qpos_plain = scene.model.nq == plain.size and np.array_equal(scene.qpos_adr, plain)
+        self._qvel_plain = scene.model.nv == plain.size and np.array_equal(scene.qvel_adr, plain)
 
     def _draw_streams(self, trials, streams, perturbation) -> np.ndarray:
         """From each trial's three streams: its start pose drawn from the first (returned,
@@ -153,26 +153,26 @@ class BatchRun:
     def _place(self, pose0: np.ndarray) -> None:
         """The state before the first cycle: the robots at their start poses (n, N, 3), the
         sensors read there, the controllers at rest, the speakers silent, nothing counted."""
-        sc, n, nr = self.sc, len(pose0), self.nr
-        q = np.zeros((n, sc.model.nq))
-        q[:, sc.qpos_adr] = pose0
+        scene, n, n_robots = self.scene, len(pose0), self.n_robots
+        q = np.zeros((n, scene.model.nq))
+        q[:, scene.qpos_adr] = pose0
         self.qpos[:] = q
         self.qvel[:] = 0.0
         self.ctrl[:] = 0.0
         self.batch.forward(stage=_POS)
         # joint positions and sensor values of the active trials at the current state: read once
         # after each physics step, used by the bookkeeping and then by the next cycle's sensors
-        self.pose_now = self.qpos[:, sc.qpos_adr]
+        self.pose_now = self.qpos[:, scene.qpos_adr]
         self.sensors_now = self.sensordata.copy()
-        self.y = self.controller.initial_state(n, nr)  # the CTRNN's: (n, nr, 14) zeros
-        self.eta_prev = np.zeros((n, nr))  # the speakers are silent before the first cycle
-        self.contact_prev = self.sensordata[:, sc.contact_adr] > 0
+        self.y = self.controller.initial_state(n, n_robots)  # the CTRNN's: (n, N, 14) zeros
+        self.eta_prev = np.zeros((n, n_robots))  # the speakers are silent before the first cycle
+        self.contact_prev = self.sensordata[:, scene.contact_adr] > 0
         self.C = np.zeros(n)
         self.n_wall = np.zeros(n)
         self.n_robot = np.zeros(n)
-        self.eta_sum = np.zeros((n, nr))
+        self.eta_sum = np.zeros((n, n_robots))
         # descriptors: first leg entered, cycles with S_t = 0, sum of R_AL's lead (m)
-        self.first_leg = np.full(n, tk.NO_LEG)
+        self.first_leg = np.full(n, NO_LEG)
         self.cohesive = np.zeros(n)
         self.ahead_sum = np.zeros(n)
         self.tracker = self.task.tracker(pose0[:, :, :2].mean(axis=1))
@@ -216,7 +216,7 @@ class BatchRun:
             r.random(out=buf[i])
         if self.kernels is not None:
             return  # the kernels apply low + (high - low) x to each draw they use
-        low, high = -sn.NOISE_AMPLITUDE, sn.NOISE_AMPLITUDE
+        low, high = -sensors.NOISE_AMPLITUDE, sensors.NOISE_AMPLITUDE
         np.multiply(buf, high - low, out=buf)
         np.add(buf, low, out=buf)
 
@@ -224,8 +224,10 @@ class BatchRun:
         """The self and non-self sound components, where the perturbation says the robots hear
         each other (the sound_sources hook), else at their centres."""
         src = None if self.hook is None else self.hook.sound_sources(t, pose[:, :, :2])
-        lay = None if self.paper else self.layout
-        return sn.sound_components(pose, self.eta_prev, source_xy=src, mics=mics, layout=lay)
+        layout = None if self.paper else self.layout
+        return sensors.sound_components(
+            pose, self.eta_prev, source_xy=src, mics=mics, layout=layout
+        )
 
     # ------------------------------------------------------------------------------------------
     def go(self) -> Results:
@@ -251,7 +253,7 @@ class BatchRun:
         the batch's check of 480 ids per call (every simulation steps alone either way).
         """
         sims = None if len(ids) == self.batch.nsim else ids
-        self.batch.set_models(self.sc.nosensor_model)
+        self.batch.set_models(self.scene.nosensor_model)
         self.batch.step(ids=sims)
         self.batch.set_models(None)
         self.batch.forward(ids=sims, stage=_POS)
@@ -267,38 +269,42 @@ class BatchRun:
     def sense(self, t: int) -> Sensed:
         """(1) Every active trial's readings at the current poses, sound with the eta of cycle
         t-1, after noise, and the network inputs they make (what a controller is handed)."""
-        sc, cfg = self.sc, self.config
+        scene, cfg = self.scene, self.config
         noise_on = cfg.noise
         mode = cfg.noise_mode
-        paper, lay, nr = self.paper, self.layout, self.nr
+        paper, layout, n_robots = self.paper, self.layout, self.n_robots
         n_ir, n_al = self.n_ir_sensing, self.n_al_sensing
         n = len(self.ids)
         pose = self.pose_now
         sd = self.sensors_now
-        ir = sn.ir_readings(sd[:, sc.ir_adr], self.ir_range)
-        mics, al_points, al_axes = sn.sensor_points(pose, None if paper else lay)
-        light = sn.light_readings_at(al_points, al_axes, self.light_xy)
+        ir = sensors.ir_readings(sd[:, scene.ir_adr], self.ir_range)
+        mics, al_points, al_axes = sensors.sensor_points(pose, None if paper else layout)
+        light = sensors.light_readings_at(al_points, al_axes, self.light_xy)
         s_self, s_nonself = self._sound(pose, t, mics)
-        sound = sn.sound_readings(s_self, s_nonself)
+        sound = sensors.sound_readings(s_self, s_nonself)
         if noise_on:
             u = self.noise[:, (t - 1) % NOISE_CHUNK]
-            ir = np.clip(sn.apply_noise(ir, u[:, self.s_ir].reshape(n, n_ir, 12), mode), 0.0, 1.0)
-            light = np.clip(sn.apply_noise(light, u[:, self.s_light], mode), 0.0, 1.0)
+            ir = np.clip(
+                sensors.apply_noise(ir, u[:, self.s_ir].reshape(n, n_ir, 12), mode), 0.0, 1.0
+            )
+            light = np.clip(sensors.apply_noise(light, u[:, self.s_light], mode), 0.0, 1.0)
             sound = np.clip(
-                sn.apply_noise(sound, u[:, self.s_sound].reshape(n, nr, 2), mode), 0.0, 1.0
+                sensors.apply_noise(sound, u[:, self.s_sound].reshape(n, n_robots, 2), mode),
+                0.0,
+                1.0,
             )
         # the perturbation's readings hook (the IID test, sec. 8.5: what a microphone reports,
         # noise included)
         if self.hook is not None:
             sound = self.hook.sound(t, sound)
-        kinds = lay.kinds_at(t)
+        kinds = layout.kinds_at(t)
         if paper:
-            inputs = sn.network_inputs(ir, light, sound)
+            inputs = sensors.network_inputs(ir, light, sound)
         else:
             # the robots' current types choose their inputs (a role change: from cycle k)
             light = light.reshape(n, n_al, 2)
             ir_now, al_now, ir_of, al_of = self.rows[kinds]
-            inputs = sn.team_inputs(ir, light, sound, ir_now, al_now, ir_of, al_of)
+            inputs = sensors.team_inputs(ir, light, sound, ir_now, al_now, ir_of, al_of)
         return Sensed(pose, ir, light, sound, s_self, s_nonself, inputs, kinds)
 
     def act(
@@ -307,26 +313,26 @@ class BatchRun:
         """(4)-(5) of cycle t from the wheel speeds (n, N, 2) and eta (n, N) commanded after
         the readings `sensed`: the drive, one physics step, collision onsets, fitness terms and
         end rules; the end causes, centroids and light distances."""
-        sc, cfg = self.sc, self.config
+        scene, cfg = self.scene, self.config
         noise_on = cfg.noise
-        nr = self.nr
+        n_robots = self.n_robots
         ids = self.ids
         n = len(ids)
         pose = sensed.pose
         drive = wheels
         if noise_on:
             u = self.noise[:, (t - 1) % NOISE_CHUNK]
-            drive = wheels * (1.0 + u[:, self.s_wheel].reshape(n, nr, 2))
-        vel = sn.wheel_velocity(drive, pose[..., 2])
+            drive = wheels * (1.0 + u[:, self.s_wheel].reshape(n, n_robots, 2))
+        vel = sensors.wheel_velocity(drive, pose[..., 2])
         if noise_on:
-            vel = vel * (1.0 + u[:, self.s_disp].reshape(n, nr, 3))
+            vel = vel * (1.0 + u[:, self.s_disp].reshape(n, n_robots, 3))
         if self._qvel_plain:
-            qv = vel.reshape(n, sc.model.nv)
+            qv = vel.reshape(n, scene.model.nv)
         else:
-            qv = np.zeros((n, sc.model.nv))
-            qv[:, sc.qvel_adr] = vel
+            qv = np.zeros((n, scene.model.nv))
+            qv[:, scene.qvel_adr] = vel
         self.qvel[ids] = qv
-        self.ctrl[ids[:, None], sc.speaker_ctrl] = eta
+        self.ctrl[ids[:, None], scene.speaker_ctrl] = eta
         # (4) physics: one MuJoCo step without sensors, then the sensors at the new state
         self._physics(ids)
         eta_heard, self.eta_prev = self.eta_prev, eta
@@ -334,18 +340,18 @@ class BatchRun:
         # (5) collision onsets, fitness terms, end rules
         self.sensors_now = self.sensordata[ids]
         if self._qpos_plain:
-            self.pose_now = self.qpos[ids].reshape(n, nr, 3)
+            self.pose_now = self.qpos[ids].reshape(n, n_robots, 3)
         else:
-            self.pose_now = self.qpos[ids][:, sc.qpos_adr]
-        contact = self.sensors_now[:, sc.contact_adr] > 0
-        wall_on, robot_on = tk.collision_onsets(contact, self.contact_prev, nr)
+            self.pose_now = self.qpos[ids][:, scene.qpos_adr]
+        contact = self.sensors_now[:, scene.contact_adr] > 0
+        wall_on, robot_on = collision_onsets(contact, self.contact_prev, n_robots)
         self.contact_prev = contact
         self.n_wall += wall_on
         self.n_robot += robot_on
         self.C += wall_on + 2 * robot_on
         xy = self.pose_now[:, :, :2]
         centroid = self.tracker.update(xy)
-        dist_light = tk.norm2(centroid - self.light_xy)  # = np.linalg.norm(axis=-1)
+        dist_light = norm2(centroid - self.light_xy)  # = np.linalg.norm(axis=-1)
         end = self.task.end(t, self.C, dist_light, robot_on)
         if self.observer is not None:
             self.observer(
@@ -372,7 +378,7 @@ class BatchRun:
 
     def _kernel_cycle(self, t: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Cycle t in the compiled kernels (the same numbers as `_numpy_cycle`)."""
-        kn, sc, cfg, net, tr = self.kernels, self.sc, self.config, self.net, self.tracker
+        kernels, scene, cfg, net, tr = self.kernels, self.scene, self.config, self.net, self.tracker
         ids = self.ids
         n = len(ids)
         noise = self.noise if self.noise_code else self.no_noise
@@ -380,19 +386,19 @@ class BatchRun:
         # (1)-(2) sensors at the current poses (sound with the eta of cycle t-1), every CTRNN
         inputs = np.empty((n, 3, ctrnn.N_SENSORY))
         neg = np.empty_like(self.y)
-        kn.sense_and_update(
-            self.pose_now, self.sensordata, ids, sc.ir_adr, self.light_xy, self.eta_prev, noise,
+        kernels.sense_and_update(
+            self.pose_now, self.sensordata, ids, scene.ir_adr, self.light_xy, self.eta_prev, noise,
             row, self.noise_code, self.s_ir.start, self.s_light.start, self.s_sound.start,
             self.ir_range, self.y, self.e, net.w_sensory_inter, net.w_inter_inter,
-            net.w_inter_output, net.tau, net.bias, net.gain, inputs, neg, kn.CONSTANTS,
+            net.w_inter_output, net.tau, net.bias, net.gain, inputs, neg, kernels.CONSTANTS,
         )  # fmt: skip
         # (3) wheel speeds and eta of cycle t; numpy's exp is the sigmoids' (controller.sigmoid)
         self.e = np.exp(neg, out=neg)
         eta = np.empty((n, 3))
-        kn.act(
+        kernels.act(
             self.e, self.pose_now, noise, row, self.noise_code != 0, self.s_wheel.start,
-            self.s_disp.start, ids, sc.speaker_ctrl, self.qvel, self.ctrl, eta, self.eta_sum,
-            kn.CONSTANTS,
+            self.s_disp.start, ids, scene.speaker_ctrl, self.qvel, self.ctrl, eta, self.eta_sum,
+            kernels.CONSTANTS,
         )  # fmt: skip
         self._physics(ids)
         self.eta_prev = eta
@@ -403,27 +409,27 @@ class BatchRun:
         centroid = np.empty((n, 2))
         dist_light, gain, dispersal, s_rho = (np.empty(n) for _ in range(4))
         end = np.empty(n, dtype=np.int64)
-        spread = kn.bookkeeping(
-            self.qpos, self.sensordata, ids, sc.contact_adr, self.contact_prev, tr.c0, tr.best,
+        spread = kernels.bookkeeping(
+            self.qpos, self.sensordata, ids, scene.contact_adr, self.contact_prev, tr.c0, tr.best,
             self.light_xy, self.C, self.n_wall, self.n_robot, t, self.mode_code, cfg.early_end,
             t >= cfg.cycles, centroid, dist_light, gain, dispersal, s_rho, end, self.pose_now,
-            self.first_leg, self.cohesive, self.ahead_sum, kn.CONSTANTS, self.rules,
-            kn.END_CODES, kn.LEG_CODES,
+            self.first_leg, self.cohesive, self.ahead_sum, kernels.CONSTANTS, self.rules,
+            kernels.END_CODES, kernels.LEG_CODES,
         )  # fmt: skip
         if spread:  # tanh(0) = 0: only a dispersed group needs numpy's tanh
             np.tanh(s_rho, out=s_rho)
-        kn.add_gains(tr.gain_sum, gain, s_rho, self.form_code, spread > 0, self.rules)
+        kernels.add_gains(tr.gain_sum, gain, s_rho, self.form_code, spread > 0, self.rules)
         tr.dispersal = dispersal
         return end, centroid, dist_light
 
     def describe(self, t, xy, centroid, dist_light) -> None:
         """This cycle's share of the behaviour descriptors on the numpy path (the kernel path's
         `bookkeeping` does the same operations)."""
-        np.copyto(self.first_leg, tk.leg_of(centroid), where=self.first_leg == tk.NO_LEG)
+        np.copyto(self.first_leg, leg_of(centroid), where=self.first_leg == NO_LEG)
         self.cohesive += self.tracker.dispersal == 0.0
         ir, al = self.rows[self.layout.kinds_at(t)][:2]
         if ir and al:
-            self.ahead_sum += tk.al_ahead(xy, centroid, self.light_xy, dist_light, ir, al)
+            self.ahead_sum += al_ahead(xy, centroid, self.light_xy, dist_light, ir, al)
 
     def finish(self, done, end, t, centroid, dist_light) -> None:
         """After cycle t, the trials where `done` (n,) is True have ended with causes `end`:
@@ -434,22 +440,22 @@ class BatchRun:
         f, k, p = self.task.fitness(
             tr.c0[done], centroid[done], self.light_xy[done], self.C[done], tr.gain_sum[done]
         )
-        o = self.out
-        o.gain_sum[idx] = tr.gain_sum[done]
-        o.K[idx] = k
-        o.P[idx] = p
-        o.fitness[idx] = f
-        o.collisions[idx] = self.C[done]
-        o.robot_wall[idx] = self.n_wall[done]
-        o.robot_robot[idx] = self.n_robot[done]
-        o.end[idx] = end[done]
-        o.cycles[idx] = t
-        o.final_distance[idx] = dist_light[done]
-        o.eta_emitted_mean[idx] = self.eta_sum[done] / t
-        o.first_leg[idx] = self.first_leg[done]
-        o.cohesive_share[idx] = self.cohesive[done] / t
+        results = self.out
+        results.gain_sum[idx] = tr.gain_sum[done]
+        results.K[idx] = k
+        results.P[idx] = p
+        results.fitness[idx] = f
+        results.collisions[idx] = self.C[done]
+        results.robot_wall[idx] = self.n_wall[done]
+        results.robot_robot[idx] = self.n_robot[done]
+        results.end[idx] = end[done]
+        results.cycles[idx] = t
+        results.final_distance[idx] = dist_light[done]
+        results.eta_emitted_mean[idx] = self.eta_sum[done] / t
+        results.first_leg[idx] = self.first_leg[done]
+        results.cohesive_share[idx] = self.cohesive[done] / t
         if self.rows[self.layout.kinds][0] and self.rows[self.layout.kinds][1]:
-            o.al_ahead[idx] = self.ahead_sum[done] / t
+            results.al_ahead[idx] = self.ahead_sum[done] / t
         keep = ~done
         self.ids = self.ids[keep]
         self.net = self.net.take(keep)

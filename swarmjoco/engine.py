@@ -36,17 +36,16 @@ from typing import Any, Protocol
 import numpy as np
 from mujoco import batch as mjbatch
 
-from swarmjoco import controllers as cs
-from swarmjoco import sensors as sn
-from swarmjoco import task as tk
-from swarmjoco import team as tm
+from swarmjoco import controllers, task
 from swarmjoco.cycle import BatchRun
 from swarmjoco.scene import Scene, cached_scene, check_env
+from swarmjoco.sensors import sensor_callback_suspended
 from swarmjoco.stepping import Stepping
+from swarmjoco.team import PAPER, Layout
 
 # Noise draws per cycle, laid out by swarmjoco.team.NOISE_TABLE (team.Layout.noise_slices); for
 # the paper's team: 24 IR, 2 light, 6 sound, 6 wheel speeds, 9 displacement.
-NOISE_PER_CYCLE = tm.PAPER.noise_per_cycle  # 47
+NOISE_PER_CYCLE = PAPER.noise_per_cycle  # 47
 # The compiled kernels are the default; SWARMJOCO_KERNELS=0 makes the numpy path the default
 KERNELS = os.environ.get("SWARMJOCO_KERNELS", "1") != "0"
 
@@ -98,7 +97,7 @@ class Perturbation(Protocol):
     """
 
     def start(
-        self, rngs: Sequence[np.random.Generator], layout: tm.Layout
+        self, rngs: Sequence[np.random.Generator], layout: Layout
     ) -> PerturbationRun | None: ...
 
 
@@ -125,7 +124,7 @@ class Results:
     @property
     def success(self) -> np.ndarray:
         """Whether each trial succeeded (task.success, the one success rule)."""
-        return tk.success(self.end, self.collisions)
+        return task.success(self.end, self.collisions)
 
     @staticmethod
     def empty(n_robots: int = 3) -> Results:
@@ -140,7 +139,7 @@ class Results:
         return Results(
             z, z.copy(), z.copy(), z.copy(), z.copy(), z.copy(), z.copy(),
             np.full(n, -1, dtype=int), np.zeros(n, dtype=int), z.copy(), np.zeros((n, n_robots)),
-            np.full(n, tk.NO_LEG), z.copy(), np.full(n, np.nan),
+            np.full(n, task.NO_LEG), z.copy(), np.full(n, np.nan),
         )  # fmt: skip
 
     def copy(self) -> Results:
@@ -158,7 +157,7 @@ class Results:
                 "robot_wall": int(self.robot_wall[i]),
                 "robot_robot": int(self.robot_robot[i]),
             },
-            "end": tk.END_NAMES[int(self.end[i])],
+            "end": task.END_NAMES[int(self.end[i])],
             "cycles": int(self.cycles[i]),
             "final_distance": float(self.final_distance[i]),
         }
@@ -185,9 +184,9 @@ def trial_streams(
     )
 
 
-def start_pose(trial: Trial, rng: np.random.Generator, layout: tm.Layout = tm.PAPER) -> np.ndarray:
+def start_pose(trial: Trial, rng: np.random.Generator, layout: Layout = PAPER) -> np.ndarray:
     """A trial's (N, 3) start pose (task.start_pose)."""
-    return tk.start_pose(trial.start, rng, layout)
+    return task.start_pose(trial.start, rng, layout)
 
 
 Observer = Callable[[int, dict], None]
@@ -213,15 +212,15 @@ class Engine:
         self.batch_factory = mjbatch.Batch if batch_factory is None else batch_factory
         self.scene: Scene = cached_scene("L")
 
-    def scene_for(self, layout: tm.Layout) -> Scene:
+    def scene_for(self, layout: Layout) -> Scene:
         """The scene of a team and its hardware (the paper's is made once, at start)."""
-        return self.scene if layout == tm.PAPER else cached_scene("L", layout=layout)
+        return self.scene if layout == PAPER else cached_scene("L", layout=layout)
 
     def run(
         self,
         genotypes: np.ndarray,
         trials: Sequence[Trial],
-        config: tk.TaskConfig = tk.EVOLUTION,
+        config: task.TaskConfig = task.EVOLUTION,
         perturbation: Perturbation | None = None,
         observer: Observer | None = None,
         progress: Callable[[int], None] | None = None,
@@ -249,7 +248,7 @@ class Engine:
         n = len(trials)
         if n == 0:
             return Results.empty(config.layout.n)
-        controller = cs.get(config.controller)
+        controller = controllers.get(config.controller)
         if genotypes.shape[1] != controller.n_params:
             raise ValueError(
                 f"the {controller.name} controller takes {controller.n_params} parameters per "
@@ -259,7 +258,7 @@ class Engine:
             if not 0 <= t.genotype < genotypes.shape[0]:
                 raise IndexError(f"trial names genotype {t.genotype} of {genotypes.shape[0]}")
         _check_starts(trials, config.layout)
-        with sn.sensor_callback_suspended():
+        with sensor_callback_suspended():
             run = self._batch_run(
                 genotypes, trials, config, controller, perturbation, observer, progress
             )
@@ -268,7 +267,7 @@ class Engine:
     def start(
         self,
         trials: Sequence[Trial],
-        config: tk.TaskConfig = tk.EVOLUTION,
+        config: task.TaskConfig = task.EVOLUTION,
         perturbation: Perturbation | None = None,
         observer: Observer | None = None,
     ) -> Stepping:
@@ -282,9 +281,9 @@ class Engine:
             raise ValueError("Engine.start needs at least one trial")
         _check_starts(trials, config.layout)
         trials = [replace(t, genotype=0) for t in trials]
-        with sn.sensor_callback_suspended():
+        with sensor_callback_suspended():
             run = self._batch_run(
-                np.zeros((1, 0)), trials, config, cs.EXTERNAL, perturbation, observer
+                np.zeros((1, 0)), trials, config, controllers.EXTERNAL, perturbation, observer
             )
         return Stepping(run)
 
@@ -292,8 +291,8 @@ class Engine:
         self,
         genotypes: np.ndarray,
         trials: Sequence[Trial],
-        config: tk.TaskConfig,
-        controller: cs.Controller,
+        config: task.TaskConfig,
+        controller: controllers.Controller,
         perturbation: Perturbation | None,
         observer: Observer | None,
         progress: Callable[[int], None] | None = None,
@@ -308,7 +307,7 @@ class Engine:
         )  # fmt: skip
 
 
-def _check_starts(trials: Sequence[Trial], layout: tm.Layout) -> None:
+def _check_starts(trials: Sequence[Trial], layout: Layout) -> None:
     n_starts = layout.n_starts
     for t in trials:
         if t.start is not None and t.start >= n_starts:
@@ -333,7 +332,7 @@ def process_engine() -> Engine:
 def run_trials(
     genotypes: np.ndarray,
     trials: Sequence[Trial],
-    config: tk.TaskConfig = tk.EVOLUTION,
+    config: task.TaskConfig = task.EVOLUTION,
     perturbation: Perturbation | None = None,
 ) -> Results:
     """Run `trials` on this process's engine (parallel.run_chunk, the worker task, calls it)."""

@@ -16,11 +16,11 @@ from pathlib import Path
 import numpy as np
 
 from swarmjoco import __version__
-from swarmjoco import engine as en
-from swarmjoco import task as tk
+from swarmjoco.engine import Trial, genotype_trials
 from swarmjoco.errors import Param, ParameterError
 from swarmjoco.parallel import TrialJob, run_trial_jobs
 from swarmjoco.seeds import evaluation_seeds
+from swarmjoco.task import END_NAMES, EVOLUTION, TaskConfig
 
 
 def evaluation_trials(
@@ -37,7 +37,7 @@ def evaluation_trials(
         if env == "both"
         else [env] * n_trials
     )
-    return [en.Trial(0, e, s, start) for e, s in zip(envs, seeds, strict=True)]
+    return [Trial(0, e, s, start) for e, s in zip(envs, seeds, strict=True)]
 
 
 # ----------------------------------------------------------------------------------------------
@@ -103,21 +103,21 @@ def read_recorded_seeds(seeds_from: str | Path) -> RecordedSeeds:
     )
 
 
-def recorded_config(recorded: RecordedSeeds, **overrides) -> tk.TaskConfig:
+def recorded_config(recorded: RecordedSeeds, **overrides) -> TaskConfig:
     """The task rules of the run that recorded the seeds (evolution's defaults where the file is
     silent), with `overrides` (e.g. cycles) on top."""
-    known = {f.name for f in fields(tk.TaskConfig)}
+    known = {f.name for f in fields(TaskConfig)}
     settings = {k: v for k, v in (recorded.task or {}).items() if k in known}
     settings.update({k: v for k, v in overrides.items() if v is not None})
     try:
-        return tk.TaskConfig(**settings)
+        return TaskConfig(**settings)
     except (TypeError, ValueError) as exc:
         raise SeedsFileError(_FROM, f" {recorded.path}: bad task settings ({exc})") from None
 
 
 def recorded_trials(recorded: RecordedSeeds) -> list:
     """Evolution's trials for those seeds: the first half in Env. L (engine.genotype_trials)."""
-    return en.genotype_trials(1, recorded.seeds)
+    return genotype_trials(1, recorded.seeds)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -126,7 +126,7 @@ def evaluate_genotype(
     n_trials: int = 12,
     seed: int = 0,
     env: str = "both",
-    config: tk.TaskConfig = tk.EVOLUTION,
+    config: TaskConfig = EVOLUTION,
     start: int | None = None,
     trials: list | None = None,
 ) -> dict:
@@ -186,6 +186,6 @@ def human_summary(summary: dict, name: str = "genotype") -> list[str]:
     )
     ends = Counter(t["end"] for t in trials)
     lines.append(
-        "  ends: " + ", ".join(f"{end} {ends[end]}" for end in tk.END_NAMES.values() if end in ends)
+        "  ends: " + ", ".join(f"{end} {ends[end]}" for end in END_NAMES.values() if end in ends)
     )
     return lines

@@ -18,7 +18,7 @@ import io
 import textwrap
 from pathlib import Path
 
-from swarmjoco import geometry as g
+from swarmjoco import geometry
 
 # robot0, robot1 (R_IR), robot2 (R_AL): the paper's team; robot3..robot6 for larger teams
 ROBOT_COLORS = ("#0072B2", "#009E73", "#1A1A1A", "#CC79A7", "#56B4E9", "#D55E00", "#8C8C8C")
@@ -39,12 +39,12 @@ def robot_rgba(i: int) -> tuple[float, float, float, float]:
     return (*(int(h[k : k + 2], 16) / 255.0 for k in (0, 2, 4)), 1.0)
 
 
-def robot_label(i: int, kinds=g.ROBOT_KINDS) -> str:
+def robot_label(i: int, kinds=geometry.ROBOT_KINDS) -> str:
     """'robot0 (R_IR)', 'robot1 (R_IR)', 'robot2 (R_AL)' (`kinds`: the team's types)."""
     return f"robot{i} (R_{kinds[i]})"
 
 
-def robot_style(i: int, kinds=g.ROBOT_KINDS) -> dict:
+def robot_style(i: int, kinds=geometry.ROBOT_KINDS) -> dict:
     """Keyword arguments of a line of robot i of a team of `kinds`: colour, style, label."""
     return {
         "color": robot_color(i),
@@ -97,7 +97,7 @@ def world_note(described: dict | None) -> str:
     "team IR,IR,IR,AL, mics +90/-90 deg, light sensors +60/-60 deg, IR range 0.2 m"."""
     d = described or {}
     parts = []
-    if d.get("team", ",".join(g.ROBOT_KINDS)) != ",".join(g.ROBOT_KINDS):
+    if d.get("team", ",".join(geometry.ROBOT_KINDS)) != ",".join(geometry.ROBOT_KINDS):
         parts.append(f"team {d['team']}")
     for key, what in (("mic_angles_deg", "mics"), ("light_angles_deg", "light sensors")):
         if key in d:
@@ -138,7 +138,12 @@ def arena_outline():
     """The closed inverted-U boundary of the free space (docs/model.md, Arena): (9, 2), closed."""
     import numpy as np
 
-    cx, cy, lx, ly = g.CORRIDOR_X, g.CORRIDOR_Y, g.LEG_INNER_X, g.LEG_END_Y
+    cx, cy, lx, ly = (
+        geometry.CORRIDOR_X,
+        geometry.CORRIDOR_Y,
+        geometry.LEG_INNER_X,
+        geometry.LEG_END_Y,
+    )
     return np.array(
         [
             (-cx, cy),
@@ -155,7 +160,7 @@ def arena_outline():
 
 
 def draw_trajectories(
-    ax, pose, light_xy, title: str = "", note: str = "", kinds=g.ROBOT_KINDS
+    ax, pose, light_xy, title: str = "", note: str = "", kinds=geometry.ROBOT_KINDS
 ) -> None:
     """Paths (pose (T, N, 3)) over the walls and the light, start (circle) and end (square)
     marked, each robot in its colour (Fig. 7; `swarmjoco replay`'s trajectory.png); `kinds`:
@@ -180,8 +185,8 @@ def draw_trajectories(
     ax.plot([], [], "o", ms=6, mfc="white", mec="black", ls="none", label="start (t = 0)")
     ax.plot([], [], "s", ms=6, color="black", ls="none", label="end of the trial")
     ax.set_aspect("equal")
-    ax.set_xlim(-g.CORRIDOR_X - 0.05, g.CORRIDOR_X + 0.05)
-    ax.set_ylim(g.LEG_END_Y - 0.05, g.CORRIDOR_Y + 0.05)
+    ax.set_xlim(-geometry.CORRIDOR_X - 0.05, geometry.CORRIDOR_X + 0.05)
+    ax.set_ylim(geometry.LEG_END_Y - 0.05, geometry.CORRIDOR_Y + 0.05)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.legend(fontsize="x-small", loc="upper left", bbox_to_anchor=(1.01, 1.0))

@@ -35,10 +35,23 @@ from numba import njit
 from numba.core import types
 from numba.extending import intrinsic
 
-from swarmjoco import geometry as g
-from swarmjoco import sensors as sn
-from swarmjoco import task as tk
+from swarmjoco import geometry
 from swarmjoco.controllers import ctrnn
+from swarmjoco.sensors import NOISE_AMPLITUDE
+from swarmjoco.task import (
+    COLLISIONS,
+    LEFT_LEG,
+    LIGHT,
+    LOST,
+    NO_LEG,
+    RIGHT_LEG,
+    ROBOT_ROBOT,
+    ROBOT_WALL,
+    SUCCESS,
+    TIME,
+    TIMEOUT,
+    Task,
+)
 
 NOISE_OFF, NOISE_MULTIPLICATIVE, NOISE_ADDITIVE = 0, 1, 2
 NOISE_MODES = {"multiplicative": NOISE_MULTIPLICATIVE, "additive": NOISE_ADDITIVE}
@@ -48,7 +61,8 @@ DISPERSAL_FORMS = {"inverse": INVERSE, "linear": LINEAR}
 
 # The kernels are written for the paper's team and network layout; they fail loudly if either
 # changes rather than index the wrong robot or neuron.
-if (g.N_ROBOTS, tuple(g.IR_ROBOTS), g.AL_ROBOT, len(g.IR_USED)) != (3, (0, 1), 2, 12) or (
+_TEAM = (geometry.N_ROBOTS, tuple(geometry.IR_ROBOTS), geometry.AL_ROBOT, len(geometry.IR_USED))
+if _TEAM != (3, (0, 1), 2, 12) or (
     ctrnn.N_NEURONS,
     ctrnn.SENSORY,
     ctrnn.INTER,
@@ -61,25 +75,25 @@ if (g.N_ROBOTS, tuple(g.IR_ROBOTS), g.AL_ROBOT, len(g.IR_USED)) != (3, (0, 1), 2
 # functions compute with (the same roundings). The sensors' and drive's numbers are CONSTANTS;
 # the task's (its end rules' and its fitness's) come from the task a run has (`rules`).
 _CONSTANTS = (
-    ("R", g.ROBOT_RADIUS),
-    ("R2", g.ROBOT_RADIUS**2),
-    ("shadow_slope", (1.0 - g.SHADOW_MIN) / 2.0),  # psi = 1 - 0.45 delta_sh / R
-    ("inset", g.IR_SITE_INSET),
-    ("light_range", g.LIGHT_RANGE),
-    ("wheel_max", g.MAX_WHEEL_SPEED),
-    ("wheel_span", 2.0 * g.MAX_WHEEL_SPEED),
-    ("wheel_separation", g.WHEEL_SEPARATION),
-    ("dt", g.CONTROL_DT),
+    ("R", geometry.ROBOT_RADIUS),
+    ("R2", geometry.ROBOT_RADIUS**2),
+    ("shadow_slope", (1.0 - geometry.SHADOW_MIN) / 2.0),  # psi = 1 - 0.45 delta_sh / R
+    ("inset", geometry.IR_SITE_INSET),
+    ("light_range", geometry.LIGHT_RANGE),
+    ("wheel_max", geometry.MAX_WHEEL_SPEED),
+    ("wheel_span", 2.0 * geometry.MAX_WHEEL_SPEED),
+    ("wheel_separation", geometry.WHEEL_SEPARATION),
+    ("dt", geometry.CONTROL_DT),
     ("sinc_eps", float(np.finfo(float).eps)),  # np.sinc's stand-in for pi x = 0
-    ("rho", g.RHO),
-    ("mic_s1", float(g.MIC_ANGLES[0])),
-    ("mic_s2", float(g.MIC_ANGLES[1])),
-    ("al_1", float(g.AL_ANGLES[0])),
-    ("al_2", float(g.AL_ANGLES[1])),
-    ("noise_span", sn.NOISE_AMPLITUDE - -sn.NOISE_AMPLITUDE),  # high - low of U(low, high)
-    ("noise_low", -sn.NOISE_AMPLITUDE),
-    ("corridor_y", g.CORRIDOR_Y),  # task.leg_of: a leg is below y = -0.25 m ...
-    ("leg_inner_x", g.LEG_INNER_X),  # ... and beyond |x| = 0.40 m
+    ("rho", geometry.RHO),
+    ("mic_s1", float(geometry.MIC_ANGLES[0])),
+    ("mic_s2", float(geometry.MIC_ANGLES[1])),
+    ("al_1", float(geometry.AL_ANGLES[0])),
+    ("al_2", float(geometry.AL_ANGLES[1])),
+    ("noise_span", NOISE_AMPLITUDE - -NOISE_AMPLITUDE),  # high - low of U(low, high)
+    ("noise_low", -NOISE_AMPLITUDE),
+    ("corridor_y", geometry.CORRIDOR_Y),  # task.leg_of: a leg is below y = -0.25 m ...
+    ("leg_inner_x", geometry.LEG_INNER_X),  # ... and beyond |x| = 0.40 m
 )
 (_R, _R2, _SHADOW, _INSET, _LRANGE, _WMAX, _WSPAN, _WSEP, _DT, _EPS, _RHO, _MIC1, _MIC2, _AL1,
  _AL2, _NSPAN, _NLOW, _CY, _LX) = range(len(_CONSTANTS))  # fmt: skip
@@ -90,7 +104,7 @@ _RULES = ("light_reached", "light_lost", "max_collisions", "collisions_allowed",
 _REACHED, _LOST, _CMAX, _ALLOWED, _CM = range(len(_RULES))
 
 
-def rules(task: tk.Task) -> np.ndarray:
+def rules(task: Task) -> np.ndarray:
     """The end-rule and fitness numbers of a task (Task.rule_numbers) as the array
     `bookkeeping` and `add_gains` read."""
     numbers = task.rule_numbers()
@@ -100,12 +114,12 @@ def rules(task: tk.Task) -> np.ndarray:
 _PI = math.pi
 # end causes, in task.END_NAMES codes
 END_CODES = np.array(
-    [tk.LIGHT, tk.LOST, tk.COLLISIONS, tk.TIME, tk.SUCCESS, tk.ROBOT_ROBOT, tk.ROBOT_WALL,
-     tk.TIMEOUT], dtype=np.int64,
+    [LIGHT, LOST, COLLISIONS, TIME, SUCCESS, ROBOT_ROBOT, ROBOT_WALL,
+     TIMEOUT], dtype=np.int64,
 )  # fmt: skip
 _E_LIGHT, _E_LOST, _E_COLL, _E_TIME, _E_SUCCESS, _E_RR, _E_RW, _E_TIMEOUT = range(8)
 # leg codes, in task.LEG_NAMES codes
-LEG_CODES = np.array([tk.NO_LEG, tk.LEFT_LEG, tk.RIGHT_LEG], dtype=np.int64)
+LEG_CODES = np.array([NO_LEG, LEFT_LEG, RIGHT_LEG], dtype=np.int64)
 _L_NONE, _L_LEFT, _L_RIGHT = range(3)
 
 
@@ -139,68 +153,68 @@ def _clip01(x):
 
 
 @njit(cache=True, inline="always")
-def _u(noise, b, k, j, cst):
+def _u(noise, b, k, j, constants):
     """Draw j of trial b's cycle row k as U(-0.1, 0.1): low + (high - low) x of a draw x in
     [0, 1), which is Generator.uniform's formula (the engine draws with Generator.random)."""
-    return noise[b, k, j] * cst[_NSPAN] + cst[_NLOW]
+    return noise[b, k, j] * constants[_NSPAN] + constants[_NLOW]
 
 
 @njit(cache=True, inline="always")
-def _noisy(x, noise, b, k, j, mode, cst):
+def _noisy(x, noise, b, k, j, mode, constants):
     """sensors.apply_noise with draw j, then the clip to [0, 1] the engine applies to every
     reading; x itself when the noise is off (no draw is read)."""
     if mode == NOISE_MULTIPLICATIVE:
-        return _clip01(x * (1.0 + _u(noise, b, k, j, cst)))
+        return _clip01(x * (1.0 + _u(noise, b, k, j, constants)))
     if mode == NOISE_ADDITIVE:
-        return _clip01(x + _u(noise, b, k, j, cst))
+        return _clip01(x + _u(noise, b, k, j, constants))
     return x
 
 
 @njit(cache=True, inline="always")
-def _ir_inputs(sd, row, ir_adr, r, ir_range, noise, b, k, o_ir, noise_mode, cst, ir, inputs):
+def _ir_inputs(sd, row, ir_adr, r, ir_range, noise, b, k, o_ir, noise_mode, constants, ir, inputs):
     """R_IR r's 12 readings (sensors.ir_readings) from the rays in sensordata row `row`, with
     noise and the clip, into `ir`; their groups N1..N4 (sensors.ir_inputs) into inputs[b, r]."""
     for s in range(12):
         ray = sd[row, ir_adr[r, s]]
-        dist = _maximum(ray - cst[_INSET], 0.0)
+        dist = _maximum(ray - constants[_INSET], 0.0)
         x = 1.0 - dist / ir_range if (ray >= 0.0 and dist < ir_range) else 0.0
-        ir[s] = _noisy(x, noise, b, k, o_ir + 12 * r + s, noise_mode, cst)
+        ir[s] = _noisy(x, noise, b, k, o_ir + 12 * r + s, noise_mode, constants)
     for q in range(4):
         inputs[b, r, q] = ((ir[3 * q] + ir[3 * q + 1]) + ir[3 * q + 2]) / 3.0
 
 
 @njit(cache=True, inline="always")
-def _microphones(pose, b, cst, mic):
+def _microphones(pose, b, constants, mic):
     """Where every robot's S1 and S2 are (sensors.sensor_points): mic (3, 2, 2)."""
     for r in range(3):
         for s in range(2):
-            phi = pose[b, r, 2] + (cst[_MIC1] if s == 0 else cst[_MIC2])
-            mic[r, s, 0] = pose[b, r, 0] + cst[_R] * math.cos(phi)
-            mic[r, s, 1] = pose[b, r, 1] + cst[_R] * math.sin(phi)
+            phi = pose[b, r, 2] + (constants[_MIC1] if s == 0 else constants[_MIC2])
+            mic[r, s, 0] = pose[b, r, 0] + constants[_R] * math.cos(phi)
+            mic[r, s, 1] = pose[b, r, 1] + constants[_R] * math.sin(phi)
 
 
 @njit(cache=True, inline="always")
-def _light_inputs(pose, b, light_xy, noise, k, o_light, noise_mode, cst, inputs):
+def _light_inputs(pose, b, light_xy, noise, k, o_light, noise_mode, constants, inputs):
     """R_AL's AL1, AL2 (sensors.light_readings_at) with noise and the clip, into its inputs:
     N1 = N2 = AL1, N3 = N4 = AL2."""
     for s in range(2):
-        phi = pose[b, 2, 2] + (cst[_AL1] if s == 0 else cst[_AL2])
+        phi = pose[b, 2, 2] + (constants[_AL1] if s == 0 else constants[_AL2])
         ax = math.cos(phi)
         ay = math.sin(phi)
-        px = pose[b, 2, 0] + cst[_R] * ax
-        py = pose[b, 2, 1] + cst[_R] * ay
+        px = pose[b, 2, 0] + constants[_R] * ax
+        py = pose[b, 2, 1] + constants[_R] * ay
         tx = light_xy[b, 0] - px
         ty = light_xy[b, 1] - py
         dist = math.sqrt(tx * tx + ty * ty)
         cos_phi = (ax * tx + ay * ty) / _maximum(dist, 1e-12)
-        x = _clip01((1.0 - dist / cst[_LRANGE]) * _maximum(cos_phi, 0.0))
-        x = _noisy(x, noise, b, k, o_light + s, noise_mode, cst)
+        x = _clip01((1.0 - dist / constants[_LRANGE]) * _maximum(cos_phi, 0.0))
+        x = _noisy(x, noise, b, k, o_light + s, noise_mode, constants)
         inputs[b, 2, 2 * s] = x
         inputs[b, 2, 2 * s + 1] = x
 
 
 @njit(cache=True, inline="always")
-def _sound_inputs(pose, b, mic, eta_prev, noise, k, o_sound, noise_mode, cst, delta, inputs):
+def _sound_inputs(pose, b, mic, eta_prev, noise, k, o_sound, noise_mode, constants, delta, inputs):
     """Every robot's S1, S2 (Eq. 1-2: sensors.sound_components and sound_readings) from the eta
     of cycle t-1, with noise and the clip, into its inputs N5 = S2, N6 = S1; `delta` (3, 3):
     scratch for the centre distances."""
@@ -219,10 +233,10 @@ def _sound_inputs(pose, b, mic, eta_prev, noise, k, o_sound, noise_mode, cst, de
                 mx = pose[b, j, 0] - mic[i, s, 0]
                 my = pose[b, j, 1] - mic[i, s, 1]
                 delta_sen = math.sqrt(mx * mx + my * my)
-                a = (delta[i, j] * delta[i, j] - cst[_R2]) / (delta_sen * delta_sen)
+                a = (delta[i, j] * delta[i, j] - constants[_R2]) / (delta_sen * delta_sen)
                 delta_sh = 0.0 if a >= 1.0 else delta_sen * (1.0 - a)
-                psi = 1.0 - cst[_SHADOW] * delta_sh / cst[_R]
-                q = cst[_R] / delta_sen
+                psi = 1.0 - constants[_SHADOW] * delta_sh / constants[_R]
+                q = constants[_R] / delta_sen
                 heard = (q * q * psi) * eta_prev[b, j]
                 if first:
                     nonself = heard
@@ -231,7 +245,7 @@ def _sound_inputs(pose, b, mic, eta_prev, noise, k, o_sound, noise_mode, cst, de
                     nonself = nonself + heard
             x = _clip01(eta_prev[b, i] + nonself)
             # N5 = S2 (s = 1), N6 = S1 (s = 0)
-            inputs[b, i, 5 - s] = _noisy(x, noise, b, k, o_sound + 2 * i + s, noise_mode, cst)
+            inputs[b, i, 5 - s] = _noisy(x, noise, b, k, o_sound + 2 * i + s, noise_mode, constants)
 
 
 @njit(cache=True, inline="always")
@@ -291,7 +305,7 @@ def sense_and_update(
     gain,
     inputs,
     neg,
-    cst,
+    constants,
 ):
     """Steps (1)-(2) of a cycle for every trial: readings at `pose`, noise, inputs, CTRNN step.
 
@@ -312,7 +326,7 @@ def sense_and_update(
       cst: CONSTANTS.
     """
     n = pose.shape[0]
-    dt = cst[_DT]
+    dt = constants[_DT]
     ir = np.empty(12)
     mic = np.empty((3, 2, 2))
     rate = np.empty(11)
@@ -321,16 +335,20 @@ def sense_and_update(
     delta = np.empty((3, 3))
     for b in range(n):
         for r in range(2):
-            _ir_inputs(sd, ids[b], ir_adr, r, ir_range, noise, b, k, o_ir, noise_mode, cst, ir,
-                       inputs)  # fmt: skip
-        _microphones(pose, b, cst, mic)
-        _light_inputs(pose, b, light_xy, noise, k, o_light, noise_mode, cst, inputs)
-        _sound_inputs(pose, b, mic, eta_prev, noise, k, o_sound, noise_mode, cst, delta, inputs)
+            _ir_inputs(sd, ids[b], ir_adr, r, ir_range, noise, b, k, o_ir, noise_mode, constants,
+                       ir, inputs)  # fmt: skip
+        _microphones(pose, b, constants, mic)
+        _light_inputs(pose, b, light_xy, noise, k, o_light, noise_mode, constants, inputs)
+        _sound_inputs(
+            pose, b, mic, eta_prev, noise, k, o_sound, noise_mode, constants, delta, inputs
+        )
         _ctrnn_step(b, inputs, y, e, w_si, w_ii, w_io, tau, bias, gain, dt, rate, drive, step, neg)
 
 
 @njit(cache=True)
-def act(e, pose, noise, k, noise_on, o_wheel, o_disp, ids, speaker, qvel, ctrl, eta, eta_sum, cst):
+def act(
+    e, pose, noise, k, noise_on, o_wheel, o_disp, ids, speaker, qvel, ctrl, eta, eta_sum, constants
+):
     """Step (3) of a cycle: wheel speeds and eta of the updated networks, into MuJoCo's inputs.
 
     Args:
@@ -349,30 +367,30 @@ def act(e, pose, noise, k, noise_on, o_wheel, o_disp, ids, speaker, qvel, ctrl, 
         row = ids[b]
         for i in range(3):
             # controller.motor_outputs
-            left = -cst[_WMAX] + cst[_WSPAN] * (1.0 / (1.0 + e[b, i, 11]))
-            right = -cst[_WMAX] + cst[_WSPAN] * (1.0 / (1.0 + e[b, i, 12]))
+            left = -constants[_WMAX] + constants[_WSPAN] * (1.0 / (1.0 + e[b, i, 11]))
+            right = -constants[_WMAX] + constants[_WSPAN] * (1.0 / (1.0 + e[b, i, 12]))
             et = 1.0 / (1.0 + e[b, i, 13])
             eta[b, i] = et
             eta_sum[b, i] = eta_sum[b, i] + et
             ctrl[row, speaker[i]] = et
             if noise_on:
-                left = left * (1.0 + _u(noise, b, k, o_wheel + 2 * i, cst))
-                right = right * (1.0 + _u(noise, b, k, o_wheel + 2 * i + 1, cst))
+                left = left * (1.0 + _u(noise, b, k, o_wheel + 2 * i, constants))
+                right = right * (1.0 + _u(noise, b, k, o_wheel + 2 * i + 1, constants))
             # sensors.wheel_velocity (np.sinc(x) = sin(pi x) / (pi x), pi x = eps at x = 0)
             v = 0.5 * (left + right)
-            w = (right - left) / cst[_WSEP]
-            half = 0.5 * w * cst[_DT]
+            w = (right - left) / constants[_WSEP]
+            half = 0.5 * w * constants[_DT]
             x = _PI * (half / _PI)
             if x == 0.0:
-                x = cst[_EPS]
+                x = constants[_EPS]
             chord = v * (math.sin(x) / x)
             direction = pose[b, i, 2] + half
             vx = chord * math.cos(direction)
             vy = chord * math.sin(direction)
             if noise_on:
-                vx = vx * (1.0 + _u(noise, b, k, o_disp + 3 * i, cst))
-                vy = vy * (1.0 + _u(noise, b, k, o_disp + 3 * i + 1, cst))
-                w = w * (1.0 + _u(noise, b, k, o_disp + 3 * i + 2, cst))
+                vx = vx * (1.0 + _u(noise, b, k, o_disp + 3 * i, constants))
+                vy = vy * (1.0 + _u(noise, b, k, o_disp + 3 * i + 1, constants))
+                w = w * (1.0 + _u(noise, b, k, o_disp + 3 * i + 2, constants))
             qvel[row, 3 * i] = vx
             qvel[row, 3 * i + 1] = vy
             qvel[row, 3 * i + 2] = w
@@ -397,7 +415,7 @@ def _onsets(sd, row, contact_adr, contact_prev, b):
 
 
 @njit(cache=True, inline="always")
-def _dispersal(pose, b, cst):
+def _dispersal(pose, b, constants):
     """S_t of trial b's group (task.dispersal): the median of its pairwise distances (0, 1),
     (0, 2), (1, 2) beyond rho."""
     ax = pose[b, 0, 0] - pose[b, 1, 0]
@@ -410,18 +428,18 @@ def _dispersal(pose, b, cst):
     ay = pose[b, 1, 1] - pose[b, 2, 1]
     d12 = math.sqrt(ax * ax + ay * ay)
     med = _maximum(_minimum(d01, d02), _minimum(_maximum(d01, d02), d12))
-    return _maximum(0.0, med - cst[_RHO])
+    return _maximum(0.0, med - constants[_RHO])
 
 
 @njit(cache=True, inline="always")
-def _describe(pose, b, cx, cy, s, dl, light_xy, cst, legs, first_leg, cohesive, ahead_sum):
+def _describe(pose, b, cx, cy, s, dl, light_xy, constants, legs, first_leg, cohesive, ahead_sum):
     """This cycle's share of trial b's behaviour descriptors: task.leg_of (the legs exclude
     each other), the count of S_t = 0, task.al_ahead with its einsum's products summed in
     order (plain multiply and add, as numpy does there)."""
-    if first_leg[b] == legs[_L_NONE] and cy < -cst[_CY]:
-        if cx < -cst[_LX]:
+    if first_leg[b] == legs[_L_NONE] and cy < -constants[_CY]:
+        if cx < -constants[_LX]:
             first_leg[b] = legs[_L_LEFT]
-        elif cx > cst[_LX]:
+        elif cx > constants[_LX]:
             first_leg[b] = legs[_L_RIGHT]
     if s == 0.0:
         cohesive[b] = cohesive[b] + 1.0
@@ -484,7 +502,7 @@ def bookkeeping(
     first_leg,
     cohesive,
     ahead_sum,
-    cst,
+    constants,
     rules,
     codes,
     legs,
@@ -535,9 +553,9 @@ def bookkeeping(
         dy = cy - c0[b, 1]
         d = math.sqrt(dx * dx + dy * dy)
         gain[b] = _maximum(0.0, d - best[b])
-        s = _dispersal(pose, b, cst)
+        s = _dispersal(pose, b, constants)
         dispersal[b] = s
-        s_rho[b] = s / cst[_RHO]
+        s_rho[b] = s / constants[_RHO]
         if s > 0.0:
             spread += 1
         best[b] = _maximum(best[b], d)
@@ -545,7 +563,7 @@ def bookkeeping(
         ly = cy - light_xy[b, 1]
         dl = math.sqrt(lx * lx + ly * ly)
         dist_light[b] = dl
-        _describe(pose, b, cx, cy, s, dl, light_xy, cst, legs, first_leg, cohesive, ahead_sum)
+        _describe(pose, b, cx, cy, s, dl, light_xy, constants, legs, first_leg, cohesive, ahead_sum)
         end[b] = _end_cause(c, robot_on, dl, mode, early_end, last, rules, codes)
     return spread
 
@@ -568,7 +586,7 @@ def warm_up() -> float:
     passes (the batch's bindings are strided views, or contiguous in a batch of one) on a tiny
     batch; the seconds taken."""
     t0 = time.perf_counter()
-    task_rules = rules(tk.Task())
+    task_rules = rules(Task())
     for n, rows in ((2, 2), (1, 1)):
         pose = np.zeros((n, 3, 3))
         pose[:, :, 0] = [0.1, -0.1, 0.0]
@@ -582,7 +600,7 @@ def warm_up() -> float:
         net = ctrnn.decode(np.full((n, ctrnn.N_GENES), 0.5))
         sense_and_update(
             pose, sd, ids, np.arange(24).reshape(2, 12), np.full((n, 2), 0.5), eta, noise, 0,
-            NOISE_MULTIPLICATIVE, 0, 24, 26, g.IR_RANGE, y, e, net.w_sensory_inter,
+            NOISE_MULTIPLICATIVE, 0, 24, 26, geometry.IR_RANGE, y, e, net.w_sensory_inter,
             net.w_inter_inter, net.w_inter_output, net.tau, net.bias, net.gain,
             np.empty((n, 3, 6)), np.empty((n, 3, 14)), CONSTANTS,
         )  # fmt: skip

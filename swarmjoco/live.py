@@ -28,8 +28,8 @@ import ipaddress
 import threading
 import time
 
-from swarmjoco import geometry as g
 from swarmjoco.controllers import ctrnn
+from swarmjoco.geometry import CONTROL_DT
 from swarmjoco.recording import ARENA_PERIOD, TrialChannels, foxglove_sdk
 from swarmjoco.recording_messages import ARENA_TOPIC, TRIAL_TOPIC
 from swarmjoco.trace import TrialTrace
@@ -114,7 +114,7 @@ class LiveServer:
             self._showing = log
         t0 = time.monotonic()
         for k in range(log.n_snapshots):
-            due = t0 + k * g.CONTROL_DT / speed
+            due = t0 + k * CONTROL_DT / speed
             while True:
                 left = due - time.monotonic()
                 if stop is not None and stop.is_set():

@@ -347,10 +347,10 @@ class ChunkResult:
 def run_chunk(genotypes, trials, config: TaskConfig, perturbation=None) -> ChunkResult:
     """The worker task of every trial job: `trials` on this process's engine
     (engine.run_trials), with the thread's CPU seconds and the wall seconds they took."""
-    from swarmjoco import engine as en
+    from swarmjoco import engine
 
     cpu0, wall0 = time.thread_time(), time.perf_counter()
-    res = en.run_trials(genotypes, trials, config, perturbation)
+    res = engine.run_trials(genotypes, trials, config, perturbation)
     return ChunkResult(res, time.thread_time() - cpu0, time.perf_counter() - wall0)
 
 
@@ -420,7 +420,7 @@ def run_jobs(
     """
     import numpy as np
 
-    from swarmjoco import engine as en
+    from swarmjoco import engine
 
     genotypes = np.atleast_2d(np.asarray(genotypes, dtype=float))
     n = sum(len(j.trials) for j in jobs)
@@ -448,7 +448,9 @@ def run_jobs(
     results = []
     for j in range(len(jobs)):
         mine = [parts[c].results for c in range(len(chunks)) if chunks[c][0] == j]
-        results.append(en.Results.concatenate(mine) if mine else en.Results.empty(config.layout.n))
+        results.append(
+            engine.Results.concatenate(mine) if mine else engine.Results.empty(config.layout.n)
+        )
     return JobResults(
         results,
         float(sum(parts[c].cpu for c in range(len(chunks)))),

@@ -19,11 +19,11 @@ from pathlib import Path
 
 import numpy as np
 
-from swarmjoco import engine as en
-from swarmjoco import task as tk
+from swarmjoco.engine import Results
 from swarmjoco.errors import Param, ParameterError
 from swarmjoco.io import atomic_write_bytes, write_json
 from swarmjoco.parallel import TrialJob, default_chunk_size, evaluation_map, run_trial_jobs
+from swarmjoco.task import TaskConfig
 
 
 class _KeepingMap:
@@ -56,7 +56,7 @@ class PartialRun:
         folder,
         genes,
         trials,
-        config: tk.TaskConfig,
+        config: TaskConfig,
         restart: bool = False,
         perturbation=None,
         *,
@@ -78,7 +78,7 @@ class PartialRun:
         self.digest = hashlib.sha256(text.encode()).hexdigest()
         self.config = config
         self.genes = np.asarray(genes, dtype=float)
-        self.done: dict[int, en.Results] = {}  # first trial index -> its chunk's results
+        self.done: dict[int, Results] = {}  # first trial index -> its chunk's results
         self.elapsed_before = 0.0
         here = self.dir / "identity.json"
         if here.exists():
@@ -99,20 +99,20 @@ class PartialRun:
                 self._load()
 
     def _load(self) -> None:
-        names = tuple(en.Results.__dataclass_fields__)
+        names = tuple(Results.__dataclass_fields__)
         for f in sorted(self.dir.glob("*.npz")):
             try:
                 a, b = (int(x) for x in f.stem.split("-"))
                 with np.load(f, allow_pickle=False) as z:
-                    res = en.Results(**{k: z[k] for k in names})
+                    res = Results(**{k: z[k] for k in names})
             except (OSError, ValueError, KeyError):
                 continue  # a damaged chunk is simply run again
             if len(res.end) == b - a and 0 <= a < b <= len(self.trials):
                 self.done[a] = res
 
-    def _save(self, a: int, res: en.Results, elapsed: float) -> None:
+    def _save(self, a: int, res: Results, elapsed: float) -> None:
         buf = io.BytesIO()
-        np.savez(buf, **{k: getattr(res, k) for k in en.Results.__dataclass_fields__})
+        np.savez(buf, **{k: getattr(res, k) for k in Results.__dataclass_fields__})
         atomic_write_bytes(self.dir / f"{a}-{a + len(res.end)}.npz", buf.getvalue())
         self._identity(elapsed)
 
@@ -135,7 +135,7 @@ class PartialRun:
 
     def run(
         self, workers: int, scheduler: str | None, bar, chunk_size: int | None = None, pmap=None
-    ) -> en.Results:
+    ) -> Results:
         """Run the missing trials in chunks, keeping each as it finishes; all results in order.
         `pmap`: an evaluation map already open (parallel.evaluation_map) to run them on, so that
         several runs share one pool (default: one opened for these trials)."""
@@ -163,4 +163,4 @@ class PartialRun:
         parts = [self.done[a] for a in sorted(self.done)]
         if sum(len(r.end) for r in parts) != len(self.trials):
             raise RuntimeError(f"{self.what}: chunks do not tile the trials")  # a bug, not input
-        return en.Results.concatenate(parts)
+        return Results.concatenate(parts)

@@ -13,10 +13,10 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from swarmjoco import geometry as g
-from swarmjoco import sensors as sn
-from swarmjoco import task as tk
+from swarmjoco import sensors
+from swarmjoco.geometry import LIGHT_POSITIONS
 from swarmjoco.scene import Scene, cached_scene
+from swarmjoco.task import collision_onsets
 
 
 class SwarmPhysics:
@@ -26,7 +26,7 @@ class SwarmPhysics:
         self.scene: Scene = cached_scene(env, render=render)
         self.model = self.scene.model
         self.data = mujoco.MjData(self.model)
-        sn.install_sensor_callback()
+        sensors.install_sensor_callback()
         self._contact_prev = np.zeros(6, dtype=bool)
         self.collisions = 0  # C
         self.robot_wall = 0
@@ -42,7 +42,7 @@ class SwarmPhysics:
         self.collisions = self.robot_wall = self.robot_robot = 0
 
     def forward(self) -> None:
-        sn.install_sensor_callback()
+        sensors.install_sensor_callback()
         mujoco.mj_forward(self.model, self.data)
 
     def pose(self) -> np.ndarray:
@@ -69,19 +69,19 @@ class SwarmPhysics:
         Returns:
           robot-wall and robot-robot collision onsets of the cycle.
         """
-        sc = self.scene
-        vel = sn.wheel_velocity(np.asarray(wheels, dtype=float), self.pose()[:, 2])
+        scene = self.scene
+        vel = sensors.wheel_velocity(np.asarray(wheels, dtype=float), self.pose()[:, 2])
         if displacement_noise is not None:
             vel = vel * (1.0 + displacement_noise)
         self.data.qvel[:] = 0.0
-        self.data.qvel[sc.qvel_adr] = vel
+        self.data.qvel[scene.qvel_adr] = vel
         if eta is not None:
-            self.data.ctrl[sc.speaker_ctrl] = eta
-        sn.install_sensor_callback()
+            self.data.ctrl[scene.speaker_ctrl] = eta
+        sensors.install_sensor_callback()
         mujoco.mj_step(self.model, self.data)
         mujoco.mj_forward(self.model, self.data)
         contact = self.contacts()
-        wall, robot = tk.collision_onsets(contact, self._contact_prev)
+        wall, robot = collision_onsets(contact, self._contact_prev)
         self._contact_prev = contact
         self.robot_wall += int(wall)
         self.robot_robot += int(robot)
@@ -91,11 +91,11 @@ class SwarmPhysics:
     # -- readers --------------------------------------------------------------------------------
     def ir_distances(self) -> np.ndarray:
         """(2, 12) sensor-to-surface distances of the two R_IR (m; -1 where a ray meets nothing)."""
-        return sn.ir_distance(self.data.sensordata[self.scene.ir_adr])
+        return sensors.ir_distance(self.data.sensordata[self.scene.ir_adr])
 
     def ir_readings(self) -> np.ndarray:
         """(2, 12) IR readings 1 - d/0.13 of the two R_IR, noise-free."""
-        return sn.ir_reading(self.ir_distances())
+        return sensors.ir_reading(self.ir_distances())
 
     def light(self) -> np.ndarray:
         """AL1, AL2 of R_AL, as the sensor callback filled them."""
@@ -119,7 +119,7 @@ class SwarmPhysics:
 
     def inputs(self) -> np.ndarray:
         """(3, 6) noise-free network inputs of the three robots."""
-        return sn.network_inputs(self.ir_readings(), self.light(), self.sound())
+        return sensors.network_inputs(self.ir_readings(), self.light(), self.sound())
 
     def light_xy(self) -> np.ndarray:
-        return np.array(g.LIGHT_POSITIONS[self.scene.env])
+        return np.array(LIGHT_POSITIONS[self.scene.env])

@@ -45,7 +45,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from swarmjoco import stopping
-from swarmjoco import task as tk
 from swarmjoco.argv import error_line, world_of
 from swarmjoco.errors import parts
 from swarmjoco.evolution.checkpoint import read_meta
@@ -54,6 +53,7 @@ from swarmjoco.evolution.run import CHECKPOINT, POSTEVALUATIONS, prepare, run_di
 from swarmjoco.io import atomic_write_bytes
 from swarmjoco.jobs import Evolve, Job, Postevaluate
 from swarmjoco.runspec import POSTEVALUATION_REPEATS, RunSpec
+from swarmjoco.task import POSTEVALUATION_CYCLES, postevaluation_config, preset
 
 GOAL = "goal.json"
 KEPT_GENOTYPE = "genotype.json"  # a postevaluated champion's genotype, beside its postevaluation
@@ -69,7 +69,7 @@ class PlannedRun:
     goal: float | None = None  # stop once the champion's postevaluation reaches this in both
     postevaluate_at: float | None = None  # validated success that calls for it (None: goal)
     postevaluation_repeats: int = POSTEVALUATION_REPEATS  # the paper's 1,200 trials per env
-    postevaluation_cycles: int = tk.POSTEVALUATION_CYCLES
+    postevaluation_cycles: int = POSTEVALUATION_CYCLES
     settings: Settings | None = field(default=None, compare=False, repr=False)  # as checked
 
     @property
@@ -166,7 +166,7 @@ def read_plan(path: str | Path) -> list[PlannedRun]:
             )
         pe = {}
         sizes = (("postevaluation_repeats", POSTEVALUATION_REPEATS),
-                 ("postevaluation_cycles", tk.POSTEVALUATION_CYCLES))  # fmt: skip
+                 ("postevaluation_cycles", POSTEVALUATION_CYCLES))  # fmt: skip
         for key, default in sizes:
             v = entry.pop(key, default)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
@@ -361,12 +361,12 @@ def champion_postevaluation(run: PlannedRun, champion: dict, workers: int) -> Po
     if run.settings is not None:
         task = run.settings.params.task
     else:
-        task = tk.preset("evolution", **run.config.get("task", {}))
+        task = preset("evolution", **run.config.get("task", {}))
     return Postevaluate(
         str(run.postevaluation_dir(champion) / KEPT_GENOTYPE),
         str(run.postevaluation_dir(champion)),
         f"{run.name} gen {champion['generation']}",
-        tk.postevaluation_config(run.postevaluation_cycles, **world_of(task)),
+        postevaluation_config(run.postevaluation_cycles, **world_of(task)),
         RunSpec(repeats=run.postevaluation_repeats, workers=workers),
     )
 

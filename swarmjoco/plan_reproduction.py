@@ -39,8 +39,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from swarmjoco import jobs
-from swarmjoco import reproduction as rp
+from swarmjoco import jobs, reproduction
 from swarmjoco.errors import parts
 from swarmjoco.evolution.params import EvolutionError
 from swarmjoco.evolution.run import POSTEVALUATIONS, log_file
@@ -85,7 +84,9 @@ def read_champion(run: PlannedRun, out: Path) -> Group | None:
         meta = json.loads(data)
         generation = int(meta["generation"])
     except (ValueError, KeyError, TypeError):
-        raise rp.ReproductionError(f"{path}: not a champion file (no generation)") from None
+        raise reproduction.ReproductionError(
+            f"{path}: not a champion file (no generation)"
+        ) from None
     return Group(run.name, generation, out / run.name / f"gen-{generation:05d}", data)
 
 
@@ -94,7 +95,7 @@ def fingerprint_of(data: bytes, path: Path) -> str | None:
     try:
         return json.loads(data).get("fingerprint")
     except (ValueError, AttributeError):
-        raise rp.ReproductionError(f"{path}: not a champion file") from None
+        raise reproduction.ReproductionError(f"{path}: not a champion file") from None
 
 
 def same_run(champion: Group, data: bytes, path: Path) -> bytes:
@@ -103,7 +104,7 @@ def same_run(champion: Group, data: bytes, path: Path) -> bytes:
     in."""
     own, theirs = fingerprint_of(champion.champion, champion.folder), fingerprint_of(data, path)
     if theirs != own:
-        raise rp.ReproductionError(
+        raise reproduction.ReproductionError(
             f"{path.parent}: a group of another run (fingerprint {theirs}, the run's champion "
             f"{own}); move it away"
         )
@@ -144,20 +145,20 @@ def freeze(group: Group) -> None:
     the champion of its generation is refused, not replaced."""
     if group.genotype.exists():
         if group.genotype.read_bytes() != group.champion:
-            raise rp.ReproductionError(
+            raise reproduction.ReproductionError(
                 f"{group.genotype} is not the {group.label} champion of its run; move it away"
             )
         return
     atomic_write_bytes(group.genotype, group.champion)
 
 
-def group_reproduction(group: Group, base: rp.Reproduction) -> rp.Reproduction:
+def group_reproduction(group: Group, base: reproduction.Reproduction) -> reproduction.Reproduction:
     """The group's reproduction (of its frozen genotype.json), with the sizes and levels of
     `base`."""
-    meta = rp.read_genotype(group.genotype)
+    meta = reproduction.read_genotype(group.genotype)
     return replace(
         base, genotype=group.genotype, out=group.folder, label=group.label,
-        world=rp.world_values(meta),
+        world=reproduction.world_values(meta),
     )  # fmt: skip
 
 
@@ -188,22 +189,22 @@ def named(group: Group):
     """A group's error says which group (its folder) it is about."""
     try:
         yield
-    except rp.ReproductionError as exc:
-        raise rp.ReproductionError(f"{group.folder}: ", *parts(exc)) from None
+    except reproduction.ReproductionError as exc:
+        raise reproduction.ReproductionError(f"{group.folder}: ", *parts(exc)) from None
 
 
-def step_named(s: rp.Reproduction, name: str) -> rp.Step:
-    return next(st for st in rp.steps(s) if st.name == name)
+def step_named(s: reproduction.Reproduction, name: str) -> reproduction.Step:
+    return next(st for st in reproduction.steps(s) if st.name == name)
 
 
-def summary_step(name: str, job: jobs.Job) -> rp.Step:
-    return rp.Step(name, lambda: [job], derived=True)
+def summary_step(name: str, job: jobs.Job) -> reproduction.Step:
+    return reproduction.Step(name, lambda: [job], derived=True)
 
 
 def run_plan_reproduction(
     plan: str | Path,
     out: str | Path,
-    base: rp.Reproduction,
+    base: reproduction.Reproduction,
     chosen: Sequence[str],
     force: bool = False,
     echo=print,
@@ -216,7 +217,7 @@ def run_plan_reproduction(
     try:
         runs = read_plan(plan)
     except EvolutionError as exc:
-        raise rp.ReproductionError(*parts(exc)) from None
+        raise reproduction.ReproductionError(*parts(exc)) from None
     current, history = [], {}  # each run's champion now; every group of each run
     for run in runs:
         g = read_champion(run, out)
@@ -230,7 +231,9 @@ def run_plan_reproduction(
             known.append(found)  # met here for the first time: frozen below with the new
         history[run.name] = sorted(known, key=lambda k: k.generation)
     if not current:
-        raise rp.ReproductionError(f"{plan}: no run has a champion yet; nothing to reproduce")
+        raise reproduction.ReproductionError(
+            f"{plan}: no run has a champion yet; nothing to reproduce"
+        )
     groups = [g for run_groups in history.values() for g in run_groups]
     started = [str(r.run_dir) for r in runs if log_file(r.run_dir) is not None]
     new = [g for g in groups if not g.genotype.exists()]  # a champion not met before
@@ -244,21 +247,23 @@ def run_plan_reproduction(
     # which group it is; a new group has none yet)
     for g, s in repros.items():
         with named(g):
-            rp.check_settings(s, ("postevaluate",), redo_groups)
-    if not new and all(rp.step_done(step_named(s, "postevaluate")) for s in repros.values()):
+            reproduction.check_settings(s, ("postevaluate",), redo_groups)
+    if not new and all(
+        reproduction.step_done(step_named(s, "postevaluate")) for s in repros.values()
+    ):
         best = best_group([run_group(h) for h in history.values()])
         with named(best):
-            rp.check_settings(repros[best], chosen, force)
+            reproduction.check_settings(repros[best], chosen, force)
     for g in new:  # a new folder gets its genotype only: nothing made before is touched
         freeze(g)
         repros[g] = group_reproduction(g, base)
     out.mkdir(parents=True, exist_ok=True)
     summaries = [summary_step("curves", jobs.Compare(tuple(started), str(out / "curves")))]
-    rp.run_step_list(out, summaries, ["curves"], force, echo)
+    reproduction.run_step_list(out, summaries, ["curves"], force, echo)
     for g in groups:
         with named(g):
             say = lambda m, g=g: echo(f"{g.label}: {m}")  # noqa: E731
-            rp.run_steps(repros[g], ["postevaluate"], redo_groups, say)
+            reproduction.run_steps(repros[g], ["postevaluate"], redo_groups, say)
     chosen_groups = {name: run_group(h) for name, h in history.items()}
     for g in current:
         kept = chosen_groups[g.run]
@@ -266,12 +271,14 @@ def run_plan_reproduction(
             echo(f"{g.run}: its group is {kept.label}, postevaluated above {g.label}")
     folders = tuple(str(g.postevaluation) for g in chosen_groups.values())
     combine = summary_step("fig6", jobs.Combine(folders, str(out / "fig6")))
-    rp.run_step_list(out, [combine], ["fig6"], force, echo)
+    reproduction.run_step_list(out, [combine], ["fig6"], force, echo)
     best = best_group(list(chosen_groups.values()))
     rest = [s for s in chosen if s != "postevaluate"]
     if rest:
         with named(best):
-            rp.run_steps(repros[best], rest, force, lambda m: echo(f"{best.label} (best): {m}"))
+            reproduction.run_steps(
+                repros[best], rest, force, lambda m: echo(f"{best.label} (best): {m}")
+            )
     result = {
         "best": best.label,
         "folder": str(best.folder),

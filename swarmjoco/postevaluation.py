@@ -27,9 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
-from swarmjoco import engine as en
-from swarmjoco import task as tk
 from swarmjoco.controllers.ctrnn import load_genotype
+from swarmjoco.engine import Results, Trial
 from swarmjoco.errors import Param, ParameterError
 from swarmjoco.io import (
     atomic_write_bytes,
@@ -44,6 +43,7 @@ from swarmjoco.postevaluation_figures import success_figure, table1_markdown
 from swarmjoco.runspec import RunSpec
 from swarmjoco.scene import ENVS
 from swarmjoco.seeds import postevaluation_seed as trial_seed
+from swarmjoco.task import END_NAMES, N_POSTEVALUATION_STARTS, POSTEVALUATION, TaskConfig, outcomes
 
 CONFIDENCE = 0.95
 OUTPUT_FILES = {
@@ -78,8 +78,8 @@ def postevaluation_trials(
     envs: Sequence[str],
     repeats: int,
     seed: int,
-    n_starts: int = tk.N_POSTEVALUATION_STARTS,
-) -> tuple[list[en.Trial], list[TrialKey]]:
+    n_starts: int = N_POSTEVALUATION_STARTS,
+) -> tuple[list[Trial], list[TrialKey]]:
     """All trials of a postevaluation, ordered genotype, env, repetition, start (P1..P12; for
     a team of N robots P1..P{4N}, `n_starts`)."""
     check_envs(envs)
@@ -91,7 +91,7 @@ def postevaluation_trials(
             for rep in range(repeats):
                 for start in range(n_starts):
                     s = trial_seed(seed, gi, env, start, rep)
-                    trials.append(en.Trial(genotype=gi, env=env, seed=s, start=start))
+                    trials.append(Trial(genotype=gi, env=env, seed=s, start=start))
                     keys.append(TrialKey(gi, env, start, rep))
     return trials, keys
 
@@ -101,10 +101,10 @@ def check_envs(envs: Sequence[str]) -> None:
         raise ValueError(f"environments must be a non-empty selection of 'L', 'R', not {envs!r}")
 
 
-def check_rules(config: tk.TaskConfig) -> None:
+def check_rules(config: TaskConfig) -> None:
     """The postevaluation's trials, and the analyses' (they are the same trials), run under the
     postevaluation's rules (sec. 8.1): a `config` of mode "postevaluation"."""
-    if not isinstance(config, tk.TaskConfig):
+    if not isinstance(config, TaskConfig):
         raise ParameterError(
             Param("config"), " must be a task.TaskConfig (task.postevaluation_config(...)), not "
             f"{type(config).__name__}",
@@ -134,11 +134,11 @@ def _std(x: np.ndarray) -> float:
     return float(np.std(x, ddof=1)) if x.size > 1 else 0.0
 
 
-def outcome_summary(results: en.Results, index: np.ndarray | None = None) -> dict:
+def outcome_summary(results: Results, index: np.ndarray | None = None) -> dict:
     """Counts, rates, interval, failure causes and final distance of a set of trials (the
     counts: task.outcomes)."""
     idx = np.arange(len(results.end)) if index is None else np.asarray(index)
-    counts = tk.outcomes(results.end[idx], results.collisions[idx])
+    counts = outcomes(results.end[idx], results.collisions[idx])
     n, k, failures = counts["trials"], counts["successes"], counts["failures"]
     dist = results.final_distance[idx]
     fail_dist = dist[~results.success[idx]]
@@ -160,9 +160,9 @@ def outcome_summary(results: en.Results, index: np.ndarray | None = None) -> dic
     }
 
 
-def failure_summary(results: en.Results) -> dict:
+def failure_summary(results: Results) -> dict:
     """Failure percentages by cause (Fig. 9-10): timeout, robot-robot, robot-wall, total."""
-    out = tk.outcomes(results.end, results.collisions)
+    out = outcomes(results.end, results.collisions)
     pct = {c: 100.0 * v / out["trials"] for c, v in out["failures"].items()}
     pct["total"] = sum(pct.values())
     return {**out, "failure_pct": pct}
@@ -222,7 +222,7 @@ def load_genotypes(
 
 def postevaluate(
     genotypes: Sequence[Genotype],
-    config: tk.TaskConfig = tk.POSTEVALUATION,
+    config: TaskConfig = POSTEVALUATION,
     spec: RunSpec = RunSpec(),
     resume: str | os.PathLike | None = None,
     restart: bool = False,
@@ -307,7 +307,7 @@ def postevaluate(
             "start": f"P{k.start + 1}",
             "repeat": k.repeat,
             "seed": t.seed,
-            "end": tk.END_NAMES[int(res.end[i])],
+            "end": END_NAMES[int(res.end[i])],
             "cycles": int(res.cycles[i]),
             "collisions": int(res.collisions[i]),
             "final_distance": float(res.final_distance[i]),

@@ -13,7 +13,7 @@ import textwrap
 
 import numpy as np
 
-from swarmjoco import task as tk
+from swarmjoco.task import TaskConfig
 
 
 def _pct(x: float | None) -> str:
@@ -161,7 +161,7 @@ def success_figure(report: dict):
     if isinstance(s.get("config"), dict):
         from swarmjoco.figures import world_note
 
-        world = world_note(tk.TaskConfig(**s["config"]).layout.describe())
+        world = world_note(TaskConfig(**s["config"]).layout.describe())
     ax.set_title(
         f"Postevaluation: {s['repeats'] * s['starts']} trials per environment\n"
         f"({s['starts']} starts x {s['repeats']}), {s['cycles']} cycles"

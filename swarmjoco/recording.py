@@ -43,8 +43,7 @@ from typing import Any
 
 import numpy as np
 
-from swarmjoco import geometry as g
-from swarmjoco import task as tk
+from swarmjoco import geometry
 from swarmjoco.controllers import ctrnn
 from swarmjoco.io import atomic_output
 from swarmjoco.recording_messages import (
@@ -63,10 +62,11 @@ from swarmjoco.recording_messages import (
     trial_message,
     trial_schema,
 )
+from swarmjoco.task import TaskConfig, parse_start
 from swarmjoco.trace import TrialTrace
 
 NS_PER_CYCLE = 100_000_000  # one control cycle (0.1 s) in nanoseconds of log time
-assert NS_PER_CYCLE == round(g.CONTROL_DT * 1e9)
+assert NS_PER_CYCLE == round(geometry.CONTROL_DT * 1e9)
 
 # The static arena is sent again every 100 cycles (10 s), so that a player that shows only the
 # latest message of each topic before the playhead finds it wherever one seeks.
@@ -279,11 +279,11 @@ class McapRecording:
 
     def env(self) -> str:
         """The environment: from /trial, else the one whose light the arena shows."""
-        if self.trial and self.trial.get("env") in g.ENVS:
+        if self.trial and self.trial.get("env") in geometry.ENVS:
             return self.trial["env"]
         light = self.light_xy()
         if light is not None:
-            for env, xy in g.LIGHT_POSITIONS.items():
+            for env, xy in geometry.LIGHT_POSITIONS.items():
                 if np.allclose(light, xy):
                     return env
         raise RecordingError("the recording says neither its environment nor where its light is")
@@ -303,22 +303,22 @@ class McapRecording:
             emitted[-1] = [r["eta_heard"] for r in robots]
             end_pose = np.array([[r["x"], r["y"], r["heading"]] for r in robots], dtype=float)
             end_collisions = int(self.end["collisions"])
-        config = tk.TaskConfig(**t["config"]) if isinstance(t.get("config"), dict) else None
+        config = TaskConfig(**t["config"]) if isinstance(t.get("config"), dict) else None
         if config is None:  # the team the first message names; hardware unknown: the paper's
-            config = tk.TaskConfig(team=tuple(r["kind"] for r in self.states[0]["robots"]))
-        lay = config.layout
-        ir = self.array("ir")[:, list(lay.ir_sensing)]
-        if lay.is_paper:
-            light = self.array("light")[:, g.AL_ROBOT]
+            config = TaskConfig(team=tuple(r["kind"] for r in self.states[0]["robots"]))
+        layout = config.layout
+        ir = self.array("ir")[:, list(layout.ir_sensing)]
+        if layout.is_paper:
+            light = self.array("light")[:, geometry.AL_ROBOT]
         else:
-            light = self.array("light")[:, list(lay.al_sensing)]
+            light = self.array("light")[:, list(layout.al_sensing)]
         start = t.get("start", "random")
         keys = ("fitness", "parts", "end", "cycles", "final_distance", "success")
         result = {k: t[k] for k in keys if k in t}
         return TrialTrace(
             env=self.env(),
             seed=int(t.get("seed", -1)),
-            start=tk.parse_start(start),
+            start=parse_start(start),
             config=config,
             genes=np.array(t.get("genes", [np.nan] * 84), dtype=float),
             cycle=np.array([s["cycle"] for s in self.states], dtype=int),

@@ -17,8 +17,6 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from swarmjoco import geometry as g
-from swarmjoco import task as tk
 from swarmjoco.controllers import ctrnn
 from swarmjoco.figures import (
     HEADING_RGBA,
@@ -28,7 +26,9 @@ from swarmjoco.figures import (
     eta_rgba,
     speaker_radius,
 )
+from swarmjoco.geometry import N_ROBOTS, ROBOT_RADIUS
 from swarmjoco.scene import cached_scene
+from swarmjoco.task import LIGHT_REACHED
 from swarmjoco.trace import TrialTrace
 
 STATE_TOPIC, TRIAL_TOPIC = "/state", "/trial"
@@ -50,9 +50,9 @@ def _floats(a: np.ndarray) -> list[float]:
 def state_message(log: TrialTrace, k: int) -> dict:
     """The /state message of row k (cycle k + 1)."""
     robots = []
-    lay = log.layout
-    kinds = lay.kinds_at(int(log.cycle[k]))
-    for i, (name, kind) in enumerate(zip(lay.names, kinds, strict=True)):
+    layout = log.layout
+    kinds = layout.kinds_at(int(log.cycle[k]))
+    for i, (name, kind) in enumerate(zip(layout.names, kinds, strict=True)):
         x, y, heading = (float(v) for v in log.pose[k, i])
         ir, light = log.ir_of(i), log.light_of(i)
         robots.append(
@@ -181,7 +181,7 @@ def arena_update(env: str, light_xy: np.ndarray) -> dict:
         for _, c, s in arena_boxes(env)
     ]
     lx, ly = (float(v) for v in light_xy)
-    d = 2.0 * tk.LIGHT_REACHED
+    d = 2.0 * LIGHT_REACHED
     light = {
         "spheres": [
             {
@@ -219,7 +219,7 @@ def restamp(update: dict, ns: int) -> dict:
 
 def robots_update(log: TrialTrace, k: int, ns: int) -> dict:
     """foxglove.SceneUpdate of the robots at row k (k = T: the end), each in its own frame."""
-    r = g.ROBOT_RADIUS
+    r = ROBOT_RADIUS
     entities = []
     snap = log.snapshot(k)
     for i, (name, kind) in enumerate(zip(log.layout.names, snap.kinds, strict=True)):
@@ -307,7 +307,7 @@ def _array(items: dict, n: int | None = None, nullable: bool = False) -> dict:
     return a
 
 
-def state_schema(n_robots: int = g.N_ROBOTS, n_state: int = ctrnn.N_NEURONS) -> dict:
+def state_schema(n_robots: int = N_ROBOTS, n_state: int = ctrnn.N_NEURONS) -> dict:
     """The JSON schema of /state (swarmjoco.State): `n_robots` robots, each with a
     controller state of `n_state` numbers."""
     pair = _array(_NUM, 2, nullable=True)  # null: the end message takes no readings

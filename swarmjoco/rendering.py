@@ -36,20 +36,20 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from swarmjoco import geometry as g
-from swarmjoco import task as tk
-from swarmjoco import team as tm
+from swarmjoco import geometry
 from swarmjoco.figures import HEADING_RGBA, eta_rgba, robot_rgba, speaker_radius
 from swarmjoco.io import atomic_output
 from swarmjoco.scene import make_scene
+from swarmjoco.task import LIGHT_REACHED
+from swarmjoco.team import PAPER, Layout
 from swarmjoco.trace import TrialTrace
 
 CAMERAS = ("top", "follow")
 BACKENDS = ("egl", "osmesa")
 MAX_SIZE = 4096
 # The arena's outer extent (the drawn walls are 0.03 m thick outside the free space), m.
-ARENA_X = (-g.CORRIDOR_X - 0.03, g.CORRIDOR_X + 0.03)
-ARENA_Y = (g.LEG_END_Y - 0.03, g.CORRIDOR_Y + 0.03)
+ARENA_X = (-geometry.CORRIDOR_X - 0.03, geometry.CORRIDOR_X + 0.03)
+ARENA_Y = (geometry.LEG_END_Y - 0.03, geometry.CORRIDOR_Y + 0.03)
 FOLLOW_DISTANCE = 1.1  # m from the centroid, 60 degrees above the horizon, looking north
 FOLLOW_ELEVATION = -60.0
 GOAL_RGBA = (1.0, 0.85, 0.1, 0.45)
@@ -100,7 +100,7 @@ class VideoOptions:
     @property
     def speed(self) -> float:
         """How many times faster than real time the video plays."""
-        return self.fps * self.every * g.CONTROL_DT
+        return self.fps * self.every * geometry.CONTROL_DT
 
     def frame_rows(self, log: TrialTrace) -> list[int]:
         """The snapshots of `log` that become frames (`TrialTrace.snapshot`): every `every`-th
@@ -196,7 +196,7 @@ class TrialRenderer:
       GLContextError: this process's MuJoCo cannot make an offscreen context.
     """
 
-    def __init__(self, env: str, options: VideoOptions, layout: tm.Layout = tm.PAPER):
+    def __init__(self, env: str, options: VideoOptions, layout: Layout = PAPER):
         self.options = options
         self.layout = layout
         # our own copy: its site colours change per frame
@@ -294,9 +294,9 @@ class TrialRenderer:
 
     def frame(self, pose: np.ndarray, eta: np.ndarray, lines: list[Line] = ()) -> np.ndarray:
         """(height, width, 3) uint8 image of the robots at `pose` (N, 3) emitting `eta` (N,)."""
-        m, d, sc = self.model, self.data, self.scene
-        d.qpos[sc.qpos_adr] = pose
-        d.ctrl[sc.speaker_ctrl] = eta
+        m, d, scene = self.model, self.data, self.scene
+        d.qpos[scene.qpos_adr] = pose
+        d.ctrl[scene.speaker_ctrl] = eta
         m.site_rgba[self.speaker] = eta_rgba(eta)
         m.site_size[self.speaker, 0] = speaker_radius(eta)
         mujoco.mj_forward(m, d)
@@ -309,7 +309,7 @@ class TrialRenderer:
             scale = self.pixels_per_metre
             px = self.pixel(np.asarray(pose)[:, :2])
             tags = [f"robot{i} R_{k}" for i, k in enumerate(self.kinds)]
-            _label_robots(pixels, px, self._tag_font, 1.15 * g.ROBOT_RADIUS * scale, tags)
+            _label_robots(pixels, px, self._tag_font, 1.15 * geometry.ROBOT_RADIUS * scale, tags)
         if lines:
             _overlay(pixels, lines, self._font, self.band_px)
         return pixels
@@ -321,7 +321,7 @@ class TrialRenderer:
         mujoco.mjv_initGeom(
             scn.geoms[scn.ngeom],
             mujoco.mjtGeom.mjGEOM_CYLINDER,
-            np.array([tk.LIGHT_REACHED, 0.0005, 0.0]),
+            np.array([LIGHT_REACHED, 0.0005, 0.0]),
             np.array([*self.light_xy, 0.001]),
             np.eye(3).reshape(-1),
             np.array(GOAL_RGBA, dtype=np.float32),

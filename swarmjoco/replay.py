@@ -96,8 +96,8 @@ def replay_plots(trace: TrialTrace, out_dir: str | Path) -> list[Path]:
         )
     )
 
-    kinds, lay = trace.kinds, trace.layout
-    ir_robots = lay.ir or (None,)  # a team without R_IR: one empty panel that says so
+    kinds, layout = trace.kinds, trace.layout
+    ir_robots = layout.ir or (None,)  # a team without R_IR: one empty panel that says so
     fig, axes = _figure(len(ir_robots), 1, size=(9.0, 5.5 * max(2, len(ir_robots)) / 2))
     for row, i in enumerate(ir_robots):
         ax = axes[row, 0]
@@ -113,7 +113,7 @@ def replay_plots(trace: TrialTrace, out_dir: str | Path) -> list[Path]:
     fig.suptitle(_world(trace, "IR inputs (means of the IR groups)"))
     paths.append(save_png(fig, out_dir / "ir.png"))
 
-    al_robots = lay.al_sensing or (None,)
+    al_robots = layout.al_sensing or (None,)
     fig, axes = _figure(len(al_robots), 1, size=(9.0, 3.5 * len(al_robots)))
     for row, i in enumerate(al_robots):
         ax = axes[row, 0]

@@ -45,16 +45,16 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from swarmjoco import jobs
-from swarmjoco import task as tk
 from swarmjoco.argv import error_line, world_of
 from swarmjoco.controllers.ctrnn import GenotypeError, load_genotype
 from swarmjoco.errors import Param, ParameterError, parts
 from swarmjoco.geometry import ENVS
 from swarmjoco.runspec import RunSpec
+from swarmjoco.task import END_NAMES, SUCCESS, TaskConfig, postevaluation_config
 
 STEPS = ("postevaluate", "reseed", "trajectory", "sound", "disrupt", "video", "mcap")
 TESTS = ("A", "B", "iid")
-SUCCESS = tk.END_NAMES[tk.SUCCESS]
+SUCCESS = END_NAMES[SUCCESS]
 VIDEO_EVERY = 2  # one frame per 2 control cycles ...
 VIDEO_FPS = 20  # ... at 20 frames/s: 4x real time
 
@@ -78,9 +78,9 @@ class Reproduction:
     world: tuple[tuple[str, object], ...] = ()  # the genotype's team and hardware (world_values)
 
     @property
-    def task(self) -> tk.TaskConfig:
+    def task(self) -> TaskConfig:
         """The rules of every step's trials: the postevaluation's, of `cycles`, in the world."""
-        return tk.postevaluation_config(self.cycles, **dict(self.world))
+        return postevaluation_config(self.cycles, **dict(self.world))
 
     @property
     def n_starts(self) -> int:
@@ -98,17 +98,17 @@ class Step:
 
 # ----------------------------------------------------------------------------------------------
 # The genotype's world
-def world_task(genotype: dict) -> tk.TaskConfig:
+def world_task(genotype: dict) -> TaskConfig:
     """The genotype's world (its file's `config.task`) under the postevaluation's rules.
 
     Raises ReproductionError if the task is not valid, or differs from the paper's in anything
     the analysis commands cannot be told: noise, dispersal, start circle, role change."""
     task = dict((genotype.get("config") or {}).get("task") or {})
     try:
-        config = tk.TaskConfig(**{**task, "mode": "postevaluation"})
+        config = TaskConfig(**{**task, "mode": "postevaluation"})
     except (TypeError, ValueError) as exc:
         raise ReproductionError(f"the genotype's config.task is not valid: {exc}") from None
-    paper = tk.TaskConfig()
+    paper = TaskConfig()
     for key in ("noise", "noise_mode", "dispersal"):
         if getattr(config, key) != getattr(paper, key):
             raise ReproductionError(
@@ -171,27 +171,27 @@ def analysed_trial(s: Reproduction, env: str) -> tuple[int, str]:
 # ----------------------------------------------------------------------------------------------
 # The steps
 def steps(s: Reproduction) -> list[Step]:
-    g, o, task = str(s.genotype), s.out, s.task
+    genotype, out, task = str(s.genotype), s.out, s.task
 
     def spec(seed: int = 0) -> RunSpec:
         return RunSpec(repeats=s.repeats, seed=seed, workers=s.workers)
 
     def postevaluate(folder: str, seed: int) -> Callable[[], list[jobs.Job]]:
-        job = jobs.Postevaluate(g, str(o / folder), s.label, task, spec(seed))
+        job = jobs.Postevaluate(genotype, str(out / folder), s.label, task, spec(seed))
         return lambda: [job]
 
     def single(analysis: str) -> Callable[[], list[jobs.Job]]:
         return lambda: [
-            jobs.Analyze(analysis, g, env, str(o / analysis), task, trial_attempts(s, env))
+            jobs.Analyze(analysis, genotype, env, str(out / analysis), task, trial_attempts(s, env))
             for env in ENVS
         ]
 
     def disrupt() -> list[jobs.Job]:
         return [
             jobs.Disrupt(
-                g,
+                genotype,
                 test,
-                str(o / "disrupt"),
+                str(out / "disrupt"),
                 task,
                 spec(),
                 levels=s.iid_levels if test == "iid" else s.alphas,
@@ -203,9 +203,9 @@ def steps(s: Reproduction) -> list[Step]:
         return lambda: [
             jobs.Film(
                 command,
-                g,
+                genotype,
                 env,
-                str(o / "video" / f"trial_{env}.{suffix}"),
+                str(out / "video" / f"trial_{env}.{suffix}"),
                 *analysed_trial(s, env),
                 task,
                 **video,

@@ -20,10 +20,9 @@ import mujoco
 import numpy as np
 from dm_control import mjcf
 
-from swarmjoco import geometry as g
-from swarmjoco import sensors as sn
-from swarmjoco import team as tm
-from swarmjoco.geometry import ENVS
+from swarmjoco.geometry import ENVS, IR_UNUSED, IR_USED, LIGHT_POSITIONS
+from swarmjoco.sensors import register_team, sensor_callback_suspended
+from swarmjoco.team import PAPER, PAPER_LIGHT, PAPER_MICS, Layout
 
 
 def models_dir() -> Path:
@@ -56,7 +55,7 @@ def check_env(env: str) -> str:
 # Pairs whose contacts are collisions, in the order of the contact sensors and of every
 # collision array in the package: three robot-wall pairs, then three robot-robot pairs (for N
 # robots: Layout.collision_pairs, N robot-wall pairs, then every robot-robot pair i < j).
-COLLISION_PAIRS = tm.PAPER.collision_pairs
+COLLISION_PAIRS = PAPER.collision_pairs
 ROBOT_WALL = np.array([True, True, True, False, False, False])
 
 
@@ -69,7 +68,7 @@ def _place_site(robot: mjcf.RootElement, name: str, angle: float) -> None:
     site.zaxis = [c, s, 0.0]
 
 
-def compose(env: str = "L", render: bool = False, layout: tm.Layout = tm.PAPER) -> mjcf.RootElement:
+def compose(env: str = "L", render: bool = False, layout: Layout = PAPER) -> mjcf.RootElement:
     """Compose the MJCF scene for environment `env` ('L' or 'R').
 
     Args:
@@ -84,7 +83,7 @@ def compose(env: str = "L", render: bool = False, layout: tm.Layout = tm.PAPER) 
     root = models_dir()
     arena = mjcf.from_path(str(root / "arena.xml"))
     arena.model = f"swarm_env_{env}"
-    arena.find("body", "lamp").pos = [*g.LIGHT_POSITIONS[env], 0.0]
+    arena.find("body", "lamp").pos = [*LIGHT_POSITIONS[env], 0.0]
     if not render:
         # Only what the physics and the sensors meet: drawn things would cost ray tests.
         arena.find("body", "wall_visuals").remove()
@@ -95,17 +94,17 @@ def compose(env: str = "L", render: bool = False, layout: tm.Layout = tm.PAPER) 
     for i, (name, kind) in enumerate(zip(layout.names, layout.kinds, strict=True)):
         robot = mjcf.from_path(str(root / "robot.xml"))
         robot.model = name
-        if layout.mic_deg != tm.PAPER_MICS:
+        if layout.mic_deg != PAPER_MICS:
             for s_, a in enumerate(layout.mic_angles):
                 _place_site(robot, f"mic_{s_ + 1}", float(a))
-        if layout.light_deg != tm.PAPER_LIGHT:
+        if layout.light_deg != PAPER_LIGHT:
             for s_, a in enumerate(layout.light_angles):
                 _place_site(robot, f"al_{s_ + 1}", float(a))
         if kind == "AL" and i in ir_sensing:  # R_AL now, R_IR after a role change: both sets
             robot.find("geom", "body").rgba = [0.95, 0.95, 0.92, 1.0]
             drop = []
         elif kind == "AL":  # R_AL has no infrared sensors
-            for j in g.IR_USED:
+            for j in IR_USED:
                 robot.find("sensor", f"ir_{j}").remove()
             robot.find("geom", "body").rgba = [0.95, 0.95, 0.92, 1.0]
             drop = [f"ir_{j}" for j in range(15)]
@@ -120,7 +119,7 @@ def compose(env: str = "L", render: bool = False, layout: tm.Layout = tm.PAPER) 
             # instead of the drawn cylinder, which is left out.
             drop += ["mic_1", "mic_2", "centre", "heading", "speaker"]
             if i in ir_sensing:
-                drop += [f"ir_{j}" for j in g.IR_UNUSED]
+                drop += [f"ir_{j}" for j in IR_UNUSED]
             if kind == "AL" and i in ir_sensing:
                 drop += ["al_1", "al_2"]
             robot.find("geom", "body").remove()
@@ -161,7 +160,7 @@ class Scene:
     sound_self_adr: np.ndarray
     sound_nonself_adr: np.ndarray
     nosensor_model: mujoco.MjModel = field(repr=False, default=None)
-    layout: tm.Layout = field(repr=False, default=tm.PAPER)
+    layout: Layout = field(repr=False, default=PAPER)
 
     def pose(self, data: mujoco.MjData) -> np.ndarray:
         """(N, 3) x, y, heading of every robot."""
@@ -175,14 +174,14 @@ def _sensor_adr(model: mujoco.MjModel, name: str) -> int:
     return int(model.sensor_adr[model.sensor(name).id])
 
 
-def make_scene(env: str = "L", render: bool = False, layout: tm.Layout = tm.PAPER) -> Scene:
+def make_scene(env: str = "L", render: bool = False, layout: Layout = PAPER) -> Scene:
     """Compile the composed scene for `env` and `layout`; look up its addresses by name."""
     root = compose(env, render=render, layout=layout)
     # mujoco 4.0.1 cannot compile a model with user sensors while a Python mjcb_sensor is
     # installed ("engine error: Python exception raised"), and SwarmPhysics installs one.
-    with sn.sensor_callback_suspended():
+    with sensor_callback_suspended():
         model = mujoco.MjModel.from_xml_string(root.to_xml_string(), root.get_assets())
-    sn.register_team(model, layout)
+    register_team(model, layout)
     names = layout.names
     qpos_adr = np.array(
         [[model.jnt_qposadr[model.joint(f"{r}/{j}").id] for j in ("x", "y", "yaw")] for r in names]
@@ -195,17 +194,17 @@ def make_scene(env: str = "L", render: bool = False, layout: tm.Layout = tm.PAPE
     return Scene(
         env=env,
         model=model,
-        light_xy=np.array(g.LIGHT_POSITIONS[env], dtype=float),
+        light_xy=np.array(LIGHT_POSITIONS[env], dtype=float),
         qpos_adr=qpos_adr,
         qvel_adr=qvel_adr,
         speaker_ctrl=np.array([model.actuator(f"{r}/speaker").id for r in names]),
         ir_adr=np.array(
             [
-                [_sensor_adr(model, f"{names[k]}/ir_{i}") for i in g.IR_USED]
+                [_sensor_adr(model, f"{names[k]}/ir_{i}") for i in IR_USED]
                 for k in layout.ir_sensing
             ],
             dtype=int,
-        ).reshape(len(layout.ir_sensing), len(g.IR_USED)),
+        ).reshape(len(layout.ir_sensing), len(IR_USED)),
         contact_adr=np.array(
             [_sensor_adr(model, f"contact_{a}_{b}") for a, b in layout.collision_pairs]
         ),
@@ -219,6 +218,6 @@ def make_scene(env: str = "L", render: bool = False, layout: tm.Layout = tm.PAPE
 
 
 @lru_cache(maxsize=8)
-def cached_scene(env: str = "L", render: bool = False, layout: tm.Layout = tm.PAPER) -> Scene:
+def cached_scene(env: str = "L", render: bool = False, layout: Layout = PAPER) -> Scene:
     """One compiled scene per (env, render, layout) and process; treat it as read-only."""
     return make_scene(env, render=render, layout=layout)

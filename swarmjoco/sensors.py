@@ -15,7 +15,7 @@ from contextlib import contextmanager
 import mujoco
 import numpy as np
 
-from swarmjoco import geometry as g
+from swarmjoco import geometry
 
 
 # ----------------------------------------------------------------------------------------------
@@ -27,10 +27,10 @@ def ir_distance(ray: np.ndarray) -> np.ndarray:
     closer than the perimeter (a body sunk into a wall on impact) gives d = 0.
     """
     ray = np.asarray(ray, dtype=float)
-    return np.where(ray < 0.0, -1.0, np.maximum(ray - g.IR_SITE_INSET, 0.0))
+    return np.where(ray < 0.0, -1.0, np.maximum(ray - geometry.IR_SITE_INSET, 0.0))
 
 
-def ir_reading(dist: np.ndarray, ir_range: float = g.IR_RANGE) -> np.ndarray:
+def ir_reading(dist: np.ndarray, ir_range: float = geometry.IR_RANGE) -> np.ndarray:
     """IR reading from the sensor-to-surface distance d (m): 1 - d/0.13 for 0 <= d < 0.13, else 0.
 
     A negative d means the ray met nothing (MuJoCo's -1); that reads 0.
@@ -40,14 +40,14 @@ def ir_reading(dist: np.ndarray, ir_range: float = g.IR_RANGE) -> np.ndarray:
     return np.where(hit, 1.0 - dist / ir_range, 0.0)
 
 
-def ir_readings(ray: np.ndarray, ir_range: float = g.IR_RANGE) -> np.ndarray:
+def ir_readings(ray: np.ndarray, ir_range: float = geometry.IR_RANGE) -> np.ndarray:
     """IR readings straight from rangefinder rays: `ir_reading(ir_distance(ray))` in fewer passes.
 
     The same operations on every element (d = max(ray - inset, 0), then 1 - d/0.13), so the
     readings are bit-identical; a ray that met nothing (negative) or is NaN reads 0, as there.
     """
     ray = np.asarray(ray, dtype=float)
-    dist = np.maximum(ray - g.IR_SITE_INSET, 0.0)
+    dist = np.maximum(ray - geometry.IR_SITE_INSET, 0.0)
     return np.where((ray >= 0.0) & (dist < ir_range), 1.0 - dist / ir_range, 0.0)
 
 
@@ -80,7 +80,7 @@ def perimeter_points(pose: np.ndarray, angles: np.ndarray) -> tuple[np.ndarray, 
     axes = np.empty((*phi.shape, 2))
     np.cos(phi, out=axes[..., 0])
     np.sin(phi, out=axes[..., 1])
-    points = pose[..., None, :2] + g.ROBOT_RADIUS * axes
+    points = pose[..., None, :2] + geometry.ROBOT_RADIUS * axes
     return points, axes
 
 
@@ -97,7 +97,7 @@ def light_readings(pose_al: np.ndarray, light_xy: np.ndarray) -> np.ndarray:
     Returns:
       (..., 2) readings [AL1 (left, +67.5 deg), AL2 (right, -67.5 deg)].
     """
-    points, axes = perimeter_points(pose_al, g.AL_ANGLES)
+    points, axes = perimeter_points(pose_al, geometry.AL_ANGLES)
     return light_readings_at(points, axes, light_xy)
 
 
@@ -106,12 +106,14 @@ def light_readings_at(points: np.ndarray, axes: np.ndarray, light_xy: np.ndarray
     to_light = np.asarray(light_xy, dtype=float)[..., None, :] - points
     dist = np.linalg.norm(to_light, axis=-1)
     cos_phi = np.einsum("...k,...k->...", axes, to_light) / np.maximum(dist, 1e-12)
-    return np.clip((1.0 - dist / g.LIGHT_RANGE) * np.maximum(cos_phi, 0.0), 0.0, 1.0)
+    return np.clip((1.0 - dist / geometry.LIGHT_RANGE) * np.maximum(cos_phi, 0.0), 0.0, 1.0)
 
 
 # Every microphone (robot 0, 1, 2; S1, S2) and R_AL's two light sensors, as one row of angles
-_POINT_ROBOT = np.array([0, 0, 1, 1, 2, 2, g.AL_ROBOT, g.AL_ROBOT])
-_POINT_ANGLES = np.concatenate([np.tile(g.MIC_ANGLES, g.N_ROBOTS), g.AL_ANGLES])
+_POINT_ROBOT = np.array([0, 0, 1, 1, 2, 2, geometry.AL_ROBOT, geometry.AL_ROBOT])
+_POINT_ANGLES = np.concatenate(
+    [np.tile(geometry.MIC_ANGLES, geometry.N_ROBOTS), geometry.AL_ANGLES]
+)
 
 
 def sensor_points(pose: np.ndarray, layout=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -130,7 +132,7 @@ def sensor_points(pose: np.ndarray, layout=None) -> tuple[np.ndarray, np.ndarray
     """
     pose = np.asarray(pose, dtype=float)
     if layout is None:
-        robot, angles, n = _POINT_ROBOT, _POINT_ANGLES, g.N_ROBOTS
+        robot, angles, n = _POINT_ROBOT, _POINT_ANGLES, geometry.N_ROBOTS
     else:
         robot, angles, n = layout.point_robot, layout.point_angles, layout.n
     phi = pose[..., robot, 2] + angles  # (..., 8)
@@ -138,7 +140,7 @@ def sensor_points(pose: np.ndarray, layout=None) -> tuple[np.ndarray, np.ndarray
     np.cos(phi, out=axes[..., 0])
     np.sin(phi, out=axes[..., 1])
     # np.take copies the same rows as fancy indexing, with less overhead
-    points = np.take(pose, robot, axis=-2)[..., :2] + g.ROBOT_RADIUS * axes
+    points = np.take(pose, robot, axis=-2)[..., :2] + geometry.ROBOT_RADIUS * axes
     m = 2 * n
     mics = points[..., :m, :].reshape(*points.shape[:-2], n, 2, 2)
     return mics, points[..., m:, :], axes[..., m:, :]
@@ -153,10 +155,10 @@ def shadow_attenuation(delta: np.ndarray, delta_sen: np.ndarray) -> np.ndarray:
     otherwise delta_sh = delta_sen * (1 - A), which is exactly the chord of the receiver's disc
     cut by the line from the source to the microphone (0 to 2R).
     """
-    r = g.ROBOT_RADIUS
+    r = geometry.ROBOT_RADIUS
     a = (delta**2 - r**2) / delta_sen**2
     delta_sh = np.where(a >= 1.0, 0.0, delta_sen * (1.0 - a))
-    return 1.0 - (1.0 - g.SHADOW_MIN) / 2.0 * delta_sh / r
+    return 1.0 - (1.0 - geometry.SHADOW_MIN) / 2.0 * delta_sh / r
 
 
 # Ordered (receiver, emitter) pairs, grouped by receiver: the non-self sum runs over them.
@@ -190,7 +192,12 @@ def sound_components(
     pose = np.asarray(pose, dtype=float)
     eta = np.asarray(eta, dtype=float)
     if layout is None:
-        receiver, emitter, n, mic_angles = _RECEIVER, _EMITTER, g.N_ROBOTS, g.MIC_ANGLES
+        receiver, emitter, n, mic_angles = (
+            _RECEIVER,
+            _EMITTER,
+            geometry.N_ROBOTS,
+            geometry.MIC_ANGLES,
+        )
     else:
         receiver, emitter, n = layout.receiver, layout.emitter, layout.n
         mic_angles = layout.mic_angles
@@ -206,7 +213,7 @@ def sound_components(
     delta = np.sqrt(rel[..., 0] ** 2 + rel[..., 1] ** 2)[..., None]  # (..., 6, 1)
     to_mic = src[..., None, :] - np.take(mics, receiver, axis=-3)  # (..., 6, 2 mics, 2)
     delta_sen = np.sqrt(to_mic[..., 0] ** 2 + to_mic[..., 1] ** 2)
-    gain = (g.ROBOT_RADIUS / delta_sen) ** 2 * shadow_attenuation(delta, delta_sen)
+    gain = (geometry.ROBOT_RADIUS / delta_sen) ** 2 * shadow_attenuation(delta, delta_sen)
     heard = gain * eta[..., emitter, None]  # (..., 6, 2)
     nonself = heard.reshape(*heard.shape[:-2], n, n - 1, 2).sum(axis=-2)
     self_part = np.empty((*eta.shape, 2))
@@ -223,9 +230,9 @@ def sound_readings(self_part: np.ndarray, nonself: np.ndarray) -> np.ndarray:
 # Network inputs
 # the R_IR rows as a slice when they are adjacent (a view instead of a fancy-index copy)
 _IR_ROBOTS = (
-    slice(g.IR_ROBOTS[0], g.IR_ROBOTS[-1] + 1)
-    if list(g.IR_ROBOTS) == list(range(g.IR_ROBOTS[0], g.IR_ROBOTS[-1] + 1))
-    else list(g.IR_ROBOTS)
+    slice(geometry.IR_ROBOTS[0], geometry.IR_ROBOTS[-1] + 1)
+    if list(geometry.IR_ROBOTS) == list(range(geometry.IR_ROBOTS[0], geometry.IR_ROBOTS[-1] + 1))
+    else list(geometry.IR_ROBOTS)
 )
 
 
@@ -244,8 +251,8 @@ def network_inputs(ir12: np.ndarray, light: np.ndarray, sound: np.ndarray) -> np
     light = np.asarray(light, dtype=float)
     out = np.empty((*light.shape[:-1], 3, 6))
     out[..., _IR_ROBOTS, :4] = ir_inputs(ir12)
-    out[..., g.AL_ROBOT, 0:2] = light[..., 0:1]
-    out[..., g.AL_ROBOT, 2:4] = light[..., 1:2]
+    out[..., geometry.AL_ROBOT, 0:2] = light[..., 0:1]
+    out[..., geometry.AL_ROBOT, 2:4] = light[..., 1:2]
     out[..., :, 4] = sound[..., 1]
     out[..., :, 5] = sound[..., 0]
     return out
@@ -299,7 +306,9 @@ def apply_noise(x: np.ndarray, u: np.ndarray, mode: str = "multiplicative") -> n
 
 # ----------------------------------------------------------------------------------------------
 # Drive
-def wheel_velocity(wheels: np.ndarray, heading: np.ndarray, dt: float = g.CONTROL_DT) -> np.ndarray:
+def wheel_velocity(
+    wheels: np.ndarray, heading: np.ndarray, dt: float = geometry.CONTROL_DT
+) -> np.ndarray:
     """Joint velocities (vx, vy, yaw rate) of a differential drive with no lateral slip.
 
     With v = (l + r)/2 and w = (r - l)/L the robot follows an arc for dt; the returned constant
@@ -315,7 +324,7 @@ def wheel_velocity(wheels: np.ndarray, heading: np.ndarray, dt: float = g.CONTRO
     """
     wheels = np.asarray(wheels, dtype=float)
     v = 0.5 * (wheels[..., 0] + wheels[..., 1])
-    w = (wheels[..., 1] - wheels[..., 0]) / g.WHEEL_SEPARATION
+    w = (wheels[..., 1] - wheels[..., 0]) / geometry.WHEEL_SEPARATION
     half = 0.5 * w * dt
     chord = v * np.sinc(half / np.pi)  # np.sinc(x) = sin(pi x) / (pi x)
     direction = heading + half
@@ -407,21 +416,21 @@ def _find_sensor_addresses(m: mujoco.MjModel) -> dict | None:
         "sound_self": [sensor(f"{r}/sound_self") for r in names],
         "sound_nonself": [sensor(f"{r}/sound_nonself") for r in names],
         "team": team if team is not None and team.n == len(names) else None,
-        "light_angles": g.AL_ANGLES if team is None else team.light_angles,
+        "light_angles": geometry.AL_ANGLES if team is None else team.light_angles,
     }
 
 
-def world_pose(d: mujoco.MjData, lay: dict) -> np.ndarray:
+def world_pose(d: mujoco.MjData, addresses: dict) -> np.ndarray:
     """(3, 3) world x, y, heading of the robots, whatever frames they are attached in.
 
     In swarmjoco's composed scene the frames are the identity, and this equals the joint
     positions exactly (positions are sums with zeros; the yaw offsets are exactly 0).
     """
-    xmat = d.xmat[lay["parent"]]
-    frame_yaw = np.arctan2(xmat[:, 3], xmat[:, 0]) + lay["own_yaw"]
-    pose = np.empty((len(lay["chassis"]), 3))
-    pose[:, :2] = d.xpos[lay["chassis"], :2]
-    pose[:, 2] = d.qpos[lay["qpos"][:, 2]] + frame_yaw
+    xmat = d.xmat[addresses["parent"]]
+    frame_yaw = np.arctan2(xmat[:, 3], xmat[:, 0]) + addresses["own_yaw"]
+    pose = np.empty((len(addresses["chassis"]), 3))
+    pose[:, :2] = d.xpos[addresses["chassis"], :2]
+    pose[:, 2] = d.qpos[addresses["qpos"][:, 2]] + frame_yaw
     return pose
 
 
@@ -434,14 +443,14 @@ def sensor_callback(m: mujoco.MjModel, d: mujoco.MjData, stage: int) -> None:
     """
     if stage != mujoco.mjtStage.mjSTAGE_POS:
         return
-    lay = _sensor_addresses(m)
-    if lay is None:
+    addresses = _sensor_addresses(m)
+    if addresses is None:
         return
-    pose = world_pose(d, lay)
-    eta = d.ctrl[lay["speaker"]]
-    light_xy = d.site_xpos[lay["light_site"], :2]
-    team = lay["team"]
-    if team is None and len(pose) != g.N_ROBOTS:
+    pose = world_pose(d, addresses)
+    eta = d.ctrl[addresses["speaker"]]
+    light_xy = d.site_xpos[addresses["light_site"], :2]
+    team = addresses["team"]
+    if team is None and len(pose) != geometry.N_ROBOTS:
         from swarmjoco.team import Layout  # a scene of other robots than the paper's three
 
         team = Layout(("IR",) * len(pose))
@@ -453,12 +462,12 @@ def sensor_callback(m: mujoco.MjModel, d: mujoco.MjData, stage: int) -> None:
             ("sound_self", self_part),
             ("sound_nonself", nonself),
         ):
-            adr = lay[key][i]
+            adr = addresses[key][i]
             if adr is not None:
                 d.sensordata[adr : adr + 2] = values[i]
-        adr = lay["light"][i]
+        adr = addresses["light"][i]
         if adr is not None:
-            points, axes = perimeter_points(pose[i], lay["light_angles"])
+            points, axes = perimeter_points(pose[i], addresses["light_angles"])
             d.sensordata[adr : adr + 2] = light_readings_at(points, axes, light_xy)
 
 

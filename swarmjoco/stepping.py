@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from swarmjoco import sensors as sn
+from swarmjoco.sensors import sensor_callback_suspended
 
 if TYPE_CHECKING:
     from swarmjoco.cycle import BatchRun
@@ -93,16 +93,16 @@ class Stepping:
         run = self._run
         if self.done:
             raise RuntimeError("every trial has ended: start new ones with Engine.start")
-        n, nr = len(run.ids), run.nr
+        n, n_robots = len(run.ids), run.n_robots
         wheels = np.asarray(wheels, dtype=float)
         eta = np.array(eta, dtype=float)  # kept as what the loudspeakers sound next cycle
-        if wheels.shape != (n, nr, 2) or eta.shape != (n, nr):
+        if wheels.shape != (n, n_robots, 2) or eta.shape != (n, n_robots):
             raise ValueError(
-                f"{n} active trials of {nr} robots take wheel speeds ({n}, {nr}, 2) and eta "
-                f"({n}, {nr}), not {wheels.shape} and {eta.shape}"
+                f"{n} active trials of {n_robots} robots take wheel speeds ({n}, {n_robots}, 2) "
+                f"and eta ({n}, {n_robots}), not {wheels.shape} and {eta.shape}"
             )
         t = self.cycle
-        with sn.sensor_callback_suspended():
+        with sensor_callback_suspended():
             end, centroid, dist_light = run.act(t, self._sensed, wheels, eta)
         run.describe(t, run.pose_now[:, :, :2], centroid, dist_light)
         tr = run.tracker

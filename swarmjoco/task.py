@@ -11,10 +11,17 @@ from functools import lru_cache
 
 import numpy as np
 
-from swarmjoco import controllers as cs
-from swarmjoco import geometry as g
-from swarmjoco import team as tm
+from swarmjoco import controllers, geometry
 from swarmjoco.sensors import pairwise_distances
+from swarmjoco.team import (
+    PAPER,
+    PAPER_LIGHT,
+    PAPER_MICS,
+    PAPER_TEAM,
+    Layout,
+    parse_angles,
+    parse_team,
+)
 
 # ----------------------------------------------------------------------------------------------
 # End causes. Evolution trials end by reaching the light, getting lost, too many collisions or
@@ -118,28 +125,28 @@ class TaskConfig:
     # world: team and hardware (docs/model.md, Teams and hardware), left out of to_dict() at
     # their defaults, so the paper's setting keeps its dict (and the fingerprints of its runs)
     team: tuple[str, ...] = _field(
-        tm.PAPER_TEAM,
+        PAPER_TEAM,
         "world",
         "the robots' types in order, any N >= 2 of IR and AL",
         "--team",
         "IR,IR,AL",
     )
     mic_angles: tuple[float, float] = _field(
-        tm.PAPER_MICS,
+        PAPER_MICS,
         "world",
         "microphone angles S1,S2 in degrees from the heading",
         "--mics",
         "DEG,DEG",
     )
     light_angles: tuple[float, float] = _field(
-        tm.PAPER_LIGHT,
+        PAPER_LIGHT,
         "world",
         "ambient-light sensor angles AL1,AL2 in degrees",
         "--light-angles",
         "DEG,DEG",
     )
     ir_range: float = _field(
-        g.IR_RANGE, "world", "IR range in metres", "--ir-range", "M", number=True
+        geometry.IR_RANGE, "world", "IR range in metres", "--ir-range", "M", number=True
     )
     start_radius: float | None = _field(
         None, "world", "the start circle's radius in metres (none: 0.12, grown for large teams)"
@@ -161,9 +168,9 @@ class TaskConfig:
     )
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "team", tm.parse_team(self.team))
-        object.__setattr__(self, "mic_angles", tm.parse_angles(self.mic_angles, "mic_angles"))
-        object.__setattr__(self, "light_angles", tm.parse_angles(self.light_angles, "light_angles"))
+        object.__setattr__(self, "team", parse_team(self.team))
+        object.__setattr__(self, "mic_angles", parse_angles(self.mic_angles, "mic_angles"))
+        object.__setattr__(self, "light_angles", parse_angles(self.light_angles, "light_angles"))
         if not isinstance(self.ir_range, int | float) or not 0 < self.ir_range <= 1.0:
             raise ValueError(f"ir_range must be in (0, 1] m, not {self.ir_range!r}")
         object.__setattr__(self, "ir_range", float(self.ir_range))
@@ -172,7 +179,7 @@ class TaskConfig:
         if (self.reassign_cycle is None) != (self.reassign_team is None):
             raise ValueError("a role change needs both reassign_cycle and reassign_team")
         if self.reassign_team is not None:
-            object.__setattr__(self, "reassign_team", tm.parse_team(self.reassign_team))
+            object.__setattr__(self, "reassign_team", parse_team(self.reassign_team))
             if not isinstance(self.reassign_cycle, int) or self.reassign_cycle < 1:
                 raise ValueError(
                     f"reassign_cycle must be a positive integer, not {self.reassign_cycle!r}"
@@ -180,7 +187,7 @@ class TaskConfig:
         layout_of(self)  # raises if the team does not fit its start circle
         if self.mode not in ("evolution", "postevaluation"):
             raise ValueError(f"mode must be 'evolution' or 'postevaluation', not {self.mode!r}")
-        cs.get(self.controller)  # raises ValueError naming the registered controllers
+        controllers.get(self.controller)  # raises ValueError naming the registered controllers
         if not isinstance(self.cycles, int) or self.cycles < 1:
             raise ValueError(f"cycles must be a positive integer, not {self.cycles!r}")
         if self.noise_mode not in ("multiplicative", "additive"):
@@ -212,7 +219,7 @@ class TaskConfig:
         return d
 
     @property
-    def layout(self) -> tm.Layout:
+    def layout(self) -> Layout:
         return layout_of(self)
 
     def group(self, name: str) -> dict:
@@ -231,11 +238,11 @@ _OPTIONAL = tuple(f.name for f in task_fields() if f.metadata["omit_default"])
 
 
 @lru_cache(maxsize=64)
-def _cached_layout(team, mic, light, ir_range, radius, after, cycle) -> tm.Layout:
-    return tm.Layout(team, mic, light, ir_range, radius, after, cycle)
+def _cached_layout(team, mic, light, ir_range, radius, after, cycle) -> Layout:
+    return Layout(team, mic, light, ir_range, radius, after, cycle)
 
 
-def layout_of(config: TaskConfig) -> tm.Layout:
+def layout_of(config: TaskConfig) -> Layout:
     """The team, hardware and sensing of a config (PAPER for the paper's)."""
     return _cached_layout(
         config.team,
@@ -282,7 +289,7 @@ def _headings(xy: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     return base + rng.uniform(-np.pi / 6, np.pi / 6, size=len(xy))
 
 
-def random_start(rng: np.random.Generator, layout: tm.Layout = tm.PAPER) -> np.ndarray:
+def random_start(rng: np.random.Generator, layout: Layout = PAPER) -> np.ndarray:
     """A random start (sec. 3): centres on the 0.12 m circle, bodies >= 0.03 m apart.
 
     The angles are drawn independently (rejecting overlaps), so which of the positions R_AL
@@ -292,7 +299,7 @@ def random_start(rng: np.random.Generator, layout: tm.Layout = tm.PAPER) -> np.n
     the slack (a flat Dirichlet), from a uniform angle, in a random order of the robots.
     """
     n, radius = layout.n, layout.radius
-    min_centres = 2 * g.ROBOT_RADIUS + g.MIN_START_GAP
+    min_centres = 2 * geometry.ROBOT_RADIUS + geometry.MIN_START_GAP
     if n <= 3:
         while True:
             angles = rng.uniform(0.0, 2 * np.pi, size=n)
@@ -315,7 +322,7 @@ ARRANGEMENTS = {"N": 90.0, "E": 0.0, "S": 270.0, "W": 180.0}
 N_POSTEVALUATION_STARTS = 12
 
 
-def start_angles(index: int, layout: tm.Layout = tm.PAPER) -> np.ndarray:
+def start_angles(index: int, layout: Layout = PAPER) -> np.ndarray:
     """Angles (deg) of each robot on the start circle for start P{index + 1}.
 
     A regular N-gon inscribed in the start circle with a vertex pointing N, E, S or W (index //
@@ -335,7 +342,7 @@ def start_angles(index: int, layout: tm.Layout = tm.PAPER) -> np.ndarray:
 
 
 def postevaluation_start(
-    index: int, rng: np.random.Generator, layout: tm.Layout = tm.PAPER
+    index: int, rng: np.random.Generator, layout: Layout = PAPER
 ) -> np.ndarray:
     """Pose (N, 3) of start P{index + 1}; headings drawn as in sec. 3."""
     angles = np.deg2rad(start_angles(index, layout))
@@ -343,9 +350,7 @@ def postevaluation_start(
     return np.column_stack([xy, _headings(xy, rng)])
 
 
-def start_pose(
-    index: int | None, rng: np.random.Generator, layout: tm.Layout = tm.PAPER
-) -> np.ndarray:
+def start_pose(index: int | None, rng: np.random.Generator, layout: Layout = PAPER) -> np.ndarray:
     """The (N, 3) start pose of a trial: random (index None, sec. 3) or P{index + 1}."""
     if index is None:
         return random_start(rng, layout)
@@ -375,7 +380,7 @@ def dispersal(xy: np.ndarray) -> np.ndarray:
         m = np.median(pairwise_distances(xy), axis=-1)
     else:
         m = mst_longest_edge(xy)
-    return np.maximum(0.0, m - g.RHO)
+    return np.maximum(0.0, m - geometry.RHO)
 
 
 def mst_longest_edge(xy: np.ndarray) -> np.ndarray:
@@ -402,7 +407,7 @@ def mst_longest_edge(xy: np.ndarray) -> np.ndarray:
 
 def dispersal_factor(s: np.ndarray, form: str = "inverse") -> np.ndarray:
     """The reward factor of a dispersal S (m): 1/(1 + tanh(S/rho)) or 1 - tanh(S/rho)."""
-    x = np.tanh(np.asarray(s, dtype=float) / g.RHO)
+    x = np.tanh(np.asarray(s, dtype=float) / geometry.RHO)
     if form == "inverse":
         return 1.0 / (1.0 + x)
     if form == "linear":
@@ -445,8 +450,10 @@ def leg_of(centroid: np.ndarray) -> np.ndarray:
     """Which leg a group centroid (..., 2) is in: LEFT_LEG (x < -0.40 m, y < -0.25 m), RIGHT_LEG
     (x > 0.40 m, y < -0.25 m) or NO_LEG (the corridor, or the inner block's border)."""
     x, y = centroid[..., 0], centroid[..., 1]
-    below = y < -g.CORRIDOR_Y
-    return LEFT_LEG * (below & (x < -g.LEG_INNER_X)) + RIGHT_LEG * (below & (x > g.LEG_INNER_X))
+    below = y < -geometry.CORRIDOR_Y
+    return LEFT_LEG * (below & (x < -geometry.LEG_INNER_X)) + RIGHT_LEG * (
+        below & (x > geometry.LEG_INNER_X)
+    )
 
 
 def al_ahead(
@@ -503,9 +510,9 @@ class FitnessTracker:
         d = norm2(c - self.c0)
         gain = np.maximum(0.0, d - self.best)
         if xy.shape[-2] == 3:
-            s = np.maximum(0.0, _median3(pairwise_distances(xy)) - g.RHO)  # = dispersal(xy)
+            s = np.maximum(0.0, _median3(pairwise_distances(xy)) - geometry.RHO)  # = dispersal(xy)
         else:
-            s = np.maximum(0.0, mst_longest_edge(xy) - g.RHO)
+            s = np.maximum(0.0, mst_longest_edge(xy) - geometry.RHO)
         self.dispersal = s  # S_t of this cycle (the cohesion descriptor counts S_t = 0)
         self.gain_sum += CM_PER_M * gain * dispersal_factor(s, self.form)
         np.maximum(self.best, d, out=self.best)
@@ -600,7 +607,7 @@ def outcomes_by_env(end: np.ndarray, collisions: np.ndarray, envs: np.ndarray) -
     """`outcomes` of the trials of each environment ("L", "R") that `envs` (n,) names."""
     envs = np.asarray(envs)
     end, collisions = np.asarray(end), np.asarray(collisions)
-    return {e: outcomes(end[envs == e], collisions[envs == e]) for e in g.ENVS}
+    return {e: outcomes(end[envs == e], collisions[envs == e]) for e in geometry.ENVS}
 
 
 @dataclass(frozen=True)
@@ -616,7 +623,7 @@ class Task:
     config: TaskConfig = field(default_factory=TaskConfig)
 
     @property
-    def layout(self) -> tm.Layout:
+    def layout(self) -> Layout:
         return self.config.layout
 
     def start(self, index: int | None, rng: np.random.Generator) -> np.ndarray:

@@ -15,14 +15,15 @@ from functools import cached_property
 
 import numpy as np
 
-from swarmjoco import geometry as g
+from swarmjoco import geometry
 
 KINDS = ("IR", "AL")
-PAPER_TEAM = g.ROBOT_KINDS  # ("IR", "IR", "AL")
+PAPER_TEAM = geometry.ROBOT_KINDS  # ("IR", "IR", "AL")
 PAPER_MICS = (45.0, -45.0)  # deg, S1 (left), S2 (right)
 PAPER_LIGHT = (67.5, -67.5)  # deg, AL1 (left), AL2 (right)
 MAX_START_FILL = 0.9  # the robots' least angular spacings may fill this share of the start circle
-MAX_START_RADIUS = g.CORRIDOR_Y - g.ROBOT_RADIUS  # 0.192 m: the start circle stays in the corridor
+# 0.192 m: the start circle stays in the corridor
+MAX_START_RADIUS = geometry.CORRIDOR_Y - geometry.ROBOT_RADIUS
 
 # The noise draws of one cycle, in this order (docs/model.md, Noise): (name, draws per robot,
 # which robots). For the paper's team this is 24 IR, 2 light, 6 sound, 6 wheel, 9 displacement.
@@ -71,9 +72,9 @@ def start_radius_for(n: int, radius: float | None = None) -> float:
     2R + 0.03 m apart) would fill more than 90% of it, to the radius where they fill 90%. A given
     `radius` is kept, but must hold n robots. Either must keep the team inside the corridor.
     """
-    d = 2 * g.ROBOT_RADIUS + g.MIN_START_GAP
+    d = 2 * geometry.ROBOT_RADIUS + geometry.MIN_START_GAP
     if radius is None:
-        r = g.START_RADIUS
+        r = geometry.START_RADIUS
         if n * 2 * np.arcsin(min(1.0, d / (2 * r))) > MAX_START_FILL * 2 * np.pi:
             r = d / (2 * np.sin(MAX_START_FILL * np.pi / n))
     else:
@@ -108,7 +109,7 @@ class Layout:
     kinds: tuple[str, ...] = PAPER_TEAM
     mic_deg: tuple[float, float] = PAPER_MICS
     light_deg: tuple[float, float] = PAPER_LIGHT
-    ir_range: float = g.IR_RANGE
+    ir_range: float = geometry.IR_RANGE
     start_radius: float | None = None
     after: tuple[str, ...] | None = None
     reassign_cycle: int | None = None
@@ -249,7 +250,7 @@ class Layout:
             d["mic_angles_deg"] = list(self.mic_deg)
         if self.light_deg != PAPER_LIGHT:
             d["light_angles_deg"] = list(self.light_deg)
-        if self.ir_range != g.IR_RANGE:
+        if self.ir_range != geometry.IR_RANGE:
             d["ir_range"] = self.ir_range
         if self.after is not None:
             d["reassign"] = {"cycle": self.reassign_cycle, "team": ",".join(self.after)}

@@ -28,10 +28,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from swarmjoco import engine as en
-from swarmjoco import geometry as g
-from swarmjoco import task as tk
-from swarmjoco import team as tm
+from swarmjoco.engine import Engine, Perturbation, Trial, process_engine
+from swarmjoco.geometry import CONTROL_DT, LIGHT_POSITIONS
+from swarmjoco.task import EVOLUTION, TaskConfig
+from swarmjoco.team import Layout
 
 # the observer's keys kept per cycle (engine.Engine.run documents them); "eta" is the emitted one
 _OBSERVED = {
@@ -75,7 +75,7 @@ class TrialTrace:
     env: str
     seed: int
     start: int | None
-    config: tk.TaskConfig
+    config: TaskConfig
     genes: np.ndarray  # (84,)
     cycle: np.ndarray  # (T,) 1..T
     # N = 3 robots for the paper's team
@@ -103,10 +103,10 @@ class TrialTrace:
     @property
     def time(self) -> np.ndarray:
         """(T,) simulated time (s) of each row's poses: (t - 1) * 0.1."""
-        return (self.cycle - 1) * g.CONTROL_DT
+        return (self.cycle - 1) * CONTROL_DT
 
     @property
-    def layout(self) -> tm.Layout:
+    def layout(self) -> Layout:
         """The team and hardware of the trial."""
         return self.config.layout
 
@@ -121,15 +121,15 @@ class TrialTrace:
 
     def ir_of(self, robot: int) -> np.ndarray | None:
         """(T, 12) IR readings of `robot`, None if it carries no IR rangefinders."""
-        lay = self.layout
-        return self.ir[:, lay.ir_sensing.index(robot)] if robot in lay.ir_sensing else None
+        layout = self.layout
+        return self.ir[:, layout.ir_sensing.index(robot)] if robot in layout.ir_sensing else None
 
     def light_of(self, robot: int) -> np.ndarray | None:
         """(T, 2) AL1, AL2 of `robot`, None if it carries no light sensors."""
-        lay = self.layout
-        if robot not in lay.al_sensing:
+        layout = self.layout
+        if robot not in layout.al_sensing:
             return None
-        return self.light if self.light.ndim == 2 else self.light[:, lay.al_sensing.index(robot)]
+        return self.light if self.light.ndim == 2 else self.light[:, layout.al_sensing.index(robot)]
 
     @property
     def has_end(self) -> bool:
@@ -157,7 +157,7 @@ class TrialTrace:
         last = int(self.cycle[-1])
         return Snapshot(
             cycle=last + 1,
-            time=last * g.CONTROL_DT,
+            time=last * CONTROL_DT,
             pose=np.asarray(self.end_pose),
             eta=self.eta_emitted[-1],  # what the loudspeakers sound from the last cycle on
             collisions=int(self.end_collisions),
@@ -168,7 +168,7 @@ class TrialTrace:
     @property
     def light_xy(self) -> np.ndarray:
         """(2,) the light's position (m) in this trial's environment."""
-        return np.array(g.LIGHT_POSITIONS[self.env], dtype=float)
+        return np.array(LIGHT_POSITIONS[self.env], dtype=float)
 
 
 class TraceRecorder:
@@ -206,10 +206,10 @@ class TraceRecorder:
 
 def trace_trial(
     genes: np.ndarray,
-    trial: en.Trial,
-    config: tk.TaskConfig = tk.EVOLUTION,
-    perturbation: en.Perturbation | None = None,
-    engine: en.Engine | None = None,
+    trial: Trial,
+    config: TaskConfig = EVOLUTION,
+    perturbation: Perturbation | None = None,
+    engine: Engine | None = None,
 ) -> TrialTrace:
     """Run one trial alone on the engine and keep everything its observer reports, every cycle.
 
@@ -222,9 +222,9 @@ def trace_trial(
       engine: the engine to run it on (default: this process's).
     """
     genes = np.asarray(genes, dtype=float).reshape(-1)
-    trial = en.Trial(0, trial.env, int(trial.seed), trial.start)
+    trial = Trial(0, trial.env, int(trial.seed), trial.start)
     recorder = TraceRecorder(0)
-    engine = engine or en.process_engine()
+    engine = engine or process_engine()
     results = engine.run(genes[None], [trial], config, perturbation, observer=recorder)
     record = results.record(0)
     record["success"] = bool(results.success[0])  # task.success, the one rule

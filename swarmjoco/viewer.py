@@ -33,8 +33,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from swarmjoco import geometry as g
 from swarmjoco.figures import HEADING_RGBA, eta_rgba, speaker_radius
+from swarmjoco.geometry import CONTROL_DT
 from swarmjoco.trace import TrialTrace
 
 # GLFW key codes the viewer passes to key_callback
@@ -74,7 +74,7 @@ class Player:
         if self.paused or last is None or self.at_end:
             self._debt = 0.0
             return False
-        self._debt += (now - last) * self.speed / g.CONTROL_DT
+        self._debt += (now - last) * self.speed / CONTROL_DT
         steps = int(self._debt)
         if steps == 0:
             return False

@@ -15,11 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
-from swarmjoco import engine as en
-from swarmjoco import postevaluation as pe
-from swarmjoco import task as tk
-from swarmjoco import team as tm
+from swarmjoco import postevaluation
 from swarmjoco.analysis.sound import MIC_NAMES
+from swarmjoco.engine import PerturbationRun
 from swarmjoco.errors import Param, ParameterError
 from swarmjoco.figures import png_bytes, world_note
 from swarmjoco.geometry import ENVS
@@ -27,6 +25,8 @@ from swarmjoco.io import atomic_write_bytes, write_json
 from swarmjoco.parallel import TrialJob, evaluation_map, progress_bar, run_trial_jobs
 from swarmjoco.partial_run import PartialRun
 from swarmjoco.runspec import RunSpec
+from swarmjoco.task import POSTEVALUATION, TaskConfig
+from swarmjoco.team import Layout
 
 ALPHAS_DEG = tuple(float(a) for a in range(18, 181, 18))  # tests A and B (sec. 8.4)
 REDUCTIONS = tuple(p / 100.0 for p in range(10, 101, 10))  # IID test (sec. 8.5)
@@ -68,32 +68,30 @@ class Disruption:
     def active(self) -> bool:
         return self.alpha_deg != 0.0 if self.test in ("A", "B") else self.reduction != 0.0
 
-    def start(
-        self, rngs: Sequence[np.random.Generator], layout: tm.Layout
-    ) -> _DisruptionRun | None:
+    def start(self, rngs: Sequence[np.random.Generator], layout: Layout) -> _DisruptionRun | None:
         """The hooks of one engine run (engine.Perturbation); None when it changes nothing."""
         if not self.active:
             return None
         return _DisruptionRun(self, rngs, layout)
 
 
-class _DisruptionRun(en.PerturbationRun):
+class _DisruptionRun(PerturbationRun):
     """A disruption's state over a run's active trials: the +-1 sign of every (receiver,
     emitter) pair of each trial, drawn from its perturbation stream."""
 
-    def __init__(self, d: Disruption, rngs: Sequence[np.random.Generator], layout: tm.Layout):
+    def __init__(self, d: Disruption, rngs: Sequence[np.random.Generator], layout: Layout):
         self.d = d
         self.al, self.ir = list(layout.al), list(layout.ir)
-        nr = layout.n
-        self.signs = np.stack([r.choice([-1.0, 1.0], size=(nr, nr)) for r in rngs])
+        n_robots = layout.n
+        self.signs = np.stack([r.choice([-1.0, 1.0], size=(n_robots, n_robots)) for r in rngs])
 
     def sound_sources(self, t: int, centres: np.ndarray) -> np.ndarray | None:
         """Tests A and B: the displaced emitters, rotated by +-alpha about each receiver."""
         d = self.d
         if t < d.from_cycle or d.test == "iid":
             return None
-        n, nr = centres.shape[:2]
-        src = np.broadcast_to(centres[:, None, :, :], (n, nr, nr, 2)).copy()
+        n, n_robots = centres.shape[:2]
+        src = np.broadcast_to(centres[:, None, :, :], (n, n_robots, n_robots, 2)).copy()
         receivers = self.al if d.test == "A" else self.ir
         emitters = self.ir if d.test == "A" else self.al
         alpha = np.deg2rad(d.alpha_deg)
@@ -147,7 +145,7 @@ class Condition:
 
 def disruption_conditions(test: str, envs=ENVS, levels=None) -> list[Condition]:
     """The paper's grid: alpha 18..180 deg (A, B), or type x mic x reduction 10..100 % (iid)."""
-    pe.check_envs(envs)
+    postevaluation.check_envs(envs)
     if test in ("A", "B"):
         alphas = ALPHAS_DEG if levels is None else tuple(float(a) for a in levels)
         return [Condition(e, Disruption(test, alpha_deg=a)) for e in envs for a in alphas]
@@ -171,7 +169,7 @@ def partial_dir(out: str | os.PathLike, test: str) -> Path:
 def disruption_sweep(
     genes: np.ndarray,
     test: str,
-    config: tk.TaskConfig = tk.POSTEVALUATION,
+    config: TaskConfig = POSTEVALUATION,
     spec: RunSpec = RunSpec(repeats=DISRUPT_REPEATS),
     levels=None,
     resume: str | os.PathLike | None = None,
@@ -190,12 +188,13 @@ def disruption_sweep(
     runs only what is missing, with the results of an uninterrupted run (a trial's result does
     not depend on its chunk). Chunks of other settings are refused unless `restart`. The
     caller removes them once the outputs are written (`discard_partial`)."""
-    pe.check_rules(config)
+    postevaluation.check_rules(config)
     envs, repeats, seed = spec.envs, spec.repeats, spec.seed
     conds = disruption_conditions(test, envs, levels)
-    lay = config.layout
+    layout = config.layout
     per_env = {
-        e: tuple(pe.postevaluation_trials(1, [e], repeats, seed, lay.n_starts)[0]) for e in envs
+        e: tuple(postevaluation.postevaluation_trials(1, [e], repeats, seed, layout.n_starts)[0])
+        for e in envs
     }
     # the undisrupted trials (the postevaluation of these seeds) are the baseline of the figure
     jobs = [TrialJob(per_env[c.env], c.disruption) for c in conds]
@@ -218,12 +217,15 @@ def disruption_sweep(
             todo = any(r.missing() for r in runs)
             with evaluation_map(workers, scheduler) if todo else nullcontext() as pmap:
                 results = [r.run(workers, scheduler, bar, pmap=pmap) for r in runs]
-    rows = [{**c.describe(), **pe.failure_summary(r)} for c, r in zip(conds, results, strict=False)]
+    rows = [
+        {**c.describe(), **postevaluation.failure_summary(r)}
+        for c, r in zip(conds, results, strict=False)
+    ]
     baseline = [
-        {"env": e, **pe.failure_summary(r)}
+        {"env": e, **postevaluation.failure_summary(r)}
         for e, r in zip(envs, results[len(conds) :], strict=True)
     ]
-    team = {} if lay.is_paper else {"team": lay.describe()}
+    team = {} if layout.is_paper else {"team": layout.describe()}
     return {
         "kind": "swarmjoco disruption test",
         "test": test,
@@ -231,7 +233,7 @@ def disruption_sweep(
             **team,
             "envs": list(envs),
             "repeats": repeats,
-            "starts": lay.n_starts,
+            "starts": layout.n_starts,
             "cycles": config.cycles,
             "seed": seed,
             "from_cycle": Disruption(test).from_cycle,

@@ -21,13 +21,13 @@ from pathlib import Path
 
 import numpy as np
 
-from swarmjoco import engine as en
-from swarmjoco import geometry as g
-from swarmjoco import postevaluation as pe
-from swarmjoco import task as tk
+from swarmjoco import geometry
+from swarmjoco.engine import Trial
 from swarmjoco.figures import arena_outline, png_bytes
 from swarmjoco.io import atomic_write_bytes, atomic_write_text, write_json
+from swarmjoco.postevaluation import Genotype, postevaluate
 from swarmjoco.runspec import RunSpec
+from swarmjoco.task import POSTEVALUATION, TaskConfig
 from swarmjoco.trace import trace_trial
 
 FAILURES_REPEATS = 4  # the champion validation's size: P1..P12 x 4 per environment
@@ -63,8 +63,8 @@ def region(xy: np.ndarray, env: str) -> np.ndarray:
     """REGIONS index of each point (..., 2): in a leg below the corridor (y < -0.25 m), the
     light's (x < 0 in Env. L, x > 0 in Env. R) or the other; else the corridor."""
     xy = np.asarray(xy, dtype=float)
-    in_leg = xy[..., 1] < -g.CORRIDOR_Y
-    light_side = np.sign(g.LIGHT_POSITIONS[env][0])
+    in_leg = xy[..., 1] < -geometry.CORRIDOR_Y
+    light_side = np.sign(geometry.LIGHT_POSITIONS[env][0])
     return np.where(in_leg, np.where(np.sign(xy[..., 0]) == light_side, 1, 2), 0)
 
 
@@ -76,7 +76,7 @@ def locate(pose: np.ndarray, end: str, env: str, kinds: tuple[str, ...]) -> dict
         r = int(np.argmin(dist))
         return {"robots": [r], "kinds": kinds[r], "x": float(xy[r, 0]), "y": float(xy[r, 1]),
                 "surface": SURFACES[int(wall[r])], "region": REGIONS[int(region(xy[r], env))],
-                "gap_m": float(dist[r] - g.ROBOT_RADIUS)}  # fmt: skip
+                "gap_m": float(dist[r] - geometry.ROBOT_RADIUS)}  # fmt: skip
     if end == "robot_robot":
         d = np.linalg.norm(xy[:, None] - xy[None], axis=-1) + np.diag(np.full(len(xy), np.inf))
         i, j = (int(v) for v in np.unravel_index(np.argmin(d), d.shape))
@@ -85,13 +85,13 @@ def locate(pose: np.ndarray, end: str, env: str, kinds: tuple[str, ...]) -> dict
         return {"robots": [i, j], "kinds": "-".join(sorted((kinds[i], kinds[j]))),
                 "x": float(mid[0]), "y": float(mid[1]), "surface": "robot",
                 "region": REGIONS[int(region(mid, env))],
-                "gap_m": float(d[i, j] - 2.0 * g.ROBOT_RADIUS)}  # fmt: skip
+                "gap_m": float(d[i, j] - 2.0 * geometry.ROBOT_RADIUS)}  # fmt: skip
     raise ValueError(f"end must be robot_robot or robot_wall, not {end!r}")
 
 
 def failure_map(
     genes: np.ndarray,
-    config: tk.TaskConfig = tk.POSTEVALUATION,
+    config: TaskConfig = POSTEVALUATION,
     spec: RunSpec = RunSpec(repeats=FAILURES_REPEATS),
 ) -> dict:
     """The postevaluation's trials (P1..P12 x `spec.repeats` per environment of `spec.envs`,
@@ -100,7 +100,7 @@ def failure_map(
     postevaluation runs on `spec`'s workers (local processes or a Dask scheduler); the few
     traced trials in this process."""
     genes = np.asarray(genes, dtype=float)
-    _, rows = pe.postevaluate([pe.Genotype(genes, "genotype", "")], config, spec)
+    _, rows = postevaluate([Genotype(genes, "genotype", "")], config, spec)
     envs, repeats, cycles, seed = spec.envs, spec.repeats, config.cycles, spec.seed
     kinds = config.layout.kinds
     failures = []
@@ -108,7 +108,7 @@ def failure_map(
         if row["end"] not in COLLISION_ENDS:
             continue
         start = int(row["start"].removeprefix("P")) - 1
-        rec = trace_trial(genes, en.Trial(0, row["env"], row["seed"], start), config)
+        rec = trace_trial(genes, Trial(0, row["env"], row["seed"], start), config)
         same = rec.result["end"] == row["end"] and int(rec.result["cycles"]) == row["cycles"]
         where = locate(rec.pose[-1], row["end"], row["env"], kinds) if same else {}
         failures.append({**{k: row[k] for k in ("env", "start", "repeat", "seed", "end",
@@ -170,7 +170,7 @@ def failures_figure(report: dict):
     for ax, env in zip(axes[0], envs, strict=True):
         wall = arena_outline()
         ax.plot(wall[:, 0], wall[:, 1], color=WALL_COLOR, lw=3.0)
-        lx, ly = g.LIGHT_POSITIONS[env]
+        lx, ly = geometry.LIGHT_POSITIONS[env]
         ax.plot([lx], [ly], marker="*", ms=14, color=LIGHT_COLOR, mec="black", ls="none")
         fs = [f for f in report["failures"] if f["env"] == env and f["traced"]]
         for kind, (marker, colour) in styles.items():
@@ -188,8 +188,8 @@ def failures_figure(report: dict):
                      f"robot-robot {e['robot_robot']}, timeout {e['timeout']}",
                      fontsize="medium")  # fmt: skip
         ax.set_aspect("equal")
-        ax.set_xlim(-g.CORRIDOR_X - 0.05, g.CORRIDOR_X + 0.05)
-        ax.set_ylim(g.LEG_END_Y - 0.05, g.CORRIDOR_Y + 0.05)
+        ax.set_xlim(-geometry.CORRIDOR_X - 0.05, geometry.CORRIDOR_X + 0.05)
+        ax.set_ylim(geometry.LEG_END_Y - 0.05, geometry.CORRIDOR_Y + 0.05)
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
         ax.legend(fontsize="x-small", loc="lower center")

@@ -14,14 +14,14 @@ from dataclasses import replace
 
 import numpy as np
 
-from swarmjoco import postevaluation as pe
-from swarmjoco import task as tk
-from swarmjoco import team as tm
 from swarmjoco.errors import Param, ParameterError
 from swarmjoco.figures import png_bytes, world_note
 from swarmjoco.io import atomic_write_bytes, write_json
 from swarmjoco.parallel import TrialJob, progress_bar, run_trial_jobs
+from swarmjoco.postevaluation import check_rules, outcome_summary, postevaluation_trials
 from swarmjoco.runspec import RunSpec
+from swarmjoco.task import POSTEVALUATION, TaskConfig
+from swarmjoco.team import parse_team
 
 REASSIGN_CYCLE = 1000
 REASSIGN_REPEATS = 2
@@ -40,7 +40,7 @@ def reassignment_test(
     genes: np.ndarray,
     after=None,
     cycle: int = REASSIGN_CYCLE,
-    config: tk.TaskConfig = tk.POSTEVALUATION,
+    config: TaskConfig = POSTEVALUATION,
     spec: RunSpec = RunSpec(repeats=REASSIGN_REPEATS),
 ) -> dict:
     """Success and failure causes with the role change at `cycle` and without it; JSON-ready.
@@ -52,9 +52,9 @@ def reassignment_test(
         change (default the paper's); the change is set on it.
       spec: the trials (P1..P12 x repeats in each of its envs, from its seed) and their workers.
     """
-    pe.check_rules(config)
+    check_rules(config)
     before, cycles = config.team, config.cycles
-    after = swapped_team(before) if after is None else tm.parse_team(after)
+    after = swapped_team(before) if after is None else parse_team(after)
     if after == before:
         raise ValueError(f"the team after the change ({','.join(after)}) equals the one before")
     if not 1 <= cycle <= cycles:
@@ -67,7 +67,7 @@ def reassignment_test(
     }
     envs, repeats, seed = spec.envs, spec.repeats, spec.seed
     n_starts = configs["control"].layout.n_starts
-    per_env = {e: tuple(pe.postevaluation_trials(1, [e], repeats, seed, n_starts)[0]) for e in envs}
+    per_env = {e: tuple(postevaluation_trials(1, [e], repeats, seed, n_starts)[0]) for e in envs}
     rows = []
     total = 2 * sum(len(t) for t in per_env.values())
     with progress_bar(total, "reassignment", spec.progress) as bar:
@@ -81,7 +81,7 @@ def reassignment_test(
                 progress=bar.update,
             )
             for e, r in zip(envs, results, strict=True):
-                s = pe.outcome_summary(r)
+                s = outcome_summary(r)
                 rows.append(
                     {
                         "env": e,
@@ -155,7 +155,7 @@ def reassignment_figure(report: dict):
 
 def _hardware(settings: dict) -> dict:
     """The hardware entries of `team.Layout.describe()` from a report's task config."""
-    c = tk.TaskConfig(**{**settings["config"], "reassign_cycle": None, "reassign_team": None})
+    c = TaskConfig(**{**settings["config"], "reassign_cycle": None, "reassign_team": None})
     d = c.layout.describe()
     d.pop("team", None)
     return d

@@ -9,11 +9,11 @@ from pathlib import Path
 
 import numpy as np
 
-from swarmjoco import geometry as g
-from swarmjoco import task as tk
 from swarmjoco.analysis.trials import ATTEMPTS, find_trial, traced, trial_info
 from swarmjoco.figures import png_bytes, robot_color, robot_style, trial_note, world_note
+from swarmjoco.geometry import CONTROL_DT, ROBOT_KINDS
 from swarmjoco.io import atomic_write_bytes, write_json
+from swarmjoco.task import POSTEVALUATION, TaskConfig
 from swarmjoco.trace import TrialTrace
 
 MIC_NAMES = ("S1", "S2")
@@ -21,7 +21,7 @@ MIC_NAMES = ("S1", "S2")
 
 # ----------------------------------------------------------------------------------------------
 # Sound (sec. 8.3)
-def self_share(sound_self: np.ndarray, sound_nonself: np.ndarray, kinds=g.ROBOT_KINDS) -> dict:
+def self_share(sound_self: np.ndarray, sound_nonself: np.ndarray, kinds=ROBOT_KINDS) -> dict:
     """mean(self) / (mean(self) + mean(non-self)): per robot and microphone, per robot, overall.
 
     Args:
@@ -45,7 +45,7 @@ def self_share(sound_self: np.ndarray, sound_nonself: np.ndarray, kinds=g.ROBOT_
     return {"overall": share(ms.sum(), mn.sum()), "per_robot": per_robot}
 
 
-def rotation_rate(heading: np.ndarray, dt: float = g.CONTROL_DT) -> np.ndarray:
+def rotation_rate(heading: np.ndarray, dt: float = CONTROL_DT) -> np.ndarray:
     """Mean rotation rate (rad/s, counter-clockwise positive) of each robot.
 
     Args:
@@ -57,7 +57,7 @@ def rotation_rate(heading: np.ndarray, dt: float = g.CONTROL_DT) -> np.ndarray:
     return (h[-1] - h[0]) / ((h.shape[0] - 1) * dt)
 
 
-def speeds(pose: np.ndarray, dt: float = g.CONTROL_DT) -> tuple[np.ndarray, np.ndarray]:
+def speeds(pose: np.ndarray, dt: float = CONTROL_DT) -> tuple[np.ndarray, np.ndarray]:
     """Each robot's mean linear speed (m/s, of its centre) and mean turning speed (rad/s, of
     |heading change| whatever its sense): a robot that wags on the spot turns fast and has no
     rotation rate; one that rotates on the spot has both (paper sec. 8.2, 9).
@@ -73,7 +73,7 @@ def speeds(pose: np.ndarray, dt: float = g.CONTROL_DT) -> tuple[np.ndarray, np.n
     return step.mean(axis=0) / dt, turn.mean(axis=0) / dt
 
 
-def power_spectrum(x: np.ndarray, dt: float = g.CONTROL_DT) -> tuple[np.ndarray, np.ndarray]:
+def power_spectrum(x: np.ndarray, dt: float = CONTROL_DT) -> tuple[np.ndarray, np.ndarray]:
     """One-sided power spectrum of a signal along axis 0 (mean removed, Hann window)."""
     from scipy import signal  # here: scipy.signal takes a second to import
 
@@ -82,9 +82,7 @@ def power_spectrum(x: np.ndarray, dt: float = g.CONTROL_DT) -> tuple[np.ndarray,
     )
 
 
-def heading_spectrum(
-    heading: np.ndarray, dt: float = g.CONTROL_DT
-) -> tuple[np.ndarray, np.ndarray]:
+def heading_spectrum(heading: np.ndarray, dt: float = CONTROL_DT) -> tuple[np.ndarray, np.ndarray]:
     """Two-sided power of exp(i heading) along axis 0: the peak is at the signed rotation frequency.
 
     Positive frequencies are counter-clockwise turns. Returns frequencies (Hz, ascending) and
@@ -176,7 +174,7 @@ def sound_analysis(
     env: str,
     seed: int = 0,
     attempts: int = ATTEMPTS,
-    config: tk.TaskConfig = tk.POSTEVALUATION,
+    config: TaskConfig = POSTEVALUATION,
     skip_cycles: int = 0,
     require_success: bool = True,
     workers: int = 1,
@@ -198,11 +196,11 @@ def sound_analysis(
     return summary, rec, spectra
 
 
-def _team(config: tk.TaskConfig) -> dict:
+def _team(config: TaskConfig) -> dict:
     """The team and hardware of an analysis's JSON: nothing for the paper's (its files as
     before), else Layout.describe()."""
-    lay = config.layout
-    return {} if lay.is_paper else {"team": lay.describe()}
+    layout = config.layout
+    return {} if layout.is_paper else {"team": layout.describe()}
 
 
 def _csv(header: list[str], rows: np.ndarray) -> str:

@@ -9,11 +9,11 @@ from pathlib import Path
 
 import numpy as np
 
-from swarmjoco import geometry as g
-from swarmjoco import task as tk
 from swarmjoco.analysis.trials import ATTEMPTS, find_trial, traced, trial_info
 from swarmjoco.figures import draw_trajectories, png_bytes, world_note
+from swarmjoco.geometry import CONTROL_DT, LIGHT_POSITIONS
 from swarmjoco.io import atomic_write_bytes, atomic_write_text, write_json
+from swarmjoco.task import POSTEVALUATION, TaskConfig, al_ahead
 from swarmjoco.trace import TrialTrace
 
 
@@ -24,7 +24,7 @@ def trajectory_analysis(
     env: str,
     seed: int = 0,
     attempts: int = ATTEMPTS,
-    config: tk.TaskConfig = tk.POSTEVALUATION,
+    config: TaskConfig = POSTEVALUATION,
     require_success: bool = True,
     workers: int = 1,
 ) -> tuple[dict, TrialTrace]:
@@ -48,9 +48,9 @@ def trajectory_analysis(
         "kind": "swarmjoco trajectory",
         "env": env,
         **({} if rec.layout.is_paper else {"team": rec.layout.describe()}),
-        "light": list(g.LIGHT_POSITIONS[env]),
+        "light": list(LIGHT_POSITIONS[env]),
         "trial": trial_info(found),
-        "dt_s": g.CONTROL_DT,
+        "dt_s": CONTROL_DT,
         "pose": "at the start of each cycle t = 1..T (time (t - 1) dt), m and rad",
         "cycle": rec.cycle.tolist(),
         "robots": robots,
@@ -73,8 +73,8 @@ def formation_summary(rec: TrialTrace, env: str) -> dict | None:
         return None
     xy = rec.pose[:, :, :2]
     centroid = xy.mean(axis=1)
-    light = np.broadcast_to(np.asarray(g.LIGHT_POSITIONS[env]), centroid.shape)
-    lead = tk.al_ahead(xy, centroid, light, np.linalg.norm(light - centroid, axis=1), ir, al)
+    light = np.broadcast_to(np.asarray(LIGHT_POSITIONS[env]), centroid.shape)
+    lead = al_ahead(xy, centroid, light, np.linalg.norm(light - centroid, axis=1), ir, al)
     return {
         "al_lead_mean_m": float(lead.mean()),
         "al_behind_share": float((lead < 0).mean()),
@@ -103,7 +103,7 @@ def trajectory_figure(rec: TrialTrace, env: str, title: str = "", note: str = ""
     world = world_note(rec.layout.describe())
     title = title or f"Trajectories, Env. {env}"
     draw_trajectories(
-        fig.add_subplot(), rec.pose, g.LIGHT_POSITIONS[env],
+        fig.add_subplot(), rec.pose, LIGHT_POSITIONS[env],
         f"{title}\n{world}" if world else title, note, rec.kinds,
     )  # fmt: skip
     fig.tight_layout()

@@ -6,12 +6,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from swarmjoco import engine as en
-from swarmjoco import postevaluation as pe
-from swarmjoco import task as tk
+from swarmjoco.engine import Trial
 from swarmjoco.errors import Param, ParameterError
 from swarmjoco.parallel import TrialJob, run_trial_jobs
+from swarmjoco.postevaluation import TrialKey, check_envs, check_rules
 from swarmjoco.seeds import postevaluation_seed
+from swarmjoco.task import TaskConfig
 from swarmjoco.trace import TrialTrace, trace_trial
 
 ATTEMPTS = 48  # trials tried (P1..P12, then the next repetition) before giving up on a success
@@ -21,8 +21,8 @@ ATTEMPTS = 48  # trials tried (P1..P12, then the next repetition) before giving 
 # Finding and tracing a trial
 @dataclass(frozen=True)
 class FoundTrial:
-    trial: en.Trial
-    key: pe.TrialKey
+    trial: Trial
+    key: TrialKey
     attempt: int  # 0-based: how many trials were tried before it
     record: dict  # the trial's Results.record
 
@@ -30,7 +30,7 @@ class FoundTrial:
 def find_trial(
     genes: np.ndarray,
     env: str,
-    config: tk.TaskConfig,
+    config: TaskConfig,
     seed: int = 0,
     attempts: int = ATTEMPTS,
     require_success: bool = True,
@@ -50,19 +50,19 @@ def find_trial(
     Raises:
       ValueError: if no trial of the `attempts` succeeds.
     """
-    pe.check_envs([env])
-    pe.check_rules(config)
+    check_envs([env])
+    check_rules(config)
     if attempts < 1:
         raise ValueError(f"attempts must be >= 1, not {attempts}")
     genes = np.atleast_2d(genes)
     starts = config.layout.n_starts
-    keys = [pe.TrialKey(0, env, a % starts, a // starts) for a in range(attempts)]
+    keys = [TrialKey(0, env, a % starts, a // starts) for a in range(attempts)]
     if not require_success:
         keys = keys[:1]
     for first in range(0, len(keys), starts):
         batch = keys[first : first + starts]
         trials = [
-            en.Trial(0, env, postevaluation_seed(seed, 0, env, k.start, k.repeat), k.start)
+            Trial(0, env, postevaluation_seed(seed, 0, env, k.start, k.repeat), k.start)
             for k in batch
         ]
         (res,) = run_trial_jobs(genes, [TrialJob(tuple(trials))], config, workers=workers)
@@ -78,7 +78,7 @@ def find_trial(
     )  # fmt: skip
 
 
-def traced(genes: np.ndarray, found: FoundTrial, config: tk.TaskConfig) -> TrialTrace:
+def traced(genes: np.ndarray, found: FoundTrial, config: TaskConfig) -> TrialTrace:
     """The found trial run again with an observer; its trace."""
     trace = trace_trial(genes, found.trial, config)
     # a trial's result depends only on its own seed: a re-run that differs is an engine bug

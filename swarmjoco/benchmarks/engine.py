@@ -26,22 +26,29 @@ import mujoco
 import numpy as np
 from mujoco import batch as mjbatch
 
-from swarmjoco import engine as en
-from swarmjoco import geometry as g
-from swarmjoco import sensors as sn
-from swarmjoco import task as tk
-from swarmjoco import team as tm
+from swarmjoco import sensors
 from swarmjoco.controllers import ctrnn
+from swarmjoco.engine import (
+    NOISE_PER_CYCLE,
+    Engine,
+    genotype_trials,
+    process_engine,
+    start_pose,
+    trial_streams,
+)
+from swarmjoco.geometry import MAX_WHEEL_SPEED
 from swarmjoco.parallel import ProcessMap
 from swarmjoco.physics import SwarmPhysics
 from swarmjoco.scene import cached_scene
+from swarmjoco.task import TaskConfig, random_start
+from swarmjoco.team import PAPER
 
 
 def workload(genotypes: int, trials_per_genotype: int, seed: int = 0) -> tuple[np.ndarray, list]:
     rng = np.random.default_rng(seed)
     genes = rng.uniform(size=(genotypes, ctrnn.N_GENES))
     seeds = [int(s) for s in rng.integers(0, 2**31, size=trials_per_genotype)]
-    return genes, en.genotype_trials(genotypes, seeds)
+    return genes, genotype_trials(genotypes, seeds)
 
 
 def _split(n: int, parts: int) -> list[slice]:
@@ -52,7 +59,7 @@ def _split(n: int, parts: int) -> list[slice]:
 @contextlib.contextmanager
 def _engine_path(kernels: bool):
     """This process's engine, on its kernel path (True) or numpy path for the duration."""
-    engine = en.process_engine()
+    engine = process_engine()
     saved, engine.kernels = engine.kernels, kernels
     try:
         yield engine
@@ -63,7 +70,7 @@ def _engine_path(kernels: bool):
 def _pipeline_part(
     genes: np.ndarray, trials: list, cycles: int, kernels: bool = True
 ) -> tuple[float, int, int, int]:
-    cfg = tk.TaskConfig(cycles=cycles, early_end=False)
+    cfg = TaskConfig(cycles=cycles, early_end=False)
     with _engine_path(kernels) as engine:
         cpu0 = time.process_time()
         res = engine.run(genes, trials, cfg)
@@ -75,7 +82,7 @@ def _pipeline_part(
 def _record_part(genes: np.ndarray, trials: list, cycles: int, kernels: bool = True) -> tuple:
     """One worker's chunk run once with the batch recording what MuJoCo is handed: the start
     state, the joint velocities of every step (cycles, n, nv) and the final joint positions."""
-    cfg = tk.TaskConfig(cycles=cycles, early_end=False)
+    cfg = TaskConfig(cycles=cycles, early_end=False)
     with _engine_path(kernels):
         _, rec = _engine_with_timed_batch(genes, trials, cfg, record=True)
     return rec.qpos0, np.stack(rec.qvel_log), np.array(rec._batch.bind("qpos"))
@@ -96,7 +103,7 @@ def _warm(_: int) -> tuple[int, float]:
     """Build this process's scene and compile or load the kernels; (pid, the kernels' seconds)."""
     from swarmjoco import kernels
 
-    en.process_engine()
+    process_engine()
     seconds = kernels.warm_up()
     time.sleep(0.2)  # let the other workers take the other warm-up tasks
     return os.getpid(), seconds
@@ -165,29 +172,29 @@ def mujoco_only(n_trials: int, cycles: int, nthread: int, seed: int = 0) -> dict
     """(b) The same physics (a step without sensors, then the sensors at the new state) for the
     same trials and cycles, with velocities precomputed from random wheel commands: no Python
     work per trial or per robot, only one call per batch and cycle."""
-    sc = cached_scene("L")
+    scene = cached_scene("L")
     rng = np.random.default_rng(seed)
-    b = mjbatch.Batch(sc.model, nsim=n_trials, nthread=nthread)
-    qpos = np.zeros((n_trials, sc.model.nq))
-    qpos[:, sc.qpos_adr] = np.stack([tk.random_start(rng) for _ in range(n_trials)])
+    b = mjbatch.Batch(scene.model, nsim=n_trials, nthread=nthread)
+    qpos = np.zeros((n_trials, scene.model.nq))
+    qpos[:, scene.qpos_adr] = np.stack([random_start(rng) for _ in range(n_trials)])
     b.qpos[:] = qpos
     qvel = b.bind("qvel")
     chunk = 100
     pos = mujoco.mjtStage.mjSTAGE_POS.value
     stepped = 0
-    with sn.sensor_callback_suspended():
+    with sensors.sensor_callback_suspended():
         b.forward(stage=pos)
         elapsed = 0.0
         for start in range(0, cycles, chunk):
             k = min(chunk, cycles - start)
-            wheels = rng.uniform(-g.MAX_WHEEL_SPEED, g.MAX_WHEEL_SPEED, size=(k, n_trials, 3, 2))
+            wheels = rng.uniform(-MAX_WHEEL_SPEED, MAX_WHEEL_SPEED, size=(k, n_trials, 3, 2))
             heading = rng.uniform(-np.pi, np.pi, size=(k, n_trials, 3))
-            vel = np.zeros((k, n_trials, sc.model.nv))
-            vel[:, :, sc.qvel_adr] = sn.wheel_velocity(wheels, heading)
+            vel = np.zeros((k, n_trials, scene.model.nv))
+            vel[:, :, scene.qvel_adr] = sensors.wheel_velocity(wheels, heading)
             t0 = time.perf_counter()
             for c in range(k):
                 qvel[:] = vel[c]
-                b.set_models(sc.nosensor_model)
+                b.set_models(scene.nosensor_model)
                 b.step()
                 b.set_models(None)
                 b.forward(stage=pos)
@@ -199,20 +206,20 @@ def mujoco_only(n_trials: int, cycles: int, nthread: int, seed: int = 0) -> dict
 def naive(genes: np.ndarray, trials: list, cycles: int) -> dict:
     """(c) One trial at a time, Python every cycle, light and sound through the sensor callback."""
     net_all = ctrnn.decode(genes)
-    slots = tm.PAPER.noise_slices  # where each quantity's draws sit in a cycle's row
+    slots = PAPER.noise_slices  # where each quantity's draws sit in a cycle's row
     t0 = time.perf_counter()
     for trial in trials:
         phys = SwarmPhysics(trial.env)
-        start_rng, noise_rng, _ = en.trial_streams(trial.seed)
-        phys.reset(en.start_pose(trial, start_rng))
+        start_rng, noise_rng, _ = trial_streams(trial.seed)
+        phys.reset(start_pose(trial, start_rng))
         net = net_all.take(np.array([trial.genotype]))
         y = np.zeros((1, 3, ctrnn.N_NEURONS))
         for _ in range(cycles):
-            u = noise_rng.uniform(-0.1, 0.1, size=en.NOISE_PER_CYCLE)
+            u = noise_rng.uniform(-0.1, 0.1, size=NOISE_PER_CYCLE)
             ir = np.clip(phys.ir_readings() * (1 + u[slots["ir"]].reshape(2, 12)), 0, 1)
             light = np.clip(phys.light() * (1 + u[slots["light"]]), 0, 1)
             sound = np.clip(phys.sound() * (1 + u[slots["sound"]].reshape(3, 2)), 0, 1)
-            inputs = sn.network_inputs(ir, light, sound)[None]
+            inputs = sensors.network_inputs(ir, light, sound)[None]
             y = ctrnn.ctrnn_step(y, inputs, net)
             wheels, eta = ctrnn.motor_outputs(y, net)
             wheels = wheels[0] * (1 + u[slots["wheel"]].reshape(3, 2))
@@ -389,7 +396,7 @@ def _engine_with_timed_batch(genes, trials, cfg, record: bool) -> tuple[float, _
         return made[-1]
 
     # this process's engine path (kernels or numpy, `_engine_path`), on batches of `factory`
-    engine = en.Engine(kernels=en.process_engine().kernels, batch_factory=factory)
+    engine = Engine(kernels=process_engine().kernels, batch_factory=factory)
     t0 = time.perf_counter()
     engine.run(genes, trials, cfg)
     wall = time.perf_counter() - t0
@@ -402,19 +409,19 @@ def physics_replay(qpos0: np.ndarray, qvel_log, nthread: int = 1) -> dict:
     pass), on `nthread` threads, nothing else between the calls. Engine trials that run all
     their cycles (early ends off) go through exactly these states. `qvel_log`: a list of (n, nv)
     arrays or one (cycles, n, nv) array."""
-    sc = cached_scene("L")
+    scene = cached_scene("L")
     n = qpos0.shape[0]
-    b = mjbatch.Batch(sc.model, nsim=n, nthread=nthread)
+    b = mjbatch.Batch(scene.model, nsim=n, nthread=nthread)
     b.qpos[:] = qpos0
     qvel = b.bind("qvel")
     pos = mujoco.mjtStage.mjSTAGE_POS.value
     elapsed = 0.0
-    with sn.sensor_callback_suspended():
+    with sensors.sensor_callback_suspended():
         b.forward(stage=pos)
         for v in qvel_log:
             qvel[:] = v
             t0 = time.perf_counter()
-            b.set_models(sc.nosensor_model)
+            b.set_models(scene.nosensor_model)
             b.step()
             b.set_models(None)
             b.forward(stage=pos)
@@ -442,7 +449,7 @@ def physics_share(n_trials: int = 480, cycles: int = 1000, repeats: int = 3, see
     genes, trials = workload(80, 12, seed)
     trials = trials[:n_trials]
     n = len(trials)
-    cfg = tk.TaskConfig(cycles=cycles, early_end=False)
+    cfg = TaskConfig(cycles=cycles, early_end=False)
     _, rec = _engine_with_timed_batch(genes, trials, cfg, record=True)
     engine_qpos = np.array(rec._batch.bind("qpos"))
     per = 1e6 / (n * cycles)
@@ -494,25 +501,27 @@ def cycle_cost(cycles: int = 2000, batch: int = 480, seed: int = 0) -> dict:
     callback (light and sound). Batched (the engine's path): the same step and sensor pass per
     trial on `mujoco.batch` with one thread, without any callback.
     """
-    sc = cached_scene("L")
-    m = sc.model
+    scene = cached_scene("L")
+    m = scene.model
     rng = np.random.default_rng(seed)
-    starts = [tk.random_start(rng) for _ in range(16)]
-    wheels = rng.uniform(-g.MAX_WHEEL_SPEED, g.MAX_WHEEL_SPEED, size=(cycles, 3, 2))
+    starts = [random_start(rng) for _ in range(16)]
+    wheels = rng.uniform(-MAX_WHEEL_SPEED, MAX_WHEEL_SPEED, size=(cycles, 3, 2))
 
     def loop(callback: bool) -> tuple[float, float]:
         d = mujoco.MjData(m)
-        d.qpos[sc.qpos_adr] = starts[0]
+        d.qpos[scene.qpos_adr] = starts[0]
         step = fwd = 0.0
         if callback:
-            sn.install_sensor_callback()
+            sensors.install_sensor_callback()
         else:
             mujoco.set_mjcb_sensor(None)
         try:
             for c in range(cycles):
-                d.qvel[sc.qvel_adr] = sn.wheel_velocity(wheels[c], d.qpos[sc.qpos_adr][:, 2])
+                d.qvel[scene.qvel_adr] = sensors.wheel_velocity(
+                    wheels[c], d.qpos[scene.qpos_adr][:, 2]
+                )
                 t0 = time.perf_counter()
-                mujoco.mj_step(sc.nosensor_model, d)
+                mujoco.mj_step(scene.nosensor_model, d)
                 t1 = time.perf_counter()
                 mujoco.mj_forward(m, d)
                 fwd += time.perf_counter() - t1
@@ -526,20 +535,22 @@ def cycle_cost(cycles: int = 2000, batch: int = 480, seed: int = 0) -> dict:
     # batched: the engine's per-trial physics cost
     b = mjbatch.Batch(m, nsim=batch, nthread=1)
     q = np.zeros((batch, m.nq))
-    q[:, sc.qpos_adr] = np.stack([starts[i % len(starts)] for i in range(batch)])
+    q[:, scene.qpos_adr] = np.stack([starts[i % len(starts)] for i in range(batch)])
     b.qpos[:] = q
     qvel = b.bind("qvel")
     n_batch = max(1, cycles // 10)
     pos = mujoco.mjtStage.mjSTAGE_POS.value
-    with sn.sensor_callback_suspended():
+    with sensors.sensor_callback_suspended():
         t_step = t_fwd = 0.0
         for c in range(n_batch):
             v = np.zeros((batch, m.nv))
-            hd = b.qpos[:, sc.qpos_adr[:, 2]]
-            v[:, sc.qvel_adr] = sn.wheel_velocity(np.broadcast_to(wheels[c], (batch, 3, 2)), hd)
+            hd = b.qpos[:, scene.qpos_adr[:, 2]]
+            v[:, scene.qvel_adr] = sensors.wheel_velocity(
+                np.broadcast_to(wheels[c], (batch, 3, 2)), hd
+            )
             qvel[:] = v
             t0 = time.perf_counter()
-            b.set_models(sc.nosensor_model)
+            b.set_models(scene.nosensor_model)
             b.step()
             b.set_models(None)
             t1 = time.perf_counter()

@@ -17,11 +17,11 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from swarmjoco import engine as en
-from swarmjoco import task as tk
 from swarmjoco.controllers import ctrnn
+from swarmjoco.engine import Engine, Trial
 from swarmjoco.envs import batch_env, parallel_env
 from swarmjoco.envs import spaces as sp
+from swarmjoco.task import TaskConfig
 
 
 def _actions(rng: np.random.Generator, cycles: int, n: int, n_robots: int) -> np.ndarray:
@@ -59,10 +59,10 @@ def engine_run(n: int, cycles: int, seed: int = 0, kernels: bool = False) -> dic
     """The engine alone on n trials of random genotypes (the CTRNN inside), `cycles` each."""
     rng = np.random.default_rng(seed)
     genes = rng.uniform(size=(n, ctrnn.N_GENES))
-    trials = [en.Trial(i, "LR"[i % 2], int(s)) for i, s in enumerate(rng.integers(2**31, size=n))]
-    engine = en.Engine(kernels=kernels)
-    cfg = tk.TaskConfig(cycles=cycles, early_end=False)
-    engine.run(genes[:1], trials[:1], tk.TaskConfig(cycles=2))  # the kernels' first call
+    trials = [Trial(i, "LR"[i % 2], int(s)) for i, s in enumerate(rng.integers(2**31, size=n))]
+    engine = Engine(kernels=kernels)
+    cfg = TaskConfig(cycles=cycles, early_end=False)
+    engine.run(genes[:1], trials[:1], TaskConfig(cycles=2))  # the kernels' first call
     t0 = time.perf_counter()
     engine.run(genes, trials, cfg)
     wall = time.perf_counter() - t0

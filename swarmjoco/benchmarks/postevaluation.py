@@ -9,13 +9,12 @@ from typing import Any
 
 import numpy as np
 
-from swarmjoco import engine as en
-from swarmjoco import task as tk
 from swarmjoco.controllers.ctrnn import N_GENES
+from swarmjoco.engine import Trial, process_engine
 from swarmjoco.geometry import ENVS
 from swarmjoco.parallel import TrialJob, default_chunk_size, run_trial_jobs
 from swarmjoco.seeds import postevaluation_seed as trial_seed
-from swarmjoco.task import POSTEVALUATION_CYCLES
+from swarmjoco.task import N_POSTEVALUATION_STARTS, POSTEVALUATION_CYCLES, TaskConfig
 
 
 def benchmark(
@@ -35,19 +34,19 @@ def benchmark(
     if genes is None:
         genes = np.random.default_rng(seed).uniform(size=N_GENES)
     genes = np.atleast_2d(np.asarray(genes, dtype=float))
-    config = tk.TaskConfig(mode="postevaluation", cycles=cycles, early_end=False)
-    starts = tk.N_POSTEVALUATION_STARTS
+    config = TaskConfig(mode="postevaluation", cycles=cycles, early_end=False)
+    starts = N_POSTEVALUATION_STARTS
     trials = [
-        en.Trial(0, env, trial_seed(seed, 0, env, i % starts, i // starts), i % starts)
+        Trial(0, env, trial_seed(seed, 0, env, i % starts, i // starts), i % starts)
         for env in ENVS
         for i in range(trials_per_env)
     ]
-    en.process_engine()  # build the scene outside the timing
+    process_engine()  # build the scene outside the timing
     startup = 0.0
     if workers > 1:
         # a pool's start-up (spawning, importing MuJoCo, building the scene) costs seconds once
         # per run, not per trial-cycle: time it with 1-cycle trials and take it off
-        one = tk.TaskConfig(mode="postevaluation", cycles=1, early_end=False)
+        one = TaskConfig(mode="postevaluation", cycles=1, early_end=False)
         t0 = time.perf_counter()
         run_trial_jobs(genes, [TrialJob(tuple(trials))], one, workers=workers)
         startup = time.perf_counter() - t0

@@ -10,10 +10,10 @@ from pathlib import Path
 
 import numpy as np
 
-from swarmjoco import geometry as g
-from swarmjoco import task as tk
 from swarmjoco.engine import Trial
+from swarmjoco.geometry import CONTROL_DT
 from swarmjoco.rendering import TrialRenderer, VideoOptions, current_backend, encode_frames
+from swarmjoco.task import TaskConfig
 from swarmjoco.trace import trace_trial
 
 
@@ -33,7 +33,7 @@ def benchmark(
     """
     options = VideoOptions(width=width, height=height, camera=camera, samples=samples)
     genes = np.random.default_rng(9).uniform(size=84)
-    config = tk.TaskConfig(cycles=int(frames), noise=True, early_end=False)
+    config = TaskConfig(cycles=int(frames), noise=True, early_end=False)
     t0 = time.perf_counter()
     log = trace_trial(genes, Trial(0, "L", 1), config)
     sim_s = time.perf_counter() - t0
@@ -50,7 +50,7 @@ def benchmark(
             t0 = time.perf_counter()
             n = encode_frames(log, Path(tmp) / "bench.mp4", options, renderer)
             video_s = time.perf_counter() - t0
-    cycles = round(trial_seconds / g.CONTROL_DT)
+    cycles = round(trial_seconds / CONTROL_DT)
     per_frame = video_s / n
     return {
         "backend": current_backend(),

@@ -5,13 +5,13 @@ from __future__ import annotations
 
 import argparse
 
-from swarmjoco import analysis as an
 from swarmjoco import jobs
-from swarmjoco import task as tk
+from swarmjoco.analysis import ATTEMPTS, DISRUPT_REPEATS
 from swarmjoco.analysis.failures import FAILURES_REPEATS
 from swarmjoco.analysis.reassign import REASSIGN_CYCLE, REASSIGN_REPEATS
-from swarmjoco.commands import options as op
+from swarmjoco.commands import options
 from swarmjoco.runspec import RunSpec
+from swarmjoco.task import TaskConfig, postevaluation_config
 
 # its line in swarmjoco --help
 HELP = "sound, disruption and trajectory analyses (paper sec. 8.2-8.5)"
@@ -21,8 +21,8 @@ Analyses of one genotype: sound (sec. 8.3), disrupt (tests A, B, IID: sec. 8.4-8
 search, not the paper's)."""
 
 
-def register(subparsers: op.Subparsers) -> argparse.ArgumentParser:
-    p = op.command_parser(subparsers, "analyze", HELP, DESCRIPTION)
+def register(subparsers: options.Subparsers) -> argparse.ArgumentParser:
+    p = options.command_parser(subparsers, "analyze", HELP, DESCRIPTION)
     sub = p.add_subparsers(dest="analysis", metavar="ANALYSIS")
     sub.required = True
 
@@ -45,7 +45,7 @@ def register(subparsers: op.Subparsers) -> argparse.ArgumentParser:
         "DIR/.disrupt-TEST-partial/ until the outputs are written, so after an interruption "
         "(Ctrl-C) the same command runs only the trials not done yet, with the same results.",
     )
-    op.add_genotype_argument(d)
+    options.add_genotype_argument(d)
     d.add_argument(
         "--test",
         required=True,
@@ -54,7 +54,7 @@ def register(subparsers: op.Subparsers) -> argparse.ArgumentParser:
         "R_AL displaced (paper sec. 8.4); iid, one microphone hears the other (sec. 8.5)",
     )
     _out_argument(d, "disrupt_TEST.json and disrupt_TEST.png")
-    op.add_envs_option(d)
+    options.add_envs_option(d)
     d.add_argument(
         "--levels",
         default=None,
@@ -62,16 +62,16 @@ def register(subparsers: op.Subparsers) -> argparse.ArgumentParser:
         help="alphas in deg (A, B; default 18,36,...,180) or reductions in %% (iid; default "
         "10,20,...,100)",
     )
-    op.add_run_options(d, repeats=an.DISRUPT_REPEATS)
+    options.add_run_options(d, repeats=DISRUPT_REPEATS)
     d.set_defaults(func=run)
 
     r = sub.add_parser(
         "reassign",
         help="role change (sec. 9): from cycle K robots change type; success with and without",
     )
-    op.add_genotype_argument(r)
+    options.add_genotype_argument(r)
     _out_argument(r, "reassign.json and reassign.png")
-    op.add_envs_option(r)
+    options.add_envs_option(r)
     r.add_argument(
         "--at",
         default=str(REASSIGN_CYCLE),
@@ -84,7 +84,7 @@ def register(subparsers: op.Subparsers) -> argparse.ArgumentParser:
         metavar="AL,IR,IR",
         help="the robots' types from cycle K (default: the first R_IR and the first R_AL swap)",
     )
-    op.add_run_options(r, repeats=REASSIGN_REPEATS)
+    options.add_run_options(r, repeats=REASSIGN_REPEATS)
     r.set_defaults(func=run)
 
     t = sub.add_parser("trajectory", help="Fig. 7: the robots' paths in a successful trial")
@@ -100,10 +100,10 @@ def register(subparsers: op.Subparsers) -> argparse.ArgumentParser:
         "(or which two robots collided) and where: the corridor, the light's leg or the other "
         "leg. A diagnostic of the search (docs/search.md), not one of the paper's analyses.",
     )
-    op.add_genotype_argument(f)
+    options.add_genotype_argument(f)
     _out_argument(f, "failures.json, .csv and .png")
-    op.add_envs_option(f)
-    op.add_run_options(f, repeats=FAILURES_REPEATS)
+    options.add_envs_option(f)
+    options.add_run_options(f, repeats=FAILURES_REPEATS)
     f.set_defaults(func=run)
     return p
 
@@ -116,11 +116,11 @@ def _out_argument(p: argparse.ArgumentParser, files: str) -> None:
         help=f"output folder (made if missing; required) for {files}; existing outputs are "
         "refused unless --force",
     )
-    op.add_force(p)
+    options.add_force(p)
 
 
 def _single_trial_options(p: argparse.ArgumentParser, files: str) -> None:
-    op.add_genotype_argument(p)
+    options.add_genotype_argument(p)
     p.add_argument(
         "--env",
         required=True,
@@ -128,13 +128,13 @@ def _single_trial_options(p: argparse.ArgumentParser, files: str) -> None:
         help="the environment of the trial: light in the left (L) or right (R) leg (required)",
     )
     _out_argument(p, files)
-    op.add_run_options(p)
+    options.add_run_options(p)
     p.add_argument(
         "--attempts",
-        default=str(an.ATTEMPTS),
+        default=str(ATTEMPTS),
         metavar="N",
         help="trials tried for a success: P1..P12 (P1..P{4N} for a team of N), then the next "
-        f"repetition (default {an.ATTEMPTS})",
+        f"repetition (default {ATTEMPTS})",
     )
     p.add_argument(
         "--allow-failure",
@@ -144,23 +144,23 @@ def _single_trial_options(p: argparse.ArgumentParser, files: str) -> None:
     )
 
 
-def _task(args: argparse.Namespace) -> tk.TaskConfig:
+def _task(args: argparse.Namespace) -> TaskConfig:
     """The analysis' trials: the postevaluation's rules of --cycles, the team and hardware
     flags, and --controller checked against GENOTYPE.json (a file unless the heuristic runs)."""
-    cycles = op.option(args, "cycles", op.positive)
-    return op.task_of(
-        args, tk.postevaluation_config(cycles), [args.genotype] if args.genotype else []
+    cycles = options.option(args, "cycles", options.positive)
+    return options.task_of(
+        args, postevaluation_config(cycles), [args.genotype] if args.genotype else []
     )
 
 
 def _single_trial(args: argparse.Namespace, analysis: str) -> jobs.Analyze:
     """analyze sound|trajectory: one trial in one environment."""
     task = _task(args)
-    env = op.env(args.env)
-    seed = op.option(args, "seed")
-    attempts = op.option(args, "attempts", op.positive)
-    extra = {"skip_cycles": op.option(args, "skip_cycles")} if analysis == "sound" else {}
-    return op.make(
+    env = options.env(args.env)
+    seed = options.option(args, "seed")
+    attempts = options.option(args, "attempts", options.positive)
+    extra = {"skip_cycles": options.option(args, "skip_cycles")} if analysis == "sound" else {}
+    return options.make(
         jobs.Analyze,
         analysis=analysis,
         genotype=args.genotype,
@@ -176,10 +176,10 @@ def _single_trial(args: argparse.Namespace, analysis: str) -> jobs.Analyze:
 def _spec(args: argparse.Namespace) -> RunSpec:
     """The trials and workers of a run of many trials (disrupt, reassign, failures), checked."""
     return RunSpec(
-        repeats=op.option(args, "repeats", op.positive),
-        seed=op.option(args, "seed"),
-        envs=op.envs(args.env),
-        workers=op.workers(args),
+        repeats=options.option(args, "repeats", options.positive),
+        seed=options.option(args, "seed"),
+        envs=options.envs(args.env),
+        workers=options.workers(args),
         scheduler=args.scheduler,
         progress=not args.quiet,
     )
@@ -188,7 +188,7 @@ def _spec(args: argparse.Namespace) -> RunSpec:
 def _disrupt(args: argparse.Namespace) -> jobs.Disrupt:
     test = "iid" if args.test.lower() == "iid" else args.test  # --test IID as iid
     task, spec = _task(args), _spec(args)
-    return op.make(
+    return options.make(
         jobs.Disrupt, genotype=args.genotype, test=test, levels=args.levels, out=args.out,
         task=task, spec=spec,
     )  # fmt: skip
@@ -196,10 +196,10 @@ def _disrupt(args: argparse.Namespace) -> jobs.Disrupt:
 
 def _reassign(args: argparse.Namespace) -> jobs.Reassign:
     task, spec = _task(args), _spec(args)
-    at = op.option(args, "at", op.positive)
+    at = options.option(args, "at", options.positive)
     if at > task.cycles:
-        raise op.CliError(f"--at must be <= --cycles ({task.cycles}), not {at}")
-    return op.make(
+        raise options.CliError(f"--at must be <= --cycles ({task.cycles}), not {at}")
+    return options.make(
         jobs.Reassign, genotype=args.genotype, at=at, to=args.to, out=args.out, task=task,
         spec=spec,
     )  # fmt: skip
@@ -207,7 +207,7 @@ def _reassign(args: argparse.Namespace) -> jobs.Reassign:
 
 def _failures(args: argparse.Namespace) -> jobs.Failures:
     task, spec = _task(args), _spec(args)
-    return op.make(jobs.Failures, genotype=args.genotype, out=args.out, task=task, spec=spec)
+    return options.make(jobs.Failures, genotype=args.genotype, out=args.out, task=task, spec=spec)
 
 
 def job(args: argparse.Namespace) -> jobs.Analyze | jobs.Disrupt | jobs.Reassign | jobs.Failures:
@@ -225,5 +225,5 @@ def run(args: argparse.Namespace) -> int:
     analysis = job(args)
     if isinstance(analysis, jobs.Disrupt):
         again = "run the same command again to continue"
-        return op.run_job(analysis, args.force, lambda: analysis.interrupted(again))
-    return op.run_job(analysis, args.force)
+        return options.run_job(analysis, args.force, lambda: analysis.interrupted(again))
+    return options.run_job(analysis, args.force)

@@ -6,8 +6,7 @@ import argparse
 import json
 import sys
 
-from swarmjoco import task as tk
-from swarmjoco.commands import options as op
+from swarmjoco.commands import options
 from swarmjoco.commands.options import CliError
 from swarmjoco.controllers import heuristic
 from swarmjoco.controllers.ctrnn import load_genotype
@@ -18,6 +17,7 @@ from swarmjoco.evaluation import (
     recorded_config,
     recorded_trials,
 )
+from swarmjoco.task import TaskConfig, preset
 
 DESCRIPTION = """\
 Run GENOTYPE.json on evolution's trials (random starts, evolution's end rules; docs/model.md,
@@ -30,11 +30,11 @@ reruns exactly those trials under the run's recorded task rules and prints exact
 fitness."""
 
 
-def register(sub: op.Subparsers) -> argparse.ArgumentParser:
-    p = op.command_parser(
+def register(sub: options.Subparsers) -> argparse.ArgumentParser:
+    p = options.command_parser(
         sub, "evaluate", "evaluate a genotype file on evolution's trials", DESCRIPTION, raw=True
     )
-    op.add_genotype_argument(p)
+    options.add_genotype_argument(p)
     p.add_argument(
         "--seeds-from",
         metavar="FILE",
@@ -65,7 +65,7 @@ def register(sub: op.Subparsers) -> argparse.ArgumentParser:
         "--cycles",
         default=None,
         metavar="N",
-        help=f"most control cycles of 0.1 s per trial (default {op.cycles_default()}, or the "
+        help=f"most control cycles of 0.1 s per trial (default {options.cycles_default()}, or the "
         "recorded run's with --seeds-from)",
     )
     p.add_argument(
@@ -81,16 +81,16 @@ def register(sub: op.Subparsers) -> argparse.ArgumentParser:
         metavar="P1..P12|random",
         help="start positions: a postevaluation start P1..P12 or random ones (default random)",
     )
-    op.add_team_options(p)
+    options.add_team_options(p)
     p.set_defaults(func=run)
     return p
 
 
 def run(args: argparse.Namespace) -> int:
-    cycles = None if args.cycles is None else op.option(args, "cycles", op.positive)
-    noise = None if args.noise is None else op.on_off(args.noise)
-    team = op.world_values(args)
-    name = op.controller(args, [args.genotype] if args.genotype else [])
+    cycles = None if args.cycles is None else options.option(args, "cycles", options.positive)
+    noise = None if args.noise is None else options.on_off(args.noise)
+    team = options.world_values(args)
+    name = options.controller(args, [args.genotype] if args.genotype else [])
     if name == "heuristic" and args.seeds_from is not None:
         raise CliError("--seeds-from reruns an evolved genotype's trials: not with --controller")
     if name != "ctrnn":
@@ -112,13 +112,13 @@ def run(args: argparse.Namespace) -> int:
         summary["seeds_from"] = recorded.path
         summary["recorded_fitness"] = recorded.fitness
     else:
-        n_trials = 12 if args.trials is None else op.option(args, "trials", op.positive)
-        seed = 0 if args.seed is None else op.option(args, "seed")
+        n_trials = 12 if args.trials is None else options.option(args, "trials", options.positive)
+        seed = 0 if args.seed is None else options.option(args, "seed")
         env = "both" if args.env is None else args.env
-        n_starts = tk.TaskConfig(**team).layout.n_starts
-        start = op.start("random" if args.start is None else args.start, n_starts=n_starts)
+        n_starts = TaskConfig(**team).layout.n_starts
+        start = options.start("random" if args.start is None else args.start, n_starts=n_starts)
         changes = {"cycles": cycles, "noise": noise, **team}
-        config = tk.preset("evolution", **{k: v for k, v in changes.items() if v is not None})
+        config = preset("evolution", **{k: v for k, v in changes.items() if v is not None})
         summary = evaluate_genotype(
             genes, n_trials=n_trials, seed=seed, env=env, config=config, start=start
         )

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from swarmjoco import jobs
 from swarmjoco.argv import error_line, flag_name
-from swarmjoco.commands import options as op
+from swarmjoco.commands import options
 from swarmjoco.geometry import CONTROL_DT
 from swarmjoco.task import POSTEVALUATION_CYCLES
 
@@ -47,13 +47,13 @@ eta_emitted, eta_IR, eta_AL, cohesive_share, al_ahead), mae_bins, mae_emitters, 
 mae_learning_rate, mae_resamples, mae_max_evaluations (cma-mae); crossover, mutation_sigma,
 mutation_indpb, nsga2_k, nsga2_archive_add, nsga2_archive_size (nsga2); validation_interval,
 validation_repeats, validation_cycles; seed, runs, generations, cpu_seconds, workers, scheduler;
-and a [task] table of the trial's {op.task_groups_text()} (docs/model.md, Task
+and a [task] table of the trial's {options.task_groups_text()} (docs/model.md, Task
 configuration). Flags override the file."""
 EPILOG = textwrap.fill(" ".join(EPILOG.split()), 96)  # one paragraph, the [task] keys included
 
 
-def register(subparsers: op.Subparsers) -> argparse.ArgumentParser:
-    p = op.command_parser(
+def register(subparsers: options.Subparsers) -> argparse.ArgumentParser:
+    p = options.command_parser(
         subparsers, "evolve", "evolve controllers (resumable)", DESCRIPTION, raw=True, epilog=EPILOG
     )
     p.add_argument(
@@ -126,7 +126,7 @@ def register(subparsers: op.Subparsers) -> argparse.ArgumentParser:
         "--cycles",
         type=int,
         metavar="N",
-        help=f"control cycles per trial (default {op.cycles_default()})",
+        help=f"control cycles per trial (default {options.cycles_default()})",
     )
     p.add_argument(
         "--validation-interval",
@@ -165,7 +165,7 @@ def register(subparsers: op.Subparsers) -> argparse.ArgumentParser:
         "antisymmetric part, CMA-ES only, the latter's first step release_ratio times smaller; "
         "docs/search.md)",
     )
-    op.add_team_options(
+    options.add_team_options(
         p, config=True, team_note="; the genotype is the same 84 genes for any team"
     )
     p.add_argument("--quiet", action="store_true", help="no progress bar (default: shown)")
@@ -175,7 +175,7 @@ def register(subparsers: op.Subparsers) -> argparse.ArgumentParser:
         help="stream the latest generation's best live to Foxglove (a WebSocket server; its "
         "first trial, Env. L, played over and over in real time; default: off)",
     )
-    op.add_server_options(p, prefix="live-")
+    options.add_server_options(p, prefix="live-")
     p.set_defaults(func=run)
     return p
 
@@ -205,7 +205,7 @@ def job(args: argparse.Namespace) -> jobs.Evolve:
     one line naming its flag)."""
     overrides = tuple((k, getattr(args, k)) for k in _SETTING_FLAGS if getattr(args, k) is not None)
     config = None if args.config is None else str(args.config)
-    task = tuple(op.world_values(args).items())
+    task = tuple(options.world_values(args).items())
     return jobs.Evolve(str(args.out), config, overrides, task, not args.quiet)
 
 
@@ -228,9 +228,9 @@ def build_settings(config: Path | None, overrides: dict):
         except evo.EvolutionError as exc:
             if error_line(exc) == message:
                 prefix = "" if message.startswith(str(config)) else f"{config}: "
-                raise op.CliError(prefix + message) from None
+                raise options.CliError(prefix + message) from None
     given = [k for k, v in overrides.items() if v is not None]
-    raise op.CliError(op.flag_message(message, given)) from None
+    raise options.CliError(options.flag_message(message, given)) from None
 
 
 def run_recipe(args: argparse.Namespace) -> int:
@@ -241,17 +241,17 @@ def run_recipe(args: argparse.Namespace) -> int:
     others = [k for k in _SETTING_FLAGS if k not in ("seed", "workers") and getattr(args, k)]
     others += [k for k in ("config", "live") if getattr(args, k)]
     if others:
-        raise op.CliError(f"{flag_name(others[0])} is set by the recipe's stages, not with "
+        raise options.CliError(f"{flag_name(others[0])} is set by the recipe's stages, not with "
                           "--recipe")  # fmt: skip
-    given = [t.flag for t in op.TASK_FLAGS if getattr(args, t.dest) is not None]
+    given = [t.flag for t in options.TASK_FLAGS if getattr(args, t.dest) is not None]
     if given:
-        raise op.CliError(f"{given[0]} is set by the recipe's stages, not with --recipe")
+        raise options.CliError(f"{given[0]} is set by the recipe's stages, not with --recipe")
     recipe = load_recipe(args.recipe)
-    seed = 0 if args.seed is None else op.integer(args.seed, "--seed")
-    workers = 1 if args.workers is None else op.positive(args.workers, "--workers")
+    seed = 0 if args.seed is None else options.integer(args.seed, "--seed")
+    workers = 1 if args.workers is None else options.positive(args.workers, "--workers")
     out = args.out if args.out is not None else Path("runs/recipe") / f"{recipe.name}-s{seed}"
     if args.cpu_hours is not None and not args.cpu_hours > 0:
-        raise op.CliError(f"--cpu-hours must be > 0, not {args.cpu_hours:g}")
+        raise options.CliError(f"--cpu-hours must be > 0, not {args.cpu_hours:g}")
     run = RecipeRun(out, recipe, seed, args.cpu_hours, workers, progress=not args.quiet)
     run.check()  # a folder of another run or recipe: refused before any work
     try:
@@ -273,13 +273,13 @@ def run(args: argparse.Namespace) -> int:
     if args.recipe is not None:
         return run_recipe(args)
     if args.cpu_hours is not None:
-        raise op.CliError("--cpu-hours is a recipe run's budget (--recipe); use --cpu-seconds")
+        raise options.CliError("--cpu-hours is a recipe run's budget (--recipe); use --cpu-seconds")
     if args.out is None:
         args.out = Path("runs/evolve")
     evolution = job(args)
     settings = build_settings(args.config, evolution.setting_overrides())  # errors: the flags
     live = (lambda s: _live_stream(args, s)) if args.live else None
-    return op.run_job(evolution, False, evolution.interrupted, settings=settings, live=live)
+    return options.run_job(evolution, False, evolution.interrupted, settings=settings, live=live)
 
 
 class _BestLive:
@@ -309,6 +309,6 @@ class _BestLive:
 
 def _live_stream(args: argparse.Namespace, settings) -> _BestLive:
     task = settings.params.task
-    server = op.open_server(args.live_host, args.live_port, "--live-port", task.layout.n)
+    server = options.open_server(args.live_host, args.live_port, "--live-port", task.layout.n)
     print(f"streaming each generation's best to Foxglove at {server.url}", file=sys.stderr)
     return _BestLive(server, task)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from swarmjoco.commands import options as op
+from swarmjoco.commands import options
 
 DESCRIPTION = """\
 Simulate one trial of GENOTYPE.json and stream it live to Foxglove, over and over until Ctrl-C:
@@ -20,25 +20,29 @@ address; anyone who can reach that address can watch (a warning says so). Ctrl-C
 stops it (exit status 130). `swarmjoco evolve --live` streams evolution's current best."""
 
 
-def register(sub: op.Subparsers) -> argparse.ArgumentParser:
-    p = op.command_parser(sub, "live", "stream one trial live to Foxglove", DESCRIPTION, raw=True)
-    op.add_genotype_and_env(p)
-    op.add_trial_options(p)
-    op.add_server_options(p)
+def register(sub: options.Subparsers) -> argparse.ArgumentParser:
+    p = options.command_parser(
+        sub, "live", "stream one trial live to Foxglove", DESCRIPTION, raw=True
+    )
+    options.add_genotype_and_env(p)
+    options.add_trial_options(p)
+    options.add_server_options(p)
     p.add_argument("--speed", default="1", metavar="X", help="multiples of real time (default 1)")
     p.set_defaults(func=run)
     return p
 
 
 def run(args: argparse.Namespace) -> int:
-    x = op.speed(args.speed)
-    trial = op.trial_from_args(args)
+    x = options.speed(args.speed)
+    trial = options.trial_from_args(args)
     from swarmjoco.trace import trace_trial
 
     log = trace_trial(**trial)
     from swarmjoco.recording import controller_sizes
 
-    server = op.open_server(args.host, args.port, "--port", log.n_robots, controller_sizes(log))
+    server = options.open_server(
+        args.host, args.port, "--port", log.n_robots, controller_sizes(log)
+    )
     print(
         f"serving {server.url}: Env. {log.env}, {log.n_cycles} cycles, end {log.result['end']}; "
         f"at {x:g}x real time, over and over; Ctrl-C stops",

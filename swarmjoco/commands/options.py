@@ -22,11 +22,10 @@ from dataclasses import dataclass, fields, replace
 from typing import Any, Protocol
 
 from swarmjoco import controllers, stopping
-from swarmjoco import task as tk
 from swarmjoco.argv import error_line, flag_name, flag_text
 from swarmjoco.geometry import ENVS
 from swarmjoco.jobs import one_trial
-from swarmjoco.task import TaskConfig, parse_start, task_fields
+from swarmjoco.task import POSTEVALUATION_CYCLES, TaskConfig, parse_start, preset, task_fields
 
 
 # ----------------------------------------------------------------------------------------------
@@ -410,7 +409,7 @@ def add_run_options(p: argparse.ArgumentParser, repeats: int | None = None) -> N
 
 def add_cycles_option(p: argparse.ArgumentParser) -> None:
     """--cycles of the postevaluation's trials (sec. 8.1: 10,000 by default)."""
-    cycles = tk.POSTEVALUATION_CYCLES
+    cycles = POSTEVALUATION_CYCLES
     p.add_argument("--cycles", default=str(cycles), metavar="N",
                    help=f"cycles per trial (default {cycles})")  # fmt: skip
 
@@ -498,8 +497,8 @@ def trial_values(args: argparse.Namespace) -> dict:
     noise = on_off(args.noise)
     if args.mode not in ("evolution", "postevaluation"):
         raise CliError(f"--mode must be evolution or postevaluation, not {args.mode!r}")
-    preset = tk.preset(args.mode, cycles=cycles, noise=noise)
-    task = task_of(args, preset, [args.genotype] if args.genotype else [])
+    mode_preset = preset(args.mode, cycles=cycles, noise=noise)
+    task = task_of(args, mode_preset, [args.genotype] if args.genotype else [])
     start(args.start, n_starts=task.layout.n_starts)
     return {"genotype": args.genotype, "env": env_, "seed": seed, "start": args.start,
             "task": task}  # fmt: skip

@@ -5,11 +5,11 @@ from __future__ import annotations
 import argparse
 
 from swarmjoco import jobs
-from swarmjoco import postevaluation as pe
-from swarmjoco import task as tk
 from swarmjoco.argv import flag_name
-from swarmjoco.commands import options as op
+from swarmjoco.commands import options
+from swarmjoco.postevaluation import PARTIAL_DIR
 from swarmjoco.runspec import POSTEVALUATION_REPEATS, RunSpec
+from swarmjoco.task import postevaluation_config
 
 # its line in swarmjoco --help
 HELP = "postevaluate genotypes on P1..P12 (paper sec. 8.1)"
@@ -19,14 +19,14 @@ DESCRIPTION = (
     "DIR/postevaluation.json, table1.md (Table 1, then the success from each start), "
     "success.png (Fig. 6) and trials.csv. "
     "Resumable: every finished chunk of trials is kept in DIR/"
-    f"{pe.PARTIAL_DIR} until the outputs are written, so after an interruption "
+    f"{PARTIAL_DIR} until the outputs are written, so after an interruption "
     "(Ctrl-C) the same command runs only the trials not done yet, with the same "
     "results as an uninterrupted run."
 )
 
 
-def register(subparsers: op.Subparsers) -> argparse.ArgumentParser:
-    p = op.command_parser(subparsers, "postevaluate", HELP, DESCRIPTION)
+def register(subparsers: options.Subparsers) -> argparse.ArgumentParser:
+    p = options.command_parser(subparsers, "postevaluate", HELP, DESCRIPTION)
     p.add_argument(
         "genotypes",
         nargs="*",
@@ -34,7 +34,7 @@ def register(subparsers: op.Subparsers) -> argparse.ArgumentParser:
         help="genotype file(s); group n. k in the table and figure is the k-th file (none with "
         "--controller heuristic)",
     )
-    op.add_controller_option(p)
+    options.add_controller_option(p)
     p.add_argument(
         "--out",
         required=True,
@@ -42,7 +42,7 @@ def register(subparsers: op.Subparsers) -> argparse.ArgumentParser:
         help="output folder (made if missing; required); existing outputs are refused "
         "unless --force",
     )
-    op.add_force(p)
+    options.add_force(p)
     p.add_argument(
         "--label",
         action="append",
@@ -50,7 +50,7 @@ def register(subparsers: op.Subparsers) -> argparse.ArgumentParser:
         help="name of a group in the table and figure, once per genotype file in order "
         "(default: each file's stem, e.g. best for run-00/best.json)",
     )
-    op.add_run_options(p, repeats=POSTEVALUATION_REPEATS)
+    options.add_run_options(p, repeats=POSTEVALUATION_REPEATS)
     p.add_argument(
         "--collisions-allowed",
         default="0",
@@ -58,7 +58,7 @@ def register(subparsers: op.Subparsers) -> argparse.ArgumentParser:
         help="a trial fails once more than N collisions are counted (default 0; the paper "
         "mentions 4; a robot-robot contact counts 2)",
     )
-    op.add_envs_option(p)
+    options.add_envs_option(p)
     p.add_argument(
         "--combine",
         nargs="+",
@@ -83,13 +83,13 @@ COMBINE_KEEPS = {"help", "genotypes", "out", "force", "label", "combine", "func"
 def combine_job(args: argparse.Namespace) -> jobs.Combine:
     """The combination --combine describes: no genotype file, no run option."""
     if args.genotypes:
-        raise op.CliError(
+        raise options.CliError(
             "--combine takes postevaluation folders, not genotype files: drop "
             + ", ".join(args.genotypes)
         )
     for dest, default in args.run_defaults.items():
         if getattr(args, dest) != default:
-            raise op.CliError(
+            raise options.CliError(
                 f"--combine runs no trial: drop {flag_name(dest)} (the combined "
                 "postevaluations keep their own settings)"
             )
@@ -102,20 +102,22 @@ def job(args: argparse.Namespace) -> jobs.Postevaluate | jobs.Combine:
     """The postevaluation the flags describe, every value checked (one line naming its flag)."""
     if args.combine is not None:
         return combine_job(args)
-    repeats = op.option(args, "repeats", op.positive)
-    cycles = op.option(args, "cycles", op.positive)
-    allowed = op.option(args, "collisions_allowed")
-    workers = op.workers(args)
-    seed = op.option(args, "seed")
-    envs = op.envs(args.env)
-    preset = tk.postevaluation_config(cycles, allowed)
-    task = op.task_of(args, preset, args.genotypes)
+    repeats = options.option(args, "repeats", options.positive)
+    cycles = options.option(args, "cycles", options.positive)
+    allowed = options.option(args, "collisions_allowed")
+    workers = options.workers(args)
+    seed = options.option(args, "seed")
+    envs = options.envs(args.env)
+    preset = postevaluation_config(cycles, allowed)
+    task = options.task_of(args, preset, args.genotypes)
     name = task.controller
     if name != "ctrnn":
         labels = args.label or [name]
         if len(labels) != 1 or not labels[0].strip():
-            raise op.CliError(f"--controller {name} is one group: give --label once, not empty")
-    return op.make(
+            raise options.CliError(
+                f"--controller {name} is one group: give --label once, not empty"
+            )
+    return options.make(
         jobs.Postevaluate,
         genotype=tuple(args.genotypes),
         out=args.out,
@@ -128,6 +130,6 @@ def job(args: argparse.Namespace) -> jobs.Postevaluate | jobs.Combine:
 def run(args: argparse.Namespace) -> int:
     postevaluation = job(args)
     if isinstance(postevaluation, jobs.Combine):
-        return op.run_job(postevaluation, args.force)
+        return options.run_job(postevaluation, args.force)
     again = "run the same command again to continue"
-    return op.run_job(postevaluation, args.force, lambda: postevaluation.interrupted(again))
+    return options.run_job(postevaluation, args.force, lambda: postevaluation.interrupted(again))

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from swarmjoco import jobs
-from swarmjoco.commands import options as op
+from swarmjoco.commands import options
 
 DESCRIPTION = """\
 Simulate one trial of GENOTYPE.json and write it as an MCAP file, log time = simulated time:
@@ -16,17 +16,17 @@ foxglove.SceneUpdate (/scene/arena, /scene/robots) for the 3D panel. `swarmjoco 
 the same channels."""
 
 
-def register(sub: op.Subparsers) -> argparse.ArgumentParser:
-    p = op.command_parser(sub, "record", "record one trial as an MCAP file", DESCRIPTION)
-    op.add_trial_arguments(p, ".mcap", "MCAP recording")
+def register(sub: options.Subparsers) -> argparse.ArgumentParser:
+    p = options.command_parser(sub, "record", "record one trial as an MCAP file", DESCRIPTION)
+    options.add_trial_arguments(p, ".mcap", "MCAP recording")
     p.set_defaults(func=run)
     return p
 
 
 def job(args: argparse.Namespace) -> jobs.Film:
     """The recording the flags describe, every value checked (one line naming its flag)."""
-    return op.make(jobs.Film, command="record", out=args.out, **op.trial_values(args))
+    return options.make(jobs.Film, command="record", out=args.out, **options.trial_values(args))
 
 
 def run(args: argparse.Namespace) -> int:
-    return op.run_job(job(args), args.force)
+    return options.run_job(job(args), args.force)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from swarmjoco import jobs
-from swarmjoco.commands import options as op
+from swarmjoco.commands import options
 
 DESCRIPTION = """\
 Simulate one trial of GENOTYPE.json and film it offscreen with MuJoCo (MUJOCO_GL=egl by default,
@@ -14,9 +14,9 @@ default, played at 10 frames/s: real time. The video plays FPS x EVERY / 10 time
 real time."""
 
 
-def register(sub: op.Subparsers) -> argparse.ArgumentParser:
-    p = op.command_parser(sub, "render", "film one trial into an MP4 video", DESCRIPTION)
-    op.add_trial_arguments(p, ".mp4", "H.264 MP4 video")
+def register(sub: options.Subparsers) -> argparse.ArgumentParser:
+    p = options.command_parser(sub, "render", "film one trial into an MP4 video", DESCRIPTION)
+    options.add_trial_arguments(p, ".mp4", "H.264 MP4 video")
     p.add_argument(
         "--width", default="640", metavar="PX", help="frame width in pixels, even (default 640)"
     )
@@ -51,18 +51,18 @@ def register(sub: op.Subparsers) -> argparse.ArgumentParser:
 def job(args: argparse.Namespace) -> jobs.Film:
     """The video the flags describe, every value checked (one line naming its flag)."""
     video = {
-        "width": op.option(args, "width", op.positive),
-        "height": op.option(args, "height", op.positive),
-        "fps": op.option(args, "fps", op.number),
-        "every": op.option(args, "every", op.positive),
+        "width": options.option(args, "width", options.positive),
+        "height": options.option(args, "height", options.positive),
+        "fps": options.option(args, "fps", options.number),
+        "every": options.option(args, "every", options.positive),
         "camera": args.camera,
-        "samples": op.option(args, "samples"),
+        "samples": options.option(args, "samples"),
     }
-    film = op.make(jobs.Film, command="render", out=args.out, **op.trial_values(args), **video,
-                   progress=True)  # fmt: skip
+    film = options.make(jobs.Film, command="render", out=args.out, **options.trial_values(args),
+                        **video, progress=True)  # fmt: skip
     film.video_options()  # checked before anything is simulated
     return film
 
 
 def run(args: argparse.Namespace) -> int:
-    return op.run_job(job(args), args.force)
+    return options.run_job(job(args), args.force)

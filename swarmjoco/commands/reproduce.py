@@ -96,12 +96,11 @@ def settings(args: argparse.Namespace):
     """The reproduction's settings, every value checked (one line naming its flag)."""
     from pathlib import Path
 
-    from swarmjoco import jobs
-    from swarmjoco import reproduction as rp
-    from swarmjoco.commands import options as op
+    from swarmjoco import jobs, reproduction
+    from swarmjoco.commands import options
 
-    sizes = {k: op.option(args, k, op.positive) for k in ("workers", "repeats", "cycles")}
-    chosen = rp.parse_steps(args.steps)
+    sizes = {k: options.option(args, k, options.positive) for k in ("workers", "repeats", "cycles")}
+    chosen = reproduction.parse_steps(args.steps)
     for flag, text, test in (("--alphas", args.alphas, "A"), ("--iid-levels", args.iid_levels,
                                                               "iid")):  # fmt: skip
         try:
@@ -121,14 +120,14 @@ def settings(args: argparse.Namespace):
             raise CliError(f"{path}: no such plan file")
         genotype: dict = {}
     else:
-        genotype = rp.read_genotype(path)
-    s = rp.Reproduction(
+        genotype = reproduction.read_genotype(path)
+    s = reproduction.Reproduction(
         genotype=path,
         out=out,
-        label=args.label or rp.default_label(path),
+        label=args.label or reproduction.default_label(path),
         alphas=args.alphas,
         iid_levels=args.iid_levels,
-        world=rp.world_values(genotype),
+        world=reproduction.world_values(genotype),
         **sizes,
     )
     return s, chosen
@@ -139,7 +138,7 @@ def is_plan(path) -> bool:
 
 
 def run(args: argparse.Namespace, prog: str = "swarmjoco reproduce") -> int:
-    from swarmjoco import reproduction as rp
+    from swarmjoco import reproduction
 
     s, chosen = settings(args)
     echo = lambda m: print(m, flush=True)  # noqa: E731
@@ -149,7 +148,7 @@ def run(args: argparse.Namespace, prog: str = "swarmjoco reproduce") -> int:
 
             run_plan_reproduction(s.genotype, s.out, s, chosen, force=args.force, echo=echo)
         else:
-            rp.run_steps(s, chosen, force=args.force, echo=echo)
+            reproduction.run_steps(s, chosen, force=args.force, echo=echo)
     except KeyboardInterrupt:
         print(f"{prog}: stopped; run the same command to resume", file=sys.stderr)
         return 130

@@ -53,25 +53,25 @@ def register(subparsers: Subparsers) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace, prog: str = "swarmjoco study") -> int:
-    from swarmjoco import plan as pl
-    from swarmjoco.commands import options as op
+    from swarmjoco import plan
+    from swarmjoco.commands import options
 
-    jobs = op.option(args, "jobs", op.positive)
+    jobs = options.option(args, "jobs", options.positive)
     if args.dry_run:
-        runs = pl.read_plan(args.plan)
-        pl.check_folders(runs)
-        for line in pl.status(runs):
+        runs = plan.read_plan(args.plan)
+        plan.check_folders(runs)
+        for line in plan.status(runs):
             print(line)
         return 0
     if args.hours is None:
         raise CliError("--hours is required (or --dry-run)")
-    hours = op.number(args.hours, "--hours")
+    hours = options.number(args.hours, "--hours")
     if not hours > 0:
         raise CliError(f"--hours must be > 0, not {args.hours}")
     # SIGINT or SIGTERM (options.stop_on_signals, also in the background): the runs are
     # stopped, their checkpoints kept, and the next call resumes them
     try:
-        pl.run_plan(args.plan, hours, jobs, echo=lambda m: print(m, flush=True))
+        plan.run_plan(args.plan, hours, jobs, echo=lambda m: print(m, flush=True))
     except KeyboardInterrupt:
         print(f"{prog}: stopped; run the same command to resume", file=sys.stderr)
         return 130

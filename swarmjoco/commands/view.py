@@ -6,7 +6,7 @@ import argparse
 import os
 import sys
 
-from swarmjoco.commands import options as op
+from swarmjoco.commands import options
 from swarmjoco.commands.options import CliError
 
 DESCRIPTION = """\
@@ -21,12 +21,12 @@ Ctrl-C or SIGTERM closes the window (exit status 130). Needs a display (e.g. Xvf
 without one)."""
 
 
-def register(sub: op.Subparsers) -> argparse.ArgumentParser:
-    p = op.command_parser(
+def register(sub: options.Subparsers) -> argparse.ArgumentParser:
+    p = options.command_parser(
         sub, "view", "watch one trial in MuJoCo's interactive viewer", DESCRIPTION, raw=True
     )
-    op.add_genotype_and_env(p)
-    op.add_trial_options(p)
+    options.add_genotype_and_env(p)
+    options.add_trial_options(p)
     p.add_argument(
         "--speed",
         default="1",
@@ -43,8 +43,8 @@ def register(sub: op.Subparsers) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
-    x = op.speed(args.speed)
-    trial = op.trial_from_args(args)
+    x = options.speed(args.speed)
+    trial = options.trial_from_args(args)
     from swarmjoco.trace import trace_trial
     from swarmjoco.viewer import check_display, watch
 

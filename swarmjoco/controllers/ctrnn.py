@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from swarmjoco import geometry as g
+from swarmjoco.geometry import CONTROL_DT, MAX_WHEEL_SPEED
 
 N_GENES = 84
 N_NEURONS = 14
@@ -25,7 +25,7 @@ SENSORY = slice(0, 6)
 INTER = slice(6, 11)
 OUTPUT = slice(11, 14)
 TAU_FIXED = 0.1  # s: sensory neurons and the motor neurons N12, N13
-DT = g.CONTROL_DT
+DT = CONTROL_DT
 
 # Gene layout (docs/model.md, Controller). Inside each weight block the source neuron is the
 # slow index.
@@ -126,8 +126,8 @@ def motor_outputs(y: np.ndarray, net: Network) -> tuple[np.ndarray, np.ndarray]:
     speed = -0.065 + 0.13 sigma(y12 or y13) (no bias); eta = sigma(y14 + beta14).
     """
     wheels = _sigmoid_inplace(np.array(y[..., 11:13]))
-    np.multiply(2.0 * g.MAX_WHEEL_SPEED, wheels, out=wheels)
-    np.add(-g.MAX_WHEEL_SPEED, wheels, out=wheels)
+    np.multiply(2.0 * MAX_WHEEL_SPEED, wheels, out=wheels)
+    np.add(-MAX_WHEEL_SPEED, wheels, out=wheels)
     eta = _sigmoid_inplace(np.add(y[..., 13], net.bias[..., None, 13]))
     return wheels, eta
 

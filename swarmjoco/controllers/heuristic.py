@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from swarmjoco import geometry as g
+from swarmjoco.geometry import MAX_WHEEL_SPEED, WHEEL_SEPARATION
 
 HEURISTIC_PARAMS = (
     "al_speed",  # m/s: R_AL's forward speed far from the light
@@ -27,7 +27,7 @@ HEURISTIC_PARAMS = (
 )
 HEURISTIC_DEFAULTS = np.array([0.04, 0.25, 10.0, 30.0, 0.06, 0.22, 1.2, 3.0, 0.85])
 _P = {name: i for i, name in enumerate(HEURISTIC_PARAMS)}
-MAX_TURN = 2.0 * g.MAX_WHEEL_SPEED / g.WHEEL_SEPARATION  # rad/s: 1.625, one wheel back, one on
+MAX_TURN = 2.0 * MAX_WHEEL_SPEED / WHEEL_SEPARATION  # rad/s: 1.625, one wheel back, one on
 BURST_TURN = 0.5 * MAX_TURN  # rad/s: R_AL's turn away from the light
 SPIN_TURN = 0.5 * MAX_TURN  # rad/s: turning on the spot while the light or the sound is lost
 MEMORY = 0.3  # weight of the new S1 + S2 in an R_IR's running memory of it
@@ -59,9 +59,9 @@ class HeuristicParams:
 def wheel_speeds(v: np.ndarray, omega: np.ndarray) -> np.ndarray:
     """Wheel speeds (..., 2) m/s of a forward speed v (m/s) and a turn rate omega (rad/s, CCW),
     clipped to [-0.065, 0.065] (docs/model.md, Drive: omega = (v_r - v_l) / L)."""
-    half = 0.5 * g.WHEEL_SEPARATION * omega
+    half = 0.5 * WHEEL_SEPARATION * omega
     wheels = np.stack([v - half, v + half], axis=-1)
-    return np.clip(wheels, -g.MAX_WHEEL_SPEED, g.MAX_WHEEL_SPEED)
+    return np.clip(wheels, -MAX_WHEEL_SPEED, MAX_WHEEL_SPEED)
 
 
 class Heuristic:

@@ -14,13 +14,13 @@ from collections.abc import Mapping
 import numpy as np
 from gymnasium import spaces
 
-from swarmjoco import task as tk
 from swarmjoco.envs import episodes as ep
 from swarmjoco.envs import spaces as sp
 from swarmjoco.envs.frames import Frames
 from swarmjoco.envs.multiagent import check_render_mode
 from swarmjoco.errors import Param, ParameterError
 from swarmjoco.geometry import ENVS
+from swarmjoco.task import TaskConfig
 
 
 class BatchTaskEnv:
@@ -44,7 +44,7 @@ class BatchTaskEnv:
         n: int,
         render_mode: str | None = None,
         render_size: tuple[int, int] = (640, 480),
-        config: tk.TaskConfig | None = None,
+        config: TaskConfig | None = None,
         **task,
     ):
         if isinstance(n, bool) or not isinstance(n, int) or n < 1:
@@ -104,12 +104,12 @@ class BatchTaskEnv:
             )
         eps = self._episodes
         rewards = eps.step(actions)
-        nr = self.layout.n
+        n_robots = self.layout.n
         return (
             self._observations(),
-            _per_agent(rewards, nr),
-            _per_agent(eps.terminated(), nr),
-            _per_agent(eps.truncated(), nr),
+            _per_agent(rewards, n_robots),
+            _per_agent(eps.terminated(), n_robots),
+            _per_agent(eps.truncated(), n_robots),
             self._info(),
         )
 

@@ -13,10 +13,10 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from swarmjoco import task as tk
 from swarmjoco.envs import spaces as sp
 from swarmjoco.envs.frames import RENDER_FPS
 from swarmjoco.envs.multiagent import RENDER_MODES, ParallelTaskEnv
+from swarmjoco.task import TaskConfig
 
 
 class CentralTaskEnv(gymnasium.Env):
@@ -34,7 +34,7 @@ class CentralTaskEnv(gymnasium.Env):
         self,
         render_mode: str | None = None,
         render_size: tuple[int, int] = (640, 480),
-        config: tk.TaskConfig | None = None,
+        config: TaskConfig | None = None,
         flat_actions: bool = False,
         **task,
     ):

@@ -18,38 +18,38 @@ from dataclasses import replace
 
 import numpy as np
 
-from swarmjoco import engine as en
-from swarmjoco import task as tk
-from swarmjoco import team as tm
+from swarmjoco.engine import Engine, Trial, process_engine
 from swarmjoco.envs import spaces as sp
 from swarmjoco.errors import Param, ParameterError
 from swarmjoco.evaluation import evaluation_trials
 from swarmjoco.geometry import ENVS
 from swarmjoco.stepping import Stepping
+from swarmjoco.task import END_NAMES, TIME, TIMEOUT, TaskConfig, parse_start, preset, task_fields
+from swarmjoco.team import Layout
 
 # An episode that ends at the cycle limit is truncated; every other end is a termination
-TRUNCATIONS = (tk.TIME, tk.TIMEOUT)
+TRUNCATIONS = (TIME, TIMEOUT)
 RESET_OPTIONS = ("env", "start")
 # The environments' own stream (which environment, the next episodes' seeds), from an entropy no
 # trial's streams share (those are SeedSequence(trial seed) and its children)
 EPISODE_ENTROPY = int.from_bytes(hashlib.sha256(b"swarmjoco envs episodes").digest()[:16], "little")
 
 
-def task_config(config: tk.TaskConfig | None = None, **fields) -> tk.TaskConfig:
+def task_config(config: TaskConfig | None = None, **fields) -> TaskConfig:
     """The task of an environment: `config`, or the preset rules of `mode` (evolution's, or with
     mode="postevaluation" the postevaluation's: task.preset), with the TaskConfig `fields` given.
 
     `controller` must stay the default: the agents' actions drive the robots (a controller runs
     as their policy: swarmjoco.envs.ControllerPolicy).
     """
-    known = {f.name for f in tk.task_fields()}
+    known = {f.name for f in task_fields()}
     for name in fields:
         if name not in known:
             raise ParameterError(
                 Param(name), f" is not a task field: the fields are {', '.join(sorted(known))}"
             )
     if config is None:
-        config = tk.preset(fields.pop("mode", "evolution"), **fields)
+        config = preset(fields.pop("mode", "evolution"), **fields)
     elif fields:
         config = replace(config, **fields)
     if config.controller != "ctrnn":
@@ -62,7 +62,7 @@ def task_config(config: tk.TaskConfig | None = None, **fields) -> tk.TaskConfig:
 
 
 def parse_options(
-    options: Mapping | None, layout: tm.Layout, envs: Sequence[str] = ENVS
+    options: Mapping | None, layout: Layout, envs: Sequence[str] = ENVS
 ) -> tuple[str | None, int | None]:
     """The environment ("L", "R"; None: drawn) and start index (None: random) of reset options
     {"env": ..., "start": "P1".."P{4N}" or "random"}; other keys are warned about and unused."""
@@ -85,7 +85,7 @@ def parse_options(
             Param("start"), f" must be 'P1'..'P{layout.n_starts}' or 'random', not {start!r}"
         )
     try:
-        return env, tk.parse_start(start, layout.n_starts)
+        return env, parse_start(start, layout.n_starts)
     except ValueError as exc:
         raise ParameterError(Param("start"), f": {exc}") from None
 
@@ -119,17 +119,17 @@ class EpisodeSeeds:
 
 def single_trial(
     seeds: EpisodeSeeds, seed: int | None, env: str | None, start: int | None
-) -> en.Trial:
+) -> Trial:
     """One episode's trial: engine seed `seed` (or the next drawn), `env` (or drawn), `start`.
     The environment is drawn either way, so that the next episodes do not depend on `env`."""
     trial_seed = seeds.next(seed)
     drawn = seeds.env()
-    return en.Trial(0, env or drawn, trial_seed, start)
+    return Trial(0, env or drawn, trial_seed, start)
 
 
 def batch_trials(
     seeds: EpisodeSeeds, n: int, seed: int | None, env: str | None, start: int | None
-) -> list[en.Trial]:
+) -> list[Trial]:
     """n episodes' trials: those of `swarmjoco evaluate --seed S --trials n` (the first half
     in Env. L unless `env` says one; evaluation.evaluation_trials), S = `seed` or the next
     drawn."""
@@ -143,22 +143,22 @@ class Episodes:
     episode that has ended keeps its last values, takes no more actions and earns no reward.
     """
 
-    def __init__(self, config: tk.TaskConfig, engine: en.Engine | None = None):
+    def __init__(self, config: TaskConfig, engine: Engine | None = None):
         self.config = config
         self.layout = config.layout
         self.kinds = sp.observation_kinds(self.layout)
-        self.engine = engine or en.process_engine()
-        self.trials: list[en.Trial] = []
+        self.engine = engine or process_engine()
+        self.trials: list[Trial] = []
         self.stepping: Stepping | None = None
 
-    def start(self, trials: Sequence[en.Trial]) -> None:
+    def start(self, trials: Sequence[Trial]) -> None:
         """Start the episodes of `trials`."""
         st = self.stepping = self.engine.start(trials, self.config)
         self.trials = list(trials)
-        n, nr = len(trials), self.layout.n
+        n, n_robots = len(trials), self.layout.n
         self.inputs = st.inputs.copy()  # (n, N, 6) the network inputs of the next cycle
         self.pose = st.pose.copy()  # (n, N, 3) at the start of the next cycle
-        self.eta_heard = np.zeros((n, nr))  # what the loudspeakers sound in the next cycle
+        self.eta_heard = np.zeros((n, n_robots))  # what the loudspeakers sound in the next cycle
         self.cycle = np.zeros(n, dtype=int)  # cycles run
         self.end = np.full(n, -1)  # end code (task.END_NAMES) once ended
         self.fitness = np.zeros(n)  # F_t, cm
@@ -216,7 +216,7 @@ class Episodes:
 
     def truncated(self) -> np.ndarray:
         """(n,) whether each episode ended at the cycle limit."""
-        return (self.end == tk.TIME) | (self.end == tk.TIMEOUT)  # TRUNCATIONS
+        return (self.end == TIME) | (self.end == TIMEOUT)  # TRUNCATIONS
 
     def info(self, i: int) -> dict:
         """Episode i's state: its trial, the cycles run, the end cause (None while it runs;
@@ -228,7 +228,7 @@ class Episodes:
             "seed": trial.seed,
             "start": "random" if trial.start is None else f"P{trial.start + 1}",
             "cycle": int(self.cycle[i]),
-            "end": tk.END_NAMES[end] if end >= 0 else None,
+            "end": END_NAMES[end] if end >= 0 else None,
             "fitness": float(self.fitness[i]),
             "gain_sum": float(self.gain_sum[i]),
             "K": float(self.K[i]),

@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from swarmjoco import geometry as g
 from swarmjoco import rendering as rd
-from swarmjoco import team as tm
 from swarmjoco.figures import robot_rgba
+from swarmjoco.geometry import CONTROL_DT
+from swarmjoco.team import Layout
 
 RENDER_FPS = 10  # one frame per control cycle of 0.1 s is real time
 
@@ -22,7 +22,7 @@ def frame_text(
     env: str, cycle: int, collisions: int, kinds: tuple[str, ...], eta: np.ndarray, width: int
 ) -> list[rd.Line]:
     """The text band of the state at the start of cycle `cycle` (after `cycle - 1` cycles)."""
-    time = (cycle - 1) * g.CONTROL_DT
+    time = (cycle - 1) * CONTROL_DT
     side = "left" if env == "L" else "right"
     head = f"t = {time:6.1f} s   cycle {cycle}   C = {collisions}   Env. {env} (light {side})"
     lines: list[rd.Line] = [head]
@@ -46,7 +46,7 @@ class Frames:
         is chosen when MuJoCo is first imported: set it, e.g. to osmesa, before that).
     """
 
-    def __init__(self, layout: tm.Layout, size: tuple[int, int] = (640, 480)):
+    def __init__(self, layout: Layout, size: tuple[int, int] = (640, 480)):
         width, height = size
         self.layout = layout
         self.options = rd.VideoOptions(width=width, height=height)

@@ -15,11 +15,11 @@ from gymnasium import spaces
 from pettingzoo import AECEnv, ParallelEnv
 from pettingzoo.utils import parallel_to_aec
 
-from swarmjoco import task as tk
 from swarmjoco.envs import episodes as ep
 from swarmjoco.envs import spaces as sp
 from swarmjoco.envs.frames import RENDER_FPS, Frames
 from swarmjoco.errors import Param, ParameterError
+from swarmjoco.task import TaskConfig
 
 NAME = "swarmjoco_tuci2008_v0"
 RENDER_MODES = ("rgb_array",)
@@ -70,7 +70,7 @@ class ParallelTaskEnv(ParallelEnv):
         self,
         render_mode: str | None = None,
         render_size: tuple[int, int] = (640, 480),
-        config: tk.TaskConfig | None = None,
+        config: TaskConfig | None = None,
         **task,
     ):
         self.config = ep.task_config(config, **task)
@@ -134,7 +134,9 @@ class ParallelTaskEnv(ParallelEnv):
 
     def _observations(self) -> dict[str, np.ndarray]:
         observed = self._episodes.observations()
-        return {a: o[0] for a, o in zip(self.possible_agents, observed, strict=True)}
+        return {
+            a: observation[0] for a, observation in zip(self.possible_agents, observed, strict=True)
+        }
 
     def _infos(self) -> dict[str, dict]:
         return {a: self._episodes.info(0) for a in self.possible_agents}

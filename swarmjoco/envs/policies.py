@@ -14,11 +14,11 @@ from collections.abc import Callable, Mapping
 
 import numpy as np
 
-from swarmjoco import controllers as cs
-from swarmjoco import team as tm
+from swarmjoco import controllers
 from swarmjoco.controllers import heuristic
 from swarmjoco.envs import spaces as sp
 from swarmjoco.envs.multiagent import ParallelTaskEnv
+from swarmjoco.team import PAPER, Layout
 
 Policy = Callable[[Mapping[str, np.ndarray]], Mapping[str, np.ndarray]]
 
@@ -37,8 +37,8 @@ class ControllerPolicy:
     potentials) is kept between calls and cleared by `reset`, at every episode's start.
     """
 
-    def __init__(self, name: str, params=None, layout: tm.Layout = tm.PAPER):
-        self.controller = cs.get(name)
+    def __init__(self, name: str, params=None, layout: Layout = PAPER):
+        self.controller = controllers.get(name)
         if params is None:
             if name != "heuristic":
                 raise ValueError(f"the {name} controller needs its parameters (84 genes)")
@@ -68,7 +68,9 @@ class ControllerPolicy:
     def __call__(self, observations: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         observed = [np.asarray(observations[a], dtype=float) for a in self.names]
         single = observed[0].ndim == 1
-        inputs = sp.network_inputs([o.reshape(-1, o.shape[-1]) for o in observed], self.kinds)
+        inputs = sp.network_inputs(
+            [observation.reshape(-1, observation.shape[-1]) for observation in observed], self.kinds
+        )
         actions = self.act(inputs)
         return {a: actions[0, i] if single else actions[:, i] for i, a in enumerate(self.names)}
 

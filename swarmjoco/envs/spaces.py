@@ -15,8 +15,8 @@ from collections.abc import Sequence
 import numpy as np
 from gymnasium import spaces
 
-from swarmjoco import geometry as g
-from swarmjoco import team as tm
+from swarmjoco import geometry
+from swarmjoco.team import Layout
 
 # What each value of an observation is, by the robot's type (docs/model.md, Sensors)
 OBSERVATION_NAMES = {
@@ -42,13 +42,13 @@ ACTION_NAMES = ("left wheel speed (m/s)", "right wheel speed (m/s)", "eta emitte
 # The global state (for centralised critics): per robot x, y (m), heading (rad, in [-pi, pi]) and
 # the eta its loudspeaker sounds; robot centres stay inside the arena's free space
 STATE_NAMES = ("x", "y", "heading", "eta heard")
-STATE_LOW = np.array([-g.CORRIDOR_X, g.LEG_END_Y, -np.pi, 0.0])
-STATE_HIGH = np.array([g.CORRIDOR_X, g.CORRIDOR_Y, np.pi, 1.0])
-ACTION_LOW = np.array([-g.MAX_WHEEL_SPEED, -g.MAX_WHEEL_SPEED, 0.0])
-ACTION_HIGH = np.array([g.MAX_WHEEL_SPEED, g.MAX_WHEEL_SPEED, 1.0])
+STATE_LOW = np.array([-geometry.CORRIDOR_X, geometry.LEG_END_Y, -np.pi, 0.0])
+STATE_HIGH = np.array([geometry.CORRIDOR_X, geometry.CORRIDOR_Y, np.pi, 1.0])
+ACTION_LOW = np.array([-geometry.MAX_WHEEL_SPEED, -geometry.MAX_WHEEL_SPEED, 0.0])
+ACTION_HIGH = np.array([geometry.MAX_WHEEL_SPEED, geometry.MAX_WHEEL_SPEED, 1.0])
 
 
-def observation_kinds(layout: tm.Layout) -> tuple[str, ...]:
+def observation_kinds(layout: Layout) -> tuple[str, ...]:
     """The observation of each robot: "AL" for a robot that is R_AL all the trial, else "IR".
 
     With a role change (docs/model.md, Teams and hardware) a robot whose type changes observes
@@ -91,8 +91,8 @@ def observations(inputs: np.ndarray, kinds: Sequence[str]) -> list[np.ndarray]:
 def network_inputs(observed: Sequence[np.ndarray], kinds: Sequence[str]) -> np.ndarray:
     """The network inputs (..., N, 6) that the robots' observations (each (..., d)) come from."""
     cols = [
-        np.asarray(o, dtype=float)[..., OBSERVATION_COLUMNS[k]]
-        for o, k in zip(observed, kinds, strict=True)
+        np.asarray(observation, dtype=float)[..., OBSERVATION_COLUMNS[k]]
+        for observation, k in zip(observed, kinds, strict=True)
     ]
     return np.stack(cols, axis=-2)
 

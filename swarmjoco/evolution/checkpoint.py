@@ -41,7 +41,7 @@ from typing import Any
 import numpy as np
 
 import swarmjoco
-from swarmjoco import symmetry as sym
+from swarmjoco import symmetry
 from swarmjoco.controllers import ctrnn
 from swarmjoco.errors import Param, parts
 from swarmjoco.evolution.params import (
@@ -501,7 +501,7 @@ def load_checkpoint(path: Path) -> RunState:
         ) from None
     n = st.identity.get("population")
     problems = []
-    dim = sym.search_dimension(st.identity.get("symmetry", "none"))  # the GA's searched genes
+    dim = symmetry.search_dimension(st.identity.get("symmetry", "none"))  # the GA's searched genes
     if isinstance(st.optimiser, GAState) and population.shape != (n, dim):
         problems.append(f"population shape {population.shape}")
     if len(st.history_best) != st.generation or len(st.history_mean) != st.generation:

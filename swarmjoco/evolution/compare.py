@@ -20,7 +20,6 @@ from pathlib import Path
 
 import numpy as np
 
-from swarmjoco import task as tk
 from swarmjoco.errors import Param
 from swarmjoco.evolution.checkpoint import read_meta
 from swarmjoco.evolution.params import EvolutionError, EvolutionParams, genotype_digest
@@ -29,6 +28,7 @@ from swarmjoco.evolution.run import CHECKPOINT, LOG, log_file, read_log, validat
 from swarmjoco.figures import legend_entry, save_png
 from swarmjoco.geometry import ENVS
 from swarmjoco.io import atomic_write_text
+from swarmjoco.task import EVOLUTION
 
 THRESHOLDS = (0.5, 0.8, 0.9)
 RECIPE_EVENTS = "recipe.jsonl"  # a recipe run's folder (swarmjoco.evolution.recipe_run)
@@ -226,7 +226,7 @@ def setting_of(identity: dict) -> str:
         for k, v in identity.items()
         if k not in NOT_SETTING and v != default.get(k)  # keys absent by default too
     ]
-    paper = tk.EVOLUTION.to_dict()
+    paper = EVOLUTION.to_dict()
     diffs += [f"{k}={_value(v)}" for k, v in identity.get("task", {}).items() if paper.get(k) != v]
     return f"{algo} ({', '.join(diffs)})" if diffs else algo
 

@@ -15,9 +15,18 @@ from dataclasses import dataclass
 import numpy as np
 
 from swarmjoco import engine
-from swarmjoco import task as tk
 from swarmjoco.evolution.params import FITNESS_OVER_ENVS, EvolutionError, check_choice
 from swarmjoco.parallel import ChunkResult, TrialJob, run_chunk, run_jobs
+from swarmjoco.task import (
+    EVOLUTION,
+    EVOLUTION_ENDS,
+    LEFT_LEG,
+    LEG_NAMES,
+    RIGHT_LEG,
+    TaskConfig,
+    end_counts,
+    turn_contingency,
+)
 
 
 def genotype_fitness(trial_fitness: Sequence[float], over_envs: str = "mean") -> float:
@@ -37,7 +46,7 @@ def environment_means(trial_fitness: Sequence[float]) -> tuple[float, float]:
     return math.fsum(trial_fitness[:half]) / half, math.fsum(trial_fitness[half:]) / (k - half)
 
 
-def evaluate_chunk(genotypes, trials, config: tk.TaskConfig, perturbation=None) -> ChunkResult:
+def evaluate_chunk(genotypes, trials, config: TaskConfig, perturbation=None) -> ChunkResult:
     """The worker task of a generation's evaluation: parallel.run_chunk under the name that
     swarmjoco.progress shows as "evaluating"."""
     return run_chunk(genotypes, trials, config, perturbation)
@@ -62,7 +71,7 @@ class Evaluation:
 def evaluate(
     genes: np.ndarray,
     seeds: Sequence[int],
-    config: tk.TaskConfig,
+    config: TaskConfig,
     map_fn=map,
     chunks=1,
     over_envs: str = "mean",
@@ -113,7 +122,7 @@ def leg_shares(first_leg: np.ndarray) -> np.ndarray:
     cols = []
     for env in ("L", "R"):
         legs = first_leg[:, envs == env]
-        cols += [np.mean(legs == tk.LEFT_LEG, axis=1), np.mean(legs == tk.RIGHT_LEG, axis=1)]
+        cols += [np.mean(legs == LEFT_LEG, axis=1), np.mean(legs == RIGHT_LEG, axis=1)]
     return np.stack(cols, axis=1)
 
 
@@ -121,9 +130,9 @@ def descriptors(ev: Evaluation, layout=None) -> dict[str, np.ndarray]:
     """Per genotype (arrays of n) the behaviour descriptors of its trials (docs/model.md,
     Behaviour descriptors): turn contingency c, mean emitted eta (all robots, R_IR, R_AL),
     share of cohesive cycles, R_AL's lead towards the light (m) and the first-leg shares."""
-    layout = layout or tk.EVOLUTION.layout
+    layout = layout or EVOLUTION.layout
     k = ev.first_leg.shape[1]
-    out = {"turn_contingency": tk.turn_contingency(ev.first_leg, trial_envs(k))}
+    out = {"turn_contingency": turn_contingency(ev.first_leg, trial_envs(k))}
     out["eta_emitted"] = ev.eta.mean(axis=(1, 2))
     for kind, robots in (("IR", layout.ir), ("AL", layout.al)):
         out[f"eta_{kind}"] = (
@@ -145,15 +154,13 @@ def behaviour(ev: Evaluation, i: int, layout=None) -> dict:
     from swarmjoco.evolution.validation import mean_eta_by_kind
 
     out = {
-        "best_eta_emitted": mean_eta_by_kind(ev.eta[i], layout or tk.EVOLUTION.layout),
-        "best_ends": tk.end_counts(ev.end[i], tk.EVOLUTION_ENDS),
+        "best_eta_emitted": mean_eta_by_kind(ev.eta[i], layout or EVOLUTION.layout),
+        "best_ends": end_counts(ev.end[i], EVOLUTION_ENDS),
     }
     if ev.first_leg is not None:
         envs = trial_envs(ev.first_leg.shape[1])
         legs = {
-            env: {
-                n: int(np.sum(ev.first_leg[i, envs == env] == c)) for c, n in tk.LEG_NAMES.items()
-            }
+            env: {n: int(np.sum(ev.first_leg[i, envs == env] == c)) for c, n in LEG_NAMES.items()}
             for env in ("L", "R")
         }
         d = descriptors(Evaluation(**{**ev.__dict__, **_row(ev, i)}), layout)

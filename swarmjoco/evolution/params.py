@@ -15,10 +15,10 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from swarmjoco import symmetry as sym
-from swarmjoco import task as tk
 from swarmjoco.controllers import ctrnn
 from swarmjoco.errors import ParameterError
+from swarmjoco.symmetry import SYMMETRIES, search_dimension
+from swarmjoco.task import EVOLUTION, POSTEVALUATION_CYCLES, TaskConfig, task_fields
 
 ALGORITHMS = ("ga", "cmaes", "openai-es", "cma-mae", "nsga2")
 RESTARTS = ("none", "ipop", "bipop")
@@ -150,15 +150,15 @@ class EvolutionParams:
     nsga2_k: int = 15  # nearest neighbours of the behavioural-diversity objective
     nsga2_archive_add: int = 2  # offspring added to the behaviour archive per generation
     nsga2_archive_size: int = 1000  # the archive keeps its newest entries
-    task: tk.TaskConfig = tk.EVOLUTION
+    task: TaskConfig = EVOLUTION
 
     def __post_init__(self) -> None:
         check_choice("algorithm", self.algorithm, ALGORITHMS)
-        check_choice("symmetry", self.symmetry, sym.SYMMETRIES)
+        check_choice("symmetry", self.symmetry, SYMMETRIES)
         if self.population is None:
             default = DEFAULT_POPULATION[self.algorithm]
             if self.algorithm == "cmaes":  # pycma's 4 + floor(3 ln n) for the searched n
-                default = 4 + int(3 * math.log(sym.search_dimension(self.symmetry)))
+                default = 4 + int(3 * math.log(search_dimension(self.symmetry)))
             object.__setattr__(self, "population", default)
         check_int("population", self.population, 2)
         check_float("release_ratio", self.release_ratio, 0.0, 1.0, open_low=True)
@@ -200,7 +200,7 @@ class EvolutionParams:
         check_float("es_weight_decay", self.es_weight_decay, 0.0)
         self._check_cma_mae()
         self._check_nsga2()
-        if not isinstance(self.task, tk.TaskConfig):
+        if not isinstance(self.task, TaskConfig):
             raise EvolutionError("task must be a swarmjoco.task.TaskConfig")
         if self.task.mode != "evolution":
             raise EvolutionError(f"task.mode must be 'evolution' to evolve, not {self.task.mode!r}")
@@ -348,7 +348,7 @@ class ValidationParams:
 
     interval: float = 900.0  # nominal evaluation CPU-seconds between two validations; 0: never
     repeats: int = 4  # of each start P1..P12 in each environment (96 trials)
-    cycles: int = tk.POSTEVALUATION_CYCLES  # per validation trial (the postevaluation's length)
+    cycles: int = POSTEVALUATION_CYCLES  # per validation trial (the postevaluation's length)
 
     def __post_init__(self) -> None:
         check_float("validation_interval", self.interval, 0.0)
@@ -418,7 +418,7 @@ class Settings:
 PARAM_KEYS = tuple(f.name for f in fields(EvolutionParams) if f.name != "task")
 VALIDATION_KEYS = {f"validation_{f.name}": f.name for f in fields(ValidationParams)}
 SETTING_KEYS = ("seed", "runs", "generations", "cpu_seconds", "workers", "scheduler")
-TASK_KEYS = tuple(f.name for f in tk.task_fields())  # the keys of a config's [task] table
+TASK_KEYS = tuple(f.name for f in task_fields())  # the keys of a config's [task] table
 
 
 def read_config(path: str | Path) -> dict:
@@ -486,11 +486,11 @@ def build_settings(config: str | Path | None = None, overrides: dict | None = No
             raw[key] = value
         else:
             raise EvolutionError(f"unknown setting {key!r}")
-    for f in tk.task_fields():  # TOML's true/false, not 1/0, for the switches
+    for f in task_fields():  # TOML's true/false, not 1/0, for the switches
         if isinstance(f.default, bool) and f.name in task and not isinstance(task[f.name], bool):
             raise EvolutionError(f"task.{f.name} must be true or false, not {task[f.name]!r}")
     try:
-        task_config = replace(tk.EVOLUTION, **task)
+        task_config = replace(EVOLUTION, **task)
     except (TypeError, ValueError) as exc:
         raise EvolutionError(f"task: {exc}") from None
     params = EvolutionParams(**{k: raw[k] for k in PARAM_KEYS if k in raw}, task=task_config)

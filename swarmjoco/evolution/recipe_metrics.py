@@ -10,10 +10,10 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from swarmjoco import postevaluation as pe
-from swarmjoco.evolution import validation as vl
 from swarmjoco.evolution.params import NOMINAL_TRIAL_CYCLE_SECONDS
 from swarmjoco.evolution.run import POSTEVALUATIONS, RunFolder
+from swarmjoco.evolution.validation import generation_files, read_postevaluated, report_success
+from swarmjoco.postevaluation import OUTPUT_FILES
 
 
 def nominal_hours(trial_cycles: float) -> float:
@@ -24,7 +24,7 @@ def nominal_hours(trial_cycles: float) -> float:
 def postevaluated_cycles(stage_dir: Path) -> int:
     """Trial-cycles of the stage's finished selection postevaluations."""
     total = 0
-    for _g, path in vl.generation_files(stage_dir / POSTEVALUATIONS, pe.OUTPUT_FILES["json"]):
+    for _g, path in generation_files(stage_dir / POSTEVALUATIONS, OUTPUT_FILES["json"]):
         total += int(json.loads(path.read_text()).get("trial_cycles", 0))
     return total
 
@@ -34,7 +34,7 @@ def stage_metrics(folder: RunFolder, stage_dir: Path) -> dict[str, float]:
     st = folder.state
     champion = st.champion
     validated = min(champion["validation"]["success"].values()) if champion else 0.0
-    postevaluated = vl.read_postevaluated(stage_dir / POSTEVALUATIONS)
+    postevaluated = read_postevaluated(stage_dir / POSTEVALUATIONS)
     best, since = -1.0, 0
     for point in folder.points:
         w = min(point["champion"]["success"].values())
@@ -53,7 +53,7 @@ def stage_measured(folder: RunFolder, stage_dir: Path) -> dict[str, float]:
     """A stage's measured costs: evaluation and validation CPU-seconds (thread time, as a
     run's log), and its postevaluations' wall seconds (CPU with one worker)."""
     wall = 0.0
-    for _g, path in vl.generation_files(stage_dir / POSTEVALUATIONS, pe.OUTPUT_FILES["json"]):
+    for _g, path in generation_files(stage_dir / POSTEVALUATIONS, OUTPUT_FILES["json"]):
         wall += float(json.loads(path.read_text()).get("elapsed_s", 0.0))
     st = folder.state
     return {
@@ -64,8 +64,8 @@ def stage_measured(folder: RunFolder, stage_dir: Path) -> dict[str, float]:
 
 
 def selection_success(stage_dir: Path, generation: int) -> dict[str, float]:
-    report = stage_dir / POSTEVALUATIONS / f"gen-{generation:05d}" / pe.OUTPUT_FILES["json"]
-    return vl.report_success(report)
+    report = stage_dir / POSTEVALUATIONS / f"gen-{generation:05d}" / OUTPUT_FILES["json"]
+    return report_success(report)
 
 
 def best_group(ended: list[dict]) -> dict | None:

@@ -11,12 +11,12 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from swarmjoco import postevaluation as pe
-from swarmjoco.evolution import validation as vl
 from swarmjoco.evolution.recipe_metrics import nominal_hours
 from swarmjoco.evolution.run import LOG, POSTEVALUATIONS, read_log, run_directory
+from swarmjoco.evolution.validation import generation_files
 from swarmjoco.figures import save_png
 from swarmjoco.io import atomic_write_text, write_json
+from swarmjoco.postevaluation import OUTPUT_FILES
 
 REPORT = "report.json"
 REPORT_MD = "report.md"
@@ -33,7 +33,7 @@ def stage_points(out: Path, end: dict, x0: float) -> dict:
     log = read_log(run_directory(stage_dir, 0) / LOG)[: int(end["generations"])]
     post = {
         g: json.loads(p.read_text())
-        for g, p in vl.generation_files(stage_dir / POSTEVALUATIONS, pe.OUTPUT_FILES["json"])
+        for g, p in generation_files(stage_dir / POSTEVALUATIONS, OUTPUT_FILES["json"])
     }
     points, marks, validation_cycles = [], [], 0
     for rec in log:

@@ -43,11 +43,8 @@ from pathlib import Path
 
 import numpy as np
 
-from swarmjoco import postevaluation as pe
-from swarmjoco import seeds
-from swarmjoco import task as tk
+from swarmjoco import postevaluation, seeds
 from swarmjoco.controllers import ctrnn
-from swarmjoco.evolution import validation as vl
 from swarmjoco.evolution.checkpoint import read_meta
 from swarmjoco.evolution.params import EvolutionError, build_settings
 from swarmjoco.evolution.recipe import PREVIOUS, Recipe, RecipeError, Stage
@@ -76,9 +73,11 @@ from swarmjoco.evolution.run import (
     read_log,
     run_directory,
 )
+from swarmjoco.evolution.validation import read_postevaluated, report_success
 from swarmjoco.io import atomic_write_bytes, atomic_write_text
 from swarmjoco.parallel import evaluation_map
 from swarmjoco.runspec import RunSpec
+from swarmjoco.task import postevaluation_config
 
 EVENTS = "recipe.jsonl"
 RECIPE_COPY = "recipe.toml"
@@ -449,7 +448,7 @@ class RecipeRun:
         if min(champion["validation"]["success"].values()) < self.recipe.postevaluate_at:
             return
         out = place.folder / POSTEVALUATIONS / f"gen-{int(champion['generation']):05d}"
-        if (out / pe.OUTPUT_FILES["json"]).exists():
+        if (out / postevaluation.OUTPUT_FILES["json"]).exists():
             return
         kept = out / KEPT
         if not kept.exists():
@@ -474,13 +473,13 @@ class RecipeRun:
         """A full postevaluation into `out` (resumable); its success per environment."""
         genes, _ = ctrnn.load_genotype(genotype)
         source = str(genotype.relative_to(self.out))  # the same whatever the folder is called
-        genotypes = [pe.Genotype(genes, label, source)]
-        config = tk.postevaluation_config(self.recipe.postevaluation_cycles, **task.group("world"))
+        genotypes = [postevaluation.Genotype(genes, label, source)]
+        config = postevaluation_config(self.recipe.postevaluation_cycles, **task.group("world"))
         spec = RunSpec(repeats=self.recipe.postevaluation_repeats, seed=seed, workers=self.workers)
-        report, rows = pe.postevaluate(genotypes, config, spec, resume=out)
-        pe.write_postevaluation(report, rows, out)
-        pe.discard_partial(out)
-        return vl.report_success(out / pe.OUTPUT_FILES["json"])
+        report, rows = postevaluation.postevaluate(genotypes, config, spec, resume=out)
+        postevaluation.write_postevaluation(report, rows, out)
+        postevaluation.discard_partial(out)
+        return report_success(out / postevaluation.OUTPUT_FILES["json"])
 
     # -- the end -------------------------------------------------------------------------------
     def _finish(self, why: str) -> list[str]:
@@ -533,7 +532,7 @@ class RecipeRun:
         rates = self._postevaluate(
             genes_file, out, label, self.recipe.held_apart_seed, self._stage_task(end)
         )
-        report = json.loads((out / pe.OUTPUT_FILES["json"]).read_text())
+        report = json.loads((out / postevaluation.OUTPUT_FILES["json"]).read_text())
         event = {
             "event": "held_apart",
             "group": label,
@@ -583,7 +582,7 @@ def stage_group(folder: RunFolder, stage_dir: Path) -> dict | None:
     """A stage's group, the one the next stage starts from and the run may report: of its
     champions with a selection postevaluation, the best there (worse environment; the earlier
     of equals), else its champion; None before any validation."""
-    post = vl.read_postevaluated(stage_dir / POSTEVALUATIONS)
+    post = read_postevaluated(stage_dir / POSTEVALUATIONS)
     champion = folder.state.champion
     if post:
         generation = max(post, key=lambda g: (post[g], -g))

@@ -54,7 +54,7 @@ import swarmjoco
 from swarmjoco import seeds, stopping
 from swarmjoco.controllers import ctrnn
 from swarmjoco.errors import Param
-from swarmjoco.evolution import validation as vl
+from swarmjoco.evolution import validation
 from swarmjoco.evolution.checkpoint import RunState, load_checkpoint, save_checkpoint
 from swarmjoco.evolution.generation import behaviour, evaluate
 from swarmjoco.evolution.optimisers import make_algorithm
@@ -132,7 +132,7 @@ def validation_points(log: list[dict]) -> list[dict]:
         v = rec.get("validation")
         if not v:
             continue
-        best = max(v["candidates"], key=vl.champion_key)
+        best = max(v["candidates"], key=validation.champion_key)
         points.append(
             {
                 "generation": rec["generation"],
@@ -168,7 +168,7 @@ class RunFolder:
         self.log_fix: bytes | None = None  # the log to write back on resume, if it had extra lines
         self.session_first_generation = 0
         self.points: list[dict] = []  # validations so far (for the plot)
-        self.interval = vl.interval_trial_cycles(settings.validation)
+        self.interval = validation.interval_trial_cycles(settings.validation)
         # run 0's champions postevaluated in full by a plan (OUT/postevaluation/gen-GGGGG/):
         # a champion is ranked by its postevaluation once it has one (validation.champion_bar)
         self.postevaluations = self.dir.parent / POSTEVALUATIONS
@@ -309,17 +309,21 @@ class RunFolder:
     def _validate(self, algo, genes, fitness, map_fn, chunks, record: dict) -> None:
         st = self.state
         cands = algo.candidates(st.optimiser, genes, fitness)
-        summaries, cpu, cycles = vl.validate(
+        summaries, cpu, cycles = validation.validate(
             cands, self.settings.validation, map_fn, chunks, self.params.task
         )
         st.validation_cpu += cpu
         st.validation_trial_cycles += cycles
         st.next_validation = st.trial_cycles + self.interval
-        best_i = max(range(len(cands)), key=lambda i: vl.champion_key(summaries[i]))
+        best_i = max(range(len(cands)), key=lambda i: validation.champion_key(summaries[i]))
         best = summaries[best_i]
         old = st.champion
-        postevaluated = vl.read_postevaluated(self.postevaluations) if self.index == 0 else {}
-        if old is None or vl.champion_key(best) > vl.champion_bar(old, postevaluated):
+        postevaluated = (
+            validation.read_postevaluated(self.postevaluations) if self.index == 0 else {}
+        )
+        if old is None or validation.champion_key(best) > validation.champion_bar(
+            old, postevaluated
+        ):
             st.champion = {
                 "genes": [float(x) for x in cands[best_i][1]],
                 "validation": best,

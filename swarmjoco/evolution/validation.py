@@ -33,30 +33,28 @@ from pathlib import Path
 
 import numpy as np
 
-from swarmjoco import engine as en
 from swarmjoco import seeds
-from swarmjoco import task as tk
+from swarmjoco.engine import Results, Trial
 from swarmjoco.evolution.params import NOMINAL_TRIAL_CYCLE_SECONDS, ValidationParams
 from swarmjoco.geometry import ENVS
 from swarmjoco.parallel import ChunkResult, TrialJob, run_chunk, run_jobs
+from swarmjoco.task import EVOLUTION, N_POSTEVALUATION_STARTS, TaskConfig, outcomes_by_env
 
 
 def validation_trials(
-    repeats: int, genotype: int = 0, n_starts: int = tk.N_POSTEVALUATION_STARTS
-) -> list[en.Trial]:
+    repeats: int, genotype: int = 0, n_starts: int = N_POSTEVALUATION_STARTS
+) -> list[Trial]:
     """The validation set: per environment, `repeats` rounds of the starts (P1..P12 for the
     paper's team, P1..P4N for a team of N: docs/model.md)."""
     return [
-        en.Trial(genotype, env, seeds.validation_seed(env, start, rep), start)
+        Trial(genotype, env, seeds.validation_seed(env, start, rep), start)
         for env in ENVS
         for rep in range(repeats)
         for start in range(n_starts)
     ]
 
 
-def validation_config(
-    params: ValidationParams, task: tk.TaskConfig = tk.EVOLUTION
-) -> tk.TaskConfig:
+def validation_config(params: ValidationParams, task: TaskConfig = EVOLUTION) -> TaskConfig:
     """The postevaluation's rules in the run's own world: its team, hardware and noise."""
     return replace(
         task, mode="postevaluation", cycles=params.cycles, collisions_allowed=0, early_end=True
@@ -70,7 +68,7 @@ def interval_trial_cycles(params: ValidationParams) -> int:
     return max(1, int(round(params.interval / NOMINAL_TRIAL_CYCLE_SECONDS)))
 
 
-def validate_chunk(genotypes, trials, config: tk.TaskConfig, perturbation=None) -> ChunkResult:
+def validate_chunk(genotypes, trials, config: TaskConfig, perturbation=None) -> ChunkResult:
     """The worker task of a validation: parallel.run_chunk under the name that
     swarmjoco.progress shows as "validating the candidates"."""
     return run_chunk(genotypes, trials, config, perturbation)
@@ -84,16 +82,16 @@ def mean_eta_by_kind(eta: np.ndarray, layout) -> dict:
     return out
 
 
-def summarise(label: str, res: en.Results, trials: Sequence[en.Trial], layout=None) -> dict:
+def summarise(label: str, res: Results, trials: Sequence[Trial], layout=None) -> dict:
     """One candidate's validation: success and failure causes per environment, fitness, eta."""
-    by_env = tk.outcomes_by_env(res.end, res.collisions, [t.env for t in trials])
+    by_env = outcomes_by_env(res.end, res.collisions, [t.env for t in trials])
     out: dict = {"label": label, "trials": len(trials), "success": {}, "failures": {}}
-    for env, o in by_env.items():
-        out["success"][env] = o["successes"] / o["trials"] if o["trials"] else 0.0
-        out["failures"][env] = o["failures"]
+    for env, counts in by_env.items():
+        out["success"][env] = counts["successes"] / counts["trials"] if counts["trials"] else 0.0
+        out["failures"][env] = counts["failures"]
     out["worse_success"] = min(out["success"].values())
     out["mean_fitness"] = math.fsum(res.fitness) / len(trials)
-    out["eta_emitted"] = mean_eta_by_kind(res.eta_emitted_mean, layout or tk.EVOLUTION.layout)
+    out["eta_emitted"] = mean_eta_by_kind(res.eta_emitted_mean, layout or EVOLUTION.layout)
     out["trial_cycles"] = int(np.sum(res.cycles))
     return out
 
@@ -103,7 +101,7 @@ def validate(
     params: ValidationParams,
     map_fn,
     chunks: int,
-    task: tk.TaskConfig = tk.EVOLUTION,
+    task: TaskConfig = EVOLUTION,
 ) -> tuple[list[dict], float, int]:
     """Validate every candidate in the world of `task` (the run's evolution rules: team,
     hardware, noise); returns (summaries, CPU seconds, trial-cycles)."""
@@ -111,7 +109,7 @@ def validate(
     config = validation_config(params, task)
     layout = config.layout
     base = validation_trials(params.repeats, n_starts=layout.n_starts)
-    trials = [en.Trial(i, t.env, t.seed, t.start) for i in range(len(candidates)) for t in base]
+    trials = [Trial(i, t.env, t.seed, t.start) for i in range(len(candidates)) for t in base]
     size = math.ceil(len(trials) / max(1, chunks))
     run = run_jobs(genes, [TrialJob(tuple(trials))], config, map_fn, size, task=validate_chunk)
     (res,) = run.results

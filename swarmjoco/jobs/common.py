@@ -6,11 +6,11 @@ from __future__ import annotations
 from dataclasses import fields
 from pathlib import Path
 
-from swarmjoco import postevaluation as pe
-from swarmjoco import task as tk
 from swarmjoco.argv import changed_words, env_words, world_words
 from swarmjoco.controllers import heuristic
+from swarmjoco.postevaluation import load_genotypes
 from swarmjoco.runspec import RunSpec
+from swarmjoco.task import POSTEVALUATION, TaskConfig, task_fields
 
 
 def parse_levels(text: str | None, test: str) -> tuple[float, ...] | None:
@@ -41,27 +41,27 @@ def wrote(files: dict) -> str:
     return "wrote " + ", ".join(files.values())
 
 
-def check_task(task: tk.TaskConfig, preset: tk.TaskConfig, what: str) -> None:
+def check_task(task: TaskConfig, preset: TaskConfig, what: str) -> None:
     """A job's task: `preset`'s rules, with only what its command line can say changed (the
     team and hardware flags, and the job's own: `OWN_FIELDS`)."""
-    said = set(OWN_FIELDS) | {f.name for f in tk.task_fields("world") if f.metadata["flag"]}
-    for f in fields(tk.TaskConfig):
+    said = set(OWN_FIELDS) | {f.name for f in task_fields("world") if f.metadata["flag"]}
+    for f in fields(TaskConfig):
         if f.name not in said and getattr(task, f.name) != getattr(preset, f.name):
             raise ValueError(f"task: {what} has no flag for {f.name}; it must stay "
                              f"{getattr(preset, f.name)!r}")  # fmt: skip
 
 
-def postevaluation_task(task: tk.TaskConfig, what: str) -> None:
+def postevaluation_task(task: TaskConfig, what: str) -> None:
     if task.mode != "postevaluation":
         raise ValueError(f"task: {what} runs the postevaluation's rules (mode postevaluation)")
-    check_task(task, tk.POSTEVALUATION, what)
+    check_task(task, POSTEVALUATION, what)
 
 
-def genes_of(genotype: str | None, task: tk.TaskConfig):
+def genes_of(genotype: str | None, task: TaskConfig):
     """The genes of a genotype file (postevaluation's reading of it), or the parameters of the
     heuristic controller, which runs in place of a genotype file."""
     if task.controller == "ctrnn":
-        return pe.load_genotypes([genotype])[0].genes
+        return load_genotypes([genotype])[0].genes
     return heuristic.default_params()
 
 
@@ -69,7 +69,7 @@ def bar_words(run: RunSpec) -> list[str]:
     return [] if run.progress else ["--quiet"]
 
 
-def run_words(run: RunSpec, task: tk.TaskConfig) -> list[str]:
+def run_words(run: RunSpec, task: TaskConfig) -> list[str]:
     """The run's flags as the commands of many trials record them: --workers, --repeats,
     --cycles, the team and hardware flags and --env."""
     return [

@@ -7,8 +7,8 @@ import shlex
 from dataclasses import dataclass
 from pathlib import Path
 
-from swarmjoco import task as tk
 from swarmjoco.argv import flag_name, flag_text
+from swarmjoco.task import TaskConfig, task_fields
 
 # swarmjoco.evolution (DEAP, pycma, pyribs) is imported by the jobs when they run: the command
 # line imports this package at every start
@@ -75,17 +75,17 @@ class Evolve:
     progress: bool = False
 
     def __post_init__(self) -> None:
-        flags = {f.name: f.metadata["flag"] for f in tk.task_fields("world")}
+        flags = {f.name: f.metadata["flag"] for f in task_fields("world")}
         for name, value in self.task:
             if flags.get(name) is None:
                 raise ValueError(f"task: evolve has no flag for {name}; set it in the config")
-            tk.TaskConfig(**{name: value})  # a bad value is refused before any work
+            TaskConfig(**{name: value})  # a bad value is refused before any work
 
     @property
     def argv(self) -> list[str]:
         config = [] if self.config is None else ["--config", self.config]
         flags = [w for k, v in self.overrides for w in (flag_name(k), str(v))]
-        by_name = {f.name: f.metadata["flag"] for f in tk.task_fields("world")}
+        by_name = {f.name: f.metadata["flag"] for f in task_fields("world")}
         world = [w for k, v in self.task for w in (by_name[k], flag_text(v))]
         return ["evolve", "--out", self.out, *config, *flags, *world]
 

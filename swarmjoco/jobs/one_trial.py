@@ -7,9 +7,15 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-from swarmjoco import analysis as an
-from swarmjoco import postevaluation as pe
-from swarmjoco import task as tk
+from swarmjoco.analysis import (
+    ATTEMPTS,
+    sound_analysis,
+    sound_files,
+    trajectory_analysis,
+    trajectory_files,
+    write_sound_analysis,
+    write_trajectory,
+)
 from swarmjoco.argv import changed_words, controller_words, world_words
 from swarmjoco.controllers import heuristic
 from swarmjoco.controllers.ctrnn import load_genotype
@@ -23,6 +29,8 @@ from swarmjoco.jobs.common import (
     postevaluation_task,
     wrote,
 )
+from swarmjoco.postevaluation import prepare_out_dir
+from swarmjoco.task import POSTEVALUATION, TaskConfig, parse_start, preset
 from swarmjoco.trace import trace_trial
 
 # rendering (GL) and recording (the foxglove-sdk) are imported by the films that need them
@@ -39,7 +47,7 @@ class Analyze(ReadsGenotype):
     genotype: str | None  # None with the heuristic controller
     env: str
     out: str
-    task: tk.TaskConfig = tk.POSTEVALUATION
+    task: TaskConfig = POSTEVALUATION
     attempts: int | None = None
     seed: int = 0
     skip_cycles: int = 0
@@ -59,9 +67,9 @@ class Analyze(ReadsGenotype):
 
     def _files(self) -> dict:
         if self.analysis == "trajectory":
-            return an.trajectory_files(self.env)
+            return trajectory_files(self.env)
         if self.analysis == "sound":
-            return an.sound_files(self.env)
+            return sound_files(self.env)
         raise ValueError(f"no single-trial analysis {self.analysis!r}; trajectory or sound")
 
     @property
@@ -74,25 +82,25 @@ class Analyze(ReadsGenotype):
     def run(self, force: bool = False) -> list[str]:
         files = self._files()
         genes = genes_of(self.genotype, self.task)
-        out = pe.prepare_out_dir(self.out, files.values(), force=force)
-        attempts = an.ATTEMPTS if self.attempts is None else self.attempts
+        out = prepare_out_dir(self.out, files.values(), force=force)
+        attempts = ATTEMPTS if self.attempts is None else self.attempts
         strict = self.attempts is not None
         if self.analysis == "trajectory":
-            summary, rec = an.trajectory_analysis(
+            summary, rec = trajectory_analysis(
                 genes, self.env, self.seed, attempts, self.task, require_success=strict
             )
-            written = an.write_trajectory(out, summary, rec)
+            written = write_trajectory(out, summary, rec)
             f = summary.get("formation")
             extra = [] if f is None else [
                 f"R_AL behind the R_IRs in {100 * f['al_behind_share']:.1f}% of the cycles "
                 f"(mean lead {f['al_lead_mean_m']:+.3f} m)"
             ]  # fmt: skip
         else:
-            summary, rec, spectra = an.sound_analysis(
+            summary, rec, spectra = sound_analysis(
                 genes, self.env, self.seed, attempts, self.task, self.skip_cycles,
                 require_success=strict,
             )  # fmt: skip
-            written = an.write_sound_analysis(out, summary, rec, spectra)
+            written = write_sound_analysis(out, summary, rec, spectra)
             extra = [f"self share of what is heard: {summary['self_share']['overall']:.3f}"]
             extra += [
                 f"{name} ({r['kind']}): rotation {r['rotation_rate_rad_s']:+.3f} rad/s, "
@@ -107,10 +115,10 @@ class Analyze(ReadsGenotype):
         return [first, *extra, wrote(written)]
 
 
-def one_trial(genotype: str | None, env: str, seed: int, start: str, task: tk.TaskConfig) -> dict:
+def one_trial(genotype: str | None, env: str, seed: int, start: str, task: TaskConfig) -> dict:
     """The genes, the trial (`seed` and `start`, P1.. or random) and the task rules of one
     trial, as `trace_trial` takes them (film, view, live)."""
-    trial_start = tk.parse_start(start, task.layout.n_starts)
+    trial_start = parse_start(start, task.layout.n_starts)
     genes = load_genotype(genotype)[0] if task.controller == "ctrnn" else heuristic.default_params()
     return {"genes": genes, "trial": Trial(0, env, seed, trial_start), "config": task}
 
@@ -128,7 +136,7 @@ class Film(ReadsGenotype):
     out: str
     seed: int
     start: str
-    task: tk.TaskConfig = tk.POSTEVALUATION
+    task: TaskConfig = POSTEVALUATION
     every: int = 1
     fps: float = 10
     width: int = 640
@@ -138,8 +146,8 @@ class Film(ReadsGenotype):
     progress: bool = False  # render: a bar of the frames on stderr, if it is a terminal
 
     def __post_init__(self) -> None:
-        preset = tk.preset(self.task.mode, cycles=self.task.cycles, noise=self.task.noise)
-        check_task(self.task, preset, self.command)
+        mode_preset = preset(self.task.mode, cycles=self.task.cycles, noise=self.task.noise)
+        check_task(self.task, mode_preset, self.command)
 
     @property
     def argv(self) -> list[str]:

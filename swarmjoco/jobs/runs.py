@@ -8,9 +8,7 @@ import shutil
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from swarmjoco import analysis as an
-from swarmjoco import postevaluation as pe
-from swarmjoco import task as tk
+from swarmjoco import analysis, postevaluation
 from swarmjoco.argv import changed_words, controller_words, env_words, world_words
 from swarmjoco.controllers import heuristic
 from swarmjoco.jobs.common import (
@@ -25,6 +23,7 @@ from swarmjoco.jobs.common import (
     wrote,
 )
 from swarmjoco.runspec import RunSpec
+from swarmjoco.task import POSTEVALUATION, TaskConfig
 
 
 @dataclass(frozen=True)
@@ -39,7 +38,7 @@ class Postevaluate:
     genotype: str | tuple[str, ...]
     out: str
     label: str | tuple[str, ...] | None
-    task: tk.TaskConfig = tk.POSTEVALUATION
+    task: TaskConfig = POSTEVALUATION
     spec: RunSpec = RunSpec()
 
     def __post_init__(self) -> None:
@@ -76,21 +75,25 @@ class Postevaluate:
 
     @property
     def outputs(self) -> tuple[Path, ...]:
-        return tuple(Path(self.out) / n for n in pe.OUTPUT_FILES.values())
+        return tuple(Path(self.out) / n for n in postevaluation.OUTPUT_FILES.values())
 
     def run(self, force: bool = False) -> list[str]:
         """Postevaluate and write the outputs; `force` replaces them and starts afresh."""
         if self.task.controller == "ctrnn":
             labels = None if self.labels is None else list(self.labels)
-            genotypes = pe.load_genotypes(list(self.files), labels=labels)
+            genotypes = postevaluation.load_genotypes(list(self.files), labels=labels)
         else:
             label = (self.labels or (self.task.controller,))[0]
             source = f"--controller {self.task.controller}"
-            genotypes = [pe.Genotype(heuristic.default_params(), label, source)]
-        out = pe.prepare_out_dir(self.out, pe.OUTPUT_FILES.values(), force=force)
-        report, rows = pe.postevaluate(genotypes, self.task, self.spec, resume=out, restart=force)
-        files = pe.write_postevaluation(report, rows, out)
-        pe.discard_partial(out)
+            genotypes = [postevaluation.Genotype(heuristic.default_params(), label, source)]
+        out = postevaluation.prepare_out_dir(
+            self.out, postevaluation.OUTPUT_FILES.values(), force=force
+        )
+        report, rows = postevaluation.postevaluate(
+            genotypes, self.task, self.spec, resume=out, restart=force
+        )
+        files = postevaluation.write_postevaluation(report, rows, out)
+        postevaluation.discard_partial(out)
         lines = []
         for g in report["genotypes"]:
             for env, e in g["envs"].items():
@@ -105,7 +108,9 @@ class Postevaluate:
         return [*lines, wrote(files)]
 
     def interrupted(self, again: str = "the same call continues") -> str:
-        return interrupted_line("postevaluate", Path(self.out) / pe.PARTIAL_DIR, "*.npz", again)
+        return interrupted_line(
+            "postevaluate", Path(self.out) / postevaluation.PARTIAL_DIR, "*.npz", again
+        )
 
 
 @dataclass(frozen=True)
@@ -126,17 +131,19 @@ class Combine:
     @property
     def inputs(self) -> tuple[Path, ...]:
         """The files it reads: each postevaluation's report and trials."""
-        names = (pe.OUTPUT_FILES["json"], pe.OUTPUT_FILES["trials"])
+        names = (postevaluation.OUTPUT_FILES["json"], postevaluation.OUTPUT_FILES["trials"])
         return tuple(Path(f) / n for f in self.folders for n in names)
 
     @property
     def outputs(self) -> tuple[Path, ...]:
-        return tuple(Path(self.out) / n for n in pe.OUTPUT_FILES.values())
+        return tuple(Path(self.out) / n for n in postevaluation.OUTPUT_FILES.values())
 
     def run(self, force: bool = False) -> list[str]:
-        report, rows = pe.combine(self.folders, self.label)
-        out = pe.prepare_out_dir(self.out, pe.OUTPUT_FILES.values(), force=force)
-        files = pe.write_postevaluation(report, rows, out)
+        report, rows = postevaluation.combine(self.folders, self.label)
+        out = postevaluation.prepare_out_dir(
+            self.out, postevaluation.OUTPUT_FILES.values(), force=force
+        )
+        files = postevaluation.write_postevaluation(report, rows, out)
         lines = [
             f"n. {g['index'] + 1} {g['label']}: "
             + ", ".join(
@@ -156,7 +163,7 @@ class Disrupt(ReadsGenotype):
     genotype: str | None  # None with the heuristic controller
     test: str  # "A", "B" or "iid"
     out: str
-    task: tk.TaskConfig = tk.POSTEVALUATION
+    task: TaskConfig = POSTEVALUATION
     spec: RunSpec = RunSpec()
     levels: str | None = None
 
@@ -179,17 +186,19 @@ class Disrupt(ReadsGenotype):
 
     @property
     def outputs(self) -> tuple[Path, ...]:
-        return tuple(Path(self.out) / n for n in an.disruption_files(self.test).values())
+        return tuple(Path(self.out) / n for n in analysis.disruption_files(self.test).values())
 
     def run(self, force: bool = False) -> list[str]:
         genes = genes_of(self.genotype, self.task)
-        out = pe.prepare_out_dir(self.out, an.disruption_files(self.test).values(), force=force)
+        out = postevaluation.prepare_out_dir(
+            self.out, analysis.disruption_files(self.test).values(), force=force
+        )
         levels = parse_levels(self.levels, self.test)
-        report = an.disruption_sweep(
+        report = analysis.disruption_sweep(
             genes, self.test, self.task, self.spec, levels, resume=out, restart=force
         )
-        files = an.write_disruption(out, report)
-        shutil.rmtree(an.disruption_partial_dir(out, self.test), ignore_errors=True)
+        files = analysis.write_disruption(out, report)
+        shutil.rmtree(analysis.disruption_partial_dir(out, self.test), ignore_errors=True)
         lines = []
         for r in report["conditions"]:
             what = {
@@ -206,7 +215,7 @@ class Disrupt(ReadsGenotype):
         return [*lines, wrote(files)]
 
     def interrupted(self, again: str = "the same call continues") -> str:
-        kept = an.disruption_partial_dir(self.out, self.test)
+        kept = analysis.disruption_partial_dir(self.out, self.test)
         return interrupted_line("analyze disrupt", kept, "*/*.npz", again)
 
 
@@ -218,7 +227,7 @@ class Failures(ReadsGenotype):
 
     genotype: str | None  # None with the heuristic controller
     out: str
-    task: tk.TaskConfig = tk.POSTEVALUATION
+    task: TaskConfig = POSTEVALUATION
     spec: RunSpec = RunSpec(repeats=4)
 
     def __post_init__(self) -> None:
@@ -243,7 +252,7 @@ class Failures(ReadsGenotype):
         from swarmjoco.analysis.failures import failure_files, failure_map, write_failures
 
         genes = genes_of(self.genotype, self.task)
-        out = pe.prepare_out_dir(self.out, failure_files().values(), force=force)
+        out = postevaluation.prepare_out_dir(self.out, failure_files().values(), force=force)
         report = failure_map(genes, self.task, self.spec)
         files = write_failures(out, report)
         lines = []
@@ -264,7 +273,7 @@ class Reassign(ReadsGenotype):
     out: str
     at: int
     to: str | None = None
-    task: tk.TaskConfig = tk.POSTEVALUATION
+    task: TaskConfig = POSTEVALUATION
     spec: RunSpec = RunSpec()
 
     def __post_init__(self) -> None:
@@ -303,7 +312,7 @@ class Reassign(ReadsGenotype):
         )
 
         genes = genes_of(self.genotype, self.task)
-        out = pe.prepare_out_dir(self.out, reassignment_files().values(), force=force)
+        out = postevaluation.prepare_out_dir(self.out, reassignment_files().values(), force=force)
         report = reassignment_test(genes, self.after(), self.at, self.task, self.spec)
         files = write_reassignment(out, report)
         s = report["settings"]

@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 
-from swarmjoco import symmetry as sym
+from swarmjoco import symmetry
 from swarmjoco.evolution.checkpoint import CMAESState
 from swarmjoco.evolution.optimisers.protocol import Candidate, top_candidates
 from swarmjoco.evolution.optimisers.randomness import (
@@ -60,7 +60,9 @@ class CMAES:
         if p.cmaes_stagnation is not None:
             opts["tolstagnation"] = int(p.cmaes_stagnation)
         if p.symmetry == "release":  # a smaller first step where the symmetry breaks
-            opts["CMA_stds"] = [1.0] * sym.N_FREE + [p.release_ratio] * sym.N_ANTISYMMETRIC
+            opts["CMA_stds"] = [1.0] * symmetry.N_FREE + [
+                p.release_ratio
+            ] * symmetry.N_ANTISYMMETRIC
         return opts
 
     def _new_strategy(self, st: CMAESState, popsize: int, sigma: float, first: bool = False):

@@ -8,7 +8,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from swarmjoco import symmetry as sym
+from swarmjoco import symmetry
 from swarmjoco.evolution.checkpoint import OptimiserState
 from swarmjoco.evolution.optimisers.protocol import Candidate, Optimiser
 from swarmjoco.evolution.params import EvolutionParams
@@ -22,15 +22,15 @@ def search_space(params: EvolutionParams) -> tuple[int, np.ndarray | None]:
     `initial_genotype` (each tied pair at its mean); with `symmetry = "release"` it searches
     the release coordinates (swarmjoco.symmetry.release_coordinates) from the start's own.
     """
-    dim = sym.search_dimension(params.symmetry)
+    dim = symmetry.search_dimension(params.symmetry)
     start = params.initial_genotype
     if start is None:
         return dim, None
     start = np.array(start, dtype=float)
     if params.symmetry == "mirror":
-        return dim, sym.contract(start)
+        return dim, symmetry.contract(start)
     if params.symmetry == "release":
-        return dim, sym.release_coordinates(start)
+        return dim, symmetry.release_coordinates(start)
     return dim, start
 
 
@@ -71,9 +71,9 @@ class Reparametrised:
 
 def mirror(inner: Optimiser) -> Reparametrised:
     """`inner` over the 46 free genes of mirror-symmetric genotypes."""
-    return Reparametrised(inner, sym.expand, sym.contract)
+    return Reparametrised(inner, symmetry.expand, symmetry.contract)
 
 
 def released(inner: Optimiser) -> Reparametrised:
     """`inner` (CMA-ES) over the release coordinates of all 84 genes."""
-    return Reparametrised(inner, sym.from_release_coordinates, sym.release_coordinates)
+    return Reparametrised(inner, symmetry.from_release_coordinates, symmetry.release_coordinates)
