@@ -20,13 +20,13 @@ import numpy as np
 from swarmjoco.controllers import ctrnn
 from swarmjoco.engine import Engine, Trial
 from swarmjoco.envs import batch_env, parallel_env
-from swarmjoco.envs import spaces as sp
+from swarmjoco.envs.spaces import ACTION_HIGH, ACTION_LOW
 from swarmjoco.task import TaskConfig
 
 
 def _actions(rng: np.random.Generator, cycles: int, n: int, n_robots: int) -> np.ndarray:
     """(cycles, n, N, 3) actions drawn uniformly from the action space."""
-    return rng.uniform(sp.ACTION_LOW, sp.ACTION_HIGH, size=(cycles, n, n_robots, 3))
+    return rng.uniform(ACTION_LOW, ACTION_HIGH, size=(cycles, n, n_robots, 3))
 
 
 def single_env(cycles: int, seed: int = 0) -> dict:

@@ -14,8 +14,8 @@ from collections.abc import Mapping
 import numpy as np
 from gymnasium import spaces
 
-from swarmjoco.envs import episodes as ep
 from swarmjoco.envs import spaces as sp
+from swarmjoco.envs.episodes import Episodes, EpisodeSeeds, batch_trials, parse_options, task_config
 from swarmjoco.envs.frames import Frames
 from swarmjoco.envs.multiagent import check_render_mode
 from swarmjoco.errors import Param, ParameterError
@@ -50,7 +50,7 @@ class BatchTaskEnv:
         if isinstance(n, bool) or not isinstance(n, int) or n < 1:
             raise ParameterError(Param("n"), f" must be an integer >= 1, not {n!r}")
         self.n = n
-        self.config = ep.task_config(config, **task)
+        self.config = task_config(config, **task)
         self.layout = self.config.layout
         self.render_mode = check_render_mode(render_mode)
         self.possible_agents = list(self.layout.names)
@@ -60,8 +60,8 @@ class BatchTaskEnv:
         }
         self.action_spaces = {a: sp.action_space() for a in self.possible_agents}
         self.state_space = sp.state_space(self.layout.n)  # one episode's
-        self._episodes = ep.Episodes(self.config)
-        self._seeds = ep.EpisodeSeeds()
+        self._episodes = Episodes(self.config)
+        self._seeds = EpisodeSeeds()
         self._frames = Frames(self.layout, render_size) if render_mode else None
 
     def observation_space(self, agent: str) -> spaces.Box:
@@ -84,8 +84,8 @@ class BatchTaskEnv:
     def reset(
         self, seed: int | None = None, options: Mapping | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
-        env, start = ep.parse_options(options, self.layout, envs=(*ENVS, "both"))
-        trials = ep.batch_trials(self._seeds, self.n, seed, None if env == "both" else env, start)
+        env, start = parse_options(options, self.layout, envs=(*ENVS, "both"))
+        trials = batch_trials(self._seeds, self.n, seed, None if env == "both" else env, start)
         self._episodes.start(trials)
         return self._observations(), self._info()
 

@@ -13,9 +13,9 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from swarmjoco.envs import spaces as sp
 from swarmjoco.envs.frames import RENDER_FPS
 from swarmjoco.envs.multiagent import RENDER_MODES, ParallelTaskEnv
+from swarmjoco.envs.spaces import ACTION_HIGH, ACTION_LOW
 from swarmjoco.task import TaskConfig
 
 
@@ -49,7 +49,7 @@ class CentralTaskEnv(gymnasium.Env):
         if self.flat_actions:
             n = len(self.agents)
             self.action_space = spaces.Box(
-                np.tile(sp.ACTION_LOW, n), np.tile(sp.ACTION_HIGH, n), dtype=np.float64
+                np.tile(ACTION_LOW, n), np.tile(ACTION_HIGH, n), dtype=np.float64
             )
         else:
             self.action_space = spaces.Dict({a: self.team.action_space(a) for a in self.agents})

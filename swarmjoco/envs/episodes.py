@@ -19,7 +19,7 @@ from dataclasses import replace
 import numpy as np
 
 from swarmjoco.engine import Engine, Trial, process_engine
-from swarmjoco.envs import spaces as sp
+from swarmjoco.envs import spaces
 from swarmjoco.errors import Param, ParameterError
 from swarmjoco.evaluation import evaluation_trials
 from swarmjoco.geometry import ENVS
@@ -146,7 +146,7 @@ class Episodes:
     def __init__(self, config: TaskConfig, engine: Engine | None = None):
         self.config = config
         self.layout = config.layout
-        self.kinds = sp.observation_kinds(self.layout)
+        self.kinds = spaces.observation_kinds(self.layout)
         self.engine = engine or process_engine()
         self.trials: list[Trial] = []
         self.stepping: Stepping | None = None
@@ -178,7 +178,7 @@ class Episodes:
 
     def observations(self) -> list[np.ndarray]:
         """Each robot's observation of the next cycle, (n, d), new arrays."""
-        return sp.observations(self.inputs, self.kinds)
+        return spaces.observations(self.inputs, self.kinds)
 
     def step(self, actions: np.ndarray) -> np.ndarray:
         """One cycle of every running episode with the actions (n, N, 3) (the rows of ended
@@ -194,7 +194,7 @@ class Episodes:
             )
         rows = st.trials
         cycle = st.cycle
-        wheels, eta = sp.commands(actions[rows])
+        wheels, eta = spaces.commands(actions[rows])
         report = st.step(wheels, eta)
         rewards = np.zeros(self.n)
         rewards[rows] = report.fitness - self.fitness[rows]

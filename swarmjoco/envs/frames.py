@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from swarmjoco import rendering as rd
+from swarmjoco import rendering
 from swarmjoco.figures import robot_rgba
 from swarmjoco.geometry import CONTROL_DT
 from swarmjoco.team import Layout
@@ -20,15 +20,15 @@ RENDER_FPS = 10  # one frame per control cycle of 0.1 s is real time
 
 def frame_text(
     env: str, cycle: int, collisions: int, kinds: tuple[str, ...], eta: np.ndarray, width: int
-) -> list[rd.Line]:
+) -> list[rendering.Line]:
     """The text band of the state at the start of cycle `cycle` (after `cycle - 1` cycles)."""
     time = (cycle - 1) * CONTROL_DT
     side = "left" if env == "L" else "right"
     head = f"t = {time:6.1f} s   cycle {cycle}   C = {collisions}   Env. {env} (light {side})"
-    lines: list[rd.Line] = [head]
-    for first in range(0, len(kinds), rd.ETA_PER_LINE):
+    lines: list[rendering.Line] = [head]
+    for first in range(0, len(kinds), rendering.ETA_PER_LINE):
         line: list = [("eta:  " if first == 0 else "      ", None)]
-        for i in range(first, min(first + rd.ETA_PER_LINE, len(kinds))):
+        for i in range(first, min(first + rendering.ETA_PER_LINE, len(kinds))):
             rgb = tuple(round(255 * c) for c in robot_rgba(i)[:3])
             line.append((f"robot{i} R_{kinds[i]} {eta[i]:.2f}  ", rgb))
         lines.append(line)
@@ -49,8 +49,8 @@ class Frames:
     def __init__(self, layout: Layout, size: tuple[int, int] = (640, 480)):
         width, height = size
         self.layout = layout
-        self.options = rd.VideoOptions(width=width, height=height)
-        self._renderers: dict[str, rd.TrialRenderer] = {}
+        self.options = rendering.VideoOptions(width=width, height=height)
+        self._renderers: dict[str, rendering.TrialRenderer] = {}
 
     def frame(
         self, env: str, pose: np.ndarray, eta: np.ndarray, cycle: int, collisions: int
@@ -60,10 +60,10 @@ class Frames:
         renderer = self._renderers.get(env)
         if renderer is None:
             try:
-                renderer = rd.TrialRenderer(env, self.options, self.layout)
-            except rd.GLContextError as exc:
-                raise rd.RenderingUnavailable(
-                    rd.unavailable_message({rd.current_backend(): str(exc)})
+                renderer = rendering.TrialRenderer(env, self.options, self.layout)
+            except rendering.GLContextError as exc:
+                raise rendering.RenderingUnavailable(
+                    rendering.unavailable_message({rendering.current_backend(): str(exc)})
                 ) from None
             self._renderers[env] = renderer
         kinds = self.layout.kinds_at(cycle)

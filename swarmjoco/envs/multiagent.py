@@ -15,8 +15,8 @@ from gymnasium import spaces
 from pettingzoo import AECEnv, ParallelEnv
 from pettingzoo.utils import parallel_to_aec
 
-from swarmjoco.envs import episodes as ep
 from swarmjoco.envs import spaces as sp
+from swarmjoco.envs.episodes import Episodes, EpisodeSeeds, parse_options, single_trial, task_config
 from swarmjoco.envs.frames import RENDER_FPS, Frames
 from swarmjoco.errors import Param, ParameterError
 from swarmjoco.task import TaskConfig
@@ -73,7 +73,7 @@ class ParallelTaskEnv(ParallelEnv):
         config: TaskConfig | None = None,
         **task,
     ):
-        self.config = ep.task_config(config, **task)
+        self.config = task_config(config, **task)
         self.layout = self.config.layout
         self.render_mode = check_render_mode(render_mode)
         self.possible_agents = list(self.layout.names)
@@ -84,8 +84,8 @@ class ParallelTaskEnv(ParallelEnv):
         }
         self.action_spaces = {a: sp.action_space() for a in self.possible_agents}
         self.state_space = sp.state_space(self.layout.n)
-        self._episodes = ep.Episodes(self.config)
-        self._seeds = ep.EpisodeSeeds()
+        self._episodes = Episodes(self.config)
+        self._seeds = EpisodeSeeds()
         self._frames = Frames(self.layout, render_size) if render_mode else None
 
     def observation_space(self, agent: str) -> spaces.Box:
@@ -109,8 +109,8 @@ class ParallelTaskEnv(ParallelEnv):
     def reset(
         self, seed: int | None = None, options: Mapping | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
-        env, start = ep.parse_options(options, self.layout)
-        trial = ep.single_trial(self._seeds, seed, env, start)
+        env, start = parse_options(options, self.layout)
+        trial = single_trial(self._seeds, seed, env, start)
         self._episodes.start([trial])
         self.agents = list(self.possible_agents)
         return self._observations(), self._infos()

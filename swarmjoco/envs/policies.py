@@ -16,8 +16,8 @@ import numpy as np
 
 from swarmjoco import controllers
 from swarmjoco.controllers import heuristic
-from swarmjoco.envs import spaces as sp
 from swarmjoco.envs.multiagent import ParallelTaskEnv
+from swarmjoco.envs.spaces import actions_of, network_inputs, observation_kinds
 from swarmjoco.team import PAPER, Layout
 
 Policy = Callable[[Mapping[str, np.ndarray]], Mapping[str, np.ndarray]]
@@ -45,7 +45,7 @@ class ControllerPolicy:
             params = heuristic.default_params()
         self.params = self.controller.decode(np.asarray(params, dtype=float)[None])
         self.layout = layout
-        self.kinds = sp.observation_kinds(layout)
+        self.kinds = observation_kinds(layout)
         self.names = layout.names
         self.reset()
 
@@ -63,12 +63,12 @@ class ControllerPolicy:
         kinds = self.layout.kinds_at(self.cycle)
         self.state, wheels, eta = self.controller.step(self.state, inputs, params, kinds)
         self.cycle += 1
-        return sp.actions_of(wheels, eta)
+        return actions_of(wheels, eta)
 
     def __call__(self, observations: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
         observed = [np.asarray(observations[a], dtype=float) for a in self.names]
         single = observed[0].ndim == 1
-        inputs = sp.network_inputs(
+        inputs = network_inputs(
             [observation.reshape(-1, observation.shape[-1]) for observation in observed], self.kinds
         )
         actions = self.act(inputs)

@@ -105,27 +105,27 @@ class Evolve:
     def settings(self):
         """The runs' settings (evolution.Settings): the file's, then the overrides; an error
         names the field or the file (EvolutionError)."""
-        from swarmjoco import evolution as evo
+        from swarmjoco import evolution
 
         config = None if self.config is None else Path(self.config)
-        return evo.build_settings(config, self.setting_overrides())
+        return evolution.build_settings(config, self.setting_overrides())
 
     def run(self, force: bool = False, settings=None, live=None) -> list[str]:
         """Evolve (`force` changes nothing: a run resumes from its checkpoint). `settings`: the
         job's settings when the caller has them already; `live(settings)`: an object whose
         `observe` sees each generation's report and whose `close` ends it (evolve --live)."""
-        from swarmjoco import evolution as evo
+        from swarmjoco import evolution
 
         settings = self.settings() if settings is None else settings
-        folders = evo.prepare(self.out, settings, self.command)  # refuses a bad folder first
+        folders = evolution.prepare(self.out, settings, self.command)  # refuses a bad folder first
         stream = None if live is None else live(settings)
         try:
-            with evo.evaluation_map(settings.workers, settings.scheduler) as map_fn:
+            with evolution.evaluation_map(settings.workers, settings.scheduler) as map_fn:
                 if self.progress:
                     from swarmjoco.progress import ProgressMap
 
                     map_fn = ProgressMap(map_fn)  # each generation's chunks
-                results = evo.evolve(
+                results = evolution.evolve(
                     self.out,
                     settings,
                     map=map_fn,
@@ -155,11 +155,11 @@ class Evolve:
             lines.append(f"{r.directory}: {r.generations} generations ({why}), {best}{champ}")
         # champion.json only where a validation made one (none with --validation-interval 0)
         written = [
-            f for f in evo.OUR_FILES if any((Path(r.directory) / f).exists() for r in results)
+            f for f in evolution.OUR_FILES if any((Path(r.directory) / f).exists() for r in results)
         ]
         lines.append(f"outputs: {', '.join(written)} in each of the folders above")
         if settings.runs > 1:
-            lines.append(f"all runs: {Path(self.out) / evo.PLOT}")
+            lines.append(f"all runs: {Path(self.out) / evolution.PLOT}")
         return lines
 
     def interrupted(self) -> str:
