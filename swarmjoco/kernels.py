@@ -323,7 +323,7 @@ def sense_and_update(
       w_si, w_ii, w_io, tau, bias, gain: the trials' networks (controller.Network).
       inputs: (n, 3, 6) out: the sensory inputs. neg: (n, 3, 14) out: -(y + beta) of the
         updated potentials, whose exp is the next `e`.
-      cst: CONSTANTS.
+      constants: CONSTANTS.
     """
     n = pose.shape[0]
     dt = constants[_DT]
@@ -360,7 +360,7 @@ def act(
       qvel, ctrl: the batch's joint velocities (nsim, 9) and controls, written at rows `ids`
         (the robots' joints are the whole qvel, robot by robot).
       eta: (n, 3) out: this cycle's emitted intensities; eta_sum: (n, 3) += eta.
-      cst: CONSTANTS.
+      constants: CONSTANTS.
     """
     n = e.shape[0]
     for b in range(n):
@@ -526,7 +526,7 @@ def bookkeeping(
         s_rho (n,) S_t / rho, end (n,) end cause or -1, pose (n, 3, 3) the poses: out.
       first_leg (n,) the leg entered first (legs codes; set while it is still no leg),
         cohesive (n,) cycles with S_t = 0, ahead_sum (n,) the sum of R_AL's lead (m): updated.
-      cst: CONSTANTS; rules: the task's end-rule numbers (`rules`); codes: END_CODES; legs:
+      constants: CONSTANTS; rules: the task's end-rule numbers (`rules`); codes: END_CODES; legs:
         LEG_CODES.
 
     Returns:

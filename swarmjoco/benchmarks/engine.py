@@ -313,9 +313,9 @@ def run(
             b = mujoco_only(len(trials), cycles, nthread=workers, seed=seed)
             legs.append({"leg": "mujoco_only", "round": r, **b})
             done("mujoco_only")
-            rp = physics_replay(qpos0, qvel, nthread=workers)
-            same_physics = same_physics and bool(np.array_equal(rp.pop("qpos"), qpos_end))
-            legs.append({"leg": "replay", "round": r, **rp})
+            replay = physics_replay(qpos0, qvel, nthread=workers)
+            same_physics = same_physics and bool(np.array_equal(replay.pop("qpos"), qpos_end))
+            legs.append({"leg": "replay", "round": r, **replay})
             done("replay")
     finally:
         pool.close()
@@ -466,9 +466,9 @@ def physics_share(n_trials: int = 480, cycles: int = 1000, repeats: int = 3, see
                 "python_us_per_trial_cycle": (wall - tb.seconds) * per,
             }
         )
-        rp = physics_replay(rec.qpos0, rec.qvel_log)
-        same_physics = same_physics and bool(np.array_equal(rp["qpos"], engine_qpos))
-        legs.append({"leg": "replay", "round": r, "us_per_trial_cycle": rp["seconds"] * per})
+        replay = physics_replay(rec.qpos0, rec.qvel_log)
+        same_physics = same_physics and bool(np.array_equal(replay["qpos"], engine_qpos))
+        legs.append({"leg": "replay", "round": r, "us_per_trial_cycle": replay["seconds"] * per})
         mo = mujoco_only(n, cycles, nthread=1, seed=seed)
         legs.append({"leg": "mujoco_only", "round": r, "us_per_trial_cycle": mo["seconds"] * per})
 
