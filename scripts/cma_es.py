@@ -11,7 +11,7 @@ import argparse
 import cma
 import numpy as np
 
-from swarmjoco import Evaluator
+from swarmjoco.api import Evaluator
 
 
 def main(argv=None):

@@ -12,7 +12,7 @@ import random
 import numpy as np
 from deap import base, creator, tools
 
-from swarmjoco import Evaluator
+from swarmjoco.api import Evaluator
 from swarmjoco.task import POSTEVALUATION_CYCLES
 
 creator.create("FitnessMax", base.Fitness, weights=(1.0,))

@@ -1,6 +1,6 @@
 """swarmjoco: Tuci, Ampatzis, Vicentini & Dorigo (2008) rebuilt in MuJoCo.
 
-The scripting API is `swarmjoco.Evaluator` (swarmjoco.api; docs/api.md), imported on first use.
+The scripting API is `swarmjoco.api.Evaluator` (swarmjoco.api; docs/api.md), imported on first use.
 """
 
 import ctypes.util
@@ -20,11 +20,3 @@ if os.environ["MUJOCO_GL"] in _GL_LIBRARIES and not ctypes.util.find_library(
 
 __version__ = "0.1.0"
 
-
-def __getattr__(name: str):
-    # `from swarmjoco import Evaluator` imports the engine (MuJoCo) only when it is asked for
-    if name in ("Evaluator", "Scores"):
-        from swarmjoco import api
-
-        return getattr(api, name)
-    raise AttributeError(f"module 'swarmjoco' has no attribute {name!r}")

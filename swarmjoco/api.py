@@ -1,6 +1,6 @@
 """The scripting API: `Evaluator`, the surface a researcher's own optimiser (DEAP, pycma, ...) uses.
 
-    from swarmjoco import Evaluator
+    from swarmjoco.api import Evaluator
 
     with Evaluator(seed=1, workers=2) as ev:
         scores = ev.evaluate(population, generation=g)   # (n, 84) genes in [0, 1]

@@ -12,7 +12,7 @@ per trial). `go` runs the trials to their end; a `swarmjoco.stepping.Stepping` c
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple, Protocol
 
 import mujoco
 import numpy as np
@@ -27,10 +27,24 @@ if TYPE_CHECKING:
     from collections.abc import Sequence
 
     from swarmjoco.controllers import Controller
-    from swarmjoco.engine import Engine, Observer, Perturbation, Results, Trial
+    from swarmjoco.scene import Scene
+    from swarmjoco.team import Layout
+    from swarmjoco.trials import Observer, Perturbation, Results, Trial
 
 NOISE_CHUNK = 100  # cycles of noise drawn at once per trial (the stream is the same for any chunk)
 _POS = mujoco.mjtStage.mjSTAGE_POS.value
+
+
+class EngineParts(Protocol):
+    """What a run takes of the engine that starts it (swarmjoco.engine.Engine): the scene of a
+    team's layout, the factory of MuJoCo's batch and its threads, and whether the compiled
+    kernels may run."""
+
+    kernels: bool
+    nthread: int
+    batch_factory: Any  # called as mujoco.batch.Batch(model, nsim=..., nthread=...)
+
+    def scene_for(self, layout: Layout) -> Scene: ...
 
 
 class Sensed(NamedTuple):
@@ -60,7 +74,7 @@ class BatchRun:
 
     def __init__(
         self,
-        engine: Engine,
+        engine: EngineParts,
         genotypes: np.ndarray,
         trials: Sequence[Trial],
         streams: Sequence[tuple[np.random.Generator, ...]],
@@ -71,8 +85,8 @@ class BatchRun:
         observer: Observer | None = None,
         progress: Callable[[int], None] | None = None,
     ):
-        """The trials (engine.Trial) of `engine` before their first cycle, with their streams
-        (engine.trial_streams) and their results `out` (Results.unfinished), filled in as they
+        """The trials (trials.Trial) of `engine` before their first cycle, with their streams
+        (trials.trial_streams) and their results `out` (Results.unfinished), filled in as they
         end; the controller (swarmjoco.controllers) decodes `genotypes`; the perturbation,
         observer and progress are those of Engine.run."""
         self.task = Task(config)

@@ -16,11 +16,12 @@ from pathlib import Path
 import numpy as np
 
 from swarmjoco import __version__
-from swarmjoco.engine import Trial, genotype_trials
+from swarmjoco.engine import genotype_trials
 from swarmjoco.errors import Param, ParameterError
 from swarmjoco.parallel import TrialJob, run_trial_jobs
 from swarmjoco.seeds import evaluation_seeds
 from swarmjoco.task import END_NAMES, EVOLUTION, TaskConfig
+from swarmjoco.trials import Trial
 
 
 def evaluation_trials(

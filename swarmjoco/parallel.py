@@ -8,7 +8,7 @@ result.
 
 `run_jobs` is the one path by which trials run: lists of engine trials (`TrialJob`, each under
 one perturbation) cut into chunks, each chunk run by the worker task `run_chunk` on one of these
-maps; out come every trial's `engine.Results`, job by job, and the CPU and wall seconds they
+maps; out come every trial's `trials.Results`, job by job, and the CPU and wall seconds they
 took. Evolution's evaluation and validation, the postevaluation, the analyses and
 `swarmjoco.api.Evaluator` all go through it (`run_trial_jobs`: the same, opening the map).
 """
@@ -32,8 +32,8 @@ from typing import TYPE_CHECKING, Any
 from swarmjoco import stopping
 
 if TYPE_CHECKING:  # the engine (MuJoCo) is imported only where trials run
-    from swarmjoco.engine import Perturbation, Results, Trial
     from swarmjoco.task import TaskConfig
+    from swarmjoco.trials import Perturbation, Results, Trial
 
 OnResult = Callable[[int, Any], None] | None
 
@@ -329,7 +329,7 @@ MAX_CHUNK = 200  # trials per engine batch: big enough to amortise Python per cy
 
 @dataclass(frozen=True)
 class TrialJob:
-    """A list of trials run under one perturbation (engine.Perturbation; None: undisturbed)."""
+    """A list of trials run under one perturbation (trials.Perturbation; None: undisturbed)."""
 
     trials: tuple[Trial, ...]
     perturbation: Perturbation | None = None
@@ -356,7 +356,7 @@ def run_chunk(genotypes, trials, config: TaskConfig, perturbation=None) -> Chunk
 
 @dataclass
 class JobResults:
-    """The outcome of `run_jobs`: one `engine.Results` per job, in its trials' order, and the
+    """The outcome of `run_jobs`: one `trials.Results` per job, in its trials' order, and the
     cost: CPU seconds summed over the chunks, wall seconds of the map call and of each chunk."""
 
     results: list[Results]
@@ -420,7 +420,7 @@ def run_jobs(
     """
     import numpy as np
 
-    from swarmjoco import engine
+    from swarmjoco.trials import Results
 
     genotypes = np.atleast_2d(np.asarray(genotypes, dtype=float))
     n = sum(len(j.trials) for j in jobs)
@@ -449,7 +449,7 @@ def run_jobs(
     for j in range(len(jobs)):
         mine = [parts[c].results for c in range(len(chunks)) if chunks[c][0] == j]
         results.append(
-            engine.Results.concatenate(mine) if mine else engine.Results.empty(config.layout.n)
+            Results.concatenate(mine) if mine else Results.empty(config.layout.n)
         )
     return JobResults(
         results,
@@ -480,7 +480,7 @@ def run_trial_jobs(
     progress: Callable[[int], None] | None = None,
     pmap: Callable | None = None,
 ) -> list[Results]:
-    """`run_jobs` on a map it opens (or on `pmap`); one `engine.Results` per job.
+    """`run_jobs` on a map it opens (or on `pmap`); one `trials.Results` per job.
 
     Args:
       genotypes: (G, 84) genes the trials index.

@@ -19,11 +19,11 @@ from pathlib import Path
 
 import numpy as np
 
-from swarmjoco.engine import Results
 from swarmjoco.errors import Param, ParameterError
 from swarmjoco.io import atomic_write_bytes, write_json
 from swarmjoco.parallel import TrialJob, default_chunk_size, evaluation_map, run_trial_jobs
 from swarmjoco.task import TaskConfig
+from swarmjoco.trials import Results
 
 
 class _KeepingMap:
@@ -45,7 +45,7 @@ class _KeepingMap:
 class PartialRun:
     """The finished chunks of one run of trials (a postevaluation, a disruption test's
     condition) in `folder`/`name`: an `identity.json` (what the trials are: genes, task rules,
-    every trial's seed, the perturbation) and one `A-B.npz` of `engine.Results` arrays per
+    every trial's seed, the perturbation) and one `A-B.npz` of `trials.Results` arrays per
     finished chunk of trials A..B-1 (numbers only: loaded without pickle). `perturbation`: the
     engine perturbation every trial runs under (None: undisturbed); its repr, that of a frozen
     dataclass of numbers, is part of the identity. `name`: the folder of the chunks in

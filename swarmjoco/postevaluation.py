@@ -28,7 +28,6 @@ from pathlib import Path
 import numpy as np
 
 from swarmjoco.controllers.ctrnn import load_genotype
-from swarmjoco.engine import Results, Trial
 from swarmjoco.errors import Param, ParameterError
 from swarmjoco.io import (
     atomic_write_bytes,
@@ -44,6 +43,7 @@ from swarmjoco.runspec import RunSpec
 from swarmjoco.scene import ENVS
 from swarmjoco.seeds import postevaluation_seed as trial_seed
 from swarmjoco.task import END_NAMES, N_POSTEVALUATION_STARTS, POSTEVALUATION, TaskConfig, outcomes
+from swarmjoco.trials import Results, Trial
 
 CONFIDENCE = 0.95
 OUTPUT_FILES = {

@@ -2,9 +2,9 @@
 
 Each derivation is a pure function of its coordinates through `numpy.random.SeedSequence`, so a
 trial's seed never depends on batch size, worker count or evaluation order, and no two kinds of
-seed share a stream (different spawn keys or entropy). A trial seed is what `engine.Trial.seed`
+seed share a stream (different spawn keys or entropy). A trial seed is what `trials.Trial.seed`
 takes; the engine derives the trial's start, noise and disruption streams from it
-(`engine.trial_streams`).
+(`trials.trial_streams`).
 
 - `evaluation_seeds(seed, n)`: `swarmjoco evaluate`'s fresh trials.
 - `postevaluation_seed(seed, genotype, env, start, repeat)`: one postevaluation trial (also the

@@ -16,7 +16,7 @@ from swarmjoco.sensors import sensor_callback_suspended
 
 if TYPE_CHECKING:
     from swarmjoco.cycle import BatchRun
-    from swarmjoco.engine import Results
+    from swarmjoco.trials import Results
 
 
 @dataclass

@@ -28,10 +28,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from swarmjoco.engine import Engine, Perturbation, Trial, process_engine
+from swarmjoco.engine import Engine, process_engine
 from swarmjoco.geometry import CONTROL_DT, LIGHT_POSITIONS
 from swarmjoco.task import EVOLUTION, TaskConfig
 from swarmjoco.team import Layout
+from swarmjoco.trials import Perturbation, Trial
 
 # the observer's keys kept per cycle (engine.Engine.run documents them); "eta" is the emitted one
 _OBSERVED = {
@@ -91,7 +92,7 @@ class TrialTrace:
     neurons: np.ndarray  # (T, N, 14) after the update
     wheels: np.ndarray  # (T, N, 2) commanded m/s
     collisions: np.ndarray  # (T,) C counted before cycle t (at these poses)
-    result: dict = field(default_factory=dict)  # engine.Results.record(i) plus "success"
+    result: dict = field(default_factory=dict)  # trials.Results.record(i) plus "success"
     # after the last cycle (None where unknown: a recording made before they were kept)
     end_pose: np.ndarray | None = None  # (N, 3)
     end_collisions: int | None = None
@@ -217,7 +218,7 @@ def trace_trial(
       genes: (84,) genotype.
       trial: env, seed and start of the trial (its genotype index is ignored: 0).
       config: task rules (evolution's, 4,000 cycles, noise on, by default).
-      perturbation: optional hooks on what the robots sense (engine.Perturbation: the sound
+      perturbation: optional hooks on what the robots sense (trials.Perturbation: the sound
         disruptions of sec. 8.4-8.5).
       engine: the engine to run it on (default: this process's).
     """

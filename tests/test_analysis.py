@@ -22,6 +22,7 @@ from swarmjoco.cli import main
 from swarmjoco.controllers import ctrnn
 from swarmjoco.errors import ParameterError
 from swarmjoco.runspec import RunSpec
+from swarmjoco.trials import Results
 
 SPIN_RATE = 2 * g.MAX_WHEEL_SPEED / g.WHEEL_SEPARATION  # 1.625 rad/s, counter-clockwise
 
@@ -133,7 +134,7 @@ def test_find_trial_takes_the_first_success_in_order(monkeypatch):
         ones = np.ones(len(trials), dtype=int)
         eta = np.zeros((len(trials), 3))
         none = np.full(len(trials), tk.NO_LEG)  # no leg entered
-        return [en.Results(z, z, z, z, z, z, z, end, ones, z, eta, none, z, z)]
+        return [Results(z, z, z, z, z, z, z, end, ones, z, eta, none, z, z)]
 
     monkeypatch.setattr("swarmjoco.analysis.trials.run_trial_jobs", fake_map)
     cfg = tk.postevaluation_config(10)

@@ -1,4 +1,4 @@
-"""The scripting API (swarmjoco.Evaluator) and the two example scripts, on tiny settings."""
+"""The scripting API (swarmjoco.api.Evaluator) and the two example scripts, on tiny settings."""
 
 from __future__ import annotations
 
@@ -11,9 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from swarmjoco import Evaluator
 from swarmjoco import engine as en
 from swarmjoco import task as tk
+from swarmjoco.api import Evaluator
+from swarmjoco.trials import Trial
 
 SCRIPTS = Path(__file__).resolve().parent.parent / "scripts"
 
@@ -41,7 +42,7 @@ def test_fitness_is_the_mean_of_the_parts_on_evolutions_trials():
     )
     # one trial alone on the engine gives the same numbers: nothing depends on the batch
     genes = population()[2]
-    alone = en.Engine().run(genes[None], [en.Trial(0, "R", scores.seeds[3])], tk.preset(cycles=60))
+    alone = en.Engine().run(genes[None], [Trial(0, "R", scores.seeds[3])], tk.preset(cycles=60))
     assert alone.fitness[0] == scores.trial_fitness[2, 3]
     assert scores.record(2)["trials"][3]["end"] == tk.END_NAMES[int(alone.end[0])]
 

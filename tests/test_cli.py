@@ -360,7 +360,7 @@ def test_a_small_population_gets_an_elitism_that_fits():
 
 
 def test_the_api_names_an_unknown_config_field():
-    from swarmjoco import Evaluator
+    from swarmjoco.api import Evaluator
 
     with pytest.raises(ValueError, match="config: unknown field 'cycle'; TaskConfig's: mode, "):
         Evaluator(config={"cycle": 4000})

@@ -117,8 +117,7 @@ def test_evolve_records_the_command_it_was_given():
     argv = "evolve --out r --generations 3 --quiet --mics 90,-90 --ir-range 0.20".split()
     evolution = _job_of(argv)
     assert (
-        evolution.command == "swarmjoco evolve --out r --generations 3 --mics 90,-90 "
-        "--ir-range 0.2"
+        evolution.command == "swarmjoco evolve --out r --generations 3 --mics 90,-90 --ir-range 0.2"
     )
     assert _job_of(evolution.argv) == dataclasses.replace(evolution, progress=True)
 

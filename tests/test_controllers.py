@@ -19,6 +19,7 @@ from swarmjoco import task as tk
 from swarmjoco.cli import main
 from swarmjoco.controllers import ctrnn, heuristic
 from swarmjoco.controllers.ctrnn import load_genotype
+from swarmjoco.trials import Trial
 
 DATA = Path(__file__).parent / "data"
 GENOTYPE = DATA / "long_seed1_gen89.json"
@@ -67,7 +68,7 @@ def test_ctrnn_numpy_path_gives_the_numbers_recorded_before_the_protocol():
     # 16.08755930556665), the cycle count exactly
     genes, _ = load_genotype(GENOTYPE)
     config = tk.preset("evolution", cycles=1500)
-    res = en.Engine(kernels=False).run(genes[None], [en.Trial(0, "L", 2083679832)], config)
+    res = en.Engine(kernels=False).run(genes[None], [Trial(0, "L", 2083679832)], config)
     assert res.fitness[0] == golden.approx(16.0875593055666)
     assert res.final_distance[0] == golden.approx(0.8331142675775253)
     assert int(res.cycles[0]) == 1500
@@ -76,7 +77,7 @@ def test_ctrnn_numpy_path_gives_the_numbers_recorded_before_the_protocol():
 def test_a_wrong_parameter_count_is_one_clear_error():
     config = tk.TaskConfig(cycles=5, controller="heuristic")
     with pytest.raises(ValueError, match="heuristic controller takes 9 parameters .* got 84"):
-        en.Engine().run(np.full((1, 84), 0.5), [en.Trial(0, "L", 1)], config)
+        en.Engine().run(np.full((1, 84), 0.5), [Trial(0, "L", 1)], config)
     with pytest.raises(ValueError, match="controller must be one of ctrnn, heuristic, not 'rand'"):
         tk.TaskConfig(controller="rand")
 
@@ -199,7 +200,7 @@ def test_wheel_speeds_and_eta_stay_within_limits_on_any_readings():
 
 def test_the_engine_runs_the_heuristic_with_its_roles_on_the_numpy_path():
     config = tk.TaskConfig(cycles=40, noise=False, controller="heuristic")
-    trials = [en.Trial(0, "L", 5), en.Trial(0, "R", 6)]
+    trials = [Trial(0, "L", 5), Trial(0, "R", 6)]
     a = en.Engine(kernels=True).run(heuristic.HEURISTIC_DEFAULTS[None], trials, config)
     b = en.Engine(kernels=False).run(heuristic.HEURISTIC_DEFAULTS[None], trials, config)
     # R_AL (robot 2) always emits, the R_IR never

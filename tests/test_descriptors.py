@@ -14,6 +14,7 @@ from swarmjoco import engine as en
 from swarmjoco import task as tk
 from swarmjoco.controllers import ctrnn
 from swarmjoco.evolution import generation as ev
+from swarmjoco.trials import Trial
 
 GENOTYPE = Path(__file__).parent / "data" / "long_seed1_gen89.json"
 LIGHT_L = (-0.65, -0.60)
@@ -108,7 +109,7 @@ def test_turn_contingency_by_hand():
 def test_engine_descriptors_match_its_recorded_trajectory():
     genes, _ = ctrnn.load_genotype(GENOTYPE)
     config = replace(tk.EVOLUTION, cycles=300)
-    trials = [en.Trial(0, "L", 11), en.Trial(0, "R", 12)]
+    trials = [Trial(0, "L", 11), Trial(0, "R", 12)]
     rec: dict[int, list] = {0: [], 1: []}
 
     def observer(t, info):
@@ -144,7 +145,7 @@ def test_engine_descriptors_match_its_recorded_trajectory():
 
 
 def test_evaluator_returns_the_descriptors_of_its_trials():
-    from swarmjoco import Evaluator
+    from swarmjoco.api import Evaluator
 
     genes, _ = ctrnn.load_genotype(GENOTYPE)
     population = np.stack([genes, np.full(84, 0.5)])

@@ -9,7 +9,6 @@ from pathlib import Path
 
 import pytest
 
-import swarmjoco
 from swarmjoco import api
 from swarmjoco.cli import build_parser
 
@@ -58,7 +57,6 @@ def test_api_md_has_its_blocks():
 @pytest.mark.parametrize("line, code", BLOCKS, ids=[f"api.md:{n}" for n, _ in BLOCKS])
 def test_every_python_block_of_api_md_runs_as_written(line, code, monkeypatch, capsys):
     # a block defines everything it uses: run alone, in a fresh namespace, as a script
-    monkeypatch.setattr(swarmjoco, "Evaluator", TinyEvaluator)
     monkeypatch.setattr(api, "Evaluator", TinyEvaluator)
     compiled = compile(code, f"{API_MD.name}:{line}", "exec")
     exec(compiled, {"__name__": "__main__"})  # noqa: S102 - the documentation's own code

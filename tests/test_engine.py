@@ -13,6 +13,7 @@ from swarmjoco import engine as en
 from swarmjoco import task as tk
 from swarmjoco.controllers.ctrnn import save_genotype
 from swarmjoco.controllers.heuristic import HEURISTIC_DEFAULTS
+from swarmjoco.trials import PerturbationRun, Results, Trial
 
 CFG = tk.TaskConfig(cycles=120)
 
@@ -22,15 +23,15 @@ def genotypes():
     return np.random.default_rng(7).uniform(size=(8, 84))
 
 
-def fields(r: en.Results, i: int) -> tuple:
-    return tuple(np.asarray(getattr(r, k)[i]).tobytes() for k in en.Results.__dataclass_fields__)
+def fields(r: Results, i: int) -> tuple:
+    return tuple(np.asarray(getattr(r, k)[i]).tobytes() for k in Results.__dataclass_fields__)
 
 
 def test_a_trial_alone_and_in_a_batch_of_64_is_bit_identical(genotypes):
-    target = en.Trial(genotype=3, env="R", seed=12345)
+    target = Trial(genotype=3, env="R", seed=12345)
     rng = np.random.default_rng(0)
     others = [
-        en.Trial(
+        Trial(
             int(rng.integers(8)),
             "LR"[int(rng.integers(2))],
             int(rng.integers(1 << 30)),
@@ -48,17 +49,17 @@ def test_a_trial_alone_and_in_a_batch_of_64_is_bit_identical(genotypes):
 
 def test_noise_free_results_are_also_batch_invariant(genotypes):
     cfg = tk.TaskConfig(cycles=120, noise=False)
-    t = en.Trial(1, "L", 99, start=4)
+    t = Trial(1, "L", 99, start=4)
     alone = en.Engine().run(genotypes, [t], cfg)
-    batch = en.Engine().run(genotypes, [en.Trial(2, "R", 5), t, en.Trial(0, "L", 6)], cfg)
+    batch = en.Engine().run(genotypes, [Trial(2, "R", 5), t, Trial(0, "L", 6)], cfg)
     assert fields(alone, 0) == fields(batch, 1)
 
 
 def test_seeds_make_a_difference_and_repeat_exactly(genotypes):
-    trials = [en.Trial(g, "L", s) for g in range(8) for s in (1, 2)]
+    trials = [Trial(g, "L", s) for g in range(8) for s in (1, 2)]
     a = en.Engine().run(genotypes, trials, CFG)
     b = en.Engine().run(genotypes, trials, CFG)
-    for k in en.Results.__dataclass_fields__:
+    for k in Results.__dataclass_fields__:
         assert np.array_equal(getattr(a, k), getattr(b, k))
     # the same genotype with two seeds: different starts and noise, different outcomes
     assert np.any(a.final_distance[0::2] != a.final_distance[1::2])
@@ -134,13 +135,13 @@ def test_mean_emitted_eta_of_a_constant_speaker():
     # gene 82 = 0.7 puts beta14 at -5 + 10 * 0.7 = 2
     genes = np.full((1, 84), 0.5)
     genes[0, 82] = 0.7
-    res = en.Engine().run(genes, [en.Trial(0, "L", 7), en.Trial(0, "R", 8)], CFG)
+    res = en.Engine().run(genes, [Trial(0, "L", 7), Trial(0, "R", 8)], CFG)
     np.testing.assert_allclose(res.eta_emitted_mean, 1.0 / (1.0 + np.exp(-2.0)), rtol=1e-12)
     assert res.eta_emitted_mean.shape == (2, 3)
 
 
 # ----------------------------------------------------------------------------------------------
-# Perturbations: hooks the engine calls where it computes the sound (engine.Perturbation)
+# Perturbations: hooks the engine calls where it computes the sound (trials.Perturbation)
 def _observed(genes, trials, cfg, perturbation=None):
     seen = []
     en.Engine().run(genes, trials, cfg, perturbation, observer=lambda t, info: seen.append(info))
@@ -171,7 +172,7 @@ def test_test_a_rotation_hook_moves_the_sound_as_computed_by_hand(genotypes):
     from swarmjoco.analysis.disruption import Disruption
 
     cfg = tk.TaskConfig(mode="postevaluation", cycles=3, noise=False, early_end=False)
-    trials = [en.Trial(0, "L", 11, start=4)]
+    trials = [Trial(0, "L", 11, start=4)]
     # test A at 180 deg from cycle 1: R_AL (robot 2) hears each R_IR at its own centre minus
     # the R_IR's offset (either sign of the rotation); the R_IR hear everyone where they are
     seen = _observed(genotypes, trials, cfg, Disruption("A", alpha_deg=180.0, from_cycle=1))
@@ -190,7 +191,7 @@ def test_test_a_rotation_hook_moves_the_sound_as_computed_by_hand(genotypes):
             np.testing.assert_array_equal(ref["sound_nonself"][0][:2], info["sound_nonself"][0][:2])
 
 
-class _Fixed(en.PerturbationRun):
+class _Fixed(PerturbationRun):
     """Every microphone reads `level` from cycle 2 on; counts the compactions."""
 
     def __init__(self, level):
@@ -214,7 +215,7 @@ class FixedSound:
 
 def test_a_readings_hook_sets_what_the_networks_hear(genotypes):
     cfg = tk.TaskConfig(mode="postevaluation", cycles=4, early_end=False)
-    trials = [en.Trial(0, "L", 3), en.Trial(1, "R", 4)]
+    trials = [Trial(0, "L", 3), Trial(1, "R", 4)]
     hook = FixedSound(0.25)
     seen = _observed(genotypes, trials, cfg, hook)
     plain = _observed(genotypes, trials, cfg)
@@ -235,14 +236,14 @@ def test_the_engine_makes_its_batch_with_the_factory_it_is_given(genotypes):
         made.append((nsim, nthread))
         return batch.Batch(model, nsim=nsim, nthread=nthread)
 
-    trials = [en.Trial(0, "L", 7), en.Trial(1, "R", 8), en.Trial(2, "L", 9)]
+    trials = [Trial(0, "L", 7), Trial(1, "R", 8), Trial(2, "L", 9)]
     res = en.Engine(batch_factory=factory).run(genotypes, trials, CFG)
     assert made == [(3, 1)]
     ref = en.Engine().run(genotypes, trials, CFG)
     assert [fields(res, i) for i in range(3)] == [fields(ref, i) for i in range(3)]
 
 
-def _stepped(genotypes, trials, cfg, name="ctrnn", observer=None) -> en.Results:
+def _stepped(genotypes, trials, cfg, name="ctrnn", observer=None) -> Results:
     """`trials` stepped cycle by cycle (Engine.start), each robot's commands computed outside
     the engine by the controller `name` from the inputs it hands out."""
     controller = cs.get(name)
@@ -274,7 +275,7 @@ def test_trials_stepped_with_the_commands_from_outside_are_the_trials_run(genoty
         cycles=150, team="IR,AL,IR,IR", reassign_cycle=60, reassign_team="IR,IR,AL,IR"
     )
     params = np.tile(HEURISTIC_DEFAULTS, (2, 1))
-    trials = [en.Trial(0, "L", 5, start=3), en.Trial(1, "R", 6)]
+    trials = [Trial(0, "L", 5, start=3), Trial(1, "R", 6)]
     heuristic = replace(team, controller="heuristic")
     ref = en.Engine().run(params, trials, heuristic)
     got = _stepped(params, trials, team, name="heuristic")
@@ -283,7 +284,7 @@ def test_trials_stepped_with_the_commands_from_outside_are_the_trials_run(genoty
 
 def test_a_stepped_trial_reports_its_fitness_so_far_and_the_next_inputs(genotypes):
     cfg = tk.TaskConfig(cycles=30)
-    trial = en.Trial(2, "L", 31)
+    trial = Trial(2, "L", 31)
     seen: list[dict] = []
     _stepped(genotypes, [trial], cfg, observer=lambda t, info: seen.append(info))
     stepping = en.Engine().start([trial], cfg)

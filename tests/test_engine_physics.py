@@ -27,12 +27,13 @@ from swarmjoco.controllers import ctrnn
 from swarmjoco.physics import SwarmPhysics
 from swarmjoco.team import PAPER
 from swarmjoco.trace import trace_trial
+from swarmjoco.trials import Trial, start_pose, trial_streams
 
 CYCLES = 600
 TOL = 1e-9
 # noise off: the two paths then draw nothing but the start, from the same trial stream
 CONFIG = tk.TaskConfig(cycles=CYCLES, noise=False, early_end=False)
-TRIALS = [en.Trial(0, "L", 11), en.Trial(0, "R", 12), en.Trial(0, "L", 13, start=4)]
+TRIALS = [Trial(0, "L", 11), Trial(0, "R", 12), Trial(0, "L", 13, start=4)]
 NOISE_BLOCK = 100  # cycles of noise the engine draws at once (the stream is the same for any)
 
 
@@ -52,14 +53,14 @@ def engine_run():
     return rows, res
 
 
-def physics_run(trial: en.Trial, config: tk.TaskConfig = CONFIG):
+def physics_run(trial: Trial, config: tk.TaskConfig = CONFIG):
     """The trial on one MjData: sensors from SwarmPhysics' readers, the cycle order by hand.
 
     With noise on, the draws of cycle t are row t - 1 of the trial's noise stream read as
     U(-0.1, 0.1) (docs/model.md, Noise and Randomness), laid out as PAPER.noise_slices: the IR,
     light and sound readings, then the wheel speeds and the displacement."""
-    start_rng, noise_rng, _ = en.trial_streams(trial.seed)
-    pose0 = en.start_pose(trial, start_rng)
+    start_rng, noise_rng, _ = trial_streams(trial.seed)
+    pose0 = start_pose(trial, start_rng)
     phys = SwarmPhysics(trial.env)
     phys.reset(pose0)
     net = ctrnn.decode(genes()[None])
@@ -158,7 +159,7 @@ def test_a_traced_trial_is_the_sensor_callback_path(noise):
     # 250 cycles of one trial from P8 in Env. R: what view and record show (trace_trial, on the
     # engine) against the loop on SwarmPhysics, whose light and sound are MuJoCo's user sensors
     config = tk.TaskConfig(cycles=250, noise=noise, early_end=False)
-    trial = en.Trial(0, "R", 21, start=7)
+    trial = Trial(0, "R", 21, start=7)
     trace = trace_trial(genes(), trial, config)
     rows, parts, phys = physics_run(trial, config)
     assert trace.n_cycles == len(rows) == 250

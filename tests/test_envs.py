@@ -30,6 +30,7 @@ from swarmjoco.controllers.heuristic import HEURISTIC_DEFAULTS
 from swarmjoco.errors import ParameterError
 from swarmjoco.evaluation import evaluate_genotype
 from swarmjoco.trace import trace_trial
+from swarmjoco.trials import Trial
 
 ROOT = Path(__file__).resolve().parents[1]
 CHAMPION = ROOT / "results/campaign/mirror-cmaes-cycles4000-cmax1-from-gen238/run-00/champion.json"
@@ -93,7 +94,7 @@ def test_spaces_by_robot_type_in_the_models_units():
 def test_observations_are_what_the_controller_protocol_hands_each_robot(champion):
     # the engine's observer records the network inputs of every cycle (noise on)
     cfg = tk.TaskConfig(cycles=40)
-    trace = trace_trial(champion, en.Trial(0, "R", 77), cfg)
+    trace = trace_trial(champion, Trial(0, "R", 77), cfg)
     env = envs.parallel_env(cycles=40)
     policy = envs.ControllerPolicy("ctrnn", champion)
     obs, _ = env.reset(seed=77, options={"env": "R"})

@@ -885,7 +885,7 @@ def test_genotype_fitness_over_environments_by_hand():
 
 
 def test_worse_environment_fitness_steers_the_run_and_is_its_own_setting(tmp_path):
-    from swarmjoco import Evaluator
+    from swarmjoco.api import Evaluator
     from swarmjoco.evolution.compare import setting_of
 
     s = tiny(algorithm="cmaes", fitness_over_envs="worse", generations=2, validation_interval=0)

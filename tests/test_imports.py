@@ -172,8 +172,9 @@ def test_the_graph_with_functions_sees_function_local_imports():
     # parallel imports the engine inside its functions; the CLI the package for its version
     assert "swarmjoco.engine" in graph["swarmjoco.parallel"]
     assert "swarmjoco" in graph["swarmjoco.cli"]
-    # the package's own __init__ defers the scripting API to first use (its __getattr__)
-    assert "swarmjoco.api" in graph["swarmjoco"]
+    # the evolve job imports the evolution (DEAP, pycma, pyribs) only when it runs
+    assert "swarmjoco.evolution" in graph["swarmjoco.jobs.evolution"]
+    assert "swarmjoco.evolution" not in import_graph()["swarmjoco.jobs.evolution"]
 
 
 def test_the_layers_are_read_as_written():

@@ -25,6 +25,7 @@ from swarmjoco.analysis.disruption import Disruption
 from swarmjoco.benchmarks import engine as benchmark
 from swarmjoco.controllers import ctrnn
 from swarmjoco.team import PAPER
+from swarmjoco.trials import Results, Trial
 
 TOL = dict(rtol=1e-12, atol=1e-14)
 SL = PAPER.noise_slices
@@ -513,10 +514,10 @@ def test_descriptors_by_hand():
 
 # ----------------------------------------------------------------------------------------------
 # The engine on both paths
-def _results_close(a: en.Results, b: en.Results) -> None:
+def _results_close(a: Results, b: Results) -> None:
     """Counts, codes, P and K equal; fitness and the other real numbers within rtol 1e-9."""
     exact = {"end", "cycles", "collisions", "robot_wall", "robot_robot", "P", "K"}
-    for k in en.Results.__dataclass_fields__:
+    for k in Results.__dataclass_fields__:
         x, y = np.asarray(getattr(a, k)), np.asarray(getattr(b, k))
         if k in exact or x.dtype.kind in "iub":
             np.testing.assert_array_equal(x, y, err_msg=k)
@@ -551,7 +552,7 @@ def counted_kernel(monkeypatch):
 def test_the_engine_gives_the_same_trials_on_both_paths(cfg, counted_kernel):
     genes = np.random.default_rng(5).uniform(size=(6, ctrnn.N_GENES))
     trials = en.genotype_trials(6, [21, 22, 23, 24])
-    trials += [en.Trial(g_, "LR"[g_ % 2], 40 + g_, start=g_) for g_ in range(6)]
+    trials += [Trial(g_, "LR"[g_ % 2], 40 + g_, start=g_) for g_ in range(6)]
     numpy_path = en.Engine(kernels=False).run(genes, trials, cfg)
     assert not counted_kernel
     kernel_path = en.Engine(kernels=True).run(genes, trials, cfg)
@@ -564,8 +565,8 @@ def test_the_engines_descriptors_are_the_same_on_both_paths(counted_kernel):
     # not, R_AL ahead in some and behind in others (a leg is entered only later in a trial: the
     # kernel's leg rule is checked above)
     genes = np.array(json.loads(GENOTYPE.read_text())["genes"])[None]
-    trials = [en.Trial(0, env, seed) for env, seed in (("L", 31), ("L", 35), ("R", 36), ("R", 39))]
-    trials.append(en.Trial(0, "R", 37))
+    trials = [Trial(0, env, seed) for env, seed in (("L", 31), ("L", 35), ("R", 36), ("R", 39))]
+    trials.append(Trial(0, "R", 37))
     cfg = tk.TaskConfig(cycles=600)
     numpy_path = en.Engine(kernels=False).run(genes, trials, cfg)
     assert not counted_kernel
@@ -581,13 +582,13 @@ def test_the_engines_descriptors_are_the_same_on_both_paths(counted_kernel):
 
 def test_kernel_trials_do_not_depend_on_the_batch(counted_kernel):
     genes = np.random.default_rng(8).uniform(size=(4, ctrnn.N_GENES))
-    target = en.Trial(2, "R", 777)
-    others = [en.Trial(i % 4, "LR"[i % 2], 1000 + i) for i in range(30)]
+    target = Trial(2, "R", 777)
+    others = [Trial(i % 4, "LR"[i % 2], 1000 + i) for i in range(30)]
     engine = en.Engine(kernels=True)
     cfg = tk.TaskConfig(cycles=250)
     alone = engine.run(genes, [target], cfg)
     together = engine.run(genes, others[:11] + [target] + others[11:], cfg)
-    for k in en.Results.__dataclass_fields__:
+    for k in Results.__dataclass_fields__:
         assert (
             np.asarray(getattr(alone, k)[0]).tobytes()
             == np.asarray(getattr(together, k)[11]).tobytes()
@@ -596,7 +597,7 @@ def test_kernel_trials_do_not_depend_on_the_batch(counted_kernel):
 
 def test_other_teams_disruptions_and_observers_take_the_numpy_path(counted_kernel):
     genes = np.random.default_rng(2).uniform(size=(1, ctrnn.N_GENES))
-    trials = [en.Trial(0, "L", 3)]
+    trials = [Trial(0, "L", 3)]
     engine = en.Engine(kernels=True)
     engine.run(genes, trials, tk.TaskConfig(cycles=20, team=("IR", "IR", "IR", "AL")))
     disruption = Disruption("A", alpha_deg=36.0, from_cycle=1)
@@ -618,12 +619,12 @@ def test_bench_reports_the_kernels_compile_time_apart_and_runs_the_numpy_path():
 def test_a_perturbation_that_changes_nothing_keeps_the_kernel_path(counted_kernel):
     # a zero disruption starts no hooks: the paper's path, on the kernels, with the same bytes
     genes = np.random.default_rng(2).uniform(size=(1, ctrnn.N_GENES))
-    trials = [en.Trial(0, "L", 3), en.Trial(0, "R", 4)]
+    trials = [Trial(0, "L", 3), Trial(0, "R", 4)]
     cfg = tk.TaskConfig(cycles=150)
     engine = en.Engine(kernels=True)
     plain = engine.run(genes, trials, cfg)
     calls = len(counted_kernel)
     zero = engine.run(genes, trials, cfg, perturbation=Disruption("B", alpha_deg=0.0))
     assert len(counted_kernel) == 2 * calls > 0
-    for k in en.Results.__dataclass_fields__:
+    for k in Results.__dataclass_fields__:
         np.testing.assert_array_equal(getattr(zero, k), getattr(plain, k))

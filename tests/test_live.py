@@ -26,8 +26,8 @@ from swarmjoco import live
 from swarmjoco import recording as rc
 from swarmjoco import task as tk
 from swarmjoco.cli import build_parser
-from swarmjoco.engine import Trial
 from swarmjoco.trace import trace_trial
+from swarmjoco.trials import Trial
 
 pytest.importorskip("foxglove")
 websockets = pytest.importorskip("websockets")

@@ -13,7 +13,7 @@ from swarmjoco import parallel as pl
 
 UNGUARDED = """\
     import numpy as np
-    from swarmjoco import Evaluator
+    from swarmjoco.api import Evaluator
 
     genes = np.full((2, 84), 0.5)
     with Evaluator(seed=1, config={"cycles": 5}, workers=2) as ev:
@@ -127,18 +127,19 @@ def test_run_jobs_gives_each_job_its_trials_results_whatever_the_chunks():
 
     from swarmjoco import engine as en
     from swarmjoco import task as tk
+    from swarmjoco.trials import Results, Trial
 
     genes = np.random.default_rng(4).uniform(size=(3, 84))
     cfg = tk.TaskConfig(cycles=40)
     # a chunk naming genotypes 2 and 0 gets only those rows, renumbered: the same results
-    first = (en.Trial(2, "L", 5), en.Trial(0, "R", 6), en.Trial(2, "R", 7))
-    second = (en.Trial(1, "L", 8),)
+    first = (Trial(2, "L", 5), Trial(0, "R", 6), Trial(2, "R", 7))
+    second = (Trial(1, "L", 8),)
     ref = en.Engine().run(genes, list(first + second), cfg)
     for size in (1, 2, 3):
         out = pl.run_jobs(genes, [pl.TrialJob(first), pl.TrialJob(second)], cfg, pl.SerialMap(),
                           chunk_size=size)  # fmt: skip
-        got = en.Results.concatenate(out.results)
-        for k in en.Results.__dataclass_fields__:
+        got = Results.concatenate(out.results)
+        for k in Results.__dataclass_fields__:
             np.testing.assert_array_equal(getattr(got, k), getattr(ref, k))
         assert [len(r.end) for r in out.results] == [3, 1]
         assert len(out.task_wall) == -(-3 // size) + 1  # chunks never span two jobs

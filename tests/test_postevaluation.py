@@ -20,6 +20,7 @@ from swarmjoco.cli import main
 from swarmjoco.controllers import ctrnn
 from swarmjoco.parallel import TrialJob, run_trial_jobs
 from swarmjoco.runspec import RunSpec
+from swarmjoco.trials import Results, Trial
 
 
 def spinner_genes() -> np.ndarray:
@@ -121,7 +122,7 @@ def test_results_do_not_depend_on_chunking_or_workers():
     (a,) = run_trial_jobs(genes, jobs, cfg)
     (b,) = run_trial_jobs(genes, jobs, cfg, chunk_size=5)
     (c,) = run_trial_jobs(genes, jobs, cfg, workers=2, chunk_size=7)
-    for field in en.Results.__dataclass_fields__:
+    for field in Results.__dataclass_fields__:
         np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
         np.testing.assert_array_equal(getattr(a, field), getattr(c, field))
 
@@ -239,7 +240,7 @@ def test_zero_disruption_is_bit_identical_to_none():
         Disruption("iid", robot_type="IR", mic=1, reduction=0.0),
     ):
         res, inputs = _run(genes, trials, cfg, d, observe=True)
-        for field in en.Results.__dataclass_fields__:
+        for field in Results.__dataclass_fields__:
             np.testing.assert_array_equal(getattr(res, field), getattr(ref, field))
         assert _same(inputs, ref_in)
     # a real disruption does change something (the test above is not vacuous)
@@ -268,7 +269,7 @@ def test_full_iid_reduction_makes_the_ears_equal_after_cycle_100(robot_type, mic
 
 
 def test_failure_summary_adds_up():
-    res = en.Results(
+    res = Results(
         *(np.zeros(6) for _ in range(7)),
         end=np.array([tk.SUCCESS, tk.TIMEOUT, tk.ROBOT_WALL, tk.ROBOT_WALL, tk.ROBOT_ROBOT, 4]),
         cycles=np.ones(6, dtype=int),
@@ -295,7 +296,7 @@ def test_validation_and_postevaluation_count_the_same_hand_made_trials_alike():
     # four trials in Env. L (success, robot-wall, success, timeout) and two in Env. R
     # (robot-robot, success): L 2/4 = 0.5, R 1/2 = 0.5
     end = np.array([tk.SUCCESS, tk.ROBOT_WALL, tk.SUCCESS, tk.TIMEOUT, tk.ROBOT_ROBOT, tk.SUCCESS])
-    res = en.Results(
+    res = Results(
         fitness=np.array([3.0, 1.0, 2.0, 0.0, 0.0, 6.0]),
         gain_sum=np.zeros(6), P=np.ones(6), K=np.ones(6),
         collisions=np.array([0, 1, 0, 0, 2, 0]), robot_wall=np.zeros(6), robot_robot=np.zeros(6),
@@ -303,7 +304,7 @@ def test_validation_and_postevaluation_count_the_same_hand_made_trials_alike():
         eta_emitted_mean=np.full((6, 3), 0.5), first_leg=np.full(6, tk.NO_LEG),
         cohesive_share=np.zeros(6), al_ahead=np.zeros(6),
     )  # fmt: skip
-    trials = [en.Trial(0, e, 1, 0) for e in "LLLLRR"]
+    trials = [Trial(0, e, 1, 0) for e in "LLLLRR"]
     s = vl.summarise("c", res, trials)
     assert s["success"] == {"L": 0.5, "R": 0.5} and s["worse_success"] == 0.5
     assert s["failures"]["L"] == {"robot_robot": 0, "robot_wall": 1, "timeout": 1}

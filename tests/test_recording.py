@@ -16,9 +16,10 @@ from swarmjoco import recording as rc
 from swarmjoco import sensors as sn
 from swarmjoco import task as tk
 from swarmjoco.cli import main
-from swarmjoco.engine import Engine, Trial
+from swarmjoco.engine import Engine
 from swarmjoco.scene import cached_scene
 from swarmjoco.trace import trace_trial
+from swarmjoco.trials import Trial
 
 CYCLES = 50
 ENV, SEED = "L", 1

@@ -14,8 +14,8 @@ from swarmjoco import geometry as g
 from swarmjoco import rendering as rd
 from swarmjoco import task as tk
 from swarmjoco.cli import main
-from swarmjoco.engine import Trial
 from swarmjoco.trace import trace_trial
+from swarmjoco.trials import Trial
 
 W, H = 160, 120
 CYCLES = 30

@@ -107,12 +107,12 @@ def test_a_swallowed_ctrl_c_stops_a_run_of_trials_at_the_end_of_its_chunk():
     handed on (a resumable postevaluation keeps it), not after all of them."""
     import numpy as np
 
-    from swarmjoco import engine as en
     from swarmjoco import parallel as pl
     from swarmjoco import task as tk
+    from swarmjoco.trials import Trial
 
     genes = np.random.default_rng(4).uniform(size=(1, 84))
-    trials = tuple(en.Trial(0, "L", s) for s in range(3))
+    trials = tuple(Trial(0, "L", s) for s in range(3))
     ran, handed_on = [], []
 
     def chunk_with_a_freed_figure(*args):

@@ -20,6 +20,7 @@ from swarmjoco import sensors as sn
 from swarmjoco import task as tk
 from swarmjoco import team as tm
 from swarmjoco.scene import make_scene
+from swarmjoco.trials import Trial
 
 R = g.ROBOT_RADIUS
 GENOTYPE = Path(__file__).parent / "data" / "long_seed1_gen89.json"
@@ -155,7 +156,7 @@ def test_collisions_of_four_placed_robots():
 @pytest.mark.parametrize("team", ["IR,AL", "IR,IR,AL", "IR,IR,IR,AL", "IR,AL,IR,AL,IR"])
 def test_teams_step_1000_cycles_without_warnings(team):
     cfg = tk.TaskConfig(team=team, cycles=1000, early_end=False)
-    trials = [en.Trial(0, "L", 3), en.Trial(0, "R", 4, start=2)]
+    trials = [Trial(0, "L", 3), Trial(0, "R", 4, start=2)]
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         res = en.Engine().run(GENES[None], trials, cfg)
@@ -204,7 +205,7 @@ def test_reassignment_changes_the_inputs_exactly_from_cycle_k():
         cfg = tk.postevaluation_config(
             cycles, early_end=False, reassign_cycle=cycle, reassign_team="AL,IR,IR"
         )
-        en.Engine().run(GENES[None], [en.Trial(0, "L", 7, start=0)], cfg, observer=observe(key))
+        en.Engine().run(GENES[None], [Trial(0, "L", 7, start=0)], cfg, observer=observe(key))
     swap, never = seen["swap"], seen["never"]
     for t in range(k - 1):
         np.testing.assert_array_equal(swap[t][0], never[t][0])
@@ -282,7 +283,7 @@ def test_record_of_four_holds_the_engines_poses(tmp_path, capsys):
         poses.append(info["pose"][0].copy())
         light.append(info["light"][0, 0].copy())
 
-    en.Engine().run(GENES[None], [en.Trial(0, "L", 3)], config, observer=observer)
+    en.Engine().run(GENES[None], [Trial(0, "L", 3)], config, observer=observer)
     np.testing.assert_array_equal(rec.pose, np.stack(poses))
     trace = rec.trace()
     assert trace.config == config and trace.pose.shape == (t, 4, 3)
@@ -304,7 +305,7 @@ def test_render_of_four_names_four_robots(tmp_path, capsys):
     assert cli.main([*argv.split(), "--team", FOUR]) == 0
     frames = imageio_ffmpeg.read_frames(str(out))
     assert next(frames)["size"] == (160, 120) and len(list(frames)) == 21  # and the end
-    log = trace_trial(GENES, en.Trial(0, "L", 0), tk.preset(cycles=20, team=FOUR))
+    log = trace_trial(GENES, Trial(0, "L", 0), tk.preset(cycles=20, team=FOUR))
     text = "".join(
         seg for line in rd.frame_lines(log, 5, 640, 4) if not isinstance(line, str)
         for seg, _ in line

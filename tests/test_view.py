@@ -22,8 +22,8 @@ import pytest
 
 from swarmjoco import task as tk
 from swarmjoco import viewer as vw
-from swarmjoco.engine import Trial
 from swarmjoco.trace import trace_trial
+from swarmjoco.trials import Trial
 
 GENOTYPE = Path(__file__).parent / "data" / "long_seed1_gen89.json"
 

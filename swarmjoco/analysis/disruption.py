@@ -1,6 +1,6 @@
 """Tests A and B (paper sec. 8.4, Fig. 9) and the IID test (sec. 8.5, Fig. 10): failure by cause.
 
-The disruptions are `Disruption`s, perturbations in the engine's sense (engine.Perturbation):
+The disruptions are `Disruption`s, perturbations in the engine's sense (trials.Perturbation):
 hooks the engine calls where it computes the sound, and nowhere else.
 """
 
@@ -17,7 +17,6 @@ import numpy as np
 
 from swarmjoco import postevaluation
 from swarmjoco.analysis.sound import MIC_NAMES
-from swarmjoco.engine import PerturbationRun
 from swarmjoco.errors import Param, ParameterError
 from swarmjoco.figures import png_bytes, world_note
 from swarmjoco.geometry import ENVS
@@ -27,6 +26,7 @@ from swarmjoco.partial_run import PartialRun
 from swarmjoco.runspec import RunSpec
 from swarmjoco.task import POSTEVALUATION, TaskConfig
 from swarmjoco.team import Layout
+from swarmjoco.trials import PerturbationRun
 
 ALPHAS_DEG = tuple(float(a) for a in range(18, 181, 18))  # tests A and B (sec. 8.4)
 REDUCTIONS = tuple(p / 100.0 for p in range(10, 101, 10))  # IID test (sec. 8.5)
@@ -69,7 +69,7 @@ class Disruption:
         return self.alpha_deg != 0.0 if self.test in ("A", "B") else self.reduction != 0.0
 
     def start(self, rngs: Sequence[np.random.Generator], layout: Layout) -> _DisruptionRun | None:
-        """The hooks of one engine run (engine.Perturbation); None when it changes nothing."""
+        """The hooks of one engine run (trials.Perturbation); None when it changes nothing."""
         if not self.active:
             return None
         return _DisruptionRun(self, rngs, layout)

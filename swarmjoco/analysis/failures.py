@@ -22,13 +22,13 @@ from pathlib import Path
 import numpy as np
 
 from swarmjoco import geometry
-from swarmjoco.engine import Trial
 from swarmjoco.figures import arena_outline, png_bytes
 from swarmjoco.io import atomic_write_bytes, atomic_write_text, write_json
 from swarmjoco.postevaluation import Genotype, postevaluate
 from swarmjoco.runspec import RunSpec
 from swarmjoco.task import POSTEVALUATION, TaskConfig
 from swarmjoco.trace import trace_trial
+from swarmjoco.trials import Trial
 
 FAILURES_REPEATS = 4  # the champion validation's size: P1..P12 x 4 per environment
 # the walls, one per edge of figures.arena_outline() in its order (the free space's boundary)

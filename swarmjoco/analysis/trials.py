@@ -6,13 +6,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from swarmjoco.engine import Trial
 from swarmjoco.errors import Param, ParameterError
 from swarmjoco.parallel import TrialJob, run_trial_jobs
 from swarmjoco.postevaluation import TrialKey, check_envs, check_rules
 from swarmjoco.seeds import postevaluation_seed
 from swarmjoco.task import TaskConfig
 from swarmjoco.trace import TrialTrace, trace_trial
+from swarmjoco.trials import Trial
 
 ATTEMPTS = 48  # trials tried (P1..P12, then the next repetition) before giving up on a success
 

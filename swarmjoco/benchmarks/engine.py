@@ -28,20 +28,14 @@ from mujoco import batch as mjbatch
 
 from swarmjoco import sensors
 from swarmjoco.controllers import ctrnn
-from swarmjoco.engine import (
-    NOISE_PER_CYCLE,
-    Engine,
-    genotype_trials,
-    process_engine,
-    start_pose,
-    trial_streams,
-)
+from swarmjoco.engine import NOISE_PER_CYCLE, Engine, genotype_trials, process_engine
 from swarmjoco.geometry import MAX_WHEEL_SPEED
 from swarmjoco.parallel import ProcessMap
 from swarmjoco.physics import SwarmPhysics
 from swarmjoco.scene import cached_scene
 from swarmjoco.task import TaskConfig, random_start
 from swarmjoco.team import PAPER
+from swarmjoco.trials import start_pose, trial_streams
 
 
 def workload(genotypes: int, trials_per_genotype: int, seed: int = 0) -> tuple[np.ndarray, list]:

@@ -18,10 +18,11 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from swarmjoco.controllers import ctrnn
-from swarmjoco.engine import Engine, Trial
+from swarmjoco.engine import Engine
 from swarmjoco.envs import batch_env, parallel_env
 from swarmjoco.envs.spaces import ACTION_HIGH, ACTION_LOW
 from swarmjoco.task import TaskConfig
+from swarmjoco.trials import Trial
 
 
 def _actions(rng: np.random.Generator, cycles: int, n: int, n_robots: int) -> np.ndarray:

@@ -10,11 +10,12 @@ from typing import Any
 import numpy as np
 
 from swarmjoco.controllers.ctrnn import N_GENES
-from swarmjoco.engine import Trial, process_engine
+from swarmjoco.engine import process_engine
 from swarmjoco.geometry import ENVS
 from swarmjoco.parallel import TrialJob, default_chunk_size, run_trial_jobs
 from swarmjoco.seeds import postevaluation_seed as trial_seed
 from swarmjoco.task import N_POSTEVALUATION_STARTS, POSTEVALUATION_CYCLES, TaskConfig
+from swarmjoco.trials import Trial
 
 
 def benchmark(

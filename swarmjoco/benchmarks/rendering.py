@@ -10,11 +10,11 @@ from pathlib import Path
 
 import numpy as np
 
-from swarmjoco.engine import Trial
 from swarmjoco.geometry import CONTROL_DT
 from swarmjoco.rendering import TrialRenderer, VideoOptions, current_backend, encode_frames
 from swarmjoco.task import TaskConfig
 from swarmjoco.trace import trace_trial
+from swarmjoco.trials import Trial
 
 
 def benchmark(

@@ -295,8 +295,8 @@ class _BestLive:
     def observe(self, rep) -> None:
         import numpy as np
 
-        from swarmjoco.engine import Trial
         from swarmjoco.trace import trace_trial
+        from swarmjoco.trials import Trial
 
         record = rep.record
         genes = np.array(record["genes"], dtype=float)

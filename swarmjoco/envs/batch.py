@@ -73,7 +73,7 @@ class BatchTaskEnv:
 
     @property
     def trials(self) -> list:
-        """The engine trials (`engine.Trial`) of the current episodes."""
+        """The engine trials (`trials.Trial`) of the current episodes."""
         return list(self._episodes.trials)
 
     @property

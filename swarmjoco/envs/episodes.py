@@ -1,7 +1,7 @@
 """Episodes of the task on the engine: trials stepped one cycle at a time with the agents' actions,
 rewarded by the fitness they gain (docs/model.md, Environment).
 
-An episode is one engine trial (`engine.Trial`: environment, start, seed) stepped through
+An episode is one engine trial (`trials.Trial`: environment, start, seed) stepped through
 `stepping.Stepping`, so it runs the engine's own physics, sensors, noise and end rules. The reward
 of cycle t is F_t - F_{t-1}, with F_t = K_t * P_t * gain_sum_t the fitness the trial would score
 if it ended after cycle t (docs/model.md, Task: K of the centroid now, P of the collisions so
@@ -18,7 +18,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from swarmjoco.engine import Engine, Trial, process_engine
+from swarmjoco.engine import Engine, process_engine
 from swarmjoco.envs import spaces
 from swarmjoco.errors import Param, ParameterError
 from swarmjoco.evaluation import evaluation_trials
@@ -26,6 +26,7 @@ from swarmjoco.geometry import ENVS
 from swarmjoco.stepping import Stepping
 from swarmjoco.task import END_NAMES, TIME, TIMEOUT, TaskConfig, parse_start, preset, task_fields
 from swarmjoco.team import Layout
+from swarmjoco.trials import Trial
 
 # An episode that ends at the cycle limit is truncated; every other end is a termination
 TRUNCATIONS = (TIME, TIMEOUT)

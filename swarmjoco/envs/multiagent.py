@@ -46,7 +46,7 @@ class ParallelTaskEnv(ParallelEnv):
         (`mode="postevaluation"` for sec. 8.1's, `cycles`, `max_collisions`, `early_end`, ...)
         and the noise (`noise`, `noise_mode`). `controller` stays the default: the agents act.
 
-    `reset(seed=S)` starts the engine trial of seed S (`engine.Trial.seed`, as every trial of
+    `reset(seed=S)` starts the engine trial of seed S (`trials.Trial.seed`, as every trial of
     `swarmjoco evaluate`'s JSON records it); without a seed the next trial seed is drawn from a
     stream seeded by the last seed given (episodes.EpisodeSeeds). Options: "env" ("L" or "R";
     default drawn at random from the same stream) and "start" ("P1".."P{4N}", or "random", the
@@ -103,7 +103,7 @@ class ParallelTaskEnv(ParallelEnv):
 
     @property
     def trial(self):
-        """The engine trial (`engine.Trial`) of the current episode, None before a reset."""
+        """The engine trial (`trials.Trial`) of the current episode, None before a reset."""
         return self._episodes.trials[0] if self._episodes.trials else None
 
     def reset(

@@ -27,6 +27,7 @@ from swarmjoco.task import (
     end_counts,
     turn_contingency,
 )
+from swarmjoco.trials import Results
 
 
 def genotype_fitness(trial_fitness: Sequence[float], over_envs: str = "mean") -> float:
@@ -65,7 +66,7 @@ class Evaluation:
     first_leg: np.ndarray | None = None  # (n, k) task.LEG_NAMES codes
     cohesive_share: np.ndarray | None = None  # (n, k)
     al_ahead: np.ndarray | None = None  # (n, k), m
-    results: engine.Results | None = None  # every trial's, genotype by genotype (n * k)
+    results: Results | None = None  # every trial's, genotype by genotype (n * k)
 
 
 def evaluate(

@@ -34,11 +34,11 @@ from pathlib import Path
 import numpy as np
 
 from swarmjoco import seeds
-from swarmjoco.engine import Results, Trial
 from swarmjoco.evolution.params import NOMINAL_TRIAL_CYCLE_SECONDS, ValidationParams
 from swarmjoco.geometry import ENVS
 from swarmjoco.parallel import ChunkResult, TrialJob, run_chunk, run_jobs
 from swarmjoco.task import EVOLUTION, N_POSTEVALUATION_STARTS, TaskConfig, outcomes_by_env
+from swarmjoco.trials import Results, Trial
 
 
 def validation_trials(

@@ -19,7 +19,6 @@ from swarmjoco.analysis import (
 from swarmjoco.argv import changed_words, controller_words, world_words
 from swarmjoco.controllers import heuristic
 from swarmjoco.controllers.ctrnn import load_genotype
-from swarmjoco.engine import Trial
 from swarmjoco.io import check_output_file
 from swarmjoco.jobs.common import (
     OUTPUT_ORDER,
@@ -32,6 +31,7 @@ from swarmjoco.jobs.common import (
 from swarmjoco.postevaluation import prepare_out_dir
 from swarmjoco.task import POSTEVALUATION, TaskConfig, parse_start, preset
 from swarmjoco.trace import trace_trial
+from swarmjoco.trials import Trial
 
 # rendering (GL) and recording (the foxglove-sdk) are imported by the films that need them
 
