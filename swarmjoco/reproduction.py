@@ -49,6 +49,7 @@ from swarmjoco.argv import error_line, world_of
 from swarmjoco.controllers.ctrnn import GenotypeError, load_genotype
 from swarmjoco.errors import Param, ParameterError, parts
 from swarmjoco.geometry import ENVS
+from swarmjoco.rendering import VideoOptions
 from swarmjoco.runspec import RunSpec
 from swarmjoco.task import END_NAMES, SUCCESS, TaskConfig, postevaluation_config
 
@@ -57,6 +58,7 @@ TESTS = ("A", "B", "iid")
 SUCCESS = END_NAMES[SUCCESS]
 VIDEO_EVERY = 2  # one frame per 2 control cycles ...
 VIDEO_FPS = 20  # ... at 20 frames/s: 4x real time
+FILM = VideoOptions(every=VIDEO_EVERY, fps=VIDEO_FPS)  # the video step's
 
 
 class ReproductionError(ParameterError):
@@ -199,7 +201,7 @@ def steps(s: Reproduction) -> list[Step]:
             for test in TESTS
         ]
 
-    def film(command: str, suffix: str, **video) -> Callable[[], list[jobs.Job]]:
+    def film(command: str, suffix: str, **extra) -> Callable[[], list[jobs.Job]]:
         return lambda: [
             jobs.Film(
                 command,
@@ -208,7 +210,7 @@ def steps(s: Reproduction) -> list[Step]:
                 str(out / "video" / f"trial_{env}.{suffix}"),
                 *analysed_trial(s, env),
                 task,
-                **video,
+                **extra,
             )  # fmt: skip
             for env in ENVS
         ]
@@ -219,7 +221,7 @@ def steps(s: Reproduction) -> list[Step]:
         Step("trajectory", single("trajectory"), "postevaluate"),
         Step("sound", single("sound"), "postevaluate"),
         Step("disrupt", disrupt),
-        Step("video", film("render", "mp4", every=VIDEO_EVERY, fps=VIDEO_FPS), "trajectory"),
+        Step("video", film("render", "mp4", video=FILM), "trajectory"),
         Step("mcap", film("record", "mcap"), "trajectory"),
     ]
 

@@ -18,6 +18,7 @@ import pytest
 from swarmjoco import argv, cli, jobs
 from swarmjoco import task as tk
 from swarmjoco.commands import options as op
+from swarmjoco.rendering import VideoOptions
 from swarmjoco.runspec import RunSpec
 from swarmjoco.task import TaskConfig
 
@@ -44,7 +45,8 @@ JOBS = [
     jobs.Analyze("sound", "g.json", "L", "o/sound", post(300, **FOUR), None),
     jobs.Analyze("trajectory", "g.json", "R", "o/trajectory", post(300), 14),
     jobs.Disrupt("g.json", "iid", "o/disrupt", post(30), RunSpec(1), levels="100"),
-    jobs.Film("render", "g.json", "L", "o/v.mp4", 7, "P3", post(500, **FOUR), every=2, fps=20),
+    jobs.Film("render", "g.json", "L", "o/v.mp4", 7, "P3", post(500, **FOUR),
+              VideoOptions(every=2, fps=20)),
     jobs.Film("record", "g.json", "R", "o/v.mcap", 7, "P3", post(500)),
     # with the options only the commands set
     jobs.Postevaluate(("a.json", "b.json"), "o", ("A", "B"),
@@ -63,7 +65,7 @@ JOBS = [
               tk.preset("evolution", cycles=300, noise=False)),
     jobs.Film("render", None, "R", "o.mp4", 0, "P2",
               post(100, light_angles=(60.0, -60.0), controller="heuristic"),
-              every=3, fps=12.5, width=320, height=240, camera="follow", samples=4,
+              VideoOptions(every=3, fps=12.5, width=320, height=240, camera="follow", samples=4),
               progress=True),
     jobs.Failures("g.json", "o", post(300), RunSpec(1, workers=2, envs=("L",))),
     jobs.Failures(None, "o", post(controller="heuristic", **FOUR),
@@ -94,7 +96,9 @@ def test_a_job_at_its_defaults_has_the_command_line_it_always_had():
         "postevaluate", "g.json", "--out", "o", "--label", "g", "--seed", "0", "--quiet",
         "--workers", "1", "--repeats", "100", "--cycles", "10000",
     ]  # fmt: skip
-    film = jobs.Film("render", "g.json", "L", "v.mp4", 7, "P3", post(500), every=2, fps=20)
+    film = jobs.Film(
+        "render", "g.json", "L", "v.mp4", 7, "P3", post(500), VideoOptions(every=2, fps=20)
+    )
     assert film.argv == [
         "render", "g.json", "--env", "L", "--out", "v.mp4", "--mode", "postevaluation",
         "--cycles", "500", "--seed", "7", "--start", "P3", "--every", "2", "--fps", "20",

@@ -6,6 +6,7 @@ import argparse
 
 from swarmjoco import jobs
 from swarmjoco.commands import options
+from swarmjoco.rendering import VideoOptions
 
 DESCRIPTION = """\
 Simulate one trial of GENOTYPE.json and film it offscreen with MuJoCo (MUJOCO_GL=egl by default,
@@ -50,18 +51,17 @@ def register(sub: options.Subparsers) -> argparse.ArgumentParser:
 
 def job(args: argparse.Namespace) -> jobs.Film:
     """The video the flags describe, every value checked (one line naming its flag)."""
-    video = {
-        "width": options.option(args, "width", options.positive),
-        "height": options.option(args, "height", options.positive),
-        "fps": options.option(args, "fps", options.number),
-        "every": options.option(args, "every", options.positive),
-        "camera": args.camera,
-        "samples": options.option(args, "samples"),
-    }
-    film = options.make(jobs.Film, command="render", out=args.out, **options.trial_values(args),
-                        **video, progress=True)  # fmt: skip
-    film.video_options()  # checked before anything is simulated
-    return film
+    video = options.make(
+        VideoOptions,
+        width=options.option(args, "width", options.positive),
+        height=options.option(args, "height", options.positive),
+        fps=options.option(args, "fps", options.number),
+        every=options.option(args, "every", options.positive),
+        camera=args.camera,
+        samples=options.option(args, "samples"),
+    )  # checked before anything is simulated
+    return options.make(jobs.Film, command="render", out=args.out, **options.trial_values(args),
+                        video=video, progress=True)  # fmt: skip
 
 
 def run(args: argparse.Namespace) -> int:

@@ -29,11 +29,13 @@ from swarmjoco.jobs.common import (
     wrote,
 )
 from swarmjoco.postevaluation import prepare_out_dir
+from swarmjoco.rendering import VideoOptions
 from swarmjoco.task import POSTEVALUATION, TaskConfig, parse_start, preset
 from swarmjoco.trace import trace_trial
 from swarmjoco.trials import Trial
 
-# rendering (GL) and recording (the foxglove-sdk) are imported by the films that need them
+# the recording (the foxglove-sdk) and the renderer's functions are imported by the films that
+# need them; VideoOptions is a value (the rendering module makes no GL context on import)
 
 
 @dataclass(frozen=True)
@@ -125,10 +127,10 @@ def one_trial(genotype: str | None, env: str, seed: int, start: str, task: TaskC
 
 @dataclass(frozen=True)
 class Film(ReadsGenotype):
-    """`swarmjoco render` (an MP4: `every` cycles a frame at `fps`, `width` x `height` pixels
-    from the `camera`, `samples` anti-aliasing samples) or `swarmjoco record` (an MCAP file) of
-    one trial: `seed` and `start` (P1.., or random) name it, `task` its rules (evolution's or
-    the postevaluation's, its length and noise, team, hardware and controller)."""
+    """`swarmjoco render` (an MP4 as `video` says: its frame size, rate, camera and samples) or
+    `swarmjoco record` (an MCAP file) of one trial: `seed` and `start` (P1.., or random) name
+    it, `task` its rules (evolution's or the postevaluation's, its length and noise, team,
+    hardware and controller)."""
 
     command: str  # "render" or "record"
     genotype: str | None  # None with the heuristic controller
@@ -137,12 +139,7 @@ class Film(ReadsGenotype):
     seed: int
     start: str
     task: TaskConfig = POSTEVALUATION
-    every: int = 1
-    fps: float = 10
-    width: int = 640
-    height: int = 480
-    camera: str = "top"
-    samples: int = 0
+    video: VideoOptions = VideoOptions()  # render's; record has no frames
     progress: bool = False  # render: a bar of the frames on stderr, if it is a terminal
 
     def __post_init__(self) -> None:
@@ -151,10 +148,11 @@ class Film(ReadsGenotype):
 
     @property
     def argv(self) -> list[str]:
-        t = self.task
-        sizes = [("width", self.width, 640), ("height", self.height, 480),
-                 ("camera", self.camera, "top"), ("samples", self.samples, 0)]  # fmt: skip
-        video = ["--every", str(self.every), "--fps", f"{self.fps:g}", *changed_words(sizes)]
+        t, v, d = self.task, self.video, VideoOptions()
+        sizes = [
+            (k, getattr(v, k), getattr(d, k)) for k in ("width", "height", "camera", "samples")
+        ]
+        video = ["--every", str(v.every), "--fps", f"{v.fps:g}", *changed_words(sizes)]
         return [
             self.command, *controller_words(self.genotype, t), "--env", self.env,
             "--out", self.out, "--mode", t.mode, "--cycles", str(t.cycles), *world_words(t),
@@ -167,23 +165,10 @@ class Film(ReadsGenotype):
     def outputs(self) -> tuple[Path, ...]:
         return (Path(self.out),)
 
-    def video_options(self):
-        """The video's rendering.VideoOptions (render)."""
-        from swarmjoco.rendering import VideoOptions
-
-        return VideoOptions(
-            width=self.width,
-            height=self.height,
-            fps=float(self.fps),
-            every=self.every,
-            camera=self.camera,
-            samples=self.samples,
-        )
-
     def run(self, force: bool = False) -> list[str]:
         if self.command not in ("render", "record"):
             raise ValueError(f"a film is made by render or record, not {self.command!r}")
-        options = self.video_options() if self.command == "render" else None
+        options = self.video if self.command == "render" else None
         trial = one_trial(self.genotype, self.env, self.seed, self.start, self.task)
         suffix = ".mp4" if self.command == "render" else ".mcap"
         out = check_output_file(Path(self.out), suffix, force=force)
