@@ -59,18 +59,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         "environment)",
     )
     options.add_cycles_option(p)
-    p.add_argument(
-        "--alphas",
-        default=None,
-        metavar="X,Y,...",
-        help="alphas of tests A and B in deg (default the command's: 18,36,...,180)",
-    )
-    p.add_argument(
-        "--iid-levels",
-        default=None,
-        metavar="X,Y,...",
-        help="IID reductions in %% (default the command's: 10,20,...,100)",
-    )
+    for flag, levels, defaults in (
+        ("--alphas", "alphas of tests A and B in deg", "18,36,...,180"),
+        ("--iid-levels", "IID reductions in %%", "10,20,...,100"),
+    ):
+        p.add_argument(flag, default=None, metavar="X,Y,...",
+                       help=f"{levels} (default the command's: {defaults})")  # fmt: skip
     p.add_argument(
         "--force",
         action="store_true",
