@@ -14,6 +14,7 @@ from swarmjoco import engine as en
 from swarmjoco import task as tk
 from swarmjoco.controllers import ctrnn
 from swarmjoco.evolution import generation as ev
+from swarmjoco.scripted import descriptors_from_path
 from swarmjoco.trials import Trial
 
 GENOTYPE = Path(__file__).parent / "data" / "long_seed1_gen89.json"
@@ -60,30 +61,30 @@ def test_scripted_path_first_leg_and_cohesion():
         (0.65, -0.45),
     ]
     path = np.stack([_triangle(c, 0.15 if t <= 6 else 0.40) for t, c in enumerate(centres)])
-    d = tk.descriptors_from_path(path, LIGHT_L)
+    d = descriptors_from_path(path, LIGHT_L)
     assert d["first_leg"] == tk.LEFT_LEG
     assert d["cohesive_share"] == pytest.approx(6 / 10)  # t = 1..6 of 10 cycles
     # the same path started in the right leg: entered first there
-    d = tk.descriptors_from_path(path[::-1], LIGHT_L)
+    d = descriptors_from_path(path[::-1], LIGHT_L)
     assert d["first_leg"] == tk.RIGHT_LEG
     # reversed, t' = 10 - t: the 0.15 m triangle at t' = 4..10, 7 of the cycles 1..10
     assert d["cohesive_share"] == pytest.approx(7 / 10)
     # never below y = -0.25: no leg
     flat = np.stack([_triangle((x, -0.2), 0.15) for x in np.linspace(0, -0.8, 5)])
-    assert tk.descriptors_from_path(flat, LIGHT_L)["first_leg"] == tk.NO_LEG
+    assert descriptors_from_path(flat, LIGHT_L)["first_leg"] == tk.NO_LEG
 
 
 def test_scripted_al_lead_towards_the_light():
     light = (-1.0, 0.0)  # due west of every centroid below
     behind = np.array([[0.0, 0.1], [0.0, -0.1], [0.3, 0.0]])  # R_AL 0.3 m east of the R_IRs
     path = np.stack([behind] * 5)
-    assert tk.descriptors_from_path(path, light)["al_ahead"] == pytest.approx(-0.3)
+    assert descriptors_from_path(path, light)["al_ahead"] == pytest.approx(-0.3)
     ahead = behind * [[1, 1], [1, 1], [-1, 1]]  # R_AL 0.3 m west: ahead
-    assert tk.descriptors_from_path(np.stack([ahead] * 5), light)["al_ahead"] == pytest.approx(0.3)
+    assert descriptors_from_path(np.stack([ahead] * 5), light)["al_ahead"] == pytest.approx(0.3)
     # R_AL level with the R_IRs across the direction to the light: no lead
     side = np.array([[0.0, 0.1], [0.0, -0.1], [0.0, 0.3]])
     light_south = (0.0, -5.0)
-    d = tk.descriptors_from_path(np.stack([side] * 3), light_south)
+    d = descriptors_from_path(np.stack([side] * 3), light_south)
     assert d["al_ahead"] == pytest.approx(-0.3)  # R_AL 0.3 m north, the light south: behind
 
 

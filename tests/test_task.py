@@ -7,6 +7,7 @@ import pytest
 
 from swarmjoco import geometry as g
 from swarmjoco import task as tk
+from swarmjoco.scripted import fitness_from_path
 
 LIGHT = np.array(g.LIGHT_POSITIONS["L"])
 
@@ -26,7 +27,7 @@ def path_along(direction, steps, length, start=(0.0, 0.0)):
 
 def test_straight_advance_towards_the_light():
     # 0.5 m towards the light in 50 steps, cohesive: gain 50 cm, K = 3, P = 1 -> 150
-    parts = tk.fitness_from_path(path_along(LIGHT, 50, 0.5), LIGHT)
+    parts = fitness_from_path(path_along(LIGHT, 50, 0.5), LIGHT)
     assert math.isclose(parts["gain_sum"], 50.0, rel_tol=1e-9)
     assert parts["K"] == 3.0 and parts["P"] == 1.0
     assert math.isclose(parts["fitness"], 150.0, rel_tol=1e-9)
@@ -39,7 +40,7 @@ def test_back_and_forth_earns_only_its_gains():
     out = path_along(away, 20, 0.2)
     back = out[::-1][1:]
     again = path_along(away, 30, 0.3)[1:]
-    parts = tk.fitness_from_path(np.concatenate([out, back, again]), LIGHT)
+    parts = fitness_from_path(np.concatenate([out, back, again]), LIGHT)
     assert math.isclose(parts["gain_sum"], 30.0, rel_tol=1e-9)
     assert parts["K"] == 1.0
     assert math.isclose(parts["fitness"], 30.0, rel_tol=1e-9)
@@ -54,15 +55,15 @@ def test_dispersed_group_is_discounted(form):
     path = np.stack([line, line + 0.1 * u])
     s = 0.3 - 0.246
     factor = 1 / (1 + math.tanh(s / 0.246)) if form == "inverse" else 1 - math.tanh(s / 0.246)
-    parts = tk.fitness_from_path(path, LIGHT, config=tk.TaskConfig(dispersal=form))
+    parts = fitness_from_path(path, LIGHT, config=tk.TaskConfig(dispersal=form))
     assert math.isclose(float(tk.dispersal(line)), s, rel_tol=1e-12)
     assert math.isclose(parts["gain_sum"], 10.0 * factor, rel_tol=1e-9)
     assert math.isclose(parts["fitness"], 3 * 10.0 * factor, rel_tol=1e-9)
 
 
 def test_two_collisions_halve_the_score_and_k_depends_on_the_light():
-    toward = tk.fitness_from_path(path_along(LIGHT, 10, 0.2), LIGHT, collisions=2)
-    away = tk.fitness_from_path(path_along(-LIGHT, 10, 0.2), LIGHT, collisions=2)
+    toward = fitness_from_path(path_along(LIGHT, 10, 0.2), LIGHT, collisions=2)
+    away = fitness_from_path(path_along(-LIGHT, 10, 0.2), LIGHT, collisions=2)
     assert toward["P"] == 0.5 and toward["K"] == 3.0
     assert math.isclose(toward["fitness"], 3 * 0.5 * 20.0, rel_tol=1e-9)
     assert away["K"] == 1.0 and math.isclose(away["fitness"], 0.5 * 20.0, rel_tol=1e-9)
@@ -77,7 +78,7 @@ def test_a_paths_fitness_takes_the_configs_c_max():
     path = path_along(LIGHT, 10, 0.2)
     for c_max, p, f in ((2, 0.5, 30.0), (4, 0.75, 45.0), (1, 0.0, 0.0)):
         config = tk.TaskConfig(max_collisions=c_max)
-        parts = tk.fitness_from_path(path, LIGHT, collisions=1, config=config)
+        parts = fitness_from_path(path, LIGHT, collisions=1, config=config)
         assert (parts["P"], parts["K"], parts["collisions"]) == (p, 3.0, 1)
         assert math.isclose(parts["gain_sum"], 20.0, rel_tol=1e-9)
         assert math.isclose(parts["fitness"], f, rel_tol=1e-9, abs_tol=1e-12)
