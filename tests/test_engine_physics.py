@@ -25,6 +25,7 @@ from swarmjoco import sensors as sn
 from swarmjoco import task as tk
 from swarmjoco.controllers import ctrnn
 from swarmjoco.physics import SwarmPhysics
+from swarmjoco.scripted import fitness_from_path
 from swarmjoco.team import PAPER
 from swarmjoco.trace import trace_trial
 from swarmjoco.trials import Trial, start_pose, trial_streams
@@ -106,7 +107,7 @@ def physics_run(trial: Trial, config: tk.TaskConfig = CONFIG):
             }
         )
         path.append(phys.pose()[:, :2])
-    parts = tk.fitness_from_path(
+    parts = fitness_from_path(
         np.array(path), g.LIGHT_POSITIONS[trial.env], collisions=phys.collisions, config=config
     )
     return rows, parts, phys
